@@ -1,0 +1,26 @@
+//! What a supple plugin implements.
+//!
+//! A plugin provides one or more [`Plugin`]s, each with a [`Role`]: a source, processor
+//! or sink is a factory of [`Node`]s (declared typed ports; `start`, `step`, `stop`; its
+//! parameters handed in as RON and parsed into the node's own serde struct), an
+//! estimator is a factory of [`Estimator`]s (per model component: offsets, forces,
+//! weights and covariances in, one 3×3 stiffness out).
+//!
+//! Built-in plugins are handed to the runtime's registry as `Box<dyn Plugin>`. A
+//! third-party plugin is a `cdylib` that calls [`export_plugin!`] once: the macro exports
+//! one versioned declaration ([`abi::PluginDeclaration`]) through which only C-compatible
+//! values cross (numbers, UTF-8 text, CDR bytes), with every panic caught at the
+//! boundary. This crate knows nothing of the runtime or of any transport.
+#![deny(missing_docs)]
+
+pub mod abi;
+mod estimator;
+mod node;
+mod params;
+mod plugin;
+
+pub use estimator::{ComponentData, Estimator, EstimatorError};
+pub use node::{ClockKind, Node, NodeContext, NodeError, Port, StepIo, StepIoBackend};
+pub use params::{ParamError, ParamSpec, Params};
+pub use plugin::{Plugin, PluginInfo, Ports, Role};
+pub use supple_msgs as msgs;

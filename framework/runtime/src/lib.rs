@@ -1,0 +1,26 @@
+//! The supple runtime: reads RON pipelines, checks them against the plugin registry
+//! (built-ins and shared libraries), and runs them on a sim or wall clock with an
+//! in-process bus, MCAP recording and per-node timing.
+//!
+//! ```text
+//! pipeline::load ──► plan::plan (validation, all errors at once) ──► scheduler::run
+//! ```
+#![deny(missing_docs)]
+
+pub mod builtin;
+pub mod diag;
+pub mod loader;
+pub mod mcap_io;
+pub mod pipeline;
+pub mod plan;
+pub mod registry;
+pub mod scheduler;
+pub mod sron;
+pub mod stats;
+pub mod transport;
+
+pub use diag::{Diagnostic, Diagnostics};
+pub use pipeline::{load, Override, Pipeline};
+pub use plan::{plan, Plan};
+pub use registry::Registry;
+pub use scheduler::{run, RunError, RunOptions, RunReport};

@@ -1,0 +1,95 @@
+//! An example third-party plugin, built against supple-plugin-api alone: a `gain`
+//! processor (scales a wrench) and an `isotropic-ls` estimator (the least-squares
+//! scalar stiffness k·I). Build it with `cargo build -p supple-example-gain` and list it
+//! with `supple plugins --load target/debug/libsupple_example_gain.so`.
+#![forbid(unsafe_code)]
+
+use serde::Deserialize;
+use supple_plugin_api::msgs::{MsgType, WrenchStamped};
+use supple_plugin_api::*;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GainParams {
+    gain: f64,
+}
+
+/// Multiplies force and torque by `gain`.
+pub struct GainPlugin;
+
+impl Plugin for GainPlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "gain".into(),
+            role: Role::Processor,
+            doc: "multiplies a wrench by a constant".into(),
+            params: vec![ParamSpec::required("gain", "f64", "the factor")],
+        }
+    }
+    fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
+        let _: GainParams = params.parse()?;
+        Ok(Ports {
+            inputs: vec![Port::new("in", MsgType::WrenchStamped, "wrench in")],
+            outputs: vec![Port::new("out", MsgType::WrenchStamped, "wrench × gain")],
+        })
+    }
+    fn create_node(&self, params: &Params, _ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        let p: GainParams = params.parse()?;
+        Ok(Box::new(Gain { gain: p.gain }))
+    }
+}
+
+struct Gain {
+    gain: f64,
+}
+
+impl Node for Gain {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        let Some(w) = io.input::<WrenchStamped>(0).cloned() else { return Ok(()) };
+        let out = io.output::<WrenchStamped>(0)?;
+        *out = w;
+        let g = self.gain;
+        let f = &mut out.wrench.force;
+        (f.x, f.y, f.z) = (f.x * g, f.y * g, f.z * g);
+        let t = &mut out.wrench.torque;
+        (t.x, t.y, t.z) = (t.x * g, t.y * g, t.z * g);
+        Ok(())
+    }
+}
+
+/// k = Σ h dᵀF / Σ h dᵀd: the best isotropic stiffness k·I in weighted least squares.
+pub struct IsotropicPlugin;
+
+impl Plugin for IsotropicPlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "isotropic-ls".into(),
+            role: Role::Estimator,
+            doc: "weighted least-squares isotropic stiffness k·I (k clipped at 0)".into(),
+            params: vec![],
+        }
+    }
+    fn create_estimator(&self, _params: &Params) -> Result<Box<dyn Estimator>, NodeError> {
+        Ok(Box::new(Isotropic))
+    }
+}
+
+struct Isotropic;
+
+impl Estimator for Isotropic {
+    fn estimate(&self, d: &ComponentData<'_>) -> Result<[f64; 9], EstimatorError> {
+        d.check()?;
+        let (mut num, mut den) = (0.0, 0.0);
+        for ((o, f), h) in d.offsets.iter().zip(d.forces).zip(d.weights) {
+            num += h * (o[0] * f[0] + o[1] * f[1] + o[2] * f[2]);
+            den += h * (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]);
+        }
+        if den <= 0.0 {
+            return Err(EstimatorError("all offsets are zero: the stiffness is not observable".into()));
+        }
+        let k = (num / den).max(0.0);
+        Ok([k, 0.0, 0.0, 0.0, k, 0.0, 0.0, 0.0, k])
+    }
+}
+
+export_plugin!(roles: [Processor, Estimator], plugins: [GainPlugin, IsotropicPlugin]);

@@ -1,0 +1,90 @@
+//! Node parameters: RON text handed in by the runtime, parsed into the node's own struct.
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// One declared parameter, for validation messages and `supple plugins`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ParamSpec {
+    /// Field name in the `params: ( ... )` struct.
+    pub name: String,
+    /// The expected type, as a user reads it (`f64`, `[f64; 3]`, `Sine | Step`).
+    pub ty: String,
+    /// The default as RON text; `None` makes the parameter required.
+    pub default: Option<String>,
+    /// What it means, with its unit.
+    pub doc: String,
+}
+
+impl ParamSpec {
+    /// A required parameter.
+    pub fn required(name: &str, ty: &str, doc: &str) -> Self {
+        ParamSpec { name: name.into(), ty: ty.into(), default: None, doc: doc.into() }
+    }
+    /// An optional parameter with its default (RON text).
+    pub fn optional(name: &str, ty: &str, default: &str, doc: &str) -> Self {
+        ParamSpec { name: name.into(), ty: ty.into(), default: Some(default.into()), doc: doc.into() }
+    }
+}
+
+/// The parameters of one node: the RON text of its `params: ( ... )` value.
+///
+/// Keeping the text (not a parsed value) lets a parse error point at the line and column
+/// in the user's pipeline file.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Params {
+    text: String,
+}
+
+/// A parameter that does not fit the node's struct.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamError {
+    /// What is wrong and what was expected.
+    pub message: String,
+    /// 1-based line and column within the parameter text, where known.
+    pub position: Option<(usize, usize)>,
+}
+
+impl std::fmt::Display for ParamError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.position {
+            Some((l, c)) => write!(f, "{} (parameters, line {l}, column {c})", self.message),
+            None => f.write_str(&self.message),
+        }
+    }
+}
+
+impl std::error::Error for ParamError {}
+
+impl ParamError {
+    /// An error without a position.
+    pub fn new(message: impl Into<String>) -> Self {
+        ParamError { message: message.into(), position: None }
+    }
+}
+
+impl Params {
+    /// Parameters from RON text; an empty text means "no parameters", i.e. `()`.
+    pub fn from_ron(text: impl Into<String>) -> Self {
+        Params { text: text.into() }
+    }
+    /// The RON text.
+    pub fn text(&self) -> &str {
+        if self.text.trim().is_empty() {
+            "()"
+        } else {
+            &self.text
+        }
+    }
+    /// Parses the parameters into the node's own type (use `#[serde(deny_unknown_fields)]`
+    /// so that a misspelt parameter is an error).
+    pub fn parse<T: DeserializeOwned>(&self) -> Result<T, ParamError> {
+        ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+            .from_str::<T>(self.text())
+            .map_err(|e| ParamError {
+                message: e.code.to_string(),
+                position: Some((e.span.start.line, e.span.start.col)),
+            })
+    }
+}

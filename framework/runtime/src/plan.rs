@@ -1,0 +1,425 @@
+//! Validation of a pipeline against the registry, before anything runs: plugins, their
+//! parameters, ports, link types, unconnected inputs, rates, cycles. Every error found is
+//! reported at once, each at its line and column. The result is a [`Plan`]: the nodes in
+//! the order the scheduler steps them, with each input wired to its source.
+
+use crate::builtin::record::RecordPlugin;
+use crate::diag::{Diagnostic, Diagnostics};
+use crate::pipeline::{ClockSpec, Endpoint, Pipeline};
+use crate::registry::Registry;
+use crate::sron::Span;
+use std::sync::Arc;
+use supple_plugin_api::{Params, Plugin, PluginInfo, Ports};
+
+/// Where an input gets its messages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InputSource {
+    /// Nowhere (an optional input left open).
+    Unconnected,
+    /// An output of a node, this tick.
+    Direct {
+        /// Producer node index.
+        node: usize,
+        /// Producer output port.
+        port: usize,
+    },
+    /// An output of a node, as it was at the end of the previous tick.
+    Delayed {
+        /// Producer node index.
+        node: usize,
+        /// Producer output port.
+        port: usize,
+    },
+}
+
+/// A node ready to be made.
+#[derive(Clone)]
+pub struct PlannedNode {
+    /// Its name.
+    pub name: String,
+    /// Its plugin.
+    pub plugin: Arc<dyn Plugin>,
+    /// The plugin's description.
+    pub info: PluginInfo,
+    /// Its parameters.
+    pub params: Params,
+    /// Its ports.
+    pub ports: Ports,
+    /// Its rate, Hz.
+    pub rate_hz: f64,
+    /// It steps on ticks that are multiples of this.
+    pub divisor: u64,
+    /// The source of each input.
+    pub inputs: Vec<InputSource>,
+    /// The host it runs on.
+    pub host: Option<String>,
+}
+
+/// A validated pipeline.
+#[derive(Clone)]
+pub struct Plan {
+    /// The pipeline.
+    pub pipeline: Pipeline,
+    /// Its nodes (declared ones first, then one recorder per recording).
+    pub nodes: Vec<PlannedNode>,
+    /// Node indices in step order (producers before consumers).
+    pub order: Vec<usize>,
+}
+
+impl Plan {
+    /// The index of a node by name.
+    pub fn node_index(&self, name: &str) -> Option<usize> {
+        self.nodes.iter().position(|n| n.name == name)
+    }
+}
+
+fn names_list(names: &[&str]) -> String {
+    if names.is_empty() {
+        return "(none)".into();
+    }
+    names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+}
+
+/// Moves a position inside a parameter text to the file (`params_span` is where the text
+/// starts) and widens it over the token there, so the underline covers the bad value.
+fn param_pos_to_span(src: &str, params_span: &Span, line: usize, col: usize) -> Span {
+    let text = &src[params_span.clone()];
+    let mut at = params_span.start + crate::sron::offset_of(text, line, col);
+    let bytes = src.as_bytes();
+    while at < params_span.end && bytes[at].is_ascii_whitespace() {
+        at += 1;
+    }
+    let mut end = at;
+    while end < params_span.end && !matches!(bytes[end], b',' | b')' | b']' | b'}' | b'\n') {
+        end += 1;
+    }
+    while end > at && bytes[end - 1].is_ascii_whitespace() {
+        end -= 1;
+    }
+    if end == at {
+        end = (at + 1).min(src.len());
+    }
+    at..end
+}
+
+/// Loads the pipeline's plugin libraries into `registry` and checks the whole graph.
+pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnostics> {
+    let src = pipeline.source.clone();
+    let mut errs: Vec<Diagnostic> = vec![];
+    for (path, span) in &pipeline.plugins {
+        if let Err(e) = registry.load(path) {
+            errs.push(Diagnostic::new(&src, span.clone(), e.message).expected("a supple plugin library"));
+        }
+    }
+    let clock_rate = pipeline.clock.rate_hz();
+
+    // Nodes: plugin, parameters, ports, rate.
+    let mut nodes: Vec<Option<PlannedNode>> = vec![];
+    for d in &pipeline.nodes {
+        let Some(entry) = registry.get(&d.plugin) else {
+            let names = registry.names();
+            let mut diag = Diagnostic::new(&src, d.plugin_span.clone(), format!("unknown plugin `{}`", d.plugin))
+                .expected(format!("one of {}", names_list(&names)));
+            if d.plugin.ends_with(".so") || d.plugin.contains('/') {
+                diag = diag.related(d.plugin_span.clone(), "libraries go in the pipeline's `plugins: [...]` list");
+            }
+            errs.push(diag);
+            nodes.push(None);
+            continue;
+        };
+        if !entry.info.role.makes_nodes() {
+            errs.push(
+                Diagnostic::new(&src, d.plugin_span.clone(), format!("plugin `{}` is an {}, not a node", d.plugin, entry.info.role))
+                    .expected("a source, processor or sink plugin"),
+            );
+            nodes.push(None);
+            continue;
+        }
+        let specs = &entry.info.params;
+        let mut params_ok = true;
+        for (f, span) in &d.param_fields {
+            if !specs.iter().any(|s| &s.name == f) {
+                let known: Vec<String> = specs.iter().map(|s| format!("`{}` ({})", s.name, s.ty)).collect();
+                errs.push(
+                    Diagnostic::new(&src, span.clone(), format!("unknown parameter `{f}` for plugin `{}`", d.plugin))
+                        .expected(if known.is_empty() { "no parameters".to_string() } else { format!("one of {}", known.join(", ")) }),
+                );
+                params_ok = false;
+            }
+        }
+        for s in specs.iter().filter(|s| s.default.is_none()) {
+            if !d.param_fields.iter().any(|(f, _)| f == &s.name) {
+                let span = d.params_span.clone().unwrap_or(d.name_span.clone());
+                errs.push(
+                    Diagnostic::new(&src, span, format!("node `{}` is missing parameter `{}`", d.name, s.name))
+                        .expected(format!("`{}: <{}>` ({})", s.name, s.ty, s.doc)),
+                );
+                params_ok = false;
+            }
+        }
+        let ports = if params_ok {
+            match entry.plugin.ports(&d.params) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    let span = match (e.position, &d.params_span) {
+                        (Some((l, c)), Some(ps)) => param_pos_to_span(&src.text, ps, l, c),
+                        _ => d.params_span.clone().unwrap_or(d.name_span.clone()),
+                    };
+                    errs.push(
+                        Diagnostic::new(&src, span, format!("invalid parameters for node `{}`: {}", d.name, e.message))
+                            .expected(format!(
+                                "parameters of `{}`: {}",
+                                d.plugin,
+                                specs.iter().map(|s| format!("{}: {}", s.name, s.ty)).collect::<Vec<_>>().join(", ")
+                            )),
+                    );
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        let (rate_hz, divisor) = match &d.rate_hz {
+            None => (clock_rate as f64, 1),
+            Some((r, span)) => {
+                let div = clock_rate as f64 / r;
+                if r.fract() != 0.0 || div.fract() != 0.0 || div < 1.0 {
+                    errs.push(
+                        Diagnostic::new(&src, span.clone(), format!("rate {r} Hz does not divide the clock rate {clock_rate} Hz"))
+                            .expected(format!("a whole divisor of {clock_rate} (e.g. {})", divisors_hint(clock_rate))),
+                    );
+                    (*r, 1)
+                } else {
+                    (*r, div as u64)
+                }
+            }
+        };
+        nodes.push(ports.map(|ports| PlannedNode {
+            name: d.name.clone(),
+            plugin: entry.plugin.clone(),
+            info: entry.info.clone(),
+            params: d.params.clone(),
+            inputs: vec![InputSource::Unconnected; ports.inputs.len()],
+            ports,
+            rate_hz,
+            divisor,
+            host: d.host.clone(),
+        }));
+    }
+    if let ClockSpec::Wall { driven_by: Some((n, span)), .. } = &pipeline.clock {
+        if !pipeline.nodes.iter().any(|d| &d.name == n) {
+            let names: Vec<&str> = pipeline.nodes.iter().map(|d| d.name.as_str()).collect();
+            errs.push(Diagnostic::new(&src, span.clone(), format!("`driven_by` names no node `{n}`")).expected(format!("one of {}", names_list(&names))));
+        }
+    }
+
+    let node_names: Vec<&str> = pipeline.nodes.iter().map(|d| d.name.as_str()).collect();
+    // Resolves an endpoint to (node index, port index) on the output or input side.
+    let resolve = |e: &Endpoint, output: bool, nodes: &[Option<PlannedNode>], errs: &mut Vec<Diagnostic>| -> Option<(usize, usize)> {
+        let Some(ni) = pipeline.nodes.iter().position(|d| d.name == e.node) else {
+            errs.push(
+                Diagnostic::new(&src, e.node_span.clone(), format!("unknown node `{}`", e.node))
+                    .expected(format!("one of {}", names_list(&node_names))),
+            );
+            return None;
+        };
+        let n = nodes[ni].as_ref()?; // its own error was reported already
+        let ports = if output { &n.ports.outputs } else { &n.ports.inputs };
+        match ports.iter().position(|p| p.name == e.port) {
+            Some(pi) => Some((ni, pi)),
+            None => {
+                let list: Vec<String> = ports.iter().map(|p| format!("`{}` ({})", p.name, p.ty)).collect();
+                let side = if output { "output" } else { "input" };
+                errs.push(
+                    Diagnostic::new(&src, e.port_span.clone(), format!("node `{}` (plugin `{}`) has no {side} port `{}`", e.node, n.info.name, e.port))
+                        .expected(if list.is_empty() { format!("no {side} ports on this node") } else { format!("one of {}", list.join(", ")) }),
+                );
+                None
+            }
+        }
+    };
+
+    // Links.
+    let mut link_of_input: Vec<((usize, usize), Span)> = vec![];
+    let mut edges: Vec<(usize, usize, Span)> = vec![]; // direct links, for cycles
+    for l in &pipeline.links {
+        let from = resolve(&l.from, true, &nodes, &mut errs);
+        let to = resolve(&l.to, false, &nodes, &mut errs);
+        let (Some((fi, fp)), Some((ti, tp))) = (from, to) else { continue };
+        let fty = nodes[fi].as_ref().map(|n| n.ports.outputs[fp].ty).expect("resolved");
+        let tty = nodes[ti].as_ref().map(|n| n.ports.inputs[tp].ty).expect("resolved");
+        if fty != tty {
+            errs.push(
+                Diagnostic::new(&src, l.span.clone(), format!("type mismatch: `{}.{}` carries {fty}, `{}.{}` takes {tty}", l.from.node, l.from.port, l.to.node, l.to.port))
+                    .expected(format!("an output of type {tty}")),
+            );
+            continue;
+        }
+        if let Some((_, first)) = link_of_input.iter().find(|(k, _)| *k == (ti, tp)) {
+            errs.push(
+                Diagnostic::new(&src, l.span.clone(), format!("input `{}.{}` is linked twice", l.to.node, l.to.port))
+                    .expected("one link into each input")
+                    .related(first.clone(), "first link here"),
+            );
+            continue;
+        }
+        link_of_input.push(((ti, tp), l.span.clone()));
+        if let Some(n) = nodes[ti].as_mut() {
+            n.inputs[tp] = if l.delayed { InputSource::Delayed { node: fi, port: fp } } else { InputSource::Direct { node: fi, port: fp } };
+        }
+        if !l.delayed {
+            edges.push((fi, ti, l.span.clone()));
+        }
+    }
+
+    // Recordings become recorder nodes fed by direct links.
+    let mut recorders: Vec<PlannedNode> = vec![];
+    for rec in &pipeline.recordings {
+        let mut inputs = vec![];
+        let mut topics = vec![];
+        for e in &rec.ports {
+            if let Some((ni, pi)) = resolve(e, true, &nodes, &mut errs) {
+                let ty = nodes[ni].as_ref().expect("resolved").ports.outputs[pi].ty;
+                inputs.push(InputSource::Direct { node: ni, port: pi });
+                topics.push((format!("/{}/{}", e.node, e.port), ty));
+            }
+        }
+        if !rec.file.ends_with(".mcap") {
+            errs.push(Diagnostic::new(&src, rec.span.clone(), format!("recording file `{}` is not an .mcap file", rec.file)).expected("a file name ending in `.mcap`"));
+        }
+        let plugin = RecordPlugin;
+        let params = RecordPlugin::params_for(&rec.file, &topics);
+        let ports = plugin.ports(&params).expect("recorder parameters are made here");
+        recorders.push(PlannedNode {
+            name: format!("record:{}", rec.file),
+            info: plugin.info(),
+            plugin: Arc::new(plugin),
+            params,
+            ports,
+            rate_hz: clock_rate as f64,
+            divisor: 1,
+            inputs,
+            host: None,
+        });
+    }
+
+    // Unconnected inputs.
+    for (i, n) in nodes.iter().enumerate() {
+        let Some(n) = n else { continue };
+        for (k, p) in n.ports.inputs.iter().enumerate() {
+            // an input some (failed) link points at has its error reported already
+            let named = pipeline.links.iter().any(|l| l.to.node == n.name && l.to.port == p.name);
+            if n.inputs[k] == InputSource::Unconnected && !p.optional && !named {
+                errs.push(
+                    Diagnostic::new(&src, pipeline.nodes[i].name_span.clone(), format!("input `{}.{}` ({}) is not connected", n.name, p.name, p.ty))
+                        .expected(format!("a link `\"<node>.<port> -> {}.{}\"` from an output of type {}", n.name, p.name, p.ty)),
+                );
+            }
+        }
+    }
+
+    // Cycles through direct links.
+    let count = nodes.len();
+    if let Some(cycle) = find_cycle(count, &edges) {
+        let first = &edges[cycle[0]];
+        let mut d = Diagnostic::new(&src, first.2.clone(), "these links form a cycle without a delay")
+            .expected("a delayed link `~>` somewhere in the cycle, so that one node reads the previous tick's value");
+        for &e in &cycle[1..] {
+            d = d.related(edges[e].2.clone(), "part of the cycle");
+        }
+        errs.push(d);
+    }
+
+    if !errs.is_empty() {
+        errs.sort_by_key(|d| (d.line, d.column));
+        return Err(Diagnostics(errs));
+    }
+    let mut all: Vec<PlannedNode> = nodes.into_iter().map(|n| n.expect("no errors")).collect();
+    let declared = all.len();
+    all.extend(recorders);
+    let mut all_edges: Vec<(usize, usize)> = edges.iter().map(|e| (e.0, e.1)).collect();
+    for (ri, r) in all.iter().enumerate().skip(declared) {
+        for s in &r.inputs {
+            if let InputSource::Direct { node, .. } = s {
+                all_edges.push((*node, ri));
+            }
+        }
+    }
+    let order = topo_order(all.len(), &all_edges);
+    Ok(Plan { pipeline, nodes: all, order })
+}
+
+fn divisors_hint(rate: u32) -> String {
+    let ds: Vec<String> = (1..=rate).filter(|d| rate % d == 0).map(|d| d.to_string()).collect();
+    if ds.len() > 8 {
+        format!("{}, …, {}", ds[..6].join(", "), ds[ds.len() - 1])
+    } else {
+        ds.join(", ")
+    }
+}
+
+/// A cycle as a list of edge indices, if the direct links have one.
+fn find_cycle(n: usize, edges: &[(usize, usize, Span)]) -> Option<Vec<usize>> {
+    // Iterative DFS with colours; on a back edge, walk the parent edges back.
+    let mut adj: Vec<Vec<usize>> = vec![vec![]; n];
+    for (k, e) in edges.iter().enumerate() {
+        adj[e.0].push(k);
+    }
+    let mut colour = vec![0u8; n];
+    let mut parent_edge: Vec<Option<usize>> = vec![None; n];
+    for s in 0..n {
+        if colour[s] != 0 {
+            continue;
+        }
+        let mut stack: Vec<(usize, usize)> = vec![(s, 0)];
+        colour[s] = 1;
+        while let Some(&mut (v, ref mut next)) = stack.last_mut() {
+            if *next < adj[v].len() {
+                let e = adj[v][*next];
+                *next += 1;
+                let w = edges[e].1;
+                if colour[w] == 0 {
+                    colour[w] = 1;
+                    parent_edge[w] = Some(e);
+                    stack.push((w, 0));
+                } else if colour[w] == 1 {
+                    let mut cyc = vec![e];
+                    let mut x = v;
+                    while x != w {
+                        let pe = parent_edge[x].expect("on the DFS path");
+                        cyc.push(pe);
+                        x = edges[pe].0;
+                    }
+                    cyc.reverse();
+                    return Some(cyc);
+                }
+            } else {
+                colour[v] = 2;
+                stack.pop();
+            }
+        }
+    }
+    None
+}
+
+/// Kahn's algorithm; among ready nodes the one declared first goes first, so the order
+/// (and every run) is deterministic.
+fn topo_order(n: usize, edges: &[(usize, usize)]) -> Vec<usize> {
+    let mut indeg = vec![0usize; n];
+    for &(_, t) in edges {
+        indeg[t] += 1;
+    }
+    let mut done = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    while order.len() < n {
+        let next = (0..n).find(|&i| !done[i] && indeg[i] == 0).expect("acyclic after validation");
+        done[next] = true;
+        order.push(next);
+        for &(f, t) in edges {
+            if f == next {
+                indeg[t] -= 1;
+            }
+        }
+    }
+    order
+}

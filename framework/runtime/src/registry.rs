@@ -1,0 +1,94 @@
+//! The registry: every plugin a pipeline can name, built in or loaded from a library.
+
+use crate::loader::{load_library, LoadError, Library};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use supple_plugin_api::{Plugin, PluginInfo};
+
+/// Where a plugin comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Origin {
+    /// Linked into the running binary.
+    BuiltIn,
+    /// Loaded from a shared library.
+    Library(PathBuf),
+}
+
+impl std::fmt::Display for Origin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Origin::BuiltIn => f.write_str("built-in"),
+            Origin::Library(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+/// One registered plugin.
+#[derive(Clone)]
+pub struct Entry {
+    /// The plugin.
+    pub plugin: Arc<dyn Plugin>,
+    /// Its description (asked once).
+    pub info: PluginInfo,
+    /// Where it comes from.
+    pub origin: Origin,
+}
+
+/// Plugins by name.
+#[derive(Clone, Default)]
+pub struct Registry {
+    entries: BTreeMap<String, Entry>,
+    libraries: Vec<Arc<Library>>,
+}
+
+impl Registry {
+    /// A registry with the runtime's generic built-in nodes (signal, printer, record, replay).
+    pub fn with_builtins() -> Self {
+        let mut r = Registry::default();
+        crate::builtin::register(&mut r);
+        r
+    }
+    /// Registers a built-in plugin; a later one of the same name replaces the earlier.
+    pub fn register(&mut self, plugin: impl Plugin + 'static) {
+        self.register_arc(Arc::new(plugin), Origin::BuiltIn);
+    }
+    fn register_arc(&mut self, plugin: Arc<dyn Plugin>, origin: Origin) {
+        let info = plugin.info();
+        self.entries.insert(info.name.clone(), Entry { plugin, info, origin });
+    }
+    /// Loads a plugin library (ABI version and roles checked) and registers its plugins.
+    /// Returns the names it added.
+    pub fn load(&mut self, path: &Path) -> Result<Vec<String>, LoadError> {
+        if let Some(lib) = self.libraries.iter().find(|l| l.path == path) {
+            return Ok(lib.plugin_names());
+        }
+        let lib = Arc::new(load_library(path)?);
+        let mut names = vec![];
+        for p in Library::plugins(&lib) {
+            let name = p.info().name.clone();
+            if let Some(e) = self.entries.get(&name) {
+                return Err(LoadError {
+                    path: path.to_path_buf(),
+                    message: format!("plugin `{name}` is already registered (from {})", e.origin),
+                });
+            }
+            names.push(name);
+            self.register_arc(Arc::new(p), Origin::Library(path.to_path_buf()));
+        }
+        self.libraries.push(lib);
+        Ok(names)
+    }
+    /// The plugin of that name.
+    pub fn get(&self, name: &str) -> Option<&Entry> {
+        self.entries.get(name)
+    }
+    /// Every plugin, by name.
+    pub fn entries(&self) -> impl Iterator<Item = &Entry> {
+        self.entries.values()
+    }
+    /// Every plugin name.
+    pub fn names(&self) -> Vec<&str> {
+        self.entries.keys().map(String::as_str).collect()
+    }
+}

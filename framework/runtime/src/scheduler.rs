@@ -1,0 +1,465 @@
+//! The scheduler: makes and starts the nodes of a [`Plan`], steps the due ones every tick
+//! in topological order, and stops them. Two clocks: a deterministic sim clock stepped as
+//! fast as the machine allows (same pipeline and seed, same bits), and a wall clock paced
+//! by a timer or by a node that owns the cycle.
+//!
+//! The in-process bus: every output port is a slot holding the latest message and a
+//! sequence number; an input reads its producer's slot directly (no copy, no
+//! serialisation). A delayed link (`~>`) reads a copy taken at the end of the previous
+//! tick. Nothing is allocated per tick: slots are reused (`clone_from`), timing goes into
+//! fixed histograms.
+
+use crate::plan::{InputSource, Plan};
+use crate::pipeline::ClockSpec;
+use crate::stats::{NodeStats, NodeTimer, Summary};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use supple_msgs::{Msg, Time};
+use supple_plugin_api::{ClockKind, Node, NodeContext, Role, StepIo, StepIoBackend};
+
+/// How to run.
+pub struct RunOptions<'a> {
+    /// Where recordings and `stats.json` go.
+    pub out_dir: PathBuf,
+    /// Called now and then with (ticks done, ticks in all; 0 when unbounded).
+    pub progress: Option<&'a mut dyn FnMut(u64, u64)>,
+    /// Write `stats.json` into `out_dir` at the end.
+    pub write_stats: bool,
+}
+
+impl RunOptions<'_> {
+    /// Options writing into `out_dir`, with statistics and without progress.
+    pub fn new(out_dir: impl Into<PathBuf>) -> Self {
+        RunOptions { out_dir: out_dir.into(), progress: None, write_stats: true }
+    }
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunReport {
+    /// Pipeline name.
+    pub pipeline: String,
+    /// `sim` or `wall`.
+    pub clock: &'static str,
+    /// Clock rate, Hz.
+    pub rate_hz: u32,
+    /// Ticks run.
+    pub ticks: u64,
+    /// Pipeline-clock seconds covered.
+    pub clock_seconds: f64,
+    /// Wall-clock seconds the loop took.
+    pub wall_seconds: f64,
+    /// clock_seconds / wall_seconds.
+    pub real_time_factor: f64,
+    /// Wall-clock ticks that started later than one period after their deadline.
+    pub late_ticks: u64,
+    /// Per-node timing.
+    pub nodes: Vec<NodeStats>,
+}
+
+/// A failure while running, naming the node and the tick.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunError {
+    /// A node could not be made from its parameters (before anything ran).
+    Create {
+        /// Node name.
+        node: String,
+        /// Why.
+        message: String,
+    },
+    /// A node failed in `start`, `step` or `stop`.
+    Node {
+        /// Node name.
+        node: String,
+        /// `start`, `step` or `stop`.
+        phase: &'static str,
+        /// Tick of the failure.
+        tick: u64,
+        /// Why.
+        message: String,
+    },
+    /// A node wrote a NaN or an infinity; it was not passed on.
+    NonFinite {
+        /// Node name.
+        node: String,
+        /// Port name.
+        port: String,
+        /// Tick.
+        tick: u64,
+    },
+    /// Writing the run's outputs failed.
+    Output(String),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Create { node, message } => write!(f, "node `{node}` cannot be made: {message}"),
+            RunError::Node { node, phase, tick, message } => write!(f, "node `{node}` failed in {phase} at tick {tick}: {message}"),
+            RunError::NonFinite { node, port, tick } => write!(
+                f,
+                "node `{node}` wrote a NaN or infinite value on `{port}` at tick {tick}; it was not passed on and the run stopped"
+            ),
+            RunError::Output(m) => write!(f, "writing the run's outputs: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+struct Slot {
+    msg: Msg,
+    seq: u64,
+}
+
+#[derive(Clone, Copy)]
+enum Wire {
+    None,
+    Direct { node: usize, port: usize },
+    Delayed { buf: usize },
+}
+
+struct RtNode {
+    node: Box<dyn Node>,
+    outputs: Vec<Slot>,
+    written: Vec<bool>,
+    seen: Vec<u64>,
+    wires: Vec<Wire>,
+    divisor: u64,
+    timer: NodeTimer,
+    is_source: bool,
+}
+
+struct Delay {
+    node: usize,
+    port: usize,
+    slot: Slot,
+}
+
+struct Bus<'a> {
+    me: usize,
+    before: &'a [RtNode],
+    after: &'a [RtNode],
+    delays: &'a [Delay],
+    wires: &'a [Wire],
+    seen: &'a [u64],
+    outputs: &'a mut [Slot],
+    written: &'a mut [bool],
+}
+
+impl Bus<'_> {
+    #[inline]
+    fn slot(&self, port: usize) -> Option<&Slot> {
+        match *self.wires.get(port)? {
+            Wire::None => None,
+            Wire::Direct { node, port } => {
+                let n = if node < self.me { &self.before[node] } else { &self.after[node - self.me - 1] };
+                Some(&n.outputs[port])
+            }
+            Wire::Delayed { buf } => Some(&self.delays[buf].slot),
+        }
+    }
+}
+
+impl StepIoBackend for Bus<'_> {
+    #[inline]
+    fn input(&self, port: usize) -> Option<&Msg> {
+        self.slot(port).filter(|s| s.seq != 0).map(|s| &s.msg)
+    }
+    #[inline]
+    fn input_fresh(&self, port: usize) -> bool {
+        self.slot(port).is_some_and(|s| s.seq != 0 && s.seq != self.seen[port])
+    }
+    #[inline]
+    fn output(&mut self, port: usize) -> Option<&mut Msg> {
+        let w = self.written.get_mut(port)?;
+        *w = true;
+        self.outputs.get_mut(port).map(|s| &mut s.msg)
+    }
+}
+
+/// A stable 64-bit mix (SplitMix64 finaliser) for per-node seeds.
+fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+    z ^ (z >> 31)
+}
+
+/// The seed of a node: the pipeline seed mixed with an FNV-1a hash of the node's name.
+pub fn node_seed(pipeline_seed: u64, name: &str) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in name.bytes() {
+        h = (h ^ b as u64).wrapping_mul(0x100000001b3);
+    }
+    mix(pipeline_seed ^ mix(h))
+}
+
+/// The pipeline-clock time of a tick, ns.
+fn tick_time_ns(tick: u64, rate: u32) -> i64 {
+    ((tick as u128 * 1_000_000_000u128) / rate as u128) as i64
+}
+
+/// Makes every node of the plan (in declaration order), then runs it.
+pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
+    let p = &plan.pipeline;
+    let rate = p.clock.rate_hz();
+    let clock_kind = match p.clock {
+        ClockSpec::Sim { .. } => ClockKind::Sim,
+        ClockSpec::Wall { .. } => ClockKind::Wall,
+    };
+    let seed = p.clock.seed();
+    let ctxs: Vec<NodeContext> = plan
+        .nodes
+        .iter()
+        .map(|n| NodeContext {
+            name: n.name.clone(),
+            seed: node_seed(seed, &n.name),
+            rate_hz: n.rate_hz,
+            clock: clock_kind,
+            out_dir: opts.out_dir.clone(),
+            base_dir: p.base_dir.clone(),
+        })
+        .collect();
+    std::fs::create_dir_all(&opts.out_dir)
+        .map_err(|e| RunError::Output(format!("cannot create {}: {e}", opts.out_dir.display())))?;
+
+    // Make every node before starting any, so a bad file or parameter stops the run here.
+    let mut delays: Vec<Delay> = vec![];
+    let mut nodes: Vec<RtNode> = Vec::with_capacity(plan.nodes.len());
+    for (i, n) in plan.nodes.iter().enumerate() {
+        let node = n
+            .plugin
+            .create_node(&n.params, &ctxs[i])
+            .map_err(|e| RunError::Create { node: n.name.clone(), message: e.message })?;
+        let wires = n
+            .inputs
+            .iter()
+            .map(|s| match *s {
+                InputSource::Unconnected => Wire::None,
+                InputSource::Direct { node, port } => Wire::Direct { node, port },
+                InputSource::Delayed { node, port } => {
+                    let buf = match delays.iter().position(|d| d.node == node && d.port == port) {
+                        Some(b) => b,
+                        None => {
+                            let ty = plan.nodes[node].ports.outputs[port].ty;
+                            delays.push(Delay { node, port, slot: Slot { msg: ty.default_msg(), seq: 0 } });
+                            delays.len() - 1
+                        }
+                    };
+                    Wire::Delayed { buf }
+                }
+            })
+            .collect();
+        nodes.push(RtNode {
+            node,
+            outputs: n.ports.outputs.iter().map(|p| Slot { msg: p.ty.default_msg(), seq: 0 }).collect(),
+            written: vec![false; n.ports.outputs.len()],
+            seen: vec![0; n.ports.inputs.len()],
+            wires,
+            divisor: n.divisor,
+            timer: NodeTimer::new(Duration::from_nanos((1e9 / n.rate_hz) as u64)),
+            is_source: n.info.role == Role::Source,
+        });
+    }
+
+    // Start in step order; on failure stop those already started.
+    let mut started: Vec<usize> = vec![];
+    for &i in &plan.order {
+        if let Err(e) = nodes[i].node.start(&ctxs[i]) {
+            for &j in started.iter().rev() {
+                let _ = nodes[j].node.stop();
+            }
+            return Err(RunError::Node { node: plan.nodes[i].name.clone(), phase: "start", tick: 0, message: e.message });
+        }
+        started.push(i);
+    }
+
+    let total_ticks = p.clock.duration_s().map(|d| (d * rate as f64).round() as u64);
+    let driver = match &p.clock {
+        ClockSpec::Wall { driven_by: Some((name, _)), .. } => plan.node_index(name),
+        _ => None,
+    };
+    let any_source = nodes.iter().any(|n| n.is_source);
+    let mut progress = opts.progress;
+    let progress_every = total_ticks.map(|t| (t / 200).max(1)).unwrap_or(rate as u64);
+    let base = Instant::now();
+    let period = Duration::from_nanos(1_000_000_000 / rate as u64);
+    let mut deadline = base;
+    let mut late_ticks = 0u64;
+    let mut seq: u64 = 0;
+    let mut tick: u64 = 0;
+    let mut failure: Option<RunError> = None;
+
+    'run: loop {
+        if let Some(t) = total_ticks {
+            if tick >= t {
+                break;
+            }
+        }
+        // pace the wall clock
+        if clock_kind == ClockKind::Wall {
+            match driver {
+                Some(d) => loop {
+                    match nodes[d].node.wait_cycle(period * 10) {
+                        Ok(true) => break,
+                        Ok(false) => {
+                            late_ticks += 1;
+                            if let Some(t) = p.clock.duration_s() {
+                                if base.elapsed().as_secs_f64() > t {
+                                    break 'run;
+                                }
+                            }
+                        }
+                        Err(e) => {
+                            failure = Some(RunError::Node { node: plan.nodes[d].name.clone(), phase: "wait_cycle", tick, message: e.message });
+                            break 'run;
+                        }
+                    }
+                },
+                None => {
+                    let now = Instant::now();
+                    if now < deadline {
+                        let left = deadline - now;
+                        if left > Duration::from_micros(200) {
+                            std::thread::sleep(left - Duration::from_micros(100));
+                        }
+                        while Instant::now() < deadline {
+                            std::hint::spin_loop();
+                        }
+                    } else if now - deadline > period {
+                        late_ticks += 1;
+                        deadline = now; // do not burst to catch up
+                    }
+                    deadline += period;
+                }
+            }
+        }
+        let now = Time::from_nanos(match clock_kind {
+            ClockKind::Sim => tick_time_ns(tick, rate),
+            ClockKind::Wall => base.elapsed().as_nanos() as i64,
+        });
+        for &i in &plan.order {
+            if tick % nodes[i].divisor != 0 {
+                continue;
+            }
+            let (before, rest) = nodes.split_at_mut(i);
+            let (me, after) = rest.split_first_mut().expect("index in range");
+            let RtNode { node, outputs, written, seen, wires, timer, .. } = me;
+            written.iter_mut().for_each(|w| *w = false);
+            let mut bus = Bus { me: i, before, after, delays: &delays, wires, seen, outputs, written };
+            let t0 = base.elapsed().as_nanos() as u64;
+            let r = node.step(&mut StepIo::new(now, tick, &mut bus));
+            let t1 = base.elapsed().as_nanos() as u64;
+            timer.record(t0, t1 - t0);
+            // what the node has now seen
+            for k in 0..seen.len() {
+                let s = match wires[k] {
+                    Wire::None => 0,
+                    Wire::Direct { node, port } => {
+                        let n = if node < i { &before[node] } else { &after[node - i - 1] };
+                        n.outputs[port].seq
+                    }
+                    Wire::Delayed { buf } => delays[buf].slot.seq,
+                };
+                seen[k] = s;
+            }
+            if let Err(e) = r {
+                failure = Some(RunError::Node { node: plan.nodes[i].name.clone(), phase: "step", tick, message: e.message });
+                break 'run;
+            }
+            for k in 0..outputs.len() {
+                if written[k] {
+                    if !outputs[k].msg.all_finite() {
+                        failure = Some(RunError::NonFinite {
+                            node: plan.nodes[i].name.clone(),
+                            port: plan.nodes[i].ports.outputs[k].name.clone(),
+                            tick,
+                        });
+                        break 'run;
+                    }
+                    seq += 1;
+                    outputs[k].seq = seq;
+                }
+            }
+        }
+        for d in delays.iter_mut() {
+            let s = &nodes[d.node].outputs[d.port];
+            if s.seq != d.slot.seq {
+                d.slot.msg.assign(&s.msg);
+                d.slot.seq = s.seq;
+            }
+        }
+        tick += 1;
+        if tick % progress_every == 0 {
+            if let Some(cb) = progress.as_mut() {
+                cb(tick, total_ticks.unwrap_or(0));
+            }
+        }
+        if any_source && nodes.iter().all(|n| !n.is_source || n.node.finished()) {
+            break;
+        }
+    }
+    let wall = base.elapsed().as_secs_f64();
+
+    for &i in plan.order.iter() {
+        if let Err(e) = nodes[i].node.stop() {
+            if failure.is_none() {
+                failure = Some(RunError::Node { node: plan.nodes[i].name.clone(), phase: "stop", tick, message: e.message });
+            }
+        }
+    }
+    if let Some(cb) = progress.as_mut() {
+        cb(tick, total_ticks.unwrap_or(tick));
+    }
+    let clock_seconds = tick as f64 / rate as f64;
+    let report = RunReport {
+        pipeline: p.name.clone(),
+        clock: if clock_kind == ClockKind::Sim { "sim" } else { "wall" },
+        rate_hz: rate,
+        ticks: tick,
+        clock_seconds,
+        wall_seconds: wall,
+        real_time_factor: if wall > 0.0 { clock_seconds / wall } else { f64::INFINITY },
+        late_ticks,
+        nodes: plan
+            .nodes
+            .iter()
+            .zip(&nodes)
+            .map(|(pn, rn)| NodeStats {
+                node: pn.name.clone(),
+                plugin: pn.info.name.clone(),
+                rate_hz: pn.rate_hz,
+                exec: Summary::from(&rn.timer.exec),
+                period: Summary::from(&rn.timer.period),
+                overruns: rn.timer.overruns,
+            })
+            .collect(),
+    };
+    if opts.write_stats {
+        write_json_atomic(&opts.out_dir.join("stats.json"), &report).map_err(RunError::Output)?;
+    }
+    match failure {
+        Some(f) => Err(f),
+        None => Ok(report),
+    }
+}
+
+/// Writes JSON to `path` through a temporary file, so the file is whole or absent.
+pub fn write_json_atomic<T: Serialize>(path: &std::path::Path, value: &T) -> Result<(), String> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+    write_atomic(path, text.as_bytes())
+}
+
+/// Writes bytes to `path` through a temporary file in the same folder, then renames it.
+pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<(), String> {
+    let tmp = path.with_extension(format!(
+        "{}.tmp",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
+    std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("cannot move {} into place: {e}", path.display())
+    })
+}

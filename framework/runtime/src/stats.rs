@@ -1,0 +1,198 @@
+//! Per-node timing: execution time and period, as p50, p99, max and overruns, gathered
+//! into a fixed log-linear histogram so that recording a step allocates nothing.
+
+use serde::Serialize;
+use std::time::Duration;
+
+/// Sub-buckets per power of two: quantiles are exact to within 1/32 (about 3%).
+const SUB: usize = 32;
+/// Powers of two covered: 1 ns to about 2^40 ns (18 minutes).
+const OCTAVES: usize = 41;
+
+/// A histogram of durations in nanoseconds.
+#[derive(Clone)]
+pub struct Histogram {
+    counts: Box<[u64; SUB * OCTAVES]>,
+    n: u64,
+    max: u64,
+    sum: u128,
+}
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Histogram { counts: Box::new([0; SUB * OCTAVES]), n: 0, max: 0, sum: 0 }
+    }
+}
+
+impl Histogram {
+    fn bucket(ns: u64) -> usize {
+        if ns < SUB as u64 {
+            return ns as usize;
+        }
+        let octave = 63 - ns.leading_zeros() as usize; // ≥ 5
+        let shift = octave - 5;
+        let sub = ((ns >> shift) as usize) - SUB; // 0..SUB
+        ((octave - 4) * SUB + sub).min(SUB * OCTAVES - 1)
+    }
+    fn bucket_value(b: usize) -> u64 {
+        if b < SUB {
+            return b as u64;
+        }
+        let octave = b / SUB + 4;
+        let sub = b % SUB;
+        let shift = octave - 5;
+        // the middle of the bucket
+        (((SUB + sub) as u64) << shift) + ((1u64 << shift) >> 1)
+    }
+    /// Adds one duration.
+    pub fn record(&mut self, ns: u64) {
+        self.counts[Self::bucket(ns)] += 1;
+        self.n += 1;
+        self.max = self.max.max(ns);
+        self.sum += ns as u128;
+    }
+    /// How many were recorded.
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+    /// The q-quantile (0 ≤ q ≤ 1), ns; 0 when empty.
+    pub fn quantile(&self, q: f64) -> u64 {
+        if self.n == 0 {
+            return 0;
+        }
+        let rank = ((q * self.n as f64).ceil() as u64).clamp(1, self.n);
+        let mut seen = 0;
+        for (b, &c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen >= rank {
+                return Self::bucket_value(b).min(self.max);
+            }
+        }
+        self.max
+    }
+    /// The largest, ns.
+    pub fn max(&self) -> u64 {
+        self.max
+    }
+    /// The mean, ns.
+    pub fn mean(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            self.sum as f64 / self.n as f64
+        }
+    }
+}
+
+/// A summary of one histogram, in microseconds.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Summary {
+    /// Samples.
+    pub count: u64,
+    /// Median, µs.
+    pub p50_us: f64,
+    /// 99th percentile, µs.
+    pub p99_us: f64,
+    /// Largest, µs.
+    pub max_us: f64,
+    /// Mean, µs.
+    pub mean_us: f64,
+}
+
+impl From<&Histogram> for Summary {
+    fn from(h: &Histogram) -> Self {
+        Summary {
+            count: h.count(),
+            p50_us: h.quantile(0.5) as f64 / 1e3,
+            p99_us: h.quantile(0.99) as f64 / 1e3,
+            max_us: h.max() as f64 / 1e3,
+            mean_us: h.mean() / 1e3,
+        }
+    }
+}
+
+/// Timing of one node over a run.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct NodeStats {
+    /// Node name.
+    pub node: String,
+    /// Plugin name.
+    pub plugin: String,
+    /// Configured rate, Hz.
+    pub rate_hz: f64,
+    /// Execution time of `step`.
+    pub exec: Summary,
+    /// Wall time between the starts of consecutive steps.
+    pub period: Summary,
+    /// Steps whose execution took longer than the node's period.
+    pub overruns: u64,
+}
+
+/// Gathers one node's timing during a run.
+#[derive(Clone, Default)]
+pub struct NodeTimer {
+    /// Execution times.
+    pub exec: Histogram,
+    /// Periods.
+    pub period: Histogram,
+    /// Overruns.
+    pub overruns: u64,
+    last_start_ns: Option<u64>,
+    budget_ns: u64,
+}
+
+impl NodeTimer {
+    /// A timer for a node with this period.
+    pub fn new(period: Duration) -> Self {
+        NodeTimer { budget_ns: period.as_nanos() as u64, ..Default::default() }
+    }
+    /// Records one step that started at `start_ns` (a monotonic clock) and took `exec_ns`.
+    #[inline]
+    pub fn record(&mut self, start_ns: u64, exec_ns: u64) {
+        self.exec.record(exec_ns);
+        if let Some(prev) = self.last_start_ns {
+            self.period.record(start_ns.saturating_sub(prev));
+        }
+        self.last_start_ns = Some(start_ns);
+        if exec_ns > self.budget_ns {
+            self.overruns += 1;
+        }
+    }
+}
+
+/// Formats a table of node statistics for the end of a run.
+pub fn table(stats: &[NodeStats]) -> String {
+    let mut s = format!(
+        "{:<24} {:<14} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9}\n",
+        "node", "plugin", "rate Hz", "steps", "exec p50", "exec p99", "exec max", "period p50", "overruns"
+    );
+    for n in stats {
+        s.push_str(&format!(
+            "{:<24} {:<14} {:>8} {:>10} {:>8.2}µs {:>8.2}µs {:>8.2}µs {:>8.1}µs {:>9}\n",
+            n.node, n.plugin, n.rate_hz, n.exec.count, n.exec.p50_us, n.exec.p99_us, n.exec.max_us, n.period.p50_us, n.overruns
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_within_bucket_precision() {
+        let mut h = Histogram::default();
+        for v in 1..=10_000u64 {
+            h.record(v * 100);
+        }
+        let p50 = h.quantile(0.5) as f64;
+        let p99 = h.quantile(0.99) as f64;
+        assert!((p50 - 500_000.0).abs() / 500_000.0 < 0.04, "{p50}");
+        assert!((p99 - 990_000.0).abs() / 990_000.0 < 0.04, "{p99}");
+        assert_eq!(h.max(), 1_000_000);
+        assert_eq!(Histogram::default().quantile(0.5), 0);
+        let mut one = Histogram::default();
+        one.record(7);
+        assert_eq!(one.quantile(0.99), 7);
+    }
+}

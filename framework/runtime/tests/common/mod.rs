@@ -1,0 +1,101 @@
+#![allow(dead_code)]
+//! Helpers shared by the runtime's integration tests.
+
+use std::path::{Path, PathBuf};
+use supple_plugin_api::msgs::{MsgType, WrenchStamped};
+use supple_plugin_api::*;
+use supple_runtime::{Diagnostics, Plan, Registry};
+
+/// A processor for tests: `in` (WrenchStamped) → `out` (WrenchStamped) × gain.
+pub struct TestGain;
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct P {
+    gain: f64,
+}
+
+impl Plugin for TestGain {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "test-gain".into(),
+            role: Role::Processor,
+            doc: "test".into(),
+            params: vec![ParamSpec::required("gain", "f64", "factor")],
+        }
+    }
+    fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
+        let _: P = params.parse()?;
+        Ok(Ports {
+            inputs: vec![Port::new("in", MsgType::WrenchStamped, "")],
+            outputs: vec![Port::new("out", MsgType::WrenchStamped, "")],
+        })
+    }
+    fn create_node(&self, params: &Params, _: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        let p: P = params.parse()?;
+        Ok(Box::new(G(p.gain)))
+    }
+}
+
+struct G(f64);
+impl Node for G {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        if let Some(w) = io.input::<WrenchStamped>(0) {
+            let x = w.wrench.force.x * self.0;
+            let stamp = w.header.stamp;
+            let o = io.output::<WrenchStamped>(0)?;
+            o.wrench.force.x = x;
+            o.header.stamp = stamp;
+        }
+        Ok(())
+    }
+}
+
+pub fn registry() -> Registry {
+    let mut r = Registry::with_builtins();
+    r.register(TestGain);
+    r
+}
+
+pub fn plan_file(path: &Path) -> Result<Plan, Diagnostics> {
+    let p = supple_runtime::load(path, &[])?;
+    supple_runtime::plan(p, &mut registry())
+}
+
+pub fn plan_text(name: &str, text: &str) -> Result<Plan, Diagnostics> {
+    let p = supple_runtime::pipeline::parse_str(name, text, PathBuf::from("."), &[])?;
+    supple_runtime::plan(p, &mut registry())
+}
+
+pub fn bad(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad").join(name)
+}
+
+/// The folder the test binary's profile builds into (target/debug, say).
+pub fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    exe.parent().and_then(|d| d.parent()).expect("target/<profile>/deps").to_path_buf()
+}
+
+/// The path of an example plugin library, building it if this test run has not.
+pub fn example_library(crate_name: &str) -> PathBuf {
+    let file = format!("lib{}.so", crate_name.replace('-', "_"));
+    let path = profile_dir().join(&file);
+    if !path.exists() {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = std::process::Command::new(cargo)
+            .args(["build", "-p", crate_name])
+            .status()
+            .expect("run cargo build for the example plugin");
+        assert!(status.success(), "building {crate_name} failed");
+    }
+    assert!(path.exists(), "{} missing after the build", path.display());
+    path
+}
+
+pub fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("supple-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}

@@ -1,0 +1,179 @@
+//! Every validation error, each from a bad file: line, column, the underlined text and
+//! the message and expectation.
+
+mod common;
+use common::*;
+use supple_runtime::Diagnostic;
+
+fn one(name: &str) -> (Diagnostic, String) {
+    let path = bad(name);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let errs = match plan_file(&path) {
+        Ok(_) => panic!("{name} should not validate"),
+        Err(e) => e.0,
+    };
+    assert_eq!(errs.len(), 1, "{name}: expected one error, got {errs:#?}");
+    let d = errs.into_iter().next().unwrap();
+    let under = text[d.span.clone()].to_string();
+    (d, under)
+}
+
+fn check(d: &Diagnostic, under: &str, line: usize, col: usize, text: &str, msg: &str, expected: &str) {
+    assert_eq!((d.line, d.column), (line, col), "position of {d}");
+    assert_eq!(under, text, "underlined text of {d}");
+    assert!(d.message.contains(msg), "message `{}` should contain `{msg}`", d.message);
+    let e = d.expected.as_deref().unwrap_or("");
+    assert!(e.contains(expected), "expected `{e}` should contain `{expected}`");
+    assert!(d.file.ends_with(".ron"), "{}", d.file);
+}
+
+#[test]
+fn unknown_plugin() {
+    let (d, u) = one("unknown_plugin.ron");
+    check(&d, &u, 5, 25, "\"sigmal\"", "unknown plugin `sigmal`", "`signal`");
+}
+
+#[test]
+fn unknown_port() {
+    let (d, u) = one("unknown_port.ron");
+    check(&d, &u, 8, 18, "wrench", "node `gen` (plugin `signal`) has no output port `wrench`", "`out` (WrenchStamped)");
+}
+
+#[test]
+fn type_mismatch() {
+    let (d, u) = one("type_mismatch.ron");
+    check(&d, &u, 8, 13, "\"gen.out -> print.in\"", "type mismatch: `gen.out` carries PoseStamped, `print.in` takes WrenchStamped", "an output of type WrenchStamped");
+}
+
+#[test]
+fn unconnected_input() {
+    let (d, u) = one("unconnected_input.ron");
+    check(&d, &u, 6, 9, "\"print\"", "input `print.in` (WrenchStamped) is not connected", "-> print.in");
+}
+
+#[test]
+fn rate_that_does_not_divide_the_clock() {
+    let (d, u) = one("bad_rate.ron");
+    check(&d, &u, 5, 44, "300", "rate 300 Hz does not divide the clock rate 1000 Hz", "a whole divisor of 1000");
+}
+
+#[test]
+fn unknown_parameter() {
+    let (d, u) = one("unknown_param.ron");
+    check(&d, &u, 5, 92, "frequncy_hz", "unknown parameter `frequncy_hz` for plugin `signal`", "`frequency_hz` (f64)");
+}
+
+#[test]
+fn missing_parameter() {
+    let (d, u) = one("missing_param.ron");
+    check(&d, &u, 5, 43, "(shape: Sine)", "node `gen` is missing parameter `amplitude`", "`amplitude: <[f64; 6]>`");
+}
+
+#[test]
+fn cycle_without_delay() {
+    let (d, u) = one("cycle.ron");
+    check(&d, &u, 9, 9, "\"a.out -> b.in\"", "these links form a cycle without a delay", "a delayed link `~>`");
+    assert_eq!(d.related.len(), 1, "the other link of the cycle is pointed at");
+    let text = std::fs::read_to_string(bad("cycle.ron")).unwrap();
+    assert_eq!(&text[d.related[0].0.clone()], "\"b.out -> a.in\"");
+}
+
+#[test]
+fn a_delayed_link_breaks_the_cycle() {
+    let text = std::fs::read_to_string(bad("cycle.ron")).unwrap().replace("b.out -> a.in", "b.out ~> a.in");
+    plan_text("cycle-delayed.ron", &text).expect("a delayed cycle validates");
+}
+
+#[test]
+fn parameter_of_the_wrong_type() {
+    let (d, u) = one("param_type.ron");
+    assert_eq!(d.line, 8, "{d}");
+    assert_eq!(d.column, 27, "{d}");
+    assert_eq!(u, "\"fast\"", "underlines the value");
+    assert!(d.message.contains("invalid parameters for node `gen`"), "{}", d.message);
+    assert!(d.expected.as_deref().unwrap().contains("frequency_hz: f64"));
+}
+
+#[test]
+fn syntax_error() {
+    let (d, _) = one("syntax.ron");
+    assert_eq!(d.line, 5, "{d}");
+    assert!(d.message.starts_with("RON syntax"), "{}", d.message);
+}
+
+#[test]
+fn all_errors_at_once() {
+    let path = bad("many.ron");
+    let errs = plan_file(&path).err().expect("invalid").0;
+    let msgs: Vec<String> = errs.iter().map(|d| d.to_string()).collect();
+    assert_eq!(errs.len(), 4, "{msgs:#?}");
+    assert!(msgs[0].contains(":5:") && msgs[0].contains("rate 7 Hz"), "{msgs:#?}");
+    assert!(msgs[1].contains(":6:") && msgs[1].contains("`print.in`"), "{msgs:#?}");
+    assert!(msgs[2].contains(":7:") && msgs[2].contains("unknown plugin `nope`"), "{msgs:#?}");
+    assert!(msgs[3].contains(":9:") && msgs[3].contains("unknown node `prnt`"), "{msgs:#?}");
+    // rendered with the source underlined
+    let shown = supple_runtime::Diagnostics(errs).render(false);
+    assert!(shown.contains("many.ron:9:25: unknown node `prnt`"), "{shown}");
+    assert!(shown.contains("4 errors found"));
+}
+
+#[test]
+fn set_overrides_parameters() {
+    use supple_runtime::Override;
+    let path = bad("missing_param.ron");
+    let o = Override::parse("gen.amplitude=[1, 2, 3, 0, 0, 0]").unwrap();
+    let p = supple_runtime::load(&path, &[o]).unwrap();
+    supple_runtime::plan(p, &mut registry()).expect("the override adds the missing parameter");
+    assert!(Override::parse("gen.amplitude").is_err());
+    assert!(Override::parse("gen.amplitude=[1, 2").unwrap_err().contains("not RON"));
+    let e = supple_runtime::load(&path, &[Override::parse("nobody.x=1").unwrap()]).unwrap_err();
+    assert!(e.to_string().contains("no node `nobody`"), "{e}");
+    let p = supple_runtime::load(&path, &[Override::parse("clock.duration_s=0.5").unwrap()]).unwrap();
+    assert_eq!(p.clock.duration_s(), Some(0.5));
+}
+
+/// Random bytes and mutations of good pipelines through the loader: errors, never panics.
+#[test]
+fn fuzz_pipeline_loader_never_panics() {
+    let mut seeds: Vec<String> = std::fs::read_dir(bad(""))
+        .unwrap()
+        .map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap())
+        .collect();
+    seeds.sort();
+    let alphabet = b"(){}[]:,.\"'-> ~0123456789abcdefghijklmnopqrstuvwxyzNSR_/#!*\n";
+    let mut x: u64 = 0x243F6A8885A308D3;
+    let mut next = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    let mut registry = registry();
+    let iterations = 6000;
+    for i in 0..iterations {
+        let mut text = seeds[(next() % seeds.len() as u64) as usize].clone().into_bytes();
+        if i % 5 == 0 {
+            text = (0..next() % 200).map(|_| alphabet[(next() % alphabet.len() as u64) as usize]).collect();
+        } else {
+            for _ in 0..1 + next() % 3 {
+                let at = (next() as usize) % (text.len() + 1);
+                match next() % 3 {
+                    0 if at < text.len() => text[at] = alphabet[(next() % alphabet.len() as u64) as usize],
+                    1 if at < text.len() => {
+                        text.remove(at);
+                    }
+                    _ => text.insert(at, alphabet[(next() % alphabet.len() as u64) as usize]),
+                }
+            }
+        }
+        let Ok(text) = String::from_utf8(text) else { continue };
+        if let Ok(p) = supple_runtime::pipeline::parse_str("fuzz.ron", &text, ".".into(), &[]) {
+            if let Err(d) = supple_runtime::plan(p, &mut registry) {
+                for e in &d.0 {
+                    assert!(e.span.end <= text.len() && e.span.start <= e.span.end, "span inside the text: {e:?}");
+                    let _ = e.render(false);
+                }
+            }
+        }
+    }
+}
