@@ -1,0 +1,113 @@
+//! The C ABI: a library plugin runs in a pipeline, a wrong ABI version is refused with
+//! both versions named, a panic becomes an error and the runtime lives on.
+
+mod common;
+use common::*;
+use supple_plugin_api::ComponentData;
+use supple_runtime::{run, RunError, RunOptions};
+
+fn pipeline_with(lib: &std::path::Path, nodes: &str, links: &str) -> String {
+    format!(
+        r#"Pipeline(
+    name: "abi",
+    clock: Sim(rate_hz: 100, duration_s: 0.5, seed: 1),
+    plugins: [{lib:?}],
+    nodes: {{
+        "gen": (plugin: "signal", params: (shape: Constant, amplitude: [2, 0, 0, 0, 0, 0])),
+        {nodes}
+    }},
+    links: [{links}],
+    recordings: [(file: "out.mcap", ports: ["x.out"])],
+)"#
+    )
+}
+
+#[test]
+fn library_plugin_runs_in_a_pipeline() {
+    let lib = example_library("supple-example-gain");
+    let text = pipeline_with(&lib, r#""x": (plugin: "gain", params: (gain: 3.0)),"#, r#""gen.out -> x.in""#);
+    let plan = plan_text("abi.ron", &text).unwrap();
+    let out = tmpdir("abi-gain");
+    let report = run(&plan, RunOptions::new(&out)).unwrap();
+    assert_eq!(report.ticks, 50);
+    let rec = supple_runtime::mcap_io::read_recording(&out.join("out.mcap")).unwrap();
+    let forces: Vec<f64> = rec
+        .of_topic(0)
+        .map(|(_, m)| match m {
+            supple_plugin_api::msgs::Msg::WrenchStamped(w) => w.wrench.force.x,
+            _ => panic!("wrench expected"),
+        })
+        .collect();
+    assert_eq!(forces.len(), 50);
+    assert!(forces.iter().all(|&f| f == 6.0), "{forces:?}");
+}
+
+#[test]
+fn library_estimator_answers() {
+    let lib = example_library("supple-example-gain");
+    let mut r = registry();
+    let names = r.load(&lib).unwrap();
+    assert_eq!(names, vec!["gain".to_string(), "isotropic-ls".to_string()]);
+    let e = r.get("isotropic-ls").unwrap().plugin.create_estimator(&Default::default()).unwrap();
+    let offsets = [[0.01, 0.0, 0.0], [0.0, 0.02, 0.0]];
+    let forces = [[5.0, 0.0, 0.0], [0.0, 10.0, 0.0]];
+    let k = e
+        .estimate(&ComponentData { offsets: &offsets, forces: &forces, weights: &[1.0, 1.0], covariances: &[[0.0; 9]; 2] })
+        .unwrap();
+    assert!((k[0] - 500.0).abs() < 1e-9 && (k[4] - 500.0).abs() < 1e-9 && k[1] == 0.0, "{k:?}");
+    let err = e
+        .estimate(&ComponentData { offsets: &[[0.0; 3]], forces: &[[1.0; 3]], weights: &[1.0], covariances: &[[0.0; 9]] })
+        .unwrap_err();
+    assert!(err.0.contains("not observable"), "{err}");
+}
+
+#[test]
+fn wrong_abi_version_is_refused_naming_both_versions() {
+    let lib = example_library("supple-example-bad-abi");
+    let err = registry().load(&lib).err().expect("refused");
+    let msg = err.to_string();
+    assert!(msg.contains("ABI version 999"), "{msg}");
+    assert!(msg.contains(&format!("this supple has ABI version {}", supple_plugin_api::abi::ABI_VERSION)), "{msg}");
+    // through a pipeline file it is a diagnostic at the library's path
+    let text = pipeline_with(&lib, "", "");
+    let d = plan_text("abi.ron", &text).err().expect("invalid").0;
+    assert!(d.iter().any(|d| d.line == 4 && d.message.contains("ABI version 999")), "{d:#?}");
+}
+
+#[test]
+fn not_a_plugin_library() {
+    let err = registry().load(std::path::Path::new("/nonexistent/libnothing.so")).err().unwrap();
+    assert!(err.message.contains("cannot be loaded"), "{err}");
+}
+
+#[test]
+fn panics_become_errors_and_the_runtime_lives_on() {
+    let lib = example_library("supple-example-panicky");
+    // in step
+    let text = pipeline_with(&lib, r#""x": (plugin: "panicky", params: (after_steps: 3)),"#, r#""gen.out -> x.in""#);
+    let plan = plan_text("panic.ron", &text).unwrap();
+    let out = tmpdir("abi-panic");
+    match run(&plan, RunOptions::new(&out)) {
+        Err(RunError::Node { node, phase, tick, message }) => {
+            assert_eq!((node.as_str(), phase, tick), ("x", "step", 3));
+            assert!(message.contains("plugin panicked in step: panicky panics at tick 3"), "{message}");
+        }
+        other => panic!("expected a step error, got {other:?}"),
+    }
+    // the recording of the failed run is still a whole, readable file
+    supple_runtime::mcap_io::read_recording(&out.join("out.mcap")).unwrap();
+    // in create
+    let text = pipeline_with(&lib, r#""x": (plugin: "panicky", params: (panic_in_create: true)),"#, r#""gen.out -> x.in""#);
+    let plan = plan_text("panic.ron", &text).unwrap();
+    match run(&plan, RunOptions::new(tmpdir("abi-panic-create"))) {
+        Err(RunError::Create { node, message }) => {
+            assert_eq!(node, "x");
+            assert!(message.contains("plugin panicked in create: panicky was asked to panic when made"), "{message}");
+        }
+        other => panic!("expected a create error, got {other:?}"),
+    }
+    // and the same process runs a good pipeline afterwards
+    let good = pipeline_with(&lib, r#""x": (plugin: "panicky", params: (after_steps: 1000)),"#, r#""gen.out -> x.in""#);
+    let report = run(&plan_text("ok.ron", &good).unwrap(), RunOptions::new(tmpdir("abi-after"))).unwrap();
+    assert_eq!(report.ticks, 50);
+}

@@ -1,0 +1,210 @@
+//! Running pipelines: sim-clock determinism, MCAP recording read back by the replay node,
+//! rates and delays, NaN refusal, statistics.
+
+mod common;
+use common::*;
+use supple_plugin_api::msgs::{Msg, WrenchStamped};
+use supple_runtime::mcap_io::read_recording;
+use supple_runtime::{run, RunError, RunOptions};
+
+const NOISY: &str = r#"Pipeline(
+    name: "noisy",
+    clock: Sim(rate_hz: 1000, duration_s: 0.5, seed: SEED),
+    nodes: {
+        "gen": (plugin: "signal", params: (shape: Sine, amplitude: [1, 2, 3, 0, 0, 0], frequency_hz: 3.0, noise_std: 0.1, frame_id: "ft")),
+        "slow": (plugin: "test-gain", rate_hz: 100, params: (gain: 2.0)),
+    },
+    links: ["gen.out -> slow.in"],
+    recordings: [(file: "rec.mcap", ports: ["gen.out", "slow.out"])],
+)"#;
+
+fn run_noisy(seed: u64, tag: &str) -> (Vec<u8>, std::path::PathBuf) {
+    let plan = plan_text("noisy.ron", &NOISY.replace("SEED", &seed.to_string())).unwrap();
+    let out = tmpdir(tag);
+    let report = run(&plan, RunOptions::new(&out)).unwrap();
+    assert_eq!(report.ticks, 500);
+    assert_eq!(report.clock, "sim");
+    (std::fs::read(out.join("rec.mcap")).unwrap(), out)
+}
+
+#[test]
+fn sim_clock_is_deterministic() {
+    let (a, out) = run_noisy(7, "det-a");
+    let (b, _) = run_noisy(7, "det-b");
+    let (c, _) = run_noisy(8, "det-c");
+    assert_eq!(a, b, "same pipeline and seed, same bytes");
+    assert_ne!(a, c, "another seed, other noise");
+    // statistics are written next to the outputs
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("stats.json")).unwrap()).unwrap();
+    let nodes = stats["nodes"].as_array().unwrap();
+    assert_eq!(nodes[0]["node"], "gen");
+    assert_eq!(nodes[0]["exec"]["count"], 500);
+    assert_eq!(nodes[1]["exec"]["count"], 50, "the 100 Hz node steps every 10th tick");
+    for k in ["p50_us", "p99_us", "max_us"] {
+        assert!(nodes[0]["exec"][k].as_f64().unwrap() >= 0.0);
+    }
+}
+
+#[test]
+fn recording_replays_into_a_pipeline() {
+    let (_, out) = run_noisy(3, "replay-src");
+    let rec = read_recording(&out.join("rec.mcap")).unwrap();
+    assert_eq!(rec.topics.len(), 2);
+    assert_eq!(rec.topics[0].name, "/gen/out");
+    assert_eq!(rec.topics[1].name, "/slow/out");
+    let original: Vec<WrenchStamped> = rec
+        .of_topic(0)
+        .map(|(_, m)| if let Msg::WrenchStamped(w) = m { w.clone() } else { panic!() })
+        .collect();
+    assert_eq!(original.len(), 500);
+    assert_eq!(rec.of_topic(1).count(), 50);
+    assert_eq!(original[0].header.frame_id, "ft");
+
+    let file = out.join("rec.mcap");
+    for (speed, rate) in [(1.0, 1000), (2.0, 1000)] {
+        let text = format!(
+            r#"Pipeline(
+    name: "replay",
+    clock: Sim(rate_hz: {rate}, duration_s: 10.0),
+    nodes: {{
+        "play": (plugin: "replay", params: (file: {file:?}, speed: {speed},
+                 outputs: [(port: "wrench", ty: WrenchStamped, topic: "/gen/out")])),
+    }},
+    recordings: [(file: "again.mcap", ports: ["play.wrench"])],
+)"#
+        );
+        let plan = plan_text("replay.ron", &text).unwrap();
+        let out2 = tmpdir(&format!("replay-{speed}"));
+        let report = run(&plan, RunOptions::new(&out2)).unwrap();
+        // ends when the replay is done, not after 10 s
+        let expect_ticks = (499.0 / speed as f64).ceil() as u64 + 1;
+        assert_eq!(report.ticks, expect_ticks, "speed {speed}");
+        let again = read_recording(&out2.join("again.mcap")).unwrap();
+        let replayed: Vec<WrenchStamped> = again
+            .of_topic(0)
+            .map(|(_, m)| if let Msg::WrenchStamped(w) = m { w.clone() } else { panic!() })
+            .collect();
+        if speed == 1.0 {
+            assert_eq!(replayed, original, "every message comes back, stamps included");
+            let times: Vec<u64> = again.of_topic(0).map(|(t, _)| t).collect();
+            let orig_times: Vec<u64> = rec.of_topic(0).map(|(t, _)| t).collect();
+            assert_eq!(times, orig_times, "at the recorded times");
+        } else {
+            // twice as fast on a 1 kHz clock: tick k publishes the latest message recorded
+            // at or before 2k ms, so messages 0, 2, 4, ... and finally 499 come through
+            assert_eq!(replayed.len(), 251);
+            assert_eq!(replayed[1], original[2]);
+            assert_eq!(replayed[249], original[498]);
+            assert_eq!(replayed[250], original[499]);
+        }
+    }
+}
+
+#[test]
+fn replay_with_a_missing_topic_fails_before_running() {
+    let (_, out) = run_noisy(4, "replay-missing");
+    let text = format!(
+        r#"Pipeline(
+    name: "replay", clock: Sim(rate_hz: 100, duration_s: 1.0),
+    nodes: {{ "play": (plugin: "replay", params: (file: {:?}, outputs: [(port: "p", ty: WrenchStamped, topic: "/ft/wrench")])) }},
+)"#,
+        out.join("rec.mcap")
+    );
+    let plan = plan_text("replay.ron", &text).unwrap();
+    match run(&plan, RunOptions::new(tmpdir("replay-missing-out"))) {
+        Err(RunError::Create { node, message }) => {
+            assert_eq!(node, "play");
+            assert!(message.contains("no messages on topic `/ft/wrench`"), "{message}");
+            assert!(message.contains("`/gen/out` (WrenchStamped)"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let text = text.replace("rec.mcap", "nothing.mcap");
+    let plan = plan_text("replay.ron", &text).unwrap();
+    let e = run(&plan, RunOptions::new(tmpdir("replay-missing-file"))).unwrap_err();
+    assert!(e.to_string().contains("cannot read"), "{e}");
+    // a corrupt file
+    let bad = tmpdir("corrupt").join("bad.mcap");
+    std::fs::write(&bad, b"\x89MCAP0\r\nnot really").unwrap();
+    assert!(read_recording(&bad).is_err());
+}
+
+#[test]
+fn delayed_link_reads_the_previous_tick() {
+    // a -> b -> a (delayed): a reads b's output of the previous tick
+    let text = r#"Pipeline(
+    name: "loop", clock: Sim(rate_hz: 10, duration_s: 0.3),
+    nodes: {
+        "a": (plugin: "test-gain", params: (gain: 1.0)),
+        "b": (plugin: "test-gain", params: (gain: 2.0)),
+        "src": (plugin: "signal", params: (shape: Constant, amplitude: [1, 0, 0, 0, 0, 0])),
+        "m": (plugin: "test-gain", params: (gain: 1.0)),
+    },
+    links: ["a.out -> b.in", "b.out ~> a.in", "src.out -> m.in"],
+    recordings: [(file: "r.mcap", ports: ["b.out"])],
+)"#;
+    let plan = plan_text("loop.ron", text).unwrap();
+    let names: Vec<&str> = plan.order.iter().map(|&i| plan.nodes[i].name.as_str()).collect();
+    assert_eq!(&names[..4], &["a", "b", "src", "m"]);
+    let out = tmpdir("delay");
+    run(&plan, RunOptions::new(&out)).unwrap();
+    // nothing ever enters the loop, so b never publishes
+    assert_eq!(read_recording(&out.join("r.mcap")).unwrap().messages.len(), 0);
+}
+
+struct NanSource;
+impl supple_plugin_api::Plugin for NanSource {
+    fn info(&self) -> supple_plugin_api::PluginInfo {
+        supple_plugin_api::PluginInfo { name: "nan".into(), role: supple_plugin_api::Role::Source, doc: String::new(), params: vec![] }
+    }
+    fn ports(&self, _: &supple_plugin_api::Params) -> Result<supple_plugin_api::Ports, supple_plugin_api::ParamError> {
+        Ok(supple_plugin_api::Ports {
+            inputs: vec![],
+            outputs: vec![supple_plugin_api::Port::new("out", supple_plugin_api::msgs::MsgType::WrenchStamped, "")],
+        })
+    }
+    fn create_node(
+        &self,
+        _: &supple_plugin_api::Params,
+        _: &supple_plugin_api::NodeContext,
+    ) -> Result<Box<dyn supple_plugin_api::Node>, supple_plugin_api::NodeError> {
+        Ok(Box::new(NanNode))
+    }
+}
+struct NanNode;
+impl supple_plugin_api::Node for NanNode {
+    fn step(&mut self, io: &mut supple_plugin_api::StepIo<'_>) -> Result<(), supple_plugin_api::NodeError> {
+        io.output::<WrenchStamped>(0)?.wrench.force.y = if io.tick == 2 { f64::NAN } else { 1.0 };
+        Ok(())
+    }
+}
+
+#[test]
+fn a_nan_never_reaches_a_sink() {
+    let mut r = registry();
+    r.register(NanSource);
+    let text = r#"Pipeline(name: "nan", clock: Sim(rate_hz: 10, duration_s: 1.0),
+        nodes: { "n": (plugin: "nan"), "g": (plugin: "test-gain", params: (gain: 1.0)) },
+        links: ["n.out -> g.in"], recordings: [(file: "r.mcap", ports: ["n.out"])])"#;
+    let p = supple_runtime::pipeline::parse_str("nan.ron", text, ".".into(), &[]).unwrap();
+    let plan = supple_runtime::plan(p, &mut r).unwrap();
+    let out = tmpdir("nan");
+    let e = run(&plan, RunOptions::new(&out)).unwrap_err();
+    assert_eq!(e, RunError::NonFinite { node: "n".into(), port: "out".into(), tick: 2 });
+    let rec = read_recording(&out.join("r.mcap")).unwrap();
+    assert_eq!(rec.messages.len(), 2, "ticks 0 and 1 only");
+}
+
+#[test]
+fn wall_clock_keeps_its_period() {
+    let text = r#"Pipeline(name: "wall", clock: Wall(rate_hz: 200, duration_s: 0.25),
+        nodes: { "gen": (plugin: "signal", params: (shape: Constant, amplitude: [1, 0, 0, 0, 0, 0])) })"#;
+    let plan = plan_text("wall.ron", text).unwrap();
+    let report = run(&plan, RunOptions::new(tmpdir("wall"))).unwrap();
+    assert_eq!(report.clock, "wall");
+    assert_eq!(report.ticks, 50);
+    // paced, not as fast as possible (generous bounds: the machine is shared)
+    assert!(report.wall_seconds > 0.2 && report.wall_seconds < 1.0, "{}", report.wall_seconds);
+    let p50 = report.nodes[0].period.p50_us;
+    assert!((p50 - 5000.0).abs() < 1000.0, "period p50 {p50} µs");
+}
