@@ -53,6 +53,10 @@ impl Registry {
     pub fn register(&mut self, plugin: impl Plugin + 'static) {
         self.register_arc(Arc::new(plugin), Origin::BuiltIn);
     }
+    /// Registers a boxed built-in plugin.
+    pub fn register_boxed(&mut self, plugin: Box<dyn Plugin>) {
+        self.register_arc(Arc::from(plugin), Origin::BuiltIn);
+    }
     fn register_arc(&mut self, plugin: Arc<dyn Plugin>, origin: Origin) {
         let info = plugin.info();
         self.entries.insert(info.name.clone(), Entry { plugin, info, origin });

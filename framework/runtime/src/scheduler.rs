@@ -339,6 +339,9 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
             ClockKind::Sim => tick_time_ns(tick, rate),
             ClockKind::Wall => base.elapsed().as_nanos() as i64,
         });
+        // One clock read per step: a step's start is the previous step's end, so the
+        // scheduler's few nanoseconds of bookkeeping between steps count to the node.
+        let mut t_last = base.elapsed().as_nanos() as u64;
         for &i in &plan.order {
             if tick % nodes[i].divisor != 0 {
                 continue;
@@ -348,10 +351,10 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
             let RtNode { node, outputs, written, seen, wires, timer, .. } = me;
             written.iter_mut().for_each(|w| *w = false);
             let mut bus = Bus { me: i, before, after, delays: &delays, wires, seen, outputs, written };
-            let t0 = base.elapsed().as_nanos() as u64;
             let r = node.step(&mut StepIo::new(now, tick, &mut bus));
             let t1 = base.elapsed().as_nanos() as u64;
-            timer.record(t0, t1 - t0);
+            timer.record(t_last, t1 - t_last);
+            t_last = t1;
             // what the node has now seen
             for k in 0..seen.len() {
                 let s = match wires[k] {

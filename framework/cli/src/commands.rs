@@ -1,0 +1,371 @@
+//! The subcommands. Exit codes: 0 ok, 2 invalid input (diagnostics on stderr), 1 a
+//! failure while running.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::ffi::OsString;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use supple_runtime::{Diagnostics, Override, Registry, RunOptions};
+
+/// Exit code: success.
+pub const EXIT_OK: i32 = 0;
+/// Exit code: failure while running.
+pub const EXIT_FAILURE: i32 = 1;
+/// Exit code: invalid input.
+pub const EXIT_INVALID: i32 = 2;
+
+#[derive(Parser, Debug)]
+#[command(name = "supple", version, about = "Learn collaborative impedance behaviours from demonstration and run them (Rozo et al., AAAI 2013)")]
+struct Cli {
+    /// More log output (-v info, -vv debug).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a pipeline.
+    Run {
+        /// The pipeline file (RON).
+        file: PathBuf,
+        /// Override a parameter: `node.param=value` (RON value), or `clock.duration_s=2.0`.
+        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+        set: Vec<String>,
+        /// Output folder (default: out/<pipeline name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress bar and no statistics table.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Check a pipeline without running it.
+    Validate {
+        /// The pipeline file (RON).
+        file: PathBuf,
+        /// Overrides, as for `run`.
+        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+        set: Vec<String>,
+    },
+    /// List the plugins: name, role, ports, parameters, origin.
+    Plugins {
+        /// Also load these plugin libraries.
+        #[arg(long)]
+        load: Vec<PathBuf>,
+        /// As JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Draw a pipeline's graph.
+    Graph {
+        /// The pipeline file (RON).
+        file: PathBuf,
+        /// Graphviz DOT or Mermaid.
+        #[arg(long, value_enum, default_value_t = GraphFormat::Dot)]
+        format: GraphFormat,
+    },
+    /// Print the messages of an MCAP recording as JSON lines (or a summary).
+    Replay {
+        /// The recording.
+        file: PathBuf,
+        /// Only this topic.
+        #[arg(long)]
+        topic: Option<String>,
+        /// Only the topics, their types and message counts.
+        #[arg(long)]
+        summary: bool,
+    },
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum, PartialEq)]
+enum GraphFormat {
+    Dot,
+    Mermaid,
+}
+
+fn init_logs(verbose: u8) {
+    let level = match verbose {
+        0 => tracing::Level::WARN,
+        1 => tracing::Level::INFO,
+        _ => tracing::Level::DEBUG,
+    };
+    let _ = tracing_subscriber::fmt()
+        .with_max_level(level)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .try_init();
+}
+
+/// Runs the command line; returns the exit code.
+pub fn main(args: Vec<OsString>) -> i32 {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_INVALID } else { EXIT_OK };
+            let _ = e.print();
+            return code;
+        }
+    };
+    init_logs(cli.verbose);
+    match cli.command {
+        Command::Run { file, set, out, quiet } => cmd_run(&file, &set, out, quiet),
+        Command::Validate { file, set } => cmd_validate(&file, &set),
+        Command::Plugins { load, json } => cmd_plugins(&load, json),
+        Command::Graph { file, format } => cmd_graph(&file, format),
+        Command::Replay { file, topic, summary } => cmd_replay(&file, topic.as_deref(), summary),
+    }
+}
+
+fn color() -> bool {
+    std::io::stderr().is_terminal()
+}
+
+fn report_invalid(d: &Diagnostics) -> i32 {
+    eprint!("{}", d.render(color()));
+    EXIT_INVALID
+}
+
+fn overrides(set: &[String]) -> Result<Vec<Override>, i32> {
+    set.iter()
+        .map(|s| Override::parse(s))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| {
+            eprintln!("error: {e}");
+            EXIT_INVALID
+        })
+}
+
+fn load_and_plan(file: &Path, set: &[String], registry: &mut Registry) -> Result<supple_runtime::Plan, i32> {
+    let ov = overrides(set)?;
+    let p = supple_runtime::load(file, &ov).map_err(|d| report_invalid(&d))?;
+    supple_runtime::plan(p, registry).map_err(|d| report_invalid(&d))
+}
+
+fn cmd_validate(file: &Path, set: &[String]) -> i32 {
+    let mut r = crate::builtin_registry();
+    match load_and_plan(file, set, &mut r) {
+        Ok(plan) => {
+            println!(
+                "{}: pipeline `{}` is valid: {} nodes, {} links, clock {} Hz",
+                file.display(),
+                plan.pipeline.name,
+                plan.pipeline.nodes.len(),
+                plan.pipeline.links.len(),
+                plan.pipeline.clock.rate_hz()
+            );
+            EXIT_OK
+        }
+        Err(code) => code,
+    }
+}
+
+fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: bool) -> i32 {
+    let mut r = crate::builtin_registry();
+    let plan = match load_and_plan(file, set, &mut r) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
+    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&plan.pipeline.name));
+    let bar = if !quiet && std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent}% ({elapsed} elapsed, {eta} left)")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        b.set_message(plan.pipeline.name.clone());
+        Some(b)
+    } else {
+        None
+    };
+    let mut progress = |done: u64, total: u64| {
+        if let Some(b) = &bar {
+            if total > 0 {
+                b.set_length(total);
+                b.set_position(done);
+            } else {
+                b.set_position(done % 1000);
+            }
+        }
+    };
+    let mut opts = RunOptions::new(&out_dir);
+    opts.progress = Some(&mut progress);
+    let result = supple_runtime::run(&plan, opts);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    match result {
+        Ok(report) => {
+            if !quiet {
+                eprint!("{}", supple_runtime::stats::table(&report.nodes));
+                eprintln!(
+                    "{} ticks, {:.3} s of {} time in {:.3} s ({:.0}× real time)",
+                    report.ticks, report.clock_seconds, report.clock, report.wall_seconds, report.real_time_factor
+                );
+            }
+            println!("outputs in {}", out_dir.display());
+            EXIT_OK
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            EXIT_FAILURE
+        }
+    }
+}
+
+fn cmd_plugins(load: &[PathBuf], json: bool) -> i32 {
+    let mut r = crate::builtin_registry();
+    for lib in load {
+        if let Err(e) = r.load(lib) {
+            eprintln!("error: {e}");
+            return EXIT_INVALID;
+        }
+    }
+    let mut rows = vec![];
+    for e in r.entries() {
+        let ports = if e.info.role.makes_nodes() {
+            // ports may depend on parameters: show them for the defaults where they parse
+            let defaults: Vec<String> = e
+                .info
+                .params
+                .iter()
+                .filter_map(|p| p.default.as_ref().map(|d| format!("{}: {d}", p.name)))
+                .collect();
+            e.plugin.ports(&supple_plugin_api::Params::from_ron(format!("({})", defaults.join(", ")))).ok()
+        } else {
+            None
+        };
+        rows.push((e, ports));
+    }
+    if json {
+        let v: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|(e, ports)| {
+                serde_json::json!({
+                    "name": e.info.name, "role": e.info.role.name(), "doc": e.info.doc,
+                    "origin": e.origin.to_string(), "params": e.info.params, "ports": ports,
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+        return EXIT_OK;
+    }
+    for (e, ports) in rows {
+        println!("{}  [{}]  {}", e.info.name, e.info.role, e.info.doc);
+        println!("    origin: {}", e.origin);
+        match ports {
+            Some(p) => {
+                for i in &p.inputs {
+                    println!("    in   {:<12} {}{}", i.name, i.ty, if i.optional { " (optional)" } else { "" });
+                }
+                for o in &p.outputs {
+                    println!("    out  {:<12} {}", o.name, o.ty);
+                }
+            }
+            None if e.info.role.makes_nodes() => println!("    ports depend on the parameters"),
+            None => {}
+        }
+        for p in &e.info.params {
+            let d = p.default.as_ref().map(|d| format!(" = {d}")).unwrap_or_else(|| " (required)".into());
+            println!("    param {}: {}{}  — {}", p.name, p.ty, d, p.doc);
+        }
+    }
+    EXIT_OK
+}
+
+fn cmd_graph(file: &Path, format: GraphFormat) -> i32 {
+    let mut r = crate::builtin_registry();
+    let plan = match load_and_plan(file, &[], &mut r) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
+    print!("{}", graph_text(&plan, format));
+    EXIT_OK
+}
+
+fn graph_text(plan: &supple_runtime::Plan, format: GraphFormat) -> String {
+    use supple_runtime::plan::InputSource;
+    let id = |s: &str| s.replace(|c: char| !c.is_ascii_alphanumeric(), "_");
+    let mut s = String::new();
+    let mut edges = vec![];
+    for n in &plan.nodes {
+        for (k, src) in n.inputs.iter().enumerate() {
+            let (from, port, delayed) = match *src {
+                InputSource::Direct { node, port } => (node, port, false),
+                InputSource::Delayed { node, port } => (node, port, true),
+                InputSource::Unconnected => continue,
+            };
+            let p = &plan.nodes[from];
+            edges.push((
+                p.name.clone(),
+                n.name.clone(),
+                format!("{} → {} ({})", p.ports.outputs[port].name, n.ports.inputs[k].name, p.ports.outputs[port].ty),
+                delayed,
+            ));
+        }
+    }
+    match format {
+        GraphFormat::Dot => {
+            s.push_str(&format!("digraph \"{}\" {{\n  rankdir=LR;\n  node [shape=box, fontname=\"monospace\"];\n", plan.pipeline.name));
+            for n in &plan.nodes {
+                s.push_str(&format!("  {} [label=\"{}\\n{} · {} Hz\"];\n", id(&n.name), n.name, n.info.name, n.rate_hz));
+            }
+            for (a, b, l, d) in edges {
+                s.push_str(&format!("  {} -> {} [label=\"{}\"{}];\n", id(&a), id(&b), l, if d { ", style=dashed" } else { "" }));
+            }
+            s.push_str("}\n");
+        }
+        GraphFormat::Mermaid => {
+            s.push_str("flowchart LR\n");
+            for n in &plan.nodes {
+                s.push_str(&format!("  {}[\"{}<br/>{} · {} Hz\"]\n", id(&n.name), n.name, n.info.name, n.rate_hz));
+            }
+            for (a, b, l, d) in edges {
+                let arrow = if d { "-.->" } else { "-->" };
+                s.push_str(&format!("  {} {arrow}|\"{}\"| {}\n", id(&a), l, id(&b)));
+            }
+        }
+    }
+    s
+}
+
+fn cmd_replay(file: &Path, topic: Option<&str>, summary: bool) -> i32 {
+    let rec = match supple_runtime::mcap_io::read_recording(file) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_INVALID;
+        }
+    };
+    let only = match topic {
+        Some(t) => match rec.topic(t) {
+            Some(i) => Some(i),
+            None => {
+                let have: Vec<&str> = rec.topics.iter().map(|t| t.name.as_str()).collect();
+                eprintln!("error: {} has no topic `{t}`; expected one of {}", file.display(), have.join(", "));
+                return EXIT_INVALID;
+            }
+        },
+        None => None,
+    };
+    if summary {
+        for (i, t) in rec.topics.iter().enumerate() {
+            let times: Vec<u64> = rec.of_topic(i).map(|m| m.0).collect();
+            let span = match (times.first(), times.last()) {
+                (Some(a), Some(b)) => (b - a) as f64 * 1e-9,
+                _ => 0.0,
+            };
+            println!("{:<32} {:<14} {:>8} messages over {:.3} s", t.name, t.ty, times.len(), span);
+        }
+        return EXIT_OK;
+    }
+    for (ti, t, m) in &rec.messages {
+        if only.is_some_and(|o| o != *ti) {
+            continue;
+        }
+        let json = serde_json::to_string(m).unwrap_or_default();
+        println!("{} {:.9} {}", rec.topics[*ti].name, *t as f64 * 1e-9, json);
+    }
+    EXIT_OK
+}

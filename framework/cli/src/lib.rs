@@ -1,0 +1,15 @@
+//! The `supple` command. The library half holds what the binary and the end-to-end tests
+//! share: the registry of built-in plugins and the subcommands.
+
+pub mod commands;
+
+use supple_runtime::Registry;
+
+/// Every built-in plugin: the runtime's generic nodes, the TP-GMM policy and the
+/// stiffness estimators.
+pub fn builtin_registry() -> Registry {
+    let mut r = Registry::with_builtins();
+    supple_stiffness::register(|p| r.register_boxed(p));
+    supple_tpgmm::register(|p| r.register_boxed(p));
+    r
+}
