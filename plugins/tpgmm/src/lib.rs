@@ -1,4 +1,31 @@
-//! placeholder until the crate lands in this session
+//! Task-parameterized Gaussian mixture models (Rozo, Calinon, Caldwell, Jiménez, Torras,
+//! "Learning Collaborative Impedance-based Robot Behaviors", AAAI 2013), usable as a
+//! plain library (like pbdlib) and as supple plugins.
+//!
+//! - [`data`]: demonstrations ξ_n with P frames {A_n,j, b_n,j}; CSV reading.
+//! - [`em`]: EM (Eqs. 2-3), task-parameterized k-means and time-based initialisations, BIC.
+//! - [`gauss`]: the Gaussian product of Eq. (1) and the activations of Eq. (2) for one step.
+//! - [`policy`]: the impedance policy (Table 1, step 4) that allocates nothing per step.
+//! - [`model`]: the model and its RON file.
+#![deny(missing_docs)]
+
+pub mod data;
+pub mod em;
+pub mod gauss;
+pub mod linalg;
+pub mod model;
+pub mod node;
+pub mod policy;
+pub mod stiffness;
+
+pub use data::{read_csv, TaskData};
+pub use em::{fit, select_by_bic, Fit, FitOptions, Init};
+pub use model::{StiffnessSet, TpGmm};
+pub use policy::{Policy, PolicyConfig};
+
 use supple_plugin_api::Plugin;
-/// Registers the plugins of this crate.
-pub fn register(_add: impl FnMut(Box<dyn Plugin>)) {}
+
+/// Hands this crate's plugins (the policy node) to a registry.
+pub fn register(mut add: impl FnMut(Box<dyn Plugin>)) {
+    add(Box::new(node::PolicyPlugin));
+}

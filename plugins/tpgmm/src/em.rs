@@ -1,0 +1,714 @@
+//! Fitting a TP-GMM by EM (Rozo et al. 2013, Eqs. 2-3), with the task-parameterized
+//! k-means and the time-based initialisations, and BIC model selection.
+//!
+//! E-step (Eq. 2): h_n,i ∝ π_i Π_j N(X_n,j | µ_i,j, Σ_i,j), the per-frame Gaussians
+//! multiplied and the prior taken once, evaluated in log space with each covariance's
+//! Cholesky factor (triangular solves, log-det from the diagonal; no inverse, no
+//! determinant) and normalised with log-sum-exp. X_n,j = A_n,j⁻¹(ξ_n − b_n,j) are the
+//! data seen from frame j. The log-likelihood is that of the frame-local data; it differs
+//! from the one in global coordinates by Σ_n Σ_j log |det A_n,j|, a constant of the data
+//! that changes neither the responsibilities nor the choice of K.
+//!
+//! M-step (Eq. 3), per frame on the frame-local data: π_i = Σ_n h_n,i / N,
+//! µ_i,j = Σ_n h_n,i X_n,j / Σ_n h_n,i, Σ_i,j = Σ_n h_n,i (X_n,j − µ_i,j)(·)ᵀ / Σ_n h_n,i
+//! + reg·I.
+//!
+//! The kernels work on the data laid out per dimension (structure of arrays) in blocks
+//! that stay in L1, compiled twice (baseline and AVX2) and picked at run time, and split
+//! over threads so that the result does not depend on the thread count.
+
+use crate::data::TaskData;
+use crate::linalg::{chol_logdet, cholesky};
+use crate::model::{TpGmm, TrainingSummary};
+use rand::{Rng, SeedableRng};
+use std::time::Instant;
+
+/// How EM starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Init {
+    /// Task-parameterized k-means: one clustering of the frames' data stacked (so the
+    /// labels agree across frames), k-means++ seeding with a fixed seed.
+    KMeans,
+    /// Equal-width bins along t.
+    Time,
+}
+
+impl Init {
+    /// `kmeans` or `time`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Init::KMeans => "kmeans",
+            Init::Time => "time",
+        }
+    }
+}
+
+/// EM settings. The defaults suit data in SI units (m, N, N·m).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitOptions {
+    /// K, the number of components.
+    pub components: usize,
+    /// Added to the diagonal of every covariance (units of the data, squared): keeps
+    /// covariances invertible when a variable barely moves. Default 1e-6.
+    pub reg: f64,
+    /// EM stops when the mean log-likelihood per point gains less than this. Default 1e-6.
+    pub tol: f64,
+    /// EM runs at least this many iterations. Default 5.
+    pub min_iter: usize,
+    /// and at most this many. Default 200.
+    pub max_iter: usize,
+    /// Initialisation. Default k-means.
+    pub init: Init,
+    /// Seed of the initialisation. Default 0.
+    pub seed: u64,
+    /// Threads (0: as many as the machine has). Results do not depend on it.
+    pub threads: usize,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions { components: 5, reg: 1e-6, tol: 1e-6, min_iter: 5, max_iter: 200, init: Init::KMeans, seed: 0, threads: 0 }
+    }
+}
+
+/// Why a fit failed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitError(pub String);
+
+impl std::fmt::Display for FitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for FitError {}
+
+/// A fitted model and how the fit went.
+#[derive(Clone, Debug)]
+pub struct Fit {
+    /// The model.
+    pub model: TpGmm,
+    /// Mean log-likelihood per point at each E-step.
+    pub history: Vec<f64>,
+    /// Final mean log-likelihood.
+    pub avg_log_likelihood: f64,
+    /// BIC = −2 Σ log-lik + Np ln N.
+    pub bic: f64,
+    /// Iterations (E-steps) run.
+    pub iterations: usize,
+    /// Stopped on the tolerance.
+    pub converged: bool,
+    /// Seconds spent in EM (not counting the initialisation).
+    pub em_seconds: f64,
+    /// Responsibilities h_n,i of the final E-step, `[i * N + n]`.
+    pub responsibilities: Vec<f64>,
+}
+
+/// Np = (K − 1) + K·P·(D + D(D+1)/2), the free parameters of a TP-GMM.
+pub fn parameter_count(k: usize, p: usize, d: usize) -> usize {
+    (k - 1) + k * p * (d + d * (d + 1) / 2)
+}
+
+const LN_2PI: f64 = 1.8378770664093453;
+/// Points per block in the E-step kernel.
+const EB: usize = 64;
+/// Points per block in the M-step kernel (45 accumulator rows must stay in L1 at D = 9).
+const MB: usize = 32;
+
+/// The EM state over one data set: frame-local data and reusable buffers.
+pub struct Em {
+    d: usize,
+    p: usize,
+    k: usize,
+    n: usize,
+    /// `local[j][c * n + i]`
+    local: Vec<Vec<f64>>,
+    /// log π_i + Σ_j log N(...), `[i * n + idx]`; then h.
+    h: Vec<f64>,
+    ll: Vec<f64>,
+    chol: Vec<f64>,
+    inv_diag: Vec<f64>,
+    consts: Vec<f64>,
+    threads: usize,
+}
+
+impl Em {
+    /// Prepares EM over `data` (frame-local data computed once).
+    pub fn new(data: &TaskData, k: usize, threads: usize) -> Self {
+        let (d, p, n) = (data.dim, data.frames, data.len());
+        let threads = if threads == 0 { std::thread::available_parallelism().map(|t| t.get()).unwrap_or(1) } else { threads };
+        Em {
+            d,
+            p,
+            k,
+            n,
+            local: data.local(),
+            h: vec![0.0; k * n],
+            ll: vec![0.0; n],
+            chol: vec![0.0; k * p * d * d],
+            inv_diag: vec![0.0; k * p * d],
+            consts: vec![0.0; k * p],
+            threads: threads.max(1),
+        }
+    }
+
+    /// The frame-local data, `[j][c * N + n]`.
+    pub fn local(&self) -> &[Vec<f64>] {
+        &self.local
+    }
+
+    /// E-step: responsibilities into the internal buffer; returns the mean log-likelihood.
+    pub fn e_step(&mut self, m: &TpGmm) -> Result<f64, FitError> {
+        let (d, p, k, n) = (self.d, self.p, self.k, self.n);
+        for i in 0..k {
+            for j in 0..p {
+                let pair = i * p + j;
+                let l = &mut self.chol[pair * d * d..(pair + 1) * d * d];
+                cholesky(m.sigma(i, j), d, l).map_err(|_| {
+                    FitError(format!("the covariance of component {i} in frame {j} is not positive definite; raise --reg"))
+                })?;
+                for r in 0..d {
+                    self.inv_diag[pair * d + r] = 1.0 / l[r * d + r];
+                }
+                self.consts[pair] = -0.5 * (chol_logdet(l, d) + d as f64 * LN_2PI);
+            }
+        }
+        let log_priors: Vec<f64> = m.priors.iter().map(|&v| if v > 0.0 { v.ln() } else { f64::NEG_INFINITY }).collect();
+        let shared = EShared {
+            d,
+            p,
+            k,
+            n,
+            local: &self.local,
+            mu: &m.mu,
+            chol: &self.chol,
+            inv_diag: &self.inv_diag,
+            consts: &self.consts,
+            log_priors: &log_priors,
+        };
+        let t = self.threads.min(n.div_ceil(4 * EB)).max(1);
+        let per = n.div_ceil(t);
+        // Each thread gets a disjoint range of points: h is split by component rows, so
+        // hand each thread its slices of every row.
+        let mut h_parts: Vec<Vec<&mut [f64]>> = (0..t).map(|_| Vec::with_capacity(k)).collect();
+        for row in self.h.chunks_mut(n) {
+            let mut rest = row;
+            for part in h_parts.iter_mut() {
+                let take = per.min(rest.len());
+                let (a, b) = rest.split_at_mut(take);
+                part.push(a);
+                rest = b;
+            }
+        }
+        let ll_parts: Vec<&mut [f64]> = self.ll.chunks_mut(per).collect();
+        if t == 1 {
+            let mut hp = h_parts.pop().expect("one part");
+            let llp = ll_parts.into_iter().next().expect("one part");
+            estep_range(&shared, 0, &mut hp, llp);
+        } else {
+            std::thread::scope(|s| {
+                for (ti, (mut hp, llp)) in h_parts.into_iter().zip(ll_parts).enumerate() {
+                    let sh = &shared;
+                    s.spawn(move || estep_range(sh, ti * per, &mut hp, llp));
+                }
+            });
+        }
+        // summed in index order, so the value does not depend on the thread count
+        let total: f64 = self.ll.iter().sum();
+        if !total.is_finite() {
+            return Err(FitError("the log-likelihood is not finite (a component collapsed); raise --reg".into()));
+        }
+        Ok(total / n as f64)
+    }
+
+    /// M-step from the responsibilities of the last E-step, into `m`.
+    pub fn m_step(&self, m: &mut TpGmm, reg: f64) {
+        let (d, p, k, n) = (self.d, self.p, self.k, self.n);
+        let nk: Vec<f64> = (0..k).map(|i| self.h[i * n..(i + 1) * n].iter().sum()).collect();
+        let pairs: Vec<(usize, usize)> = (0..k).flat_map(|i| (0..p).map(move |j| (i, j))).collect();
+        let mut out: Vec<(Vec<f64>, Vec<f64>)> = vec![(vec![0.0; d], vec![0.0; d * d]); pairs.len()];
+        let work = |(i, j): (usize, usize), o: &mut (Vec<f64>, Vec<f64>)| {
+            if nk[i] > 1e-12 {
+                mstep_pair(&self.local[j], &self.h[i * n..(i + 1) * n], nk[i], d, n, reg, &mut o.0, &mut o.1);
+            } else {
+                // An empty component keeps its Gaussians; its prior goes to zero.
+                o.0.copy_from_slice(m.mu(i, j));
+                o.1.copy_from_slice(m.sigma(i, j));
+            }
+        };
+        let t = self.threads.min(pairs.len()).max(1);
+        if t == 1 {
+            for (pair, o) in pairs.iter().zip(out.iter_mut()) {
+                work(*pair, o);
+            }
+        } else {
+            let per = pairs.len().div_ceil(t);
+            std::thread::scope(|s| {
+                for (pc, oc) in pairs.chunks(per).zip(out.chunks_mut(per)) {
+                    let w = &work;
+                    s.spawn(move || {
+                        for (pair, o) in pc.iter().zip(oc.iter_mut()) {
+                            w(*pair, o);
+                        }
+                    });
+                }
+            });
+        }
+        let total: f64 = nk.iter().sum();
+        for i in 0..k {
+            m.priors[i] = nk[i] / total;
+        }
+        for (pi, &(i, j)) in pairs.iter().enumerate() {
+            let mo = (i * p + j) * d;
+            m.mu[mo..mo + d].copy_from_slice(&out[pi].0);
+            let so = (i * p + j) * d * d;
+            m.sigma[so..so + d * d].copy_from_slice(&out[pi].1);
+        }
+    }
+
+    /// The responsibilities of the last E-step, `[i * N + n]`.
+    pub fn responsibilities(&self) -> &[f64] {
+        &self.h
+    }
+}
+
+struct EShared<'a> {
+    d: usize,
+    p: usize,
+    k: usize,
+    n: usize,
+    local: &'a [Vec<f64>],
+    mu: &'a [f64],
+    chol: &'a [f64],
+    inv_diag: &'a [f64],
+    consts: &'a [f64],
+    log_priors: &'a [f64],
+}
+
+fn estep_range(s: &EShared<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            unsafe { estep_range_avx2(s, start, h, ll) };
+            return;
+        }
+    }
+    estep_range_body(s, start, h, ll)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn estep_range_avx2(s: &EShared<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
+    estep_range_body(s, start, h, ll)
+}
+
+/// The E-step for points `start .. start + ll.len()`: h[i][..] gets log-densities, then
+/// the normalised responsibilities; ll gets each point's log-likelihood.
+#[inline(always)]
+fn estep_range_body(s: &EShared<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
+    let (d, p, k, n) = (s.d, s.p, s.k, s.n);
+    let len = ll.len();
+    let mut z = vec![0.0f64; d * EB];
+    let mut q = [0.0f64; EB];
+    for i in 0..k {
+        let row = &mut *h[i];
+        row.fill(s.log_priors[i]);
+        for j in 0..p {
+            let pair = i * p + j;
+            let l = &s.chol[pair * d * d..(pair + 1) * d * d];
+            let inv = &s.inv_diag[pair * d..(pair + 1) * d];
+            let mu = &s.mu[pair * d..(pair + 1) * d];
+            let cst = s.consts[pair];
+            let x = &s.local[j];
+            let mut b0 = 0;
+            while b0 < len {
+                let m = EB.min(len - b0);
+                q[..m].fill(0.0);
+                for r in 0..d {
+                    let (done, cur) = z.split_at_mut(r * EB);
+                    let zr = &mut cur[..m];
+                    let xr = &x[r * n + start + b0..r * n + start + b0 + m];
+                    let mr = mu[r];
+                    for t in 0..m {
+                        zr[t] = xr[t] - mr;
+                    }
+                    for c in 0..r {
+                        let lrc = l[r * d + c];
+                        let zc = &done[c * EB..c * EB + m];
+                        for t in 0..m {
+                            zr[t] -= lrc * zc[t];
+                        }
+                    }
+                    let ir = inv[r];
+                    for t in 0..m {
+                        zr[t] *= ir;
+                        q[t] += zr[t] * zr[t];
+                    }
+                }
+                let out = &mut row[b0..b0 + m];
+                for t in 0..m {
+                    out[t] += cst - 0.5 * q[t];
+                }
+                b0 += m;
+            }
+        }
+    }
+    // log-sum-exp over the components
+    for t in 0..len {
+        let mut mx = f64::NEG_INFINITY;
+        for row in h.iter() {
+            mx = mx.max(row[t]);
+        }
+        let mut sum = 0.0;
+        for row in h.iter() {
+            sum += (row[t] - mx).exp();
+        }
+        let lse = mx + sum.ln();
+        ll[t] = lse;
+        for row in h.iter_mut() {
+            row[t] = (row[t] - lse).exp();
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn mstep_pair(x: &[f64], h: &[f64], nk: f64, d: usize, n: usize, reg: f64, mu: &mut [f64], sigma: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            unsafe { mstep_pair_avx2(x, h, nk, d, n, reg, mu, sigma) };
+            return;
+        }
+    }
+    mstep_pair_body(x, h, nk, d, n, reg, mu, sigma)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn mstep_pair_avx2(x: &[f64], h: &[f64], nk: f64, d: usize, n: usize, reg: f64, mu: &mut [f64], sigma: &mut [f64]) {
+    mstep_pair_body(x, h, nk, d, n, reg, mu, sigma)
+}
+
+/// Weighted mean, then the weighted covariance of the centred data (two passes, for
+/// accuracy when the data sit far from the origin). Sums run lane-wise over blocks of
+/// MB points, so they vectorise, and are reduced in a fixed order.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn mstep_pair_body(x: &[f64], h: &[f64], nk: f64, d: usize, n: usize, reg: f64, mu: &mut [f64], sigma: &mut [f64]) {
+    let mut acc = vec![0.0f64; d * MB];
+    let mut b0 = 0;
+    while b0 < n {
+        let m = MB.min(n - b0);
+        let w = &h[b0..b0 + m];
+        for c in 0..d {
+            let xc = &x[c * n + b0..c * n + b0 + m];
+            let a = &mut acc[c * MB..c * MB + m];
+            for t in 0..m {
+                a[t] += w[t] * xc[t];
+            }
+        }
+        b0 += m;
+    }
+    for c in 0..d {
+        mu[c] = acc[c * MB..(c + 1) * MB].iter().sum::<f64>() / nk;
+    }
+    let tri = d * (d + 1) / 2;
+    let mut cov = vec![0.0f64; tri * MB];
+    let mut cen = vec![0.0f64; d * MB];
+    let mut wcen = vec![0.0f64; d * MB];
+    let mut b0 = 0;
+    while b0 < n {
+        let m = MB.min(n - b0);
+        let w = &h[b0..b0 + m];
+        for c in 0..d {
+            let xc = &x[c * n + b0..c * n + b0 + m];
+            let (ce, wc) = (&mut cen[c * MB..c * MB + m], &mut wcen[c * MB..c * MB + m]);
+            for t in 0..m {
+                ce[t] = xc[t] - mu[c];
+                wc[t] = w[t] * ce[t];
+            }
+        }
+        let mut e = 0;
+        for r in 0..d {
+            let wr = &wcen[r * MB..r * MB + m];
+            for c in r..d {
+                let cc = &cen[c * MB..c * MB + m];
+                let a = &mut cov[e * MB..e * MB + m];
+                for t in 0..m {
+                    a[t] += wr[t] * cc[t];
+                }
+                e += 1;
+            }
+        }
+        b0 += m;
+    }
+    let mut e = 0;
+    for r in 0..d {
+        for c in r..d {
+            let v = cov[e * MB..(e + 1) * MB].iter().sum::<f64>() / nk;
+            sigma[r * d + c] = v;
+            sigma[c * d + r] = v;
+            e += 1;
+        }
+        sigma[r * d + r] += reg;
+    }
+}
+
+fn check_data(data: &TaskData, k: usize) -> Result<(), FitError> {
+    let n = data.len();
+    if k == 0 {
+        return Err(FitError("the number of components must be at least 1".into()));
+    }
+    if n < k {
+        return Err(FitError(format!("{n} data points for {k} components; expected at least one point per component")));
+    }
+    let d = data.dim;
+    let first = data.xi_at(0);
+    if (1..n).all(|i| data.xi_at(i).iter().zip(first).all(|(a, b)| a == b)) {
+        return Err(FitError(format!("all {n} data points are identical: there is nothing to model")));
+    }
+    let _ = d;
+    Ok(())
+}
+
+fn model_from_labels(em: &Em, data: &TaskData, labels: &[usize], k: usize, reg: f64) -> TpGmm {
+    let (d, p, n) = (data.dim, data.frames, data.len());
+    let (vars, frames, pos) = TpGmm::default_names(d, p);
+    let mut m = TpGmm {
+        dim: d,
+        frames: p,
+        components: k,
+        priors: vec![0.0; k],
+        mu: vec![0.0; k * p * d],
+        sigma: vec![0.0; k * p * d * d],
+        variables: vars,
+        frame_names: frames,
+        position: pos,
+        stiffness: None,
+        training: None,
+    };
+    let mut h = vec![0.0; n];
+    for i in 0..k {
+        for (t, &l) in labels.iter().enumerate() {
+            h[t] = if l == i { 1.0 } else { 0.0 };
+        }
+        let nk: f64 = h.iter().sum();
+        m.priors[i] = nk / n as f64;
+        for j in 0..p {
+            let (mo, so) = ((i * p + j) * d, (i * p + j) * d * d);
+            let (mu, sigma) = (&mut m.mu[mo..mo + d], &mut m.sigma[so..so + d * d]);
+            if nk > 0.0 {
+                mstep_pair(&em.local[j], &h, nk, d, n, reg, mu, sigma);
+            } else {
+                for r in 0..d {
+                    sigma[r * d + r] = reg.max(1e-12);
+                }
+            }
+        }
+    }
+    m
+}
+
+/// Task-parameterized k-means labels: one clustering of the stacked frame-local data.
+fn kmeans_labels(em: &Em, k: usize, seed: u64) -> Vec<usize> {
+    let (d, p, n) = (em.d, em.p, em.n);
+    let dim = d * p;
+    let point = |i: usize, out: &mut [f64]| {
+        for j in 0..p {
+            for c in 0..d {
+                out[j * d + c] = em.local[j][c * n + i];
+            }
+        }
+    };
+    let dist2 = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let mut centres = vec![0.0; k * dim];
+    let mut buf = vec![0.0; dim];
+    // k-means++ seeding
+    let first = rng.random_range(0..n);
+    point(first, &mut centres[..dim]);
+    let mut best = vec![f64::INFINITY; n];
+    for c in 1..k {
+        let prev = centres[(c - 1) * dim..c * dim].to_vec();
+        let mut total = 0.0;
+        for (i, b) in best.iter_mut().enumerate() {
+            point(i, &mut buf);
+            *b = b.min(dist2(&buf, &prev));
+            total += *b;
+        }
+        let pick = if total > 0.0 {
+            let mut r = rng.random::<f64>() * total;
+            let mut idx = n - 1;
+            for (i, &b) in best.iter().enumerate() {
+                r -= b;
+                if r <= 0.0 {
+                    idx = i;
+                    break;
+                }
+            }
+            idx
+        } else {
+            rng.random_range(0..n)
+        };
+        point(pick, &mut centres[c * dim..(c + 1) * dim]);
+    }
+    // Lloyd iterations
+    let mut labels = vec![usize::MAX; n];
+    let mut sums = vec![0.0; k * dim];
+    let mut counts = vec![0usize; k];
+    for _ in 0..100 {
+        let mut changed = false;
+        for (i, lab) in labels.iter_mut().enumerate() {
+            point(i, &mut buf);
+            let mut bi = 0;
+            let mut bd = f64::INFINITY;
+            for c in 0..k {
+                let dd = dist2(&buf, &centres[c * dim..(c + 1) * dim]);
+                if dd < bd {
+                    bd = dd;
+                    bi = c;
+                }
+            }
+            if *lab != bi {
+                *lab = bi;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+        sums.fill(0.0);
+        counts.fill(0);
+        for (i, &lab) in labels.iter().enumerate() {
+            point(i, &mut buf);
+            counts[lab] += 1;
+            for e in 0..dim {
+                sums[lab * dim + e] += buf[e];
+            }
+        }
+        for c in 0..k {
+            if counts[c] == 0 {
+                // an empty cluster takes the point farthest from its centre
+                let mut far = 0;
+                let mut fd = -1.0;
+                for (i, &lab) in labels.iter().enumerate() {
+                    point(i, &mut buf);
+                    let dd = dist2(&buf, &centres[lab * dim..(lab + 1) * dim]);
+                    if dd > fd {
+                        fd = dd;
+                        far = i;
+                    }
+                }
+                point(far, &mut centres[c * dim..(c + 1) * dim]);
+            } else {
+                for e in 0..dim {
+                    centres[c * dim + e] = sums[c * dim + e] / counts[c] as f64;
+                }
+            }
+        }
+    }
+    labels
+}
+
+/// Equal-width bins along t.
+fn time_labels(data: &TaskData, k: usize) -> Vec<usize> {
+    let (lo, hi) = data.t.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| (a.min(t), b.max(t)));
+    let w = (hi - lo) / k as f64;
+    data.t
+        .iter()
+        .map(|&t| if w > 0.0 { (((t - lo) / w) as usize).min(k - 1) } else { 0 })
+        .collect()
+}
+
+/// Fits a TP-GMM. `progress` is called after each E-step with (iteration, mean log-lik).
+pub fn fit(data: &TaskData, opts: &FitOptions, mut progress: impl FnMut(usize, f64)) -> Result<Fit, FitError> {
+    let k = opts.components;
+    check_data(data, k)?;
+    if !(opts.reg >= 0.0 && opts.reg.is_finite()) || !(opts.tol >= 0.0) || opts.max_iter == 0 || opts.min_iter > opts.max_iter {
+        return Err(FitError(format!(
+            "reg {} and tol {} must be ≥ 0, and 1 ≤ max_iter ({}) with min_iter ({}) ≤ max_iter",
+            opts.reg, opts.tol, opts.max_iter, opts.min_iter
+        )));
+    }
+    if opts.init == Init::Time {
+        let (lo, hi) = data.t.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| (a.min(t), b.max(t)));
+        if !(hi > lo) {
+            return Err(FitError("time-based initialisation needs t to vary; every t is the same".into()));
+        }
+    }
+    let mut em = Em::new(data, k, opts.threads);
+    let labels = match opts.init {
+        Init::KMeans => kmeans_labels(&em, k, opts.seed),
+        Init::Time => time_labels(data, k),
+    };
+    let mut model = model_from_labels(&em, data, &labels, k, opts.reg);
+    let t0 = Instant::now();
+    let mut history = vec![];
+    let mut prev = f64::NEG_INFINITY;
+    let mut converged = false;
+    let mut iterations = 0;
+    let mut avg = f64::NEG_INFINITY;
+    for it in 0..opts.max_iter {
+        avg = em.e_step(&model)?;
+        iterations = it + 1;
+        history.push(avg);
+        progress(iterations, avg);
+        if it >= opts.min_iter && avg - prev < opts.tol {
+            converged = true;
+            break;
+        }
+        prev = avg;
+        if it + 1 == opts.max_iter {
+            break;
+        }
+        em.m_step(&mut model, opts.reg);
+    }
+    let em_seconds = t0.elapsed().as_secs_f64();
+    let n = data.len();
+    let bic = -2.0 * avg * n as f64 + parameter_count(k, data.frames, data.dim) as f64 * (n as f64).ln();
+    model.training = Some(TrainingSummary {
+        demos: data.demos.len(),
+        points: n,
+        iterations,
+        converged,
+        avg_log_likelihood: avg,
+        bic,
+        init: opts.init.name().into(),
+        reg: opts.reg,
+        tol: opts.tol,
+        seed: opts.seed,
+    });
+    Ok(Fit {
+        model,
+        history,
+        avg_log_likelihood: avg,
+        bic,
+        iterations,
+        converged,
+        em_seconds,
+        responsibilities: em.responsibilities().to_vec(),
+    })
+}
+
+/// Fits every K in `range` and returns the fit with the lowest BIC, with all BICs.
+pub fn select_by_bic(
+    data: &TaskData,
+    range: std::ops::RangeInclusive<usize>,
+    opts: &FitOptions,
+    mut progress: impl FnMut(usize, usize, f64),
+) -> Result<(Fit, Vec<(usize, f64)>), FitError> {
+    let mut best: Option<Fit> = None;
+    let mut all = vec![];
+    for k in range {
+        let o = FitOptions { components: k, ..opts.clone() };
+        let f = fit(data, &o, |it, ll| progress(k, it, ll))?;
+        all.push((k, f.bic));
+        if best.as_ref().is_none_or(|b| f.bic < b.bic) {
+            best = Some(f);
+        }
+    }
+    best.map(|b| (b, all)).ok_or_else(|| FitError("the range of K is empty".into()))
+}

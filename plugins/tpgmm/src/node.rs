@@ -1,0 +1,309 @@
+//! `tpgmm-policy`: the learned impedance policy as a pipeline node.
+//!
+//! Inputs: `pose` (the tool's PoseStamped, giving x), `wrench` (the wrist F/T, giving F
+//! and T), and one `frame_<name>` PoseStamped per moving frame; ξ is [x], [x; F] or
+//! [x; F; T] for D = 3, 6, 9, and a moving frame's pose (R, p) gives A = blockdiag(R, …)
+//! and b = [p; 0; …]. Output: `cmd`, an Impedance message.
+//!
+//! Safety (DESIGN.md): an input older than `max_age_s` (or never received), or a step the
+//! model cannot evaluate, sends the command to `safe_stiffness` (isotropic) and zero
+//! force, ramped linearly over `ramp_s` from the last command, with `safe_mode` set; the
+//! event is logged once per episode. Stiffness stays within [k_min, k_max] and the force
+//! below f_max by construction of [`Policy`].
+
+use crate::data::pose_frame;
+use crate::model::TpGmm;
+use crate::policy::{damping_for, Policy, PolicyConfig};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion};
+use serde::Deserialize;
+use supple_msgs::{Impedance, MsgType, PoseStamped, Time, WrenchStamped};
+use supple_plugin_api::*;
+
+/// How a model frame is given.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+pub enum FrameSource {
+    /// The frame is the robot base: A = I, b = 0.
+    Fixed,
+    /// The frame moves: its pose arrives on input `frame_<name>`.
+    Pose,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PolicyParams {
+    model: String,
+    frames: Vec<(String, FrameSource)>,
+    #[serde(default = "d_k_min")]
+    k_min: f64,
+    #[serde(default = "d_k_max")]
+    k_max: f64,
+    #[serde(default = "d_f_max")]
+    f_max: f64,
+    #[serde(default = "d_ratio")]
+    damping_ratio: f64,
+    #[serde(default = "d_mass")]
+    mass: f64,
+    #[serde(default = "d_safe")]
+    safe_stiffness: f64,
+    #[serde(default = "d_age")]
+    max_age_s: f64,
+    #[serde(default = "d_ramp")]
+    ramp_s: f64,
+    #[serde(default = "d_frame")]
+    frame_id: String,
+}
+
+fn d_k_min() -> f64 {
+    PolicyConfig::default().k_min
+}
+fn d_k_max() -> f64 {
+    PolicyConfig::default().k_max
+}
+fn d_f_max() -> f64 {
+    PolicyConfig::default().f_max
+}
+fn d_ratio() -> f64 {
+    PolicyConfig::default().damping_ratio
+}
+fn d_mass() -> f64 {
+    PolicyConfig::default().mass
+}
+fn d_safe() -> f64 {
+    200.0
+}
+fn d_age() -> f64 {
+    0.1
+}
+fn d_ramp() -> f64 {
+    0.5
+}
+fn d_frame() -> String {
+    "base".into()
+}
+
+fn parse(params: &Params) -> Result<PolicyParams, ParamError> {
+    let p: PolicyParams = params.parse()?;
+    let cfg = PolicyConfig { k_min: p.k_min, k_max: p.k_max, f_max: p.f_max, damping_ratio: p.damping_ratio, mass: p.mass };
+    cfg.check().map_err(ParamError::new)?;
+    if !(p.safe_stiffness.is_finite() && p.safe_stiffness >= p.k_min && p.safe_stiffness <= p.k_max) {
+        return Err(ParamError::new(format!("safe_stiffness {} must lie in [k_min, k_max] = [{}, {}]", p.safe_stiffness, p.k_min, p.k_max)));
+    }
+    if !(p.max_age_s.is_finite() && p.max_age_s > 0.0 && p.ramp_s.is_finite() && p.ramp_s >= 0.0) {
+        return Err(ParamError::new("max_age_s must be > 0 and ramp_s ≥ 0 (seconds)"));
+    }
+    if p.frames.is_empty() {
+        return Err(ParamError::new("frames is empty; expected one (name, Fixed | Pose) per model frame"));
+    }
+    Ok(p)
+}
+
+/// The `tpgmm-policy` plugin.
+pub struct PolicyPlugin;
+
+impl Plugin for PolicyPlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "tpgmm-policy".into(),
+            role: Role::Processor,
+            doc: "TP-GMM impedance policy: stiffness and force command from the current ξ and frames (Rozo et al. 2013)".into(),
+            params: vec![
+                ParamSpec::required("model", "String", "model file (RON) with stiffness, relative to the pipeline"),
+                ParamSpec::required("frames", "[(String, Fixed | Pose)]", "the model's frames in order; Pose frames get an input `frame_<name>`"),
+                ParamSpec::optional("k_min", "f64", "10.0", "smallest stiffness eigenvalue, N/m"),
+                ParamSpec::optional("k_max", "f64", "3000.0", "largest stiffness eigenvalue, N/m"),
+                ParamSpec::optional("f_max", "f64", "40.0", "largest force command, N"),
+                ParamSpec::optional("damping_ratio", "f64", "0.7", "ζ of the damping 2ζ√(K m)"),
+                ParamSpec::optional("mass", "f64", "5.0", "apparent mass for the damping, kg"),
+                ParamSpec::optional("safe_stiffness", "f64", "200.0", "isotropic stiffness when an input is stale, N/m"),
+                ParamSpec::optional("max_age_s", "f64", "0.1", "an input older than this is stale, s"),
+                ParamSpec::optional("ramp_s", "f64", "0.5", "time to ramp to the safe command, s"),
+                ParamSpec::optional("frame_id", "String", "\"base\"", "frame of the command"),
+            ],
+        }
+    }
+    fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
+        let p = parse(params)?;
+        let mut inputs = vec![
+            Port::new("pose", MsgType::PoseStamped, "tool pose: x"),
+            Port::new("wrench", MsgType::WrenchStamped, "wrist wrench: F and T of ξ"),
+        ];
+        for (name, src) in &p.frames {
+            if *src == FrameSource::Pose {
+                inputs.push(Port::new(&format!("frame_{name}"), MsgType::PoseStamped, "pose of a moving frame"));
+            }
+        }
+        Ok(Ports { inputs, outputs: vec![Port::new("cmd", MsgType::Impedance, "stiffness, damping and force command")] })
+    }
+    fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        let p = parse(params)?;
+        let path = ctx.resolve(&p.model);
+        let model = TpGmm::load(&path).map_err(|e| NodeError::new(e.to_string()))?;
+        if ![3, 6, 9].contains(&model.dim) {
+            return Err(NodeError::new(format!("the model has D = {}; the policy node builds ξ = [x], [x; F] or [x; F; T] (D = 3, 6 or 9)", model.dim)));
+        }
+        if model.frames != p.frames.len() {
+            return Err(NodeError::new(format!(
+                "the model has {} frames ({}), the parameters name {}",
+                model.frames,
+                model.frame_names.join(", "),
+                p.frames.len()
+            )));
+        }
+        for (j, (name, _)) in p.frames.iter().enumerate() {
+            if &model.frame_names[j] != name {
+                return Err(NodeError::new(format!("frame {j} of the model is `{}`, the parameters call it `{name}`", model.frame_names[j])));
+            }
+        }
+        let cfg = PolicyConfig { k_min: p.k_min, k_max: p.k_max, f_max: p.f_max, damping_ratio: p.damping_ratio, mass: p.mass };
+        let policy = Policy::new(&model, cfg).map_err(NodeError::new)?;
+        let (d, pp) = (model.dim, model.frames);
+        let mut a = vec![0.0; pp * d * d];
+        for j in 0..pp {
+            for r in 0..d {
+                a[j * d * d + r * d + r] = 1.0;
+            }
+        }
+        Ok(Box::new(PolicyNode {
+            xi: vec![0.0; d],
+            a,
+            b: vec![0.0; pp * d],
+            moving: p.frames.iter().map(|f| f.1 == FrameSource::Pose).collect(),
+            last_k: Matrix3::identity() * p.safe_stiffness,
+            last_f: [0.0; 3],
+            stale_since: None,
+            warned: false,
+            dim: d,
+            components: model.components,
+            policy,
+            p,
+        }))
+    }
+}
+
+struct PolicyNode {
+    p: PolicyParams,
+    policy: Policy,
+    dim: usize,
+    components: usize,
+    xi: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    moving: Vec<bool>,
+    last_k: Matrix3<f64>,
+    last_f: [f64; 3],
+    stale_since: Option<Time>,
+    warned: bool,
+}
+
+fn age_ok(now: Time, stamp: Time, max: f64) -> bool {
+    let age = (now.as_nanos() - stamp.as_nanos()) as f64 * 1e-9;
+    age <= max
+}
+
+fn rotation(q: &supple_msgs::Quaternion) -> Option<[[f64; 3]; 3]> {
+    let raw = Quaternion::new(q.w, q.x, q.y, q.z);
+    if !(raw.norm() > 1e-6) {
+        return None;
+    }
+    let m = UnitQuaternion::from_quaternion(raw).to_rotation_matrix();
+    let m = m.matrix();
+    Some([[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]])
+}
+
+impl PolicyNode {
+    /// Fills ξ and the frames from the inputs; false if any is missing, stale or invalid.
+    fn gather(&mut self, io: &StepIo<'_>) -> bool {
+        let now = io.now;
+        let max = self.p.max_age_s;
+        let Some(pose) = io.input::<PoseStamped>(0) else { return false };
+        let Some(w) = io.input::<WrenchStamped>(1) else { return false };
+        if !age_ok(now, pose.header.stamp, max) || !age_ok(now, w.header.stamp, max) {
+            return false;
+        }
+        let x = pose.pose.position;
+        self.xi[0..3].copy_from_slice(&[x.x, x.y, x.z]);
+        if self.dim >= 6 {
+            let f = w.wrench.force;
+            self.xi[3..6].copy_from_slice(&[f.x, f.y, f.z]);
+        }
+        if self.dim >= 9 {
+            let t = w.wrench.torque;
+            self.xi[6..9].copy_from_slice(&[t.x, t.y, t.z]);
+        }
+        let d = self.dim;
+        let mut port = 2;
+        for j in 0..self.moving.len() {
+            if !self.moving[j] {
+                continue;
+            }
+            let Some(fp) = io.input::<PoseStamped>(port) else { return false };
+            port += 1;
+            if !age_ok(now, fp.header.stamp, max) {
+                return false;
+            }
+            let Some(r) = rotation(&fp.pose.orientation) else { return false };
+            let pp = fp.pose.position;
+            pose_frame(&r, [pp.x, pp.y, pp.z], d, &mut self.a[j * d * d..(j + 1) * d * d], &mut self.b[j * d..(j + 1) * d]);
+        }
+        self.xi.iter().chain(&self.a).chain(&self.b).all(|v| v.is_finite())
+    }
+}
+
+fn write9(dst: &mut [f64; 9], m: &Matrix3<f64>) {
+    for r in 0..3 {
+        for c in 0..3 {
+            dst[r * 3 + c] = m[(r, c)];
+        }
+    }
+}
+
+impl Node for PolicyNode {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        let now = io.now;
+        let ok = self.gather(io);
+        let result = if ok { self.policy.step(&self.xi, &self.a, &self.b).ok() } else { None };
+        let k = self.components;
+        let out = io.output::<Impedance>(0)?;
+        out.header.stamp = now;
+        if out.header.frame_id != self.p.frame_id {
+            out.header.frame_id.clone_from(&self.p.frame_id);
+        }
+        if out.activations.len() != k {
+            out.activations.resize(k, 0.0);
+        }
+        match result {
+            Some(cmd) => {
+                out.stiffness = cmd.stiffness;
+                out.damping = cmd.damping;
+                out.force = supple_msgs::Vector3 { x: cmd.force[0], y: cmd.force[1], z: cmd.force[2] };
+                out.activations.copy_from_slice(&cmd.activations);
+                out.safe_mode = false;
+                self.last_k = Matrix3::from_row_slice(&cmd.stiffness);
+                self.last_f = cmd.force;
+                if self.stale_since.take().is_some() {
+                    tracing::info!(t = now.as_secs_f64(), "policy inputs fresh again; leaving the safe command");
+                }
+                self.warned = false;
+            }
+            None => {
+                let since = *self.stale_since.get_or_insert(now);
+                if !self.warned {
+                    tracing::warn!(t = now.as_secs_f64(), "policy input missing, stale or invalid; ramping to the safe stiffness");
+                    self.warned = true;
+                }
+                let elapsed = (now.as_nanos() - since.as_nanos()) as f64 * 1e-9;
+                let alpha = if self.p.ramp_s > 0.0 { (elapsed / self.p.ramp_s).min(1.0) } else { 1.0 };
+                let safe = Matrix3::identity() * self.p.safe_stiffness;
+                let kk = self.last_k * (1.0 - alpha) + safe * alpha;
+                let dd = damping_for(&kk, self.p.damping_ratio, self.p.mass);
+                write9(&mut out.stiffness, &kk);
+                write9(&mut out.damping, &dd);
+                let s = 1.0 - alpha;
+                out.force = supple_msgs::Vector3 { x: self.last_f[0] * s, y: self.last_f[1] * s, z: self.last_f[2] * s };
+                out.activations.fill(0.0);
+                out.safe_mode = true;
+            }
+        }
+        Ok(())
+    }
+}

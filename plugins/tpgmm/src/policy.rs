@@ -1,0 +1,159 @@
+//! The reproduction policy (Table 1, step 4): every control step, the model under the
+//! current frames gives the activations h_i (Eq. 2) and centres µ̂_i (Eq. 1); the robot
+//! is commanded K = Σ h_i KP_i, with its eigenvalues clamped to [K min, K max], and
+//! F = Σ h_i KP_i (µ̂x_i − x), bounded in norm by F max (Eq. 5). Damping follows the
+//! stiffness: D = V diag(2ζ √(λ m)) Vᵀ in K's eigenbasis.
+//!
+//! A step allocates nothing and never returns a non-finite command.
+
+use crate::gauss::{kernel_for, StepError, StepKernel};
+use crate::model::TpGmm;
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use serde::Deserialize;
+
+/// Safety and damping limits of the policy.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyConfig {
+    /// Smallest stiffness eigenvalue commanded, N/m.
+    pub k_min: f64,
+    /// Largest stiffness eigenvalue commanded, N/m (the LWR 4+ allows up to 5000).
+    pub k_max: f64,
+    /// Largest force command, N.
+    pub f_max: f64,
+    /// Damping ratio ζ.
+    pub damping_ratio: f64,
+    /// Apparent mass for the damping, kg.
+    pub mass: f64,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        PolicyConfig { k_min: 10.0, k_max: 3000.0, f_max: 40.0, damping_ratio: 0.7, mass: 5.0 }
+    }
+}
+
+impl PolicyConfig {
+    /// Checks the limits make sense.
+    pub fn check(&self) -> Result<(), String> {
+        let all = [self.k_min, self.k_max, self.f_max, self.damping_ratio, self.mass];
+        if !all.iter().all(|v| v.is_finite()) {
+            return Err("policy limits must be finite".into());
+        }
+        if !(0.0 <= self.k_min && self.k_min <= self.k_max) {
+            return Err(format!("expected 0 ≤ k_min ≤ k_max, got k_min {} and k_max {}", self.k_min, self.k_max));
+        }
+        if !(self.f_max >= 0.0 && self.damping_ratio >= 0.0 && self.mass > 0.0) {
+            return Err("expected f_max ≥ 0, damping_ratio ≥ 0 and mass > 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// One command of the policy.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Command {
+    /// K, 3×3 row-major, N/m.
+    pub stiffness: [f64; 9],
+    /// D, 3×3 row-major, N·s/m.
+    pub damping: [f64; 9],
+    /// F, N.
+    pub force: [f64; 3],
+    /// h_i.
+    pub activations: Vec<f64>,
+    /// µ̂x_i, the attractor of each component in the base frame, m.
+    pub attractors: Vec<[f64; 3]>,
+}
+
+/// The policy of a model with stiffness.
+pub struct Policy {
+    kernel: Box<dyn StepKernel>,
+    kp: Vec<Matrix3<f64>>,
+    position: [usize; 3],
+    dim: usize,
+    cfg: PolicyConfig,
+    cmd: Command,
+}
+
+/// Damping for a stiffness in its eigenbasis: 2ζ√(λ m) per direction.
+pub fn damping_for(k: &Matrix3<f64>, ratio: f64, mass: f64) -> Matrix3<f64> {
+    let e = SymmetricEigen::new(*k);
+    let d = e.eigenvalues.map(|l| 2.0 * ratio * (l.max(0.0) * mass).sqrt());
+    e.eigenvectors * Matrix3::from_diagonal(&d) * e.eigenvectors.transpose()
+}
+
+fn arr9(m: &Matrix3<f64>) -> [f64; 9] {
+    let mut a = [0.0; 9];
+    for r in 0..3 {
+        for c in 0..3 {
+            a[r * 3 + c] = m[(r, c)];
+        }
+    }
+    a
+}
+
+impl Policy {
+    /// A policy for a model that has stiffness matrices.
+    pub fn new(model: &TpGmm, cfg: PolicyConfig) -> Result<Self, String> {
+        cfg.check()?;
+        let st = model.stiffness.as_ref().ok_or("the model has no stiffness matrices; fit it with an estimator")?;
+        if model.position.len() != 3 {
+            return Err("the model does not say which variables are the position".into());
+        }
+        let kp = st.matrices.iter().map(|m| Matrix3::from_row_slice(m)).collect();
+        let k = model.components;
+        Ok(Policy {
+            kernel: kernel_for(model)?,
+            kp,
+            position: [model.position[0], model.position[1], model.position[2]],
+            dim: model.dim,
+            cfg,
+            cmd: Command { activations: vec![0.0; k], attractors: vec![[0.0; 3]; k], ..Default::default() },
+        })
+    }
+
+    /// The limits.
+    pub fn config(&self) -> &PolicyConfig {
+        &self.cfg
+    }
+
+    /// One control step for ξ (D values) and the frames A (P×D×D), b (P×D).
+    pub fn step(&mut self, xi: &[f64], a: &[f64], b: &[f64]) -> Result<&Command, StepError> {
+        self.kernel.step(xi, a, b, false)?;
+        let h = self.kernel.activations();
+        let mu = self.kernel.mu_hat();
+        let x = Vector3::new(xi[self.position[0]], xi[self.position[1]], xi[self.position[2]]);
+        let mut k = Matrix3::<f64>::zeros();
+        let mut f = Vector3::<f64>::zeros();
+        for (i, kp) in self.kp.iter().enumerate() {
+            let o = i * self.dim;
+            let att = Vector3::new(mu[o + self.position[0]], mu[o + self.position[1]], mu[o + self.position[2]]);
+            k += kp * h[i];
+            f += kp * (att - x) * h[i];
+            self.cmd.activations[i] = h[i];
+            self.cmd.attractors[i] = [att.x, att.y, att.z];
+        }
+        let k = (k + k.transpose()) * 0.5;
+        let e = SymmetricEigen::new(k);
+        let lam = e.eigenvalues.map(|l| l.clamp(self.cfg.k_min, self.cfg.k_max));
+        let kc = e.eigenvectors * Matrix3::from_diagonal(&lam) * e.eigenvectors.transpose();
+        let dv = lam.map(|l| 2.0 * self.cfg.damping_ratio * (l * self.cfg.mass).sqrt());
+        let dc = e.eigenvectors * Matrix3::from_diagonal(&dv) * e.eigenvectors.transpose();
+        let norm = f.norm();
+        if norm > self.cfg.f_max {
+            f *= self.cfg.f_max / norm;
+        }
+        if !(kc.iter().chain(dc.iter()).chain(f.iter()).all(|v| v.is_finite())) {
+            return Err(StepError::Degenerate);
+        }
+        self.cmd.stiffness = arr9(&((kc + kc.transpose()) * 0.5));
+        self.cmd.damping = arr9(&((dc + dc.transpose()) * 0.5));
+        self.cmd.force = [f.x, f.y, f.z];
+        Ok(&self.cmd)
+    }
+
+    /// The step kernel (µ̂, h of the last step).
+    pub fn kernel(&self) -> &dyn StepKernel {
+        self.kernel.as_ref()
+    }
+}
