@@ -113,3 +113,153 @@ fn plugins_lists_built_ins_and_libraries() {
         assert!(text(&o.stderr).contains("ABI version 999"), "{}", text(&o.stderr));
     }
 }
+
+/// Writes a CSV demonstration: D = 9 (x, F, T), P = 2 (base, a moved frame), a spring
+/// of stiffness `k` (isotropic) pulling towards a point fixed in the moved frame.
+fn write_demo(path: &Path, seed: u64, rows: usize, k: f64) {
+    let mut x: u64 = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
+    let mut rnd = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut s = String::from("t");
+    for c in 0..9 {
+        s.push_str(&format!(",xi_{c}"));
+    }
+    for j in 0..2 {
+        for r in 0..9 {
+            for c in 0..9 {
+                s.push_str(&format!(",A{j}_{r}_{c}"));
+            }
+        }
+        for r in 0..9 {
+            s.push_str(&format!(",b{j}_{r}"));
+        }
+    }
+    s.push('\n');
+    let p = [0.5 + rnd() * 0.2, rnd() * 0.2, 0.3 + rnd() * 0.1];
+    for n in 0..rows {
+        let off = [rnd() * 0.04, rnd() * 0.04, rnd() * 0.04];
+        let xx = [p[0] - off[0], p[1] - off[1], p[2] - off[2]];
+        let f = [k * off[0] + rnd() * 0.2, k * off[1] + rnd() * 0.2, k * off[2] + rnd() * 0.2];
+        let mut row = vec![n as f64 * 0.01];
+        row.extend_from_slice(&xx);
+        row.extend_from_slice(&f);
+        row.extend_from_slice(&[rnd() * 0.1, rnd() * 0.1, rnd() * 0.1]);
+        for j in 0..2 {
+            for r in 0..9 {
+                for c in 0..9 {
+                    row.push(if r == c { 1.0 } else { 0.0 });
+                }
+            }
+            for r in 0..9 {
+                row.push(if j == 1 && r < 3 { p[r] } else { 0.0 });
+            }
+        }
+        s.push_str(&row.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(","));
+        s.push('\n');
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+#[test]
+fn fit_csv_demonstrations_with_an_estimator() {
+    let dir = tmp("fit");
+    std::fs::create_dir_all(dir.join("demos")).unwrap();
+    for m in 0..4 {
+        write_demo(&dir.join(format!("demos/demo{m}.csv")), m + 1, 150, 800.0);
+    }
+    let model = dir.join("model.ron");
+    let o = supple(&[
+        "fit", "--demos", dir.join("demos").to_str().unwrap(), "--components", "1..2", "--frames", "2",
+        "--estimator", "wls-higham", "--out", model.to_str().unwrap(), "--json", dir.join("model.json").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let out = text(&o.stdout);
+    let last = out.lines().last().unwrap();
+    let v: serde_json::Value = serde_json::from_str(last).unwrap();
+    for key in ["components", "frames", "dim", "points", "iterations", "avg_log_likelihood", "bic", "em_seconds", "stiffness", "stiffness_trace"] {
+        assert!(!v[key].is_null(), "{key} missing in {last}");
+    }
+    assert_eq!(v["dim"], 9);
+    assert_eq!(v["frames"], 2);
+    assert_eq!(v["points"], 600);
+    let k = v["components"].as_u64().unwrap() as usize;
+    assert_eq!(v["stiffness"].as_array().unwrap().len(), k);
+    assert_eq!(v["stiffness"][0].as_array().unwrap().len(), 3);
+    // one spring of 800 N/m in every demonstration: the trace is near 2400 N/m
+    let tr = v["stiffness_trace"][0].as_f64().unwrap();
+    assert!((tr - 2400.0).abs() < 240.0, "trace {tr}");
+    assert!(model.exists() && dir.join("model.json").exists());
+    // the model is a policy's input: it loads back
+    supple_tpgmm::TpGmm::load(&model).unwrap();
+}
+
+fn bad_fit(case: &str, edit: impl Fn(&str) -> String, k: &str, expect: &[&str]) {
+    let dir = tmp(&format!("badfit-{case}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("good.csv");
+    write_demo(&good, 7, 20, 500.0);
+    let bad = dir.join(format!("{case}.csv"));
+    std::fs::write(&bad, edit(&std::fs::read_to_string(&good).unwrap())).unwrap();
+    let model = dir.join("model.ron");
+    let o = supple(&["fit", "--demos", bad.to_str().unwrap(), "--components", k, "--frames", "2", "--out", model.to_str().unwrap()]);
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{case}: {e}");
+    for x in expect {
+        assert!(e.contains(x), "{case}: `{x}` not in: {e}");
+    }
+    assert!(!model.exists(), "{case}: no model file is written");
+    assert!(std::fs::read_dir(&dir).unwrap().all(|f| !f.unwrap().path().to_string_lossy().contains("model")), "no temporary left");
+}
+
+fn replace_field(text: &str, line: usize, col: usize, value: &str) -> String {
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut f: Vec<String> = lines[line - 1].split(',').map(String::from).collect();
+    f[col] = value.into();
+    lines[line - 1] = f.join(",");
+    lines.join("\n") + "\n"
+}
+
+#[test]
+fn bad_demonstrations_are_clear_errors() {
+    // header fields: t=0, xi_0..8 = 1..9, A0_0_0 = 10 ...
+    bad_fit("missing", |t| t.replacen(",xi_4,", ",xi_x,", 1), "2", &["missing.csv", "row 1", "column `xi_4`"]);
+    bad_fit("duplicated", |t| t.replacen(",xi_1,", ",xi_0,", 1), "2", &["duplicated.csv", "row 1", "column `xi_0`", "appears twice"]);
+    bad_fit("nonnumber", |t| replace_field(t, 5, 3, "abc"), "2", &["nonnumber.csv", "row 5", "column `xi_2`", "`abc` is not a number"]);
+    bad_fit("nan", |t| replace_field(t, 7, 4, "NaN"), "2", &["nan.csv", "row 7", "column `xi_3`", "not finite"]);
+    bad_fit("inf", |t| replace_field(t, 3, 1, "inf"), "2", &["inf.csv", "row 3", "column `xi_0`", "not finite"]);
+    // A1 is the identity; zero its first row at data row 4 (line 4)
+    let a1_first = 1 + 9 + 81 + 9; // t, xi, A0, b0
+    bad_fit(
+        "singular",
+        move |t| (0..9).fold(t.to_string(), |acc, c| replace_field(&acc, 4, a1_first + c, "0")),
+        "2",
+        &["singular.csv", "row 4", "column `A1_*`", "singular"],
+    );
+    bad_fit("few", |t| t.lines().take(3).collect::<Vec<_>>().join("\n") + "\n", "5", &["2 data points for 5 components"]);
+    bad_fit(
+        "identical",
+        |t| {
+            let l: Vec<&str> = t.lines().collect();
+            let mut s = l[0].to_string() + "\n";
+            for _ in 0..10 {
+                s.push_str(l[1]);
+                s.push('\n');
+            }
+            s
+        },
+        "2",
+        &["identical"],
+    );
+    bad_fit("ragged", |t| t.replacen('\n', "\n1,2\n", 1), "2", &["ragged.csv", "row 2", "not a valid CSV row"]);
+    // a bad estimator name fails before any work
+    let dir = tmp("badest");
+    std::fs::create_dir_all(&dir).unwrap();
+    write_demo(&dir.join("d.csv"), 3, 30, 500.0);
+    let o = supple(&["fit", "--demos", dir.join("d.csv").to_str().unwrap(), "--components", "2", "--frames", "2", "--estimator", "magic", "--out", dir.join("m.ron").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("expected one of inverse-covariance, wls-higham"), "{}", text(&o.stderr));
+}

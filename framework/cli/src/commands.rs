@@ -65,6 +65,66 @@ enum Command {
         #[arg(long, value_enum, default_value_t = GraphFormat::Dot)]
         format: GraphFormat,
     },
+    /// Fit a TP-GMM to demonstrations (CSV or MCAP), optionally estimating stiffness.
+    Fit {
+        /// Demonstration files or folders (.csv, .mcap).
+        #[arg(long, num_args = 1.., required = true)]
+        demos: Vec<PathBuf>,
+        /// K, or a range A..B chosen by BIC.
+        #[arg(long)]
+        components: String,
+        /// P, the number of frames.
+        #[arg(long)]
+        frames: usize,
+        /// Initialisation: kmeans or time.
+        #[arg(long, default_value = "kmeans", value_parser = crate::fit::parse_init)]
+        init: supple_tpgmm::Init,
+        /// Diagonal regularisation of the covariances.
+        #[arg(long, default_value_t = 1e-6)]
+        reg: f64,
+        /// Stop when the mean log-likelihood gains less than this.
+        #[arg(long, default_value_t = 1e-6)]
+        tol: f64,
+        /// Fewest EM iterations.
+        #[arg(long, default_value_t = 5)]
+        min_iter: usize,
+        /// Most EM iterations.
+        #[arg(long, default_value_t = 200)]
+        max_iter: usize,
+        /// Seed of the initialisation.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Stiffness estimator (wls-higham, inverse-covariance, or a plugin's).
+        #[arg(long)]
+        estimator: Option<String>,
+        /// Estimator parameters, RON, e.g. "(gain: 0.02)".
+        #[arg(long, default_value = "()")]
+        estimator_params: String,
+        /// The three force variables of ξ, for the estimator.
+        #[arg(long, default_value = "3,4,5")]
+        force_vars: String,
+        /// Plugin libraries to load (estimators).
+        #[arg(long)]
+        load: Vec<PathBuf>,
+        /// MCAP demonstrations: the tool pose topic.
+        #[arg(long, default_value = "/lwr/tool")]
+        pose_topic: String,
+        /// MCAP demonstrations: the wrench topic.
+        #[arg(long, default_value = "/ft/wrench")]
+        wrench_topic: String,
+        /// MCAP demonstrations: a moving frame's pose topic (frames 1, 2, … in order).
+        #[arg(long = "frame-topic")]
+        frame_topics: Vec<String>,
+        /// Also write the model as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Threads for EM (0: all).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// The model file to write (RON).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Print the messages of an MCAP recording as JSON lines (or a summary).
     Replay {
         /// The recording.
@@ -114,6 +174,44 @@ pub fn main(args: Vec<OsString>) -> i32 {
         Command::Plugins { load, json } => cmd_plugins(&load, json),
         Command::Graph { file, format } => cmd_graph(&file, format),
         Command::Replay { file, topic, summary } => cmd_replay(&file, topic.as_deref(), summary),
+        Command::Fit {
+            demos, components, frames, init, reg, tol, min_iter, max_iter, seed, estimator, estimator_params,
+            force_vars, load, pose_topic, wrench_topic, frame_topics, json, threads, out,
+        } => {
+            let fv: Vec<usize> = match force_vars.split(',').map(|v| v.trim().parse()).collect::<Result<Vec<_>, _>>() {
+                Ok(v) if v.len() == 3 => v,
+                _ => {
+                    eprintln!("error: --force-vars {force_vars}: expected three variable indices like 3,4,5");
+                    return EXIT_INVALID;
+                }
+            };
+            let args = crate::fit::FitArgs {
+                demos,
+                components,
+                frames,
+                opts: supple_tpgmm::FitOptions { components: 1, reg, tol, min_iter, max_iter, init, seed, threads },
+                estimator,
+                estimator_params,
+                force_vars: [fv[0], fv[1], fv[2]],
+                load,
+                out,
+                json,
+                pose_topic,
+                wrench_topic,
+                frame_topics,
+            };
+            match crate::fit::run(&args) {
+                Ok(()) => EXIT_OK,
+                Err(crate::fit::FitFailure::Invalid(m)) => {
+                    eprintln!("error: {m}");
+                    EXIT_INVALID
+                }
+                Err(crate::fit::FitFailure::Failed(m)) => {
+                    eprintln!("error: {m}");
+                    EXIT_FAILURE
+                }
+            }
+        }
     }
 }
 

@@ -2,6 +2,7 @@
 //! share: the registry of built-in plugins and the subcommands.
 
 pub mod commands;
+pub mod fit;
 
 use supple_runtime::Registry;
 

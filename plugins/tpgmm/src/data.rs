@@ -181,11 +181,12 @@ pub fn read_csv(path: &Path, data: &mut TaskData) -> Result<(), DataError> {
             return Err(err(Some(1), Some(h.into()), format!("the column appears twice (fields {} and {})", first + 1, i + 1)));
         }
     }
-    // D from the xi_ columns
-    let mut d = 0;
-    while index.contains_key(&format!("xi_{d}")) {
-        d += 1;
-    }
+    // D from the highest xi_ column; gaps are reported as missing columns below
+    let d = headers
+        .iter()
+        .filter_map(|h| h.strip_prefix("xi_").and_then(|n| n.parse::<usize>().ok()))
+        .max()
+        .map_or(0, |m| m + 1);
     if d == 0 {
         return Err(err(Some(1), Some("xi_0".into()), "missing; expected columns xi_0 … xi_{D-1}".into()));
     }

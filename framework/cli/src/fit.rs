@@ -1,0 +1,272 @@
+//! `supple fit`: demonstrations (CSV or MCAP) → a TP-GMM, optionally with stiffness.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use supple_msgs::Msg;
+use supple_plugin_api::Params;
+use supple_runtime::mcap_io::read_recording;
+use supple_tpgmm::data::pose_frame;
+use supple_tpgmm::{FitOptions, Init, TaskData};
+
+/// What `fit` is asked to do.
+#[derive(Debug, Clone)]
+pub struct FitArgs {
+    /// Files or folders of demonstrations.
+    pub demos: Vec<PathBuf>,
+    /// `K` or `A..B`.
+    pub components: String,
+    /// P.
+    pub frames: usize,
+    /// EM settings.
+    pub opts: FitOptions,
+    /// Estimator name.
+    pub estimator: Option<String>,
+    /// Estimator parameters (RON).
+    pub estimator_params: String,
+    /// Force variables for the estimator.
+    pub force_vars: [usize; 3],
+    /// Plugin libraries to load (for estimators).
+    pub load: Vec<PathBuf>,
+    /// Model output.
+    pub out: PathBuf,
+    /// JSON export.
+    pub json: Option<PathBuf>,
+    /// MCAP topic of the tool pose.
+    pub pose_topic: String,
+    /// MCAP topic of the wrench.
+    pub wrench_topic: String,
+    /// MCAP topics of the moving frames, in frame order after the base.
+    pub frame_topics: Vec<String>,
+}
+
+/// Input problems (exit 2) and failures (exit 1).
+pub enum FitFailure {
+    /// Bad input.
+    Invalid(String),
+    /// Failed while fitting.
+    Failed(String),
+}
+
+fn components_range(s: &str) -> Result<std::ops::RangeInclusive<usize>, String> {
+    let bad = || format!("--components {s}: expected a number K or a range A..B");
+    if let Some((a, b)) = s.split_once("..") {
+        let a: usize = a.trim().parse().map_err(|_| bad())?;
+        let b: usize = b.trim().trim_start_matches('=').parse().map_err(|_| bad())?;
+        if a == 0 || b < a {
+            return Err(bad());
+        }
+        Ok(a..=b)
+    } else {
+        let k: usize = s.trim().parse().map_err(|_| bad())?;
+        if k == 0 {
+            return Err(bad());
+        }
+        Ok(k..=k)
+    }
+}
+
+fn demo_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    let mut out = vec![];
+    for p in paths {
+        if p.is_dir() {
+            let mut files: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| format!("{}: cannot list: {e}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| matches!(f.extension().and_then(|e| e.to_str()), Some("csv") | Some("mcap")))
+                .collect();
+            files.sort();
+            if files.is_empty() {
+                return Err(format!("{}: no .csv or .mcap demonstrations in this folder", p.display()));
+            }
+            out.extend(files);
+        } else if p.exists() {
+            out.push(p.clone());
+        } else {
+            return Err(format!("{}: no such file or folder", p.display()));
+        }
+    }
+    if out.is_empty() {
+        return Err("no demonstrations given (--demos)".into());
+    }
+    Ok(out)
+}
+
+/// Reads an MCAP demonstration: one time step per message on the pose topic, with the
+/// latest wrench and frame poses at that time (ξ = [x; F; T], D = 9; frame 0 is the
+/// robot base, A = I; frame j ≥ 1 comes from frame topic j − 1, A = blockdiag(R, R, R)).
+pub fn read_mcap_demo(path: &Path, args: &FitArgs, data: &mut TaskData) -> Result<(), String> {
+    let name = path.display().to_string();
+    let rec = read_recording(path).map_err(|e| e.to_string())?;
+    let topic = |t: &str| {
+        rec.topic(t).ok_or_else(|| {
+            let have: Vec<&str> = rec.topics.iter().map(|t| t.name.as_str()).collect();
+            format!("{name}: no topic `{t}`; the recording has {}", have.join(", "))
+        })
+    };
+    let pose_t = topic(&args.pose_topic)?;
+    let wrench_t = topic(&args.wrench_topic)?;
+    let frame_ts: Vec<usize> = args.frame_topics.iter().map(|t| topic(t)).collect::<Result<_, _>>()?;
+    if data.dim == 0 {
+        data.dim = 9;
+    }
+    if data.dim != 9 || data.frames != 1 + frame_ts.len() {
+        return Err(format!(
+            "{name}: an MCAP demonstration gives D = 9 and P = 1 + {} frame topics; expected D = {} and --frames {}",
+            frame_ts.len(),
+            data.dim,
+            data.frames
+        ));
+    }
+    let (d, p) = (9, data.frames);
+    let mut wrench: Option<[f64; 6]> = None;
+    let mut frames: Vec<Option<([[f64; 3]; 3], [f64; 3])>> = vec![None; frame_ts.len()];
+    let (mut t, mut xi, mut a, mut b) = (vec![], vec![], vec![], vec![]);
+    let mut ab = vec![0.0; d * d];
+    let mut bb = vec![0.0; d];
+    for (ti, _, m) in &rec.messages {
+        match m {
+            Msg::WrenchStamped(w) if *ti == wrench_t => {
+                let (f, q) = (w.wrench.force, w.wrench.torque);
+                wrench = Some([f.x, f.y, f.z, q.x, q.y, q.z]);
+            }
+            Msg::PoseStamped(ps) if frame_ts.contains(ti) => {
+                let j = frame_ts.iter().position(|x| x == ti).expect("contained");
+                let q = ps.pose.orientation;
+                let uq = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z));
+                let r = uq.to_rotation_matrix();
+                let m = r.matrix();
+                let rr = [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]];
+                frames[j] = Some((rr, [ps.pose.position.x, ps.pose.position.y, ps.pose.position.z]));
+            }
+            Msg::PoseStamped(ps) if *ti == pose_t => {
+                let (Some(w), true) = (wrench, frames.iter().all(|f| f.is_some())) else { continue };
+                t.push(ps.header.stamp.as_secs_f64());
+                let x = ps.pose.position;
+                xi.extend_from_slice(&[x.x, x.y, x.z]);
+                xi.extend_from_slice(&w);
+                // frame 0: the robot base
+                for r in 0..d {
+                    for c in 0..d {
+                        a.push(if r == c { 1.0 } else { 0.0 });
+                    }
+                }
+                b.extend_from_slice(&[0.0; 9]);
+                for (r, pos) in frames.iter().flatten() {
+                    pose_frame(r, *pos, d, &mut ab, &mut bb);
+                    a.extend_from_slice(&ab);
+                    b.extend_from_slice(&bb);
+                }
+            }
+            _ => {}
+        }
+    }
+    let _ = p;
+    if t.is_empty() {
+        return Err(format!("{name}: no time step has a pose, a wrench and every frame"));
+    }
+    data.push_demo(&name, &t, &xi, &a, &b, None).map_err(|e| e.to_string())
+}
+
+/// Runs `fit`; prints the JSON summary as the last line of stdout.
+pub fn run(args: &FitArgs) -> Result<(), FitFailure> {
+    let range = components_range(&args.components).map_err(FitFailure::Invalid)?;
+    if args.frames == 0 {
+        return Err(FitFailure::Invalid("--frames must be at least 1".into()));
+    }
+    let mut registry = crate::builtin_registry();
+    for lib in &args.load {
+        registry.load(lib).map_err(|e| FitFailure::Invalid(e.to_string()))?;
+    }
+    // the estimator is checked before any work
+    let estimator = match &args.estimator {
+        Some(name) => {
+            let entry = registry.get(name).ok_or_else(|| {
+                let names: Vec<String> = registry
+                    .entries()
+                    .filter(|e| e.info.role == supple_plugin_api::Role::Estimator)
+                    .map(|e| e.info.name.clone())
+                    .collect();
+                FitFailure::Invalid(format!("--estimator {name}: no such estimator; expected one of {}", names.join(", ")))
+            })?;
+            if entry.info.role != supple_plugin_api::Role::Estimator {
+                return Err(FitFailure::Invalid(format!("--estimator {name}: plugin `{name}` is a {}, not an estimator", entry.info.role)));
+            }
+            let e = entry
+                .plugin
+                .create_estimator(&Params::from_ron(&args.estimator_params))
+                .map_err(|e| FitFailure::Invalid(format!("--estimator {name}: {e}")))?;
+            Some((name.clone(), e))
+        }
+        None => None,
+    };
+    let files = demo_files(&args.demos).map_err(FitFailure::Invalid)?;
+    let mut data = TaskData::new(0, args.frames);
+    for f in &files {
+        match f.extension().and_then(|e| e.to_str()) {
+            Some("mcap") => read_mcap_demo(f, args, &mut data).map_err(FitFailure::Invalid)?,
+            _ => supple_tpgmm::read_csv(f, &mut data).map_err(|e| FitFailure::Invalid(e.to_string()))?,
+        }
+    }
+    let bar = if std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(args.opts.max_iter as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("EM {msg} [{bar:30}] {pos}/{len} iterations")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let (fit, bics) = supple_tpgmm::select_by_bic(&data, range, &args.opts, |k, it, ll| {
+        if let Some(b) = &bar {
+            b.set_message(format!("K = {k}, mean log-likelihood {ll:.4}"));
+            b.set_position(it as u64);
+        }
+    })
+    .map_err(|e| FitFailure::Invalid(e.to_string()))?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let mut model = fit.model;
+    let mut summary = serde_json::json!({
+        "components": model.components,
+        "frames": model.frames,
+        "dim": model.dim,
+        "points": data.len(),
+        "demos": data.demos.len(),
+        "iterations": fit.iterations,
+        "converged": fit.converged,
+        "avg_log_likelihood": fit.avg_log_likelihood,
+        "bic": fit.bic,
+        "bic_by_components": bics.iter().map(|(k, b)| serde_json::json!({"components": k, "bic": b})).collect::<Vec<_>>(),
+        "em_seconds": fit.em_seconds,
+        "init": args.opts.init.name(),
+    });
+    if let Some((name, est)) = &estimator {
+        let series = supple_tpgmm::stiffness::component_series(&model, &data, args.force_vars).map_err(FitFailure::Failed)?;
+        let set = supple_tpgmm::stiffness::estimate(&series, est.as_ref(), name).map_err(FitFailure::Failed)?;
+        let nested: Vec<Vec<Vec<f64>>> = set.matrices.iter().map(|m| m.chunks(3).map(|r| r.to_vec()).collect()).collect();
+        let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
+        summary["estimator"] = serde_json::json!(name);
+        summary["stiffness"] = serde_json::json!(nested);
+        summary["stiffness_trace"] = serde_json::json!(traces);
+        model.stiffness = Some(set);
+    }
+    model.save(&args.out).map_err(|e| FitFailure::Failed(e.to_string()))?;
+    if let Some(j) = &args.json {
+        model.save_json(j).map_err(|e| FitFailure::Failed(e.to_string()))?;
+    }
+    eprintln!("model written to {}", args.out.display());
+    println!("{}", serde_json::to_string(&summary).unwrap_or_default());
+    Ok(())
+}
+
+/// Parses `--init`.
+pub fn parse_init(s: &str) -> Result<Init, String> {
+    match s {
+        "kmeans" => Ok(Init::KMeans),
+        "time" => Ok(Init::Time),
+        _ => Err(format!("--init {s}: expected kmeans or time")),
+    }
+}
