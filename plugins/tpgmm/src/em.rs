@@ -13,11 +13,13 @@
 //! µ_i,j = Σ_n h_n,i X_n,j / Σ_n h_n,i, Σ_i,j = Σ_n h_n,i (X_n,j − µ_i,j)(·)ᵀ / Σ_n h_n,i
 //! + reg·I.
 //!
-//! The kernels work on the data laid out per dimension (structure of arrays) in blocks
-//! that stay in L1, compiled twice (baseline and AVX2) and picked at run time, and split
-//! over threads so that the result does not depend on the thread count.
+//! The kernels ([`crate::kernels`]) work on the data laid out per dimension, in chunks
+//! that stay in cache, compiled for the baseline and for AVX2 + FMA, and split over
+//! threads so that the result does not depend on the thread count. The M-step's
+//! covariance is one pass over the data shifted by the previous centre.
 
 use crate::data::TaskData;
+use crate::kernels::{estep_chunk, mstep_chunk, partial_len, EModel, CHUNK};
 use crate::linalg::{chol_logdet, cholesky};
 use crate::model::{TpGmm, TrainingSummary};
 use rand::{Rng, SeedableRng};
@@ -110,10 +112,6 @@ pub fn parameter_count(k: usize, p: usize, d: usize) -> usize {
 }
 
 const LN_2PI: f64 = 1.8378770664093453;
-/// Points per block in the E-step kernel.
-const EB: usize = 64;
-/// Points per block in the M-step kernel (45 accumulator rows must stay in L1 at D = 9).
-const MB: usize = 32;
 
 /// The EM state over one data set: frame-local data and reusable buffers.
 pub struct Em {
@@ -174,7 +172,7 @@ impl Em {
             }
         }
         let log_priors: Vec<f64> = m.priors.iter().map(|&v| if v > 0.0 { v.ln() } else { f64::NEG_INFINITY }).collect();
-        let shared = EShared {
+        let model = EModel {
             d,
             p,
             k,
@@ -186,30 +184,38 @@ impl Em {
             consts: &self.consts,
             log_priors: &log_priors,
         };
-        let t = self.threads.min(n.div_ceil(4 * EB)).max(1);
-        let per = n.div_ceil(t);
-        // Each thread gets a disjoint range of points: h is split by component rows, so
-        // hand each thread its slices of every row.
-        let mut h_parts: Vec<Vec<&mut [f64]>> = (0..t).map(|_| Vec::with_capacity(k)).collect();
-        for row in self.h.chunks_mut(n) {
-            let mut rest = row;
-            for part in h_parts.iter_mut() {
-                let take = per.min(rest.len());
-                let (a, b) = rest.split_at_mut(take);
-                part.push(a);
-                rest = b;
-            }
+        // Per chunk: its slice of every component's row of h, and of ll.
+        let nc = n.div_ceil(CHUNK);
+        let mut parts: Vec<(usize, Vec<&mut [f64]>, &mut [f64])> = Vec::with_capacity(nc);
+        let mut rows: Vec<std::slice::ChunksMut<'_, f64>> = self.h.chunks_mut(n).map(|r| r.chunks_mut(CHUNK)).collect();
+        for (c, llc) in self.ll.chunks_mut(CHUNK).enumerate() {
+            let hs: Vec<&mut [f64]> = rows.iter_mut().map(|r| r.next().expect("same chunking")).collect();
+            parts.push((c * CHUNK, hs, llc));
         }
-        let ll_parts: Vec<&mut [f64]> = self.ll.chunks_mut(per).collect();
+        let t = self.threads.min(nc).max(1);
         if t == 1 {
-            let mut hp = h_parts.pop().expect("one part");
-            let llp = ll_parts.into_iter().next().expect("one part");
-            estep_range(&shared, 0, &mut hp, llp);
+            for (start, mut hs, llc) in parts {
+                estep_chunk(&model, start, &mut hs, llc);
+            }
         } else {
+            let per = nc.div_ceil(t);
+            let mut groups: Vec<Vec<(usize, Vec<&mut [f64]>, &mut [f64])>> = Vec::new();
+            let mut it = parts.into_iter();
+            loop {
+                let g: Vec<_> = it.by_ref().take(per).collect();
+                if g.is_empty() {
+                    break;
+                }
+                groups.push(g);
+            }
             std::thread::scope(|s| {
-                for (ti, (mut hp, llp)) in h_parts.into_iter().zip(ll_parts).enumerate() {
-                    let sh = &shared;
-                    s.spawn(move || estep_range(sh, ti * per, &mut hp, llp));
+                for g in groups {
+                    let mdl = &model;
+                    s.spawn(move || {
+                        for (start, mut hs, llc) in g {
+                            estep_chunk(mdl, start, &mut hs, llc);
+                        }
+                    });
                 }
             });
         }
@@ -224,236 +230,74 @@ impl Em {
     /// M-step from the responsibilities of the last E-step, into `m`.
     pub fn m_step(&self, m: &mut TpGmm, reg: f64) {
         let (d, p, k, n) = (self.d, self.p, self.k, self.n);
-        let nk: Vec<f64> = (0..k).map(|i| self.h[i * n..(i + 1) * n].iter().sum()).collect();
-        let pairs: Vec<(usize, usize)> = (0..k).flat_map(|i| (0..p).map(move |j| (i, j))).collect();
-        let mut out: Vec<(Vec<f64>, Vec<f64>)> = vec![(vec![0.0; d], vec![0.0; d * d]); pairs.len()];
-        let work = |(i, j): (usize, usize), o: &mut (Vec<f64>, Vec<f64>)| {
-            if nk[i] > 1e-12 {
-                mstep_pair(&self.local[j], &self.h[i * n..(i + 1) * n], nk[i], d, n, reg, &mut o.0, &mut o.1);
-            } else {
-                // An empty component keeps its Gaussians; its prior goes to zero.
-                o.0.copy_from_slice(m.mu(i, j));
-                o.1.copy_from_slice(m.sigma(i, j));
-            }
+        let pl = partial_len(d);
+        let nc = n.div_ceil(CHUNK);
+        let shift = m.mu.clone();
+        let mut partials = vec![0.0f64; nc * k * p * pl];
+        let t = self.threads.min(nc).max(1);
+        let work = |c: usize, out: &mut [f64]| {
+            let start = c * CHUNK;
+            let len = CHUNK.min(n - start);
+            mstep_chunk(&self.local, &self.h, &shift, d, p, k, n, start, len, out);
         };
-        let t = self.threads.min(pairs.len()).max(1);
         if t == 1 {
-            for (pair, o) in pairs.iter().zip(out.iter_mut()) {
-                work(*pair, o);
+            for (c, out) in partials.chunks_mut(k * p * pl).enumerate() {
+                work(c, out);
             }
         } else {
-            let per = pairs.len().div_ceil(t);
+            let per = nc.div_ceil(t);
             std::thread::scope(|s| {
-                for (pc, oc) in pairs.chunks(per).zip(out.chunks_mut(per)) {
+                for (g, outs) in partials.chunks_mut(per * k * p * pl).enumerate() {
                     let w = &work;
                     s.spawn(move || {
-                        for (pair, o) in pc.iter().zip(oc.iter_mut()) {
-                            w(*pair, o);
+                        for (c, out) in outs.chunks_mut(k * p * pl).enumerate() {
+                            w(g * per + c, out);
                         }
                     });
                 }
             });
         }
+        // reduce in chunk order
+        let mut sums = vec![0.0f64; k * p * pl];
+        for chunk in partials.chunks(k * p * pl) {
+            for (a, b) in sums.iter_mut().zip(chunk) {
+                *a += b;
+            }
+        }
+        let nk: Vec<f64> = (0..k).map(|i| sums[(i * p) * pl]).collect();
         let total: f64 = nk.iter().sum();
         for i in 0..k {
             m.priors[i] = nk[i] / total;
-        }
-        for (pi, &(i, j)) in pairs.iter().enumerate() {
-            let mo = (i * p + j) * d;
-            m.mu[mo..mo + d].copy_from_slice(&out[pi].0);
-            let so = (i * p + j) * d * d;
-            m.sigma[so..so + d * d].copy_from_slice(&out[pi].1);
+            if nk[i] <= 1e-12 {
+                // an empty component keeps its Gaussians; its prior goes to zero
+                continue;
+            }
+            for j in 0..p {
+                let sm = &sums[(i * p + j) * pl..(i * p + j + 1) * pl];
+                let w = sm[0];
+                let mo = (i * p + j) * d;
+                let so = (i * p + j) * d * d;
+                let mean: Vec<f64> = (0..d).map(|c| sm[1 + c] / w).collect();
+                let mut e = 1 + d;
+                for r in 0..d {
+                    for c in r..d {
+                        let v = sm[e] / w - mean[r] * mean[c];
+                        m.sigma[so + r * d + c] = v;
+                        m.sigma[so + c * d + r] = v;
+                        e += 1;
+                    }
+                    m.sigma[so + r * d + r] += reg;
+                }
+                for c in 0..d {
+                    m.mu[mo + c] = shift[mo + c] + mean[c];
+                }
+            }
         }
     }
 
     /// The responsibilities of the last E-step, `[i * N + n]`.
     pub fn responsibilities(&self) -> &[f64] {
         &self.h
-    }
-}
-
-struct EShared<'a> {
-    d: usize,
-    p: usize,
-    k: usize,
-    n: usize,
-    local: &'a [Vec<f64>],
-    mu: &'a [f64],
-    chol: &'a [f64],
-    inv_diag: &'a [f64],
-    consts: &'a [f64],
-    log_priors: &'a [f64],
-}
-
-fn estep_range(s: &EShared<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            unsafe { estep_range_avx2(s, start, h, ll) };
-            return;
-        }
-    }
-    estep_range_body(s, start, h, ll)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn estep_range_avx2(s: &EShared<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
-    estep_range_body(s, start, h, ll)
-}
-
-/// The E-step for points `start .. start + ll.len()`: h[i][..] gets log-densities, then
-/// the normalised responsibilities; ll gets each point's log-likelihood.
-#[inline(always)]
-fn estep_range_body(s: &EShared<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
-    let (d, p, k, n) = (s.d, s.p, s.k, s.n);
-    let len = ll.len();
-    let mut z = vec![0.0f64; d * EB];
-    let mut q = [0.0f64; EB];
-    for i in 0..k {
-        let row = &mut *h[i];
-        row.fill(s.log_priors[i]);
-        for j in 0..p {
-            let pair = i * p + j;
-            let l = &s.chol[pair * d * d..(pair + 1) * d * d];
-            let inv = &s.inv_diag[pair * d..(pair + 1) * d];
-            let mu = &s.mu[pair * d..(pair + 1) * d];
-            let cst = s.consts[pair];
-            let x = &s.local[j];
-            let mut b0 = 0;
-            while b0 < len {
-                let m = EB.min(len - b0);
-                q[..m].fill(0.0);
-                for r in 0..d {
-                    let (done, cur) = z.split_at_mut(r * EB);
-                    let zr = &mut cur[..m];
-                    let xr = &x[r * n + start + b0..r * n + start + b0 + m];
-                    let mr = mu[r];
-                    for t in 0..m {
-                        zr[t] = xr[t] - mr;
-                    }
-                    for c in 0..r {
-                        let lrc = l[r * d + c];
-                        let zc = &done[c * EB..c * EB + m];
-                        for t in 0..m {
-                            zr[t] -= lrc * zc[t];
-                        }
-                    }
-                    let ir = inv[r];
-                    for t in 0..m {
-                        zr[t] *= ir;
-                        q[t] += zr[t] * zr[t];
-                    }
-                }
-                let out = &mut row[b0..b0 + m];
-                for t in 0..m {
-                    out[t] += cst - 0.5 * q[t];
-                }
-                b0 += m;
-            }
-        }
-    }
-    // log-sum-exp over the components
-    for t in 0..len {
-        let mut mx = f64::NEG_INFINITY;
-        for row in h.iter() {
-            mx = mx.max(row[t]);
-        }
-        let mut sum = 0.0;
-        for row in h.iter() {
-            sum += (row[t] - mx).exp();
-        }
-        let lse = mx + sum.ln();
-        ll[t] = lse;
-        for row in h.iter_mut() {
-            row[t] = (row[t] - lse).exp();
-        }
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn mstep_pair(x: &[f64], h: &[f64], nk: f64, d: usize, n: usize, reg: f64, mu: &mut [f64], sigma: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            unsafe { mstep_pair_avx2(x, h, nk, d, n, reg, mu, sigma) };
-            return;
-        }
-    }
-    mstep_pair_body(x, h, nk, d, n, reg, mu, sigma)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn mstep_pair_avx2(x: &[f64], h: &[f64], nk: f64, d: usize, n: usize, reg: f64, mu: &mut [f64], sigma: &mut [f64]) {
-    mstep_pair_body(x, h, nk, d, n, reg, mu, sigma)
-}
-
-/// Weighted mean, then the weighted covariance of the centred data (two passes, for
-/// accuracy when the data sit far from the origin). Sums run lane-wise over blocks of
-/// MB points, so they vectorise, and are reduced in a fixed order.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn mstep_pair_body(x: &[f64], h: &[f64], nk: f64, d: usize, n: usize, reg: f64, mu: &mut [f64], sigma: &mut [f64]) {
-    let mut acc = vec![0.0f64; d * MB];
-    let mut b0 = 0;
-    while b0 < n {
-        let m = MB.min(n - b0);
-        let w = &h[b0..b0 + m];
-        for c in 0..d {
-            let xc = &x[c * n + b0..c * n + b0 + m];
-            let a = &mut acc[c * MB..c * MB + m];
-            for t in 0..m {
-                a[t] += w[t] * xc[t];
-            }
-        }
-        b0 += m;
-    }
-    for c in 0..d {
-        mu[c] = acc[c * MB..(c + 1) * MB].iter().sum::<f64>() / nk;
-    }
-    let tri = d * (d + 1) / 2;
-    let mut cov = vec![0.0f64; tri * MB];
-    let mut cen = vec![0.0f64; d * MB];
-    let mut wcen = vec![0.0f64; d * MB];
-    let mut b0 = 0;
-    while b0 < n {
-        let m = MB.min(n - b0);
-        let w = &h[b0..b0 + m];
-        for c in 0..d {
-            let xc = &x[c * n + b0..c * n + b0 + m];
-            let (ce, wc) = (&mut cen[c * MB..c * MB + m], &mut wcen[c * MB..c * MB + m]);
-            for t in 0..m {
-                ce[t] = xc[t] - mu[c];
-                wc[t] = w[t] * ce[t];
-            }
-        }
-        let mut e = 0;
-        for r in 0..d {
-            let wr = &wcen[r * MB..r * MB + m];
-            for c in r..d {
-                let cc = &cen[c * MB..c * MB + m];
-                let a = &mut cov[e * MB..e * MB + m];
-                for t in 0..m {
-                    a[t] += wr[t] * cc[t];
-                }
-                e += 1;
-            }
-        }
-        b0 += m;
-    }
-    let mut e = 0;
-    for r in 0..d {
-        for c in r..d {
-            let v = cov[e * MB..(e + 1) * MB].iter().sum::<f64>() / nk;
-            sigma[r * d + c] = v;
-            sigma[c * d + r] = v;
-            e += 1;
-        }
-        sigma[r * d + r] += reg;
     }
 }
 
@@ -474,7 +318,7 @@ fn check_data(data: &TaskData, k: usize) -> Result<(), FitError> {
     Ok(())
 }
 
-fn model_from_labels(em: &Em, data: &TaskData, labels: &[usize], k: usize, reg: f64) -> TpGmm {
+fn model_from_labels(em: &mut Em, data: &TaskData, labels: &[usize], k: usize, reg: f64) -> TpGmm {
     let (d, p, n) = (data.dim, data.frames, data.len());
     let (vars, frames, pos) = TpGmm::default_names(d, p);
     let mut m = TpGmm {
@@ -490,25 +334,22 @@ fn model_from_labels(em: &Em, data: &TaskData, labels: &[usize], k: usize, reg: 
         stiffness: None,
         training: None,
     };
-    let mut h = vec![0.0; n];
     for i in 0..k {
-        for (t, &l) in labels.iter().enumerate() {
-            h[t] = if l == i { 1.0 } else { 0.0 };
-        }
-        let nk: f64 = h.iter().sum();
-        m.priors[i] = nk / n as f64;
         for j in 0..p {
-            let (mo, so) = ((i * p + j) * d, (i * p + j) * d * d);
-            let (mu, sigma) = (&mut m.mu[mo..mo + d], &mut m.sigma[so..so + d * d]);
-            if nk > 0.0 {
-                mstep_pair(&em.local[j], &h, nk, d, n, reg, mu, sigma);
-            } else {
-                for r in 0..d {
-                    sigma[r * d + r] = reg.max(1e-12);
-                }
+            for r in 0..d {
+                m.sigma[(i * p + j) * d * d + r * d + r] = reg.max(1e-12);
             }
         }
     }
+    // the M-step of hard responsibilities: a mean and a covariance per cluster
+    for (i, row) in em.h.chunks_mut(n).enumerate() {
+        for (t, v) in row.iter_mut().enumerate() {
+            *v = if labels[t] == i { 1.0 } else { 0.0 };
+        }
+    }
+    em.m_step(&mut m, reg);
+    // the shifted one-pass covariance is exact only near the shift: once more from the means
+    em.m_step(&mut m, reg);
     m
 }
 
@@ -644,7 +485,7 @@ pub fn fit(data: &TaskData, opts: &FitOptions, mut progress: impl FnMut(usize, f
         Init::KMeans => kmeans_labels(&em, k, opts.seed),
         Init::Time => time_labels(data, k),
     };
-    let mut model = model_from_labels(&em, data, &labels, k, opts.reg);
+    let mut model = model_from_labels(&mut em, data, &labels, k, opts.reg);
     let t0 = Instant::now();
     let mut history = vec![];
     let mut prev = f64::NEG_INFINITY;

@@ -12,6 +12,7 @@
 pub mod data;
 pub mod em;
 pub mod gauss;
+mod kernels;
 pub mod linalg;
 pub mod model;
 pub mod node;

@@ -11,7 +11,8 @@ use supple_tpgmm::{fit, select_by_bic, FitOptions, Init, TaskData};
 fn em_never_decreases_the_log_likelihood() {
     for (seed, init) in [(1, Init::KMeans), (2, Init::Time), (3, Init::KMeans)] {
         let (data, _) = sample(4, 2, 3, 6, 150, seed);
-        let f = fit(&data, &FitOptions { components: 3, tol: 0.0, max_iter: 60, init, seed, ..Default::default() }, |_, _| {}).unwrap();
+        // reg = 0: plain EM, whose monotonicity is a theorem (a regularised M-step is not an exact maximisation)
+        let f = fit(&data, &FitOptions { components: 3, reg: 0.0, tol: 0.0, min_iter: 60, max_iter: 60, init, seed, ..Default::default() }, |_, _| {}).unwrap();
         assert_eq!(f.history.len(), 60);
         for w in f.history.windows(2) {
             assert!(w[1] >= w[0] - 1e-10 * w[0].abs().max(1.0), "decreased: {} -> {}", w[0], w[1]);

@@ -1,0 +1,307 @@
+//! The EM kernels over the frame-local data (laid out per dimension: `x[j][c * N + n]`).
+//!
+//! Both work on chunks of [`CHUNK`] points, so each thread's data stays in its L2 and a
+//! result never depends on the thread count (partial sums are reduced in chunk order).
+//! Each is compiled twice, for the baseline x86-64 (SSE2, no FMA) and for AVX2 + FMA,
+//! and picked once per call by CPU detection.
+
+/// Points per chunk (the unit of work of a thread and of the ordered reduction).
+pub const CHUNK: usize = 1024;
+/// Points per block inside the E-step (the block's data and solves stay in L1).
+const EB: usize = 64;
+/// Points per block inside the M-step (lane accumulators of one component stay in L1).
+const MB: usize = 16;
+
+/// a·b + c, fused or not.
+pub(crate) trait Arith {
+    fn fma(a: f64, b: f64, c: f64) -> f64;
+}
+pub(crate) struct Plain;
+pub(crate) struct Fused;
+impl Arith for Plain {
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+}
+impl Arith for Fused {
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+}
+
+/// True when the AVX2 + FMA versions can run here.
+#[inline]
+pub(crate) fn fast_path() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// e^x for x ≤ 0, to about 1 ulp, branch-free so that loops over it vectorise: x = n ln 2
+/// + r with |r| ≤ ln2/2, e^r by its Taylor series to r¹², 2ⁿ put into the exponent bits.
+/// Results below 2⁻¹⁰²² (x < −708.39) flush to 0, which a responsibility can afford.
+#[inline(always)]
+pub(crate) fn exp_nonpos<A: Arith>(x: f64) -> f64 {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52: adding it rounds to an integer
+    let xc = x.max(-708.0);
+    let t = A::fma(xc, LOG2E, MAGIC);
+    let n = t - MAGIC;
+    let r = A::fma(-n, LN2_LO, A::fma(-n, LN2_HI, xc));
+    let mut p = 1.0 / 479_001_600.0;
+    p = A::fma(p, r, 1.0 / 39_916_800.0);
+    p = A::fma(p, r, 1.0 / 3_628_800.0);
+    p = A::fma(p, r, 1.0 / 362_880.0);
+    p = A::fma(p, r, 1.0 / 40_320.0);
+    p = A::fma(p, r, 1.0 / 5_040.0);
+    p = A::fma(p, r, 1.0 / 720.0);
+    p = A::fma(p, r, 1.0 / 120.0);
+    p = A::fma(p, r, 1.0 / 24.0);
+    p = A::fma(p, r, 1.0 / 6.0);
+    p = A::fma(p, r, 0.5);
+    p = A::fma(p, r, 1.0);
+    p = A::fma(p, r, 1.0);
+    let ni = t.to_bits().wrapping_sub(MAGIC.to_bits()) as i64;
+    let scale = f64::from_bits(((ni + 1023) as u64) << 52);
+    if x < -708.0 {
+        0.0
+    } else {
+        p * scale
+    }
+}
+
+/// What the E-step needs of the model, prepared per (component, frame) pair.
+pub(crate) struct EModel<'a> {
+    pub d: usize,
+    pub p: usize,
+    pub k: usize,
+    pub n: usize,
+    pub local: &'a [Vec<f64>],
+    pub mu: &'a [f64],
+    pub chol: &'a [f64],
+    pub inv_diag: &'a [f64],
+    pub consts: &'a [f64],
+    pub log_priors: &'a [f64],
+}
+
+/// E-step for points `start .. start + ll.len()`: `h[i]` (one slice per component, of the
+/// chunk's length) gets the responsibilities, `ll` each point's log-likelihood.
+pub(crate) fn estep_chunk(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if fast_path() {
+            // SAFETY: AVX2 and FMA are present, checked just above.
+            unsafe { estep_chunk_avx2(s, start, h, ll) };
+            return;
+        }
+    }
+    estep_chunk_body::<Plain>(s, start, h, ll)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn estep_chunk_avx2(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
+    estep_chunk_body::<Fused>(s, start, h, ll)
+}
+
+#[inline(always)]
+fn estep_chunk_body<A: Arith>(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
+    let (d, p, k, n) = (s.d, s.p, s.k, s.n);
+    let len = ll.len();
+    let mut z = [0.0f64; 16 * EB];
+    let mut zbig;
+    let z: &mut [f64] = if d <= 16 {
+        &mut z[..d * EB]
+    } else {
+        zbig = vec![0.0f64; d * EB];
+        &mut zbig
+    };
+    let mut q = [0.0f64; EB];
+    let mut b0 = 0;
+    while b0 < len {
+        let m = EB.min(len - b0);
+        for i in 0..k {
+            h[i][b0..b0 + m].fill(s.log_priors[i]);
+        }
+        for j in 0..p {
+            let x = &s.local[j];
+            for i in 0..k {
+                let pair = i * p + j;
+                let l = &s.chol[pair * d * d..(pair + 1) * d * d];
+                let inv = &s.inv_diag[pair * d..(pair + 1) * d];
+                let mu = &s.mu[pair * d..(pair + 1) * d];
+                q[..m].fill(0.0);
+                // forward substitution L z = x − µ, all points of the block at once
+                for r in 0..d {
+                    let (done, cur) = z.split_at_mut(r * EB);
+                    let zr = &mut cur[..m];
+                    let xr = &x[r * n + start + b0..r * n + start + b0 + m];
+                    let mr = mu[r];
+                    for t in 0..m {
+                        zr[t] = xr[t] - mr;
+                    }
+                    for c in 0..r {
+                        let nl = -l[r * d + c];
+                        let zc = &done[c * EB..c * EB + m];
+                        for t in 0..m {
+                            zr[t] = A::fma(nl, zc[t], zr[t]);
+                        }
+                    }
+                    let ir = inv[r];
+                    for t in 0..m {
+                        zr[t] *= ir;
+                        q[t] = A::fma(zr[t], zr[t], q[t]);
+                    }
+                }
+                let cst = s.consts[pair];
+                let out = &mut h[i][b0..b0 + m];
+                for t in 0..m {
+                    out[t] = A::fma(-0.5, q[t], out[t] + cst);
+                }
+            }
+        }
+        // log-sum-exp over the components, one exp per (point, component)
+        let mut mx = [f64::NEG_INFINITY; EB];
+        for row in h.iter() {
+            for t in 0..m {
+                mx[t] = mx[t].max(row[b0 + t]);
+            }
+        }
+        let mut sum = [0.0f64; EB];
+        for row in h.iter_mut() {
+            let r = &mut row[b0..b0 + m];
+            for t in 0..m {
+                r[t] = exp_nonpos::<A>(r[t] - mx[t]);
+                sum[t] += r[t];
+            }
+        }
+        let mut inv_sum = [0.0f64; EB];
+        for t in 0..m {
+            inv_sum[t] = 1.0 / sum[t];
+            ll[b0 + t] = mx[t] + sum[t].ln();
+        }
+        for row in h.iter_mut() {
+            let r = &mut row[b0..b0 + m];
+            for t in 0..m {
+                r[t] *= inv_sum[t];
+            }
+        }
+        b0 += m;
+    }
+}
+
+/// Length of one pair's partial sums: Σh, Σh(x−c) (D), Σh(x−c)(x−c)ᵀ (upper, D(D+1)/2).
+pub(crate) fn partial_len(d: usize) -> usize {
+    1 + d + d * (d + 1) / 2
+}
+
+/// M-step sums for points `start .. start + len`: for each (component i, frame j), with
+/// the shift c = `shift[i][j]` (the previous centre, so the one-pass covariance does not
+/// cancel digits), into `out[(i * p + j) * partial_len(d) ..]`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn mstep_chunk(local: &[Vec<f64>], h: &[f64], shift: &[f64], d: usize, p: usize, k: usize, n: usize, start: usize, len: usize, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if fast_path() {
+            // SAFETY: AVX2 and FMA are present, checked just above.
+            unsafe { mstep_chunk_avx2(local, h, shift, d, p, k, n, start, len, out) };
+            return;
+        }
+    }
+    mstep_chunk_body::<Plain>(local, h, shift, d, p, k, n, start, len, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn mstep_chunk_avx2(local: &[Vec<f64>], h: &[f64], shift: &[f64], d: usize, p: usize, k: usize, n: usize, start: usize, len: usize, out: &mut [f64]) {
+    mstep_chunk_body::<Fused>(local, h, shift, d, p, k, n, start, len, out)
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn mstep_chunk_body<A: Arith>(local: &[Vec<f64>], h: &[f64], shift: &[f64], d: usize, p: usize, k: usize, n: usize, start: usize, len: usize, out: &mut [f64]) {
+    let pl = partial_len(d);
+    let mut acc = vec![0.0f64; pl * MB];
+    let mut cen = vec![0.0f64; d * MB];
+    let mut wcen = vec![0.0f64; d * MB];
+    for j in 0..p {
+        let x = &local[j];
+        for i in 0..k {
+            let c0 = &shift[(i * p + j) * d..(i * p + j + 1) * d];
+            let hr = &h[i * n..(i + 1) * n];
+            acc.fill(0.0);
+            let mut b0 = 0;
+            while b0 < len {
+                let m = MB.min(len - b0);
+                let w = &hr[start + b0..start + b0 + m];
+                {
+                    let a = &mut acc[..MB];
+                    for t in 0..m {
+                        a[t] += w[t];
+                    }
+                }
+                for c in 0..d {
+                    let xc = &x[c * n + start + b0..c * n + start + b0 + m];
+                    let ce = &mut cen[c * MB..c * MB + m];
+                    let wc = &mut wcen[c * MB..c * MB + m];
+                    let a = &mut acc[(1 + c) * MB..(1 + c) * MB + m];
+                    let sc = c0[c];
+                    for t in 0..m {
+                        ce[t] = xc[t] - sc;
+                        wc[t] = w[t] * ce[t];
+                        a[t] += wc[t];
+                    }
+                }
+                let mut e = 1 + d;
+                for r in 0..d {
+                    let wr = &wcen[r * MB..r * MB + m];
+                    for c in r..d {
+                        let cc = &cen[c * MB..c * MB + m];
+                        let a = &mut acc[e * MB..e * MB + m];
+                        for t in 0..m {
+                            a[t] = A::fma(wr[t], cc[t], a[t]);
+                        }
+                        e += 1;
+                    }
+                }
+                b0 += m;
+            }
+            let o = &mut out[(i * p + j) * pl..(i * p + j + 1) * pl];
+            for e in 0..pl {
+                o[e] = acc[e * MB..(e + 1) * MB].iter().sum();
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_exp_is_accurate() {
+        let mut worst = 0.0f64;
+        let mut x = 0.0;
+        while x > -708.0 {
+            for e in [exp_nonpos::<Plain>(x), exp_nonpos::<Fused>(x)] {
+                let want = x.exp();
+                worst = worst.max(((e - want) / want).abs());
+            }
+            x -= 0.0137;
+        }
+        assert!(worst < 4e-16, "relative error {worst}");
+        assert_eq!(exp_nonpos::<Plain>(0.0), 1.0);
+        assert_eq!(exp_nonpos::<Plain>(-800.0), 0.0);
+        assert_eq!(exp_nonpos::<Plain>(f64::NEG_INFINITY), 0.0);
+    }
+}
