@@ -147,6 +147,17 @@ fn bench(c: &mut Criterion) {
             black_box(pol.step(data.xi_at(n), a, bb).unwrap().force[0])
         })
     });
+    let mut ker = supple_tpgmm::gauss::kernel_for(&model).unwrap();
+    g.bench_function("gauss_step_only", |b| {
+        b.iter(|| {
+            let n = steps[k % 100];
+            k += 1;
+            let a = &data.a[n * P * D * D..(n + 1) * P * D * D];
+            let bb = &data.b[n * P * D..(n + 1) * P * D];
+            ker.step(data.xi_at(n), a, bb, false).unwrap();
+            black_box(ker.activations()[0])
+        })
+    });
     // worst case: both frames move (no identity frame to take the fast path)
     let mut moved_a = data.a[..100 * P * D * D].to_vec();
     for n in 0..100 {

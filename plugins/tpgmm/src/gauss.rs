@@ -12,7 +12,7 @@
 //! coordinates as log π_i + Σ_j log N(A_j⁻¹(ξ − b_j) | µ_i,j, Σ_i,j) (the Jacobians
 //! |det A_j| are the same for every i and cancel), normalised with log-sum-exp.
 
-use crate::linalg::{cholesky, lower_inverse, lu, lu_solve};
+use crate::linalg::{cholesky, lower_inverse};
 use crate::model::TpGmm;
 
 /// The largest D the step kernel is compiled for.
@@ -97,6 +97,7 @@ struct Kernel<const D: usize> {
     b: Vec<[f64; D]>,
     lambda: Vec<[[f64; D]; D]>,
     chol: Vec<[[f64; D]; D]>,
+    chol_inv_diag: Vec<[f64; D]>,
     mu_hat: Vec<f64>,
     h: Vec<f64>,
     pos_cov: Vec<f64>,
@@ -159,15 +160,18 @@ impl<const D: usize> Kernel<D> {
             b: vec![[0.0; D]; p],
             lambda: vec![[[0.0; D]; D]; k],
             chol: vec![[[0.0; D]; D]; k],
+            chol_inv_diag: vec![[0.0; D]; k],
             mu_hat: vec![0.0; k * D],
             h: vec![0.0; k],
             pos_cov: vec![0.0; k * 9],
         })
     }
 
-    /// Cholesky of a fixed-size SPD matrix into `l` (lower).
+    /// Cholesky of a fixed-size SPD matrix into `l` (lower), with the reciprocals of its
+    /// diagonal in `inv_diag` (divisions are
+    /// the long pole of a 9×9 factorisation; each pivot is divided by once).
     #[inline(always)]
-    fn chol(a: &[[f64; D]; D], l: &mut [[f64; D]; D]) -> bool {
+    fn chol(a: &[[f64; D]; D], l: &mut [[f64; D]; D], inv_diag: &mut [f64; D]) -> bool {
         for i in 0..D {
             for j in 0..=i {
                 let mut s = a[i][j];
@@ -178,9 +182,11 @@ impl<const D: usize> Kernel<D> {
                     if !(s > 0.0) {
                         return false;
                     }
-                    l[i][i] = s.sqrt();
+                    let d = s.sqrt();
+                    l[i][i] = d;
+                    inv_diag[i] = 1.0 / d;
                 } else {
-                    l[i][j] = s / l[j][j];
+                    l[i][j] = s * inv_diag[j];
                 }
             }
             for j in i + 1..D {
@@ -192,22 +198,69 @@ impl<const D: usize> Kernel<D> {
 
     /// Solves L Lᵀ x = v in place.
     #[inline(always)]
-    fn chol_solve(l: &[[f64; D]; D], v: &mut [f64; D]) {
+    fn chol_solve(l: &[[f64; D]; D], inv_diag: &[f64; D], v: &mut [f64; D]) {
         for i in 0..D {
             let mut s = v[i];
             for t in 0..i {
                 s -= l[i][t] * v[t];
             }
-            v[i] = s / l[i][i];
+            v[i] = s * inv_diag[i];
         }
         for i in (0..D).rev() {
             let mut s = v[i];
             for t in i + 1..D {
                 s -= l[t][i] * v[t];
             }
-            v[i] = s / l[i][i];
+            v[i] = s * inv_diag[i];
         }
     }
+
+    /// Gauss-Jordan inversion with partial pivoting; false if A is (relatively) singular,
+    /// with the same threshold as [`crate::linalg::lu`].
+    #[inline(always)]
+    fn invert(a: &mut [[f64; D]; D], inv: &mut [[f64; D]; D]) -> bool {
+        let mut scale = 0.0f64;
+        for r in 0..D {
+            for c in 0..D {
+                scale = scale.max(a[r][c].abs());
+                inv[r][c] = if r == c { 1.0 } else { 0.0 };
+            }
+        }
+        if !(scale > 0.0) {
+            return false;
+        }
+        for c in 0..D {
+            let mut best = c;
+            for r in c + 1..D {
+                if a[r][c].abs() > a[best][c].abs() {
+                    best = r;
+                }
+            }
+            if a[best][c].abs() <= 1e-12 * scale {
+                return false;
+            }
+            a.swap(c, best);
+            inv.swap(c, best);
+            let ip = 1.0 / a[c][c];
+            for t in 0..D {
+                a[c][t] *= ip;
+                inv[c][t] *= ip;
+            }
+            for r in 0..D {
+                if r != c {
+                    let f = a[r][c];
+                    if f != 0.0 {
+                        for t in 0..D {
+                            a[r][t] -= f * a[c][t];
+                            inv[r][t] -= f * inv[c][t];
+                        }
+                    }
+                }
+            }
+        }
+        true
+    }
+
 }
 
 impl<const D: usize> StepKernel for Kernel<D> {
@@ -227,7 +280,6 @@ impl<const D: usize> StepKernel for Kernel<D> {
         }
         // Frames: A⁻¹ (one LU each), the data in frame coordinates.
         let mut lu_buf = [[0.0f64; D]; D];
-        let mut perm = [0usize; D];
         for j in 0..p {
             let aj = &a[j * D * D..(j + 1) * D * D];
             let bj = &b[j * D..(j + 1) * D];
@@ -247,24 +299,19 @@ impl<const D: usize> StepKernel for Kernel<D> {
                 self.x_local[j].copy_from_slice(xi);
                 continue;
             }
-            let flat: &mut [f64] = lu_buf.as_flattened_mut();
-            lu(flat, D, &mut perm).map_err(|_| StepError::SingularFrame(j))?;
-            let mut e = [0.0f64; D];
-            let mut col = [0.0f64; D];
-            for c in 0..D {
-                e.fill(0.0);
-                e[c] = 1.0;
-                lu_solve(flat, D, &perm, &e, &mut col);
-                for r in 0..D {
-                    self.ainv[j][r][c] = col[r];
-                }
+            if !Self::invert(&mut lu_buf, &mut self.ainv[j]) {
+                return Err(StepError::SingularFrame(j));
             }
-            let mut rhs = [0.0f64; D];
+            let ai = &self.ainv[j];
+            let mut xl = [0.0f64; D];
             for r in 0..D {
-                rhs[r] = xi[r] - bj[r];
+                let mut acc = 0.0;
+                for c in 0..D {
+                    acc += ai[r][c] * (xi[c] - bj[c]);
+                }
+                xl[r] = acc;
             }
-            lu_solve(flat, D, &perm, &rhs, &mut col);
-            self.x_local[j] = col;
+            self.x_local[j] = xl;
         }
         // Components.
         let mut best = f64::NEG_INFINITY;
@@ -306,11 +353,11 @@ impl<const D: usize> StepKernel for Kernel<D> {
                         }
                     }
                 }
-                // Λ += MᵀM (upper triangle, mirrored after the loop over j)
+                // Λ += MᵀM, whole rows so that the loop vectorises
                 for t in 0..D {
                     for r in 0..D {
                         let w = mm[t][r];
-                        for c in r..D {
+                        for c in 0..D {
                             lam[r][c] += w * mm[t][c];
                         }
                     }
@@ -332,19 +379,10 @@ impl<const D: usize> StepKernel for Kernel<D> {
                     }
                 }
             }
-            // The identity frames added full matrices; the others the upper triangle.
-            // Make Λ symmetric from its upper triangle where any non-identity frame added.
-            if self.identity.iter().any(|&id| !id) {
-                for r in 0..D {
-                    for c in 0..r {
-                        lam[r][c] = lam[c][r];
-                    }
-                }
-            }
-            if !Self::chol(lam, &mut self.chol[i]) {
+            if !Self::chol(lam, &mut self.chol[i], &mut self.chol_inv_diag[i]) {
                 return Err(StepError::Degenerate);
             }
-            Self::chol_solve(&self.chol[i], &mut eta);
+            Self::chol_solve(&self.chol[i], &self.chol_inv_diag[i], &mut eta);
             self.mu_hat[i * D..(i + 1) * D].copy_from_slice(&eta);
             self.h[i] = logp;
             best = best.max(logp);
@@ -365,7 +403,7 @@ impl<const D: usize> StepKernel for Kernel<D> {
                 for (c, &pc) in self.position.iter().enumerate() {
                     let mut e = [0.0f64; D];
                     e[pc] = 1.0;
-                    Self::chol_solve(&self.chol[i], &mut e);
+                    Self::chol_solve(&self.chol[i], &self.chol_inv_diag[i], &mut e);
                     for (r, &pr) in self.position.iter().enumerate() {
                         self.pos_cov[i * 9 + r * 3 + c] = e[pr];
                     }
@@ -388,7 +426,7 @@ impl<const D: usize> StepKernel for Kernel<D> {
         for c in 0..D {
             let mut e = [0.0f64; D];
             e[c] = 1.0;
-            Self::chol_solve(&self.chol[i], &mut e);
+            Self::chol_solve(&self.chol[i], &self.chol_inv_diag[i], &mut e);
             for r in 0..D {
                 out[r * D + c] = e[r];
             }

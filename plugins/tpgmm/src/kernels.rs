@@ -139,6 +139,20 @@ fn estep_chunk_body<A: Arith>(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]]
                 let l = &s.chol[pair * d * d..(pair + 1) * d * d];
                 let inv = &s.inv_diag[pair * d..(pair + 1) * d];
                 let mu = &s.mu[pair * d..(pair + 1) * d];
+                let cst = s.consts[pair];
+                let base = start + b0;
+                macro_rules! fixed {
+                    ($($dd:literal)*) => {
+                        match d {
+                            $($dd => {
+                                epair_fixed::<A, $dd>(x, n, base, l, inv, mu, cst, &mut h[i][b0..b0 + m]);
+                                continue;
+                            })*
+                            _ => {}
+                        }
+                    };
+                }
+                fixed!(1 2 3 4 5 6 7 8 9 10 11 12);
                 q[..m].fill(0.0);
                 // forward substitution L z = x − µ, all points of the block at once
                 for r in 0..d {
@@ -162,7 +176,6 @@ fn estep_chunk_body<A: Arith>(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]]
                         q[t] = A::fma(zr[t], zr[t], q[t]);
                     }
                 }
-                let cst = s.consts[pair];
                 let out = &mut h[i][b0..b0 + m];
                 for t in 0..m {
                     out[t] = A::fma(-0.5, q[t], out[t] + cst);
@@ -196,6 +209,137 @@ fn estep_chunk_body<A: Arith>(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]]
             }
         }
         b0 += m;
+    }
+}
+
+/// The E-step term of one (component, frame) pair for a block of points, D known at
+/// compile time: the solve L z = x − µ runs on four points at a time held in registers.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn epair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, base: usize, l: &[f64], inv: &[f64], mu: &[f64], cst: f64, out: &mut [f64]) {
+    let mut nl = [[0.0f64; D]; D];
+    let mut iv = [0.0f64; D];
+    let mut mv = [0.0f64; D];
+    for r in 0..D {
+        for c in 0..r {
+            nl[r][c] = -l[r * D + c];
+        }
+        iv[r] = inv[r];
+        mv[r] = mu[r];
+    }
+    let m = out.len();
+    let mut t = 0;
+    while t + 4 <= m {
+        let mut z = [[0.0f64; 4]; D];
+        let mut q = [0.0f64; 4];
+        for r in 0..D {
+            let xr = &x[r * n + base + t..r * n + base + t + 4];
+            let mut zr = [xr[0] - mv[r], xr[1] - mv[r], xr[2] - mv[r], xr[3] - mv[r]];
+            for c in 0..r {
+                for u in 0..4 {
+                    zr[u] = A::fma(nl[r][c], z[c][u], zr[u]);
+                }
+            }
+            for u in 0..4 {
+                zr[u] *= iv[r];
+                q[u] = A::fma(zr[u], zr[u], q[u]);
+            }
+            z[r] = zr;
+        }
+        for u in 0..4 {
+            out[t + u] = A::fma(-0.5, q[u], out[t + u] + cst);
+        }
+        t += 4;
+    }
+    while t < m {
+        let mut z = [0.0f64; D];
+        let mut q = 0.0;
+        for r in 0..D {
+            let mut zr = x[r * n + base + t] - mv[r];
+            for c in 0..r {
+                zr = A::fma(nl[r][c], z[c], zr);
+            }
+            zr *= iv[r];
+            q = A::fma(zr, zr, q);
+            z[r] = zr;
+        }
+        out[t] = A::fma(-0.5, q, out[t] + cst);
+        t += 1;
+    }
+}
+
+/// The M-step sums of one (component, frame) pair over a chunk, D known at compile time:
+/// per sub-block the centred data are laid out once, then each row r of the scatter is
+/// accumulated with its D − r sums in registers.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, hr: &[f64], c0: &[f64], start: usize, len: usize, o: &mut [f64]) {
+    const SB: usize = 64;
+    let mut sh = [0.0f64; D];
+    sh.copy_from_slice(&c0[..D]);
+    let mut s0 = [0.0f64; 4];
+    let mut s1 = [[0.0f64; 4]; D];
+    let mut s2 = [[[0.0f64; 4]; D]; D];
+    let mut cen = [[0.0f64; SB]; D];
+    let mut wcen = [[0.0f64; SB]; D];
+    let mut b0 = 0;
+    while b0 < len {
+        let m = SB.min(len - b0);
+        let w = &hr[start + b0..start + b0 + m];
+        let mut wv = [0.0f64; SB];
+        wv[..m].copy_from_slice(w);
+        for c in 0..D {
+            let xc = &x[c * n + start + b0..c * n + start + b0 + m];
+            let (ce, wc) = (&mut cen[c], &mut wcen[c]);
+            for t in 0..m {
+                ce[t] = xc[t] - sh[c];
+                wc[t] = wv[t] * ce[t];
+            }
+            for t in m..SB {
+                ce[t] = 0.0;
+                wc[t] = 0.0;
+            }
+        }
+        for g in 0..SB / 4 {
+            for u in 0..4 {
+                s0[u] += wv[g * 4 + u];
+            }
+        }
+        for r in 0..D {
+            let mut acc = [[0.0f64; 4]; D];
+            let mut a1 = [0.0f64; 4];
+            for g in 0..SB / 4 {
+                let wr = [wcen[r][g * 4], wcen[r][g * 4 + 1], wcen[r][g * 4 + 2], wcen[r][g * 4 + 3]];
+                for u in 0..4 {
+                    a1[u] += wr[u];
+                }
+                for c in r..D {
+                    for u in 0..4 {
+                        acc[c][u] = A::fma(wr[u], cen[c][g * 4 + u], acc[c][u]);
+                    }
+                }
+            }
+            for u in 0..4 {
+                s1[r][u] += a1[u];
+            }
+            for c in r..D {
+                for u in 0..4 {
+                    s2[r][c][u] += acc[c][u];
+                }
+            }
+        }
+        b0 += m;
+    }
+    o[0] = s0.iter().sum();
+    for c in 0..D {
+        o[1 + c] = s1[c].iter().sum();
+    }
+    let mut e = 1 + D;
+    for r in 0..D {
+        for c in r..D {
+            o[e] = s2[r][c].iter().sum();
+            e += 1;
+        }
     }
 }
 
@@ -239,6 +383,18 @@ fn mstep_chunk_body<A: Arith>(local: &[Vec<f64>], h: &[f64], shift: &[f64], d: u
         for i in 0..k {
             let c0 = &shift[(i * p + j) * d..(i * p + j + 1) * d];
             let hr = &h[i * n..(i + 1) * n];
+            macro_rules! fixed {
+                ($($dd:literal)*) => {
+                    match d {
+                        $($dd => {
+                            mpair_fixed::<A, $dd>(x, n, hr, c0, start, len, &mut out[(i * p + j) * pl..(i * p + j + 1) * pl]);
+                            continue;
+                        })*
+                        _ => {}
+                    }
+                };
+            }
+            fixed!(1 2 3 4 5 6 7 8 9 10 11 12);
             acc.fill(0.0);
             let mut b0 = 0;
             while b0 < len {
