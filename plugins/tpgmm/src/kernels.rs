@@ -313,7 +313,9 @@ fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, hr: &[f64], c0: &[
                 for u in 0..4 {
                     a1[u] += wr[u];
                 }
-                for c in r..D {
+                // all D columns (not just c ≥ r): a constant trip count keeps the D
+                // accumulators in registers, which beats skipping the lower triangle
+                for c in 0..D {
                     for u in 0..4 {
                         acc[c][u] = A::fma(wr[u], cen[c][g * 4 + u], acc[c][u]);
                     }
