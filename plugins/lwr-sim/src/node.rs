@@ -1,0 +1,240 @@
+//! `lwr-sim`: the simulated arm as a pipeline node.
+//!
+//! Inputs: `cmd` (Impedance; until one arrives, the arm floats in gravity compensation,
+//! and a command that is not finite, symmetric and positive semi-definite is rejected,
+//! keeping the last good one) and `external` (the wrench the scene applies at the tool,
+//! base frame). Outputs: `joints` (JointState with the applied torques), `tool`
+//! (PoseStamped, base frame), `wrench` (the wrist sensor, its frame), `truth` (the
+//! noise-free sensor wrench).
+
+use crate::sim::{CartesianCommand, Setpoint, Sim, SimConfig};
+use serde::Deserialize;
+use supple_msgs::{Impedance, JointState, MsgType, PoseStamped, Vector3, WrenchStamped};
+use supple_plugin_api::*;
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SimParams {
+    urdf: String,
+    #[serde(default)]
+    payload: Option<String>,
+    #[serde(default = "d_tool")]
+    tool_link: String,
+    #[serde(default = "d_sensor")]
+    sensor_link: String,
+    #[serde(default)]
+    q0: Option<Vec<f64>>,
+    #[serde(default)]
+    qd0: Option<Vec<f64>>,
+    #[serde(default = "d_setpoint")]
+    setpoint: Setpoint,
+    #[serde(default)]
+    rotational_stiffness: Option<f64>,
+    #[serde(default)]
+    rotational_damping: Option<f64>,
+    #[serde(default)]
+    nullspace_stiffness: Option<f64>,
+    #[serde(default)]
+    joint_damping: Option<f64>,
+    #[serde(default = "d_true")]
+    gravity: bool,
+    #[serde(default)]
+    force_noise: Option<f64>,
+    #[serde(default)]
+    torque_noise: Option<f64>,
+    #[serde(default)]
+    force_resolution: Option<f64>,
+    #[serde(default)]
+    torque_resolution: Option<f64>,
+    #[serde(default = "d_one")]
+    substeps: usize,
+}
+
+fn d_tool() -> String {
+    "tool".into()
+}
+fn d_sensor() -> String {
+    "ft_sensor".into()
+}
+fn d_setpoint() -> Setpoint {
+    Setpoint::Current
+}
+fn d_true() -> bool {
+    true
+}
+fn d_one() -> usize {
+    1
+}
+
+fn config(p: &SimParams, seed: u64) -> Result<SimConfig, ParamError> {
+    let mut c = SimConfig { tool_link: p.tool_link.clone(), sensor_link: p.sensor_link.clone(), setpoint: p.setpoint, gravity: p.gravity, seed, ..Default::default() };
+    let seven = |name: &str, v: &Option<Vec<f64>>, into: &mut [f64; 7]| -> Result<(), ParamError> {
+        if let Some(v) = v {
+            if v.len() != 7 || !v.iter().all(|x| x.is_finite()) {
+                return Err(ParamError::new(format!("{name} has {} values; expected 7 finite joint values", v.len())));
+            }
+            into.copy_from_slice(v);
+        }
+        Ok(())
+    };
+    seven("q0", &p.q0, &mut c.q0)?;
+    seven("qd0", &p.qd0, &mut c.qd0)?;
+    for (name, v, into) in [
+        ("rotational_stiffness", p.rotational_stiffness, &mut c.rotational_stiffness),
+        ("rotational_damping", p.rotational_damping, &mut c.rotational_damping),
+        ("nullspace_stiffness", p.nullspace_stiffness, &mut c.nullspace_stiffness),
+        ("joint_damping", p.joint_damping, &mut c.joint_damping),
+        ("force_noise", p.force_noise, &mut c.force_noise),
+        ("torque_noise", p.torque_noise, &mut c.torque_noise),
+        ("force_resolution", p.force_resolution, &mut c.force_resolution),
+        ("torque_resolution", p.torque_resolution, &mut c.torque_resolution),
+    ] {
+        if let Some(v) = v {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ParamError::new(format!("{name} is {v}; expected a finite value ≥ 0")));
+            }
+            *into = v;
+        }
+    }
+    if p.substeps == 0 || p.substeps > 100 {
+        return Err(ParamError::new(format!("substeps is {}; expected 1 to 100", p.substeps)));
+    }
+    c.substeps = p.substeps;
+    Ok(c)
+}
+
+/// The `lwr-sim` plugin.
+pub struct LwrSimPlugin;
+
+impl Plugin for LwrSimPlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "lwr-sim".into(),
+            role: Role::Sink,
+            doc: "simulated KUKA LWR 4+ under a Cartesian impedance controller, with a wrist F/T sensor".into(),
+            params: vec![
+                ParamSpec::required("urdf", "String", "the arm's URDF, relative to the pipeline"),
+                ParamSpec::optional("payload", "Option<String>", "None", "a payload URDF held at the tool"),
+                ParamSpec::optional("tool_link", "String", "\"tool\"", "where commands and external wrenches act"),
+                ParamSpec::optional("sensor_link", "String", "\"ft_sensor\"", "the F/T sensor's frame"),
+                ParamSpec::optional("q0", "Option<[f64; 7]>", "[0, 0.6, 0, -1.3, 0, -0.9, 0]", "initial joints, rad"),
+                ParamSpec::optional("qd0", "Option<[f64; 7]>", "zeros", "initial joint velocities, rad/s"),
+                ParamSpec::optional("setpoint", "Current | Initial", "Current", "where the command's spring pulls"),
+                ParamSpec::optional("rotational_stiffness", "f64", "150.0", "orientation hold, N·m/rad"),
+                ParamSpec::optional("rotational_damping", "f64", "3.0", "N·m·s/rad"),
+                ParamSpec::optional("nullspace_stiffness", "f64", "5.0", "posture in the null space, N·m/rad"),
+                ParamSpec::optional("joint_damping", "f64", "0.5", "viscous joint friction, N·m·s/rad"),
+                ParamSpec::optional("gravity", "bool", "true", "gravity on"),
+                ParamSpec::optional("force_noise", "f64", "0.05", "sensor force noise, N"),
+                ParamSpec::optional("torque_noise", "f64", "0.002", "sensor torque noise, N·m"),
+                ParamSpec::optional("force_resolution", "f64", "0.0625", "sensor force resolution, N"),
+                ParamSpec::optional("torque_resolution", "f64", "0.00133", "sensor torque resolution, N·m"),
+                ParamSpec::optional("substeps", "usize", "1", "integration steps per tick"),
+            ],
+        }
+    }
+    fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
+        let p: SimParams = params.parse()?;
+        config(&p, 0)?;
+        Ok(Ports {
+            inputs: vec![
+                Port::optional("cmd", MsgType::Impedance, "stiffness, damping and force command"),
+                Port::optional("external", MsgType::WrenchStamped, "wrench applied at the tool by the scene, base frame"),
+            ],
+            outputs: vec![
+                Port::new("joints", MsgType::JointState, "positions, velocities, applied torques"),
+                Port::new("tool", MsgType::PoseStamped, "tool pose, base frame"),
+                Port::new("wrench", MsgType::WrenchStamped, "wrist F/T sensor, sensor frame"),
+                Port::new("truth", MsgType::WrenchStamped, "the sensor wrench without noise"),
+            ],
+        })
+    }
+    fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        let p: SimParams = params.parse()?;
+        let cfg = config(&p, ctx.seed)?;
+        let urdf = ctx.resolve(&p.urdf);
+        let payload = p.payload.as_ref().map(|f| ctx.resolve(f));
+        let sim = Sim::new(&urdf, payload.as_deref(), cfg).map_err(|e| NodeError::new(e.to_string()))?;
+        let names = sim_joint_names(&urdf)?;
+        Ok(Box::new(LwrSimNode { sim, dt: 1.0 / ctx.rate_hz, cmd: CartesianCommand::FLOAT, names, rejected: 0 }))
+    }
+}
+
+fn sim_joint_names(urdf: &std::path::Path) -> Result<Vec<String>, NodeError> {
+    let r = supple_robot::Robot::from_urdf(urdf).map_err(|e| NodeError::new(e.to_string()))?;
+    Ok(r.joints().iter().map(|j| j.name.clone()).collect())
+}
+
+struct LwrSimNode {
+    sim: Sim,
+    dt: f64,
+    cmd: CartesianCommand,
+    names: Vec<String>,
+    rejected: u64,
+}
+
+impl Node for LwrSimNode {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        if io.is_fresh(0) {
+            if let Some(c) = io.input::<Impedance>(0) {
+                let cand = CartesianCommand { stiffness: c.stiffness, damping: c.damping, force: [c.force.x, c.force.y, c.force.z] };
+                match cand.check() {
+                    Ok(()) => self.cmd = cand,
+                    Err(why) => {
+                        if self.rejected == 0 {
+                            tracing::warn!("lwr-sim: command rejected ({why}); keeping the last good one");
+                        }
+                        self.rejected += 1;
+                    }
+                }
+            }
+        }
+        let ext = match io.input::<WrenchStamped>(1) {
+            Some(w) => {
+                let (f, t) = (w.wrench.force, w.wrench.torque);
+                [f.x, f.y, f.z, t.x, t.y, t.z]
+            }
+            None => [0.0; 6],
+        };
+        if !ext.iter().all(|v| v.is_finite()) {
+            return Err(NodeError::new("the external wrench is not finite"));
+        }
+        let st = self.sim.step(self.dt, &self.cmd, &ext).map_err(|e| NodeError::new(e.to_string()))?;
+        let now = io.now;
+        {
+            let js = io.output::<JointState>(0)?;
+            js.header.stamp = now;
+            if js.name.len() != self.names.len() {
+                js.name.clone_from(&self.names);
+                js.header.frame_id = "base".into();
+            }
+            js.position.clear();
+            js.position.extend_from_slice(&st.q);
+            js.velocity.clear();
+            js.velocity.extend_from_slice(&st.qd);
+            js.effort.clear();
+            js.effort.extend_from_slice(&st.tau);
+        }
+        {
+            let tp = io.output::<PoseStamped>(1)?;
+            tp.header.stamp = now;
+            if tp.header.frame_id.is_empty() {
+                tp.header.frame_id = "base".into();
+            }
+            let t = st.tool.translation.vector;
+            let r = st.tool.rotation;
+            tp.pose.position = supple_msgs::Point { x: t.x, y: t.y, z: t.z };
+            tp.pose.orientation = supple_msgs::Quaternion { x: r.i, y: r.j, z: r.k, w: r.w };
+        }
+        for (port, v) in [(2usize, st.sensor), (3, st.sensor_true)] {
+            let w = io.output::<WrenchStamped>(port)?;
+            w.header.stamp = now;
+            if w.header.frame_id.is_empty() {
+                w.header.frame_id = "ft_sensor".into();
+            }
+            w.wrench.force = Vector3 { x: v[0], y: v[1], z: v[2] };
+            w.wrench.torque = Vector3 { x: v[3], y: v[4], z: v[5] };
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,409 @@
+//! The arm, its controller and its sensor, without the pipeline around them.
+
+use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::Deserialize;
+use std::path::Path;
+use supple_robot::{Robot, RobotError};
+
+const N: usize = 7;
+type Jac = SMatrix<f64, 6, N>;
+type Mat7 = SMatrix<f64, N, N>;
+type Vec7 = SVector<f64, N>;
+
+/// Where the Cartesian spring of the command pulls to.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+pub enum Setpoint {
+    /// x_d = x: the command's force carries the spring (the learned policy's mode).
+    Current,
+    /// x_d = the tool position at start.
+    Initial,
+}
+
+/// What the controller's model compensates.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+pub enum Compensation {
+    /// g(q) only: the passivity-based impedance controller of the LWR (Albu-Schäffer,
+    /// Ott, Hirzinger 2007); the closed loop keeps the arm's own Coriolis terms.
+    Gravity,
+    /// g(q) + C(q, q̇) q̇.
+    Full,
+}
+
+/// Settings of the simulated arm.
+#[derive(Clone, Debug)]
+pub struct SimConfig {
+    /// Link of the tool frame (where commands and external wrenches act).
+    pub tool_link: String,
+    /// Link of the force/torque sensor's measurement frame.
+    pub sensor_link: String,
+    /// Initial joint positions, rad.
+    pub q0: [f64; N],
+    /// Initial joint velocities, rad/s.
+    pub qd0: [f64; N],
+    /// Where the command's spring pulls.
+    pub setpoint: Setpoint,
+    /// Orientation stiffness, N·m/rad.
+    pub rotational_stiffness: f64,
+    /// Orientation damping, N·m·s/rad.
+    pub rotational_damping: f64,
+    /// Posture stiffness in the null space, N·m/rad.
+    pub nullspace_stiffness: f64,
+    /// Viscous joint damping, N·m·s/rad.
+    pub joint_damping: f64,
+    /// Gravity on.
+    pub gravity: bool,
+    /// What the controller compensates.
+    pub compensation: Compensation,
+    /// Sensor noise, N and N·m (standard deviations).
+    pub force_noise: f64,
+    /// Torque noise.
+    pub torque_noise: f64,
+    /// Sensor resolution, N and N·m (0: none).
+    pub force_resolution: f64,
+    /// Torque resolution.
+    pub torque_resolution: f64,
+    /// Integration steps per node step.
+    pub substeps: usize,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            tool_link: "tool".into(),
+            sensor_link: "ft_sensor".into(),
+            q0: [0.0, 0.6, 0.0, -1.3, 0.0, -0.9, 0.0],
+            qd0: [0.0; N],
+            setpoint: Setpoint::Current,
+            rotational_stiffness: 150.0,
+            rotational_damping: 3.0,
+            nullspace_stiffness: 5.0,
+            joint_damping: 0.5,
+            gravity: true,
+            compensation: Compensation::Gravity,
+            force_noise: 0.05,
+            torque_noise: 0.002,
+            force_resolution: 1.0 / 16.0,
+            torque_resolution: 1.0 / 752.0,
+            substeps: 1,
+            seed: 0,
+        }
+    }
+}
+
+/// One command: translational stiffness and damping (3×3 row-major) and force.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CartesianCommand {
+    /// K, N/m.
+    pub stiffness: [f64; 9],
+    /// D, N·s/m.
+    pub damping: [f64; 9],
+    /// F, N.
+    pub force: [f64; 3],
+}
+
+impl CartesianCommand {
+    /// Zero stiffness, damping and force: gravity compensation.
+    pub const FLOAT: CartesianCommand = CartesianCommand { stiffness: [0.0; 9], damping: [0.0; 9], force: [0.0; 3] };
+
+    /// Checks a command: finite, symmetric, K and D positive semi-definite.
+    pub fn check(&self) -> Result<(), String> {
+        if !self.stiffness.iter().chain(&self.damping).chain(&self.force).all(|v| v.is_finite()) {
+            return Err("the command holds a NaN or an infinity".into());
+        }
+        for (name, m) in [("stiffness", &self.stiffness), ("damping", &self.damping)] {
+            let mm = Matrix3::from_row_slice(m);
+            let scale = 1.0 + mm.norm();
+            if (mm - mm.transpose()).norm() > 1e-9 * scale {
+                return Err(format!("the {name} is not symmetric"));
+            }
+            if mm.symmetric_eigenvalues().min() < -1e-9 * scale {
+                return Err(format!("the {name} has a negative eigenvalue"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the arm is doing after a step.
+#[derive(Clone, Debug, Default)]
+pub struct SimState {
+    /// Joint positions, rad.
+    pub q: [f64; N],
+    /// Joint velocities, rad/s.
+    pub qd: [f64; N],
+    /// Torques applied (after saturation), N·m.
+    pub tau: [f64; N],
+    /// The tool pose in the base frame.
+    pub tool: Isometry3<f64>,
+    /// Sensor reading (force, torque) in the sensor frame, with noise and quantisation.
+    pub sensor: [f64; 6],
+    /// The same without noise and quantisation.
+    pub sensor_true: [f64; 6],
+    /// Steps whose command torque was saturated.
+    pub saturated_steps: u64,
+    /// Steps a joint limit stopped.
+    pub limit_steps: u64,
+}
+
+/// The simulated arm.
+pub struct Sim {
+    robot: Robot,
+    cfg: SimConfig,
+    tool: usize,
+    sensor: usize,
+    payload_mass: f64,
+    payload_com: Vector3<f64>,
+    x_d: Vector3<f64>,
+    r_d: UnitQuaternion<f64>,
+    q: Vec7,
+    qd: Vec7,
+    lower: Vec7,
+    upper: Vec7,
+    effort: Vec7,
+    state: SimState,
+    rng: rand_pcg::Pcg64Mcg,
+    // buffers
+    jbuf: Vec<f64>,
+    mbuf: Vec<f64>,
+    bias: Vec<f64>,
+}
+
+impl Sim {
+    /// An arm from a URDF, optionally carrying a payload URDF at the tool.
+    pub fn new(urdf: &Path, payload: Option<&Path>, cfg: SimConfig) -> Result<Sim, RobotError> {
+        let mut robot = Robot::from_urdf(urdf)?;
+        if robot.dof() != N {
+            return Err(RobotError::Input(format!("{}: the simulated LWR needs 7 joints, the model has {}", urdf.display(), robot.dof())));
+        }
+        let tool = robot.frame_index(&cfg.tool_link)?;
+        let sensor = robot.frame_index(&cfg.sensor_link)?;
+        // the payload: in the dynamics, and remembered for the sensor's load
+        let (mut pm, mut pc) = (0.0, Vector3::zeros());
+        if let Some(p) = payload {
+            let before: (f64, Vector3<f64>) = Self::body_load(&robot, tool);
+            robot.attach_payload_urdf(&cfg.tool_link, p)?;
+            let after = Self::body_load(&robot, tool);
+            pm = after.0 - before.0;
+            if pm > 0.0 {
+                // centre of the payload alone, in the tool frame
+                let f = &robot.frames()[tool];
+                let h = after.1 * after.0 - before.1 * before.0;
+                let c_body = h / pm;
+                pc = f.offset.inverse() * nalgebra::Point3::from(c_body).coords;
+            }
+        }
+        if !cfg.gravity {
+            robot.set_gravity(Vector3::zeros());
+        }
+        let j = robot.joints();
+        let lower = Vec7::from_fn(|k, _| j[k].lower);
+        let upper = Vec7::from_fn(|k, _| j[k].upper);
+        let effort = Vec7::from_fn(|k, _| j[k].effort);
+        let q = Vec7::from_row_slice(&cfg.q0);
+        if (0..N).any(|k| q[k] < lower[k] || q[k] > upper[k]) || !q.iter().all(|v| v.is_finite()) {
+            return Err(RobotError::Input(format!("q0 {:?} lies outside the joint limits", cfg.q0)));
+        }
+        let qd = Vec7::from_row_slice(&cfg.qd0);
+        robot.update_kinematics(q.as_slice())?;
+        let x0 = robot.frame_pose(tool);
+        let mut s = Sim {
+            rng: rand_pcg::Pcg64Mcg::seed_from_u64(cfg.seed),
+            x_d: x0.translation.vector,
+            r_d: x0.rotation,
+            robot,
+            tool,
+            sensor,
+            payload_mass: pm,
+            payload_com: pc,
+            q,
+            qd,
+            lower,
+            upper,
+            effort,
+            state: SimState::default(),
+            jbuf: vec![0.0; 6 * N],
+            mbuf: vec![0.0; N * N],
+            bias: vec![0.0; N],
+            cfg,
+        };
+        s.observe(&[0.0; 6]);
+        Ok(s)
+    }
+
+    fn body_load(robot: &Robot, frame: usize) -> (f64, Vector3<f64>) {
+        let b = robot.frames()[frame].body.expect("the tool rides on a moving body");
+        let body = &robot.bodies()[b];
+        (body.mass, body.com())
+    }
+
+    /// The state after the last step.
+    pub fn state(&self) -> &SimState {
+        &self.state
+    }
+    /// The model.
+    pub fn robot(&mut self) -> &mut Robot {
+        &mut self.robot
+    }
+    /// The spring's set-point (for `Setpoint::Initial`).
+    pub fn setpoint(&self) -> Vector3<f64> {
+        self.x_d
+    }
+    /// The payload's mass and centre (tool frame).
+    pub fn payload(&self) -> (f64, Vector3<f64>) {
+        (self.payload_mass, self.payload_com)
+    }
+    /// Kinetic and potential energy of the arm and payload.
+    pub fn energy(&mut self) -> (f64, f64) {
+        let q = self.q;
+        let qd = self.qd;
+        self.robot.energy(q.as_slice(), qd.as_slice()).unwrap_or((f64::NAN, f64::NAN))
+    }
+
+    /// Advances by `dt` seconds under `cmd`, with `external` = (force, torque) applied at
+    /// the tool in the base frame.
+    pub fn step(&mut self, dt: f64, cmd: &CartesianCommand, external: &[f64; 6]) -> Result<&SimState, RobotError> {
+        let h = dt / self.cfg.substeps.max(1) as f64;
+        for _ in 0..self.cfg.substeps.max(1) {
+            self.substep(h, cmd, external)?;
+        }
+        self.observe(external);
+        Ok(&self.state)
+    }
+
+    fn substep(&mut self, h: f64, cmd: &CartesianCommand, ext: &[f64; 6]) -> Result<(), RobotError> {
+        let q = self.q;
+        let qd = self.qd;
+        // kinematics, Jacobian, M, b = C q̇ + g
+        self.robot.update_kinematics(q.as_slice())?;
+        let x = self.robot.frame_pose(self.tool);
+        self.robot.frame_jacobian(self.tool, &mut self.jbuf);
+        let j = Jac::from_row_slice(&self.jbuf);
+        let mut bias = std::mem::take(&mut self.bias);
+        self.robot.rnea(q.as_slice(), qd.as_slice(), &[0.0; N], &mut bias)?;
+        let mut mbuf = std::mem::take(&mut self.mbuf);
+        self.robot.mass_matrix(q.as_slice(), &mut mbuf)?;
+        let m = Mat7::from_row_slice(&mbuf);
+        let b = Vec7::from_row_slice(&bias);
+        self.bias = bias;
+        self.mbuf = mbuf;
+        // controller, explicit part: springs and feed-forward force
+        let k = Matrix3::from_row_slice(&cmd.stiffness);
+        let d = Matrix3::from_row_slice(&cmd.damping);
+        let xd = match self.cfg.setpoint {
+            Setpoint::Current => x.translation.vector,
+            Setpoint::Initial => self.x_d,
+        };
+        let f = Vector3::from_row_slice(&cmd.force) + k * (xd - x.translation.vector);
+        let e_r = (self.r_d * x.rotation.inverse()).scaled_axis();
+        let mrot = e_r * self.cfg.rotational_stiffness;
+        let w = Vector6::new(f.x, f.y, f.z, mrot.x, mrot.y, mrot.z);
+        // posture in the null space: N = I − J⁺J with J⁺ = Jᵀ (J Jᵀ)⁻¹
+        let jjt = j * j.transpose();
+        let tau_null = match jjt.cholesky() {
+            Some(c) => {
+                let t0 = (Vec7::from_row_slice(&self.cfg.q0) - q) * self.cfg.nullspace_stiffness;
+                // Nᵀ t0 = t0 − Jᵀ (J Jᵀ)⁻¹ J t0
+                t0 - j.transpose() * c.solve(&(j * t0))
+            }
+            None => Vec7::zeros(), // singular configuration: no posture term
+        };
+        let comp = match self.cfg.compensation {
+            Compensation::Full => b,
+            Compensation::Gravity => {
+                let mut g = std::mem::take(&mut self.bias);
+                self.robot.gravity_torque(q.as_slice(), &mut g)?;
+                let gv = Vec7::from_row_slice(&g);
+                self.bias = g;
+                gv
+            }
+        };
+        let tau_cmd = j.transpose() * w + tau_null + comp;
+        // damping matrix (implicit)
+        let mut dc = Matrix6::<f64>::zeros();
+        dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&d);
+        dc.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * self.cfg.rotational_damping));
+        let dq = j.transpose() * dc * j + Mat7::identity() * self.cfg.joint_damping;
+        // damping implicit: (M + h D_q) q̇⁺ = M q̇ + h (τ − b + Jᵀ W_ext)
+        let wext = Vector6::from_row_slice(ext);
+        let jt_w = j.transpose() * wext;
+        let rhs = m * qd + (tau_cmd - b + jt_w) * h;
+        let a = m + dq * h;
+        let mut qd_new = a.cholesky().ok_or(RobotError::Singular)?.solve(&rhs);
+        // the motors deliver τ − D_q q̇⁺; beyond the torque limits they saturate, and the
+        // step is redone explicitly with the saturated torque
+        let mut applied = tau_cmd - dq * qd_new;
+        let mut saturated = false;
+        for i in 0..N {
+            if applied[i].abs() > self.effort[i] {
+                saturated = true;
+                applied[i] = applied[i].signum() * self.effort[i];
+            }
+        }
+        if saturated {
+            if self.state.saturated_steps == 0 {
+                tracing::warn!("lwr-sim: a command exceeded the joint torque limits and was saturated");
+            }
+            self.state.saturated_steps += 1;
+            let acc = m.cholesky().ok_or(RobotError::Singular)?.solve(&(applied - b + jt_w));
+            qd_new = qd + acc * h;
+        }
+        let mut q_new = q + qd_new * h;
+        let mut limited = false;
+        for i in 0..N {
+            if q_new[i] < self.lower[i] {
+                q_new[i] = self.lower[i];
+                qd_new[i] = qd_new[i].max(0.0);
+                limited = true;
+            } else if q_new[i] > self.upper[i] {
+                q_new[i] = self.upper[i];
+                qd_new[i] = qd_new[i].min(0.0);
+                limited = true;
+            }
+        }
+        if limited {
+            self.state.limit_steps += 1;
+        }
+        if !(q_new.iter().chain(qd_new.iter()).all(|v| v.is_finite())) {
+            return Err(RobotError::Input("the simulation diverged (non-finite state)".into()));
+        }
+        self.q = q_new;
+        self.qd = qd_new;
+        self.state.tau.copy_from_slice(applied.as_slice());
+        Ok(())
+    }
+
+    fn observe(&mut self, ext: &[f64; 6]) {
+        let q = self.q;
+        if self.robot.update_kinematics(q.as_slice()).is_err() {
+            return;
+        }
+        let tool = self.robot.frame_pose(self.tool);
+        let s = self.robot.frame_pose(self.sensor);
+        let g = self.robot.gravity();
+        let fe = Vector3::new(ext[0], ext[1], ext[2]);
+        let te = Vector3::new(ext[3], ext[4], ext[5]);
+        let weight = g * self.payload_mass;
+        let cp = tool * nalgebra::Point3::from(self.payload_com);
+        let ps = s.translation.vector;
+        let f_world = fe + weight;
+        let t_world = te + (tool.translation.vector - ps).cross(&fe) + (cp.coords - ps).cross(&weight);
+        let rt = s.rotation.inverse();
+        let fs = rt * f_world;
+        let ts = rt * t_world;
+        let truth = [fs.x, fs.y, fs.z, ts.x, ts.y, ts.z];
+        self.state.sensor_true = truth;
+        for i in 0..6 {
+            let (noise, res) = if i < 3 { (self.cfg.force_noise, self.cfg.force_resolution) } else { (self.cfg.torque_noise, self.cfg.torque_resolution) };
+            let z: f64 = StandardNormal.sample(&mut self.rng);
+            let v = truth[i] + noise * z;
+            self.state.sensor[i] = if res > 0.0 { (v / res).round() * res } else { v };
+        }
+        self.state.q.copy_from_slice(self.q.as_slice());
+        self.state.qd.copy_from_slice(self.qd.as_slice());
+        self.state.tool = tool;
+    }
+}
