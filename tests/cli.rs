@@ -263,3 +263,37 @@ fn bad_demonstrations_are_clear_errors() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("expected one of inverse-covariance, wls-higham"), "{}", text(&o.stderr));
 }
+
+#[test]
+fn robot_inspect_prints_the_model_at_q() {
+    let o = supple(&["robot", "inspect", "urdf/kuka_lwr4plus.urdf", "--q", "0,0.5,0,-1.2,0,0.8,0", "--link", "tool", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["pose"].as_array().unwrap().len(), 4);
+    assert_eq!(v["pose"][3], serde_json::json!([0.0, 0.0, 0.0, 1.0]));
+    assert_eq!(v["jacobian"].as_array().unwrap().len(), 6);
+    assert_eq!(v["jacobian"][0].as_array().unwrap().len(), 7);
+    assert_eq!(v["gravity"].as_array().unwrap().len(), 7);
+    assert_eq!(v["mass_matrix"].as_array().unwrap().len(), 7);
+    let o = supple(&["robot", "inspect", "urdf/kuka_lwr4plus.urdf", "--q", "0,0,0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--q has 3 values"), "{}", text(&o.stderr));
+    let o = supple(&["robot", "inspect", "urdf/kuka_lwr4plus.urdf", "--q", "0,0,0,x,0,0,0"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = supple(&["robot", "inspect", "README.md", "--q", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("does not parse"), "{}", text(&o.stderr));
+}
+
+#[test]
+fn the_simulated_arm_floats_under_a_push() {
+    let out = tmp("lwr");
+    let o = supple(&["run", "pipelines/lwr_float.ron", "--out", out.to_str().unwrap(), "--set", "clock.duration_s=1.0", "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let o = supple(&["replay", out.join("lwr.mcap").to_str().unwrap(), "--summary"]);
+    let s = text(&o.stdout);
+    for t in ["/lwr/tool", "/lwr/wrench", "/lwr/joints"] {
+        assert!(s.contains(t), "{s}");
+    }
+    assert!(s.contains("1000 messages"), "{s}");
+}

@@ -125,6 +125,11 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Robot descriptions.
+    Robot {
+        #[command(subcommand)]
+        command: RobotCommand,
+    },
     /// Print the messages of an MCAP recording as JSON lines (or a summary).
     Replay {
         /// The recording.
@@ -135,6 +140,24 @@ enum Command {
         /// Only the topics, their types and message counts.
         #[arg(long)]
         summary: bool,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum RobotCommand {
+    /// The pose, Jacobian, gravity torque and mass matrix of a URDF at q.
+    Inspect {
+        /// The URDF.
+        urdf: PathBuf,
+        /// Joint positions, rad, comma-separated.
+        #[arg(long, allow_hyphen_values = true)]
+        q: String,
+        /// The link (default: the last link of the chain).
+        #[arg(long)]
+        link: Option<String>,
+        /// As JSON (keys pose, jacobian, gravity, mass_matrix; row-major nested arrays).
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -174,6 +197,13 @@ pub fn main(args: Vec<OsString>) -> i32 {
         Command::Plugins { load, json } => cmd_plugins(&load, json),
         Command::Graph { file, format } => cmd_graph(&file, format),
         Command::Replay { file, topic, summary } => cmd_replay(&file, topic.as_deref(), summary),
+        Command::Robot { command: RobotCommand::Inspect { urdf, q, link, json } } => match crate::inspect::run(&urdf, &q, link.as_deref(), json) {
+            Ok(()) => EXIT_OK,
+            Err(m) => {
+                eprintln!("error: {m}");
+                EXIT_INVALID
+            }
+        },
         Command::Fit {
             demos, components, frames, init, reg, tol, min_iter, max_iter, seed, estimator, estimator_params,
             force_vars, load, pose_topic, wrench_topic, frame_topics, json, threads, out,

@@ -3,14 +3,16 @@
 
 pub mod commands;
 pub mod fit;
+pub mod inspect;
 
 use supple_runtime::Registry;
 
-/// Every built-in plugin: the runtime's generic nodes, the TP-GMM policy and the
-/// stiffness estimators.
+/// Every built-in plugin: the runtime's generic nodes, the TP-GMM policy, the stiffness
+/// estimators and the simulated LWR 4+.
 pub fn builtin_registry() -> Registry {
     let mut r = Registry::with_builtins();
     supple_stiffness::register(|p| r.register_boxed(p));
     supple_tpgmm::register(|p| r.register_boxed(p));
+    supple_lwr_sim::register(|p| r.register_boxed(p));
     r
 }

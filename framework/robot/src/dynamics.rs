@@ -215,6 +215,18 @@ impl Robot {
         Ok(())
     }
 
+    /// RNEA at the q of the last [`Robot::update_kinematics`] (no checks: for control
+    /// loops that already hold valid, finite vectors of the right size); `with_gravity`
+    /// adds g(q).
+    pub fn rnea_current(&mut self, qd: &[f64], qdd: &[f64], tau: &mut [f64], with_gravity: bool) {
+        self.rnea_at(qd, qdd, tau, with_gravity)
+    }
+
+    /// The mass matrix at the q of the last [`Robot::update_kinematics`].
+    pub fn mass_matrix_current(&mut self, m: &mut [f64]) {
+        self.mass_matrix_at(m)
+    }
+
     /// RNEA on the kinematics already computed; `with_gravity` adds g(q).
     pub(crate) fn rnea_at(&mut self, qd: &[f64], qdd: &[f64], tau: &mut [f64], with_gravity: bool) {
         let n = self.dof();

@@ -7,7 +7,7 @@
 //! (PoseStamped, base frame), `wrench` (the wrist sensor, its frame), `truth` (the
 //! noise-free sensor wrench).
 
-use crate::sim::{CartesianCommand, Setpoint, Sim, SimConfig};
+use crate::sim::{CartesianCommand, Compensation, Setpoint, Sim, SimConfig};
 use serde::Deserialize;
 use supple_msgs::{Impedance, JointState, MsgType, PoseStamped, Vector3, WrenchStamped};
 use supple_plugin_api::*;
@@ -38,6 +38,8 @@ struct SimParams {
     joint_damping: Option<f64>,
     #[serde(default = "d_true")]
     gravity: bool,
+    #[serde(default = "d_comp")]
+    compensation: Compensation,
     #[serde(default)]
     force_noise: Option<f64>,
     #[serde(default)]
@@ -59,6 +61,9 @@ fn d_sensor() -> String {
 fn d_setpoint() -> Setpoint {
     Setpoint::Current
 }
+fn d_comp() -> Compensation {
+    Compensation::Gravity
+}
 fn d_true() -> bool {
     true
 }
@@ -67,7 +72,7 @@ fn d_one() -> usize {
 }
 
 fn config(p: &SimParams, seed: u64) -> Result<SimConfig, ParamError> {
-    let mut c = SimConfig { tool_link: p.tool_link.clone(), sensor_link: p.sensor_link.clone(), setpoint: p.setpoint, gravity: p.gravity, seed, ..Default::default() };
+    let mut c = SimConfig { tool_link: p.tool_link.clone(), sensor_link: p.sensor_link.clone(), setpoint: p.setpoint, gravity: p.gravity, compensation: p.compensation, seed, ..Default::default() };
     let seven = |name: &str, v: &Option<Vec<f64>>, into: &mut [f64; 7]| -> Result<(), ParamError> {
         if let Some(v) = v {
             if v.len() != 7 || !v.iter().all(|x| x.is_finite()) {
@@ -125,6 +130,7 @@ impl Plugin for LwrSimPlugin {
                 ParamSpec::optional("nullspace_stiffness", "f64", "5.0", "posture in the null space, N·m/rad"),
                 ParamSpec::optional("joint_damping", "f64", "0.5", "viscous joint friction, N·m·s/rad"),
                 ParamSpec::optional("gravity", "bool", "true", "gravity on"),
+                ParamSpec::optional("compensation", "Gravity | Full", "Gravity", "what the controller's model compensates"),
                 ParamSpec::optional("force_noise", "f64", "0.05", "sensor force noise, N"),
                 ParamSpec::optional("torque_noise", "f64", "0.002", "sensor torque noise, N·m"),
                 ParamSpec::optional("force_resolution", "f64", "0.0625", "sensor force resolution, N"),

@@ -283,9 +283,9 @@ impl Sim {
         self.robot.frame_jacobian(self.tool, &mut self.jbuf);
         let j = Jac::from_row_slice(&self.jbuf);
         let mut bias = std::mem::take(&mut self.bias);
-        self.robot.rnea(q.as_slice(), qd.as_slice(), &[0.0; N], &mut bias)?;
+        self.robot.rnea_current(qd.as_slice(), &[0.0; N], &mut bias, true);
         let mut mbuf = std::mem::take(&mut self.mbuf);
-        self.robot.mass_matrix(q.as_slice(), &mut mbuf)?;
+        self.robot.mass_matrix_current(&mut mbuf);
         let m = Mat7::from_row_slice(&mbuf);
         let b = Vec7::from_row_slice(&bias);
         self.bias = bias;
@@ -315,7 +315,7 @@ impl Sim {
             Compensation::Full => b,
             Compensation::Gravity => {
                 let mut g = std::mem::take(&mut self.bias);
-                self.robot.gravity_torque(q.as_slice(), &mut g)?;
+                self.robot.rnea_current(&[0.0; N], &[0.0; N], &mut g, true);
                 let gv = Vec7::from_row_slice(&g);
                 self.bias = g;
                 gv
