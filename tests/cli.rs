@@ -297,3 +297,52 @@ fn the_simulated_arm_floats_under_a_push() {
     }
     assert!(s.contains("1000 messages"), "{s}");
 }
+
+#[test]
+fn fit_reads_mcap_demonstrations() {
+    // Two demonstrations recorded from the simulated arm pushed around, with a moving frame.
+    let dir = tmp("mcapfit");
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap();
+    for (m, amp) in [(0, 4.0), (1, 6.0)] {
+        let pipeline = dir.join(format!("demo{m}.ron"));
+        std::fs::write(
+            &pipeline,
+            format!(
+                r#"Pipeline(name: "demo{m}", clock: Sim(rate_hz: 1000, duration_s: 1.0, seed: {m}),
+    nodes: {{
+        "push": (plugin: "signal", params: (shape: Sine, amplitude: [{amp}, {amp}, 2, 0, 0, 0], frequency_hz: 1.0)),
+        "leg": (plugin: "signal", rate_hz: 100, params: (shape: Sine, output: Pose, amplitude: [0.1, 0.05, 0, 0, 0, 0], offset: [0.5, 0.0, 0.3, 0, 0, 0], noise_std: 0.001)),
+        "lwr": (plugin: "lwr-sim", rate_hz: 1000, params: (urdf: {urdf:?}, payload: Some({payload:?}))),
+    }},
+    links: ["push.out -> lwr.external"],
+    recordings: [(file: "demo{m}.mcap", ports: ["lwr.tool", "lwr.wrench", "leg.out"])],
+)"#,
+                urdf = root.join("urdf/kuka_lwr4plus.urdf").display().to_string(),
+                payload = root.join("urdf/table_payload.urdf").display().to_string(),
+            ),
+        )
+        .unwrap();
+        let o = supple(&["run", pipeline.to_str().unwrap(), "--out", dir.join("rec").to_str().unwrap(), "--quiet"]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    }
+    let o = supple(&[
+        "fit", "--demos", dir.join("rec/demo0.mcap").to_str().unwrap(), dir.join("rec/demo1.mcap").to_str().unwrap(),
+        "--components", "3", "--frames", "2", "--pose-topic", "/lwr/tool", "--wrench-topic", "/lwr/wrench",
+        "--frame-topic", "/leg/out", "--out", dir.join("m.ron").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(text(&o.stdout).lines().last().unwrap()).unwrap();
+    assert_eq!(v["dim"], 9);
+    assert_eq!(v["demos"], 2);
+    // every pose after the first leg pose is a time step
+    assert!(v["points"].as_u64().unwrap() >= 1990, "{v}");
+    // a topic that is not in the recording
+    let o = supple(&[
+        "fit", "--demos", dir.join("rec/demo0.mcap").to_str().unwrap(), "--components", "2", "--frames", "2",
+        "--frame-topic", "/mocap/leg", "--pose-topic", "/lwr/tool", "--wrench-topic", "/lwr/wrench", "--out", dir.join("x.ron").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("no topic `/mocap/leg`"), "{}", text(&o.stderr));
+    assert!(!dir.join("x.ron").exists());
+}
