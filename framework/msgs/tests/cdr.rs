@@ -184,7 +184,8 @@ fn fuzz_decoders_never_panic() {
         Impedance { activations: vec![0.5, 0.5], ..Default::default() }.to_cdr(),
     ];
     let mut rng = Rng(0x9E3779B97F4A7C15);
-    let iterations = 200_000;
+    // SUPPLE_FUZZ_ITERATIONS runs a longer soak than the default of the normal test run
+    let iterations: usize = std::env::var("SUPPLE_FUZZ_ITERATIONS").ok().and_then(|v| v.parse().ok()).unwrap_or(200_000);
     let mut decoded = 0usize;
     for i in 0..iterations {
         let bytes: Vec<u8> = if i % 4 == 0 {

@@ -149,7 +149,8 @@ fn fuzz_pipeline_loader_never_panics() {
         x
     };
     let mut registry = registry();
-    let iterations = 6000;
+    // SUPPLE_FUZZ_ITERATIONS runs a longer soak than the default of the normal test run
+    let iterations: usize = std::env::var("SUPPLE_FUZZ_ITERATIONS").ok().and_then(|v| v.parse().ok()).map_or(6000, |n: usize| n / 30);
     for i in 0..iterations {
         let mut text = seeds[(next() % seeds.len() as u64) as usize].clone().into_bytes();
         if i % 5 == 0 {
