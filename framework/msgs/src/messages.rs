@@ -184,6 +184,27 @@ pub struct Impedance {
     pub safe_mode: bool,
 }
 
+/// The three `Message` methods that move a type in and out of its [`Msg`] variant.
+macro_rules! variant_of_msg {
+    ($ty:ident) => {
+        fn from_msg(msg: &Msg) -> Option<&Self> {
+            match msg {
+                Msg::$ty(m) => Some(m),
+                _ => None,
+            }
+        }
+        fn from_msg_mut(msg: &mut Msg) -> Option<&mut Self> {
+            match msg {
+                Msg::$ty(m) => Some(m),
+                _ => None,
+            }
+        }
+        fn into_msg(self) -> Msg {
+            Msg::$ty(self)
+        }
+    };
+}
+
 fn write_vec3(w: &mut CdrWriter<'_>, v: &Vector3) {
     w.f64(v.x);
     w.f64(v.y);
@@ -222,21 +243,7 @@ impl Message for PoseStamped {
             .iter()
             .all(|v| v.is_finite())
     }
-    fn from_msg(msg: &Msg) -> Option<&Self> {
-        match msg {
-            Msg::PoseStamped(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn from_msg_mut(msg: &mut Msg) -> Option<&mut Self> {
-        match msg {
-            Msg::PoseStamped(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn into_msg(self) -> Msg {
-        Msg::PoseStamped(self)
-    }
+    variant_of_msg!(PoseStamped);
 }
 
 impl Message for WrenchStamped {
@@ -261,21 +268,7 @@ impl Message for WrenchStamped {
     fn all_finite(&self) -> bool {
         self.wrench.force.finite() && self.wrench.torque.finite()
     }
-    fn from_msg(msg: &Msg) -> Option<&Self> {
-        match msg {
-            Msg::WrenchStamped(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn from_msg_mut(msg: &mut Msg) -> Option<&mut Self> {
-        match msg {
-            Msg::WrenchStamped(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn into_msg(self) -> Msg {
-        Msg::WrenchStamped(self)
-    }
+    variant_of_msg!(WrenchStamped);
 }
 
 impl Message for JointState {
@@ -305,21 +298,7 @@ impl Message for JointState {
     fn all_finite(&self) -> bool {
         self.position.iter().chain(&self.velocity).chain(&self.effort).all(|v| v.is_finite())
     }
-    fn from_msg(msg: &Msg) -> Option<&Self> {
-        match msg {
-            Msg::JointState(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn from_msg_mut(msg: &mut Msg) -> Option<&mut Self> {
-        match msg {
-            Msg::JointState(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn into_msg(self) -> Msg {
-        Msg::JointState(self)
-    }
+    variant_of_msg!(JointState);
 }
 
 impl Message for Impedance {
@@ -352,19 +331,5 @@ impl Message for Impedance {
         self.stiffness.iter().chain(&self.damping).chain(&self.activations).all(|v| v.is_finite())
             && self.force.finite()
     }
-    fn from_msg(msg: &Msg) -> Option<&Self> {
-        match msg {
-            Msg::Impedance(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn from_msg_mut(msg: &mut Msg) -> Option<&mut Self> {
-        match msg {
-            Msg::Impedance(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn into_msg(self) -> Msg {
-        Msg::Impedance(self)
-    }
+    variant_of_msg!(Impedance);
 }

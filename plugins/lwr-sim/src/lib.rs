@@ -35,12 +35,6 @@ pub mod sim_api {
     pub use crate::sim::{CartesianCommand, Compensation, Setpoint, Sim, SimConfig, SimState};
 }
 
-/// Damping 2ζ√(K m) in K's eigenbasis (for tests and examples).
-pub fn damping_for_test(k: &nalgebra::Matrix3<f64>, ratio: f64, mass: f64) -> nalgebra::Matrix3<f64> {
-    let e = nalgebra::SymmetricEigen::new(*k);
-    let d = e.eigenvalues.map(|l| 2.0 * ratio * (l.max(0.0) * mass).sqrt());
-    e.eigenvectors * nalgebra::Matrix3::from_diagonal(&d) * e.eigenvectors.transpose()
-}
 
 /// Hands the plugin to a registry.
 pub fn register(mut add: impl FnMut(Box<dyn supple_plugin_api::Plugin>)) {

@@ -42,6 +42,13 @@ fn spd(k: [f64; 3], rot: (f64, f64, f64)) -> Matrix3<f64> {
     r * Matrix3::from_diagonal(&Vector3::from(k)) * r.transpose()
 }
 
+/// 2ζ√(λ m) along each of K's eigenvectors.
+fn damping(k: &Matrix3<f64>, ratio: f64, mass: f64) -> Matrix3<f64> {
+    let e = nalgebra::SymmetricEigen::new(*k);
+    let d = e.eigenvalues.map(|l| 2.0 * ratio * (l.max(0.0) * mass).sqrt());
+    e.eigenvectors * Matrix3::from_diagonal(&d) * e.eigenvectors.transpose()
+}
+
 fn arr(m: &Matrix3<f64>) -> [f64; 9] {
     let mut a = [0.0; 9];
     for r in 0..3 {
@@ -57,7 +64,7 @@ fn a_constant_force_deflects_the_tool_by_k_inverse_f() {
     let cfg = SimConfig { setpoint: Setpoint::Initial, force_noise: 0.0, torque_noise: 0.0, ..Default::default() };
     let mut sim = Sim::new(&urdf(), Some(&table()), cfg).unwrap();
     let k = spd([1500.0, 800.0, 400.0], (0.3, -0.2, 0.7));
-    let d = supple_lwr_sim::damping_for_test(&k, 0.9, 8.0);
+    let d = damping(&k, 0.9, 8.0);
     let cmd = CartesianCommand { stiffness: arr(&k), damping: arr(&d), force: [0.0; 3] };
     let f = Vector3::new(6.0, -4.0, 10.0);
     let x0 = sim.setpoint();

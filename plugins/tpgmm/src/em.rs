@@ -309,12 +309,10 @@ fn check_data(data: &TaskData, k: usize) -> Result<(), FitError> {
     if n < k {
         return Err(FitError(format!("{n} data points for {k} components; expected at least one point per component")));
     }
-    let d = data.dim;
     let first = data.xi_at(0);
     if (1..n).all(|i| data.xi_at(i).iter().zip(first).all(|(a, b)| a == b)) {
         return Err(FitError(format!("all {n} data points are identical: there is nothing to model")));
     }
-    let _ = d;
     Ok(())
 }
 
