@@ -7,16 +7,27 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // Counted per thread, so tests running beside this one do not add to it.
+    static MINE: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+fn count() {
+    ALLOCS.fetch_add(1, Ordering::Relaxed);
+    let _ = MINE.try_with(|c| c.set(c.get() + 1));
+}
+fn mine() -> usize {
+    MINE.with(|c| c.get())
+}
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -50,9 +61,9 @@ fn ticks_allocate_nothing() {
         let out = tmpdir(&format!("alloc-{d}"));
         let mut o = RunOptions::new(&out);
         o.write_stats = false;
-        let before = ALLOCS.load(Ordering::SeqCst);
+        let before = mine();
         let r = run(&plan, o).unwrap();
-        counts.push(ALLOCS.load(Ordering::SeqCst) - before);
+        counts.push(mine() - before);
         assert_eq!(r.ticks, (d * 1000.0) as u64);
     }
     assert_eq!(counts[0], counts[1], "allocations of a 2 s and a 4 s run: {counts:?}");

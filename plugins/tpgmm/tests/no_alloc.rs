@@ -5,17 +5,28 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // Counted per thread, so tests running beside this one do not add to it.
+    static MINE: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+fn count() {
+    ALLOCS.fetch_add(1, Ordering::Relaxed);
+    let _ = MINE.try_with(|c| c.set(c.get() + 1));
+}
+fn mine() -> usize {
+    MINE.with(|c| c.get())
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -45,14 +56,14 @@ fn a_policy_step_allocates_nothing() {
         })
         .collect();
     pol.step(&inputs[0].0, &inputs[0].1, &inputs[0].2).unwrap();
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = mine();
     let mut sum = 0.0;
     for (xi, a, b) in &inputs {
         sum += pol.step(xi, a, b).unwrap().stiffness[0];
     }
     // also the error paths
     let _ = pol.step(&[f64::NAN; 9], &inputs[0].1, &inputs[0].2);
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = mine();
     assert!(sum.is_finite());
     assert_eq!(after - before, 0, "allocations during 101 policy steps");
 }
