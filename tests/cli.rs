@@ -346,3 +346,98 @@ fn fit_reads_mcap_demonstrations() {
     assert!(text(&o.stderr).contains("no topic `/mocap/leg`"), "{}", text(&o.stderr));
     assert!(!dir.join("x.ron").exists());
 }
+
+/// The whole loop in one pipeline: the simulated arm's pose and wrist wrench feed the
+/// learned policy, whose command drives the arm (through a delayed link that closes the
+/// cycle). The model is made here with one stiff component around a point in the moving
+/// frame and one compliant component elsewhere.
+#[test]
+fn the_policy_drives_the_simulated_arm() {
+    use supple_tpgmm::model::{StiffnessSet, TpGmm};
+    let dir = tmp("policy-loop");
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap();
+    // where the arm's tool starts (q0 of lwr-sim)
+    let mut robot = supple_robot::Robot::from_urdf(&root.join("urdf/kuka_lwr4plus.urdf")).unwrap();
+    let x0 = robot.link_pose(&[0.0, 0.6, 0.0, -1.3, 0.0, -0.9, 0.0], "tool").unwrap().translation.vector;
+    let d = 9;
+    let mut sigma = vec![];
+    let mut mu = vec![];
+    // component 0: stiff, centred 2 cm beside the start in the base frame; component 1 far away
+    for (i, centre) in [[x0.x + 0.02, x0.y, x0.z], [x0.x + 1.0, x0.y + 1.0, x0.z]].iter().enumerate() {
+        for j in 0..2 {
+            let mut m = vec![0.0; d];
+            m[..3].copy_from_slice(centre);
+            if j == 1 {
+                m[0] -= 0.5; // seen from the leg frame, which sits at x = 0.5
+            }
+            m[5] = -34.3; // the table's weight, as the wrench input carries it
+            mu.extend(m);
+            let mut s = vec![0.0; d * d];
+            for r in 0..d {
+                s[r * d + r] = if r < 3 { 0.05 * 0.05 } else { 100.0 };
+            }
+            sigma.extend(s);
+        }
+        let _ = i;
+    }
+    let model = TpGmm {
+        dim: d,
+        frames: 2,
+        components: 2,
+        priors: vec![0.5, 0.5],
+        mu,
+        sigma,
+        variables: (0..9).map(|c| format!("xi_{c}")).collect(),
+        frame_names: vec!["base".into(), "leg".into()],
+        position: vec![0, 1, 2],
+        stiffness: Some(StiffnessSet {
+            estimator: "test".into(),
+            matrices: vec![[1200.0, 0.0, 0.0, 0.0, 1200.0, 0.0, 0.0, 0.0, 1200.0], [80.0, 0.0, 0.0, 0.0, 80.0, 0.0, 0.0, 0.0, 80.0]],
+        }),
+        training: None,
+    };
+    model.save(&dir.join("model.ron")).unwrap();
+    let pipeline = dir.join("loop.ron");
+    std::fs::write(
+        &pipeline,
+        format!(
+            r#"Pipeline(name: "loop", clock: Sim(rate_hz: 1000, duration_s: 3.0, seed: 1),
+    nodes: {{
+        "lwr": (plugin: "lwr-sim", params: (urdf: {urdf:?}, payload: Some({payload:?}), force_noise: 0.0, torque_noise: 0.0)),
+        "leg": (plugin: "signal", rate_hz: 100, params: (shape: Constant, output: Pose, amplitude: [0, 0, 0, 0, 0, 0], offset: [0.5, 0.0, 0.0, 0, 0, 0])),
+        "policy": (plugin: "tpgmm-policy", params: (model: "model.ron", frames: [("base", Fixed), ("leg", Pose)], k_max: 2000.0, f_max: 60.0)),
+    }},
+    links: ["lwr.tool -> policy.pose", "lwr.wrench -> policy.wrench", "leg.out -> policy.frame_leg", "policy.cmd ~> lwr.cmd"],
+    recordings: [(file: "loop.mcap", ports: ["lwr.tool", "policy.cmd"])],
+)"#,
+            urdf = root.join("urdf/kuka_lwr4plus.urdf").display().to_string(),
+            payload = root.join("urdf/table_payload.urdf").display().to_string(),
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = supple(&["run", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let rec = supple_runtime::mcap_io::read_recording(&out.join("loop.mcap")).unwrap();
+    let tool = rec.topic("/lwr/tool").unwrap();
+    let cmd = rec.topic("/policy/cmd").unwrap();
+    let last_tool = match rec.of_topic(tool).last().unwrap().1 {
+        supple_msgs::Msg::PoseStamped(p) => p.pose.position,
+        _ => panic!(),
+    };
+    // the stiff component pulls the tool to its centre, 2 cm along x
+    assert!((last_tool.x - (x0.x + 0.02)).abs() < 0.003, "tool x {} vs {}", last_tool.x, x0.x + 0.02);
+    assert!((last_tool.y - x0.y).abs() < 0.003 && (last_tool.z - x0.z).abs() < 0.003);
+    let last_cmd = match rec.of_topic(cmd).last().unwrap().1 {
+        supple_msgs::Msg::Impedance(i) => i.clone(),
+        _ => panic!(),
+    };
+    assert!(!last_cmd.safe_mode);
+    assert!(last_cmd.activations[0] > 0.99, "{:?}", last_cmd.activations);
+    assert!((last_cmd.stiffness[0] - 1200.0).abs() < 1.0, "{:?}", last_cmd.stiffness);
+    // every input is fresh from the first tick on (the arm steps before the policy; the
+    // command reaches the arm one tick later): the policy never fell back to safe mode
+    assert!(rec.of_topic(cmd).all(|(_, m)| matches!(m, supple_msgs::Msg::Impedance(i) if !i.safe_mode)));
+    assert_eq!(rec.of_topic(cmd).count(), 3000);
+}

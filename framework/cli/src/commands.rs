@@ -294,6 +294,15 @@ fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: bool) -> i3
         Ok(p) => p,
         Err(code) => return code,
     };
+    let remote: Vec<&str> = plan.pipeline.nodes.iter().filter(|n| n.host.is_some()).map(|n| n.name.as_str()).collect();
+    if !remote.is_empty() {
+        // The Transport seam exists (supple_runtime::transport); no transport between hosts
+        // ships yet, so every node runs here.
+        eprintln!(
+            "warning: nodes {} name a host; without a transport between hosts they all run in this process",
+            remote.join(", ")
+        );
+    }
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&plan.pipeline.name));
     let bar = if !quiet && std::io::stderr().is_terminal() {
         let b = indicatif::ProgressBar::new(1000);
