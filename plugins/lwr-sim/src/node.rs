@@ -3,7 +3,8 @@
 //! Inputs: `cmd` (Impedance; until one arrives, the arm floats in gravity compensation,
 //! and a command that is not finite, symmetric and positive semi-definite is rejected,
 //! keeping the last good one) and `external` (the wrench the scene applies at the tool,
-//! base frame). Outputs: `joints` (JointState with the applied torques), `tool`
+//! base frame) and `guide` (a teacher's wrench on the arm, which the sensor does not
+//! feel). Outputs: `joints` (JointState with the applied torques), `tool`
 //! (PoseStamped, base frame), `wrench` (the wrist sensor, its frame), `truth` (the
 //! noise-free sensor wrench).
 
@@ -146,6 +147,7 @@ impl Plugin for LwrSimPlugin {
             inputs: vec![
                 Port::optional("cmd", MsgType::Impedance, "stiffness, damping and force command"),
                 Port::optional("external", MsgType::WrenchStamped, "wrench applied at the tool by the scene, base frame"),
+                Port::optional("guide", MsgType::WrenchStamped, "wrench of a teacher holding the arm (robot side of the sensor: not sensed), base frame, at the tool"),
             ],
             outputs: vec![
                 Port::new("joints", MsgType::JointState, "positions, velocities, applied torques"),
@@ -195,17 +197,23 @@ impl Node for LwrSimNode {
                 }
             }
         }
-        let ext = match io.input::<WrenchStamped>(1) {
-            Some(w) => {
-                let (f, t) = (w.wrench.force, w.wrench.torque);
-                [f.x, f.y, f.z, t.x, t.y, t.z]
+        let wrench_of = |port: usize, what: &str| -> Result<[f64; 6], NodeError> {
+            let v = match io.input::<WrenchStamped>(port) {
+                Some(w) => {
+                    let (f, t) = (w.wrench.force, w.wrench.torque);
+                    [f.x, f.y, f.z, t.x, t.y, t.z]
+                }
+                None => [0.0; 6],
+            };
+            if v.iter().all(|x| x.is_finite()) {
+                Ok(v)
+            } else {
+                Err(NodeError::new(format!("the {what} wrench is not finite")))
             }
-            None => [0.0; 6],
         };
-        if !ext.iter().all(|v| v.is_finite()) {
-            return Err(NodeError::new("the external wrench is not finite"));
-        }
-        let st = self.sim.step(self.dt, &self.cmd, &ext).map_err(|e| NodeError::new(e.to_string()))?;
+        let ext = wrench_of(1, "external")?;
+        let guide = wrench_of(2, "guide")?;
+        let st = self.sim.step_guided(self.dt, &self.cmd, &ext, &guide).map_err(|e| NodeError::new(e.to_string()))?;
         let now = io.now;
         {
             let js = io.output::<JointState>(0)?;

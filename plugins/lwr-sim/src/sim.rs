@@ -266,9 +266,20 @@ impl Sim {
     /// Advances by `dt` seconds under `cmd`, with `external` = (force, torque) applied at
     /// the tool in the base frame.
     pub fn step(&mut self, dt: f64, cmd: &CartesianCommand, external: &[f64; 6]) -> Result<&SimState, RobotError> {
+        self.step_guided(dt, cmd, external, &[0.0; 6])
+    }
+
+    /// As [`Sim::step`], with also a `guide` wrench (base frame, at the tool) that acts on
+    /// the robot's side of the wrist sensor, so the sensor does not feel it: a teacher
+    /// holding the arm during kinesthetic teaching.
+    pub fn step_guided(&mut self, dt: f64, cmd: &CartesianCommand, external: &[f64; 6], guide: &[f64; 6]) -> Result<&SimState, RobotError> {
         let h = dt / self.cfg.substeps.max(1) as f64;
+        let mut both = [0.0; 6];
+        for i in 0..6 {
+            both[i] = external[i] + guide[i];
+        }
         for _ in 0..self.cfg.substeps.max(1) {
-            self.substep(h, cmd, external)?;
+            self.substep(h, cmd, &both)?;
         }
         self.observe(external);
         Ok(&self.state)
