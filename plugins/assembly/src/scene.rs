@@ -1,0 +1,409 @@
+//! The table, the legs, motion capture and one randomised episode.
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
+use serde::Deserialize;
+
+/// Side of the square table top, m.
+pub const TABLE_SIDE: f64 = 0.55;
+/// The four threads in the table (tool) frame, m: 7.5 cm in from each edge.
+pub const THREADS: [[f64; 3]; 4] = [[0.2, 0.2, 0.0], [-0.2, 0.2, 0.0], [-0.2, -0.2, 0.0], [0.2, -0.2, 0.0]];
+
+/// What the person does with the leg.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+pub enum Situation {
+    /// Screws leg i (0–3) into its own thread.
+    Leg(usize),
+    /// Offers a leg at the table's centre, where there is no thread (never demonstrated).
+    Center,
+    /// Holds leg i upside down at its correct thread (never demonstrated).
+    UpsideDown(usize),
+}
+
+/// A range [min, max] a quantity is drawn from, uniformly.
+pub type Range = (f64, f64);
+
+/// The scene's settings (all ranges are drawn from per episode, with the seed).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SceneConfig {
+    /// Duration of moving and turning the table, s.
+    pub compliant_s: Range,
+    /// Duration of bringing the leg to its thread, s.
+    pub transition_s: Range,
+    /// Duration of inserting and screwing, s.
+    pub stiff_s: Range,
+    /// Peak force of a push on the table's edge, N.
+    pub push_n: Range,
+    /// Peak torque of a turn about the vertical, N·m.
+    pub turn_nm: Range,
+    /// Insertion force along the thread axis, N.
+    pub insert_n: Range,
+    /// Screwing torque about the thread axis, N·m.
+    pub screw_nm: Range,
+    /// How far from the home pose the table is held for screwing, m (per axis).
+    pub present_spread_m: f64,
+    /// The teacher's compliant stiffness, eigenvalues along the table's x, y, z, N/m.
+    pub teacher_compliant: [f64; 3],
+    /// The teacher's stiff stiffness, along the table's x, y, z (z: the thread axis), N/m.
+    pub teacher_stiff: [f64; 3],
+    /// Person-to-person spread of the teacher's stiffness (relative, uniform ±).
+    pub teacher_spread: f64,
+    /// Mass for the teacher's damping 2ζ√(K m), kg.
+    pub teacher_mass: f64,
+    /// Motion-capture rate, Hz.
+    pub mocap_hz: f64,
+    /// Motion-capture position noise, m.
+    pub mocap_noise_m: f64,
+    /// Motion-capture orientation noise, rad.
+    pub mocap_noise_rad: f64,
+    /// Probability that a capture starts a dropout.
+    pub dropout_probability: f64,
+    /// Length of a dropout, s.
+    pub dropout_s: Range,
+}
+
+impl Default for SceneConfig {
+    fn default() -> Self {
+        SceneConfig {
+            compliant_s: (3.0, 4.5),
+            transition_s: (1.5, 2.0),
+            stiff_s: (4.0, 5.5),
+            push_n: (8.0, 14.0),
+            turn_nm: (0.4, 1.0),
+            insert_n: (12.0, 22.0),
+            screw_nm: (0.8, 1.8),
+            present_spread_m: 0.08,
+            teacher_compliant: [120.0, 150.0, 180.0],
+            teacher_stiff: [1400.0, 1700.0, 2600.0],
+            teacher_spread: 0.1,
+            teacher_mass: 6.0,
+            mocap_hz: 30.0,
+            mocap_noise_m: 0.0005,
+            mocap_noise_rad: 0.003,
+            dropout_probability: 0.01,
+            dropout_s: (0.1, 0.3),
+        }
+    }
+}
+
+impl SceneConfig {
+    /// Checks every range and value, naming the first that is out of range.
+    pub fn check(&self) -> Result<(), String> {
+        let ranges = [
+            ("compliant_s", self.compliant_s, 0.1, 120.0),
+            ("transition_s", self.transition_s, 0.1, 60.0),
+            ("stiff_s", self.stiff_s, 0.5, 120.0),
+            ("push_n", self.push_n, 0.0, 100.0),
+            ("turn_nm", self.turn_nm, 0.0, 20.0),
+            ("insert_n", self.insert_n, 0.0, 100.0),
+            ("screw_nm", self.screw_nm, 0.0, 20.0),
+            ("dropout_s", self.dropout_s, 0.0, 5.0),
+        ];
+        for (name, (lo, hi), min, max) in ranges {
+            if !(lo.is_finite() && hi.is_finite() && min <= lo && lo <= hi && hi <= max) {
+                return Err(format!("{name} is ({lo}, {hi}); expected {min} ≤ min ≤ max ≤ {max}"));
+            }
+        }
+        for (name, v) in [("teacher_compliant", self.teacher_compliant), ("teacher_stiff", self.teacher_stiff)] {
+            if !v.iter().all(|k| k.is_finite() && *k > 0.0 && *k <= 5000.0) {
+                return Err(format!("{name} is {v:?}; expected stiffnesses in (0, 5000] N/m (the LWR's range)"));
+            }
+        }
+        let scalars = [
+            ("present_spread_m", self.present_spread_m, 0.0, 0.3),
+            ("teacher_spread", self.teacher_spread, 0.0, 0.5),
+            ("teacher_mass", self.teacher_mass, 0.1, 50.0),
+            ("mocap_hz", self.mocap_hz, 1.0, 1000.0),
+            ("mocap_noise_m", self.mocap_noise_m, 0.0, 0.05),
+            ("mocap_noise_rad", self.mocap_noise_rad, 0.0, 0.5),
+            ("dropout_probability", self.dropout_probability, 0.0, 0.5),
+        ];
+        for (name, v, min, max) in scalars {
+            if !(v.is_finite() && v >= min && v <= max) {
+                return Err(format!("{name} is {v}; expected a value in [{min}, {max}]"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Smooth step from 0 (at a) to 1 (at b).
+pub fn smoothstep(a: f64, b: f64, t: f64) -> f64 {
+    if t <= a {
+        0.0
+    } else if t >= b {
+        1.0
+    } else {
+        let u = (t - a) / (b - a);
+        u * u * (3.0 - 2.0 * u)
+    }
+}
+
+/// A bump: 0 outside [a, b], sin² inside, peak 1 at the middle.
+fn bump(a: f64, b: f64, t: f64) -> f64 {
+    if t <= a || t >= b {
+        0.0
+    } else {
+        let s = (std::f64::consts::PI * (t - a) / (b - a)).sin();
+        s * s
+    }
+}
+
+struct Push {
+    start: f64,
+    end: f64,
+    dir: f64,
+    force: f64,
+    turn: f64,
+}
+
+/// One episode of the person and the teacher, drawn from a seed.
+pub struct Episode {
+    /// The situation.
+    pub situation: Situation,
+    home: Isometry3<f64>,
+    /// End of the compliant phase, s.
+    pub t1: f64,
+    /// End of the transition, s.
+    pub t2: f64,
+    /// End of the episode, s.
+    pub t3: f64,
+    pushes: Vec<Push>,
+    insert: f64,
+    screw: f64,
+    screw_hz: f64,
+    wobble: (f64, f64),
+    present: Vector3<f64>,
+    k_compliant: Matrix3<f64>,
+    k_stiff: Matrix3<f64>,
+    teacher_mass: f64,
+    bench: Isometry3<f64>,
+}
+
+fn draw(r: &mut rand_pcg::Pcg64Mcg, (lo, hi): Range) -> f64 {
+    if hi > lo {
+        r.random_range(lo..hi)
+    } else {
+        lo
+    }
+}
+
+impl Episode {
+    /// An episode around `home`, the table (tool) pose at its start.
+    pub fn new(cfg: &SceneConfig, situation: Situation, home: Isometry3<f64>, seed: u64) -> Episode {
+        let mut r = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        let t1 = draw(&mut r, cfg.compliant_s);
+        let t2 = t1 + draw(&mut r, cfg.transition_s);
+        let t3 = t2 + draw(&mut r, cfg.stiff_s);
+        // two pushes on the edge, in random directions, filling the compliant phase
+        let mid = t1 * draw(&mut r, (0.4, 0.6));
+        let mut pushes = vec![];
+        for (a, b) in [(0.1 * t1, mid), (mid, 0.95 * t1)] {
+            pushes.push(Push {
+                start: a,
+                end: b,
+                dir: r.random_range(0.0..std::f64::consts::TAU),
+                force: draw(&mut r, cfg.push_n),
+                turn: draw(&mut r, cfg.turn_nm) * if r.random::<bool>() { 1.0 } else { -1.0 },
+            });
+        }
+        let s = cfg.present_spread_m;
+        let present = Vector3::new(r.random_range(-s..=s), r.random_range(-s..=s), r.random_range(-s / 2.0..=s / 2.0));
+        let person = |r: &mut rand_pcg::Pcg64Mcg, k: [f64; 3]| -> Matrix3<f64> {
+            let f = |r: &mut rand_pcg::Pcg64Mcg| 1.0 + r.random_range(-cfg.teacher_spread..=cfg.teacher_spread);
+            let d = Vector3::new(k[0] * f(r), k[1] * f(r), k[2] * f(r));
+            let rt = home.rotation.to_rotation_matrix();
+            rt * Matrix3::from_diagonal(&d) * rt.transpose()
+        };
+        let k_compliant = person(&mut r, cfg.teacher_compliant);
+        let k_stiff = person(&mut r, cfg.teacher_stiff);
+        let bench = Isometry3::from_parts(
+            Translation3::from(home.translation.vector + Vector3::new(0.45, -0.35, -0.25)),
+            UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.3),
+        );
+        Episode {
+            situation,
+            home,
+            t1,
+            t2,
+            t3,
+            pushes,
+            insert: draw(&mut r, cfg.insert_n),
+            screw: draw(&mut r, cfg.screw_nm),
+            screw_hz: draw(&mut r, (0.5, 0.9)),
+            wobble: (draw(&mut r, (0.5, 2.0)), r.random_range(0.0..std::f64::consts::TAU)),
+            present,
+            k_compliant,
+            k_stiff,
+            teacher_mass: cfg.teacher_mass,
+            bench,
+        }
+    }
+
+    /// The episode's length, s.
+    pub fn duration(&self) -> f64 {
+        self.t3
+    }
+
+    /// The home pose (the table at the start).
+    pub fn home(&self) -> &Isometry3<f64> {
+        &self.home
+    }
+
+    fn thread(&self) -> Vector3<f64> {
+        match self.situation {
+            Situation::Leg(i) | Situation::UpsideDown(i) => Vector3::from(THREADS[i % 4]),
+            Situation::Center => Vector3::zeros(),
+        }
+    }
+
+    /// Where the leg is presented (its thread's target position), base frame.
+    fn presentation(&self) -> Vector3<f64> {
+        self.home.translation.vector + self.home.rotation * self.thread() + self.present
+    }
+
+    /// The table pose the teacher brings the thread to the leg with.
+    fn screwing_anchor(&self) -> Vector3<f64> {
+        self.presentation() - self.home.rotation * self.thread()
+    }
+
+    /// How far the behaviour has gone from compliant (0) to stiff (1).
+    pub fn blend(&self, t: f64) -> f64 {
+        smoothstep(self.t1, self.t2, t)
+    }
+
+    /// The teacher's stiffness: compliant, then stiff, blended smoothly (the ground truth).
+    pub fn teacher_stiffness(&self, t: f64) -> Matrix3<f64> {
+        let w = self.blend(t);
+        self.k_compliant * (1.0 - w) + self.k_stiff * w
+    }
+
+    /// The teacher's damping for that stiffness: 2ζ√(K m), ζ = 0.8.
+    pub fn teacher_damping(&self, t: f64) -> Matrix3<f64> {
+        let k = self.teacher_stiffness(t);
+        let e = nalgebra::SymmetricEigen::new(k);
+        let d = e.eigenvalues.map(|l| 2.0 * 0.8 * (l.max(0.0) * self.teacher_mass).sqrt());
+        e.eigenvectors * Matrix3::from_diagonal(&d) * e.eigenvectors.transpose()
+    }
+
+    /// Where the teacher's spring pulls: the home pose while the table is moved, then the
+    /// pose that brings the thread to the presented leg.
+    pub fn anchor(&self, t: f64) -> Vector3<f64> {
+        let w = self.blend(t);
+        self.home.translation.vector * (1.0 - w) + self.screwing_anchor() * w
+    }
+
+    /// The teacher's wrench on the arm (base frame, at the tool) given the tool position
+    /// and velocity.
+    pub fn teacher_wrench(&self, t: f64, x: &Vector3<f64>, v: &Vector3<f64>) -> [f64; 6] {
+        let f = self.teacher_stiffness(t) * (self.anchor(t) - x) - self.teacher_damping(t) * v;
+        [f.x, f.y, f.z, 0.0, 0.0, 0.0]
+    }
+
+    /// The person's wrench on the table, base frame, about the tool origin.
+    pub fn partner_wrench(&self, t: f64, tool: &Isometry3<f64>) -> [f64; 6] {
+        let rt = tool.rotation;
+        let mut f = Vector3::zeros();
+        let mut tau = Vector3::zeros();
+        if t < self.t1 {
+            for p in &self.pushes {
+                let b = bump(p.start, p.end, t);
+                if b == 0.0 {
+                    continue;
+                }
+                // push on the edge towards the centre, horizontally in the table plane
+                let edge = Vector3::new(p.dir.cos(), p.dir.sin(), 0.0) * (TABLE_SIDE / 2.0);
+                let fl = -edge.normalize() * (p.force * b);
+                let fw = rt * fl;
+                let r = rt * edge;
+                f += fw;
+                tau += r.cross(&fw) + rt * Vector3::z() * (p.turn * b);
+            }
+        } else if t >= self.t2 {
+            let s = t - self.t2;
+            let n = rt * Vector3::z();
+            let ins = self.insert * smoothstep(0.0, 0.6, s) * (1.0 + 0.15 * (1.3 * s).sin());
+            let screw = self.screw * smoothstep(0.5, 1.0, s) * (std::f64::consts::TAU * self.screw_hz * s).sin();
+            let wob = rt * Vector3::new((self.wobble.1 + 2.1 * s).cos(), (self.wobble.1 + 2.1 * s).sin(), 0.0) * (self.wobble.0 * smoothstep(0.0, 0.6, s));
+            let upside = matches!(self.situation, Situation::UpsideDown(_));
+            // upside down, the leg cannot engage: the person pushes but cannot screw
+            let fw = n * ins + wob;
+            let r = rt * self.thread();
+            f += fw;
+            tau += r.cross(&fw) + if upside { Vector3::zeros() } else { n * screw };
+        }
+        [f.x, f.y, f.z, tau.x, tau.y, tau.z]
+    }
+
+    /// The leg's true pose: on the bench, carried to its thread, then held there by the
+    /// person. The person holds it where it was presented while pushing and turning it, so
+    /// the table's give under the teacher's spring shows as the tool moving relative to
+    /// the leg: what makes the stiffness observable from the leg's frame.
+    pub fn leg_pose(&self, t: f64) -> Isometry3<f64> {
+        let flip = UnitQuaternion::from_rotation_matrix(&Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+        let held_rot = match self.situation {
+            Situation::UpsideDown(_) => self.home.rotation * flip,
+            _ => self.home.rotation,
+        };
+        let held = Isometry3::from_parts(Translation3::from(self.presentation()), held_rot);
+        let carry = smoothstep(self.t1, self.t2, t);
+        if carry <= 0.0 {
+            return self.bench;
+        }
+        if carry >= 1.0 {
+            return held;
+        }
+        let p = self.bench.translation.vector * (1.0 - carry) + held.translation.vector * carry;
+        Isometry3::from_parts(Translation3::from(p), self.bench.rotation.slerp(&held.rotation, carry))
+    }
+}
+
+/// Motion capture of one rigid body: samples at its rate, with noise and dropouts.
+pub struct Mocap {
+    period: f64,
+    noise_m: f64,
+    noise_rad: f64,
+    dropout_p: f64,
+    dropout_s: Range,
+    next: f64,
+    blind_until: f64,
+    rng: rand_pcg::Pcg64Mcg,
+}
+
+impl Mocap {
+    /// A tracker with the scene's settings.
+    pub fn new(cfg: &SceneConfig, seed: u64) -> Mocap {
+        Mocap {
+            period: 1.0 / cfg.mocap_hz,
+            noise_m: cfg.mocap_noise_m,
+            noise_rad: cfg.mocap_noise_rad,
+            dropout_p: cfg.dropout_probability,
+            dropout_s: cfg.dropout_s,
+            next: 0.0,
+            blind_until: -1.0,
+            rng: rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ 0x6d6f636170),
+        }
+    }
+
+    /// The capture due at time t, if one is (and the body is seen).
+    pub fn sample(&mut self, t: f64, truth: &Isometry3<f64>) -> Option<(f64, Isometry3<f64>)> {
+        if t + 1e-12 < self.next {
+            return None;
+        }
+        let stamp = self.next;
+        self.next += self.period;
+        if t < self.blind_until {
+            return None;
+        }
+        if self.dropout_p > 0.0 && self.rng.random::<f64>() < self.dropout_p {
+            self.blind_until = t + draw(&mut self.rng, self.dropout_s);
+            return None;
+        }
+        let mut n = || -> f64 { StandardNormal.sample(&mut self.rng) };
+        let dp = Vector3::new(n(), n(), n()) * self.noise_m;
+        let dr = UnitQuaternion::from_scaled_axis(Vector3::new(n(), n(), n()) * self.noise_rad);
+        Some((stamp, Isometry3::from_parts(Translation3::from(truth.translation.vector + dp), dr * truth.rotation)))
+    }
+}

@@ -1,0 +1,109 @@
+//! The scene's physics with the simulated arm: the teacher's spring is what the
+//! load-compensated wrist sensor shows, with the sign Eq. (5) needs; the wrong sign
+//! projects to zero; scene parameters out of range are refused.
+
+use nalgebra::{Matrix3, Vector3};
+use std::path::PathBuf;
+use supple_assembly::node::spring_wrench;
+use supple_assembly::scene::{Episode, Mocap, SceneConfig, Situation};
+use supple_lwr_sim::sim_api::*;
+use supple_plugin_api::ComponentData;
+
+fn urdf(f: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf").join(f)
+}
+
+struct Run {
+    offsets: Vec<[f64; 3]>,
+    forces: Vec<[f64; 3]>,
+    weights: Vec<f64>,
+    k_true: Matrix3<f64>,
+    moved: f64,
+}
+
+fn demonstrate(situation: Situation, seed: u64) -> Run {
+    let cfg = SceneConfig::default();
+    let mut sim = Sim::new(&urdf("kuka_lwr4plus.urdf"), Some(&urdf("table_payload.urdf")), SimConfig { seed, ..Default::default() }).unwrap();
+    let home = sim.state().tool;
+    let ep = Episode::new(&cfg, situation, home, seed);
+    let (mass, com) = sim.payload();
+    let mut last = home.translation.vector;
+    let mut run = Run { offsets: vec![], forces: vec![], weights: vec![], k_true: Matrix3::zeros(), moved: 0.0 };
+    let steps = (ep.duration() * 1000.0) as usize;
+    for n in 0..steps {
+        let t = n as f64 * 1e-3;
+        let tool = sim.state().tool;
+        let x = tool.translation.vector;
+        let v = (x - last) / 1e-3;
+        last = x;
+        let partner = ep.partner_wrench(t, &tool);
+        let teacher = ep.teacher_wrench(t, &x, &v);
+        let st = sim.step_guided(1e-3, &CartesianCommand::FLOAT, &partner, &teacher).unwrap();
+        let tool = st.tool;
+        let spring = spring_wrench(&st.sensor, &tool, mass, com, Vector3::new(0.0, 0.0, 0.05), 9.81);
+        if t < ep.t1 {
+            run.moved = run.moved.max((tool.translation.vector - home.translation.vector).norm());
+        }
+        if ep.blend(t) > 0.999 {
+            let off = ep.anchor(t) - tool.translation.vector;
+            run.offsets.push([off.x, off.y, off.z]);
+            run.forces.push([spring[0], spring[1], spring[2]]);
+            run.weights.push(1.0);
+            run.k_true = ep.teacher_stiffness(t);
+        }
+    }
+    run
+}
+
+#[test]
+fn the_spring_wrench_has_the_sign_of_eq5() {
+    let run = demonstrate(Situation::Leg(1), 11);
+    assert!(run.moved > 0.03, "the compliant teacher lets the person move the table: {} m", run.moved);
+    let cov = vec![[0.0; 9]; run.offsets.len()];
+    let data = ComponentData { offsets: &run.offsets, forces: &run.forces, weights: &run.weights, covariances: &cov };
+    let k = Matrix3::from_row_slice(&supple_stiffness::wls_higham(&data).unwrap());
+    let rel = (k - run.k_true).norm() / run.k_true.norm();
+    eprintln!("stiff phase, anchor known: WLS + Higham {:.0} N/m trace against the truth {:.0}: relative error {rel:.3}", k.trace(), run.k_true.trace());
+    assert!(rel < 0.1, "relative Frobenius error {rel}");
+    // the person's force instead of the spring's: the estimate vanishes
+    let neg: Vec<[f64; 3]> = run.forces.iter().map(|f| [-f[0], -f[1], -f[2]]).collect();
+    let data = ComponentData { offsets: &run.offsets, forces: &neg, weights: &run.weights, covariances: &cov };
+    let k = Matrix3::from_row_slice(&supple_stiffness::wls_higham(&data).unwrap());
+    assert!(k.norm() < 0.05 * run.k_true.norm(), "wrong sign: {k}");
+}
+
+#[test]
+fn episodes_are_reproducible_and_the_leg_is_tracked() {
+    let cfg = SceneConfig::default();
+    let home = nalgebra::Isometry3::translation(0.5, 0.0, 0.6);
+    let a = Episode::new(&cfg, Situation::Leg(2), home, 5);
+    let b = Episode::new(&cfg, Situation::Leg(2), home, 5);
+    let c = Episode::new(&cfg, Situation::Leg(2), home, 6);
+    assert_eq!(a.duration(), b.duration());
+    assert_ne!(a.duration(), c.duration());
+    assert_eq!(a.partner_wrench(1.0, &home), b.partner_wrench(1.0, &home));
+    // the stiffness blends smoothly from compliant to stiff, and is symmetric positive definite
+    let mut prev = a.teacher_stiffness(0.0).trace();
+    for k in 1..2000 {
+        let t = a.duration() * k as f64 / 2000.0;
+        let kt = a.teacher_stiffness(t);
+        assert!((kt - kt.transpose()).norm() < 1e-9);
+        assert!(kt.trace() >= prev - 1e-9, "monotone blend");
+        assert!((kt.trace() - prev).abs() < 40.0, "smooth at {t}");
+        prev = kt.trace();
+    }
+    // 30 Hz capture with dropouts
+    let mut m = Mocap::new(&SceneConfig { dropout_probability: 0.05, ..cfg.clone() }, 1);
+    let mut seen = 0;
+    for n in 0..10_000 {
+        if m.sample(n as f64 * 1e-3, &home).is_some() {
+            seen += 1;
+        }
+    }
+    assert!(seen > 200 && seen < 300, "{seen} captures in 10 s at 30 Hz");
+    // scene parameters out of range are named
+    let bad = SceneConfig { push_n: (20.0, 10.0), ..Default::default() };
+    assert!(bad.check().unwrap_err().contains("push_n"));
+    let bad = SceneConfig { teacher_stiff: [1000.0, 9000.0, 100.0], ..Default::default() };
+    assert!(bad.check().unwrap_err().contains("teacher_stiff"));
+}
