@@ -441,3 +441,30 @@ fn the_policy_drives_the_simulated_arm() {
     assert!(rec.of_topic(cmd).all(|(_, m)| matches!(m, supple_msgs::Msg::Impedance(i) if !i.safe_mode)));
     assert_eq!(rec.of_topic(cmd).count(), 3000);
 }
+
+#[test]
+fn an_assembly_demonstration_records_and_fits() {
+    let out = tmp("assembly-demo");
+    let o = supple(&["run", "pipelines/assembly_demo.ron", "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let file = out.join("demo.mcap");
+    let o = supple(&["replay", file.to_str().unwrap(), "--summary"]);
+    let s = text(&o.stdout);
+    for t in ["/lwr/tool", "/load/spring", "/scene/leg", "/scene/truth"] {
+        assert!(s.contains(t), "{s}");
+    }
+    // the episode ends the run (no duration set): between 8.6 and 12 s of demonstration
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("stats.json")).unwrap()).unwrap();
+    let ticks = stats["ticks"].as_u64().unwrap();
+    assert!((8600..=12_000).contains(&ticks), "{ticks}");
+    // and it is a demonstration `fit` reads
+    let o = supple(&[
+        "fit", "--demos", file.to_str().unwrap(), "--components", "2", "--frames", "2", "--pose-topic", "/lwr/tool",
+        "--wrench-topic", "/load/spring", "--frame-topic", "/scene/leg", "--out", out.join("m.ron").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    // a scene parameter out of range is refused before anything runs
+    let o = supple(&["run", "pipelines/assembly_demo.ron", "--out", out.to_str().unwrap(), "--set", "scene.situation=Leg(7)"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("leg 7; the table has legs 0 to 3"), "{}", text(&o.stderr));
+}

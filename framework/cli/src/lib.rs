@@ -8,11 +8,12 @@ pub mod inspect;
 use supple_runtime::Registry;
 
 /// Every built-in plugin: the runtime's generic nodes, the TP-GMM policy, the stiffness
-/// estimators and the simulated LWR 4+.
+/// estimators, the simulated LWR 4+ and the assembly scene.
 pub fn builtin_registry() -> Registry {
     let mut r = Registry::with_builtins();
     supple_stiffness::register(|p| r.register_boxed(p));
     supple_tpgmm::register(|p| r.register_boxed(p));
     supple_lwr_sim::register(|p| r.register_boxed(p));
+    supple_assembly::register(|p| r.register_boxed(p));
     r
 }

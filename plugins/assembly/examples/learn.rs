@@ -1,0 +1,105 @@
+//! An experiment outside the pipelines: 16 demonstrations (4 legs × 4), a 5-component
+//! TP-GMM, both estimators, and each component's stiffness trace against the truth.
+//!
+//! cargo run --release -p supple-assembly --example learn
+
+use nalgebra::{Matrix3, Vector3};
+use std::path::PathBuf;
+use supple_assembly::node::spring_wrench;
+use supple_assembly::scene::{Episode, Mocap, SceneConfig, Situation};
+use supple_lwr_sim::sim_api::*;
+use supple_tpgmm::data::pose_frame;
+use supple_tpgmm::{fit, FitOptions, Init, TaskData};
+
+fn main() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf");
+    let cfg = SceneConfig::default();
+    let mut data = TaskData::new(9, 2);
+    let mut truths: Vec<(usize, Matrix3<f64>, f64)> = vec![]; // (point, K_T, blend)
+    let mut legs = vec![];
+    for leg in 0..4 {
+        for rep in 0..4 {
+            let seed = 1000 + (leg * 4 + rep) as u64;
+            let mut sim = Sim::new(&root.join("kuka_lwr4plus.urdf"), Some(&root.join("table_payload.urdf")), SimConfig { seed, ..Default::default() }).unwrap();
+            let home = sim.state().tool;
+            let ep = Episode::new(&cfg, Situation::Leg(leg), home, seed);
+            let mut mocap = Mocap::new(&cfg, seed);
+            let (mass, com) = sim.payload();
+            let mut last = home.translation.vector;
+            let mut leg_seen: Option<nalgebra::Isometry3<f64>> = None;
+            let (mut t_, mut xi, mut a, mut b) = (vec![], vec![], vec![], vec![]);
+            let steps = (ep.duration() * 1000.0) as usize;
+            for n in 0..steps {
+                let t = n as f64 * 1e-3;
+                let tool = sim.state().tool;
+                let x = tool.translation.vector;
+                let v = (x - last) / 1e-3;
+                last = x;
+                let st = sim.step_guided(1e-3, &CartesianCommand::FLOAT, &ep.partner_wrench(t, &tool), &ep.teacher_wrench(t, &x, &v)).unwrap();
+                if let Some((_, p)) = mocap.sample(t, &ep.leg_pose(t)) {
+                    leg_seen = Some(p);
+                }
+                // demonstrations at 100 Hz
+                if n % 10 != 0 {
+                    continue;
+                }
+                let Some(lp) = leg_seen else { continue };
+                let tool = st.tool;
+                let s = spring_wrench(&st.sensor, &tool, mass, com, Vector3::new(0.0, 0.0, 0.05), 9.81);
+                let p = tool.translation.vector;
+                t_.push(t);
+                xi.extend_from_slice(&[p.x, p.y, p.z, s[0], s[1], s[2], s[3], s[4], s[5]]);
+                let mut fa = vec![0.0; 81];
+                let mut fb = vec![0.0; 9];
+                pose_frame(&[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3], 9, &mut fa, &mut fb);
+                a.extend_from_slice(&fa);
+                b.extend_from_slice(&fb);
+                let r = lp.rotation.to_rotation_matrix();
+                let m = r.matrix();
+                let rr = [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]];
+                let lpv = lp.translation.vector;
+                pose_frame(&rr, [lpv.x, lpv.y, lpv.z], 9, &mut fa, &mut fb);
+                a.extend_from_slice(&fa);
+                b.extend_from_slice(&fb);
+                truths.push((data.len() + t_.len() - 1, ep.teacher_stiffness(t), ep.blend(t)));
+                legs.push(if ep.blend(t) > 0.5 { leg as i64 } else { -1 });
+            }
+            data.push_demo(&format!("leg{leg}-{rep}"), &t_, &xi, &a, &b, None).unwrap();
+        }
+    }
+    eprintln!("{} points in {} demonstrations", data.len(), data.demos.len());
+    for init in [Init::KMeans, Init::Time] {
+        let f = fit(&data, &FitOptions { components: 5, init, seed: 1, ..Default::default() }, |_, _| {}).unwrap();
+        eprintln!("init {}: {} iterations, mean log-likelihood {:.3}", init.name(), f.iterations, f.avg_log_likelihood);
+        let series = supple_tpgmm::stiffness::component_series(&f.model, &data, [3, 4, 5]).unwrap();
+        let n = data.len();
+        for (i, s) in series.iter().enumerate() {
+            let data_i = supple_plugin_api::ComponentData { offsets: &s.offsets, forces: &s.forces, weights: &s.weights, covariances: &s.covariances };
+            let wls = supple_stiffness::wls_higham(&data_i).map(|k| Matrix3::from_row_slice(&k));
+            let inv = supple_stiffness::inverse_covariance(&data_i, 0.01).map(|k| Matrix3::from_row_slice(&k));
+            let mut kt = Matrix3::zeros();
+            let mut w = 0.0;
+            let mut per_leg = [0.0; 5];
+            for (nn, (_, k, _)) in truths.iter().enumerate() {
+                let h = s.weights[nn];
+                kt += k * h;
+                w += h;
+                let l = legs[nn];
+                per_leg[if l < 0 { 4 } else { l as usize }] += h;
+            }
+            kt /= w;
+            let wls_tr = wls.as_ref().map(|k| k.trace()).unwrap_or(f64::NAN);
+            let err = wls.as_ref().map(|k| (k - kt).norm() / kt.norm()).unwrap_or(f64::NAN);
+            eprintln!(
+                "  component {i}: weight {:.0} pts, by leg {:?} (last: compliant), truth trace {:.0}, wls trace {:.0} (error {:.2}), inv-cov trace {:.0}",
+                w,
+                per_leg.map(|v| v.round()),
+                kt.trace(),
+                wls_tr,
+                err,
+                inv.map(|k| k.trace()).unwrap_or(f64::NAN)
+            );
+            let _ = n;
+        }
+    }
+}
