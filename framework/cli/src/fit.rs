@@ -117,7 +117,7 @@ pub fn read_mcap_demo(path: &Path, args: &FitArgs, data: &mut TaskData) -> Resul
             data.frames
         ));
     }
-    let (d, p) = (9, data.frames);
+    let d = 9;
     let mut wrench: Option<[f64; 6]> = None;
     let mut frames: Vec<Option<([[f64; 3]; 3], [f64; 3])>> = vec![None; frame_ts.len()];
     let (mut t, mut xi, mut a, mut b) = (vec![], vec![], vec![], vec![]);
@@ -131,11 +131,8 @@ pub fn read_mcap_demo(path: &Path, args: &FitArgs, data: &mut TaskData) -> Resul
             }
             Msg::PoseStamped(ps) if frame_ts.contains(ti) => {
                 let j = frame_ts.iter().position(|x| x == ti).expect("contained");
-                let q = ps.pose.orientation;
-                let uq = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z));
-                let r = uq.to_rotation_matrix();
-                let m = r.matrix();
-                let rr = [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]];
+                let rr = supple_tpgmm::node::rotation(&ps.pose.orientation)
+                    .ok_or_else(|| format!("{name}: a pose on `{}` has a zero quaternion", rec.topics[*ti].name))?;
                 frames[j] = Some((rr, [ps.pose.position.x, ps.pose.position.y, ps.pose.position.z]));
             }
             Msg::PoseStamped(ps) if *ti == pose_t => {
@@ -160,7 +157,6 @@ pub fn read_mcap_demo(path: &Path, args: &FitArgs, data: &mut TaskData) -> Resul
             _ => {}
         }
     }
-    let _ = p;
     if t.is_empty() {
         return Err(format!("{name}: no time step has a pose, a wrench and every frame"));
     }

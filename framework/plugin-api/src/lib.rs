@@ -14,6 +14,7 @@
 #![deny(missing_docs)]
 
 pub mod abi;
+pub mod fs;
 mod estimator;
 mod node;
 mod params;

@@ -454,15 +454,4 @@ pub fn write_json_atomic<T: Serialize>(path: &std::path::Path, value: &T) -> Res
     write_atomic(path, text.as_bytes())
 }
 
-/// Writes bytes to `path` through a temporary file in the same folder, then renames it.
-pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<(), String> {
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
-    std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("cannot move {} into place: {e}", path.display())
-    })
-}
+pub use supple_plugin_api::fs::write_atomic;

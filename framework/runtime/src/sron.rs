@@ -229,22 +229,7 @@ impl<'a> P<'a> {
             }
             b'[' => {
                 self.i += 1;
-                let mut items = Vec::new();
-                loop {
-                    self.ws()?;
-                    if self.peek() == Some(b']') {
-                        self.i += 1;
-                        break;
-                    }
-                    items.push(self.value()?);
-                    self.ws()?;
-                    match self.peek() {
-                        Some(b',') => self.i += 1,
-                        Some(b']') => {}
-                        _ => return Err(self.err("expected `,` or `]` in the list")),
-                    }
-                }
-                SKind::List(items)
+                SKind::List(self.values_until(b']', "expected `,` or `]` in the list")?)
             }
             b'{' => {
                 self.i += 1;
@@ -292,6 +277,24 @@ impl<'a> P<'a> {
             }
         };
         Ok(SValue { span: start..self.i, kind })
+    }
+    /// Comma-separated values up to `close` (consumed); a trailing comma is allowed.
+    fn values_until(&mut self, close: u8, expected: &str) -> Result<Vec<SValue>, SyntaxError> {
+        let mut items = Vec::new();
+        loop {
+            self.ws()?;
+            if self.peek() == Some(close) {
+                self.i += 1;
+                return Ok(items);
+            }
+            items.push(self.value()?);
+            self.ws()?;
+            match self.peek() {
+                Some(b',') => self.i += 1,
+                Some(c) if c == close => {}
+                _ => return Err(self.err(expected)),
+            }
+        }
     }
     fn raw_string_ahead(&self) -> bool {
         let mut j = self.i + 1;
@@ -432,21 +435,7 @@ impl<'a> P<'a> {
             }
             Ok(SKind::Struct { name, fields })
         } else {
-            let mut items = Vec::new();
-            loop {
-                self.ws()?;
-                if self.peek() == Some(b')') {
-                    self.i += 1;
-                    break;
-                }
-                items.push(self.value()?);
-                self.ws()?;
-                match self.peek() {
-                    Some(b',') => self.i += 1,
-                    Some(b')') => {}
-                    _ => return Err(self.err("expected `,` or `)` in the tuple")),
-                }
-            }
+            let items = self.values_until(b')', "expected `,` or `)` in the tuple")?;
             if items.is_empty() {
                 // `()` and `Name()` are empty structs as much as empty tuples
                 return Ok(SKind::Struct { name, fields: vec![] });

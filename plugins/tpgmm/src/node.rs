@@ -200,7 +200,8 @@ fn age_ok(now: Time, stamp: Time, max: f64) -> bool {
     age <= max
 }
 
-fn rotation(q: &supple_msgs::Quaternion) -> Option<[[f64; 3]; 3]> {
+/// The rotation matrix of a (not necessarily normalised) quaternion; `None` for a zero one.
+pub fn rotation(q: &supple_msgs::Quaternion) -> Option<[[f64; 3]; 3]> {
     let raw = Quaternion::new(q.w, q.x, q.y, q.z);
     if !(raw.norm() > 1e-6) {
         return None;
