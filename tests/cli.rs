@@ -453,10 +453,10 @@ fn an_assembly_demonstration_records_and_fits() {
     for t in ["/lwr/tool", "/load/spring", "/scene/leg", "/scene/truth"] {
         assert!(s.contains(t), "{s}");
     }
-    // the episode ends the run (no duration set): between 8.6 and 12 s of demonstration
+    // the episode ends the run (no duration set): 2-3 + 0.4-0.6 + 5-6 s of the scene's defaults
     let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("stats.json")).unwrap()).unwrap();
     let ticks = stats["ticks"].as_u64().unwrap();
-    assert!((8600..=12_000).contains(&ticks), "{ticks}");
+    assert!((7400..=9600).contains(&ticks), "{ticks}");
     // and it is a demonstration `fit` reads
     let o = supple(&[
         "fit", "--demos", file.to_str().unwrap(), "--components", "2", "--frames", "2", "--pose-topic", "/lwr/tool",

@@ -13,7 +13,11 @@ use supple_tpgmm::{fit, FitOptions, Init, TaskData};
 
 fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf");
-    let cfg = SceneConfig::default();
+    // SUPPLE_SCENE overrides the scene (RON), for experiments
+    let cfg: SceneConfig = match std::env::var("SUPPLE_SCENE") {
+        Ok(t) => ron::from_str(&t).expect("SUPPLE_SCENE is a SceneConfig in RON"),
+        Err(_) => SceneConfig::default(),
+    };
     let mut data = TaskData::new(9, 2);
     let mut truths: Vec<(usize, Matrix3<f64>, f64)> = vec![]; // (point, K_T, blend)
     let mut legs = vec![];

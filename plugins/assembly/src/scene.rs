@@ -64,14 +64,19 @@ pub struct SceneConfig {
     pub dropout_s: Range,
 }
 
+/// The defaults: motion capture of OptiTrack grade for a rigid body (0.2 mm, 1 mrad),
+/// pushes of a few newtons to move the table, a quick hand-over of the leg. With pushes of
+/// 8–14 N or a 1.5–2 s hand-over, the moving phase alone takes two or three of five
+/// components and two legs share one (`cargo run --release -p supple-assembly --example
+/// learn` with `SUPPLE_SCENE` shows it).
 impl Default for SceneConfig {
     fn default() -> Self {
         SceneConfig {
-            compliant_s: (3.0, 4.5),
-            transition_s: (1.5, 2.0),
-            stiff_s: (4.0, 5.5),
-            push_n: (8.0, 14.0),
-            turn_nm: (0.4, 1.0),
+            compliant_s: (2.0, 3.0),
+            transition_s: (0.4, 0.6),
+            stiff_s: (5.0, 6.0),
+            push_n: (3.0, 6.0),
+            turn_nm: (0.2, 0.5),
             insert_n: (12.0, 22.0),
             screw_nm: (0.8, 1.8),
             present_spread_m: 0.08,
@@ -80,8 +85,8 @@ impl Default for SceneConfig {
             teacher_spread: 0.1,
             teacher_mass: 6.0,
             mocap_hz: 30.0,
-            mocap_noise_m: 0.0005,
-            mocap_noise_rad: 0.003,
+            mocap_noise_m: 0.0002,
+            mocap_noise_rad: 0.001,
             dropout_probability: 0.01,
             dropout_s: (0.1, 0.3),
         }

@@ -44,7 +44,9 @@ fn demonstrate(situation: Situation, seed: u64) -> Run {
         if t < ep.t1 {
             run.moved = run.moved.max((tool.translation.vector - home.translation.vector).norm());
         }
-        if ep.blend(t) > 0.999 {
+        // the quasi-static relation F = K (a − x) holds once the arm has settled at the
+        // screwing pose (the hand-over moves it several centimetres in half a second)
+        if ep.blend(t) > 0.999 && t > ep.t2 + 1.0 {
             let off = ep.anchor(t) - tool.translation.vector;
             run.offsets.push([off.x, off.y, off.z]);
             run.forces.push([spring[0], spring[1], spring[2]]);
@@ -58,7 +60,9 @@ fn demonstrate(situation: Situation, seed: u64) -> Run {
 #[test]
 fn the_spring_wrench_has_the_sign_of_eq5() {
     let run = demonstrate(Situation::Leg(1), 11);
-    assert!(run.moved > 0.03, "the compliant teacher lets the person move the table: {} m", run.moved);
+    // pushes of 3-6 N against about 150 N/m move the table by centimetres (the stiff
+    // phase deflects it by millimetres)
+    assert!(run.moved > 0.01, "the compliant teacher lets the person move the table: {} m", run.moved);
     let cov = vec![[0.0; 9]; run.offsets.len()];
     let data = ComponentData { offsets: &run.offsets, forces: &run.forces, weights: &run.weights, covariances: &cov };
     let k = Matrix3::from_row_slice(&supple_stiffness::wls_higham(&data).unwrap());
@@ -84,12 +88,16 @@ fn episodes_are_reproducible_and_the_leg_is_tracked() {
     assert_eq!(a.partner_wrench(1.0, &home), b.partner_wrench(1.0, &home));
     // the stiffness blends smoothly from compliant to stiff, and is symmetric positive definite
     let mut prev = a.teacher_stiffness(0.0).trace();
+    let dt = a.duration() / 2000.0;
+    // a smoothstep's slope is at most 1.5 / (t2 − t1): no step may change more than that
+    let span = a.teacher_stiffness(a.duration()).trace() - prev;
+    let max_step = 1.5 * span * dt / (a.t2 - a.t1) * 1.01;
     for k in 1..2000 {
-        let t = a.duration() * k as f64 / 2000.0;
+        let t = dt * k as f64;
         let kt = a.teacher_stiffness(t);
         assert!((kt - kt.transpose()).norm() < 1e-9);
         assert!(kt.trace() >= prev - 1e-9, "monotone blend");
-        assert!((kt.trace() - prev).abs() < 40.0, "smooth at {t}");
+        assert!((kt.trace() - prev).abs() <= max_step, "smooth at {t}");
         prev = kt.trace();
     }
     // 30 Hz capture with dropouts
