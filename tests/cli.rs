@@ -468,3 +468,54 @@ fn an_assembly_demonstration_records_and_fits() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("leg 7; the table has legs 0 to 3"), "{}", text(&o.stderr));
 }
+
+#[test]
+fn a_staged_file_records_then_fits() {
+    let out = tmp("staged");
+    let o = supple(&["run", "pipelines/assembly/staged_small.ron", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("stage demos: run 2/2"), "{}", text(&o.stderr));
+    assert!(out.join("demos/00/demo.mcap").exists() && out.join("demos/01/demo.mcap").exists());
+    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit/fit.json")).unwrap()).unwrap();
+    assert_eq!(fit["demos"], 2);
+    for e in ["wls-higham", "inverse-covariance"] {
+        assert_eq!(fit["estimators"][e]["stiffness_trace"].as_array().unwrap().len(), 3);
+        supple_tpgmm::TpGmm::load(&out.join(format!("fit/model-{e}.ron"))).unwrap();
+    }
+    let stages: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("stages.json")).unwrap()).unwrap();
+    assert_eq!(stages.as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn bad_staged_files_are_reported_before_any_stage_runs() {
+    let dir = tmp("badstages");
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("s.ron");
+    std::fs::write(
+        &f,
+        format!(
+            r#"Stages(
+    name: "bad",
+    stages: [
+        Runs(name: "demos", pipeline: {p:?}, sweep: [("scene.situation", ["Leg(0)", "Leg(9)"])]),
+        Runs(name: "nothing", pipeline: "missing.ron"),
+        Job(name: "fit", job: "tpgmm-fot"),
+        Job(name: "fit2", job: "tpgmm-fit", params: (components: 2)),
+    ],
+)"#,
+            p = root().join("pipelines/assembly_demo.ron").display().to_string()
+        ),
+    )
+    .unwrap();
+    let o = supple(&["run", f.to_str().unwrap(), "--out", dir.join("out").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = text(&o.stderr);
+    assert!(e.contains("s.ron:4:") && e.contains("scene.situation=Leg(9)") && e.contains("leg 9"), "{e}");
+    assert!(e.contains("s.ron:5:") && e.contains("no pipeline file"), "{e}");
+    assert!(e.contains("s.ron:6:") && e.contains("unknown job `tpgmm-fot`") && e.contains("`tpgmm-fit`"), "{e}");
+    assert!(e.contains("s.ron:7:") && e.contains("invalid parameters for job `tpgmm-fit`") && e.contains("demos"), "{e}");
+    assert!(!dir.join("out/demos").exists(), "nothing ran");
+    let o = supple(&["run", f.to_str().unwrap(), "--set", "a.b=1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--set applies to a single pipeline"));
+}

@@ -270,8 +270,58 @@ fn load_and_plan(file: &Path, set: &[String], registry: &mut Registry) -> Result
     supple_runtime::plan(p, registry).map_err(|d| report_invalid(&d))
 }
 
+/// Runs a staged file (returns None for a single pipeline).
+fn run_if_staged(file: &Path, set: &[String], out: &Option<PathBuf>, quiet: bool, r: &mut Registry) -> Option<i32> {
+    let ov = match overrides(set) {
+        Ok(o) => o,
+        Err(code) => return Some(code),
+    };
+    let decl = match supple_runtime::pipeline::load_any(file, &ov) {
+        Ok(supple_runtime::pipeline::PipelineFile::Stages(d)) => d,
+        Ok(_) => return None,
+        Err(d) => return Some(report_invalid(&d)),
+    };
+    let run_dir = out.clone().unwrap_or_else(|| PathBuf::from("out").join(&decl.name));
+    if let Err(d) = supple_runtime::stages::check(&decl, r, &run_dir) {
+        return Some(report_invalid(&d));
+    }
+    let mut progress = |e: supple_runtime::stages::StageEvent<'_>| {
+        if quiet {
+            return;
+        }
+        match e {
+            supple_runtime::stages::StageEvent::Run { stage, k, n } => eprintln!("stage {stage}: run {}/{n}", k + 1),
+            supple_runtime::stages::StageEvent::Job { stage, message } => eprintln!("stage {stage}: {message}"),
+        }
+    };
+    match supple_runtime::stages::run_stages(&decl, r, &run_dir, &mut progress) {
+        Ok(reports) => {
+            if !quiet {
+                for rep in &reports {
+                    eprintln!("stage {}: {:.1} s{}", rep.stage, rep.seconds, rep.summary.as_ref().map(|s| format!(" — {s}")).unwrap_or_default());
+                }
+            }
+            println!("outputs in {}", run_dir.display());
+            Some(EXIT_OK)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            Some(EXIT_FAILURE)
+        }
+    }
+}
+
 fn cmd_validate(file: &Path, set: &[String]) -> i32 {
     let mut r = crate::builtin_registry();
+    if let Ok(supple_runtime::pipeline::PipelineFile::Stages(decl)) = supple_runtime::pipeline::load_any(file, &[]) {
+        return match supple_runtime::stages::check(&decl, &mut r, &PathBuf::from("out").join(&decl.name)) {
+            Ok(()) => {
+                println!("{}: stages `{}` are valid: {} stages", file.display(), decl.name, decl.stages.len());
+                EXIT_OK
+            }
+            Err(d) => report_invalid(&d),
+        };
+    }
     match load_and_plan(file, set, &mut r) {
         Ok(plan) => {
             println!(
@@ -290,6 +340,9 @@ fn cmd_validate(file: &Path, set: &[String]) -> i32 {
 
 fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: bool) -> i32 {
     let mut r = crate::builtin_registry();
+    if let Some(code) = run_if_staged(file, set, &out, quiet, &mut r) {
+        return code;
+    }
     let plan = match load_and_plan(file, set, &mut r) {
         Ok(p) => p,
         Err(code) => return code,

@@ -266,3 +266,183 @@ pub fn parse_init(s: &str) -> Result<Init, String> {
         _ => Err(format!("--init {s}: expected kmeans or time")),
     }
 }
+
+/// The `tpgmm-fit` job: fits one TP-GMM to the MCAP demonstrations a `Runs` stage recorded
+/// and estimates its stiffness with each estimator, writing `model-<estimator>.ron` (and
+/// `.json`) and `fit.json` into the job's folder.
+pub struct FitJob {
+    registry: std::sync::Mutex<Option<supple_runtime::Registry>>,
+}
+
+impl FitJob {
+    /// The job, with its own registry for the estimators.
+    pub fn new() -> Self {
+        FitJob { registry: std::sync::Mutex::new(None) }
+    }
+}
+
+impl Default for FitJob {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DemoSource {
+    stage: String,
+    file: String,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FitJobParams {
+    demos: DemoSource,
+    components: usize,
+    frames: usize,
+    #[serde(default = "d_init")]
+    init: String,
+    #[serde(default = "d_reg")]
+    reg: f64,
+    #[serde(default = "d_tol")]
+    tol: f64,
+    #[serde(default = "d_min")]
+    min_iter: usize,
+    #[serde(default = "d_max")]
+    max_iter: usize,
+    #[serde(default)]
+    seed: Option<u64>,
+    #[serde(default)]
+    estimators: Vec<(String, String)>,
+    #[serde(default = "d_pose")]
+    pose_topic: String,
+    #[serde(default = "d_wrench")]
+    wrench_topic: String,
+    #[serde(default)]
+    frame_topics: Vec<String>,
+}
+
+fn d_init() -> String {
+    "kmeans".into()
+}
+fn d_reg() -> f64 {
+    1e-6
+}
+fn d_tol() -> f64 {
+    1e-6
+}
+fn d_min() -> usize {
+    5
+}
+fn d_max() -> usize {
+    200
+}
+fn d_pose() -> String {
+    "/lwr/tool".into()
+}
+fn d_wrench() -> String {
+    "/ft/wrench".into()
+}
+
+impl supple_plugin_api::Job for FitJob {
+    fn info(&self) -> supple_plugin_api::JobInfo {
+        use supple_plugin_api::ParamSpec;
+        supple_plugin_api::JobInfo {
+            name: "tpgmm-fit".into(),
+            doc: "fit a TP-GMM to a stage's MCAP demonstrations and estimate its stiffness".into(),
+            params: vec![
+                ParamSpec::required("demos", "(stage: String, file: String)", "the recordings: <stage>/*/<file>"),
+                ParamSpec::required("components", "usize", "K"),
+                ParamSpec::required("frames", "usize", "P (frame 0 is the base; the others come from frame_topics)"),
+                ParamSpec::optional("init", "String", "\"kmeans\"", "kmeans or time"),
+                ParamSpec::optional("estimators", "[(String, String)]", "[]", "(estimator, its parameters as RON)"),
+                ParamSpec::optional("frame_topics", "[String]", "[]", "pose topics of the moving frames"),
+            ],
+        }
+    }
+    fn check(&self, params: &supple_plugin_api::Params) -> Result<(), supple_plugin_api::ParamError> {
+        let p: FitJobParams = params.parse()?;
+        parse_init(&p.init).map_err(supple_plugin_api::ParamError::new)?;
+        if p.components == 0 || p.frames != 1 + p.frame_topics.len() {
+            return Err(supple_plugin_api::ParamError::new(format!(
+                "components must be ≥ 1 and frames (= {}) one more than the frame topics ({})",
+                p.frames,
+                p.frame_topics.len()
+            )));
+        }
+        let reg = crate::builtin_registry();
+        for (e, _) in &p.estimators {
+            match reg.get(e) {
+                Some(x) if x.info.role == supple_plugin_api::Role::Estimator => {}
+                _ => return Err(supple_plugin_api::ParamError::new(format!("no estimator `{e}`"))),
+            }
+        }
+        Ok(())
+    }
+    fn run(&self, params: &supple_plugin_api::Params, ctx: &supple_plugin_api::JobContext, progress: &mut dyn FnMut(&str)) -> Result<String, String> {
+        let p: FitJobParams = params.parse().map_err(|e| e.to_string())?;
+        let stage_dir = ctx.run_dir.join(&p.demos.stage);
+        let mut runs: Vec<PathBuf> = std::fs::read_dir(&stage_dir)
+            .map_err(|e| format!("{}: {e}", stage_dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path().join(&p.demos.file)))
+            .filter(|f| f.exists())
+            .collect();
+        runs.sort();
+        if runs.is_empty() {
+            return Err(format!("no {} under {}", p.demos.file, stage_dir.display()));
+        }
+        let args = FitArgs {
+            demos: runs.clone(),
+            components: p.components.to_string(),
+            frames: p.frames,
+            opts: FitOptions {
+                components: p.components,
+                reg: p.reg,
+                tol: p.tol,
+                min_iter: p.min_iter,
+                max_iter: p.max_iter,
+                init: parse_init(&p.init)?,
+                seed: p.seed.unwrap_or(ctx.seed),
+                threads: 0,
+            },
+            estimator: None,
+            estimator_params: "()".into(),
+            force_vars: [3, 4, 5],
+            load: vec![],
+            out: ctx.out_dir.join("model.ron"),
+            json: None,
+            pose_topic: p.pose_topic.clone(),
+            wrench_topic: p.wrench_topic.clone(),
+            frame_topics: p.frame_topics.clone(),
+        };
+        let mut data = TaskData::new(0, p.frames);
+        for f in &runs {
+            read_mcap_demo(f, &args, &mut data)?;
+        }
+        progress(&format!("{} demonstrations, {} points; EM with K = {}", data.demos.len(), data.len(), p.components));
+        let fit = supple_tpgmm::fit(&data, &args.opts, |_, _| {}).map_err(|e| e.to_string())?;
+        let mut guard = self.registry.lock().map_err(|_| "registry lock poisoned".to_string())?;
+        let registry = guard.get_or_insert_with(crate::builtin_registry);
+        let mut summary = serde_json::json!({
+            "demos": data.demos.len(), "points": data.len(), "components": p.components, "frames": p.frames,
+            "iterations": fit.iterations, "converged": fit.converged, "avg_log_likelihood": fit.avg_log_likelihood,
+            "bic": fit.bic, "em_seconds": fit.em_seconds, "estimators": {},
+        });
+        fit.model.save(&ctx.out_dir.join("model.ron")).map_err(|e| e.to_string())?;
+        for (name, eparams) in &p.estimators {
+            let entry = registry.get(name).ok_or_else(|| format!("no estimator `{name}`"))?;
+            let est = entry.plugin.create_estimator(&Params::from_ron(eparams)).map_err(|e| e.to_string())?;
+            let series = supple_tpgmm::stiffness::component_series(&fit.model, &data, args.force_vars)?;
+            let set = supple_tpgmm::stiffness::estimate(&series, est.as_ref(), name)?;
+            let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
+            summary["estimators"][name] = serde_json::json!({ "stiffness": set.matrices, "stiffness_trace": traces });
+            let mut m = fit.model.clone();
+            m.stiffness = Some(set);
+            m.save(&ctx.out_dir.join(format!("model-{name}.ron"))).map_err(|e| e.to_string())?;
+            m.save_json(&ctx.out_dir.join(format!("model-{name}.json"))).map_err(|e| e.to_string())?;
+            progress(&format!("{name}: stiffness traces {:?}", traces.iter().map(|t| t.round()).collect::<Vec<_>>()));
+        }
+        supple_runtime::scheduler::write_json_atomic(&ctx.out_dir.join("fit.json"), &summary)?;
+        Ok(format!("fitted {} components to {} points of {} demonstrations", p.components, data.len(), data.demos.len()))
+    }
+}

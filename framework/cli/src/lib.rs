@@ -15,5 +15,6 @@ pub fn builtin_registry() -> Registry {
     supple_tpgmm::register(|p| r.register_boxed(p));
     supple_lwr_sim::register(|p| r.register_boxed(p));
     supple_assembly::register(|p| r.register_boxed(p));
+    r.register_job(Box::new(fit::FitJob::new()));
     r
 }

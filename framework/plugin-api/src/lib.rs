@@ -16,11 +16,13 @@
 pub mod abi;
 pub mod fs;
 mod estimator;
+mod job;
 mod node;
 mod params;
 mod plugin;
 
 pub use estimator::{ComponentData, Estimator, EstimatorError};
+pub use job::{Job, JobContext, JobInfo};
 pub use node::{ClockKind, Node, NodeContext, NodeError, Port, StepIo, StepIoBackend};
 pub use params::{ParamError, ParamSpec, Params};
 pub use plugin::{Plugin, PluginInfo, Ports, Role};

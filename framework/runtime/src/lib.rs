@@ -16,6 +16,7 @@ pub mod plan;
 pub mod registry;
 pub mod scheduler;
 pub mod sron;
+pub mod stages;
 pub mod stats;
 pub mod transport;
 

@@ -4,7 +4,7 @@ use crate::loader::{load_library, LoadError, Library};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use supple_plugin_api::{Plugin, PluginInfo};
+use supple_plugin_api::{Job, JobInfo, Plugin, PluginInfo};
 
 /// Where a plugin comes from.
 #[derive(Clone, Debug, PartialEq)]
@@ -39,6 +39,7 @@ pub struct Entry {
 #[derive(Clone, Default)]
 pub struct Registry {
     entries: BTreeMap<String, Entry>,
+    jobs: BTreeMap<String, (Arc<dyn Job>, JobInfo)>,
     libraries: Vec<Arc<Library>>,
 }
 
@@ -82,6 +83,19 @@ impl Registry {
         }
         self.libraries.push(lib);
         Ok(names)
+    }
+    /// Registers an offline job (a stage kind of staged pipeline files).
+    pub fn register_job(&mut self, job: Box<dyn Job>) {
+        let info = job.info();
+        self.jobs.insert(info.name.clone(), (Arc::from(job), info));
+    }
+    /// The job of that name.
+    pub fn job(&self, name: &str) -> Option<&(Arc<dyn Job>, JobInfo)> {
+        self.jobs.get(name)
+    }
+    /// Every job name.
+    pub fn job_names(&self) -> Vec<&str> {
+        self.jobs.keys().map(String::as_str).collect()
     }
     /// The plugin of that name.
     pub fn get(&self, name: &str) -> Option<&Entry> {

@@ -1,0 +1,172 @@
+//! Staged files: stages run in order (record the demonstrations, fit, reproduce, report),
+//! each a pipeline run once per combination of its sweep, or an offline job. Everything is
+//! checked before the first stage starts; stage `s` writes under `<run dir>/s`, run `k` of
+//! a `Runs` stage under `<run dir>/s/<kk>`.
+
+use crate::diag::{Diagnostic, Diagnostics};
+use crate::pipeline::{self, Override, StageKind, StagesDecl};
+use crate::registry::Registry;
+use crate::scheduler::{node_seed, run, write_json_atomic, RunError, RunOptions};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use supple_plugin_api::JobContext;
+
+/// Every combination of a sweep, as override lists (one empty list for no sweep).
+pub fn combinations(sweep: &[(String, Vec<String>, crate::sron::Span)]) -> Vec<Vec<(String, String)>> {
+    let mut out: Vec<Vec<(String, String)>> = vec![vec![]];
+    for (target, values, _) in sweep {
+        let mut next = vec![];
+        for prefix in &out {
+            for v in values {
+                let mut c = prefix.clone();
+                c.push((target.clone(), v.clone()));
+                next.push(c);
+            }
+        }
+        out = next;
+    }
+    out
+}
+
+/// The overrides of one combination; `{run}` in a value stands for the run's output
+/// folder (so a stage can point a node at what an earlier stage wrote).
+fn overrides(combo: &[(String, String)], run_dir: &Path) -> Result<Vec<Override>, String> {
+    let run = run_dir.display().to_string();
+    combo.iter().map(|(t, v)| Override::parse(&format!("{t}={}", v.replace("{run}", &run)))).collect()
+}
+
+/// The output folder of run `k` of a stage.
+pub fn run_folder(run_dir: &Path, stage: &str, k: usize) -> PathBuf {
+    run_dir.join(stage).join(format!("{k:02}"))
+}
+
+/// Checks every stage: each combination of each `Runs` stage validates as a pipeline; each
+/// job exists and accepts its parameters.
+pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Result<(), Diagnostics> {
+    let src = &decl.source;
+    let mut errs = vec![];
+    for s in &decl.stages {
+        match &s.kind {
+            StageKind::Runs { pipeline, pipeline_span, sweep } => {
+                if !pipeline.exists() {
+                    errs.push(Diagnostic::new(src, pipeline_span.clone(), format!("no pipeline file {}", pipeline.display())).expected("a pipeline file, relative to this file"));
+                    continue;
+                }
+                for combo in combinations(sweep) {
+                    let ov = match overrides(&combo, run_dir) {
+                        Ok(o) => o,
+                        Err(e) => {
+                            let span = sweep.first().map(|x| x.2.clone()).unwrap_or(s.name_span.clone());
+                            errs.push(Diagnostic::new(src, span, e).expected("`node.param` targets and RON values"));
+                            break;
+                        }
+                    };
+                    let result = pipeline::load(pipeline, &ov).and_then(|p| crate::plan::plan(p, registry));
+                    if let Err(d) = result {
+                        let what: Vec<String> = combo.iter().map(|(t, v)| format!("{t}={v}")).collect();
+                        let first = d.0.first().map(|x| x.to_string()).unwrap_or_default();
+                        errs.push(
+                            Diagnostic::new(src, pipeline_span.clone(), format!("stage `{}` with {}: the pipeline is invalid: {first}", s.name, if what.is_empty() { "no overrides".into() } else { what.join(", ") }))
+                                .expected("a valid pipeline for every combination of the sweep (`supple validate` the pipeline with these --set)"),
+                        );
+                        break;
+                    }
+                }
+            }
+            StageKind::Job { job, job_span, params, params_span } => match registry.job(job) {
+                None => {
+                    let names: Vec<String> = registry.job_names().iter().map(|n| format!("`{n}`")).collect();
+                    errs.push(Diagnostic::new(src, job_span.clone(), format!("unknown job `{job}`")).expected(format!("one of {}", names.join(", "))));
+                }
+                Some((j, _)) => {
+                    if let Err(e) = j.check(params) {
+                        errs.push(Diagnostic::new(src, params_span.clone().unwrap_or(job_span.clone()), format!("invalid parameters for job `{job}`: {e}")));
+                    }
+                }
+            },
+        }
+    }
+    if errs.is_empty() {
+        Ok(())
+    } else {
+        Err(Diagnostics(errs))
+    }
+}
+
+/// What one stage did.
+#[derive(Clone, Debug, Serialize)]
+pub struct StageReport {
+    /// Its name.
+    pub stage: String,
+    /// For a `Runs` stage: each run's overrides, ticks and wall seconds.
+    pub runs: Vec<(Vec<(String, String)>, u64, f64)>,
+    /// For a job: its summary line.
+    pub summary: Option<String>,
+    /// Wall seconds.
+    pub seconds: f64,
+}
+
+/// Progress of a staged run.
+#[derive(Clone, Debug)]
+pub enum StageEvent<'a> {
+    /// A `Runs` stage starts run `k` of `n`.
+    Run {
+        /// Stage.
+        stage: &'a str,
+        /// Run index.
+        k: usize,
+        /// Runs in the stage.
+        n: usize,
+    },
+    /// A job reports.
+    Job {
+        /// Stage.
+        stage: &'a str,
+        /// Message.
+        message: &'a str,
+    },
+}
+
+/// Runs every stage in order into `run_dir`; writes `stages.json` there.
+pub fn run_stages(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path, progress: &mut dyn FnMut(StageEvent<'_>)) -> Result<Vec<StageReport>, RunError> {
+    std::fs::create_dir_all(run_dir).map_err(|e| RunError::Output(format!("cannot create {}: {e}", run_dir.display())))?;
+    let mut reports = vec![];
+    for s in &decl.stages {
+        let t0 = std::time::Instant::now();
+        let mut rep = StageReport { stage: s.name.clone(), runs: vec![], summary: None, seconds: 0.0 };
+        match &s.kind {
+            StageKind::Runs { pipeline, sweep, .. } => {
+                let combos = combinations(sweep);
+                for (k, combo) in combos.iter().enumerate() {
+                    progress(StageEvent::Run { stage: &s.name, k, n: combos.len() });
+                    let ov = overrides(combo, run_dir).map_err(RunError::Output)?;
+                    let p = pipeline::load(pipeline, &ov).map_err(|d| RunError::Output(d.to_string()))?;
+                    let plan = crate::plan::plan(p, registry).map_err(|d| RunError::Output(d.to_string()))?;
+                    let out = run_folder(run_dir, &s.name, k);
+                    let r = run(&plan, RunOptions::new(&out))?;
+                    rep.runs.push((combo.clone(), r.ticks, r.wall_seconds));
+                }
+            }
+            StageKind::Job { job, params, .. } => {
+                let (j, _) = registry.job(job).ok_or_else(|| RunError::Output(format!("unknown job `{job}`")))?;
+                let j = j.clone();
+                let ctx = JobContext {
+                    out_dir: run_dir.join(&s.name),
+                    run_dir: run_dir.to_path_buf(),
+                    base_dir: decl.base_dir.clone(),
+                    seed: node_seed(decl.seed, &s.name),
+                };
+                std::fs::create_dir_all(&ctx.out_dir).map_err(|e| RunError::Output(format!("cannot create {}: {e}", ctx.out_dir.display())))?;
+                let name = s.name.clone();
+                let summary = j
+                    .run(params, &ctx, &mut |m| progress(StageEvent::Job { stage: &name, message: m }))
+                    .map_err(|message| RunError::Node { node: s.name.clone(), phase: "job", tick: 0, message })?;
+                rep.summary = Some(summary);
+            }
+        }
+        rep.seconds = t0.elapsed().as_secs_f64();
+        reports.push(rep);
+    }
+    write_json_atomic(&run_dir.join("stages.json"), &reports).map_err(RunError::Output)?;
+    Ok(reports)
+}
