@@ -258,6 +258,30 @@ pub fn run(args: &FitArgs) -> Result<(), FitFailure> {
     Ok(())
 }
 
+/// The latest truth stiffness (an Impedance topic) at each of `stamps` (seconds).
+fn truth_at(path: &Path, topic: &str, stamps: &[f64]) -> Result<Vec<[f64; 9]>, String> {
+    let rec = read_recording(path).map_err(|e| e.to_string())?;
+    let ti = rec.topic(topic).ok_or_else(|| format!("{}: no topic `{topic}`", path.display()))?;
+    let mut series: Vec<(f64, [f64; 9])> = vec![];
+    for (_, m) in rec.of_topic(ti) {
+        if let Msg::Impedance(i) = m {
+            series.push((i.header.stamp.as_secs_f64(), i.stiffness));
+        }
+    }
+    if series.is_empty() {
+        return Err(format!("{}: topic `{topic}` holds no Impedance messages", path.display()));
+    }
+    let mut out = Vec::with_capacity(stamps.len());
+    let mut k = 0;
+    for &t in stamps {
+        while k + 1 < series.len() && series[k + 1].0 <= t + 1e-9 {
+            k += 1;
+        }
+        out.push(series[k].1);
+    }
+    Ok(out)
+}
+
 /// Parses `--init`.
 pub fn parse_init(s: &str) -> Result<Init, String> {
     match s {
@@ -320,6 +344,8 @@ struct FitJobParams {
     wrench_topic: String,
     #[serde(default)]
     frame_topics: Vec<String>,
+    #[serde(default)]
+    truth_topic: Option<String>,
 }
 
 fn d_init() -> String {
@@ -416,8 +442,14 @@ impl supple_plugin_api::Job for FitJob {
             frame_topics: p.frame_topics.clone(),
         };
         let mut data = TaskData::new(0, p.frames);
+        let mut truth: Vec<[f64; 9]> = vec![];
         for f in &runs {
+            let before = data.len();
             read_mcap_demo(f, &args, &mut data)?;
+            if let Some(tt) = &p.truth_topic {
+                let stamps: Vec<f64> = data.t[before..].to_vec();
+                truth.extend(truth_at(f, tt, &stamps)?);
+            }
         }
         progress(&format!("{} demonstrations, {} points; EM with K = {}", data.demos.len(), data.len(), p.components));
         let fit = supple_tpgmm::fit(&data, &args.opts, |_, _| {}).map_err(|e| e.to_string())?;
@@ -436,6 +468,28 @@ impl supple_plugin_api::Job for FitJob {
             let set = supple_tpgmm::stiffness::estimate(&series, est.as_ref(), name)?;
             let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
             summary["estimators"][name] = serde_json::json!({ "stiffness": set.matrices, "stiffness_trace": traces });
+            if !truth.is_empty() {
+                // the activation-weighted ground truth of each component, and the relative
+                // Frobenius error of the estimate against it
+                let mut errs = vec![];
+                let mut truths = vec![];
+                for (i, s) in series.iter().enumerate() {
+                    let mut kt = [0.0; 9];
+                    let w: f64 = s.weights.iter().sum();
+                    for (h, t) in s.weights.iter().zip(&truth) {
+                        for e in 0..9 {
+                            kt[e] += h * t[e] / w;
+                        }
+                    }
+                    let est = &set.matrices[i];
+                    let num: f64 = (0..9).map(|e| (est[e] - kt[e]).powi(2)).sum::<f64>().sqrt();
+                    let den: f64 = kt.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    errs.push(num / den);
+                    truths.push(kt);
+                }
+                summary["estimators"][name]["truth_stiffness"] = serde_json::json!(truths);
+                summary["estimators"][name]["relative_error"] = serde_json::json!(errs);
+            }
             let mut m = fit.model.clone();
             m.stiffness = Some(set);
             m.save(&ctx.out_dir.join(format!("model-{name}.ron"))).map_err(|e| e.to_string())?;
