@@ -115,6 +115,9 @@ enum Command {
         /// MCAP demonstrations: a moving frame's pose topic (frames 1, 2, … in order).
         #[arg(long = "frame-topic")]
         frame_topics: Vec<String>,
+        /// MCAP demonstrations: take time steps at most this often, Hz (default: every pose).
+        #[arg(long)]
+        sample_hz: Option<f64>,
         /// Also write the model as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -206,7 +209,7 @@ pub fn main(args: Vec<OsString>) -> i32 {
         },
         Command::Fit {
             demos, components, frames, init, reg, tol, min_iter, max_iter, seed, estimator, estimator_params,
-            force_vars, load, pose_topic, wrench_topic, frame_topics, json, threads, out,
+            force_vars, load, pose_topic, wrench_topic, frame_topics, sample_hz, json, threads, out,
         } => {
             let fv: Vec<usize> = match force_vars.split(',').map(|v| v.trim().parse()).collect::<Result<Vec<_>, _>>() {
                 Ok(v) if v.len() == 3 => v,
@@ -229,6 +232,7 @@ pub fn main(args: Vec<OsString>) -> i32 {
                 pose_topic,
                 wrench_topic,
                 frame_topics,
+                sample_hz,
             };
             match crate::fit::run(&args) {
                 Ok(()) => EXIT_OK,

@@ -37,6 +37,8 @@ pub struct FitArgs {
     pub wrench_topic: String,
     /// MCAP topics of the moving frames, in frame order after the base.
     pub frame_topics: Vec<String>,
+    /// MCAP demonstrations: take time steps at most this often, Hz (all poses if None).
+    pub sample_hz: Option<f64>,
 }
 
 /// Input problems (exit 2) and failures (exit 1).
@@ -137,7 +139,13 @@ pub fn read_mcap_demo(path: &Path, args: &FitArgs, data: &mut TaskData) -> Resul
             }
             Msg::PoseStamped(ps) if *ti == pose_t => {
                 let (Some(w), true) = (wrench, frames.iter().all(|f| f.is_some())) else { continue };
-                t.push(ps.header.stamp.as_secs_f64());
+                let now = ps.header.stamp.as_secs_f64();
+                if let (Some(hz), Some(last)) = (args.sample_hz, t.last()) {
+                    if now - last < 1.0 / hz - 1e-9 {
+                        continue;
+                    }
+                }
+                t.push(now);
                 let x = ps.pose.position;
                 xi.extend_from_slice(&[x.x, x.y, x.z]);
                 xi.extend_from_slice(&w);
@@ -346,6 +354,8 @@ struct FitJobParams {
     frame_topics: Vec<String>,
     #[serde(default)]
     truth_topic: Option<String>,
+    #[serde(default)]
+    sample_hz: Option<f64>,
 }
 
 fn d_init() -> String {
@@ -440,6 +450,7 @@ impl supple_plugin_api::Job for FitJob {
             pose_topic: p.pose_topic.clone(),
             wrench_topic: p.wrench_topic.clone(),
             frame_topics: p.frame_topics.clone(),
+            sample_hz: p.sample_hz,
         };
         let mut data = TaskData::new(0, p.frames);
         let mut truth: Vec<[f64; 9]> = vec![];
