@@ -42,6 +42,8 @@ pub struct SceneConfig {
     pub insert_n: Range,
     /// Screwing torque about the thread axis, N·m.
     pub screw_nm: Range,
+    /// Sideways force of the person working the leg while screwing, N.
+    pub wobble_n: Range,
     /// How far from the home pose the table is held for screwing, m (per axis).
     pub present_spread_m: f64,
     /// The teacher's compliant stiffness, eigenvalues along the table's x, y, z, N/m.
@@ -79,6 +81,7 @@ impl Default for SceneConfig {
             turn_nm: (0.2, 0.5),
             insert_n: (12.0, 22.0),
             screw_nm: (0.8, 1.8),
+            wobble_n: (2.0, 5.0),
             present_spread_m: 0.08,
             teacher_compliant: [120.0, 150.0, 180.0],
             teacher_stiff: [1400.0, 1700.0, 2600.0],
@@ -104,6 +107,7 @@ impl SceneConfig {
             ("turn_nm", self.turn_nm, 0.0, 20.0),
             ("insert_n", self.insert_n, 0.0, 100.0),
             ("screw_nm", self.screw_nm, 0.0, 20.0),
+            ("wobble_n", self.wobble_n, 0.0, 50.0),
             ("dropout_s", self.dropout_s, 0.0, 5.0),
         ];
         for (name, (lo, hi), min, max) in ranges {
@@ -238,7 +242,7 @@ impl Episode {
             insert: draw(&mut r, cfg.insert_n),
             screw: draw(&mut r, cfg.screw_nm),
             screw_hz: draw(&mut r, (0.5, 0.9)),
-            wobble: (draw(&mut r, (0.5, 2.0)), r.random_range(0.0..std::f64::consts::TAU)),
+            wobble: (draw(&mut r, cfg.wobble_n), r.random_range(0.0..std::f64::consts::TAU)),
             present,
             k_compliant,
             k_stiff,
@@ -276,7 +280,16 @@ impl Episode {
 
     /// How far the behaviour has gone from compliant (0) to stiff (1).
     pub fn blend(&self, t: f64) -> f64 {
-        smoothstep(self.t1, self.t2, t)
+        let (a, b) = self.blend_window();
+        smoothstep(a, b, t)
+    }
+
+    /// When the teacher stiffens: over the second half of the hand-over, as the thread
+    /// meets the leg, until a little after (stiffening while the table still moves would
+    /// shake it).
+    pub fn blend_window(&self) -> (f64, f64) {
+        let h = self.t2 - self.t1;
+        (self.t1 + 0.5 * h, self.t2 + 0.3 * h)
     }
 
     /// The teacher's stiffness: compliant, then stiff, blended smoothly (the ground truth).
@@ -296,7 +309,7 @@ impl Episode {
     /// Where the teacher's spring pulls: the home pose while the table is moved, then the
     /// pose that brings the thread to the presented leg.
     pub fn anchor(&self, t: f64) -> Vector3<f64> {
-        let w = self.blend(t);
+        let w = smoothstep(self.t1, self.t2, t);
         self.home.translation.vector * (1.0 - w) + self.screwing_anchor() * w
     }
 

@@ -89,9 +89,10 @@ fn episodes_are_reproducible_and_the_leg_is_tracked() {
     // the stiffness blends smoothly from compliant to stiff, and is symmetric positive definite
     let mut prev = a.teacher_stiffness(0.0).trace();
     let dt = a.duration() / 2000.0;
-    // a smoothstep's slope is at most 1.5 / (t2 − t1): no step may change more than that
+    // a smoothstep's slope is at most 1.5 / (its window): no step may change more than that
     let span = a.teacher_stiffness(a.duration()).trace() - prev;
-    let max_step = 1.5 * span * dt / (a.t2 - a.t1) * 1.01;
+    let (w0, w1) = a.blend_window();
+    let max_step = 1.5 * span * dt / (w1 - w0) * 1.01;
     for k in 1..2000 {
         let t = dt * k as f64;
         let kt = a.teacher_stiffness(t);
