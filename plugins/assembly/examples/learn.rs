@@ -11,6 +11,16 @@ use supple_lwr_sim::sim_api::*;
 use supple_tpgmm::data::pose_frame;
 use supple_tpgmm::{fit, FitOptions, Init, TaskData};
 
+fn kt_for_print(truths: &[(usize, Matrix3<f64>, f64)], w: &[f64]) -> Matrix3<f64> {
+    let mut k = Matrix3::zeros();
+    let mut ws = 0.0;
+    for (nn, (_, kt, _)) in truths.iter().enumerate() {
+        k += kt * w[nn];
+        ws += w[nn];
+    }
+    k / ws
+}
+
 fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf");
     // SUPPLE_SCENE overrides the scene (RON), for experiments
@@ -20,6 +30,7 @@ fn main() {
     };
     let mut data = TaskData::new(9, 2);
     let mut truths: Vec<(usize, Matrix3<f64>, f64)> = vec![]; // (point, K_T, blend)
+    let mut anchors: Vec<Vector3<f64>> = vec![];
     let mut legs = vec![];
     for leg in 0..4 {
         for rep in 0..4 {
@@ -66,6 +77,7 @@ fn main() {
                 a.extend_from_slice(&fa);
                 b.extend_from_slice(&fb);
                 truths.push((data.len() + t_.len() - 1, ep.teacher_stiffness(t), ep.blend(t)));
+                anchors.push(ep.anchor(t));
                 legs.push(if ep.blend(t) > 0.5 { leg as i64 } else { -1 });
             }
             data.push_demo(&format!("leg{leg}-{rep}"), &t_, &xi, &a, &b, None).unwrap();
@@ -93,6 +105,20 @@ fn main() {
             }
             kt /= w;
             let wls_tr = wls.as_ref().map(|k| k.trace()).unwrap_or(f64::NAN);
+            // the same weights with the true anchor instead of µ̂x: isolates the attractor's part
+            let true_off: Vec<[f64; 3]> = (0..anchors.len())
+                .map(|nn| {
+                    let x = &data.xi[nn * 9..nn * 9 + 3];
+                    [anchors[nn].x - x[0], anchors[nn].y - x[1], anchors[nn].z - x[2]]
+                })
+                .collect();
+            let d2 = supple_plugin_api::ComponentData { offsets: &true_off, forces: &s.forces, weights: &s.weights, covariances: &s.covariances };
+            let wls_anchor = supple_stiffness::wls_higham(&d2).map(|k| Matrix3::from_row_slice(&k));
+            let mu_err: f64 = (0..anchors.len()).map(|nn| s.weights[nn] * ((s.offsets[nn][0] - true_off[nn][0]).powi(2) + (s.offsets[nn][1] - true_off[nn][1]).powi(2) + (s.offsets[nn][2] - true_off[nn][2]).powi(2))).sum::<f64>() / s.weights.iter().sum::<f64>();
+            eprintln!("    with the true anchor: trace {:.0} (error {:.2}); rms |µ̂x − anchor| {:.2} mm",
+                wls_anchor.as_ref().map(|k| k.trace()).unwrap_or(f64::NAN),
+                wls_anchor.as_ref().map(|k| (k - kt_for_print(&truths, &s.weights)).norm() / kt_for_print(&truths, &s.weights).norm()).unwrap_or(f64::NAN),
+                mu_err.sqrt() * 1000.0);
             let err = wls.as_ref().map(|k| (k - kt).norm() / kt.norm()).unwrap_or(f64::NAN);
             eprintln!(
                 "  component {i}: weight {:.0} pts, by leg {:?} (last: compliant), truth trace {:.0}, wls trace {:.0} (error {:.2}), inv-cov trace {:.0}",
