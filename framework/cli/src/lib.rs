@@ -4,6 +4,8 @@
 pub mod commands;
 pub mod fit;
 pub mod inspect;
+pub mod report;
+pub mod svg;
 
 use supple_runtime::Registry;
 
@@ -16,5 +18,6 @@ pub fn builtin_registry() -> Registry {
     supple_lwr_sim::register(|p| r.register_boxed(p));
     supple_assembly::register(|p| r.register_boxed(p));
     r.register_job(Box::new(fit::FitJob::new()));
+    r.register_job(Box::new(report::ReportJob));
     r
 }

@@ -144,6 +144,8 @@ pub fn run_stages(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path, pr
                     let plan = crate::plan::plan(p, registry).map_err(|d| RunError::Output(d.to_string()))?;
                     let out = run_folder(run_dir, &s.name, k);
                     let r = run(&plan, RunOptions::new(&out))?;
+                    let listed: String = combo.iter().map(|(t, v)| format!("{t}={v}\n")).collect();
+                    crate::scheduler::write_atomic(&out.join("overrides.txt"), listed.as_bytes()).map_err(RunError::Output)?;
                     rep.runs.push((combo.clone(), r.ticks, r.wall_seconds));
                 }
             }

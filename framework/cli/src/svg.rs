@@ -1,0 +1,98 @@
+//! A few plain SVG charts for the report: no fonts to load (text is SVG text), no
+//! network to view. Each function returns one `<svg>` element.
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+const W: f64 = 640.0;
+const H: f64 = 240.0;
+const L: f64 = 56.0;
+const R: f64 = 12.0;
+const T: f64 = 28.0;
+const B: f64 = 34.0;
+const COLOURS: [&str; 8] = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
+
+fn nice_max(v: f64) -> f64 {
+    if !(v > 0.0) {
+        return 1.0;
+    }
+    let e = 10f64.powf(v.log10().floor());
+    let m = v / e;
+    let n = if m <= 1.0 { 1.0 } else if m <= 2.0 { 2.0 } else if m <= 5.0 { 5.0 } else { 10.0 };
+    n * e
+}
+
+/// A line chart of several series over x, with shaded spans (label, from, to).
+pub fn lines(title: &str, xlabel: &str, ylabel: &str, series: &[(String, Vec<(f64, f64)>)], spans: &[(String, f64, f64)]) -> String {
+    let xmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).fold(0.0f64, f64::max).max(1e-9);
+    let ymax = nice_max(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)).fold(0.0f64, f64::max));
+    let px = |x: f64| L + (W - L - R) * x / xmax;
+    let py = |y: f64| H - B - (H - T - B) * (y / ymax).clamp(0.0, 1.05);
+    let mut s = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#);
+    s.push_str(&format!(r#"<text x="{}" y="16" font-size="13" font-weight="bold">{}</text>"#, L, esc(title)));
+    for (k, (label, a, b)) in spans.iter().enumerate() {
+        let fill = if k % 2 == 0 { "#f0f0f0" } else { "#e0ecf8" };
+        s.push_str(&format!(r##"<rect x="{:.1}" y="{T}" width="{:.1}" height="{:.1}" fill="{fill}"/><text x="{:.1}" y="{:.1}" fill="#666">{}</text>"##, px(*a), (px(*b) - px(*a)).max(0.0), H - T - B, px(*a) + 3.0, T + 12.0, esc(label)));
+    }
+    for i in 0..=4 {
+        let y = ymax * i as f64 / 4.0;
+        s.push_str(&format!(r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ccc"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##, W - R, py(y), py(y), L - 4.0, py(y) + 4.0, format_tick(y)));
+    }
+    for i in 0..=5 {
+        let x = xmax * i as f64 / 5.0;
+        s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, px(x), H - B + 14.0, format_tick(x)));
+    }
+    s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, (L + W - R) / 2.0, H - 4.0, esc(xlabel)));
+    s.push_str(&format!(r#"<text x="12" y="{:.1}" transform="rotate(-90 12 {:.1})" text-anchor="middle">{}</text>"#, H / 2.0, H / 2.0, esc(ylabel)));
+    for (k, (label, pts)) in series.iter().enumerate() {
+        let c = COLOURS[k % COLOURS.len()];
+        let path: Vec<String> = pts.iter().map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(*y))).collect();
+        s.push_str(&format!(r#"<polyline fill="none" stroke="{c}" stroke-width="1.4" points="{}"/>"#, path.join(" ")));
+        s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="10" height="3" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#, W - R - 150.0, T + 8.0 + 13.0 * k as f64, W - R - 136.0, T + 12.0 + 13.0 * k as f64, esc(label)));
+    }
+    s.push_str("</svg>");
+    s
+}
+
+/// Grouped bars: one group per label, one bar per series.
+pub fn bars(title: &str, ylabel: &str, labels: &[String], series: &[(String, Vec<f64>)]) -> String {
+    let ymax = nice_max(series.iter().flat_map(|s| s.1.iter().copied()).fold(0.0f64, f64::max));
+    let groups = labels.len().max(1) as f64;
+    let gw = (W - L - R) / groups;
+    let bw = gw * 0.8 / series.len().max(1) as f64;
+    let py = |y: f64| H - B - (H - T - B) * (y / ymax).clamp(0.0, 1.0);
+    let mut s = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#);
+    s.push_str(&format!(r#"<text x="{}" y="16" font-size="13" font-weight="bold">{}</text>"#, L, esc(title)));
+    for i in 0..=4 {
+        let y = ymax * i as f64 / 4.0;
+        s.push_str(&format!(r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ccc"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##, W - R, py(y), py(y), L - 4.0, py(y) + 4.0, format_tick(y)));
+    }
+    for (g, label) in labels.iter().enumerate() {
+        let x0 = L + gw * g as f64 + gw * 0.1;
+        for (k, (_, vals)) in series.iter().enumerate() {
+            let v = vals.get(g).copied().unwrap_or(0.0);
+            s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="{}"/>"#, x0 + bw * k as f64, py(v), bw * 0.95, (H - B - py(v)).max(0.0), COLOURS[k % COLOURS.len()]));
+        }
+        s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, x0 + gw * 0.4, H - B + 14.0, esc(label)));
+    }
+    for (k, (name, _)) in series.iter().enumerate() {
+        let c = COLOURS[k % COLOURS.len()];
+        s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="10" height="10" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#, W - R - 170.0, T + 13.0 * k as f64, W - R - 156.0, T + 9.0 + 13.0 * k as f64, esc(name)));
+    }
+    s.push_str(&format!(r#"<text x="12" y="{:.1}" transform="rotate(-90 12 {:.1})" text-anchor="middle">{}</text>"#, H / 2.0, H / 2.0, esc(ylabel)));
+    s.push_str("</svg>");
+    s
+}
+
+fn format_tick(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 100.0 {
+        format!("{v:.0}")
+    } else if v.abs() >= 1.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.2}")
+    }
+}
