@@ -483,7 +483,25 @@ fn a_staged_file_records_then_fits() {
         supple_tpgmm::TpGmm::load(&out.join(format!("fit/model-{e}.ron"))).unwrap();
     }
     let stages: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("stages.json")).unwrap()).unwrap();
-    assert_eq!(stages.as_array().unwrap().len(), 2);
+    assert_eq!(stages.as_array().unwrap().len(), 4);
+    // the report: stable keys, the reproduction's situation, and an HTML page with SVG
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    for k in ["stiffness_trace", "truth_trace", "relative_error", "stiff_to_compliant_ratio", "paper_stiff_to_compliant_ratio"] {
+        assert!(!report["estimators"]["wls-higham"][k].is_null(), "{k}");
+    }
+    assert_eq!(report["estimators"]["wls-higham"]["paper_stiff_to_compliant_ratio"], 10.12);
+    let r = &report["reproductions"][0];
+    assert_eq!(r["situation"], "Leg(2)");
+    for k in ["seconds_moving", "seconds_screwing", "stiffness_trace_moving", "stiffness_trace_screwing", "deflection_screwing_mm", "peak_push_moving_n", "safe_mode_fraction"] {
+        assert!(r[k].is_number(), "{k}: {r}");
+    }
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("<svg") && html.contains("Paper beside supple"));
+    // the same seed, the same bytes
+    let again = tmp("staged-again");
+    let o = supple(&["run", "pipelines/assembly/staged_small.ron", "--out", again.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0));
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), std::fs::read(again.join("report.json")).unwrap());
 }
 
 #[test]

@@ -107,9 +107,15 @@ fn task_figures(r: &Reproduction) -> Value {
     let dominant = mean_h.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(i, h)| (i, *h));
     let pos_at = |t: f64| r.tool.iter().min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs())).map(|p| p.1);
     let dist = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
-    let deflection = match stiff.first().and_then(|&k| pos_at(r.t[k])) {
-        Some(x0) => stiff.iter().filter_map(|&k| pos_at(r.t[k])).map(|x| dist(x, x0)).fold(0.0, f64::max),
-        None => f64::NAN,
+    // deflection while screwing: how far the table gives about where it settles, once the
+    // policy has brought it to the leg (the first second of the screwing phase excluded)
+    let settled: Vec<[f64; 3]> = stiff.iter().filter(|&&k| r.t[k] - r.t[stiff[0]] >= 1.0).filter_map(|&k| pos_at(r.t[k])).collect();
+    let deflection = if settled.is_empty() {
+        f64::NAN
+    } else {
+        let n = settled.len() as f64;
+        let c = settled.iter().fold([0.0; 3], |a, x| [a[0] + x[0] / n, a[1] + x[1] / n, a[2] + x[2] / n]);
+        settled.iter().map(|x| dist(*x, c)).fold(0.0, f64::max)
     };
     let moved = match r.tool.first() {
         Some((_, x0)) => r.tool.iter().filter(|p| blend_at(r, p.0) < 0.01).map(|p| dist(p.1, *x0)).fold(0.0, f64::max),

@@ -188,7 +188,7 @@ pub struct Episode {
     k_compliant: Matrix3<f64>,
     k_stiff: Matrix3<f64>,
     teacher_mass: f64,
-    bench: Isometry3<f64>,
+    bench: (Isometry3<f64>, Isometry3<f64>),
 }
 
 fn draw(r: &mut rand_pcg::Pcg64Mcg, (lo, hi): Range) -> f64 {
@@ -228,10 +228,15 @@ impl Episode {
         };
         let k_compliant = person(&mut r, cfg.teacher_compliant);
         let k_stiff = person(&mut r, cfg.teacher_stiff);
-        let bench = Isometry3::from_parts(
-            Translation3::from(home.translation.vector + Vector3::new(0.45, -0.35, -0.25)),
-            UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.3),
-        );
+        // While the table is moved, the person holds the next leg somewhere around it,
+        // anywhere within reach and in any orientation, and carries it about.
+        let around = |r: &mut rand_pcg::Pcg64Mcg| {
+            Isometry3::from_parts(
+                Translation3::from(home.translation.vector + Vector3::new(r.random_range(-0.35..0.35), r.random_range(-0.35..0.35), r.random_range(-0.35..0.05))),
+                UnitQuaternion::from_euler_angles(r.random_range(-3.1..3.1), r.random_range(-1.5..1.5), r.random_range(-3.1..3.1)),
+            )
+        };
+        let bench = (around(&mut r), around(&mut r));
         Episode {
             situation,
             home,
@@ -355,7 +360,7 @@ impl Episode {
         [f.x, f.y, f.z, tau.x, tau.y, tau.z]
     }
 
-    /// The leg's true pose: on the bench, carried to its thread, then held there by the
+    /// The leg's true pose: carried about, brought to its thread, then held there by the
     /// person. The person holds it where it was presented while pushing and turning it, so
     /// the table's give under the teacher's spring shows as the tool moving relative to
     /// the leg: what makes the stiffness observable from the leg's frame.
@@ -366,15 +371,22 @@ impl Episode {
             _ => self.home.rotation,
         };
         let held = Isometry3::from_parts(Translation3::from(self.presentation()), held_rot);
+        // carried about while the table moves, then brought to the thread
+        let about = smoothstep(0.0, self.t1, t);
+        let (b0, b1) = &self.bench;
+        let carried = Isometry3::from_parts(
+            Translation3::from(b0.translation.vector * (1.0 - about) + b1.translation.vector * about),
+            b0.rotation.slerp(&b1.rotation, about),
+        );
         let carry = smoothstep(self.t1, self.t2, t);
         if carry <= 0.0 {
-            return self.bench;
+            return carried;
         }
         if carry >= 1.0 {
             return held;
         }
-        let p = self.bench.translation.vector * (1.0 - carry) + held.translation.vector * carry;
-        Isometry3::from_parts(Translation3::from(p), self.bench.rotation.slerp(&held.rotation, carry))
+        let p = carried.translation.vector * (1.0 - carry) + held.translation.vector * carry;
+        Isometry3::from_parts(Translation3::from(p), carried.rotation.slerp(&held.rotation, carry))
     }
 }
 
