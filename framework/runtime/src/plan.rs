@@ -206,6 +206,13 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
             host: d.host.clone(),
         }));
     }
+    if pipeline.clock.duration_s().is_none() && nodes.iter().flatten().all(|n| n.info.role != supple_plugin_api::Role::Source) && errs.is_empty() {
+        // nothing could end the run: it would never stop
+        errs.push(
+            Diagnostic::new(&src, pipeline.clock_span.clone(), "the clock has no duration and the pipeline has no source to end the run")
+                .expected("`duration_s: <seconds>`, or a source that finishes (a replay, a scene)"),
+        );
+    }
     if let ClockSpec::Wall { driven_by: Some((n, span)), .. } = &pipeline.clock {
         if !pipeline.nodes.iter().any(|d| &d.name == n) {
             let names: Vec<&str> = pipeline.nodes.iter().map(|d| d.name.as_str()).collect();

@@ -178,3 +178,12 @@ fn fuzz_pipeline_loader_never_panics() {
         }
     }
 }
+
+#[test]
+fn a_run_that_could_never_end() {
+    let text = "Pipeline(name: \"x\", clock: Sim(rate_hz: 100, duration_s: None),\n    nodes: { \"g\": (plugin: \"test-gain\", params: (gain: 1.0)) },\n    links: [\"g.out ~> g.in\"])";
+    let d = plan_text("forever.ron", text).err().expect("invalid").0;
+    assert_eq!(d.len(), 1, "{d:#?}");
+    assert_eq!((d[0].line, d[0].column), (1, 28)); // the clock's value
+    assert!(d[0].message.contains("no source to end the run"), "{}", d[0].message);
+}
