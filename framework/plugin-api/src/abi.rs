@@ -192,6 +192,12 @@ pub unsafe fn write_out(out: *mut OutBuf, text: &str) {
 
 /// The plugin side of the ABI: generic bodies for the functions [`crate::export_plugin!`]
 /// generates. Each one catches panics.
+///
+/// # Safety
+/// These are called by a supple host through the declaration's function pointers: every
+/// pointer argument is null or valid for the sizes passed beside it, node and estimator
+/// handles are ones this library returned, and `OutBuf`s have `cap` writable bytes.
+#[allow(clippy::missing_safety_doc)] // the contract above holds for every function here
 pub mod guest {
     use super::*;
     use crate::{ComponentData, Estimator, Node, NodeContext, NodeError, Params, Plugin, Ports, StepIo, StepIoBackend};
