@@ -16,7 +16,7 @@
 //! + d_joint I. The implicit damping is unconditionally stable, whatever D; the explicit
 //! stiffness needs h·ω < 2 for the stiffest mode ω = √(λ_max(M⁻¹ Jᵀ K J)): for the LWR's
 //! 5000 N/m and 300 N·m/rad at 1 kHz ω·h stays below 0.4. Joint limits stop the joint
-//! (position clamped, velocity zeroed).
+//! (position clamped, velocity zeroed), and velocities beyond the URDF limits are clamped.
 //!
 //! **Sensor**: the wrench that the tool side (payload and whatever pushes on it) applies
 //! to the sensor, in the sensor frame, quasi-static: F_s = R_sᵀ (F_ext + m_p g),

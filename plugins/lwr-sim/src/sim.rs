@@ -145,7 +145,7 @@ pub struct SimState {
     pub sensor_true: [f64; 6],
     /// Steps whose command torque was saturated.
     pub saturated_steps: u64,
-    /// Steps a joint limit stopped.
+    /// Steps a joint's position or velocity limit stopped it.
     pub limit_steps: u64,
 }
 
@@ -164,6 +164,7 @@ pub struct Sim {
     lower: Vec7,
     upper: Vec7,
     effort: Vec7,
+    velocity: Vec7,
     state: SimState,
     rng: rand_pcg::Pcg64Mcg,
     // buffers
@@ -203,6 +204,7 @@ impl Sim {
         let lower = Vec7::from_fn(|k, _| j[k].lower);
         let upper = Vec7::from_fn(|k, _| j[k].upper);
         let effort = Vec7::from_fn(|k, _| j[k].effort);
+        let velocity = Vec7::from_fn(|k, _| j[k].velocity);
         let q = Vec7::from_row_slice(&cfg.q0);
         if (0..N).any(|k| q[k] < lower[k] || q[k] > upper[k]) || !q.iter().all(|v| v.is_finite()) {
             return Err(RobotError::Input(format!("q0 {:?} lies outside the joint limits", cfg.q0)));
@@ -224,6 +226,7 @@ impl Sim {
             lower,
             upper,
             effort,
+            velocity,
             state: SimState::default(),
             jbuf: vec![0.0; 6 * N],
             mbuf: vec![0.0; N * N],
@@ -362,8 +365,15 @@ impl Sim {
             let acc = m.cholesky().ok_or(RobotError::Singular)?.solve(&(applied - b + jt_w));
             qd_new = qd + acc * h;
         }
-        let mut q_new = q + qd_new * h;
+        // the joints' velocity limits (the LWR's drives stop there)
         let mut limited = false;
+        for i in 0..N {
+            if qd_new[i].abs() > self.velocity[i] {
+                qd_new[i] = qd_new[i].signum() * self.velocity[i];
+                limited = true;
+            }
+        }
+        let mut q_new = q + qd_new * h;
         for i in 0..N {
             if q_new[i] < self.lower[i] {
                 q_new[i] = self.lower[i];

@@ -135,9 +135,11 @@ fn torque_limits_saturate_and_joint_limits_hold() {
     }
     assert!(sim.state().saturated_steps > 0);
     let q = sim.state().q;
+    let qd = sim.state().qd;
     let joints = sim.robot().joints().to_vec();
     for (i, j) in joints.iter().enumerate() {
         assert!(q[i] >= j.lower && q[i] <= j.upper, "joint {i} at {}", q[i]);
+        assert!(qd[i].abs() <= j.velocity + 1e-12, "joint {i} at {} rad/s", qd[i]);
     }
 }
 
