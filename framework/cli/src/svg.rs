@@ -96,3 +96,69 @@ fn format_tick(v: f64) -> String {
         format!("{v:.2}")
     }
 }
+
+/// Ellipses in a plane (each a closed path of points), labelled at their centres, with
+/// equal axes in metres.
+pub fn ellipses(title: &str, items: &[(String, Vec<(f64, f64)>, (f64, f64))]) -> String {
+    let pts: Vec<(f64, f64)> = items.iter().flat_map(|i| i.1.iter().copied().chain(std::iter::once(i.2))).collect();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for (x, y) in &pts {
+        x0 = x0.min(*x);
+        x1 = x1.max(*x);
+        y0 = y0.min(*y);
+        y1 = y1.max(*y);
+    }
+    if !x0.is_finite() {
+        (x0, x1, y0, y1) = (-1.0, 1.0, -1.0, 1.0);
+    }
+    let span = (x1 - x0).max(y1 - y0).max(1e-6) * 1.1;
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let size = H - T - B;
+    let px = |x: f64| L + size * ((x - cx) / span + 0.5);
+    let py = |y: f64| T + size * (0.5 - (y - cy) / span);
+    let mut s = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#);
+    s.push_str(&format!(r#"<text x="{}" y="16" font-size="13" font-weight="bold">{}</text>"#, L, esc(title)));
+    s.push_str(&format!(r##"<rect x="{L}" y="{T}" width="{size:.1}" height="{size:.1}" fill="none" stroke="#ccc"/>"##));
+    s.push_str(&format!(r#"<text x="{L}" y="{:.1}">{:.0} mm across</text>"#, H - B + 14.0, span * 1000.0));
+    for (k, (label, path, centre)) in items.iter().enumerate() {
+        let c = COLOURS[k % COLOURS.len()];
+        let d: Vec<String> = path.iter().map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(*y))).collect();
+        s.push_str(&format!(r#"<polygon points="{}" fill="{c}" fill-opacity="0.25" stroke="{c}"/>"#, d.join(" ")));
+        s.push_str(&format!(r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#, px(centre.0), py(centre.1), esc(label)));
+    }
+    s.push_str("</svg>");
+    s
+}
+
+/// Series over time, each with a band of half-width w around it: (label, [(t, y, w)]).
+pub fn bands(title: &str, xlabel: &str, ylabel: &str, series: &[(String, Vec<(f64, f64, f64)>)]) -> String {
+    let xmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).fold(0.0f64, f64::max).max(1e-9);
+    let lo = series.iter().flat_map(|s| s.1.iter().map(|p| p.1 - p.2)).fold(f64::INFINITY, f64::min);
+    let hi = series.iter().flat_map(|s| s.1.iter().map(|p| p.1 + p.2)).fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if lo.is_finite() && hi > lo { (lo, hi) } else { (0.0, 1.0) };
+    let px = |x: f64| L + (W - L - R) * x / xmax;
+    let py = |y: f64| H - B - (H - T - B) * (y - lo) / (hi - lo);
+    let mut s = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#);
+    s.push_str(&format!(r#"<text x="{}" y="16" font-size="13" font-weight="bold">{}</text>"#, L, esc(title)));
+    for i in 0..=4 {
+        let y = lo + (hi - lo) * i as f64 / 4.0;
+        s.push_str(&format!(r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ccc"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##, W - R, py(y), py(y), L - 4.0, py(y) + 4.0, format_tick(y)));
+    }
+    for i in 0..=5 {
+        let x = xmax * i as f64 / 5.0;
+        s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, px(x), H - B + 14.0, format_tick(x)));
+    }
+    s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, (L + W - R) / 2.0, H - 4.0, esc(xlabel)));
+    s.push_str(&format!(r#"<text x="12" y="{:.1}" transform="rotate(-90 12 {:.1})" text-anchor="middle">{}</text>"#, H / 2.0, H / 2.0, esc(ylabel)));
+    for (k, (label, pts)) in series.iter().enumerate() {
+        let c = COLOURS[k % COLOURS.len()];
+        let upper: Vec<String> = pts.iter().map(|(t, y, w)| format!("{:.1},{:.1}", px(*t), py(y + w))).collect();
+        let lower: Vec<String> = pts.iter().rev().map(|(t, y, w)| format!("{:.1},{:.1}", px(*t), py(y - w))).collect();
+        s.push_str(&format!(r#"<polygon points="{} {}" fill="{c}" fill-opacity="0.2" stroke="none"/>"#, upper.join(" "), lower.join(" ")));
+        let mid: Vec<String> = pts.iter().map(|(t, y, _)| format!("{:.1},{:.1}", px(*t), py(*y))).collect();
+        s.push_str(&format!(r#"<polyline fill="none" stroke="{c}" stroke-width="1.3" points="{}"/>"#, mid.join(" ")));
+        s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="10" height="3" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#, W - R - 150.0, T + 8.0 + 13.0 * k as f64, W - R - 136.0, T + 12.0 + 13.0 * k as f64, esc(label)));
+    }
+    s.push_str("</svg>");
+    s
+}

@@ -172,6 +172,7 @@ impl Plugin for PolicyPlugin {
             last_f: [0.0; 3],
             stale_since: None,
             warned: false,
+            started: false,
             dim: d,
             components: model.components,
             policy,
@@ -193,6 +194,9 @@ struct PolicyNode {
     last_f: [f64; 3],
     stale_since: Option<Time>,
     warned: bool,
+    /// A command has been computed at least once (before that, missing inputs are the
+    /// normal start, not an event).
+    started: bool,
 }
 
 fn age_ok(now: Time, stamp: Time, max: f64) -> bool {
@@ -281,6 +285,7 @@ impl Node for PolicyNode {
                 out.safe_mode = false;
                 self.last_k = Matrix3::from_row_slice(&cmd.stiffness);
                 self.last_f = cmd.force;
+                self.started = true;
                 if self.stale_since.take().is_some() {
                     tracing::info!(t = now.as_secs_f64(), "policy inputs fresh again; leaving the safe command");
                 }
@@ -289,7 +294,11 @@ impl Node for PolicyNode {
             None => {
                 let since = *self.stale_since.get_or_insert(now);
                 if !self.warned {
-                    tracing::warn!(t = now.as_secs_f64(), "policy input missing, stale or invalid; ramping to the safe stiffness");
+                    if self.started {
+                        tracing::warn!(t = now.as_secs_f64(), "policy input missing, stale or invalid; ramping to the safe stiffness");
+                    } else {
+                        tracing::info!(t = now.as_secs_f64(), "policy waiting for its inputs; holding the safe stiffness");
+                    }
                     self.warned = true;
                 }
                 let elapsed = (now.as_nanos() - since.as_nanos()) as f64 * 1e-9;
