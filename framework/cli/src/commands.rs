@@ -124,6 +124,9 @@ enum Command {
         /// Threads for EM (0: all).
         #[arg(long, default_value_t = 0)]
         threads: usize,
+        /// k-means initialisations to try; the fit of highest log-likelihood is kept.
+        #[arg(long, default_value_t = 1)]
+        restarts: usize,
         /// The model file to write (RON).
         #[arg(long)]
         out: PathBuf,
@@ -209,7 +212,7 @@ pub fn main(args: Vec<OsString>) -> i32 {
         },
         Command::Fit {
             demos, components, frames, init, reg, tol, min_iter, max_iter, seed, estimator, estimator_params,
-            force_vars, load, pose_topic, wrench_topic, frame_topics, sample_hz, json, threads, out,
+            force_vars, load, pose_topic, wrench_topic, frame_topics, sample_hz, json, threads, restarts, out,
         } => {
             let fv: Vec<usize> = match force_vars.split(',').map(|v| v.trim().parse()).collect::<Result<Vec<_>, _>>() {
                 Ok(v) if v.len() == 3 => v,
@@ -222,7 +225,7 @@ pub fn main(args: Vec<OsString>) -> i32 {
                 demos,
                 components,
                 frames,
-                opts: supple_tpgmm::FitOptions { components: 1, reg, tol, min_iter, max_iter, init, seed, threads },
+                opts: supple_tpgmm::FitOptions { components: 1, reg, tol, min_iter, max_iter, init, seed, threads, restarts: restarts.max(1) },
                 estimator,
                 estimator_params,
                 force_vars: [fv[0], fv[1], fv[2]],

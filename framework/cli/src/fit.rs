@@ -356,6 +356,12 @@ struct FitJobParams {
     truth_topic: Option<String>,
     #[serde(default)]
     sample_hz: Option<f64>,
+    #[serde(default = "d_restarts")]
+    restarts: usize,
+}
+
+fn d_restarts() -> usize {
+    1
 }
 
 fn d_init() -> String {
@@ -440,6 +446,7 @@ impl supple_plugin_api::Job for FitJob {
                 init: parse_init(&p.init)?,
                 seed: p.seed.unwrap_or(ctx.seed),
                 threads: 0,
+                restarts: p.restarts.max(1),
             },
             estimator: None,
             estimator_params: "()".into(),

@@ -345,7 +345,8 @@ impl Episode {
                 tau += r.cross(&fw) + rt * Vector3::z() * (p.turn * b);
             }
         } else if t >= self.t2 {
-            let s = t - self.t2;
+            // the person lets the table settle in the thread for half a second, then works
+            let s = (t - self.t2 - 0.5).max(0.0);
             let n = rt * Vector3::z();
             let ins = self.insert * smoothstep(0.0, 0.6, s) * (1.0 + 0.15 * (1.3 * s).sin());
             let screw = self.screw * smoothstep(0.5, 1.0, s) * (std::f64::consts::TAU * self.screw_hz * s).sin();

@@ -65,11 +65,14 @@ pub struct FitOptions {
     pub seed: u64,
     /// Threads (0: as many as the machine has). Results do not depend on it.
     pub threads: usize,
+    /// k-means initialisations tried (seeds `seed`, `seed + 1`, …); the fit with the
+    /// highest final log-likelihood is kept. Default 1.
+    pub restarts: usize,
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions { components: 5, reg: 1e-6, tol: 1e-6, min_iter: 5, max_iter: 200, init: Init::KMeans, seed: 0, threads: 0 }
+        FitOptions { components: 5, reg: 1e-6, tol: 1e-6, min_iter: 5, max_iter: 200, init: Init::KMeans, seed: 0, threads: 0, restarts: 1 }
     }
 }
 
@@ -463,7 +466,24 @@ fn time_labels(data: &TaskData, k: usize) -> Vec<usize> {
 }
 
 /// Fits a TP-GMM. `progress` is called after each E-step with (iteration, mean log-lik).
+/// With `restarts > 1` (k-means only), EM runs from each initialisation and the fit of
+/// highest log-likelihood is returned (ties go to the earliest seed).
 pub fn fit(data: &TaskData, opts: &FitOptions, mut progress: impl FnMut(usize, f64)) -> Result<Fit, FitError> {
+    if opts.restarts > 1 && opts.init == Init::KMeans {
+        let mut best: Option<Fit> = None;
+        for r in 0..opts.restarts as u64 {
+            let o = FitOptions { seed: opts.seed.wrapping_add(r), restarts: 1, ..opts.clone() };
+            let f = fit_once(data, &o, &mut progress)?;
+            if best.as_ref().is_none_or(|b| f.avg_log_likelihood > b.avg_log_likelihood) {
+                best = Some(f);
+            }
+        }
+        return Ok(best.expect("at least one restart"));
+    }
+    fit_once(data, opts, &mut progress)
+}
+
+fn fit_once(data: &TaskData, opts: &FitOptions, progress: &mut dyn FnMut(usize, f64)) -> Result<Fit, FitError> {
     let k = opts.components;
     check_data(data, k)?;
     if !(opts.reg >= 0.0 && opts.reg.is_finite()) || !(opts.tol >= 0.0) || opts.max_iter == 0 || opts.min_iter > opts.max_iter {

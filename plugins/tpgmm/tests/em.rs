@@ -246,3 +246,12 @@ fn pbdlib_demonstrations_fit_with_both_initialisations() {
         assert!(spread < 0.5, "demonstrations start together in frame 1: {starts:?}");
     }
 }
+
+#[test]
+fn restarts_keep_the_most_likely_fit() {
+    let (data, _) = sample(3, 2, 3, 6, 150, 41);
+    let o = FitOptions { components: 3, seed: 10, ..Default::default() };
+    let singles: Vec<f64> = (0..4).map(|r| fit(&data, &FitOptions { seed: 10 + r, ..o.clone() }, |_, _| {}).unwrap().avg_log_likelihood).collect();
+    let best = fit(&data, &FitOptions { restarts: 4, ..o }, |_, _| {}).unwrap().avg_log_likelihood;
+    assert_eq!(best, singles.iter().cloned().fold(f64::NEG_INFINITY, f64::max), "{singles:?}");
+}
