@@ -497,11 +497,13 @@ fn a_staged_file_records_then_fits() {
     }
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("<svg") && html.contains("Paper beside supple"));
-    // the same seed, the same bytes
-    let again = tmp("staged-again");
-    let o = supple(&["run", "pipelines/assembly/staged_small.ron", "--out", again.to_str().unwrap(), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0));
+    // the same seed, the same bytes; and `{run}` works for a relative output folder too
+    let rel = format!("out/cli-test-{}", std::process::id());
+    let o = supple(&["run", "pipelines/assembly/staged_small.ron", "--out", &rel, "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let again = root().join(&rel);
     assert_eq!(std::fs::read(out.join("report.json")).unwrap(), std::fs::read(again.join("report.json")).unwrap());
+    let _ = std::fs::remove_dir_all(&again);
 }
 
 #[test]

@@ -302,20 +302,13 @@ pub fn parse_init(s: &str) -> Result<Init, String> {
 /// The `tpgmm-fit` job: fits one TP-GMM to the MCAP demonstrations a `Runs` stage recorded
 /// and estimates its stiffness with each estimator, writing `model-<estimator>.ron` (and
 /// `.json`) and `fit.json` into the job's folder.
-pub struct FitJob {
-    registry: std::sync::Mutex<Option<supple_runtime::Registry>>,
-}
+#[derive(Default)]
+pub struct FitJob;
 
 impl FitJob {
-    /// The job, with its own registry for the estimators.
+    /// The job.
     pub fn new() -> Self {
-        FitJob { registry: std::sync::Mutex::new(None) }
-    }
-}
-
-impl Default for FitJob {
-    fn default() -> Self {
-        Self::new()
+        FitJob
     }
 }
 
@@ -471,8 +464,7 @@ impl supple_plugin_api::Job for FitJob {
         }
         progress(&format!("{} demonstrations, {} points; EM with K = {}", data.demos.len(), data.len(), p.components));
         let fit = supple_tpgmm::fit(&data, &args.opts, |_, _| {}).map_err(|e| e.to_string())?;
-        let mut guard = self.registry.lock().map_err(|_| "registry lock poisoned".to_string())?;
-        let registry = guard.get_or_insert_with(crate::builtin_registry);
+        let registry = crate::builtin_registry();
         let mut summary = serde_json::json!({
             "demos": data.demos.len(), "points": data.len(), "components": p.components, "frames": p.frames,
             "iterations": fit.iterations, "converged": fit.converged, "avg_log_likelihood": fit.avg_log_likelihood,

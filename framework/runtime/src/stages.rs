@@ -31,7 +31,8 @@ pub fn combinations(sweep: &[(String, Vec<String>, crate::sron::Span)]) -> Vec<V
 /// The overrides of one combination; `{run}` in a value stands for the run's output
 /// folder (so a stage can point a node at what an earlier stage wrote).
 fn overrides(combo: &[(String, String)], run_dir: &Path) -> Result<Vec<Override>, String> {
-    let run = run_dir.display().to_string();
+    // absolute, since the nodes resolve relative paths against their pipeline's folder
+    let run = std::path::absolute(run_dir).unwrap_or_else(|_| run_dir.to_path_buf()).display().to_string();
     combo.iter().map(|(t, v)| Override::parse(&format!("{t}={}", v.replace("{run}", &run)))).collect()
 }
 
