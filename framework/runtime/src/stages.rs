@@ -134,6 +134,12 @@ pub fn run_stages(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path, pr
     let mut reports = vec![];
     for s in &decl.stages {
         let t0 = std::time::Instant::now();
+        // a stage starts from an empty folder, so nothing of an earlier run is read as its
+        // output (stage names hold no `/`, `\` or `.`: this stays inside the run folder)
+        let stage_dir = run_dir.join(&s.name);
+        if stage_dir.exists() {
+            std::fs::remove_dir_all(&stage_dir).map_err(|e| RunError::Output(format!("cannot clear {}: {e}", stage_dir.display())))?;
+        }
         let mut rep = StageReport { stage: s.name.clone(), runs: vec![], summary: None, seconds: 0.0 };
         match &s.kind {
             StageKind::Runs { pipeline, sweep, .. } => {
