@@ -266,14 +266,15 @@ pub fn run(args: &FitArgs) -> Result<(), FitFailure> {
     Ok(())
 }
 
-/// The latest truth stiffness (an Impedance topic) at each of `stamps` (seconds).
-fn truth_at(path: &Path, topic: &str, stamps: &[f64]) -> Result<Vec<[f64; 9]>, String> {
+/// The latest truth stiffness (an Impedance topic) at each of `stamps` (seconds), with the
+/// truth's stiff-phase weight (its second activation, where it has one).
+fn truth_at(path: &Path, topic: &str, stamps: &[f64]) -> Result<Vec<([f64; 9], f64)>, String> {
     let rec = read_recording(path).map_err(|e| e.to_string())?;
     let ti = rec.topic(topic).ok_or_else(|| format!("{}: no topic `{topic}`", path.display()))?;
-    let mut series: Vec<(f64, [f64; 9])> = vec![];
+    let mut series: Vec<(f64, ([f64; 9], f64))> = vec![];
     for (_, m) in rec.of_topic(ti) {
         if let Msg::Impedance(i) = m {
-            series.push((i.header.stamp.as_secs_f64(), i.stiffness));
+            series.push((i.header.stamp.as_secs_f64(), (i.stiffness, i.activations.get(1).copied().unwrap_or(0.0))));
         }
     }
     if series.is_empty() {
@@ -453,7 +454,7 @@ impl supple_plugin_api::Job for FitJob {
             sample_hz: p.sample_hz,
         };
         let mut data = TaskData::new(0, p.frames);
-        let mut truth: Vec<[f64; 9]> = vec![];
+        let mut truth: Vec<([f64; 9], f64)> = vec![];
         for f in &runs {
             let before = data.len();
             read_mcap_demo(f, &args, &mut data)?;
@@ -470,6 +471,23 @@ impl supple_plugin_api::Job for FitJob {
             "iterations": fit.iterations, "converged": fit.converged, "avg_log_likelihood": fit.avg_log_likelihood,
             "bic": fit.bic, "em_seconds": fit.em_seconds, "estimators": {},
         });
+        if !truth.is_empty() {
+            // which component carries each demonstration's stiff phase
+            let n = data.len();
+            let mut demos = vec![];
+            for (di, d) in data.demos.iter().enumerate() {
+                let run = runs[di].parent().map(|r| r.join("overrides.txt"));
+                let label = run.and_then(|f| std::fs::read_to_string(f).ok()).unwrap_or_default();
+                let situation = label.lines().find_map(|l| l.strip_prefix("scene.situation=")).unwrap_or("?").to_string();
+                let pts: Vec<usize> = (d.start..d.start + d.len).filter(|&t| truth[t].1 > 0.99).collect();
+                let mean_h: Vec<f64> = (0..p.components)
+                    .map(|i| pts.iter().map(|&t| fit.responsibilities[i * n + t]).sum::<f64>() / pts.len().max(1) as f64)
+                    .collect();
+                let (best, h) = mean_h.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(i, h)| (i, *h)).unwrap_or((0, 0.0));
+                demos.push(serde_json::json!({ "situation": situation, "stiff_component": best, "activation": h }));
+            }
+            summary["demonstrations"] = serde_json::json!(demos);
+        }
         fit.model.save(&ctx.out_dir.join("model.ron")).map_err(|e| e.to_string())?;
         for (name, eparams) in &p.estimators {
             let entry = registry.get(name).ok_or_else(|| format!("no estimator `{name}`"))?;
@@ -486,7 +504,7 @@ impl supple_plugin_api::Job for FitJob {
                 for (i, s) in series.iter().enumerate() {
                     let mut kt = [0.0; 9];
                     let w: f64 = s.weights.iter().sum();
-                    for (h, t) in s.weights.iter().zip(&truth) {
+                    for (h, (t, _)) in s.weights.iter().zip(&truth) {
                         for e in 0..9 {
                             kt[e] += h * t[e] / w;
                         }

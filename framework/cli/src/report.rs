@@ -307,6 +307,7 @@ impl Job for ReportJob {
         let report = json!({
             "format_version": 1,
             "fit": { "demos": fit["demos"], "points": fit["points"], "components": fit["components"], "iterations": fit["iterations"], "avg_log_likelihood": fit["avg_log_likelihood"], "bic": fit["bic"] },
+            "demonstrations": fit["demonstrations"],
             "estimators": estimators,
             "reproductions": tasks,
         });
@@ -324,6 +325,10 @@ impl Job for ReportJob {
                 "<tr><td>{name}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
                 e["paper_stiff_to_compliant_ratio"], e["stiff_to_compliant_ratio"], e["relative_error"]
             ));
+        }
+        html.push_str("</table><h2>Which component is stiff for which leg (demonstrations)</h2><table><tr><th>demonstration</th><th>component</th><th>mean activation while screwing</th></tr>");
+        for d in fit["demonstrations"].as_array().into_iter().flatten() {
+            html.push_str(&format!("<tr><td>{}</td><td>{}</td><td>{:.3}</td></tr>", d["situation"].as_str().unwrap_or("?"), d["stiff_component"], d["activation"].as_f64().unwrap_or(f64::NAN)));
         }
         html.push_str("</table><h2>Reproductions (paper Figs. 6 and 8)</h2><table><tr><th>situation</th><th>trace moving</th><th>trace screwing</th><th>ratio</th><th>component</th><th>deflection, mm</th><th>push, N</th><th>table moved, mm</th><th>safe mode</th></tr>");
         for t in &tasks {
