@@ -489,10 +489,11 @@ impl supple_plugin_api::Job for FitJob {
             summary["demonstrations"] = serde_json::json!(demos);
         }
         fit.model.save(&ctx.out_dir.join("model.ron")).map_err(|e| e.to_string())?;
+        // Eq. (5)'s data per component depend on the model and the demonstrations only
+        let series = if p.estimators.is_empty() { vec![] } else { supple_tpgmm::stiffness::component_series(&fit.model, &data, args.force_vars)? };
         for (name, eparams) in &p.estimators {
             let entry = registry.get(name).ok_or_else(|| format!("no estimator `{name}`"))?;
             let est = entry.plugin.create_estimator(&Params::from_ron(eparams)).map_err(|e| e.to_string())?;
-            let series = supple_tpgmm::stiffness::component_series(&fit.model, &data, args.force_vars)?;
             let set = supple_tpgmm::stiffness::estimate(&series, est.as_ref(), name)?;
             let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
             summary["estimators"][name] = serde_json::json!({ "stiffness": set.matrices, "stiffness_trace": traces });
