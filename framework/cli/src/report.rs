@@ -106,6 +106,21 @@ fn read_reproduction(path: &Path, situation: String) -> Result<Reproduction, Str
     Ok(r)
 }
 
+/// The index of the sample nearest to t in a series sorted by time (the earlier on a tie).
+fn nearest<T>(series: &[(f64, T)], t: f64) -> Option<usize> {
+    if series.is_empty() {
+        return None;
+    }
+    let i = series.partition_point(|p| p.0 < t);
+    if i == 0 {
+        return Some(0);
+    }
+    if i == series.len() {
+        return Some(i - 1);
+    }
+    Some(if (series[i - 1].0 - t).abs() <= (series[i].0 - t).abs() { i - 1 } else { i })
+}
+
 fn blend_at(r: &Reproduction, t: f64) -> f64 {
     match r.blend.binary_search_by(|p| p.0.total_cmp(&t)) {
         Ok(k) => r.blend[k].1,
@@ -132,7 +147,7 @@ fn task_figures(r: &Reproduction) -> Value {
     let ncomp = r.activations.first().map_or(0, |a| a.len());
     let mean_h: Vec<f64> = (0..ncomp).map(|i| mean(stiff.iter().map(|&k| r.activations[k][i]))).collect();
     let dominant = mean_h.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(i, h)| (i, *h));
-    let pos_at = |t: f64| r.tool.iter().min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs())).map(|p| p.1);
+    let pos_at = |t: f64| nearest(&r.tool, t).map(|i| r.tool[i].1);
     let dist = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
     // deflection while screwing: how far the table gives about where it settles, once the
     // policy has brought it to the leg (the first second of the screwing phase excluded)
@@ -174,8 +189,8 @@ fn gaussians_figure(r: &Reproduction, model: &supple_tpgmm::TpGmm) -> Option<Str
     let stiff: Vec<usize> = (0..r.t.len()).filter(|&k| blend_at(r, r.t[k]) > 0.99).collect();
     let k = *stiff.get(stiff.len() / 2)?;
     let t = r.t[k];
-    let near = |v: &[(f64, [f64; 6])]| v.iter().min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs())).map(|p| p.1);
-    let ti = r.tool.iter().enumerate().min_by(|a, b| (a.1 .0 - t).abs().total_cmp(&(b.1 .0 - t).abs()))?.0;
+    let near = |v: &[(f64, [f64; 6])]| nearest(v, t).map(|i| v[i].1);
+    let ti = nearest(&r.tool, t)?;
     let x = Vector3::from(r.tool[ti].1);
     let q = r.tool_rot[ti];
     let rt = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z)).to_rotation_matrix();
@@ -228,7 +243,7 @@ fn envelope_figure(r: &Reproduction) -> String {
     let step = (r.t.len() / 400).max(1);
     let kmax = r.stiffness.iter().flat_map(|k| [k[0], k[4], k[8]]).fold(1e-9f64, f64::max);
     let x0 = r.tool.first().map(|p| p.1).unwrap_or([0.0; 3]);
-    let pos_at = |t: f64| r.tool.iter().min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs())).map(|p| p.1).unwrap_or(x0);
+    let pos_at = |t: f64| nearest(&r.tool, t).map(|i| r.tool[i].1).unwrap_or(x0);
     let axes = ["x", "y", "z"];
     let series: Vec<(String, Vec<(f64, f64, f64)>)> = (0..3)
         .map(|a| {
