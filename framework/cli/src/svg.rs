@@ -13,6 +13,40 @@ const T: f64 = 28.0;
 const B: f64 = 34.0;
 const COLOURS: [&str; 8] = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
 
+/// The `<svg>` element's opening and the chart's title.
+fn open(title: &str) -> String {
+    let mut s = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#);
+    s.push_str(&format!(r#"<text x="{}" y="16" font-size="13" font-weight="bold">{}</text>"#, L, esc(title)));
+    s
+}
+
+/// Five horizontal grid lines from lo to hi, labelled on the left.
+fn y_grid(s: &mut String, lo: f64, hi: f64, py: &dyn Fn(f64) -> f64) {
+    for i in 0..=4 {
+        let y = lo + (hi - lo) * i as f64 / 4.0;
+        s.push_str(&format!(r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ccc"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##, W - R, py(y), py(y), L - 4.0, py(y) + 4.0, format_tick(y)));
+    }
+}
+
+/// Six ticks from 0 to xmax along the bottom, and the axis label.
+fn x_axis(s: &mut String, xmax: f64, px: &dyn Fn(f64) -> f64, xlabel: &str) {
+    for i in 0..=5 {
+        let x = xmax * i as f64 / 5.0;
+        s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, px(x), H - B + 14.0, format_tick(x)));
+    }
+    s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, (L + W - R) / 2.0, H - 4.0, esc(xlabel)));
+}
+
+/// The vertical axis label.
+fn y_label(s: &mut String, ylabel: &str) {
+    s.push_str(&format!(r#"<text x="12" y="{:.1}" transform="rotate(-90 12 {:.1})" text-anchor="middle">{}</text>"#, H / 2.0, H / 2.0, esc(ylabel)));
+}
+
+/// Legend entry k of a line chart.
+fn line_legend(s: &mut String, k: usize, c: &str, label: &str) {
+    s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="10" height="3" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#, W - R - 150.0, T + 8.0 + 13.0 * k as f64, W - R - 136.0, T + 12.0 + 13.0 * k as f64, esc(label)));
+}
+
 fn nice_max(v: f64) -> f64 {
     if !(v > 0.0) {
         return 1.0;
@@ -29,27 +63,19 @@ pub fn lines(title: &str, xlabel: &str, ylabel: &str, series: &[(String, Vec<(f6
     let ymax = nice_max(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)).fold(0.0f64, f64::max));
     let px = |x: f64| L + (W - L - R) * x / xmax;
     let py = |y: f64| H - B - (H - T - B) * (y / ymax).clamp(0.0, 1.05);
-    let mut s = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#);
-    s.push_str(&format!(r#"<text x="{}" y="16" font-size="13" font-weight="bold">{}</text>"#, L, esc(title)));
+    let mut s = open(title);
     for (k, (label, a, b)) in spans.iter().enumerate() {
         let fill = if k % 2 == 0 { "#f0f0f0" } else { "#e0ecf8" };
         s.push_str(&format!(r##"<rect x="{:.1}" y="{T}" width="{:.1}" height="{:.1}" fill="{fill}"/><text x="{:.1}" y="{:.1}" fill="#666">{}</text>"##, px(*a), (px(*b) - px(*a)).max(0.0), H - T - B, px(*a) + 3.0, T + 12.0, esc(label)));
     }
-    for i in 0..=4 {
-        let y = ymax * i as f64 / 4.0;
-        s.push_str(&format!(r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ccc"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##, W - R, py(y), py(y), L - 4.0, py(y) + 4.0, format_tick(y)));
-    }
-    for i in 0..=5 {
-        let x = xmax * i as f64 / 5.0;
-        s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, px(x), H - B + 14.0, format_tick(x)));
-    }
-    s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, (L + W - R) / 2.0, H - 4.0, esc(xlabel)));
-    s.push_str(&format!(r#"<text x="12" y="{:.1}" transform="rotate(-90 12 {:.1})" text-anchor="middle">{}</text>"#, H / 2.0, H / 2.0, esc(ylabel)));
+    y_grid(&mut s, 0.0, ymax, &py);
+    x_axis(&mut s, xmax, &px, xlabel);
+    y_label(&mut s, ylabel);
     for (k, (label, pts)) in series.iter().enumerate() {
         let c = COLOURS[k % COLOURS.len()];
         let path: Vec<String> = pts.iter().map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(*y))).collect();
         s.push_str(&format!(r#"<polyline fill="none" stroke="{c}" stroke-width="1.4" points="{}"/>"#, path.join(" ")));
-        s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="10" height="3" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#, W - R - 150.0, T + 8.0 + 13.0 * k as f64, W - R - 136.0, T + 12.0 + 13.0 * k as f64, esc(label)));
+        line_legend(&mut s, k, c, label);
     }
     s.push_str("</svg>");
     s
@@ -62,12 +88,8 @@ pub fn bars(title: &str, ylabel: &str, labels: &[String], series: &[(String, Vec
     let gw = (W - L - R) / groups;
     let bw = gw * 0.8 / series.len().max(1) as f64;
     let py = |y: f64| H - B - (H - T - B) * (y / ymax).clamp(0.0, 1.0);
-    let mut s = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#);
-    s.push_str(&format!(r#"<text x="{}" y="16" font-size="13" font-weight="bold">{}</text>"#, L, esc(title)));
-    for i in 0..=4 {
-        let y = ymax * i as f64 / 4.0;
-        s.push_str(&format!(r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ccc"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##, W - R, py(y), py(y), L - 4.0, py(y) + 4.0, format_tick(y)));
-    }
+    let mut s = open(title);
+    y_grid(&mut s, 0.0, ymax, &py);
     for (g, label) in labels.iter().enumerate() {
         let x0 = L + gw * g as f64 + gw * 0.1;
         for (k, (_, vals)) in series.iter().enumerate() {
@@ -80,7 +102,7 @@ pub fn bars(title: &str, ylabel: &str, labels: &[String], series: &[(String, Vec
         let c = COLOURS[k % COLOURS.len()];
         s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="10" height="10" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#, W - R - 170.0, T + 13.0 * k as f64, W - R - 156.0, T + 9.0 + 13.0 * k as f64, esc(name)));
     }
-    s.push_str(&format!(r#"<text x="12" y="{:.1}" transform="rotate(-90 12 {:.1})" text-anchor="middle">{}</text>"#, H / 2.0, H / 2.0, esc(ylabel)));
+    y_label(&mut s, ylabel);
     s.push_str("</svg>");
     s
 }
@@ -116,8 +138,7 @@ pub fn ellipses(title: &str, items: &[(String, Vec<(f64, f64)>, (f64, f64))]) ->
     let size = H - T - B;
     let px = |x: f64| L + size * ((x - cx) / span + 0.5);
     let py = |y: f64| T + size * (0.5 - (y - cy) / span);
-    let mut s = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#);
-    s.push_str(&format!(r#"<text x="{}" y="16" font-size="13" font-weight="bold">{}</text>"#, L, esc(title)));
+    let mut s = open(title);
     s.push_str(&format!(r##"<rect x="{L}" y="{T}" width="{size:.1}" height="{size:.1}" fill="none" stroke="#ccc"/>"##));
     s.push_str(&format!(r#"<text x="{L}" y="{:.1}">{:.0} mm across</text>"#, H - B + 14.0, span * 1000.0));
     for (k, (label, path, centre)) in items.iter().enumerate() {
@@ -138,18 +159,10 @@ pub fn bands(title: &str, xlabel: &str, ylabel: &str, series: &[(String, Vec<(f6
     let (lo, hi) = if lo.is_finite() && hi > lo { (lo, hi) } else { (0.0, 1.0) };
     let px = |x: f64| L + (W - L - R) * x / xmax;
     let py = |y: f64| H - B - (H - T - B) * (y - lo) / (hi - lo);
-    let mut s = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#);
-    s.push_str(&format!(r#"<text x="{}" y="16" font-size="13" font-weight="bold">{}</text>"#, L, esc(title)));
-    for i in 0..=4 {
-        let y = lo + (hi - lo) * i as f64 / 4.0;
-        s.push_str(&format!(r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ccc"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##, W - R, py(y), py(y), L - 4.0, py(y) + 4.0, format_tick(y)));
-    }
-    for i in 0..=5 {
-        let x = xmax * i as f64 / 5.0;
-        s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, px(x), H - B + 14.0, format_tick(x)));
-    }
-    s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, (L + W - R) / 2.0, H - 4.0, esc(xlabel)));
-    s.push_str(&format!(r#"<text x="12" y="{:.1}" transform="rotate(-90 12 {:.1})" text-anchor="middle">{}</text>"#, H / 2.0, H / 2.0, esc(ylabel)));
+    let mut s = open(title);
+    y_grid(&mut s, lo, hi, &py);
+    x_axis(&mut s, xmax, &px, xlabel);
+    y_label(&mut s, ylabel);
     for (k, (label, pts)) in series.iter().enumerate() {
         let c = COLOURS[k % COLOURS.len()];
         let upper: Vec<String> = pts.iter().map(|(t, y, w)| format!("{:.1},{:.1}", px(*t), py(y + w))).collect();
@@ -157,7 +170,7 @@ pub fn bands(title: &str, xlabel: &str, ylabel: &str, series: &[(String, Vec<(f6
         s.push_str(&format!(r#"<polygon points="{} {}" fill="{c}" fill-opacity="0.2" stroke="none"/>"#, upper.join(" "), lower.join(" ")));
         let mid: Vec<String> = pts.iter().map(|(t, y, _)| format!("{:.1},{:.1}", px(*t), py(*y))).collect();
         s.push_str(&format!(r#"<polyline fill="none" stroke="{c}" stroke-width="1.3" points="{}"/>"#, mid.join(" ")));
-        s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="10" height="3" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#, W - R - 150.0, T + 8.0 + 13.0 * k as f64, W - R - 136.0, T + 12.0 + 13.0 * k as f64, esc(label)));
+        line_legend(&mut s, k, c, label);
     }
     s.push_str("</svg>");
     s
