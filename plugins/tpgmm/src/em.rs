@@ -354,14 +354,28 @@ fn model_from_labels(em: &mut Em, data: &TaskData, labels: &[usize], k: usize, r
     m
 }
 
-/// Task-parameterized k-means labels: one clustering of the stacked frame-local data.
+/// Task-parameterized k-means labels: one clustering of the stacked frame-local data, each
+/// variable standardised.
 fn kmeans_labels(em: &Em, k: usize, seed: u64) -> Vec<usize> {
     let (d, p, n) = (em.d, em.p, em.n);
     let dim = d * p;
+    // Each variable in units of its own spread: ξ mixes metres, newtons and newton-metres,
+    // and raw distances would let the variable with the largest numbers alone decide.
+    let mut scale = vec![1.0; dim];
+    for j in 0..p {
+        for c in 0..d {
+            let col = &em.local[j][c * n..(c + 1) * n];
+            let mean = col.iter().sum::<f64>() / n as f64;
+            let var = col.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64;
+            if var.sqrt() > 1e-12 {
+                scale[j * d + c] = 1.0 / var.sqrt();
+            }
+        }
+    }
     let point = |i: usize, out: &mut [f64]| {
         for j in 0..p {
             for c in 0..d {
-                out[j * d + c] = em.local[j][c * n + i];
+                out[j * d + c] = em.local[j][c * n + i] * scale[j * d + c];
             }
         }
     };
