@@ -193,6 +193,10 @@ pub enum StageKind {
         pipeline_span: Span,
         /// `(node.param, [values])`: the runs are every combination.
         sweep: Vec<(String, Vec<String>, Span)>,
+        /// Each combination runs this many times (default 1). Every run has a clock seed
+        /// of its own, derived from the file's seed, the stage and the run's index, unless
+        /// the sweep sets `clock.seed`: repeated runs are different, reproducible draws.
+        repeat: usize,
     },
     /// Runs an offline job.
     Job {
@@ -305,7 +309,7 @@ fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result<Sta
             for it in items {
                 let kind_name = it.name().unwrap_or("").to_string();
                 let allowed: &[&str] = match kind_name.as_str() {
-                    "Runs" => &["name", "pipeline", "sweep"],
+                    "Runs" => &["name", "pipeline", "sweep", "repeat"],
                     "Job" => &["name", "job", "params"],
                     _ => {
                         r.err(it.span.clone(), "unknown stage", "`Runs(name: ..., pipeline: ..., sweep: [...])` or `Job(name: ..., job: ..., params: (...))`");
@@ -371,7 +375,17 @@ fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result<Sta
                             _ => r.err(v.span.clone(), format!("`sweep` is {}", v.describe()), "a list of `(\"node.param\", [\"value\", ...])`"),
                         }
                     }
-                    StageKind::Runs { pipeline, pipeline_span, sweep }
+                    let repeat = match it.field("repeat").map(|f| &f.2) {
+                        Some(v) => match v.as_f64() {
+                            Some(x) if (1.0..=10_000.0).contains(&x) && x.fract() == 0.0 => x as usize,
+                            _ => {
+                                r.err(v.span.clone(), "`repeat` is not a whole number from 1 to 10000", "how many times each combination runs, like `4`");
+                                1
+                            }
+                        },
+                        None => 1,
+                    };
+                    StageKind::Runs { pipeline, pipeline_span, sweep, repeat }
                 } else {
                     let (job, job_span) = match it.field("job") {
                         Some((_, _, v)) => (r.string(v, "`job`").unwrap_or_default(), v.span.clone()),

@@ -28,6 +28,24 @@ pub fn combinations(sweep: &[(String, Vec<String>, crate::sron::Span)]) -> Vec<V
     out
 }
 
+/// The runs of a `Runs` stage: every combination of the sweep, `repeat` times each, and
+/// each run with a clock seed of its own (derived from the file's seed, the stage's name
+/// and the run's index) unless the sweep sets `clock.seed`.
+pub fn stage_runs(file_seed: u64, stage: &str, sweep: &[(String, Vec<String>, crate::sron::Span)], repeat: usize) -> Vec<Vec<(String, String)>> {
+    let mut runs = vec![];
+    for combo in combinations(sweep) {
+        for _ in 0..repeat.max(1) {
+            let mut c = combo.clone();
+            if !c.iter().any(|(t, _)| t == "clock.seed") {
+                // 53 bits: a pipeline file's numbers are read exactly up to 2^53
+                c.push(("clock.seed".into(), (node_seed(file_seed, &format!("{stage}/{}", runs.len())) >> 11).to_string()));
+            }
+            runs.push(c);
+        }
+    }
+    runs
+}
+
 /// The overrides of one combination; `{run}` in a value stands for the run's output
 /// folder (so a stage can point a node at what an earlier stage wrote).
 fn overrides(combo: &[(String, String)], run_dir: &Path) -> Result<Vec<Override>, String> {
@@ -48,12 +66,12 @@ pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Resu
     let mut errs = vec![];
     for s in &decl.stages {
         match &s.kind {
-            StageKind::Runs { pipeline, pipeline_span, sweep } => {
+            StageKind::Runs { pipeline, pipeline_span, sweep, repeat } => {
                 if !pipeline.exists() {
                     errs.push(Diagnostic::new(src, pipeline_span.clone(), format!("no pipeline file {}", pipeline.display())).expected("a pipeline file, relative to this file"));
                     continue;
                 }
-                for combo in combinations(sweep) {
+                for combo in stage_runs(decl.seed, &s.name, sweep, *repeat) {
                     let ov = match overrides(&combo, run_dir) {
                         Ok(o) => o,
                         Err(e) => {
@@ -142,8 +160,8 @@ pub fn run_stages(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path, pr
         }
         let mut rep = StageReport { stage: s.name.clone(), runs: vec![], summary: None, seconds: 0.0 };
         match &s.kind {
-            StageKind::Runs { pipeline, sweep, .. } => {
-                let combos = combinations(sweep);
+            StageKind::Runs { pipeline, sweep, repeat, .. } => {
+                let combos = stage_runs(decl.seed, &s.name, sweep, *repeat);
                 for (k, combo) in combos.iter().enumerate() {
                     progress(StageEvent::Run { stage: &s.name, k, n: combos.len() });
                     let ov = overrides(combo, run_dir).map_err(RunError::Output)?;
