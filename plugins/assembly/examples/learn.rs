@@ -32,9 +32,11 @@ fn main() {
     let mut truths: Vec<(usize, Matrix3<f64>, f64)> = vec![]; // (point, K_T, blend)
     let mut anchors: Vec<Vector3<f64>> = vec![];
     let mut legs = vec![];
+    let mut phases = vec![];
+    let mut lates = vec![];
     for leg in 0..4 {
         for rep in 0..4 {
-            let seed = 1000 + (leg * 4 + rep) as u64;
+            let seed = std::env::var("SUPPLE_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(1000u64) + (leg * 4 + rep) as u64;
             let mut sim = Sim::new(&root.join("kuka_lwr4plus.urdf"), Some(&root.join("table_payload.urdf")), SimConfig { seed, ..Default::default() }).unwrap();
             let home = sim.state().tool;
             let ep = Episode::new(&cfg, Situation::Leg(leg), home, seed);
@@ -77,15 +79,20 @@ fn main() {
                 a.extend_from_slice(&fa);
                 b.extend_from_slice(&fb);
                 truths.push((data.len() + t_.len() - 1, ep.teacher_stiffness(t), ep.blend(t)));
-                anchors.push(ep.anchor(t));
+                anchors.push(if ep.blend(t) > 0.5 { ep.place() } else { ep.home_anchor() });
                 legs.push(if ep.blend(t) > 0.5 { leg as i64 } else { -1 });
+                // 0 moving (first 10 %), 1 moving, 2 hand-over, 3 settling in the thread, 4 screwing
+                lates.push(t > ep.t2 + 1.5);
+                phases.push(if t < 0.1 * ep.t1 { 0 } else if t < ep.t1 { 1 } else if t < ep.t2 { 2 } else if t < ep.t2 + 0.5 { 3 } else { 4 });
             }
             data.push_demo(&format!("leg{leg}-{rep}"), &t_, &xi, &a, &b, None).unwrap();
         }
     }
     eprintln!("{} points in {} demonstrations", data.len(), data.demos.len());
-    for init in [Init::KMeans, Init::Time] {
-        let f = fit(&data, &FitOptions { components: 5, init, seed: 1, ..Default::default() }, |_, _| {}).unwrap();
+    // as the tpgmm-fit job runs it: k-means, 8 restarts (SUPPLE_RESTARTS), seed 1
+    let restarts = std::env::var("SUPPLE_RESTARTS").ok().and_then(|v| v.parse().ok()).unwrap_or(8);
+    for init in [Init::KMeans] {
+        let f = fit(&data, &FitOptions { components: 5, init, seed: 1, restarts, ..Default::default() }, |_, _| {}).unwrap();
         eprintln!("init {}: {} iterations, mean log-likelihood {:.3}", init.name(), f.iterations, f.avg_log_likelihood);
         let series = supple_tpgmm::stiffness::component_series(&f.model, &data, [3, 4, 5]).unwrap();
         let n = data.len();
@@ -96,12 +103,14 @@ fn main() {
             let mut kt = Matrix3::zeros();
             let mut w = 0.0;
             let mut per_leg = [0.0; 5];
+            let mut per_phase = [0.0; 5];
             for (nn, (_, k, _)) in truths.iter().enumerate() {
                 let h = s.weights[nn];
                 kt += k * h;
                 w += h;
                 let l = legs[nn];
                 per_leg[if l < 0 { 4 } else { l as usize }] += h;
+                per_phase[phases[nn]] += h;
             }
             kt /= w;
             let wls_tr = wls.as_ref().map(|k| k.trace()).unwrap_or(f64::NAN);
@@ -114,6 +123,18 @@ fn main() {
                 .collect();
             let d2 = supple_plugin_api::ComponentData { offsets: &true_off, forces: &s.forces, weights: &s.weights, covariances: &s.covariances };
             let wls_anchor = supple_stiffness::wls_higham(&d2).map(|k| Matrix3::from_row_slice(&k));
+            // and only the screwing itself (from a second into the stiff phase)
+            let late: Vec<f64> = (0..anchors.len()).map(|nn| if phases[nn] == 4 && lates[nn] { s.weights[nn] } else { 0.0 }).collect();
+            let d3 = supple_plugin_api::ComponentData { offsets: &true_off, forces: &s.forces, weights: &late, covariances: &s.covariances };
+            let d4 = supple_plugin_api::ComponentData { offsets: &s.offsets, forces: &s.forces, weights: &late, covariances: &s.covariances };
+            let kt_late = kt_for_print(&truths, &late);
+            for (what, d) in [("true anchor, late", d3), ("µ̂x, late", d4)] {
+                if let Ok(k) = supple_stiffness::wls_higham(&d).map(|k| Matrix3::from_row_slice(&k)) {
+                    if late.iter().sum::<f64>() > 10.0 {
+                        eprintln!("    {what}: trace {:.0} against {:.0} (error {:.2})", k.trace(), kt_late.trace(), (k - kt_late).norm() / kt_late.norm());
+                    }
+                }
+            }
             let mu_err: f64 = (0..anchors.len()).map(|nn| s.weights[nn] * ((s.offsets[nn][0] - true_off[nn][0]).powi(2) + (s.offsets[nn][1] - true_off[nn][1]).powi(2) + (s.offsets[nn][2] - true_off[nn][2]).powi(2))).sum::<f64>() / s.weights.iter().sum::<f64>();
             eprintln!("    with the true anchor: trace {:.0} (error {:.2}); rms |µ̂x − anchor| {:.2} mm",
                 wls_anchor.as_ref().map(|k| k.trace()).unwrap_or(f64::NAN),
@@ -121,9 +142,10 @@ fn main() {
                 mu_err.sqrt() * 1000.0);
             let err = wls.as_ref().map(|k| (k - kt).norm() / kt.norm()).unwrap_or(f64::NAN);
             eprintln!(
-                "  component {i}: weight {:.0} pts, by leg {:?} (last: compliant), truth trace {:.0}, wls trace {:.0} (error {:.2}), inv-cov trace {:.0}",
+                "  component {i}: weight {:.0} pts, by leg {:?} (last: compliant), by phase {:?} (start, moving, hand-over, settling, screwing), truth trace {:.0}, wls trace {:.0} (error {:.2}), inv-cov trace {:.0}",
                 w,
                 per_leg.map(|v| v.round()),
+                per_phase.map(|v| v.round()),
                 kt.trace(),
                 wls_tr,
                 err,

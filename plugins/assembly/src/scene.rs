@@ -9,6 +9,9 @@ use serde::Deserialize;
 pub const TABLE_SIDE: f64 = 0.55;
 /// The four threads in the table (tool) frame, m: 7.5 cm in from each edge.
 pub const THREADS: [[f64; 3]; 4] = [[0.2, 0.2, 0.0], [-0.2, 0.2, 0.0], [-0.2, -0.2, 0.0], [0.2, -0.2, 0.0]];
+/// Length of a leg, m. Its motion-capture rigid body has its origin at the leg's middle
+/// (where the markers' centroid is) and its z axis from the foot to the screw end.
+pub const LEG_LENGTH: f64 = 0.4;
 
 /// What the person does with the leg.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
@@ -36,16 +39,24 @@ pub struct SceneConfig {
     pub stiff_s: Range,
     /// Peak force of a push on the table's edge, N.
     pub push_n: Range,
-    /// Peak torque of a turn about the vertical, N·m.
+    /// Peak torque of a turn about the table's normal, N·m.
     pub turn_nm: Range,
+    /// Whether the person first pushes the table about in a random direction before
+    /// taking it to the place.
+    pub pushes: bool,
     /// Insertion force along the thread axis, N.
     pub insert_n: Range,
     /// Screwing torque about the thread axis, N·m.
     pub screw_nm: Range,
     /// Sideways force of the person working the leg while screwing, N.
     pub wobble_n: Range,
-    /// How far from the home pose the table is held for screwing, m (per axis).
-    pub present_spread_m: f64,
+    /// Force of the person's free hand resting on the table throughout, N (slowly
+    /// varying, in every direction).
+    pub hand_n: Range,
+    /// Where the next leg waits while the table is moved: a stand in the lab, base frame, m.
+    pub stand_m: [f64; 3],
+    /// How far from the home pose the person takes the table to screw, m (per axis).
+    pub place_spread_m: f64,
     /// The teacher's compliant stiffness, eigenvalues along the table's x, y, z, N/m.
     pub teacher_compliant: [f64; 3],
     /// The teacher's stiff stiffness, along the table's x, y, z (z: the thread axis), N/m.
@@ -79,10 +90,13 @@ impl Default for SceneConfig {
             stiff_s: (5.0, 6.0),
             push_n: (3.0, 6.0),
             turn_nm: (0.2, 0.5),
+            pushes: false,
             insert_n: (12.0, 22.0),
             screw_nm: (0.8, 1.8),
             wobble_n: (2.0, 5.0),
-            present_spread_m: 0.08,
+            hand_n: (0.5, 2.0),
+            stand_m: [-0.28, -0.35, 0.3],
+            place_spread_m: 0.08,
             teacher_compliant: [120.0, 150.0, 180.0],
             teacher_stiff: [1400.0, 1700.0, 2600.0],
             teacher_spread: 0.1,
@@ -108,6 +122,7 @@ impl SceneConfig {
             ("insert_n", self.insert_n, 0.0, 100.0),
             ("screw_nm", self.screw_nm, 0.0, 20.0),
             ("wobble_n", self.wobble_n, 0.0, 50.0),
+            ("hand_n", self.hand_n, 0.0, 50.0),
             ("dropout_s", self.dropout_s, 0.0, 5.0),
         ];
         for (name, (lo, hi), min, max) in ranges {
@@ -115,13 +130,16 @@ impl SceneConfig {
                 return Err(format!("{name} is ({lo}, {hi}); expected {min} ≤ min ≤ max ≤ {max}"));
             }
         }
+        if !self.stand_m.iter().all(|v| v.is_finite() && v.abs() <= 2.0) {
+            return Err(format!("stand_m is {:?}; expected a position within 2 m of the robot's base", self.stand_m));
+        }
         for (name, v) in [("teacher_compliant", self.teacher_compliant), ("teacher_stiff", self.teacher_stiff)] {
             if !v.iter().all(|k| k.is_finite() && *k > 0.0 && *k <= 5000.0) {
                 return Err(format!("{name} is {v:?}; expected stiffnesses in (0, 5000] N/m (the LWR's range)"));
             }
         }
         let scalars = [
-            ("present_spread_m", self.present_spread_m, 0.0, 0.3),
+            ("place_spread_m", self.place_spread_m, 0.0, 0.3),
             ("teacher_spread", self.teacher_spread, 0.0, 0.5),
             ("teacher_mass", self.teacher_mass, 0.1, 50.0),
             ("mocap_hz", self.mocap_hz, 1.0, 1000.0),
@@ -150,20 +168,20 @@ pub fn smoothstep(a: f64, b: f64, t: f64) -> f64 {
     }
 }
 
-/// A bump: 0 outside [a, b], sin² inside, peak 1 at the middle.
-fn bump(a: f64, b: f64, t: f64) -> f64 {
-    if t <= a || t >= b {
-        0.0
-    } else {
-        let s = (std::f64::consts::PI * (t - a) / (b - a)).sin();
-        s * s
-    }
+/// A push held for a while: 0 outside [a, b]; a smooth rise over the first 30 %, held at 1,
+/// a smooth fall over the last 30 %. A person moving a table pushes it to where they want
+/// it and holds it there a moment; the held part is quasi-static (the teacher's spring
+/// balances the push), the ramps are slow against the compliant spring's resonance.
+fn plateau(a: f64, b: f64, t: f64) -> f64 {
+    let r = 0.3 * (b - a);
+    smoothstep(a, a + r, t) * (1.0 - smoothstep(b - r, b, t))
 }
 
 struct Push {
     start: f64,
     end: f64,
     dir: f64,
+    lift: f64,
     force: f64,
     turn: f64,
 }
@@ -184,11 +202,13 @@ pub struct Episode {
     screw: f64,
     screw_hz: f64,
     wobble: (f64, f64),
-    present: Vector3<f64>,
+    hand: [(Vector3<f64>, f64, f64); 2],
+    place: Vector3<f64>,
+    turn: f64,
     k_compliant: Matrix3<f64>,
     k_stiff: Matrix3<f64>,
     teacher_mass: f64,
-    bench: (Isometry3<f64>, Isometry3<f64>),
+    rest: Isometry3<f64>,
 }
 
 fn draw(r: &mut rand_pcg::Pcg64Mcg, (lo, hi): Range) -> f64 {
@@ -206,20 +226,23 @@ impl Episode {
         let t1 = draw(&mut r, cfg.compliant_s);
         let t2 = t1 + draw(&mut r, cfg.transition_s);
         let t3 = t2 + draw(&mut r, cfg.stiff_s);
-        // two pushes on the edge, in random directions, filling the compliant phase
+        // the person takes the table to where they will work (the place), turning it as
+        // they go, and holds it there (SceneConfig::pushes adds pushes in random
+        // directions first)
         let mid = t1 * draw(&mut r, (0.4, 0.6));
         let mut pushes = vec![];
-        for (a, b) in [(0.1 * t1, mid), (mid, 0.95 * t1)] {
+        let windows: &[(f64, f64)] = if cfg.pushes { &[(0.0, mid)] } else { &[] };
+        for &(a, b) in windows {
             pushes.push(Push {
                 start: a,
                 end: b,
                 dir: r.random_range(0.0..std::f64::consts::TAU),
+                // up or down as well: the person brings the table to a working height
+                lift: r.random_range(-0.7..0.7),
                 force: draw(&mut r, cfg.push_n),
                 turn: draw(&mut r, cfg.turn_nm) * if r.random::<bool>() { 1.0 } else { -1.0 },
             });
         }
-        let s = cfg.present_spread_m;
-        let present = Vector3::new(r.random_range(-s..=s), r.random_range(-s..=s), r.random_range(-s / 2.0..=s / 2.0));
         let person = |r: &mut rand_pcg::Pcg64Mcg, k: [f64; 3]| -> Matrix3<f64> {
             let f = |r: &mut rand_pcg::Pcg64Mcg| 1.0 + r.random_range(-cfg.teacher_spread..=cfg.teacher_spread);
             let d = Vector3::new(k[0] * f(r), k[1] * f(r), k[2] * f(r));
@@ -228,15 +251,24 @@ impl Episode {
         };
         let k_compliant = person(&mut r, cfg.teacher_compliant);
         let k_stiff = person(&mut r, cfg.teacher_stiff);
-        // While the table is moved, the person holds the next leg somewhere around it,
-        // anywhere within reach and in any orientation, and carries it about.
-        let around = |r: &mut rand_pcg::Pcg64Mcg| {
-            Isometry3::from_parts(
-                Translation3::from(home.translation.vector + Vector3::new(r.random_range(-0.35..0.35), r.random_range(-0.35..0.35), r.random_range(-0.35..0.05))),
-                UnitQuaternion::from_euler_angles(r.random_range(-3.1..3.1), r.random_range(-1.5..1.5), r.random_range(-3.1..3.1)),
-            )
-        };
-        let bench = (around(&mut r), around(&mut r));
+        // While the table is moved, the next leg waits on a stand beside the robot, where
+        // the person put it down: the same place every time, give or take a few
+        // centimetres and degrees.
+        let jitter = |r: &mut rand_pcg::Pcg64Mcg, a: f64| r.random_range(-a..=a);
+        let rest = Isometry3::from_parts(
+            Translation3::from(Vector3::from(cfg.stand_m) + Vector3::new(jitter(&mut r, 0.03), jitter(&mut r, 0.03), jitter(&mut r, 0.01))),
+            home.rotation * UnitQuaternion::from_euler_angles(jitter(&mut r, 0.08), jitter(&mut r, 0.08), jitter(&mut r, 0.3)),
+        );
+        let sp = cfg.place_spread_m;
+        let place = home.translation.vector + Vector3::new(r.random_range(-sp..=sp), r.random_range(-sp..=sp), r.random_range(-sp / 2.0..=sp / 2.0));
+        // the free hand: two slow sinusoids (0.08–0.25 Hz, well below the compliant
+        // resonance) along random directions
+        let mut hand = [(Vector3::zeros(), 0.0, 0.0); 2];
+        for h in &mut hand {
+            let dir = Vector3::new(r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), r.random_range(-1.0..1.0));
+            let dir = if dir.norm() > 1e-3 { dir.normalize() } else { Vector3::x() };
+            *h = (dir * draw(&mut r, cfg.hand_n), r.random_range(0.08..0.25), r.random_range(0.0..std::f64::consts::TAU));
+        }
         Episode {
             situation,
             home,
@@ -248,11 +280,13 @@ impl Episode {
             screw: draw(&mut r, cfg.screw_nm),
             screw_hz: draw(&mut r, (0.5, 0.9)),
             wobble: (draw(&mut r, cfg.wobble_n), r.random_range(0.0..std::f64::consts::TAU)),
-            present,
+            hand,
             k_compliant,
             k_stiff,
             teacher_mass: cfg.teacher_mass,
-            bench,
+            rest,
+            place,
+            turn: draw(&mut r, cfg.turn_nm) * if r.random::<bool>() { 1.0 } else { -1.0 },
         }
     }
 
@@ -275,12 +309,7 @@ impl Episode {
 
     /// Where the leg is presented (its thread's target position), base frame.
     fn presentation(&self) -> Vector3<f64> {
-        self.home.translation.vector + self.home.rotation * self.thread() + self.present
-    }
-
-    /// The table pose the teacher brings the thread to the leg with.
-    fn screwing_anchor(&self) -> Vector3<f64> {
-        self.presentation() - self.home.rotation * self.thread()
+        self.place + self.home.rotation * self.thread()
     }
 
     /// How far the behaviour has gone from compliant (0) to stiff (1).
@@ -311,46 +340,74 @@ impl Episode {
         e.eigenvectors * Matrix3::from_diagonal(&d) * e.eigenvectors.transpose()
     }
 
-    /// Where the teacher's spring pulls: the home pose while the table is moved, then the
-    /// pose that brings the thread to the presented leg.
-    pub fn anchor(&self, t: f64) -> Vector3<f64> {
-        let w = smoothstep(self.t1, self.t2, t);
-        self.home.translation.vector * (1.0 - w) + self.screwing_anchor() * w
+    /// Where the teacher's compliant spring pulls: the home pose, where the arm started.
+    pub fn home_anchor(&self) -> Vector3<f64> {
+        self.home.translation.vector
+    }
+
+    /// Where the person takes the table to screw (the stiff spring's rest position).
+    pub fn place(&self) -> Vector3<f64> {
+        self.place
     }
 
     /// The teacher's wrench on the arm (base frame, at the tool) given the tool position
-    /// and velocity.
+    /// and velocity: two springs, the compliant one about home and the stiff one about
+    /// the place where the table is when it stiffens, weighted by the blend w, so the
+    /// spring force is Σ h K (µ − x) of Eq. (5) with h = [1 − w, w].
     pub fn teacher_wrench(&self, t: f64, x: &Vector3<f64>, v: &Vector3<f64>) -> [f64; 6] {
-        let f = self.teacher_stiffness(t) * (self.anchor(t) - x) - self.teacher_damping(t) * v;
+        let w = self.blend(t);
+        let f = self.k_compliant * (self.home_anchor() - x) * (1.0 - w) + self.k_stiff * (self.place - x) * w - self.teacher_damping(t) * v;
         [f.x, f.y, f.z, 0.0, 0.0, 0.0]
+    }
+
+    /// The force with which the person holds the table at the place against the
+    /// compliant spring: taken up as they move it there, let go as the teacher stiffens.
+    fn holding_force(&self, t: f64) -> Vector3<f64> {
+        let take = smoothstep(self.mid_push_end(), self.t1, t);
+        self.k_compliant * (self.place - self.home_anchor()) * (take * (1.0 - self.blend(t)))
+    }
+
+    fn mid_push_end(&self) -> f64 {
+        self.pushes.last().map(|p| p.end).unwrap_or(0.0)
+    }
+
+    /// The turn the person gives the table while taking it to the place, N·m.
+    fn turning(&self, t: f64) -> f64 {
+        self.turn * plateau(self.mid_push_end(), self.t1, t)
     }
 
     /// The person's wrench on the table, base frame, about the tool origin.
     pub fn partner_wrench(&self, t: f64, tool: &Isometry3<f64>) -> [f64; 6] {
         let rt = tool.rotation;
         let mut f = Vector3::zeros();
+        for (amp, hz, phase) in &self.hand {
+            f += amp * ((std::f64::consts::TAU * hz * t + phase).sin() * smoothstep(0.0, 0.5, t));
+        }
         let mut tau = Vector3::zeros();
+        f += self.holding_force(t);
+        tau += rt * Vector3::z() * self.turning(t);
         if t < self.t1 {
             for p in &self.pushes {
-                let b = bump(p.start, p.end, t);
+                let b = plateau(p.start, p.end, t);
                 if b == 0.0 {
                     continue;
                 }
-                // push on the edge towards the centre, horizontally in the table plane
+                // push on the edge towards the centre, and up or down
                 let edge = Vector3::new(p.dir.cos(), p.dir.sin(), 0.0) * (TABLE_SIDE / 2.0);
-                let fl = -edge.normalize() * (p.force * b);
+                let fl = (-edge.normalize() * p.lift.cos() + Vector3::z() * p.lift.sin()) * (p.force * b);
                 let fw = rt * fl;
                 let r = rt * edge;
                 f += fw;
                 tau += r.cross(&fw) + rt * Vector3::z() * (p.turn * b);
             }
         } else if t >= self.t2 {
-            // the person lets the table settle in the thread for half a second, then works
-            let s = (t - self.t2 - 0.5).max(0.0);
+            // the leg meets the thread: the person pushes it in, gradually (a second's rise,
+            // slow against the stiff spring's resonance), and screws
+            let s = t - self.t2;
             let n = rt * Vector3::z();
-            let ins = self.insert * smoothstep(0.0, 0.6, s) * (1.0 + 0.15 * (1.3 * s).sin());
+            let ins = self.insert * smoothstep(0.0, 1.0, s) * (1.0 + 0.3 * (1.3 * s).sin());
             let screw = self.screw * smoothstep(0.5, 1.0, s) * (std::f64::consts::TAU * self.screw_hz * s).sin();
-            let wob = rt * Vector3::new((self.wobble.1 + 2.1 * s).cos(), (self.wobble.1 + 2.1 * s).sin(), 0.0) * (self.wobble.0 * smoothstep(0.0, 0.6, s));
+            let wob = rt * Vector3::new((self.wobble.1 + 2.1 * s).cos(), (self.wobble.1 + 2.1 * s).sin(), 0.0) * (self.wobble.0 * smoothstep(0.0, 1.0, s));
             let upside = matches!(self.situation, Situation::UpsideDown(_));
             // upside down, the leg cannot engage: the person pushes but cannot screw
             let fw = n * ins + wob;
@@ -361,33 +418,31 @@ impl Episode {
         [f.x, f.y, f.z, tau.x, tau.y, tau.z]
     }
 
-    /// The leg's true pose: carried about, brought to its thread, then held there by the
-    /// person. The person holds it where it was presented while pushing and turning it, so
-    /// the table's give under the teacher's spring shows as the tool moving relative to
-    /// the leg: what makes the stiffness observable from the leg's frame.
+    /// The leg's true pose (its middle, z from the foot to the screw end): lying where the
+    /// person left it while the table is moved, picked up and brought to its thread, then
+    /// held there. The person holds it where it was presented while pushing and turning
+    /// it, so the table's give under the teacher's spring shows as the tool moving relative
+    /// to the leg: what makes the stiffness observable from the leg's frame. Upside down,
+    /// the leg is turned end over end about its x axis: its foot is at the thread, its body
+    /// still on the same side of the table.
     pub fn leg_pose(&self, t: f64) -> Isometry3<f64> {
         let flip = UnitQuaternion::from_rotation_matrix(&Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
         let held_rot = match self.situation {
             Situation::UpsideDown(_) => self.home.rotation * flip,
             _ => self.home.rotation,
         };
-        let held = Isometry3::from_parts(Translation3::from(self.presentation()), held_rot);
-        // carried about while the table moves, then brought to the thread
-        let about = smoothstep(0.0, self.t1, t);
-        let (b0, b1) = &self.bench;
-        let carried = Isometry3::from_parts(
-            Translation3::from(b0.translation.vector * (1.0 - about) + b1.translation.vector * about),
-            b0.rotation.slerp(&b1.rotation, about),
-        );
+        // the leg stands below the table (the person pushes it up, along the table's z)
+        let middle = self.presentation() - self.home.rotation * Vector3::new(0.0, 0.0, LEG_LENGTH / 2.0);
+        let held = Isometry3::from_parts(Translation3::from(middle), held_rot);
         let carry = smoothstep(self.t1, self.t2, t);
         if carry <= 0.0 {
-            return carried;
+            return self.rest;
         }
         if carry >= 1.0 {
             return held;
         }
-        let p = carried.translation.vector * (1.0 - carry) + held.translation.vector * carry;
-        Isometry3::from_parts(Translation3::from(p), carried.rotation.slerp(&held.rotation, carry))
+        let p = self.rest.translation.vector * (1.0 - carry) + held.translation.vector * carry;
+        Isometry3::from_parts(Translation3::from(p), self.rest.rotation.slerp(&held.rotation, carry))
     }
 }
 

@@ -47,7 +47,7 @@ fn demonstrate(situation: Situation, seed: u64) -> Run {
         // the quasi-static relation F = K (a − x) holds once the arm has settled at the
         // screwing pose (the hand-over moves it several centimetres in half a second)
         if ep.blend(t) > 0.999 && t > ep.t2 + 1.0 {
-            let off = ep.anchor(t) - tool.translation.vector;
+            let off = ep.place() - tool.translation.vector;
             run.offsets.push([off.x, off.y, off.z]);
             run.forces.push([spring[0], spring[1], spring[2]]);
             run.weights.push(1.0);
