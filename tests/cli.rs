@@ -539,3 +539,56 @@ fn bad_staged_files_are_reported_before_any_stage_runs() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("--set applies to a single pipeline"));
 }
+
+/// The main job, reduced (pipelines/assembly/ci.ron): what it learns, by the figures in
+/// report.json. The goals that this checks: four stiff components, one per leg,
+/// and one compliant; in each leg's reproduction its own component carries the screwing
+/// and the commanded stiffness while screwing is at least 5× that while moving; a leg
+/// offered at the centre leaves the robot compliant. Not checked because not met (see the
+/// README): the estimates within 10 % of the truth (0.10–0.16 here; the bound below only
+/// guards against a regression), and the upside-down leg (the robot stiffens).
+#[test]
+fn the_assembly_learns_when_to_be_stiff() {
+    let out = tmp("assembly-ci");
+    let o = supple(&["run", "pipelines/assembly/ci.ron", "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let wls = &report["estimators"]["wls-higham"];
+    let compliant = wls["compliant_component"].as_u64().unwrap();
+    // every demonstration's screwing is carried by its leg's component, one per leg
+    let mut of_leg = [None::<u64>; 4];
+    for d in report["demonstrations"].as_array().unwrap() {
+        let s = d["situation"].as_str().unwrap();
+        let leg: usize = s.trim_start_matches("Leg(").trim_end_matches(')').parse().unwrap();
+        let c = d["stiff_component"].as_u64().unwrap();
+        assert!(d["activation"].as_f64().unwrap() > 0.5, "{d}");
+        assert_ne!(c, compliant, "{d}");
+        assert!(of_leg[leg].is_none_or(|x| x == c), "leg {leg} shares components: {}", report["demonstrations"]);
+        of_leg[leg] = Some(c);
+    }
+    let mut comps: Vec<u64> = of_leg.iter().map(|c| c.unwrap()).collect();
+    comps.sort();
+    comps.dedup();
+    assert_eq!(comps.len(), 4, "four stiff components, one per leg: {of_leg:?}");
+    for e in ["wls-higham", "inverse-covariance"] {
+        for x in report["estimators"][e]["relative_error"].as_array().unwrap() {
+            assert!(x.as_f64().unwrap().is_finite(), "{e}: {x}");
+        }
+    }
+    for x in wls["relative_error"].as_array().unwrap() {
+        assert!(x.as_f64().unwrap() < 0.3, "WLS + Higham against the truth: {}", wls["relative_error"]);
+    }
+    assert!(wls["stiff_to_compliant_ratio"].as_f64().unwrap() >= 5.0, "{wls}");
+    for r in report["reproductions"].as_array().unwrap() {
+        let s = r["situation"].as_str().unwrap();
+        let ratio = r["screwing_to_moving_ratio"].as_f64().unwrap();
+        if let Some(leg) = s.strip_prefix("Leg(") {
+            let leg: usize = leg.trim_end_matches(')').parse().unwrap();
+            assert_eq!(r["screwing_component"].as_u64(), of_leg[leg], "{r}");
+            assert!(r["screwing_component_activation"].as_f64().unwrap() > 0.5, "{r}");
+            assert!(ratio >= 5.0, "stiff while screwing: {r}");
+        } else if s == "Center" {
+            assert!(ratio < 2.0, "compliant when the leg is offered at the centre: {r}");
+        }
+    }
+}
