@@ -534,6 +534,13 @@ fn bad_staged_files_are_reported_before_any_stage_runs() {
     assert!(e.contains("s.ron:5:") && e.contains("no pipeline file"), "{e}");
     assert!(e.contains("s.ron:6:") && e.contains("unknown job `tpgmm-fot`") && e.contains("`tpgmm-fit`"), "{e}");
     assert!(e.contains("s.ron:7:") && e.contains("invalid parameters for job `tpgmm-fit`") && e.contains("demos"), "{e}");
+    // a repeat count that is not a count
+    let f2 = dir.join("r.ron");
+    std::fs::write(&f2, format!("Stages(name: \"r\", stages: [Runs(name: \"a\", pipeline: {:?}, repeat: 0)])", root().join("pipelines/assembly_demo.ron").display().to_string())).unwrap();
+    let o = supple(&["run", f2.to_str().unwrap(), "--out", dir.join("out").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = text(&o.stderr);
+    assert!(e.contains("r.ron:1:") && e.contains("`repeat` is not a whole number from 1 to 10000"), "{e}");
     assert!(!dir.join("out/demos").exists(), "nothing ran");
     let o = supple(&["run", f.to_str().unwrap(), "--set", "a.b=1"]);
     assert_eq!(o.status.code(), Some(2));
