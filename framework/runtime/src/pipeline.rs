@@ -294,9 +294,9 @@ fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result<Sta
         }
     };
     let seed = match root.field("seed").map(|f| &f.2) {
-        Some(v) => match v.as_f64() {
-            Some(x) if x >= 0.0 && x.fract() == 0.0 && x < 1.8e19 => x as u64,
-            _ => {
+        Some(v) => match v.as_u64() {
+            Some(x) => x,
+            None => {
                 r.err(v.span.clone(), "`seed` is not a whole number ≥ 0", "a seed like `7`");
                 0
             }
@@ -376,8 +376,8 @@ fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result<Sta
                         }
                     }
                     let repeat = match it.field("repeat").map(|f| &f.2) {
-                        Some(v) => match v.as_f64() {
-                            Some(x) if (1.0..=10_000.0).contains(&x) && x.fract() == 0.0 => x as usize,
+                        Some(v) => match v.as_u64() {
+                            Some(x) if (1..=10_000).contains(&x) => x as usize,
                             _ => {
                                 r.err(v.span.clone(), "`repeat` is not a whole number from 1 to 10000", "how many times each combination runs, like `4`");
                                 1
@@ -776,9 +776,9 @@ fn read_clock(r: &mut Reader<'_>, v: &SValue) -> Option<ClockSpec> {
     };
     if kind == "Sim" {
         let seed = match v.field("seed") {
-            Some((_, _, x)) => match x.as_f64() {
-                Some(s) if s >= 0.0 && s.fract() == 0.0 && s < 1.8e19 => s as u64,
-                _ => {
+            Some((_, _, x)) => match x.as_u64() {
+                Some(s) => s,
+                None => {
                     r.err(x.span.clone(), "`seed` is not a whole number ≥ 0", "a seed like `7`");
                     return None;
                 }

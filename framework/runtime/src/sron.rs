@@ -71,6 +71,23 @@ impl SValue {
             _ => None,
         }
     }
+    /// The number as a whole number ≥ 0, exactly: from its text when that is decimal or
+    /// hexadecimal digits (with `_` separators), else
+    /// from its value when that is whole and below 2^53 (`7.0`, `1e3`). Seeds need every
+    /// bit of a u64, which an f64 does not hold.
+    pub fn as_u64(&self) -> Option<u64> {
+        let SKind::Num(v, text) = &self.kind else { return None };
+        let clean: String = text.chars().filter(|&c| c != '_').collect();
+        let clean = clean.strip_prefix('+').unwrap_or(&clean);
+        let exact = if let Some(h) = clean.strip_prefix("0x") {
+            u64::from_str_radix(h, 16).ok()
+        } else if !clean.is_empty() && clean.bytes().all(|c| c.is_ascii_digit()) {
+            clean.parse::<u64>().ok()
+        } else {
+            None
+        };
+        exact.or_else(|| (*v >= 0.0 && v.fract() == 0.0 && *v < 9_007_199_254_740_992.0).then_some(*v as u64))
+    }
     /// The struct or tuple name (`Sim` in `Sim(rate_hz: 1000)`), or the identifier.
     pub fn name(&self) -> Option<&str> {
         match &self.kind {
@@ -469,6 +486,14 @@ pub fn offset_of(src: &str, line: usize, col: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn whole_numbers_are_read_exactly() {
+        let v = parse("[18104939307076969476, 9007199254740993, 1_000, 0x10, 7.0, 1e3, -1, 2.5, 1e300]").unwrap();
+        let SKind::List(items) = &v.kind else { panic!() };
+        let got: Vec<Option<u64>> = items.iter().map(|x| x.as_u64()).collect();
+        assert_eq!(got, vec![Some(18104939307076969476), Some(9007199254740993), Some(1000), Some(16), Some(7), Some(1000), None, None, None]);
+    }
 
     #[test]
     fn spans_of_nested_values() {

@@ -37,7 +37,8 @@ pub fn stage_runs(file_seed: u64, stage: &str, sweep: &[(String, Vec<String>, cr
         for _ in 0..repeat.max(1) {
             let mut c = combo.clone();
             if !c.iter().any(|(t, _)| t == "clock.seed") {
-                // 53 bits: a pipeline file's numbers are read exactly up to 2^53
+                // 53 bits: the seed lands in overrides.txt and stages.json, and readers that
+                // hold numbers as doubles (JSON, Python) keep it exact
                 c.push(("clock.seed".into(), (node_seed(file_seed, &format!("{stage}/{}", runs.len())) >> 11).to_string()));
             }
             runs.push(c);
