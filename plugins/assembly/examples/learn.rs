@@ -79,7 +79,7 @@ fn main() {
                 a.extend_from_slice(&fa);
                 b.extend_from_slice(&fb);
                 truths.push((data.len() + t_.len() - 1, ep.teacher_stiffness(t), ep.blend(t)));
-                anchors.push(if ep.blend(t) > 0.5 { ep.place() } else { ep.home_anchor() });
+                anchors.push(if ep.blend(t) > 0.5 { ep.place() } else { ep.home().translation.vector });
                 legs.push(if ep.blend(t) > 0.5 { leg as i64 } else { -1 });
                 // 0 moving (first 10 %), 1 moving, 2 hand-over, 3 settling in the thread, 4 screwing
                 lates.push(t > ep.t2 + 1.5);

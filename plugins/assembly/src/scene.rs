@@ -211,6 +211,11 @@ pub struct Episode {
     rest: Isometry3<f64>,
 }
 
+/// A draw from the range with a random sign (a turn either way).
+fn draw_signed(r: &mut rand_pcg::Pcg64Mcg, range: Range) -> f64 {
+    draw(r, range) * if r.random::<bool>() { 1.0 } else { -1.0 }
+}
+
 fn draw(r: &mut rand_pcg::Pcg64Mcg, (lo, hi): Range) -> f64 {
     if hi > lo {
         r.random_range(lo..hi)
@@ -240,7 +245,7 @@ impl Episode {
                 // up or down as well: the person brings the table to a working height
                 lift: r.random_range(-0.7..0.7),
                 force: draw(&mut r, cfg.push_n),
-                turn: draw(&mut r, cfg.turn_nm) * if r.random::<bool>() { 1.0 } else { -1.0 },
+                turn: draw_signed(&mut r, cfg.turn_nm),
             });
         }
         let person = |r: &mut rand_pcg::Pcg64Mcg, k: [f64; 3]| -> Matrix3<f64> {
@@ -286,7 +291,7 @@ impl Episode {
             teacher_mass: cfg.teacher_mass,
             rest,
             place,
-            turn: draw(&mut r, cfg.turn_nm) * if r.random::<bool>() { 1.0 } else { -1.0 },
+            turn: draw_signed(&mut r, cfg.turn_nm),
         }
     }
 
@@ -340,23 +345,18 @@ impl Episode {
         e.eigenvectors * Matrix3::from_diagonal(&d) * e.eigenvectors.transpose()
     }
 
-    /// Where the teacher's compliant spring pulls: the home pose, where the arm started.
-    pub fn home_anchor(&self) -> Vector3<f64> {
-        self.home.translation.vector
-    }
-
     /// Where the person takes the table to screw (the stiff spring's rest position).
     pub fn place(&self) -> Vector3<f64> {
         self.place
     }
 
     /// The teacher's wrench on the arm (base frame, at the tool) given the tool position
-    /// and velocity: two springs, the compliant one about home and the stiff one about
-    /// the place where the table is when it stiffens, weighted by the blend w, so the
-    /// spring force is Σ h K (µ − x) of Eq. (5) with h = [1 − w, w].
+    /// and velocity: two springs, the compliant one about home (where the arm started)
+    /// and the stiff one about the place where the table is when it stiffens, weighted by
+    /// the blend w, so the spring force is Σ h K (µ − x) of Eq. (5) with h = [1 − w, w].
     pub fn teacher_wrench(&self, t: f64, x: &Vector3<f64>, v: &Vector3<f64>) -> [f64; 6] {
         let w = self.blend(t);
-        let f = self.k_compliant * (self.home_anchor() - x) * (1.0 - w) + self.k_stiff * (self.place - x) * w - self.teacher_damping(t) * v;
+        let f = self.k_compliant * (self.home.translation.vector - x) * (1.0 - w) + self.k_stiff * (self.place - x) * w - self.teacher_damping(t) * v;
         [f.x, f.y, f.z, 0.0, 0.0, 0.0]
     }
 
@@ -364,7 +364,7 @@ impl Episode {
     /// compliant spring: taken up as they move it there, let go as the teacher stiffens.
     fn holding_force(&self, t: f64) -> Vector3<f64> {
         let take = smoothstep(self.mid_push_end(), self.t1, t);
-        self.k_compliant * (self.place - self.home_anchor()) * (take * (1.0 - self.blend(t)))
+        self.k_compliant * (self.place - self.home.translation.vector) * (take * (1.0 - self.blend(t)))
     }
 
     fn mid_push_end(&self) -> f64 {

@@ -366,9 +366,9 @@ fn kmeans_labels(em: &Em, k: usize, seed: u64) -> Vec<usize> {
         for c in 0..d {
             let col = &em.local[j][c * n..(c + 1) * n];
             let mean = col.iter().sum::<f64>() / n as f64;
-            let var = col.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64;
-            if var.sqrt() > 1e-12 {
-                scale[j * d + c] = 1.0 / var.sqrt();
+            let sd = (col.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64).sqrt();
+            if sd > 1e-12 {
+                scale[j * d + c] = 1.0 / sd;
             }
         }
     }
