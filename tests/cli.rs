@@ -445,7 +445,7 @@ fn the_policy_drives_the_simulated_arm() {
     let out = dir.join("out");
     let o = supple(&["run", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
-    let rec = supple_runtime::mcap_io::read_recording(&out.join("loop.mcap")).unwrap();
+    let rec = supple_recording::read_recording(&out.join("loop.mcap")).unwrap();
     let tool = rec.topic("/lwr/tool").unwrap();
     let cmd = rec.topic("/policy/cmd").unwrap();
     let last_tool = match rec.of_topic(tool).last().unwrap().1 {

@@ -1,23 +1,22 @@
-//! The `supple` command. The library half holds what the binary and the end-to-end tests
-//! share: the registry of built-in plugins and the subcommands.
+//! The `supple` command: the subcommands, and the registration of the built-in plugins
+//! and jobs. It knows no paper and no experiment: what those need lives in their plugin
+//! crates, which this crate only registers.
 
 pub mod commands;
-pub mod fit;
-pub mod inspect;
-pub mod report;
-pub mod svg;
 
 use supple_runtime::Registry;
 
-/// Every built-in plugin: the runtime's generic nodes, the TP-GMM policy, the stiffness
-/// estimators, the simulated LWR 4+ and the assembly scene.
+/// Every built-in plugin and job: the runtime's generic nodes, the TP-GMM policy and its
+/// fit job, the stiffness estimators, the simulated LWR 4+, the assembly scene and its
+/// report job.
 pub fn builtin_registry() -> Registry {
-    let mut r = Registry::with_builtins();
+    let mut r = Registry::default();
+    supple_runtime::builtin::register(|p| r.register_boxed(p));
     supple_stiffness::register(|p| r.register_boxed(p));
     supple_tpgmm::register(|p| r.register_boxed(p));
+    supple_tpgmm::register_jobs(|j| r.register_job(j));
     supple_lwr_sim::register(|p| r.register_boxed(p));
     supple_assembly::register(|p| r.register_boxed(p));
-    r.register_job(Box::new(fit::FitJob::new()));
-    r.register_job(Box::new(report::ReportJob));
+    supple_assembly::register_jobs(|j| r.register_job(j));
     r
 }

@@ -22,7 +22,7 @@ mod params;
 mod plugin;
 
 pub use estimator::{ComponentData, Estimator, EstimatorError};
-pub use job::{Job, JobContext, JobInfo};
+pub use job::{Estimators, Job, JobContext, JobInfo};
 pub use node::{ClockKind, Node, NodeContext, NodeError, Port, StepIo, StepIoBackend};
 pub use params::{ParamError, ParamSpec, Params};
 pub use plugin::{Plugin, PluginInfo, Ports, Role};

@@ -54,7 +54,8 @@ fn chain(ticks: u64) -> supple_runtime::Plan {
         ticks as f64 / 1000.0
     );
     let p = supple_runtime::pipeline::parse_str("chain.ron", &text, ".".into(), &[]).unwrap();
-    let mut r = Registry::with_builtins();
+    let mut r = Registry::default();
+    supple_runtime::builtin::register(|p| r.register_boxed(p));
     r.register(Relay);
     supple_runtime::plan(p, &mut r).unwrap()
 }
@@ -82,10 +83,7 @@ impl StepIoBackend for DirectIo<'_> {
 }
 
 fn direct() -> Direct {
-    let sig = Registry::with_builtins()
-        .get("signal")
-        .unwrap()
-        .plugin
+    let sig = supple_runtime::builtin::signal::SignalPlugin
         .create_node(&Params::from_ron("(shape: Sine, amplitude: [1, 2, 3, 0, 0, 0], frame_id: \"ft\")"), &NodeContext::for_test("n0"))
         .unwrap();
     let mut nodes: Vec<Box<dyn Node>> = vec![sig];

@@ -8,10 +8,8 @@
 #![deny(missing_docs)]
 
 pub mod builtin;
-pub mod csv_io;
 pub mod diag;
 pub mod loader;
-pub mod mcap_io;
 pub mod pipeline;
 pub mod plan;
 pub mod registry;

@@ -4,7 +4,7 @@ use crate::loader::{load_library, LoadError, Library};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use supple_plugin_api::{Job, JobInfo, Plugin, PluginInfo};
+use supple_plugin_api::{Estimators, Job, JobInfo, Plugin, PluginInfo, Role};
 
 /// Where a plugin comes from.
 #[derive(Clone, Debug, PartialEq)]
@@ -44,12 +44,6 @@ pub struct Registry {
 }
 
 impl Registry {
-    /// A registry with the runtime's generic built-in nodes (signal, printer, record, replay).
-    pub fn with_builtins() -> Self {
-        let mut r = Registry::default();
-        crate::builtin::register(&mut r);
-        r
-    }
     /// Registers a built-in plugin; a later one of the same name replaces the earlier.
     pub fn register(&mut self, plugin: impl Plugin + 'static) {
         self.register_arc(Arc::new(plugin), Origin::BuiltIn);
@@ -104,6 +98,14 @@ impl Registry {
     /// Every plugin, by name.
     pub fn entries(&self) -> impl Iterator<Item = &Entry> {
         self.entries.values()
+    }
+    /// The estimator plugins, for a job's context.
+    pub fn estimators(&self) -> Estimators {
+        let mut e = Estimators::default();
+        for entry in self.entries.values().filter(|e| e.info.role == Role::Estimator) {
+            e.insert(entry.plugin.clone());
+        }
+        e
     }
     /// Every plugin name.
     pub fn names(&self) -> Vec<&str> {

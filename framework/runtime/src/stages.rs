@@ -60,6 +60,17 @@ pub fn run_folder(run_dir: &Path, stage: &str, k: usize) -> PathBuf {
     run_dir.join(stage).join(format!("{k:02}"))
 }
 
+/// The context job stage `stage` runs in (the same for its check and its run).
+fn job_context(decl: &StagesDecl, stage: &str, registry: &Registry, run_dir: &Path) -> JobContext {
+    JobContext {
+        out_dir: run_dir.join(stage),
+        run_dir: run_dir.to_path_buf(),
+        base_dir: decl.base_dir.clone(),
+        seed: node_seed(decl.seed, stage),
+        estimators: registry.estimators(),
+    }
+}
+
 /// Checks every stage: each combination of each `Runs` stage validates as a pipeline; each
 /// job exists and accepts its parameters.
 pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Result<(), Diagnostics> {
@@ -99,7 +110,7 @@ pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Resu
                     errs.push(Diagnostic::new(src, job_span.clone(), format!("unknown job `{job}`")).expected(format!("one of {}", names.join(", "))));
                 }
                 Some((j, _)) => {
-                    if let Err(e) = j.check(params) {
+                    if let Err(e) = j.check(params, &job_context(decl, &s.name, registry, run_dir)) {
                         errs.push(Diagnostic::new(src, params_span.clone().unwrap_or(job_span.clone()), format!("invalid parameters for job `{job}`: {e}")));
                     }
                 }
@@ -178,12 +189,7 @@ pub fn run_stages(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path, pr
             StageKind::Job { job, params, .. } => {
                 let (j, _) = registry.job(job).ok_or_else(|| RunError::Output(format!("unknown job `{job}`")))?;
                 let j = j.clone();
-                let ctx = JobContext {
-                    out_dir: run_dir.join(&s.name),
-                    run_dir: run_dir.to_path_buf(),
-                    base_dir: decl.base_dir.clone(),
-                    seed: node_seed(decl.seed, &s.name),
-                };
+                let ctx = job_context(decl, &s.name, registry, run_dir);
                 std::fs::create_dir_all(&ctx.out_dir).map_err(|e| RunError::Output(format!("cannot create {}: {e}", ctx.out_dir.display())))?;
                 let name = s.name.clone();
                 let summary = j

@@ -30,7 +30,7 @@ fn library_plugin_runs_in_a_pipeline() {
     let out = tmpdir("abi-gain");
     let report = run(&plan, RunOptions::new(&out)).unwrap();
     assert_eq!(report.ticks, 50);
-    let rec = supple_runtime::mcap_io::read_recording(&out.join("out.mcap")).unwrap();
+    let rec = supple_recording::read_recording(&out.join("out.mcap")).unwrap();
     let forces: Vec<f64> = rec
         .of_topic(0)
         .map(|(_, m)| match m {
@@ -95,7 +95,7 @@ fn panics_become_errors_and_the_runtime_lives_on() {
         other => panic!("expected a step error, got {other:?}"),
     }
     // the recording of the failed run is still a whole, readable file
-    supple_runtime::mcap_io::read_recording(&out.join("out.mcap")).unwrap();
+    supple_recording::read_recording(&out.join("out.mcap")).unwrap();
     // in create
     let text = pipeline_with(&lib, r#""x": (plugin: "panicky", params: (panic_in_create: true)),"#, r#""gen.out -> x.in""#);
     let plan = plan_text("panic.ron", &text).unwrap();

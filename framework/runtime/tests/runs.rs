@@ -4,7 +4,7 @@
 mod common;
 use common::*;
 use supple_plugin_api::msgs::{Msg, WrenchStamped};
-use supple_runtime::mcap_io::read_recording;
+use supple_recording::read_recording;
 use supple_runtime::{run, RunError, RunOptions};
 
 const NOISY: &str = r#"Pipeline(

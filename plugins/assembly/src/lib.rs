@@ -9,6 +9,8 @@
 //!   time-varying stiffness (compliant, then stiff and anisotropic, with smooth
 //!   transitions), so every estimate can be compared with the truth.
 //! - [`node`]: the `assembly-scene` source and the `load-compensation` processor.
+//! - [`report`]: the `assembly-report` job (`report.json`, `report.html`: the paper's
+//!   figures and claims beside this run's).
 //!
 //! **Sign convention** (Eq. 5 reads F as the force of the virtual springs,
 //! F = Σ h K (µx − x)): the wrist sensor reads what the tool side pushes on it, the
@@ -20,10 +22,16 @@
 #![deny(missing_docs)]
 
 pub mod node;
+pub mod report;
 pub mod scene;
 
 /// Hands the plugins to a registry.
 pub fn register(mut add: impl FnMut(Box<dyn supple_plugin_api::Plugin>)) {
     add(Box::new(node::ScenePlugin));
     add(Box::new(node::LoadCompensationPlugin));
+}
+
+/// Hands the jobs (`assembly-report`) to a registry.
+pub fn register_jobs(mut add: impl FnMut(Box<dyn supple_plugin_api::Job>)) {
+    add(Box::new(report::ReportJob));
 }

@@ -31,6 +31,15 @@ pub fn arr9(m: &Matrix3<f64>) -> [f64; 9] {
     a
 }
 
+/// ‖scale · K − K_truth‖_F / ‖K_truth‖_F for 3×3 row-major matrices: how an estimate (or
+/// an estimate scaled to another's range) stands against the truth. The fit job and the
+/// assembly report measure every estimator with it.
+pub fn relative_frobenius(k: &[f64], truth: &[f64], scale: f64) -> f64 {
+    let num: f64 = k.iter().zip(truth).map(|(a, b)| (scale * a - b).powi(2)).sum::<f64>().sqrt();
+    let den: f64 = truth.iter().map(|v| v * v).sum::<f64>().sqrt();
+    num / den
+}
+
 /// Eq. (6): the nearest symmetric positive semi-definite matrix to `k` in the Frobenius
 /// norm (Higham 1988, Theorem 2.1): with B = (K + Kᵀ)/2 and its polar decomposition
 /// B = U H, the answer is (B + H)/2. H = (BᵀB)^½ is computed from B's symmetric

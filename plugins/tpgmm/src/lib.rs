@@ -7,10 +7,13 @@
 //! - [`gauss`]: the Gaussian product of Eq. (1) and the activations of Eq. (2) for one step.
 //! - [`policy`]: the impedance policy (Table 1, step 4) that allocates nothing per step.
 //! - [`model`]: the model and its RON file.
+//! - [`fit_job`]: fitting from recorded demonstrations, for `supple fit` and the
+//!   `tpgmm-fit` stage.
 #![deny(missing_docs)]
 
 pub mod data;
 pub mod em;
+pub mod fit_job;
 pub mod gauss;
 mod kernels;
 pub mod linalg;
@@ -24,9 +27,14 @@ pub use em::{fit, select_by_bic, Fit, FitOptions, Init};
 pub use model::{StiffnessSet, TpGmm};
 pub use policy::{Policy, PolicyConfig};
 
-use supple_plugin_api::Plugin;
+use supple_plugin_api::{Job, Plugin};
 
 /// Hands this crate's plugins (the policy node) to a registry.
 pub fn register(mut add: impl FnMut(Box<dyn Plugin>)) {
     add(Box::new(node::PolicyPlugin));
+}
+
+/// Hands this crate's jobs (`tpgmm-fit`) to a registry.
+pub fn register_jobs(mut add: impl FnMut(Box<dyn Job>)) {
+    add(Box::new(fit_job::FitJob::new()));
 }

@@ -6,12 +6,13 @@ pub mod record;
 pub mod replay;
 pub mod signal;
 
-use crate::registry::Registry;
+use supple_plugin_api::Plugin;
 
-/// Registers the generic built-ins.
-pub fn register(r: &mut Registry) {
-    r.register(signal::SignalPlugin);
-    r.register(printer::PrinterPlugin);
-    r.register(record::RecordPlugin);
-    r.register(replay::ReplayPlugin);
+/// Hands the generic built-ins to a registry, as each plugin crate hands over its own
+/// (`register(|p| registry.register_boxed(p))`): the registry knows no plugin by name.
+pub fn register(mut add: impl FnMut(Box<dyn Plugin>)) {
+    add(Box::new(signal::SignalPlugin));
+    add(Box::new(printer::PrinterPlugin));
+    add(Box::new(record::RecordPlugin));
+    add(Box::new(replay::ReplayPlugin));
 }

@@ -1,9 +1,8 @@
 //! `record`: writes each new message on its inputs to an MCAP file, or a CSV table
-//! ([`crate::csv_io`]), in the run's output folder, by the file's extension. The
+//! ([`supple_recording::CsvRecorder`]), in the run's output folder, by the file's extension. The
 //! pipeline's `recordings: [...]` are recorders of this kind.
 
-use crate::csv_io::CsvRecorder;
-use crate::mcap_io::McapRecorder;
+use supple_recording::{CsvRecorder, McapRecorder, RecordingError};
 use serde::Deserialize;
 use supple_msgs::MsgType;
 use supple_plugin_api::*;
@@ -101,7 +100,7 @@ struct Record {
 impl Node for Record {
     fn start(&mut self, _ctx: &NodeContext) -> Result<(), NodeError> {
         let csv = self.path.extension().is_some_and(|e| e == "csv");
-        let e = |e: crate::mcap_io::McapError| NodeError::new(e.to_string());
+        let e = |e: RecordingError| NodeError::new(e.to_string());
         self.rec = Some(if csv {
             Recorder::Csv(CsvRecorder::create(&self.path, &self.topics).map_err(e)?)
         } else {
@@ -111,7 +110,7 @@ impl Node for Record {
     }
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
         let rec = self.rec.as_mut().ok_or("recorder not started")?;
-        let e = |e: crate::mcap_io::McapError| NodeError::new(e.to_string());
+        let e = |e: RecordingError| NodeError::new(e.to_string());
         let t = io.now.as_nanos().max(0);
         for k in 0..self.topics.len() {
             if io.is_fresh(k) {
@@ -129,7 +128,7 @@ impl Node for Record {
         Ok(())
     }
     fn stop(&mut self) -> Result<(), NodeError> {
-        let e = |e: crate::mcap_io::McapError| NodeError::new(e.to_string());
+        let e = |e: RecordingError| NodeError::new(e.to_string());
         match self.rec.take() {
             Some(Recorder::Mcap(mut r)) => drop(r.finish().map_err(e)?),
             Some(Recorder::Csv(mut r)) => drop(r.finish().map_err(e)?),

@@ -52,7 +52,8 @@ impl Node for G {
 }
 
 pub fn registry() -> Registry {
-    let mut r = Registry::with_builtins();
+    let mut r = Registry::default();
+    supple_runtime::builtin::register(|p| r.register_boxed(p));
     r.register(TestGain);
     r
 }

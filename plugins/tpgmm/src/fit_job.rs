@@ -1,12 +1,16 @@
-//! `supple fit`: demonstrations (CSV or MCAP) → a TP-GMM, optionally with stiffness.
+//! Fitting from recorded demonstrations: [`run`] is what `supple fit` calls once it has
+//! parsed its flags (CSV or MCAP demonstrations → a TP-GMM, optionally with stiffness),
+//! and [`FitJob`] is the `tpgmm-fit` stage of a staged file (a stage's MCAP recordings →
+//! one model per estimator, with their errors against a truth topic where one is
+//! recorded). Both read MCAP demonstrations with [`read_mcap_demo`].
 
-use std::io::IsTerminal;
+use crate::data::pose_frame;
+use crate::{FitOptions, Init, TaskData};
 use std::path::{Path, PathBuf};
 use supple_msgs::Msg;
-use supple_plugin_api::Params;
-use supple_runtime::mcap_io::read_recording;
-use supple_tpgmm::data::pose_frame;
-use supple_tpgmm::{FitOptions, Init, TaskData};
+use supple_plugin_api::{Estimators, Params};
+use supple_recording::read_recording;
+use supple_stiffness::relative_frobenius;
 
 /// What `fit` is asked to do.
 #[derive(Debug, Clone)]
@@ -25,8 +29,6 @@ pub struct FitArgs {
     pub estimator_params: String,
     /// Force variables for the estimator.
     pub force_vars: [usize; 3],
-    /// Plugin libraries to load (for estimators).
-    pub load: Vec<PathBuf>,
     /// Model output.
     pub out: PathBuf,
     /// JSON export.
@@ -138,7 +140,7 @@ pub fn read_mcap_demo(path: &Path, args: &FitArgs, data: &mut TaskData) -> Resul
             }
             Msg::PoseStamped(ps) if frame_ts.contains(ti) => {
                 let j = frame_ts.iter().position(|x| x == ti).expect("contained");
-                let rr = supple_tpgmm::node::rotation(&ps.pose.orientation)
+                let rr = crate::node::rotation(&ps.pose.orientation)
                     .ok_or_else(|| format!("{name}: a pose on `{}` has a zero quaternion", rec.topics[*ti].name))?;
                 frames[j] = Some((rr, [ps.pose.position.x, ps.pose.position.y, ps.pose.position.z]));
                 frame_stamps[j] = ps.header.stamp.as_secs_f64();
@@ -182,8 +184,10 @@ pub fn read_mcap_demo(path: &Path, args: &FitArgs, data: &mut TaskData) -> Resul
     data.push_demo(&name, &t, &xi, &a, &b, None).map_err(|e| e.to_string())
 }
 
-/// Runs `fit`; prints the JSON summary as the last line of stdout.
-pub fn run(args: &FitArgs) -> Result<(), FitFailure> {
+/// Runs `supple fit` with the estimators the command's registry knows; `progress` is
+/// called after each E-step with (K, iteration, mean log-likelihood). Returns the JSON
+/// summary (the command prints it as the last line of stdout).
+pub fn run(args: &FitArgs, estimators: &Estimators, progress: &mut dyn FnMut(usize, usize, f64)) -> Result<serde_json::Value, FitFailure> {
     let range = components_range(&args.components).map_err(FitFailure::Invalid)?;
     if args.frames == 0 {
         return Err(FitFailure::Invalid("--frames must be at least 1".into()));
@@ -195,27 +199,11 @@ pub fn run(args: &FitArgs) -> Result<(), FitFailure> {
             }
         }
     }
-    let mut registry = crate::builtin_registry();
-    for lib in &args.load {
-        registry.load(lib).map_err(|e| FitFailure::Invalid(e.to_string()))?;
-    }
     // the estimator is checked before any work
     let estimator = match &args.estimator {
         Some(name) => {
-            let entry = registry.get(name).ok_or_else(|| {
-                let names: Vec<String> = registry
-                    .entries()
-                    .filter(|e| e.info.role == supple_plugin_api::Role::Estimator)
-                    .map(|e| e.info.name.clone())
-                    .collect();
-                FitFailure::Invalid(format!("--estimator {name}: no such estimator; expected one of {}", names.join(", ")))
-            })?;
-            if entry.info.role != supple_plugin_api::Role::Estimator {
-                return Err(FitFailure::Invalid(format!("--estimator {name}: plugin `{name}` is a {}, not an estimator", entry.info.role)));
-            }
-            let e = entry
-                .plugin
-                .create_estimator(&Params::from_ron(&args.estimator_params))
+            let e = estimators
+                .create(name, &Params::from_ron(&args.estimator_params))
                 .map_err(|e| FitFailure::Invalid(format!("--estimator {name}: {e}")))?;
             Some((name.clone(), e))
         }
@@ -226,30 +214,10 @@ pub fn run(args: &FitArgs) -> Result<(), FitFailure> {
     for f in &files {
         match f.extension().and_then(|e| e.to_str()) {
             Some("mcap") => read_mcap_demo(f, args, &mut data).map_err(FitFailure::Invalid)?,
-            _ => supple_tpgmm::read_csv(f, &mut data).map_err(|e| FitFailure::Invalid(e.to_string()))?,
+            _ => crate::read_csv(f, &mut data).map_err(|e| FitFailure::Invalid(e.to_string()))?,
         }
     }
-    let bar = if std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(args.opts.max_iter as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("EM {msg} [{bar:30}] {pos}/{len} iterations")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        Some(b)
-    } else {
-        None
-    };
-    let (fit, bics) = supple_tpgmm::select_by_bic(&data, range, &args.opts, |k, it, ll| {
-        if let Some(b) = &bar {
-            b.set_message(format!("K = {k}, mean log-likelihood {ll:.4}"));
-            b.set_position(it as u64);
-        }
-    })
-    .map_err(|e| FitFailure::Invalid(e.to_string()))?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    let (fit, bics) = crate::select_by_bic(&data, range, &args.opts, progress).map_err(|e| FitFailure::Invalid(e.to_string()))?;
     let mut model = fit.model;
     let mut summary = serde_json::json!({
         "components": model.components,
@@ -266,8 +234,8 @@ pub fn run(args: &FitArgs) -> Result<(), FitFailure> {
         "init": args.opts.init.name(),
     });
     if let Some((name, est)) = &estimator {
-        let series = supple_tpgmm::stiffness::component_series(&model, &data, args.force_vars).map_err(FitFailure::Failed)?;
-        let set = supple_tpgmm::stiffness::estimate(&series, est.as_ref(), name).map_err(FitFailure::Failed)?;
+        let series = crate::stiffness::component_series(&model, &data, args.force_vars).map_err(FitFailure::Failed)?;
+        let set = crate::stiffness::estimate(&series, est.as_ref(), name).map_err(FitFailure::Failed)?;
         let nested: Vec<Vec<Vec<f64>>> = set.matrices.iter().map(|m| m.chunks(3).map(|r| r.to_vec()).collect()).collect();
         let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
         summary["estimator"] = serde_json::json!(name);
@@ -279,9 +247,7 @@ pub fn run(args: &FitArgs) -> Result<(), FitFailure> {
     if let Some(j) = &args.json {
         model.save_json(j).map_err(|e| FitFailure::Failed(e.to_string()))?;
     }
-    eprintln!("model written to {}", args.out.display());
-    println!("{}", serde_json::to_string(&summary).unwrap_or_default());
-    Ok(())
+    Ok(summary)
 }
 
 /// The latest truth stiffness (an Impedance topic) at each of `stamps` (seconds), with the
@@ -307,14 +273,6 @@ fn truth_at(path: &Path, topic: &str, stamps: &[f64]) -> Result<Vec<([f64; 9], f
         out.push(series[k].1);
     }
     Ok(out)
-}
-
-/// ‖scale · K − K_truth‖_F / ‖K_truth‖_F for 3×3 row-major matrices: how an estimate (or
-/// an estimate scaled to another's range) stands against the truth.
-pub(crate) fn relative_frobenius(k: &[f64], truth: &[f64], scale: f64) -> f64 {
-    let num: f64 = k.iter().zip(truth).map(|(a, b)| (scale * a - b).powi(2)).sum::<f64>().sqrt();
-    let den: f64 = truth.iter().map(|v| v * v).sum::<f64>().sqrt();
-    num / den
 }
 
 /// Parses `--init`.
@@ -425,7 +383,7 @@ impl supple_plugin_api::Job for FitJob {
             ],
         }
     }
-    fn check(&self, params: &supple_plugin_api::Params) -> Result<(), supple_plugin_api::ParamError> {
+    fn check(&self, params: &supple_plugin_api::Params, ctx: &supple_plugin_api::JobContext) -> Result<(), supple_plugin_api::ParamError> {
         let p: FitJobParams = params.parse()?;
         parse_init(&p.init).map_err(supple_plugin_api::ParamError::new)?;
         if let Some(a) = p.max_frame_age_s {
@@ -445,11 +403,9 @@ impl supple_plugin_api::Job for FitJob {
                 p.frame_topics.len()
             )));
         }
-        let reg = crate::builtin_registry();
         for (e, _) in &p.estimators {
-            match reg.get(e) {
-                Some(x) if x.info.role == supple_plugin_api::Role::Estimator => {}
-                _ => return Err(supple_plugin_api::ParamError::new(format!("no estimator `{e}`"))),
+            if !ctx.estimators.contains(e) {
+                return Err(supple_plugin_api::ParamError::new(format!("no estimator `{e}`")));
             }
         }
         Ok(())
@@ -484,7 +440,6 @@ impl supple_plugin_api::Job for FitJob {
             estimator: None,
             estimator_params: "()".into(),
             force_vars: [3, 4, 5],
-            load: vec![],
             out: ctx.out_dir.join("model.ron"),
             json: None,
             pose_topic: p.pose_topic.clone(),
@@ -504,8 +459,7 @@ impl supple_plugin_api::Job for FitJob {
             }
         }
         progress(&format!("{} demonstrations, {} points; EM with K = {}", data.demos.len(), data.len(), p.components));
-        let fit = supple_tpgmm::fit(&data, &args.opts, |_, _| {}).map_err(|e| e.to_string())?;
-        let registry = crate::builtin_registry();
+        let fit = crate::fit(&data, &args.opts, |_, _| {}).map_err(|e| e.to_string())?;
         let mut summary = serde_json::json!({
             "demos": data.demos.len(), "points": data.len(), "components": p.components, "frames": p.frames,
             "iterations": fit.iterations, "converged": fit.converged, "avg_log_likelihood": fit.avg_log_likelihood,
@@ -530,11 +484,10 @@ impl supple_plugin_api::Job for FitJob {
         }
         fit.model.save(&ctx.out_dir.join("model.ron")).map_err(|e| e.to_string())?;
         // Eq. (5)'s data per component depend on the model and the demonstrations only
-        let series = if p.estimators.is_empty() { vec![] } else { supple_tpgmm::stiffness::component_series(&fit.model, &data, args.force_vars)? };
+        let series = if p.estimators.is_empty() { vec![] } else { crate::stiffness::component_series(&fit.model, &data, args.force_vars)? };
         for (name, eparams) in &p.estimators {
-            let entry = registry.get(name).ok_or_else(|| format!("no estimator `{name}`"))?;
-            let est = entry.plugin.create_estimator(&Params::from_ron(eparams)).map_err(|e| e.to_string())?;
-            let set = supple_tpgmm::stiffness::estimate(&series, est.as_ref(), name)?;
+            let est = ctx.estimators.create(name, &Params::from_ron(eparams))?;
+            let set = crate::stiffness::estimate(&series, est.as_ref(), name)?;
             let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
             summary["estimators"][name] = serde_json::json!({ "stiffness": set.matrices, "stiffness_trace": traces });
             if !truth.is_empty() {
@@ -562,7 +515,8 @@ impl supple_plugin_api::Job for FitJob {
             m.save_json(&ctx.out_dir.join(format!("model-{name}.json"))).map_err(|e| e.to_string())?;
             progress(&format!("{name}: stiffness traces {:?}", traces.iter().map(|t| t.round()).collect::<Vec<_>>()));
         }
-        supple_runtime::scheduler::write_json_atomic(&ctx.out_dir.join("fit.json"), &summary)?;
+        let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+        supple_plugin_api::fs::write_atomic(&ctx.out_dir.join("fit.json"), text.as_bytes())?;
         Ok(format!("fitted {} components to {} points of {} demonstrations", p.components, data.len(), data.demos.len()))
     }
 }

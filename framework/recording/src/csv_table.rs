@@ -15,7 +15,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use supple_msgs::{Msg, MsgType};
 
-use crate::mcap_io::McapError;
+use crate::{create_partial, RecordingError};
 
 /// The column names of one message, after `prefix.` (fixed for a stream once its first
 /// message is seen).
@@ -107,8 +107,8 @@ pub struct CsvRecorder {
 
 impl CsvRecorder {
     /// Starts a table of these topics (name, type) at `path`.
-    pub fn create(path: &Path, topics: &[(String, MsgType)]) -> Result<Self, McapError> {
-        let (file, tmp) = crate::mcap_io::create_partial(path, "csv")?;
+    pub fn create(path: &Path, topics: &[(String, MsgType)]) -> Result<Self, RecordingError> {
+        let (file, tmp) = create_partial(path, "csv")?;
         Ok(CsvRecorder {
             out: Some(BufWriter::new(file)),
             tmp,
@@ -123,12 +123,12 @@ impl CsvRecorder {
         })
     }
 
-    fn fail(&self, m: String) -> McapError {
-        McapError { path: self.path.clone(), message: m }
+    fn fail(&self, m: String) -> RecordingError {
+        RecordingError { path: self.path.clone(), message: m }
     }
 
     /// Takes the message of stream `index` for this step's row.
-    pub fn write(&mut self, index: usize, msg: &Msg) -> Result<(), McapError> {
+    pub fn write(&mut self, index: usize, msg: &Msg) -> Result<(), RecordingError> {
         if msg.msg_type() != self.topics[index].1 {
             return Err(self.fail(format!("topic `{}` carries {}, not {}", self.topics[index].0, self.topics[index].1.ros_name(), msg.msg_type().ros_name())));
         }
@@ -158,7 +158,7 @@ impl CsvRecorder {
 
     /// Ends the step at `t_ns`: writes a row if some stream had a new message and every
     /// stream has one.
-    pub fn end_step(&mut self, t_ns: i64) -> Result<(), McapError> {
+    pub fn end_step(&mut self, t_ns: i64) -> Result<(), RecordingError> {
         if !std::mem::take(&mut self.fresh) || self.latest.iter().any(|l| l.is_none()) {
             return Ok(());
         }
@@ -191,7 +191,7 @@ impl CsvRecorder {
 
     /// Completes the table and moves it to its name. A recording in which some stream
     /// never had a message holds the header of the streams that had one.
-    pub fn finish(&mut self) -> Result<PathBuf, McapError> {
+    pub fn finish(&mut self) -> Result<PathBuf, RecordingError> {
         let Some(mut o) = self.out.take() else { return Ok(self.path.clone()) };
         let res = (|| -> std::io::Result<()> {
             if !self.header {

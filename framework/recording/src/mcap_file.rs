@@ -6,21 +6,8 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use crate::{create_partial, RecordingError};
 use supple_msgs::{ros2msg_schema, Msg, MsgType};
-
-/// Creates the folder of `path` and the file a recording is written to until it is whole,
-/// `NAME.<ext>.tmp` beside it (MCAP and CSV recordings alike).
-pub(crate) fn create_partial(path: &Path, ext: &str) -> Result<(File, PathBuf), McapError> {
-    let fail = |m: String| McapError { path: path.to_path_buf(), message: m };
-    if let Some(dir) = path.parent() {
-        if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir).map_err(|e| fail(format!("cannot create the folder: {e}")))?;
-        }
-    }
-    let tmp = path.with_extension(format!("{ext}.tmp"));
-    let file = File::create(&tmp).map_err(|e| fail(format!("cannot create: {e}")))?;
-    Ok((file, tmp))
-}
 
 /// An MCAP file being written.
 pub struct McapRecorder {
@@ -32,27 +19,10 @@ pub struct McapRecorder {
     buf: Vec<u8>,
 }
 
-/// A recording that could not be written or read.
-#[derive(Debug, Clone, PartialEq)]
-pub struct McapError {
-    /// The file.
-    pub path: PathBuf,
-    /// What went wrong.
-    pub message: String,
-}
-
-impl std::fmt::Display for McapError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "recording {}: {}", self.path.display(), self.message)
-    }
-}
-
-impl std::error::Error for McapError {}
-
 impl McapRecorder {
     /// Starts a recording of these topics (name, type) at `path`.
-    pub fn create(path: &Path, topics: &[(String, MsgType)]) -> Result<Self, McapError> {
-        let fail = |m: String| McapError { path: path.to_path_buf(), message: m };
+    pub fn create(path: &Path, topics: &[(String, MsgType)]) -> Result<Self, RecordingError> {
+        let fail = |m: String| RecordingError { path: path.to_path_buf(), message: m };
         let (file, tmp) = create_partial(path, "mcap")?;
         let mut w = mcap::WriteOptions::new()
             .compression(None)
@@ -86,7 +56,7 @@ impl McapRecorder {
     }
 
     /// Writes one message on topic `index` at `log_time_ns`.
-    pub fn write(&mut self, index: usize, msg: &Msg, log_time_ns: u64) -> Result<(), McapError> {
+    pub fn write(&mut self, index: usize, msg: &Msg, log_time_ns: u64) -> Result<(), RecordingError> {
         msg.encode_into(&mut self.buf);
         let publish = msg.header().stamp.as_nanos().max(0) as u64;
         self.sequence[index] = self.sequence[index].wrapping_add(1);
@@ -96,14 +66,14 @@ impl McapRecorder {
             log_time: log_time_ns,
             publish_time: publish,
         };
-        let w = self.writer.as_mut().ok_or_else(|| McapError { path: self.path.clone(), message: "already finished".into() })?;
+        let w = self.writer.as_mut().ok_or_else(|| RecordingError { path: self.path.clone(), message: "already finished".into() })?;
         w.write_to_known_channel(&header, &self.buf)
-            .map_err(|e| McapError { path: self.path.clone(), message: e.to_string() })
+            .map_err(|e| RecordingError { path: self.path.clone(), message: e.to_string() })
     }
 
     /// Completes the file and moves it to its name.
-    pub fn finish(&mut self) -> Result<PathBuf, McapError> {
-        let fail = |m: String| McapError { path: self.path.clone(), message: m };
+    pub fn finish(&mut self) -> Result<PathBuf, RecordingError> {
+        let fail = |m: String| RecordingError { path: self.path.clone(), message: m };
         if let Some(mut w) = self.writer.take() {
             w.finish().map_err(|e| fail(e.to_string()))?;
             let mut inner = w.into_inner();
@@ -156,8 +126,8 @@ impl Recording {
 
 /// Reads and decodes a whole recording; a channel whose schema is not one of supple's
 /// message types, or whose encoding is not CDR, is an error naming it.
-pub fn read_recording(path: &Path) -> Result<Recording, McapError> {
-    let fail = |m: String| McapError { path: path.to_path_buf(), message: m };
+pub fn read_recording(path: &Path) -> Result<Recording, RecordingError> {
+    let fail = |m: String| RecordingError { path: path.to_path_buf(), message: m };
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
     let stream = mcap::MessageStream::new(&bytes).map_err(|e| fail(format!("not a readable MCAP file: {e}")))?;
     let mut topics: Vec<Topic> = vec![];

@@ -1,0 +1,91 @@
+//! The subcommands. Exit codes: 0 ok, 2 invalid input (diagnostics on stderr), 1 a
+//! failure while running.
+
+mod args;
+mod fit;
+mod graph;
+mod inspect;
+mod plugins;
+mod replay;
+mod run;
+
+use args::{Cli, Command, RobotCommand};
+use clap::Parser;
+use std::ffi::OsString;
+use std::io::IsTerminal;
+use std::path::Path;
+use supple_runtime::{Diagnostics, Override, Registry};
+
+/// Exit code: success.
+pub const EXIT_OK: i32 = 0;
+/// Exit code: failure while running.
+pub const EXIT_FAILURE: i32 = 1;
+/// Exit code: invalid input.
+pub const EXIT_INVALID: i32 = 2;
+
+fn init_logs(verbose: u8) {
+    let level = match verbose {
+        0 => tracing::Level::WARN,
+        1 => tracing::Level::INFO,
+        _ => tracing::Level::DEBUG,
+    };
+    let _ = tracing_subscriber::fmt()
+        .with_max_level(level)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .try_init();
+}
+
+/// Runs the command line; returns the exit code.
+pub fn main(args: Vec<OsString>) -> i32 {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_INVALID } else { EXIT_OK };
+            let _ = e.print();
+            return code;
+        }
+    };
+    init_logs(cli.verbose);
+    match cli.command {
+        Command::Run { file, set, out, quiet } => run::cmd_run(&file, &set, out, quiet),
+        Command::Validate { file, set } => run::cmd_validate(&file, &set),
+        Command::Plugins { load, json } => plugins::cmd_plugins(&load, json),
+        Command::Graph { file, format } => graph::cmd_graph(&file, format),
+        Command::Replay { file, topic, summary } => replay::cmd_replay(&file, topic.as_deref(), summary),
+        Command::Fit(flags) => fit::cmd_fit(flags),
+        Command::Robot { command: RobotCommand::Inspect { urdf, q, link, json } } => match inspect::run(&urdf, &q, link.as_deref(), json) {
+            Ok(()) => EXIT_OK,
+            Err(m) => {
+                eprintln!("error: {m}");
+                EXIT_INVALID
+            }
+        },
+    }
+}
+
+fn color() -> bool {
+    std::io::stderr().is_terminal()
+}
+
+pub(super) fn report_invalid(d: &Diagnostics) -> i32 {
+    eprint!("{}", d.render(color()));
+    EXIT_INVALID
+}
+
+pub(super) fn overrides(set: &[String]) -> Result<Vec<Override>, i32> {
+    set.iter()
+        .map(|s| Override::parse(s))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| {
+            eprintln!("error: {e}");
+            EXIT_INVALID
+        })
+}
+
+pub(super) fn load_and_plan(file: &Path, set: &[String], registry: &mut Registry) -> Result<supple_runtime::Plan, i32> {
+    let ov = overrides(set)?;
+    let p = supple_runtime::load(file, &ov).map_err(|d| report_invalid(&d))?;
+    supple_runtime::plan(p, registry).map_err(|d| report_invalid(&d))
+}
+

@@ -1,0 +1,141 @@
+//! `supple run` and `supple validate`: a pipeline or a staged file, checked against the
+//! built-in registry, then run with a progress bar and the statistics table.
+
+use super::{load_and_plan, overrides, report_invalid, EXIT_FAILURE, EXIT_OK};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use supple_runtime::{Registry, RunOptions};
+
+/// Runs a staged file (returns None for a single pipeline).
+fn run_if_staged(file: &Path, set: &[String], out: &Option<PathBuf>, quiet: bool, r: &mut Registry) -> Option<i32> {
+    let ov = match overrides(set) {
+        Ok(o) => o,
+        Err(code) => return Some(code),
+    };
+    let decl = match supple_runtime::pipeline::load_any(file, &ov) {
+        Ok(supple_runtime::pipeline::PipelineFile::Stages(d)) => d,
+        Ok(_) => return None,
+        Err(d) => return Some(report_invalid(&d)),
+    };
+    let run_dir = out.clone().unwrap_or_else(|| PathBuf::from("out").join(&decl.name));
+    if let Err(d) = supple_runtime::stages::check(&decl, r, &run_dir) {
+        return Some(report_invalid(&d));
+    }
+    let mut progress = |e: supple_runtime::stages::StageEvent<'_>| {
+        if quiet {
+            return;
+        }
+        match e {
+            supple_runtime::stages::StageEvent::Run { stage, k, n } => eprintln!("stage {stage}: run {}/{n}", k + 1),
+            supple_runtime::stages::StageEvent::Job { stage, message } => eprintln!("stage {stage}: {message}"),
+        }
+    };
+    match supple_runtime::stages::run_stages(&decl, r, &run_dir, &mut progress) {
+        Ok(reports) => {
+            if !quiet {
+                for rep in &reports {
+                    eprintln!("stage {}: {:.1} s{}", rep.stage, rep.seconds, rep.summary.as_ref().map(|s| format!(" — {s}")).unwrap_or_default());
+                }
+            }
+            println!("outputs in {}", run_dir.display());
+            Some(EXIT_OK)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            Some(EXIT_FAILURE)
+        }
+    }
+}
+
+pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
+    let mut r = crate::builtin_registry();
+    if let Ok(supple_runtime::pipeline::PipelineFile::Stages(decl)) = supple_runtime::pipeline::load_any(file, &[]) {
+        return match supple_runtime::stages::check(&decl, &mut r, &PathBuf::from("out").join(&decl.name)) {
+            Ok(()) => {
+                println!("{}: stages `{}` are valid: {} stages", file.display(), decl.name, decl.stages.len());
+                EXIT_OK
+            }
+            Err(d) => report_invalid(&d),
+        };
+    }
+    match load_and_plan(file, set, &mut r) {
+        Ok(plan) => {
+            println!(
+                "{}: pipeline `{}` is valid: {} nodes, {} links, clock {} Hz",
+                file.display(),
+                plan.pipeline.name,
+                plan.pipeline.nodes.len(),
+                plan.pipeline.links.len(),
+                plan.pipeline.clock.rate_hz()
+            );
+            EXIT_OK
+        }
+        Err(code) => code,
+    }
+}
+
+pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: bool) -> i32 {
+    let mut r = crate::builtin_registry();
+    if let Some(code) = run_if_staged(file, set, &out, quiet, &mut r) {
+        return code;
+    }
+    let plan = match load_and_plan(file, set, &mut r) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
+    let remote: Vec<&str> = plan.pipeline.nodes.iter().filter(|n| n.host.is_some()).map(|n| n.name.as_str()).collect();
+    if !remote.is_empty() {
+        // The Transport seam exists (supple_runtime::transport); no transport between hosts
+        // ships yet, so every node runs here.
+        eprintln!(
+            "warning: nodes {} name a host; without a transport between hosts they all run in this process",
+            remote.join(", ")
+        );
+    }
+    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&plan.pipeline.name));
+    let bar = if !quiet && std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent}% ({elapsed} elapsed, {eta} left)")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        b.set_message(plan.pipeline.name.clone());
+        Some(b)
+    } else {
+        None
+    };
+    let mut progress = |done: u64, total: u64| {
+        if let Some(b) = &bar {
+            if total > 0 {
+                b.set_length(total);
+                b.set_position(done);
+            } else {
+                b.set_position(done % 1000);
+            }
+        }
+    };
+    let mut opts = RunOptions::new(&out_dir);
+    opts.progress = Some(&mut progress);
+    let result = supple_runtime::run(&plan, opts);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    match result {
+        Ok(report) => {
+            if !quiet {
+                eprint!("{}", supple_runtime::stats::table(&report.nodes));
+                eprintln!(
+                    "{} ticks, {:.3} s of {} time in {:.3} s ({:.0}× real time)",
+                    report.ticks, report.clock_seconds, report.clock, report.wall_seconds, report.real_time_factor
+                );
+            }
+            println!("outputs in {}", out_dir.display());
+            EXIT_OK
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            EXIT_FAILURE
+        }
+    }
+}

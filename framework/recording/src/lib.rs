@@ -1,0 +1,48 @@
+//! supple's recordings, in one place for the runtime's recorder and replay, the commands
+//! and the offline jobs (fit, report): the one MCAP writer and reader (ros2msg schemas,
+//! CDR, so Foxglove and `ros2 bag` open them) and the CSV table writer.
+//!
+//! Plugins may depend on this crate (it knows only the messages); that is why it is not
+//! inside the runtime. Every file is written to `NAME.<ext>.tmp` and renamed when whole.
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+mod csv_table;
+mod mcap_file;
+
+pub use csv_table::CsvRecorder;
+pub use mcap_file::{read_recording, McapRecorder, Recording, Topic};
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+/// A recording that could not be written or read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingError {
+    /// The file.
+    pub path: PathBuf,
+    /// What went wrong.
+    pub message: String,
+}
+
+impl std::fmt::Display for RecordingError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "recording {}: {}", self.path.display(), self.message)
+    }
+}
+
+impl std::error::Error for RecordingError {}
+
+/// Creates the folder of `path` and the file a recording is written to until it is whole,
+/// `NAME.<ext>.tmp` beside it (MCAP and CSV recordings alike).
+fn create_partial(path: &Path, ext: &str) -> Result<(File, PathBuf), RecordingError> {
+    let fail = |m: String| RecordingError { path: path.to_path_buf(), message: m };
+    if let Some(dir) = path.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir).map_err(|e| fail(format!("cannot create the folder: {e}")))?;
+        }
+    }
+    let tmp = path.with_extension(format!("{ext}.tmp"));
+    let file = File::create(&tmp).map_err(|e| fail(format!("cannot create: {e}")))?;
+    Ok((file, tmp))
+}
