@@ -13,7 +13,7 @@
 //! µ_i,j = Σ_n h_n,i X_n,j / Σ_n h_n,i, Σ_i,j = Σ_n h_n,i (X_n,j − µ_i,j)(·)ᵀ / Σ_n h_n,i
 //! + reg·I.
 //!
-//! The kernels ([`crate::kernels`]) work on the data laid out per dimension, in chunks
+//! The initialisations are in [`crate::init`]. The kernels ([`crate::kernels`]) work on the data laid out per dimension, in chunks
 //! that stay in cache, compiled for the baseline and for AVX2 + FMA, and split over
 //! threads so that the result does not depend on the thread count. The M-step's
 //! covariance is one pass over the data shifted by the previous centre.
@@ -22,7 +22,7 @@ use crate::data::TaskData;
 use crate::kernels::{estep_chunk, mstep_chunk, partial_len, EModel, CHUNK};
 use crate::linalg::{chol_logdet, cholesky};
 use crate::model::{TpGmm, TrainingSummary};
-use rand::{Rng, SeedableRng};
+use crate::init::{kmeans_labels, model_from_labels, time_labels};
 use std::time::Instant;
 
 /// How EM starts.
@@ -118,14 +118,15 @@ const LN_2PI: f64 = 1.8378770664093453;
 
 /// The EM state over one data set: frame-local data and reusable buffers.
 pub struct Em {
-    d: usize,
-    p: usize,
+    pub(crate) d: usize,
+    pub(crate) p: usize,
     k: usize,
-    n: usize,
+    pub(crate) n: usize,
     /// `local[j][c * n + i]`
-    local: Vec<Vec<f64>>,
-    /// log π_i + Σ_j log N(...), `[i * n + idx]`; then h.
-    h: Vec<f64>,
+    pub(crate) local: Vec<Vec<f64>>,
+    /// log π_i + Σ_j log N(...), `[i * n + idx]`; then h (the initialisation writes its
+    /// hard labels here before the first M-step).
+    pub(crate) h: Vec<f64>,
     ll: Vec<f64>,
     chol: Vec<f64>,
     inv_diag: Vec<f64>,
@@ -317,166 +318,6 @@ fn check_data(data: &TaskData, k: usize) -> Result<(), FitError> {
         return Err(FitError(format!("all {n} data points are identical: there is nothing to model")));
     }
     Ok(())
-}
-
-fn model_from_labels(em: &mut Em, data: &TaskData, labels: &[usize], k: usize, reg: f64) -> TpGmm {
-    let (d, p, n) = (data.dim, data.frames, data.len());
-    let (vars, frames, pos) = TpGmm::default_names(d, p);
-    let mut m = TpGmm {
-        dim: d,
-        frames: p,
-        components: k,
-        priors: vec![0.0; k],
-        mu: vec![0.0; k * p * d],
-        sigma: vec![0.0; k * p * d * d],
-        variables: vars,
-        frame_names: frames,
-        position: pos,
-        stiffness: None,
-        training: None,
-    };
-    for i in 0..k {
-        for j in 0..p {
-            for r in 0..d {
-                m.sigma[(i * p + j) * d * d + r * d + r] = reg.max(1e-12);
-            }
-        }
-    }
-    // the M-step of hard responsibilities: a mean and a covariance per cluster
-    for (i, row) in em.h.chunks_mut(n).enumerate() {
-        for (t, v) in row.iter_mut().enumerate() {
-            *v = if labels[t] == i { 1.0 } else { 0.0 };
-        }
-    }
-    em.m_step(&mut m, reg);
-    // the shifted one-pass covariance is exact only near the shift: once more from the means
-    em.m_step(&mut m, reg);
-    m
-}
-
-/// Task-parameterized k-means labels: one clustering of the stacked frame-local data, each
-/// variable standardised.
-fn kmeans_labels(em: &Em, k: usize, seed: u64) -> Vec<usize> {
-    let (d, p, n) = (em.d, em.p, em.n);
-    let dim = d * p;
-    // Each variable in units of its own spread: ξ mixes metres, newtons and newton-metres,
-    // and raw distances would let the variable with the largest numbers alone decide.
-    let mut scale = vec![1.0; dim];
-    for j in 0..p {
-        for c in 0..d {
-            let col = &em.local[j][c * n..(c + 1) * n];
-            let mean = col.iter().sum::<f64>() / n as f64;
-            let sd = (col.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64).sqrt();
-            if sd > 1e-12 {
-                scale[j * d + c] = 1.0 / sd;
-            }
-        }
-    }
-    let point = |i: usize, out: &mut [f64]| {
-        for j in 0..p {
-            for c in 0..d {
-                out[j * d + c] = em.local[j][c * n + i] * scale[j * d + c];
-            }
-        }
-    };
-    let dist2 = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
-    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
-    let mut centres = vec![0.0; k * dim];
-    let mut buf = vec![0.0; dim];
-    // k-means++ seeding
-    let first = rng.random_range(0..n);
-    point(first, &mut centres[..dim]);
-    let mut best = vec![f64::INFINITY; n];
-    for c in 1..k {
-        let prev = centres[(c - 1) * dim..c * dim].to_vec();
-        let mut total = 0.0;
-        for (i, b) in best.iter_mut().enumerate() {
-            point(i, &mut buf);
-            *b = b.min(dist2(&buf, &prev));
-            total += *b;
-        }
-        let pick = if total > 0.0 {
-            let mut r = rng.random::<f64>() * total;
-            let mut idx = n - 1;
-            for (i, &b) in best.iter().enumerate() {
-                r -= b;
-                if r <= 0.0 {
-                    idx = i;
-                    break;
-                }
-            }
-            idx
-        } else {
-            rng.random_range(0..n)
-        };
-        point(pick, &mut centres[c * dim..(c + 1) * dim]);
-    }
-    // Lloyd iterations
-    let mut labels = vec![usize::MAX; n];
-    let mut sums = vec![0.0; k * dim];
-    let mut counts = vec![0usize; k];
-    for _ in 0..100 {
-        let mut changed = false;
-        for (i, lab) in labels.iter_mut().enumerate() {
-            point(i, &mut buf);
-            let mut bi = 0;
-            let mut bd = f64::INFINITY;
-            for c in 0..k {
-                let dd = dist2(&buf, &centres[c * dim..(c + 1) * dim]);
-                if dd < bd {
-                    bd = dd;
-                    bi = c;
-                }
-            }
-            if *lab != bi {
-                *lab = bi;
-                changed = true;
-            }
-        }
-        if !changed {
-            break;
-        }
-        sums.fill(0.0);
-        counts.fill(0);
-        for (i, &lab) in labels.iter().enumerate() {
-            point(i, &mut buf);
-            counts[lab] += 1;
-            for e in 0..dim {
-                sums[lab * dim + e] += buf[e];
-            }
-        }
-        for c in 0..k {
-            if counts[c] == 0 {
-                // an empty cluster takes the point farthest from its centre
-                let mut far = 0;
-                let mut fd = -1.0;
-                for (i, &lab) in labels.iter().enumerate() {
-                    point(i, &mut buf);
-                    let dd = dist2(&buf, &centres[lab * dim..(lab + 1) * dim]);
-                    if dd > fd {
-                        fd = dd;
-                        far = i;
-                    }
-                }
-                point(far, &mut centres[c * dim..(c + 1) * dim]);
-            } else {
-                for e in 0..dim {
-                    centres[c * dim + e] = sums[c * dim + e] / counts[c] as f64;
-                }
-            }
-        }
-    }
-    labels
-}
-
-/// Equal-width bins along t.
-fn time_labels(data: &TaskData, k: usize) -> Vec<usize> {
-    let (lo, hi) = data.t.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| (a.min(t), b.max(t)));
-    let w = (hi - lo) / k as f64;
-    data.t
-        .iter()
-        .map(|&t| if w > 0.0 { (((t - lo) / w) as usize).min(k - 1) } else { 0 })
-        .collect()
 }
 
 /// Fits a TP-GMM. `progress` is called after each E-step with (iteration, mean log-lik).

@@ -15,6 +15,7 @@ pub mod data;
 pub mod em;
 pub mod fit_job;
 pub mod gauss;
+mod init;
 mod kernels;
 pub mod linalg;
 pub mod model;

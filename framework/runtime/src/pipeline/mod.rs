@@ -1,0 +1,238 @@
+//! The RON pipeline file: its schema, and reading it into [`Pipeline`] with every
+//! schema error reported at its line and column.
+//!
+//! ```ron
+//! Pipeline(
+//!     name: "chain",
+//!     clock: Sim(rate_hz: 1000, duration_s: 2.0, seed: 7),
+//!     plugins: ["../target/debug/libsupple_example_gain.so"],
+//!     nodes: {
+//!         "gen":   (plugin: "signal", params: (shape: Sine, amplitude: [1.0, 0, 0, 0, 0, 0])),
+//!         "print": (plugin: "printer", rate_hz: 10),
+//!     },
+//!     links: ["gen.wrench -> print.in"],
+//!     recordings: [(file: "gen.mcap", ports: ["gen.wrench"])],
+//! )
+//! ```
+//! A link `a.out ~> b.in` is delayed by one tick (it may close a cycle).
+
+mod overrides;
+mod reader;
+mod staged;
+
+pub use overrides::Override;
+pub use staged::{StageDecl, StageKind, StagesDecl};
+
+use crate::diag::{Diagnostic, Diagnostics, SourceFile};
+use crate::sron::{self, SValue, Span};
+use std::path::{Path, PathBuf};
+use supple_plugin_api::Params;
+
+/// The clock of a pipeline.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ClockSpec {
+    /// Deterministic simulated time, as fast as possible.
+    Sim {
+        /// Ticks per simulated second.
+        rate_hz: u32,
+        /// Simulated seconds to run; `None` runs until every source is finished.
+        duration_s: Option<f64>,
+        /// Seed from which every node's seed is derived.
+        seed: u64,
+    },
+    /// Wall time.
+    Wall {
+        /// Ticks per second (for a driven clock: the rate the driver is expected to keep).
+        rate_hz: u32,
+        /// Seconds to run; `None` runs until every source is finished (or forever).
+        duration_s: Option<f64>,
+        /// A node that owns the cycle (`Node::wait_cycle`), instead of a timer.
+        driven_by: Option<(String, Span)>,
+    },
+}
+
+impl ClockSpec {
+    /// Ticks per second.
+    pub fn rate_hz(&self) -> u32 {
+        match self {
+            ClockSpec::Sim { rate_hz, .. } | ClockSpec::Wall { rate_hz, .. } => *rate_hz,
+        }
+    }
+    /// Run length in seconds, if bounded.
+    pub fn duration_s(&self) -> Option<f64> {
+        match self {
+            ClockSpec::Sim { duration_s, .. } | ClockSpec::Wall { duration_s, .. } => *duration_s,
+        }
+    }
+    /// The seed (wall clocks use 0).
+    pub fn seed(&self) -> u64 {
+        match self {
+            ClockSpec::Sim { seed, .. } => *seed,
+            ClockSpec::Wall { .. } => 0,
+        }
+    }
+}
+
+/// One node of the pipeline.
+#[derive(Clone, Debug)]
+pub struct NodeDecl {
+    /// Its name (the map key).
+    pub name: String,
+    /// Where the name stands.
+    pub name_span: Span,
+    /// The plugin that makes it.
+    pub plugin: String,
+    /// Where the plugin name stands.
+    pub plugin_span: Span,
+    /// Its rate, Hz; `None` runs it at the clock rate.
+    pub rate_hz: Option<(f64, Span)>,
+    /// Its parameters (RON text).
+    pub params: Params,
+    /// Where the parameters stand (the `( ... )` value), if given.
+    pub params_span: Option<Span>,
+    /// The parameter fields given, with the span of each name.
+    pub param_fields: Vec<(String, Span)>,
+    /// The host it runs on (for pipelines spread over machines); `None` is local.
+    pub host: Option<String>,
+}
+
+/// One end of a link: `node.port`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Endpoint {
+    /// Node name.
+    pub node: String,
+    /// Port name.
+    pub port: String,
+    /// Where `node` stands.
+    pub node_span: Span,
+    /// Where `port` stands.
+    pub port_span: Span,
+}
+
+/// A link from an output to an input.
+#[derive(Clone, Debug)]
+pub struct LinkDecl {
+    /// The output.
+    pub from: Endpoint,
+    /// The input.
+    pub to: Endpoint,
+    /// `~>`: the input sees the output as it was at the end of the previous tick.
+    pub delayed: bool,
+    /// The whole link string.
+    pub span: Span,
+}
+
+/// A recording of some output ports into one MCAP file.
+#[derive(Clone, Debug)]
+pub struct RecordingDecl {
+    /// The file, relative to the run's output folder.
+    pub file: String,
+    /// The ports recorded.
+    pub ports: Vec<Endpoint>,
+    /// Where the recording stands.
+    pub span: Span,
+}
+
+/// A pipeline read from its file (schema checked; the graph is checked by `plan`).
+#[derive(Clone, Debug)]
+pub struct Pipeline {
+    /// Its name.
+    pub name: String,
+    /// The source, for diagnostics.
+    pub source: SourceFile,
+    /// The folder the file is in: relative paths in it resolve against this.
+    pub base_dir: PathBuf,
+    /// The clock.
+    pub clock: ClockSpec,
+    /// Where the clock stands.
+    pub clock_span: Span,
+    /// Plugin libraries to load, with where each stands.
+    pub plugins: Vec<(PathBuf, Span)>,
+    /// The nodes, in file order.
+    pub nodes: Vec<NodeDecl>,
+    /// The links, in file order.
+    pub links: Vec<LinkDecl>,
+    /// The recordings.
+    pub recordings: Vec<RecordingDecl>,
+}
+
+/// What a pipeline file holds.
+#[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)]
+pub enum PipelineFile {
+    /// One pipeline.
+    Single(Pipeline),
+    /// Stages.
+    Stages(StagesDecl),
+}
+
+/// Reads a pipeline or a staged file (overrides apply to single pipelines only).
+pub fn load_any(path: &Path, overrides: &[Override]) -> Result<PipelineFile, Diagnostics> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Diagnostics(vec![Diagnostic::plain(path.display().to_string(), format!("cannot read the pipeline file: {e}"))])
+    })?;
+    let trimmed = strip_comments_start(&text);
+    if !trimmed.starts_with("Stages") {
+        return load(path, overrides).map(PipelineFile::Single);
+    }
+    let name = path.display().to_string();
+    if !overrides.is_empty() {
+        return Err(Diagnostics(vec![Diagnostic::plain(name, "--set applies to a single pipeline, not to a staged file").expected("the overrides in the stages' `sweep` lists")]));
+    }
+    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let base_dir = if base_dir.as_os_str().is_empty() { PathBuf::from(".") } else { base_dir };
+    let src = SourceFile { name, text: text.into() };
+    let root = syntax(&src)?;
+    staged::read_stages(&src, &root, base_dir).map(PipelineFile::Stages)
+}
+
+fn strip_comments_start(text: &str) -> &str {
+    let mut t = text.trim_start();
+    loop {
+        if let Some(rest) = t.strip_prefix("//") {
+            t = rest.split_once('\n').map(|x| x.1).unwrap_or("").trim_start();
+        } else if t.starts_with("#![") {
+            t = t.split_once(']').map(|x| x.1).unwrap_or("").trim_start();
+        } else {
+            return t;
+        }
+    }
+}
+
+/// Reads a pipeline file, applying `--set` overrides.
+pub fn load(path: &Path, overrides: &[Override]) -> Result<Pipeline, Diagnostics> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Diagnostics(vec![Diagnostic::plain(path.display().to_string(), format!("cannot read the pipeline file: {e}"))])
+    })?;
+    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let base_dir = if base_dir.as_os_str().is_empty() { PathBuf::from(".") } else { base_dir };
+    parse_str(&path.display().to_string(), &text, base_dir, overrides)
+}
+
+/// Reads a pipeline from text (`name` is what diagnostics call the file).
+pub fn parse_str(name: &str, text: &str, base_dir: PathBuf, overrides: &[Override]) -> Result<Pipeline, Diagnostics> {
+    let mut text = text.to_string();
+    let mut name = name.to_string();
+    if !overrides.is_empty() {
+        let src = SourceFile { name: name.clone(), text: text.clone().into() };
+        let root = syntax(&src)?;
+        text = overrides::apply_overrides(&src, &root, overrides)?;
+        name = format!("{name} (with --set)");
+    }
+    let src = SourceFile { name, text: text.into() };
+    let root = syntax(&src)?;
+    reader::read(&src, &root, base_dir)
+}
+
+fn syntax(src: &SourceFile) -> Result<SValue, Diagnostics> {
+    if let Err(e) = ron::from_str::<ron::Value>(&src.text) {
+        let at = sron::offset_of(&src.text, e.span.start.line, e.span.start.col);
+        let end = sron::offset_of(&src.text, e.span.end.line, e.span.end.col).max(at);
+        let end = if end == at { (at + 1).min(src.text.len()) } else { end };
+        return Err(Diagnostics(vec![Diagnostic::new(src, at..end, format!("RON syntax: {}", e.code))]));
+    }
+    sron::parse(&src.text).map_err(|e| {
+        Diagnostics(vec![Diagnostic::new(src, e.at..(e.at + 1).min(src.text.len()), format!("RON syntax: {}", e.message))])
+    })
+}
+

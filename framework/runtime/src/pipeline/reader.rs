@@ -1,0 +1,325 @@
+//! Reading a pipeline from its RON syntax tree ([`crate::sron`], which keeps every
+//! value's span): the schema of the file, checked field by field, every error collected
+//! with its place and what was expected. The graph (plugins, ports, types) is checked
+//! later, by [`crate::plan`].
+
+use super::{ClockSpec, Endpoint, LinkDecl, NodeDecl, Pipeline, RecordingDecl};
+use crate::diag::{Diagnostic, Diagnostics, SourceFile};
+use crate::sron::{SKind, SValue, Span};
+use std::path::PathBuf;
+use supple_plugin_api::Params;
+
+const TOP_FIELDS: [&str; 6] = ["name", "clock", "plugins", "nodes", "links", "recordings"];
+const NODE_FIELDS: [&str; 4] = ["plugin", "rate_hz", "params", "host"];
+
+pub(super) struct Reader<'a> {
+    pub(super) src: &'a SourceFile,
+    pub(super) errs: Vec<Diagnostic>,
+}
+
+impl Reader<'_> {
+    pub(super) fn err(&mut self, span: Span, msg: impl Into<String>, expected: impl Into<String>) {
+        self.errs.push(Diagnostic::new(self.src, span, msg).expected(expected));
+    }
+    pub(super) fn fields<'v>(&mut self, v: &'v SValue, what: &str, allowed: &[&str]) -> Option<&'v [(String, Span, SValue)]> {
+        match &v.kind {
+            SKind::Struct { fields, .. } => {
+                for (f, sp, _) in fields {
+                    if !allowed.contains(&f.as_str()) {
+                        self.err(sp.clone(), format!("unknown field `{f}` in {what}"), format!("one of {}", list(allowed)));
+                    }
+                }
+                let mut seen: Vec<&str> = vec![];
+                for (f, sp, _) in fields {
+                    if seen.contains(&f.as_str()) {
+                        self.err(sp.clone(), format!("field `{f}` given twice in {what}"), "each field once");
+                    }
+                    seen.push(f);
+                }
+                Some(fields)
+            }
+            _ => {
+                self.err(v.span.clone(), format!("{what} is {}", v.describe()), format!("a struct `( ... )` with fields {}", list(allowed)));
+                None
+            }
+        }
+    }
+    pub(super) fn string(&mut self, v: &SValue, what: &str) -> Option<String> {
+        match v.as_str() {
+            Some(s) => Some(s.to_string()),
+            None => {
+                self.err(v.span.clone(), format!("{what} is {}", v.describe()), "a string in double quotes");
+                None
+            }
+        }
+    }
+    pub(super) fn number(&mut self, v: &SValue, what: &str, min_exclusive: f64) -> Option<f64> {
+        match v.as_f64() {
+            Some(x) if x.is_finite() && x > min_exclusive => Some(x),
+            Some(x) => {
+                self.err(v.span.clone(), format!("{what} is {x}"), format!("a finite number greater than {min_exclusive}"));
+                None
+            }
+            None => {
+                self.err(v.span.clone(), format!("{what} is {}", v.describe()), "a number");
+                None
+            }
+        }
+    }
+    pub(super) fn rate(&mut self, v: &SValue, what: &str) -> Option<u32> {
+        let x = self.number(v, what, 0.0)?;
+        if x.fract() != 0.0 || x > 1e6 {
+            self.err(v.span.clone(), format!("{what} is {x}"), "a whole number of ticks per second, at most 1000000");
+            return None;
+        }
+        Some(x as u32)
+    }
+    pub(super) fn option<'v>(&mut self, v: &'v SValue) -> Option<&'v SValue> {
+        match &v.kind {
+            SKind::Ident(n) if n == "None" => None,
+            SKind::Tuple { name: Some((n, _)), items } if n == "Some" && items.len() == 1 => Some(&items[0]),
+            _ => Some(v),
+        }
+    }
+    pub(super) fn endpoint(&mut self, text: &str, at: usize) -> Option<Endpoint> {
+        let t = text.trim();
+        let lead = text.len() - text.trim_start().len();
+        let at = at + lead;
+        match t.split_once('.') {
+            Some((n, p)) if !n.is_empty() && !p.is_empty() && !p.contains('.') => Some(Endpoint {
+                node: n.to_string(),
+                port: p.to_string(),
+                node_span: at..at + n.len(),
+                port_span: at + n.len() + 1..at + t.len(),
+            }),
+            _ => {
+                self.err(at..at + t.len().max(1), format!("`{t}` is not a port"), "`node.port`");
+                None
+            }
+        }
+    }
+}
+
+fn list(items: &[&str]) -> String {
+    items.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+}
+
+pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result<Pipeline, Diagnostics> {
+    let mut r = Reader { src, errs: vec![] };
+    if let Some(n) = root.name() {
+        if n != "Pipeline" {
+            r.err(root.span.start..root.span.start + n.len(), format!("the file holds `{n}`"), "`Pipeline( ... )`");
+        }
+    }
+    let Some(_) = r.fields(root, "the pipeline", &TOP_FIELDS) else {
+        return Err(Diagnostics(r.errs));
+    };
+    let head = root.span.start..(root.span.start + 8).min(root.span.end);
+    let name = match root.field("name") {
+        Some((_, _, v)) => r.string(v, "`name`").unwrap_or_default(),
+        None => {
+            r.err(head.clone(), "the pipeline has no `name`", "`name: \"...\"`");
+            String::new()
+        }
+    };
+    let (clock, clock_span) = match root.field("clock") {
+        Some((_, _, v)) => (read_clock(&mut r, v), v.span.clone()),
+        None => {
+            r.err(head.clone(), "the pipeline has no `clock`", "`clock: Sim(rate_hz: ..., duration_s: ..., seed: ...)` or `clock: Wall(rate_hz: ...)`");
+            (None, head.clone())
+        }
+    };
+    let mut plugins = vec![];
+    if let Some((_, _, v)) = root.field("plugins") {
+        match &v.kind {
+            SKind::List(items) => {
+                for it in items {
+                    if let Some(s) = r.string(it, "a plugin library") {
+                        let p = PathBuf::from(&s);
+                        plugins.push((if p.is_absolute() { p } else { base_dir.join(p) }, it.span.clone()));
+                    }
+                }
+            }
+            _ => r.err(v.span.clone(), format!("`plugins` is {}", v.describe()), "a list of library paths `[\"...\"]`"),
+        }
+    }
+    let mut nodes: Vec<NodeDecl> = vec![];
+    match root.field("nodes") {
+        Some((_, _, v)) => match &v.kind {
+            SKind::Map(entries) => {
+                for (k, nv) in entries {
+                    let Some(nname) = r.string(k, "a node name") else { continue };
+                    if nname.is_empty() || nname.contains(['.', ' ', '>', '~', '/']) {
+                        r.err(k.span.clone(), format!("node name `{nname}`"), "a name without `.`, `/`, `~`, `>` or spaces");
+                        continue;
+                    }
+                    if let Some(prev) = nodes.iter().find(|n| n.name == nname) {
+                        let d = Diagnostic::new(src, k.span.clone(), format!("node `{nname}` declared twice"))
+                            .expected("unique node names")
+                            .related(prev.name_span.clone(), "first declared here");
+                        r.errs.push(d);
+                        continue;
+                    }
+                    if let Some(n) = read_node(&mut r, nname, k.span.clone(), nv) {
+                        nodes.push(n);
+                    }
+                }
+            }
+            _ => r.err(v.span.clone(), format!("`nodes` is {}", v.describe()), "a map `{ \"name\": (plugin: \"...\", ...), ... }`"),
+        },
+        None => r.err(head.clone(), "the pipeline has no `nodes`", "`nodes: { \"name\": (plugin: \"...\"), ... }`"),
+    }
+    let mut links = vec![];
+    if let Some((_, _, v)) = root.field("links") {
+        match &v.kind {
+            SKind::List(items) => {
+                for it in items {
+                    let Some(s) = r.string(it, "a link") else { continue };
+                    // inside the quotes; escapes are not expected in links
+                    let at = it.span.start + 1;
+                    let (sep, delayed) = if let Some(k) = s.find("->") {
+                        (k, false)
+                    } else if let Some(k) = s.find("~>") {
+                        (k, true)
+                    } else {
+                        r.err(it.span.clone(), format!("link `{s}` has no arrow"), "`\"node.port -> node.port\"` (or `~>` for a one-tick delay)");
+                        continue;
+                    };
+                    let from = r.endpoint(&s[..sep], at);
+                    let to = r.endpoint(&s[sep + 2..], at + sep + 2);
+                    if let (Some(from), Some(to)) = (from, to) {
+                        links.push(LinkDecl { from, to, delayed, span: it.span.clone() });
+                    }
+                }
+            }
+            _ => r.err(v.span.clone(), format!("`links` is {}", v.describe()), "a list of `\"node.port -> node.port\"`"),
+        }
+    }
+    let mut recordings = vec![];
+    if let Some((_, _, v)) = root.field("recordings") {
+        match &v.kind {
+            SKind::List(items) => {
+                for it in items {
+                    if r.fields(it, "a recording", &["file", "ports"]).is_none() {
+                        continue;
+                    }
+                    let file = match it.field("file") {
+                        Some((_, _, f)) => r.string(f, "`file`"),
+                        None => {
+                            r.err(it.span.clone(), "the recording has no `file`", "`file: \"name.mcap\"`");
+                            None
+                        }
+                    };
+                    let mut ports = vec![];
+                    match it.field("ports").map(|f| &f.2) {
+                        Some(SValue { kind: SKind::List(ps), .. }) => {
+                            for p in ps {
+                                if let Some(s) = r.string(p, "a recorded port") {
+                                    if let Some(e) = r.endpoint(&s, p.span.start + 1) {
+                                        ports.push(e);
+                                    }
+                                }
+                            }
+                        }
+                        Some(other) => r.err(other.span.clone(), format!("`ports` is {}", other.describe()), "a list of `\"node.port\"`"),
+                        None => r.err(it.span.clone(), "the recording has no `ports`", "`ports: [\"node.port\", ...]`"),
+                    }
+                    if let Some(file) = file {
+                        recordings.push(RecordingDecl { file, ports, span: it.span.clone() });
+                    }
+                }
+            }
+            _ => r.err(v.span.clone(), format!("`recordings` is {}", v.describe()), "a list of `(file: \"...\", ports: [...])`"),
+        }
+    }
+    if !r.errs.is_empty() {
+        return Err(Diagnostics(r.errs));
+    }
+    Ok(Pipeline {
+        name,
+        source: src.clone(),
+        base_dir,
+        clock: clock.expect("clock read without errors"),
+        clock_span,
+        plugins,
+        nodes,
+        links,
+        recordings,
+    })
+}
+
+fn read_clock(r: &mut Reader<'_>, v: &SValue) -> Option<ClockSpec> {
+    let kind = v.name().unwrap_or("").to_string();
+    let allowed: &[&str] = match kind.as_str() {
+        "Sim" => &["rate_hz", "duration_s", "seed"],
+        "Wall" => &["rate_hz", "duration_s", "driven_by"],
+        _ => {
+            r.err(v.span.clone(), "unknown clock", "`Sim(rate_hz: ..., duration_s: ..., seed: ...)` or `Wall(rate_hz: ..., duration_s: ..., driven_by: ...)`");
+            return None;
+        }
+    };
+    r.fields(v, &format!("the `{kind}` clock"), allowed)?;
+    let rate_hz = match v.field("rate_hz") {
+        Some((_, _, x)) => r.rate(x, "`rate_hz`"),
+        None => {
+            r.err(v.span.clone(), format!("the `{kind}` clock has no `rate_hz`"), "`rate_hz: 1000` (ticks per second)");
+            None
+        }
+    }?;
+    let duration_s = match v.field("duration_s").and_then(|f| r.option(&f.2)) {
+        Some(x) => Some(r.number(x, "`duration_s`", 0.0)?),
+        None => None,
+    };
+    if kind == "Sim" {
+        let seed = match v.field("seed") {
+            Some((_, _, x)) => match x.as_u64() {
+                Some(s) => s,
+                None => {
+                    r.err(x.span.clone(), "`seed` is not a whole number ≥ 0", "a seed like `7`");
+                    return None;
+                }
+            },
+            None => 0,
+        };
+        Some(ClockSpec::Sim { rate_hz, duration_s, seed })
+    } else {
+        let driven_by = match v.field("driven_by").and_then(|f| r.option(&f.2)) {
+            Some(x) => Some((r.string(x, "`driven_by`")?, x.span.clone())),
+            None => None,
+        };
+        Some(ClockSpec::Wall { rate_hz, duration_s, driven_by })
+    }
+}
+
+fn read_node(r: &mut Reader<'_>, name: String, name_span: Span, v: &SValue) -> Option<NodeDecl> {
+    r.fields(v, &format!("node `{name}`"), &NODE_FIELDS)?;
+    let (plugin, plugin_span) = match v.field("plugin") {
+        Some((_, _, p)) => (r.string(p, "`plugin`")?, p.span.clone()),
+        None => {
+            r.err(name_span.clone(), format!("node `{name}` has no `plugin`"), "`plugin: \"name\"` (see `supple plugins`)");
+            return None;
+        }
+    };
+    let rate_hz = match v.field("rate_hz") {
+        Some((_, _, x)) => Some((r.number(x, "`rate_hz`", 0.0)?, x.span.clone())),
+        None => None,
+    };
+    let host = match v.field("host").and_then(|f| r.option(&f.2)) {
+        Some(h) => Some(r.string(h, "`host`")?),
+        None => None,
+    };
+    let (params, params_span, param_fields) = match v.field("params") {
+        Some((_, _, p)) => {
+            let fields = match &p.kind {
+                SKind::Struct { fields, .. } => fields.iter().map(|(n, s, _)| (n.clone(), s.clone())).collect(),
+                _ => {
+                    r.err(p.span.clone(), format!("the parameters of `{name}` are {}", p.describe()), "a struct `(name: value, ...)`");
+                    return None;
+                }
+            };
+            (Params::from_ron(&r.src.text[p.span.clone()]), Some(p.span.clone()), fields)
+        }
+        None => (Params::from_ron("()"), None, vec![]),
+    };
+    Some(NodeDecl { name, name_span, plugin, plugin_span, rate_hz, params, params_span, param_fields, host })
+}

@@ -1,0 +1,196 @@
+//! Staged files declared: `Stages(name, seed, stages: [Runs(...), Job(...)])`, read with
+//! every error at its place. Running them is [`crate::stages`].
+
+use super::reader::Reader;
+use crate::diag::{Diagnostics, SourceFile};
+use crate::sron::{SKind, SValue, Span};
+use std::path::PathBuf;
+use supple_plugin_api::Params;
+
+/// A stage of a staged file.
+#[derive(Clone, Debug)]
+pub enum StageKind {
+    /// Runs a pipeline once per combination of the sweep's values.
+    Runs {
+        /// The pipeline file.
+        pipeline: PathBuf,
+        /// Where its name stands.
+        pipeline_span: Span,
+        /// `(node.param, [values])`: the runs are every combination.
+        sweep: Vec<(String, Vec<String>, Span)>,
+        /// Each combination runs this many times (default 1). Every run has a clock seed
+        /// of its own, derived from the file's seed, the stage and the run's index, unless
+        /// the sweep sets `clock.seed`: repeated runs are different, reproducible draws.
+        repeat: usize,
+    },
+    /// Runs an offline job.
+    Job {
+        /// The job's name.
+        job: String,
+        /// Where it stands.
+        job_span: Span,
+        /// Its parameters.
+        params: Params,
+        /// Where they stand.
+        params_span: Option<Span>,
+    },
+}
+
+/// One stage.
+#[derive(Clone, Debug)]
+pub struct StageDecl {
+    /// Its name (also its output folder).
+    pub name: String,
+    /// Where the name stands.
+    pub name_span: Span,
+    /// What it does.
+    pub kind: StageKind,
+}
+
+/// A staged file: stages run in order, each reading what the earlier ones wrote.
+#[derive(Clone, Debug)]
+pub struct StagesDecl {
+    /// Its name.
+    pub name: String,
+    /// The source, for diagnostics.
+    pub source: SourceFile,
+    /// The file's folder.
+    pub base_dir: PathBuf,
+    /// Seed from which the jobs' seeds derive.
+    pub seed: u64,
+    /// The stages.
+    pub stages: Vec<StageDecl>,
+}
+
+pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result<StagesDecl, Diagnostics> {
+    let mut r = Reader { src, errs: vec![] };
+    let Some(_) = r.fields(root, "the stages file", &["name", "seed", "stages"]) else {
+        return Err(Diagnostics(r.errs));
+    };
+    let head = root.span.start..(root.span.start + 6).min(root.span.end);
+    let name = match root.field("name") {
+        Some((_, _, v)) => r.string(v, "`name`").unwrap_or_default(),
+        None => {
+            r.err(head.clone(), "the stages file has no `name`", "`name: \"...\"`");
+            String::new()
+        }
+    };
+    let seed = match root.field("seed").map(|f| &f.2) {
+        Some(v) => match v.as_u64() {
+            Some(x) => x,
+            None => {
+                r.err(v.span.clone(), "`seed` is not a whole number ≥ 0", "a seed like `7`");
+                0
+            }
+        },
+        None => 0,
+    };
+    let mut stages: Vec<StageDecl> = vec![];
+    match root.field("stages").map(|f| &f.2) {
+        Some(SValue { kind: SKind::List(items), .. }) => {
+            for it in items {
+                let kind_name = it.name().unwrap_or("").to_string();
+                let allowed: &[&str] = match kind_name.as_str() {
+                    "Runs" => &["name", "pipeline", "sweep", "repeat"],
+                    "Job" => &["name", "job", "params"],
+                    _ => {
+                        r.err(it.span.clone(), "unknown stage", "`Runs(name: ..., pipeline: ..., sweep: [...])` or `Job(name: ..., job: ..., params: (...))`");
+                        continue;
+                    }
+                };
+                if r.fields(it, &format!("the `{kind_name}` stage"), allowed).is_none() {
+                    continue;
+                }
+                let (sname, name_span) = match it.field("name") {
+                    Some((_, _, v)) => (r.string(v, "the stage `name`").unwrap_or_default(), v.span.clone()),
+                    None => {
+                        r.err(it.span.clone(), "the stage has no `name`", "`name: \"...\"` (also its output folder)");
+                        continue;
+                    }
+                };
+                if sname.is_empty() || sname.contains(['/', '\\', '.']) {
+                    r.err(name_span.clone(), format!("stage name `{sname}`"), "a name without `/`, `\\` or `.` (it names a folder)");
+                    continue;
+                }
+                if stages.iter().any(|s| s.name == sname) {
+                    r.err(name_span.clone(), format!("stage `{sname}` named twice"), "unique stage names");
+                    continue;
+                }
+                let kind = if kind_name == "Runs" {
+                    let (pipeline, pipeline_span) = match it.field("pipeline") {
+                        Some((_, _, v)) => match r.string(v, "`pipeline`") {
+                            Some(p) => (base_dir.join(p), v.span.clone()),
+                            None => continue,
+                        },
+                        None => {
+                            r.err(it.span.clone(), "the stage has no `pipeline`", "`pipeline: \"file.ron\"`");
+                            continue;
+                        }
+                    };
+                    let mut sweep = vec![];
+                    if let Some((_, _, v)) = it.field("sweep") {
+                        match &v.kind {
+                            SKind::List(entries) => {
+                                for e in entries {
+                                    let ok = match &e.kind {
+                                        SKind::Tuple { name: None, items } if items.len() == 2 => {
+                                            let target = r.string(&items[0], "a sweep target");
+                                            let values: Option<Vec<String>> = match &items[1].kind {
+                                                SKind::List(vs) => vs.iter().map(|x| r.string(x, "a sweep value (RON text in quotes)")).collect(),
+                                                _ => None,
+                                            };
+                                            match (target, values) {
+                                                (Some(t), Some(vs)) if !vs.is_empty() => {
+                                                    sweep.push((t, vs, e.span.clone()));
+                                                    true
+                                                }
+                                                _ => false,
+                                            }
+                                        }
+                                        _ => false,
+                                    };
+                                    if !ok {
+                                        r.err(e.span.clone(), "not a sweep entry", "`(\"node.param\", [\"value\", ...])`");
+                                    }
+                                }
+                            }
+                            _ => r.err(v.span.clone(), format!("`sweep` is {}", v.describe()), "a list of `(\"node.param\", [\"value\", ...])`"),
+                        }
+                    }
+                    let repeat = match it.field("repeat").map(|f| &f.2) {
+                        Some(v) => match v.as_u64() {
+                            Some(x) if (1..=10_000).contains(&x) => x as usize,
+                            _ => {
+                                r.err(v.span.clone(), "`repeat` is not a whole number from 1 to 10000", "how many times each combination runs, like `4`");
+                                1
+                            }
+                        },
+                        None => 1,
+                    };
+                    StageKind::Runs { pipeline, pipeline_span, sweep, repeat }
+                } else {
+                    let (job, job_span) = match it.field("job") {
+                        Some((_, _, v)) => (r.string(v, "`job`").unwrap_or_default(), v.span.clone()),
+                        None => {
+                            r.err(it.span.clone(), "the stage has no `job`", "`job: \"name\"`");
+                            continue;
+                        }
+                    };
+                    let (params, params_span) = match it.field("params") {
+                        Some((_, _, p)) => (Params::from_ron(&src.text[p.span.clone()]), Some(p.span.clone())),
+                        None => (Params::from_ron("()"), None),
+                    };
+                    StageKind::Job { job, job_span, params, params_span }
+                };
+                stages.push(StageDecl { name: sname, name_span, kind });
+            }
+        }
+        Some(other) => r.err(other.span.clone(), format!("`stages` is {}", other.describe()), "a list of stages"),
+        None => r.err(head, "the stages file has no `stages`", "`stages: [Runs(...), Job(...), ...]`"),
+    }
+    if !r.errs.is_empty() {
+        return Err(Diagnostics(r.errs));
+    }
+    Ok(StagesDecl { name, source: src.clone(), base_dir, seed, stages })
+}
+

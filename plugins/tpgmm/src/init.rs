@@ -1,0 +1,173 @@
+//! Where EM starts (Rozo et al. 2013, "task-parameterized k-means"): hard labels from one
+//! k-means clustering of the stacked frame-local data with each variable in units of its
+//! own spread (ξ mixes m, N and N·m; raw distances let the forces alone decide), or
+//! equal-width bins along t, turned into a first model by the M-step of 0/1
+//! responsibilities.
+
+use crate::data::TaskData;
+use crate::em::Em;
+use crate::model::TpGmm;
+use rand::{Rng, SeedableRng};
+
+/// The model that the hard assignment `labels` gives: a mean and a covariance per
+/// cluster and frame (the M-step of 0/1 responsibilities), from which EM starts.
+pub(crate) fn model_from_labels(em: &mut Em, data: &TaskData, labels: &[usize], k: usize, reg: f64) -> TpGmm {
+    let (d, p, n) = (data.dim, data.frames, data.len());
+    let (vars, frames, pos) = TpGmm::default_names(d, p);
+    let mut m = TpGmm {
+        dim: d,
+        frames: p,
+        components: k,
+        priors: vec![0.0; k],
+        mu: vec![0.0; k * p * d],
+        sigma: vec![0.0; k * p * d * d],
+        variables: vars,
+        frame_names: frames,
+        position: pos,
+        stiffness: None,
+        training: None,
+    };
+    for i in 0..k {
+        for j in 0..p {
+            for r in 0..d {
+                m.sigma[(i * p + j) * d * d + r * d + r] = reg.max(1e-12);
+            }
+        }
+    }
+    // the M-step of hard responsibilities: a mean and a covariance per cluster
+    for (i, row) in em.h.chunks_mut(n).enumerate() {
+        for (t, v) in row.iter_mut().enumerate() {
+            *v = if labels[t] == i { 1.0 } else { 0.0 };
+        }
+    }
+    em.m_step(&mut m, reg);
+    // the shifted one-pass covariance is exact only near the shift: once more from the means
+    em.m_step(&mut m, reg);
+    m
+}
+
+/// Task-parameterized k-means labels: one clustering of the stacked frame-local data, each
+/// variable standardised.
+pub(crate) fn kmeans_labels(em: &Em, k: usize, seed: u64) -> Vec<usize> {
+    let (d, p, n) = (em.d, em.p, em.n);
+    let dim = d * p;
+    // Each variable in units of its own spread: ξ mixes metres, newtons and newton-metres,
+    // and raw distances would let the variable with the largest numbers alone decide.
+    let mut scale = vec![1.0; dim];
+    for j in 0..p {
+        for c in 0..d {
+            let col = &em.local[j][c * n..(c + 1) * n];
+            let mean = col.iter().sum::<f64>() / n as f64;
+            let sd = (col.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64).sqrt();
+            if sd > 1e-12 {
+                scale[j * d + c] = 1.0 / sd;
+            }
+        }
+    }
+    let point = |i: usize, out: &mut [f64]| {
+        for j in 0..p {
+            for c in 0..d {
+                out[j * d + c] = em.local[j][c * n + i] * scale[j * d + c];
+            }
+        }
+    };
+    let dist2 = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let mut centres = vec![0.0; k * dim];
+    let mut buf = vec![0.0; dim];
+    // k-means++ seeding
+    let first = rng.random_range(0..n);
+    point(first, &mut centres[..dim]);
+    let mut best = vec![f64::INFINITY; n];
+    for c in 1..k {
+        let prev = centres[(c - 1) * dim..c * dim].to_vec();
+        let mut total = 0.0;
+        for (i, b) in best.iter_mut().enumerate() {
+            point(i, &mut buf);
+            *b = b.min(dist2(&buf, &prev));
+            total += *b;
+        }
+        let pick = if total > 0.0 {
+            let mut r = rng.random::<f64>() * total;
+            let mut idx = n - 1;
+            for (i, &b) in best.iter().enumerate() {
+                r -= b;
+                if r <= 0.0 {
+                    idx = i;
+                    break;
+                }
+            }
+            idx
+        } else {
+            rng.random_range(0..n)
+        };
+        point(pick, &mut centres[c * dim..(c + 1) * dim]);
+    }
+    // Lloyd iterations
+    let mut labels = vec![usize::MAX; n];
+    let mut sums = vec![0.0; k * dim];
+    let mut counts = vec![0usize; k];
+    for _ in 0..100 {
+        let mut changed = false;
+        for (i, lab) in labels.iter_mut().enumerate() {
+            point(i, &mut buf);
+            let mut bi = 0;
+            let mut bd = f64::INFINITY;
+            for c in 0..k {
+                let dd = dist2(&buf, &centres[c * dim..(c + 1) * dim]);
+                if dd < bd {
+                    bd = dd;
+                    bi = c;
+                }
+            }
+            if *lab != bi {
+                *lab = bi;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+        sums.fill(0.0);
+        counts.fill(0);
+        for (i, &lab) in labels.iter().enumerate() {
+            point(i, &mut buf);
+            counts[lab] += 1;
+            for e in 0..dim {
+                sums[lab * dim + e] += buf[e];
+            }
+        }
+        for c in 0..k {
+            if counts[c] == 0 {
+                // an empty cluster takes the point farthest from its centre
+                let mut far = 0;
+                let mut fd = -1.0;
+                for (i, &lab) in labels.iter().enumerate() {
+                    point(i, &mut buf);
+                    let dd = dist2(&buf, &centres[lab * dim..(lab + 1) * dim]);
+                    if dd > fd {
+                        fd = dd;
+                        far = i;
+                    }
+                }
+                point(far, &mut centres[c * dim..(c + 1) * dim]);
+            } else {
+                for e in 0..dim {
+                    centres[c * dim + e] = sums[c * dim + e] / counts[c] as f64;
+                }
+            }
+        }
+    }
+    labels
+}
+
+/// Equal-width bins along t.
+pub(crate) fn time_labels(data: &TaskData, k: usize) -> Vec<usize> {
+    let (lo, hi) = data.t.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| (a.min(t), b.max(t)));
+    let w = (hi - lo) / k as f64;
+    data.t
+        .iter()
+        .map(|&t| if w > 0.0 { (((t - lo) / w) as usize).min(k - 1) } else { 0 })
+        .collect()
+}
+
