@@ -173,14 +173,27 @@ fn fit_csv_demonstrations_with_an_estimator() {
     }
     let model = dir.join("model.ron");
     let o = supple(&[
-        "fit", "--demos", dir.join("demos").to_str().unwrap(), "--components", "1..2", "--frames", "2",
-        "--estimator", "wls-higham", "--out", model.to_str().unwrap(), "--json", dir.join("model.json").to_str().unwrap(),
+        "fit",
+        "--demos",
+        dir.join("demos").to_str().unwrap(),
+        "--components",
+        "1..2",
+        "--frames",
+        "2",
+        "--estimator",
+        "wls-higham",
+        "--out",
+        model.to_str().unwrap(),
+        "--json",
+        dir.join("model.json").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
     let out = text(&o.stdout);
     let last = out.lines().last().unwrap();
     let v: serde_json::Value = serde_json::from_str(last).unwrap();
-    for key in ["components", "frames", "dim", "points", "iterations", "avg_log_likelihood", "bic", "em_seconds", "stiffness", "stiffness_trace"] {
+    for key in
+        ["components", "frames", "dim", "points", "iterations", "avg_log_likelihood", "bic", "em_seconds", "stiffness", "stiffness_trace"]
+    {
         assert!(!v[key].is_null(), "{key} missing in {last}");
     }
     assert_eq!(v["dim"], 9);
@@ -259,7 +272,19 @@ fn bad_demonstrations_are_clear_errors() {
     let dir = tmp("badest");
     std::fs::create_dir_all(&dir).unwrap();
     write_demo(&dir.join("d.csv"), 3, 30, 500.0);
-    let o = supple(&["fit", "--demos", dir.join("d.csv").to_str().unwrap(), "--components", "2", "--frames", "2", "--estimator", "magic", "--out", dir.join("m.ron").to_str().unwrap()]);
+    let o = supple(&[
+        "fit",
+        "--demos",
+        dir.join("d.csv").to_str().unwrap(),
+        "--components",
+        "2",
+        "--frames",
+        "2",
+        "--estimator",
+        "magic",
+        "--out",
+        dir.join("m.ron").to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("expected one of inverse-covariance, wls-higham"), "{}", text(&o.stderr));
 }
@@ -327,9 +352,22 @@ fn fit_reads_mcap_demonstrations() {
         assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
     }
     let o = supple(&[
-        "fit", "--demos", dir.join("rec/demo0.mcap").to_str().unwrap(), dir.join("rec/demo1.mcap").to_str().unwrap(),
-        "--components", "3", "--frames", "2", "--pose-topic", "/lwr/tool", "--wrench-topic", "/lwr/wrench",
-        "--frame-topic", "/leg/out", "--out", dir.join("m.ron").to_str().unwrap(),
+        "fit",
+        "--demos",
+        dir.join("rec/demo0.mcap").to_str().unwrap(),
+        dir.join("rec/demo1.mcap").to_str().unwrap(),
+        "--components",
+        "3",
+        "--frames",
+        "2",
+        "--pose-topic",
+        "/lwr/tool",
+        "--wrench-topic",
+        "/lwr/wrench",
+        "--frame-topic",
+        "/leg/out",
+        "--out",
+        dir.join("m.ron").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
     let v: serde_json::Value = serde_json::from_str(text(&o.stdout).lines().last().unwrap()).unwrap();
@@ -342,9 +380,23 @@ fn fit_reads_mcap_demonstrations() {
     // the steps 6-10 ms after each leg pose, one in two
     let args = |age: &str, out: &str| -> Vec<String> {
         [
-            "fit", "--demos", dir.join("rec/demo0.mcap").to_str().unwrap(), dir.join("rec/demo1.mcap").to_str().unwrap(),
-            "--components", "3", "--frames", "2", "--pose-topic", "/lwr/tool", "--wrench-topic", "/lwr/wrench",
-            "--frame-topic", "/leg/out", &format!("--max-frame-age={age}"), "--out", dir.join(out).to_str().unwrap(),
+            "fit",
+            "--demos",
+            dir.join("rec/demo0.mcap").to_str().unwrap(),
+            dir.join("rec/demo1.mcap").to_str().unwrap(),
+            "--components",
+            "3",
+            "--frames",
+            "2",
+            "--pose-topic",
+            "/lwr/tool",
+            "--wrench-topic",
+            "/lwr/wrench",
+            "--frame-topic",
+            "/leg/out",
+            &format!("--max-frame-age={age}"),
+            "--out",
+            dir.join(out).to_str().unwrap(),
         ]
         .iter()
         .map(|s| s.to_string())
@@ -365,8 +417,21 @@ fn fit_reads_mcap_demonstrations() {
     }
     // a topic that is not in the recording
     let o = supple(&[
-        "fit", "--demos", dir.join("rec/demo0.mcap").to_str().unwrap(), "--components", "2", "--frames", "2",
-        "--frame-topic", "/mocap/leg", "--pose-topic", "/lwr/tool", "--wrench-topic", "/lwr/wrench", "--out", dir.join("x.ron").to_str().unwrap(),
+        "fit",
+        "--demos",
+        dir.join("rec/demo0.mcap").to_str().unwrap(),
+        "--components",
+        "2",
+        "--frames",
+        "2",
+        "--frame-topic",
+        "/mocap/leg",
+        "--pose-topic",
+        "/lwr/tool",
+        "--wrench-topic",
+        "/lwr/wrench",
+        "--out",
+        dir.join("x.ron").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("no topic `/mocap/leg`"), "{}", text(&o.stderr));
@@ -485,8 +550,21 @@ fn an_assembly_demonstration_records_and_fits() {
     assert!((7400..=9600).contains(&ticks), "{ticks}");
     // and it is a demonstration `fit` reads
     let o = supple(&[
-        "fit", "--demos", file.to_str().unwrap(), "--components", "2", "--frames", "2", "--pose-topic", "/lwr/tool",
-        "--wrench-topic", "/load/spring", "--frame-topic", "/scene/leg", "--out", out.join("m.ron").to_str().unwrap(),
+        "fit",
+        "--demos",
+        file.to_str().unwrap(),
+        "--components",
+        "2",
+        "--frames",
+        "2",
+        "--pose-topic",
+        "/lwr/tool",
+        "--wrench-topic",
+        "/load/spring",
+        "--frame-topic",
+        "/scene/leg",
+        "--out",
+        out.join("m.ron").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
     // a scene parameter out of range is refused before anything runs
@@ -501,7 +579,14 @@ fn an_assembly_demonstration_records_and_fits() {
         (out.join("corrupt.ron").display().to_string(), "corrupt.ron: does not parse at line 1, column 25".to_string()),
     ] {
         let run = out.join("repro");
-        let o = supple(&["run", "pipelines/assembly/reproduce.ron", "--out", run.to_str().unwrap(), "--set", &format!("policy.model={model:?}")]);
+        let o = supple(&[
+            "run",
+            "pipelines/assembly/reproduce.ron",
+            "--out",
+            run.to_str().unwrap(),
+            "--set",
+            &format!("policy.model={model:?}"),
+        ]);
         assert_eq!(o.status.code(), Some(1));
         let e = text(&o.stderr);
         assert!(e.contains("node `policy` cannot be made") && e.contains(&expect), "{e}");
@@ -532,7 +617,15 @@ fn a_staged_file_records_then_fits() {
     assert_eq!(report["estimators"]["wls-higham"]["paper_stiff_to_compliant_ratio"], 10.12);
     let r = &report["reproductions"][0];
     assert_eq!(r["situation"], "Leg(2)");
-    for k in ["seconds_moving", "seconds_screwing", "stiffness_trace_moving", "stiffness_trace_screwing", "deflection_screwing_mm", "peak_push_moving_n", "safe_mode_fraction"] {
+    for k in [
+        "seconds_moving",
+        "seconds_screwing",
+        "stiffness_trace_moving",
+        "stiffness_trace_screwing",
+        "deflection_screwing_mm",
+        "peak_push_moving_n",
+        "safe_mode_fraction",
+    ] {
         assert!(r[k].is_number(), "{k}: {r}");
     }
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
@@ -578,7 +671,14 @@ fn bad_staged_files_are_reported_before_any_stage_runs() {
     assert!(e.contains("s.ron:8:") && e.contains("max_frame_age_s is 0; expected a positive number of seconds"), "{e}");
     // a repeat count that is not a count
     let f2 = dir.join("r.ron");
-    std::fs::write(&f2, format!("Stages(name: \"r\", stages: [Runs(name: \"a\", pipeline: {:?}, repeat: 0)])", root().join("pipelines/assembly_demo.ron").display().to_string())).unwrap();
+    std::fs::write(
+        &f2,
+        format!(
+            "Stages(name: \"r\", stages: [Runs(name: \"a\", pipeline: {:?}, repeat: 0)])",
+            root().join("pipelines/assembly_demo.ron").display().to_string()
+        ),
+    )
+    .unwrap();
     let o = supple(&["run", f2.to_str().unwrap(), "--out", dir.join("out").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     let e = text(&o.stderr);

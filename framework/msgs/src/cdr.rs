@@ -129,14 +129,12 @@ impl fmt::Display for CdrError {
                 "expected encapsulation header 00 01 00 00 (little-endian CDR), found {:02x} {:02x} {:02x} {:02x}",
                 h[0], h[1], h[2], h[3]
             ),
-            CdrErrorKind::UnexpectedEnd { what, needed, remaining } => write!(
-                f,
-                "expected {needed} more bytes for {what}, only {remaining} remain"
-            ),
-            CdrErrorKind::LengthTooLarge { what, len, remaining } => write!(
-                f,
-                "{what} declares length {len}, more than the {remaining} bytes that remain"
-            ),
+            CdrErrorKind::UnexpectedEnd { what, needed, remaining } => {
+                write!(f, "expected {needed} more bytes for {what}, only {remaining} remain")
+            }
+            CdrErrorKind::LengthTooLarge { what, len, remaining } => {
+                write!(f, "{what} declares length {len}, more than the {remaining} bytes that remain")
+            }
             CdrErrorKind::InvalidBool(b) => write!(f, "expected a bool (0 or 1), found {b}"),
             CdrErrorKind::StringNotTerminated => write!(f, "expected a NUL-terminated string"),
             CdrErrorKind::InvalidUtf8 => write!(f, "expected a UTF-8 string"),

@@ -76,12 +76,7 @@ pub enum MsgType {
 
 impl MsgType {
     /// Every message type, in a fixed order (its index is its ABI tag).
-    pub const ALL: [MsgType; 4] = [
-        MsgType::PoseStamped,
-        MsgType::WrenchStamped,
-        MsgType::JointState,
-        MsgType::Impedance,
-    ];
+    pub const ALL: [MsgType; 4] = [MsgType::PoseStamped, MsgType::WrenchStamped, MsgType::JointState, MsgType::Impedance];
 
     /// The short name used in pipeline files and port listings, e.g. `WrenchStamped`.
     pub fn short_name(self) -> &'static str {
@@ -105,9 +100,7 @@ impl MsgType {
 
     /// Parses a short or a ROS 2 name (`WrenchStamped`, `geometry_msgs/msg/WrenchStamped`).
     pub fn parse(name: &str) -> Option<MsgType> {
-        Self::ALL
-            .into_iter()
-            .find(|t| t.short_name() == name || t.ros_name() == name)
+        Self::ALL.into_iter().find(|t| t.short_name() == name || t.ros_name() == name)
     }
 
     /// The tag of this type at the C ABI.

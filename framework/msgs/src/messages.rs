@@ -232,10 +232,7 @@ impl Message for PoseStamped {
         let header = Header::read(r)?;
         let [x, y, z] = r.f64_array::<3>("pose.position")?;
         let [qx, qy, qz, qw] = r.f64_array::<4>("pose.orientation")?;
-        Ok(PoseStamped {
-            header,
-            pose: Pose { position: Point { x, y, z }, orientation: Quaternion { x: qx, y: qy, z: qz, w: qw } },
-        })
+        Ok(PoseStamped { header, pose: Pose { position: Point { x, y, z }, orientation: Quaternion { x: qx, y: qy, z: qz, w: qw } } })
     }
     fn all_finite(&self) -> bool {
         let p = &self.pose;
@@ -328,8 +325,7 @@ impl Message for Impedance {
         })
     }
     fn all_finite(&self) -> bool {
-        self.stiffness.iter().chain(&self.damping).chain(&self.activations).all(|v| v.is_finite())
-            && self.force.finite()
+        self.stiffness.iter().chain(&self.damping).chain(&self.activations).all(|v| v.is_finite()) && self.force.finite()
     }
     variant_of_msg!(Impedance);
 }

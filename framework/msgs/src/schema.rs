@@ -41,9 +41,7 @@ pub fn ros2msg_schema(ty: MsgType) -> String {
             dep(&mut s, "geometry_msgs/Vector3", VECTOR3);
         }
         MsgType::JointState => {
-            s.push_str(
-                "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n",
-            );
+            s.push_str("std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n");
             dep(&mut s, "std_msgs/Header", HEADER);
             dep(&mut s, "builtin_interfaces/Time", TIME);
         }

@@ -18,10 +18,7 @@ fn f64s(out: &mut Vec<u8>, v: &[f64]) {
 fn wrench_stamped_bytes() {
     let m = WrenchStamped {
         header: hdr(1, 2, "ab"),
-        wrench: Wrench {
-            force: Vector3 { x: 1.0, y: 2.0, z: 3.0 },
-            torque: Vector3 { x: 4.0, y: 5.0, z: 6.0 },
-        },
+        wrench: Wrench { force: Vector3 { x: 1.0, y: 2.0, z: 3.0 }, torque: Vector3 { x: 4.0, y: 5.0, z: 6.0 } },
     };
     // body offsets: sec@0, nanosec@4, strlen@8 = 3, "ab\0"@12..15, pad@15, f64s@16..64
     let mut want = vec![0, 1, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 3, 0, 0, 0, b'a', b'b', 0, 0];
@@ -35,10 +32,7 @@ fn wrench_stamped_bytes() {
 fn pose_stamped_bytes() {
     let m = PoseStamped {
         header: hdr(-3, 999_999_999, "base"),
-        pose: Pose {
-            position: Point { x: 0.5, y: -0.25, z: 1.0 },
-            orientation: Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 },
-        },
+        pose: Pose { position: Point { x: 0.5, y: -0.25, z: 1.0 }, orientation: Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 } },
     };
     // sec@0 = -3, nanosec@4, strlen@8 = 5, "base\0"@12..17, pad 17..24, f64s@24
     let mut want = vec![0, 1, 0, 0];

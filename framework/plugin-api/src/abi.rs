@@ -127,8 +127,7 @@ pub struct PluginVTable {
     /// Writes the RON text of the `Ports` for these parameters (RON text).
     pub ports: unsafe extern "C" fn(plugin: u32, params: Bytes, out: *mut OutBuf, err: *mut OutBuf) -> i32,
     /// Makes a node; null on failure.
-    pub create_node:
-        unsafe extern "C" fn(plugin: u32, params: Bytes, ctx: *const AbiNodeContext, err: *mut OutBuf) -> *mut c_void,
+    pub create_node: unsafe extern "C" fn(plugin: u32, params: Bytes, ctx: *const AbiNodeContext, err: *mut OutBuf) -> *mut c_void,
     pub start: unsafe extern "C" fn(node: *mut c_void, ctx: *const AbiNodeContext, err: *mut OutBuf) -> i32,
     pub step: unsafe extern "C" fn(
         node: *mut c_void,
@@ -372,9 +371,7 @@ pub mod guest {
                     INPUT_NONE => g.inputs[k] = None,
                     INPUT_NEW => {
                         let ty = g.ports.inputs[k].ty;
-                        let m = ty
-                            .decode(inp.bytes.as_slice())
-                            .map_err(|e| format!("input `{}`: {e}", g.ports.inputs[k].name))?;
+                        let m = ty.decode(inp.bytes.as_slice()).map_err(|e| format!("input `{}`: {e}", g.ports.inputs[k].name))?;
                         g.inputs[k] = Some(m);
                     }
                     _ => {}
@@ -446,7 +443,11 @@ pub mod guest {
                 return Err("null output".into());
             }
             let slice3 = |p: *const f64| -> &[[f64; 3]] {
-                if n == 0 { &[] } else { std::slice::from_raw_parts(p as *const [f64; 3], n) }
+                if n == 0 {
+                    &[]
+                } else {
+                    std::slice::from_raw_parts(p as *const [f64; 3], n)
+                }
             };
             let data = ComponentData {
                 offsets: slice3(offsets),

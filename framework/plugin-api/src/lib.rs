@@ -14,8 +14,8 @@
 #![deny(missing_docs)]
 
 pub mod abi;
-pub mod fs;
 mod estimator;
+pub mod fs;
 mod job;
 mod node;
 mod params;

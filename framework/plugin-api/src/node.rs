@@ -161,9 +161,7 @@ impl<'a> StepIo<'a> {
         match self.backend.output(port) {
             Some(m) => {
                 let ty = m.msg_type();
-                T::from_msg_mut(m).ok_or_else(|| {
-                    NodeError::new(format!("output port {port} carries {ty}, the node wrote {}", T::TYPE))
-                })
+                T::from_msg_mut(m).ok_or_else(|| NodeError::new(format!("output port {port} carries {ty}, the node wrote {}", T::TYPE)))
             }
             None => Err(NodeError::new(format!("no output port {port}"))),
         }

@@ -82,9 +82,6 @@ impl Params {
         ron::Options::default()
             .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
             .from_str::<T>(self.text())
-            .map_err(|e| ParamError {
-                message: e.code.to_string(),
-                position: Some((e.span.start.line, e.span.start.col)),
-            })
+            .map_err(|e| ParamError { message: e.code.to_string(), position: Some((e.span.start.line, e.span.start.col)) })
     }
 }

@@ -130,7 +130,12 @@ impl CsvRecorder {
     /// Takes the message of stream `index` for this step's row.
     pub fn write(&mut self, index: usize, msg: &Msg) -> Result<(), RecordingError> {
         if msg.msg_type() != self.topics[index].1 {
-            return Err(self.fail(format!("topic `{}` carries {}, not {}", self.topics[index].0, self.topics[index].1.ros_name(), msg.msg_type().ros_name())));
+            return Err(self.fail(format!(
+                "topic `{}` carries {}, not {}",
+                self.topics[index].0,
+                self.topics[index].1.ros_name(),
+                msg.msg_type().ros_name()
+            )));
         }
         let v = self.latest[index].get_or_insert_with(Vec::new);
         values(msg, v);

@@ -2,11 +2,11 @@
 //! recording opens in Foxglove or `ros2 bag`. A recording is written to `NAME.tmp` and
 //! renamed when it is complete: a crash never leaves a half-written file under its name.
 
+use crate::{create_partial, RecordingError};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use crate::{create_partial, RecordingError};
 use supple_msgs::{ros2msg_schema, Msg, MsgType};
 
 /// An MCAP file being written.
@@ -36,9 +36,7 @@ impl McapRecorder {
             let sid = match schemas.get(ty) {
                 Some(id) => *id,
                 None => {
-                    let id = w
-                        .add_schema(ty.ros_name(), "ros2msg", ros2msg_schema(*ty).as_bytes())
-                        .map_err(|e| fail(e.to_string()))?;
+                    let id = w.add_schema(ty.ros_name(), "ros2msg", ros2msg_schema(*ty).as_bytes()).map_err(|e| fail(e.to_string()))?;
                     schemas.insert(*ty, id);
                     id
                 }
@@ -67,8 +65,7 @@ impl McapRecorder {
             publish_time: publish,
         };
         let w = self.writer.as_mut().ok_or_else(|| RecordingError { path: self.path.clone(), message: "already finished".into() })?;
-        w.write_to_known_channel(&header, &self.buf)
-            .map_err(|e| RecordingError { path: self.path.clone(), message: e.to_string() })
+        w.write_to_known_channel(&header, &self.buf).map_err(|e| RecordingError { path: self.path.clone(), message: e.to_string() })
     }
 
     /// Completes the file and moves it to its name.
@@ -140,9 +137,8 @@ pub fn read_recording(path: &Path) -> Result<Recording, RecordingError> {
             Some(i) => *i,
             None => {
                 let schema = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
-                let ty = MsgType::parse(&schema).ok_or_else(|| {
-                    fail(format!("topic `{}` has schema `{schema}`, which is not a supple message type", ch.topic))
-                })?;
+                let ty = MsgType::parse(&schema)
+                    .ok_or_else(|| fail(format!("topic `{}` has schema `{schema}`, which is not a supple message type", ch.topic)))?;
                 if ch.message_encoding != "cdr" {
                     return Err(fail(format!("topic `{}` is encoded as `{}`; expected `cdr`", ch.topic, ch.message_encoding)));
                 }
@@ -151,10 +147,7 @@ pub fn read_recording(path: &Path) -> Result<Recording, RecordingError> {
                 topics.len() - 1
             }
         };
-        let msg = topics[idx]
-            .ty
-            .decode(&m.data)
-            .map_err(|e| fail(format!("topic `{}`, message {}: {e}", ch.topic, m.sequence)))?;
+        let msg = topics[idx].ty.decode(&m.data).map_err(|e| fail(format!("topic `{}`, message {}: {e}", ch.topic, m.sequence)))?;
         messages.push((idx, m.log_time, msg));
     }
     messages.sort_by_key(|m| m.1);

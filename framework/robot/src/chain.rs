@@ -136,7 +136,8 @@ impl Chain {
     /// Reads a URDF file.
     pub fn from_file(path: &Path) -> Result<Chain, RobotError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| RobotError::Parse { file: file.clone(), message: format!("cannot read: {e}") })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| RobotError::Parse { file: file.clone(), message: format!("cannot read: {e}") })?;
         Chain::from_str(&text, &file)
     }
 
@@ -211,7 +212,9 @@ impl Chain {
                         if has_moving_child[slot] {
                             return Err(unsupported(
                                 &j.name,
-                                format!("link `{link}` (or a link fixed to it) carries a second moving joint: only serial chains are supported"),
+                                format!(
+                                    "link `{link}` (or a link fixed to it) carries a second moving joint: only serial chains are supported"
+                                ),
                             ));
                         }
                         has_moving_child[slot] = true;

@@ -113,10 +113,15 @@ impl Robot {
     /// Adds the inertia of every link of a payload URDF, its root placed at `link`.
     pub fn attach_payload_urdf(&mut self, link: &str, path: &Path) -> Result<(), RobotError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| RobotError::Parse { file: file.clone(), message: format!("cannot read: {e}") })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| RobotError::Parse { file: file.clone(), message: format!("cannot read: {e}") })?;
         let robot = urdf_rs::read_from_string(&text).map_err(|e| RobotError::Parse { file: file.clone(), message: e.to_string() })?;
         if !robot.joints.is_empty() {
-            return Err(RobotError::Unsupported { file, joint: robot.joints[0].name.clone(), message: "a payload is one rigid link, without joints".into() });
+            return Err(RobotError::Unsupported {
+                file,
+                joint: robot.joints[0].name.clone(),
+                message: "a payload is one rigid link, without joints".into(),
+            });
         }
         for l in &robot.links {
             let i = &l.inertial.inertia;

@@ -190,7 +190,8 @@ fn bad_descriptions_and_arguments_are_errors() {
     assert_eq!(e.to_string().split(':').take(2).collect::<Vec<_>>(), ["pris.urdf", " `joint_3`"]);
     assert!(e.to_string().contains("Prismatic is not supported"), "{e}");
     // a loop: link_1 also a child of link_3
-    let looped = text.replace("</robot>", "<joint name=\"back\" type=\"fixed\"><parent link=\"link_3\"/><child link=\"link_1\"/></joint></robot>");
+    let looped =
+        text.replace("</robot>", "<joint name=\"back\" type=\"fixed\"><parent link=\"link_3\"/><child link=\"link_1\"/></joint></robot>");
     let e = Robot::from_urdf_str(&looped, "loop.urdf").unwrap_err();
     assert!(e.to_string().contains("loops are not supported"), "{e}");
     // two moving branches

@@ -16,10 +16,7 @@ impl Plugin for Relay {
         PluginInfo { name: "relay".into(), role: Role::Processor, doc: String::new(), params: vec![] }
     }
     fn ports(&self, _: &Params) -> Result<Ports, ParamError> {
-        Ok(Ports {
-            inputs: vec![Port::new("in", MsgType::WrenchStamped, "")],
-            outputs: vec![Port::new("out", MsgType::WrenchStamped, "")],
-        })
+        Ok(Ports { inputs: vec![Port::new("in", MsgType::WrenchStamped, "")], outputs: vec![Port::new("out", MsgType::WrenchStamped, "")] })
     }
     fn create_node(&self, _: &Params, _: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         Ok(Box::new(RelayNode))
@@ -41,9 +38,7 @@ impl Node for RelayNode {
 }
 
 fn chain(ticks: u64) -> supple_runtime::Plan {
-    let mut nodes = String::from(
-        "\"n0\": (plugin: \"signal\", params: (shape: Sine, amplitude: [1, 2, 3, 0, 0, 0], frame_id: \"ft\")),\n",
-    );
+    let mut nodes = String::from("\"n0\": (plugin: \"signal\", params: (shape: Sine, amplitude: [1, 2, 3, 0, 0, 0], frame_id: \"ft\")),\n");
     let mut links = String::new();
     for k in 1..10 {
         nodes.push_str(&format!("\"n{k}\": (plugin: \"relay\"),\n"));

@@ -120,11 +120,7 @@ impl Diagnostics {
     /// Renders all of them.
     pub fn render(&self, color: bool) -> String {
         let mut s: String = self.0.iter().map(|d| d.render(color)).collect();
-        s.push_str(&format!(
-            "{} error{} found\n",
-            self.0.len(),
-            if self.0.len() == 1 { "" } else { "s" }
-        ));
+        s.push_str(&format!("{} error{} found\n", self.0.len(), if self.0.len() == 1 { "" } else { "s" }));
         s
     }
 }

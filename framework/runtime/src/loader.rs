@@ -8,8 +8,8 @@ use std::sync::Arc;
 use supple_msgs::Msg;
 use supple_plugin_api::abi::{self, AbiInput, AbiNodeContext, AbiOutput, Bytes, OutBuf, PluginDeclaration, PluginVTable};
 use supple_plugin_api::{
-    ClockKind, ComponentData, Estimator, EstimatorError, Node, NodeContext, NodeError, ParamError, Params, Plugin,
-    PluginInfo, Ports, Role, StepIo,
+    ClockKind, ComponentData, Estimator, EstimatorError, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Ports, Role,
+    StepIo,
 };
 
 /// A library that could not be loaded, and why.
@@ -121,8 +121,7 @@ pub fn load_library(path: &Path) -> Result<Library, LoadError> {
     }
     let vtable = decl.vtable;
     let text = query(|out, err| unsafe { (vtable.describe)(out, err) }).map_err(|e| fail(format!("describe failed: {e}")))?;
-    let infos: Vec<PluginInfo> =
-        ron::from_str(&text).map_err(|e| fail(format!("its description does not parse: {e}")))?;
+    let infos: Vec<PluginInfo> = ron::from_str(&text).map_err(|e| fail(format!("its description does not parse: {e}")))?;
     for info in &infos {
         if !roles.contains(&info.role) {
             return Err(fail(format!(
@@ -165,11 +164,7 @@ struct CtxStrings {
 
 impl CtxStrings {
     fn new(ctx: &NodeContext) -> Self {
-        CtxStrings {
-            name: ctx.name.clone(),
-            out_dir: ctx.out_dir.display().to_string(),
-            base_dir: ctx.base_dir.display().to_string(),
-        }
+        CtxStrings { name: ctx.name.clone(), out_dir: ctx.out_dir.display().to_string(), base_dir: ctx.base_dir.display().to_string() }
     }
     fn abi(&self, ctx: &NodeContext) -> AbiNodeContext {
         AbiNodeContext {
@@ -193,8 +188,8 @@ impl Plugin for LibraryPlugin {
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         let p = params.text();
         let vt = self.lib.vtable;
-        let text = query(|out, err| unsafe { (vt.ports)(self.index, Bytes::from_slice(p.as_bytes()), out, err) })
-            .map_err(ParamError::new)?;
+        let text =
+            query(|out, err| unsafe { (vt.ports)(self.index, Bytes::from_slice(p.as_bytes()), out, err) }).map_err(ParamError::new)?;
         ron::from_str(&text).map_err(|e| ParamError::new(format!("the plugin's port list does not parse: {e}")))
     }
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {

@@ -165,14 +165,13 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
                         (Some((l, c)), Some(ps)) => param_pos_to_span(&src.text, ps, l, c),
                         _ => d.params_span.clone().unwrap_or(d.name_span.clone()),
                     };
-                    errs.push(
-                        Diagnostic::new(&src, span, format!("invalid parameters for node `{}`: {}", d.name, e.message))
-                            .expected(format!(
-                                "parameters of `{}`: {}",
-                                d.plugin,
-                                specs.iter().map(|s| format!("{}: {}", s.name, s.ty)).collect::<Vec<_>>().join(", ")
-                            )),
-                    );
+                    errs.push(Diagnostic::new(&src, span, format!("invalid parameters for node `{}`: {}", d.name, e.message)).expected(
+                        format!(
+                            "parameters of `{}`: {}",
+                            d.plugin,
+                            specs.iter().map(|s| format!("{}: {}", s.name, s.ty)).collect::<Vec<_>>().join(", ")
+                        ),
+                    ));
                     None
                 }
             }
@@ -206,7 +205,10 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
             host: d.host.clone(),
         }));
     }
-    if pipeline.clock.duration_s().is_none() && nodes.iter().flatten().all(|n| n.info.role != supple_plugin_api::Role::Source) && errs.is_empty() {
+    if pipeline.clock.duration_s().is_none()
+        && nodes.iter().flatten().all(|n| n.info.role != supple_plugin_api::Role::Source)
+        && errs.is_empty()
+    {
         // nothing could end the run: it would never stop
         errs.push(
             Diagnostic::new(&src, pipeline.clock_span.clone(), "the clock has no duration and the pipeline has no source to end the run")
@@ -216,7 +218,10 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
     if let ClockSpec::Wall { driven_by: Some((n, span)), .. } = &pipeline.clock {
         if !pipeline.nodes.iter().any(|d| &d.name == n) {
             let names: Vec<&str> = pipeline.nodes.iter().map(|d| d.name.as_str()).collect();
-            errs.push(Diagnostic::new(&src, span.clone(), format!("`driven_by` names no node `{n}`")).expected(format!("one of {}", names_list(&names))));
+            errs.push(
+                Diagnostic::new(&src, span.clone(), format!("`driven_by` names no node `{n}`"))
+                    .expected(format!("one of {}", names_list(&names))),
+            );
         }
     }
 
@@ -238,8 +243,16 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
                 let list: Vec<String> = ports.iter().map(|p| format!("`{}` ({})", p.name, p.ty)).collect();
                 let side = if output { "output" } else { "input" };
                 errs.push(
-                    Diagnostic::new(&src, e.port_span.clone(), format!("node `{}` (plugin `{}`) has no {side} port `{}`", e.node, n.info.name, e.port))
-                        .expected(if list.is_empty() { format!("no {side} ports on this node") } else { format!("one of {}", list.join(", ")) }),
+                    Diagnostic::new(
+                        &src,
+                        e.port_span.clone(),
+                        format!("node `{}` (plugin `{}`) has no {side} port `{}`", e.node, n.info.name, e.port),
+                    )
+                    .expected(if list.is_empty() {
+                        format!("no {side} ports on this node")
+                    } else {
+                        format!("one of {}", list.join(", "))
+                    }),
                 );
                 None
             }
@@ -257,8 +270,12 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
         let tty = nodes[ti].as_ref().map(|n| n.ports.inputs[tp].ty).expect("resolved");
         if fty != tty {
             errs.push(
-                Diagnostic::new(&src, l.span.clone(), format!("type mismatch: `{}.{}` carries {fty}, `{}.{}` takes {tty}", l.from.node, l.from.port, l.to.node, l.to.port))
-                    .expected(format!("an output of type {tty}")),
+                Diagnostic::new(
+                    &src,
+                    l.span.clone(),
+                    format!("type mismatch: `{}.{}` carries {fty}, `{}.{}` takes {tty}", l.from.node, l.from.port, l.to.node, l.to.port),
+                )
+                .expected(format!("an output of type {tty}")),
             );
             continue;
         }
@@ -328,8 +345,12 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
             let named = pipeline.links.iter().any(|l| l.to.node == n.name && l.to.port == p.name);
             if n.inputs[k] == InputSource::Unconnected && !p.optional && !named {
                 errs.push(
-                    Diagnostic::new(&src, pipeline.nodes[i].name_span.clone(), format!("input `{}.{}` ({}) is not connected", n.name, p.name, p.ty))
-                        .expected(format!("a link `\"<node>.<port> -> {}.{}\"` from an output of type {}", n.name, p.name, p.ty)),
+                    Diagnostic::new(
+                        &src,
+                        pipeline.nodes[i].name_span.clone(),
+                        format!("input `{}.{}` ({}) is not connected", n.name, p.name, p.ty),
+                    )
+                    .expected(format!("a link `\"<node>.<port> -> {}.{}\"` from an output of type {}", n.name, p.name, p.ty)),
                 );
             }
         }

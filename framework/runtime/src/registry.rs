@@ -1,6 +1,6 @@
 //! The registry: every plugin a pipeline can name, built in or loaded from a library.
 
-use crate::loader::{load_library, LoadError, Library};
+use crate::loader::{load_library, Library, LoadError};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

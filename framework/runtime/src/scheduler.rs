@@ -9,8 +9,8 @@
 //! tick. Nothing is allocated per tick: slots are reused (`clone_from`), timing goes into
 //! fixed histograms.
 
-use crate::plan::{InputSource, Plan};
 use crate::pipeline::ClockSpec;
+use crate::plan::{InputSource, Plan};
 use crate::stats::{NodeStats, NodeTimer, Summary};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -221,17 +221,13 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
             base_dir: p.base_dir.clone(),
         })
         .collect();
-    std::fs::create_dir_all(&opts.out_dir)
-        .map_err(|e| RunError::Output(format!("cannot create {}: {e}", opts.out_dir.display())))?;
+    std::fs::create_dir_all(&opts.out_dir).map_err(|e| RunError::Output(format!("cannot create {}: {e}", opts.out_dir.display())))?;
 
     // Make every node before starting any, so a bad file or parameter stops the run here.
     let mut delays: Vec<Delay> = vec![];
     let mut nodes: Vec<RtNode> = Vec::with_capacity(plan.nodes.len());
     for (i, n) in plan.nodes.iter().enumerate() {
-        let node = n
-            .plugin
-            .create_node(&n.params, &ctxs[i])
-            .map_err(|e| RunError::Create { node: n.name.clone(), message: e.message })?;
+        let node = n.plugin.create_node(&n.params, &ctxs[i]).map_err(|e| RunError::Create { node: n.name.clone(), message: e.message })?;
         let wires = n
             .inputs
             .iter()
@@ -312,7 +308,8 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
                             }
                         }
                         Err(e) => {
-                            failure = Some(RunError::Node { node: plan.nodes[d].name.clone(), phase: "wait_cycle", tick, message: e.message });
+                            failure =
+                                Some(RunError::Node { node: plan.nodes[d].name.clone(), phase: "wait_cycle", tick, message: e.message });
                             break 'run;
                         }
                     }

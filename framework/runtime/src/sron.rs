@@ -213,9 +213,7 @@ impl<'a> P<'a> {
         let c = self.peek().ok_or_else(|| self.err("expected a value"))?;
         let kind = match c {
             b'"' => SKind::Str(self.string()?),
-            b'r' if matches!(self.b.get(self.i + 1), Some(b'"') | Some(b'#')) && self.raw_string_ahead() => {
-                SKind::Str(self.raw_string()?)
-            }
+            b'r' if matches!(self.b.get(self.i + 1), Some(b'"') | Some(b'#')) && self.raw_string_ahead() => SKind::Str(self.raw_string()?),
             b'\'' => {
                 self.i += 1;
                 let rest = &self.s[self.i..];
@@ -492,7 +490,10 @@ mod tests {
         let v = parse("[18104939307076969476, 9007199254740993, 1_000, 0x10, 7.0, 1e3, -1, 2.5, 1e300]").unwrap();
         let SKind::List(items) = &v.kind else { panic!() };
         let got: Vec<Option<u64>> = items.iter().map(|x| x.as_u64()).collect();
-        assert_eq!(got, vec![Some(18104939307076969476), Some(9007199254740993), Some(1000), Some(16), Some(7), Some(1000), None, None, None]);
+        assert_eq!(
+            got,
+            vec![Some(18104939307076969476), Some(9007199254740993), Some(1000), Some(16), Some(7), Some(1000), None, None, None]
+        );
     }
 
     #[test]

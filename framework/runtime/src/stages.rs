@@ -31,7 +31,12 @@ pub fn combinations(sweep: &[(String, Vec<String>, crate::sron::Span)]) -> Vec<V
 /// The runs of a `Runs` stage: every combination of the sweep, `repeat` times each, and
 /// each run with a clock seed of its own (derived from the file's seed, the stage's name
 /// and the run's index) unless the sweep sets `clock.seed`.
-pub fn stage_runs(file_seed: u64, stage: &str, sweep: &[(String, Vec<String>, crate::sron::Span)], repeat: usize) -> Vec<Vec<(String, String)>> {
+pub fn stage_runs(
+    file_seed: u64,
+    stage: &str,
+    sweep: &[(String, Vec<String>, crate::sron::Span)],
+    repeat: usize,
+) -> Vec<Vec<(String, String)>> {
     let mut runs = vec![];
     for combo in combinations(sweep) {
         for _ in 0..repeat.max(1) {
@@ -80,7 +85,10 @@ pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Resu
         match &s.kind {
             StageKind::Runs { pipeline, pipeline_span, sweep, repeat } => {
                 if !pipeline.exists() {
-                    errs.push(Diagnostic::new(src, pipeline_span.clone(), format!("no pipeline file {}", pipeline.display())).expected("a pipeline file, relative to this file"));
+                    errs.push(
+                        Diagnostic::new(src, pipeline_span.clone(), format!("no pipeline file {}", pipeline.display()))
+                            .expected("a pipeline file, relative to this file"),
+                    );
                     continue;
                 }
                 for combo in stage_runs(decl.seed, &s.name, sweep, *repeat) {
@@ -97,8 +105,18 @@ pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Resu
                         let what: Vec<String> = combo.iter().map(|(t, v)| format!("{t}={v}")).collect();
                         let first = d.0.first().map(|x| x.to_string()).unwrap_or_default();
                         errs.push(
-                            Diagnostic::new(src, pipeline_span.clone(), format!("stage `{}` with {}: the pipeline is invalid: {first}", s.name, if what.is_empty() { "no overrides".into() } else { what.join(", ") }))
-                                .expected("a valid pipeline for every combination of the sweep (`supple validate` the pipeline with these --set)"),
+                            Diagnostic::new(
+                                src,
+                                pipeline_span.clone(),
+                                format!(
+                                    "stage `{}` with {}: the pipeline is invalid: {first}",
+                                    s.name,
+                                    if what.is_empty() { "no overrides".into() } else { what.join(", ") }
+                                ),
+                            )
+                            .expected(
+                                "a valid pipeline for every combination of the sweep (`supple validate` the pipeline with these --set)",
+                            ),
                         );
                         break;
                     }
@@ -107,11 +125,18 @@ pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Resu
             StageKind::Job { job, job_span, params, params_span } => match registry.job(job) {
                 None => {
                     let names: Vec<String> = registry.job_names().iter().map(|n| format!("`{n}`")).collect();
-                    errs.push(Diagnostic::new(src, job_span.clone(), format!("unknown job `{job}`")).expected(format!("one of {}", names.join(", "))));
+                    errs.push(
+                        Diagnostic::new(src, job_span.clone(), format!("unknown job `{job}`"))
+                            .expected(format!("one of {}", names.join(", "))),
+                    );
                 }
                 Some((j, _)) => {
                     if let Err(e) = j.check(params, &job_context(decl, &s.name, registry, run_dir)) {
-                        errs.push(Diagnostic::new(src, params_span.clone().unwrap_or(job_span.clone()), format!("invalid parameters for job `{job}`: {e}")));
+                        errs.push(Diagnostic::new(
+                            src,
+                            params_span.clone().unwrap_or(job_span.clone()),
+                            format!("invalid parameters for job `{job}`: {e}"),
+                        ));
                     }
                 }
             },
@@ -159,7 +184,12 @@ pub enum StageEvent<'a> {
 }
 
 /// Runs every stage in order into `run_dir`; writes `stages.json` there.
-pub fn run_stages(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path, progress: &mut dyn FnMut(StageEvent<'_>)) -> Result<Vec<StageReport>, RunError> {
+pub fn run_stages(
+    decl: &StagesDecl,
+    registry: &mut Registry,
+    run_dir: &Path,
+    progress: &mut dyn FnMut(StageEvent<'_>),
+) -> Result<Vec<StageReport>, RunError> {
     std::fs::create_dir_all(run_dir).map_err(|e| RunError::Output(format!("cannot create {}: {e}", run_dir.display())))?;
     let mut reports = vec![];
     for s in &decl.stages {
@@ -190,7 +220,8 @@ pub fn run_stages(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path, pr
                 let (j, _) = registry.job(job).ok_or_else(|| RunError::Output(format!("unknown job `{job}`")))?;
                 let j = j.clone();
                 let ctx = job_context(decl, &s.name, registry, run_dir);
-                std::fs::create_dir_all(&ctx.out_dir).map_err(|e| RunError::Output(format!("cannot create {}: {e}", ctx.out_dir.display())))?;
+                std::fs::create_dir_all(&ctx.out_dir)
+                    .map_err(|e| RunError::Output(format!("cannot create {}: {e}", ctx.out_dir.display())))?;
                 let name = s.name.clone();
                 let summary = j
                     .run(params, &ctx, &mut |m| progress(StageEvent::Job { stage: &name, message: m }))

@@ -51,13 +51,10 @@ fn library_estimator_answers() {
     let e = r.get("isotropic-ls").unwrap().plugin.create_estimator(&Default::default()).unwrap();
     let offsets = [[0.01, 0.0, 0.0], [0.0, 0.02, 0.0]];
     let forces = [[5.0, 0.0, 0.0], [0.0, 10.0, 0.0]];
-    let k = e
-        .estimate(&ComponentData { offsets: &offsets, forces: &forces, weights: &[1.0, 1.0], covariances: &[[0.0; 9]; 2] })
-        .unwrap();
+    let k = e.estimate(&ComponentData { offsets: &offsets, forces: &forces, weights: &[1.0, 1.0], covariances: &[[0.0; 9]; 2] }).unwrap();
     assert!((k[0] - 500.0).abs() < 1e-9 && (k[4] - 500.0).abs() < 1e-9 && k[1] == 0.0, "{k:?}");
-    let err = e
-        .estimate(&ComponentData { offsets: &[[0.0; 3]], forces: &[[1.0; 3]], weights: &[1.0], covariances: &[[0.0; 9]] })
-        .unwrap_err();
+    let err =
+        e.estimate(&ComponentData { offsets: &[[0.0; 3]], forces: &[[1.0; 3]], weights: &[1.0], covariances: &[[0.0; 9]] }).unwrap_err();
     assert!(err.0.contains("not observable"), "{err}");
 }
 

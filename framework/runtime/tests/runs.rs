@@ -81,10 +81,8 @@ fn recording_replays_into_a_pipeline() {
     assert_eq!(rec.topics.len(), 2);
     assert_eq!(rec.topics[0].name, "/gen/out");
     assert_eq!(rec.topics[1].name, "/slow/out");
-    let original: Vec<WrenchStamped> = rec
-        .of_topic(0)
-        .map(|(_, m)| if let Msg::WrenchStamped(w) = m { w.clone() } else { panic!() })
-        .collect();
+    let original: Vec<WrenchStamped> =
+        rec.of_topic(0).map(|(_, m)| if let Msg::WrenchStamped(w) = m { w.clone() } else { panic!() }).collect();
     assert_eq!(original.len(), 500);
     assert_eq!(rec.of_topic(1).count(), 50);
     assert_eq!(original[0].header.frame_id, "ft");
@@ -109,10 +107,8 @@ fn recording_replays_into_a_pipeline() {
         let expect_ticks = (499.0 / speed as f64).ceil() as u64 + 1;
         assert_eq!(report.ticks, expect_ticks, "speed {speed}");
         let again = read_recording(&out2.join("again.mcap")).unwrap();
-        let replayed: Vec<WrenchStamped> = again
-            .of_topic(0)
-            .map(|(_, m)| if let Msg::WrenchStamped(w) = m { w.clone() } else { panic!() })
-            .collect();
+        let replayed: Vec<WrenchStamped> =
+            again.of_topic(0).map(|(_, m)| if let Msg::WrenchStamped(w) = m { w.clone() } else { panic!() }).collect();
         if speed == 1.0 {
             assert_eq!(replayed, original, "every message comes back, stamps included");
             let times: Vec<u64> = again.of_topic(0).map(|(t, _)| t).collect();

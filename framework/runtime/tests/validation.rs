@@ -42,7 +42,15 @@ fn unknown_port() {
 #[test]
 fn type_mismatch() {
     let (d, u) = one("type_mismatch.ron");
-    check(&d, &u, 8, 13, "\"gen.out -> print.in\"", "type mismatch: `gen.out` carries PoseStamped, `print.in` takes WrenchStamped", "an output of type WrenchStamped");
+    check(
+        &d,
+        &u,
+        8,
+        13,
+        "\"gen.out -> print.in\"",
+        "type mismatch: `gen.out` carries PoseStamped, `print.in` takes WrenchStamped",
+        "an output of type WrenchStamped",
+    );
 }
 
 #[test]
@@ -135,10 +143,7 @@ fn set_overrides_parameters() {
 /// Random bytes and mutations of good pipelines through the loader: errors, never panics.
 #[test]
 fn fuzz_pipeline_loader_never_panics() {
-    let mut seeds: Vec<String> = std::fs::read_dir(bad(""))
-        .unwrap()
-        .map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap())
-        .collect();
+    let mut seeds: Vec<String> = std::fs::read_dir(bad("")).unwrap().map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap()).collect();
     seeds.sort();
     let alphabet = b"(){}[]:,.\"'-> ~0123456789abcdefghijklmnopqrstuvwxyzNSR_/#!*\n";
     let mut x: u64 = 0x243F6A8885A308D3;
@@ -191,5 +196,13 @@ fn a_run_that_could_never_end() {
 #[test]
 fn recording_that_is_neither_mcap_nor_csv() {
     let (d, u) = one("recording_extension.ron");
-    check(&d, &u, 7, 18, "(file: \"rec.txt\", ports: [\"gen.out\"])", "recording file `rec.txt` is neither an .mcap nor a .csv file", "`.csv` (a table)");
+    check(
+        &d,
+        &u,
+        7,
+        18,
+        "(file: \"rec.txt\", ports: [\"gen.out\"])",
+        "recording file `rec.txt` is neither an .mcap nor a .csv file",
+        "`.csv` (a table)",
+    );
 }

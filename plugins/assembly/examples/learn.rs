@@ -37,7 +37,12 @@ fn main() {
     for leg in 0..4 {
         for rep in 0..4 {
             let seed = std::env::var("SUPPLE_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(1000u64) + (leg * 4 + rep) as u64;
-            let mut sim = Sim::new(&root.join("kuka_lwr4plus.urdf"), Some(&root.join("table_payload.urdf")), SimConfig { seed, ..Default::default() }).unwrap();
+            let mut sim = Sim::new(
+                &root.join("kuka_lwr4plus.urdf"),
+                Some(&root.join("table_payload.urdf")),
+                SimConfig { seed, ..Default::default() },
+            )
+            .unwrap();
             let home = sim.state().tool;
             let mut ep = Episode::new(&cfg, Situation::Leg(leg), home, seed);
             let mut mocap = Mocap::new(&cfg, seed);
@@ -52,7 +57,9 @@ fn main() {
                 let x = tool.translation.vector;
                 let v = (x - last) / 1e-3;
                 last = x;
-                let st = sim.step_guided(1e-3, &CartesianCommand::FLOAT, &ep.partner_wrench(t, &tool), &ep.teacher_wrench(t, &tool, &v)).unwrap();
+                let st = sim
+                    .step_guided(1e-3, &CartesianCommand::FLOAT, &ep.partner_wrench(t, &tool), &ep.teacher_wrench(t, &tool, &v))
+                    .unwrap();
                 if let Some((_, p)) = mocap.sample(t, &ep.leg_pose(t, &tool)) {
                     leg_seen = Some(p);
                 }
@@ -83,7 +90,17 @@ fn main() {
                 legs.push(if ep.blend(t) > 0.5 { leg as i64 } else { -1 });
                 // 0 moving (first 10 %), 1 moving, 2 hand-over, 3 settling in the thread, 4 screwing
                 lates.push(t > ep.t2 + 1.5);
-                phases.push(if t < 0.1 * ep.t1 { 0 } else if t < ep.t1 { 1 } else if t < ep.t2 { 2 } else if t < ep.t2 + 0.5 { 3 } else { 4 });
+                phases.push(if t < 0.1 * ep.t1 {
+                    0
+                } else if t < ep.t1 {
+                    1
+                } else if t < ep.t2 {
+                    2
+                } else if t < ep.t2 + 0.5 {
+                    3
+                } else {
+                    4
+                });
             }
             data.push_demo(&format!("leg{leg}-{rep}"), &t_, &xi, &a, &b, None).unwrap();
         }
@@ -97,7 +114,12 @@ fn main() {
         let series = supple_tpgmm::stiffness::component_series(&f.model, &data, [3, 4, 5]).unwrap();
         let n = data.len();
         for (i, s) in series.iter().enumerate() {
-            let data_i = supple_plugin_api::ComponentData { offsets: &s.offsets, forces: &s.forces, weights: &s.weights, covariances: &s.covariances };
+            let data_i = supple_plugin_api::ComponentData {
+                offsets: &s.offsets,
+                forces: &s.forces,
+                weights: &s.weights,
+                covariances: &s.covariances,
+            };
             let wls = supple_stiffness::wls_higham(&data_i).map(|k| Matrix3::from_row_slice(&k));
             let inv = supple_stiffness::inverse_covariance(&data_i, 0.01).map(|k| Matrix3::from_row_slice(&k));
             let mut kt = Matrix3::zeros();
@@ -121,25 +143,50 @@ fn main() {
                     [anchors[nn].x - x[0], anchors[nn].y - x[1], anchors[nn].z - x[2]]
                 })
                 .collect();
-            let d2 = supple_plugin_api::ComponentData { offsets: &true_off, forces: &s.forces, weights: &s.weights, covariances: &s.covariances };
+            let d2 = supple_plugin_api::ComponentData {
+                offsets: &true_off,
+                forces: &s.forces,
+                weights: &s.weights,
+                covariances: &s.covariances,
+            };
             let wls_anchor = supple_stiffness::wls_higham(&d2).map(|k| Matrix3::from_row_slice(&k));
             // and only the screwing itself (from a second into the stiff phase)
             let late: Vec<f64> = (0..anchors.len()).map(|nn| if phases[nn] == 4 && lates[nn] { s.weights[nn] } else { 0.0 }).collect();
-            let d3 = supple_plugin_api::ComponentData { offsets: &true_off, forces: &s.forces, weights: &late, covariances: &s.covariances };
-            let d4 = supple_plugin_api::ComponentData { offsets: &s.offsets, forces: &s.forces, weights: &late, covariances: &s.covariances };
+            let d3 =
+                supple_plugin_api::ComponentData { offsets: &true_off, forces: &s.forces, weights: &late, covariances: &s.covariances };
+            let d4 =
+                supple_plugin_api::ComponentData { offsets: &s.offsets, forces: &s.forces, weights: &late, covariances: &s.covariances };
             let kt_late = kt_for_print(&truths, &late);
             for (what, d) in [("true anchor, late", d3), ("µ̂x, late", d4)] {
                 if let Ok(k) = supple_stiffness::wls_higham(&d).map(|k| Matrix3::from_row_slice(&k)) {
                     if late.iter().sum::<f64>() > 10.0 {
-                        eprintln!("    {what}: trace {:.0} against {:.0} (error {:.2})", k.trace(), kt_late.trace(), (k - kt_late).norm() / kt_late.norm());
+                        eprintln!(
+                            "    {what}: trace {:.0} against {:.0} (error {:.2})",
+                            k.trace(),
+                            kt_late.trace(),
+                            (k - kt_late).norm() / kt_late.norm()
+                        );
                     }
                 }
             }
-            let mu_err: f64 = (0..anchors.len()).map(|nn| s.weights[nn] * ((s.offsets[nn][0] - true_off[nn][0]).powi(2) + (s.offsets[nn][1] - true_off[nn][1]).powi(2) + (s.offsets[nn][2] - true_off[nn][2]).powi(2))).sum::<f64>() / s.weights.iter().sum::<f64>();
-            eprintln!("    with the true anchor: trace {:.0} (error {:.2}); rms |µ̂x − anchor| {:.2} mm",
+            let mu_err: f64 = (0..anchors.len())
+                .map(|nn| {
+                    s.weights[nn]
+                        * ((s.offsets[nn][0] - true_off[nn][0]).powi(2)
+                            + (s.offsets[nn][1] - true_off[nn][1]).powi(2)
+                            + (s.offsets[nn][2] - true_off[nn][2]).powi(2))
+                })
+                .sum::<f64>()
+                / s.weights.iter().sum::<f64>();
+            eprintln!(
+                "    with the true anchor: trace {:.0} (error {:.2}); rms |µ̂x − anchor| {:.2} mm",
                 wls_anchor.as_ref().map(|k| k.trace()).unwrap_or(f64::NAN),
-                wls_anchor.as_ref().map(|k| (k - kt_for_print(&truths, &s.weights)).norm() / kt_for_print(&truths, &s.weights).norm()).unwrap_or(f64::NAN),
-                mu_err.sqrt() * 1000.0);
+                wls_anchor
+                    .as_ref()
+                    .map(|k| (k - kt_for_print(&truths, &s.weights)).norm() / kt_for_print(&truths, &s.weights).norm())
+                    .unwrap_or(f64::NAN),
+                mu_err.sqrt() * 1000.0
+            );
             let err = wls.as_ref().map(|k| (k - kt).norm() / kt.norm()).unwrap_or(f64::NAN);
             eprintln!(
                 "  component {i}: weight {:.0} pts, by leg {:?} (last: compliant), by phase {:?} (start, moving, hand-over, settling, screwing), truth trace {:.0}, wls trace {:.0} (error {:.2}), inv-cov trace {:.0}",

@@ -62,8 +62,17 @@ impl Plugin for ScenePlugin {
             doc: "the table assembly: a randomised person moving the table and screwing a leg, the teacher, motion capture".into(),
             params: vec![
                 ParamSpec::required("mode", "Demonstrate | Reproduce", "with the teacher guiding the arm, or under the policy"),
-                ParamSpec::required("situation", "Leg(i) | Center | UpsideDown(i)", "which leg, or one of the two situations never demonstrated"),
-                ParamSpec::optional("scene", "SceneConfig", "defaults", "timing, force ranges, teacher stiffness, motion capture (see the assembly crate)"),
+                ParamSpec::required(
+                    "situation",
+                    "Leg(i) | Center | UpsideDown(i)",
+                    "which leg, or one of the two situations never demonstrated",
+                ),
+                ParamSpec::optional(
+                    "scene",
+                    "SceneConfig",
+                    "defaults",
+                    "timing, force ranges, teacher stiffness, motion capture (see the assembly crate)",
+                ),
                 ParamSpec::optional("episode_seed", "Option<u64>", "the node's seed", "draws the episode (same seed, same person)"),
             ],
         }
@@ -249,7 +258,14 @@ impl Plugin for LoadCompensationPlugin {
 struct LoadCompensation(LoadParams);
 
 /// The spring wrench from a sensor reading: see the crate documentation.
-pub fn spring_wrench(sensor: &[f64; 6], tool: &Isometry3<f64>, mass: f64, com: Vector3<f64>, tool_in_sensor: Vector3<f64>, g: f64) -> [f64; 6] {
+pub fn spring_wrench(
+    sensor: &[f64; 6],
+    tool: &Isometry3<f64>,
+    mass: f64,
+    com: Vector3<f64>,
+    tool_in_sensor: Vector3<f64>,
+    g: f64,
+) -> [f64; 6] {
     let r = tool.rotation; // the sensor frame has the tool's orientation
     let fs = r * Vector3::new(sensor[0], sensor[1], sensor[2]);
     let ts = r * Vector3::new(sensor[3], sensor[4], sensor[5]);

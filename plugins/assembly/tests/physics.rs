@@ -23,7 +23,8 @@ struct Run {
 
 fn demonstrate(situation: Situation, seed: u64) -> Run {
     let cfg = SceneConfig::default();
-    let mut sim = Sim::new(&urdf("kuka_lwr4plus.urdf"), Some(&urdf("table_payload.urdf")), SimConfig { seed, ..Default::default() }).unwrap();
+    let mut sim =
+        Sim::new(&urdf("kuka_lwr4plus.urdf"), Some(&urdf("table_payload.urdf")), SimConfig { seed, ..Default::default() }).unwrap();
     let home = sim.state().tool;
     let mut ep = Episode::new(&cfg, situation, home, seed);
     let (mass, com) = sim.payload();
@@ -67,7 +68,11 @@ fn the_spring_wrench_has_the_sign_of_eq5() {
     let data = ComponentData { offsets: &run.offsets, forces: &run.forces, weights: &run.weights, covariances: &cov };
     let k = Matrix3::from_row_slice(&supple_stiffness::wls_higham(&data).unwrap());
     let rel = (k - run.k_true).norm() / run.k_true.norm();
-    eprintln!("stiff phase, anchor known: WLS + Higham {:.0} N/m trace against the truth {:.0}: relative error {rel:.3}", k.trace(), run.k_true.trace());
+    eprintln!(
+        "stiff phase, anchor known: WLS + Higham {:.0} N/m trace against the truth {:.0}: relative error {rel:.3}",
+        k.trace(),
+        run.k_true.trace()
+    );
     assert!(rel < 0.1, "relative Frobenius error {rel}");
     // the person's force instead of the spring's: the estimate vanishes
     let neg: Vec<[f64; 3]> = run.forces.iter().map(|f| [-f[0], -f[1], -f[2]]).collect();

@@ -16,7 +16,14 @@ fn bench(c: &mut Criterion) {
     g.sample_size(30);
     g.bench_function("one_simulated_second_1khz", |b| {
         b.iter_batched(
-            || Sim::new(&root.join("kuka_lwr4plus.urdf"), Some(&root.join("table_payload.urdf")), SimConfig { setpoint: Setpoint::Initial, ..Default::default() }).unwrap(),
+            || {
+                Sim::new(
+                    &root.join("kuka_lwr4plus.urdf"),
+                    Some(&root.join("table_payload.urdf")),
+                    SimConfig { setpoint: Setpoint::Initial, ..Default::default() },
+                )
+                .unwrap()
+            },
             |mut sim| {
                 for i in 0..1000 {
                     let push = if i > 200 { 8.0 } else { 0.0 };

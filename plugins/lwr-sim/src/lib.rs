@@ -35,7 +35,6 @@ pub mod sim_api {
     pub use crate::sim::{CartesianCommand, Compensation, Setpoint, Sim, SimConfig, SimState};
 }
 
-
 /// Hands the plugin to a registry.
 pub fn register(mut add: impl FnMut(Box<dyn supple_plugin_api::Plugin>)) {
     add(Box::new(LwrSimPlugin));

@@ -73,7 +73,15 @@ fn d_one() -> usize {
 }
 
 fn config(p: &SimParams, seed: u64) -> Result<SimConfig, ParamError> {
-    let mut c = SimConfig { tool_link: p.tool_link.clone(), sensor_link: p.sensor_link.clone(), setpoint: p.setpoint, gravity: p.gravity, compensation: p.compensation, seed, ..Default::default() };
+    let mut c = SimConfig {
+        tool_link: p.tool_link.clone(),
+        sensor_link: p.sensor_link.clone(),
+        setpoint: p.setpoint,
+        gravity: p.gravity,
+        compensation: p.compensation,
+        seed,
+        ..Default::default()
+    };
     let seven = |name: &str, v: &Option<Vec<f64>>, into: &mut [f64; 7]| -> Result<(), ParamError> {
         if let Some(v) = v {
             if v.len() != 7 || !v.iter().all(|x| x.is_finite()) {
@@ -147,7 +155,11 @@ impl Plugin for LwrSimPlugin {
             inputs: vec![
                 Port::optional("cmd", MsgType::Impedance, "stiffness, damping and force command"),
                 Port::optional("external", MsgType::WrenchStamped, "wrench applied at the tool by the scene, base frame"),
-                Port::optional("guide", MsgType::WrenchStamped, "wrench of a teacher holding the arm (robot side of the sensor: not sensed), base frame, at the tool"),
+                Port::optional(
+                    "guide",
+                    MsgType::WrenchStamped,
+                    "wrench of a teacher holding the arm (robot side of the sensor: not sensed), base frame, at the tool",
+                ),
             ],
             outputs: vec![
                 Port::new("joints", MsgType::JointState, "positions, velocities, applied torques"),

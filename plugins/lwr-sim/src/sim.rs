@@ -418,7 +418,8 @@ impl Sim {
         let truth = [fs.x, fs.y, fs.z, ts.x, ts.y, ts.z];
         self.state.sensor_true = truth;
         for i in 0..6 {
-            let (noise, res) = if i < 3 { (self.cfg.force_noise, self.cfg.force_resolution) } else { (self.cfg.torque_noise, self.cfg.torque_resolution) };
+            let (noise, res) =
+                if i < 3 { (self.cfg.force_noise, self.cfg.force_resolution) } else { (self.cfg.torque_noise, self.cfg.torque_resolution) };
             let z: f64 = StandardNormal.sample(&mut self.rng);
             let v = truth[i] + noise * z;
             self.state.sensor[i] = if res > 0.0 { (v / res).round() * res } else { v };

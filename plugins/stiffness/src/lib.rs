@@ -107,10 +107,7 @@ pub fn inverse_covariance(data: &ComponentData<'_>, gain: f64) -> Result<[f64; 9
             continue;
         }
         let s = mat3(c);
-        let inv = s
-            .cholesky()
-            .ok_or_else(|| EstimatorError("a positional covariance is not positive definite".into()))?
-            .inverse();
+        let inv = s.cholesky().ok_or_else(|| EstimatorError("a positional covariance is not positive definite".into()))?.inverse();
         acc += inv * h;
         wsum += h;
     }
@@ -186,12 +183,7 @@ impl Plugin for InverseCovariancePlugin {
             name: "inverse-covariance".into(),
             role: Role::Estimator,
             doc: "gain × activation-weighted mean of Σx⁻¹ (Calinon, Sardellitti, Caldwell 2010)".into(),
-            params: vec![ParamSpec::optional(
-                "gain",
-                "f64",
-                "0.01",
-                "N·m; 1 cm of positional spread gives 100 N/m",
-            )],
+            params: vec![ParamSpec::optional("gain", "f64", "0.01", "N·m; 1 cm of positional spread gives 100 N/m")],
         }
     }
     fn create_estimator(&self, params: &Params) -> Result<Box<dyn Estimator>, NodeError> {

@@ -130,10 +130,12 @@ fn bench(c: &mut Criterion) {
     // the policy on the fitted model, frames changing at every step as in the NumPy loop
     model.stiffness = Some(StiffnessSet {
         estimator: "bench".into(),
-        matrices: (0..K).map(|i| {
-            let s = 200.0 * (i + 1) as f64;
-            [s, 10.0, 0.0, 10.0, s, 0.0, 0.0, 0.0, s]
-        }).collect(),
+        matrices: (0..K)
+            .map(|i| {
+                let s = 200.0 * (i + 1) as f64;
+                [s, 10.0, 0.0, 10.0, s, 0.0, 0.0, 0.0, s]
+            })
+            .collect(),
     });
     let mut pol = Policy::new(&model, PolicyConfig::default()).unwrap();
     // and with the node's default: activations low-passed with τ = 50 ms at 1 kHz

@@ -99,15 +99,7 @@ impl TaskData {
 
     /// Appends a demonstration; `rows` gives each step's 1-based file line for errors.
     /// Checks sizes, finiteness and that every A is invertible.
-    pub fn push_demo(
-        &mut self,
-        name: &str,
-        t: &[f64],
-        xi: &[f64],
-        a: &[f64],
-        b: &[f64],
-        rows: Option<&[usize]>,
-    ) -> Result<(), DataError> {
+    pub fn push_demo(&mut self, name: &str, t: &[f64], xi: &[f64], a: &[f64], b: &[f64], rows: Option<&[usize]>) -> Result<(), DataError> {
         let (d, p, n) = (self.dim, self.frames, t.len());
         let err = |row: Option<usize>, column: Option<String>, message: String| DataError { file: name.into(), row, column, message };
         if xi.len() != n * d || a.len() != n * p * d * d || b.len() != n * p * d {
@@ -182,11 +174,7 @@ pub fn read_csv(path: &Path, data: &mut TaskData) -> Result<(), DataError> {
         }
     }
     // D from the highest xi_ column; gaps are reported as missing columns below
-    let d = headers
-        .iter()
-        .filter_map(|h| h.strip_prefix("xi_").and_then(|n| n.parse::<usize>().ok()))
-        .max()
-        .map_or(0, |m| m + 1);
+    let d = headers.iter().filter_map(|h| h.strip_prefix("xi_").and_then(|n| n.parse::<usize>().ok())).max().map_or(0, |m| m + 1);
     if d == 0 {
         return Err(err(Some(1), Some("xi_0".into()), "missing; expected columns xi_0 … xi_{D-1}".into()));
     }

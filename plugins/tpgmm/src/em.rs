@@ -19,10 +19,10 @@
 //! covariance is one pass over the data shifted by the previous centre.
 
 use crate::data::TaskData;
+use crate::init::{kmeans_labels, model_from_labels, time_labels};
 use crate::kernels::{estep_chunk, mstep_chunk, partial_len, EModel, CHUNK};
 use crate::linalg::{chol_logdet, cholesky};
 use crate::model::{TpGmm, TrainingSummary};
-use crate::init::{kmeans_labels, model_from_labels, time_labels};
 use std::time::Instant;
 
 /// How EM starts.
@@ -166,9 +166,8 @@ impl Em {
             for j in 0..p {
                 let pair = i * p + j;
                 let l = &mut self.chol[pair * d * d..(pair + 1) * d * d];
-                cholesky(m.sigma(i, j), d, l).map_err(|_| {
-                    FitError(format!("the covariance of component {i} in frame {j} is not positive definite; raise --reg"))
-                })?;
+                cholesky(m.sigma(i, j), d, l)
+                    .map_err(|_| FitError(format!("the covariance of component {i} in frame {j} is not positive definite; raise --reg")))?;
                 for r in 0..d {
                     self.inv_diag[pair * d + r] = 1.0 / l[r * d + r];
                 }

@@ -379,7 +379,12 @@ impl supple_plugin_api::Job for FitJob {
                 ParamSpec::optional("init", "String", "\"kmeans\"", "kmeans or time"),
                 ParamSpec::optional("estimators", "[(String, String)]", "[]", "(estimator, its parameters as RON)"),
                 ParamSpec::optional("frame_topics", "[String]", "[]", "pose topics of the moving frames"),
-                ParamSpec::optional("max_frame_age_s", "Option<f64>", "None", "leave out steps whose latest frame pose is older than this, s"),
+                ParamSpec::optional(
+                    "max_frame_age_s",
+                    "Option<f64>",
+                    "None",
+                    "leave out steps whose latest frame pose is older than this, s",
+                ),
             ],
         }
     }
@@ -410,7 +415,12 @@ impl supple_plugin_api::Job for FitJob {
         }
         Ok(())
     }
-    fn run(&self, params: &supple_plugin_api::Params, ctx: &supple_plugin_api::JobContext, progress: &mut dyn FnMut(&str)) -> Result<String, String> {
+    fn run(
+        &self,
+        params: &supple_plugin_api::Params,
+        ctx: &supple_plugin_api::JobContext,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<String, String> {
         let p: FitJobParams = params.parse().map_err(|e| e.to_string())?;
         let stage_dir = ctx.run_dir.join(&p.demos.stage);
         let mut runs: Vec<PathBuf> = std::fs::read_dir(&stage_dir)

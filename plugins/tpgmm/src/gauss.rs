@@ -113,14 +113,8 @@ impl<const D: usize> Kernel<D> {
             for j in 0..p {
                 cholesky(m.sigma(i, j), D, &mut l).map_err(|_| format!("covariance {i},{j} is not positive definite"))?;
                 lower_inverse(&l, D, &mut li);
-                let mut pr = Pair {
-                    linv: [[0.0; D]; D],
-                    linv_mu: [0.0; D],
-                    prec: [[0.0; D]; D],
-                    prec_mu: [0.0; D],
-                    mu: [0.0; D],
-                    cst: 0.0,
-                };
+                let mut pr =
+                    Pair { linv: [[0.0; D]; D], linv_mu: [0.0; D], prec: [[0.0; D]; D], prec_mu: [0.0; D], mu: [0.0; D], cst: 0.0 };
                 let mu = m.mu(i, j);
                 let mut logdet = 0.0;
                 for r in 0..D {
@@ -260,7 +254,6 @@ impl<const D: usize> Kernel<D> {
         }
         true
     }
-
 }
 
 impl<const D: usize> StepKernel for Kernel<D> {

@@ -165,9 +165,5 @@ pub(crate) fn kmeans_labels(em: &Em, k: usize, seed: u64) -> Vec<usize> {
 pub(crate) fn time_labels(data: &TaskData, k: usize) -> Vec<usize> {
     let (lo, hi) = data.t.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| (a.min(t), b.max(t)));
     let w = (hi - lo) / k as f64;
-    data.t
-        .iter()
-        .map(|&t| if w > 0.0 { (((t - lo) / w) as usize).min(k - 1) } else { 0 })
-        .collect()
+    data.t.iter().map(|&t| if w > 0.0 { (((t - lo) / w) as usize).min(k - 1) } else { 0 }).collect()
 }
-

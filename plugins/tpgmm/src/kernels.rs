@@ -354,7 +354,18 @@ pub(crate) fn partial_len(d: usize) -> usize {
 /// the shift c = `shift[i][j]` (the previous centre, so the one-pass covariance does not
 /// cancel digits), into `out[(i * p + j) * partial_len(d) ..]`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn mstep_chunk(local: &[Vec<f64>], h: &[f64], shift: &[f64], d: usize, p: usize, k: usize, n: usize, start: usize, len: usize, out: &mut [f64]) {
+pub(crate) fn mstep_chunk(
+    local: &[Vec<f64>],
+    h: &[f64],
+    shift: &[f64],
+    d: usize,
+    p: usize,
+    k: usize,
+    n: usize,
+    start: usize,
+    len: usize,
+    out: &mut [f64],
+) {
     #[cfg(target_arch = "x86_64")]
     {
         if fast_path() {
@@ -369,13 +380,35 @@ pub(crate) fn mstep_chunk(local: &[Vec<f64>], h: &[f64], shift: &[f64], d: usize
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn mstep_chunk_avx2(local: &[Vec<f64>], h: &[f64], shift: &[f64], d: usize, p: usize, k: usize, n: usize, start: usize, len: usize, out: &mut [f64]) {
+unsafe fn mstep_chunk_avx2(
+    local: &[Vec<f64>],
+    h: &[f64],
+    shift: &[f64],
+    d: usize,
+    p: usize,
+    k: usize,
+    n: usize,
+    start: usize,
+    len: usize,
+    out: &mut [f64],
+) {
     mstep_chunk_body::<Fused>(local, h, shift, d, p, k, n, start, len, out)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn mstep_chunk_body<A: Arith>(local: &[Vec<f64>], h: &[f64], shift: &[f64], d: usize, p: usize, k: usize, n: usize, start: usize, len: usize, out: &mut [f64]) {
+fn mstep_chunk_body<A: Arith>(
+    local: &[Vec<f64>],
+    h: &[f64],
+    shift: &[f64],
+    d: usize,
+    p: usize,
+    k: usize,
+    n: usize,
+    start: usize,
+    len: usize,
+    out: &mut [f64],
+) {
     let pl = partial_len(d);
     let mut acc = vec![0.0f64; pl * MB];
     let mut cen = vec![0.0f64; d * MB];

@@ -213,10 +213,7 @@ impl TpGmm {
     /// The model from its file form, checked.
     pub fn from_file(f: ModelFile) -> Result<TpGmm, String> {
         if f.format_version != MODEL_FORMAT_VERSION {
-            return Err(format!(
-                "format version {}; this supple reads version {MODEL_FORMAT_VERSION}",
-                f.format_version
-            ));
+            return Err(format!("format version {}; this supple reads version {MODEL_FORMAT_VERSION}", f.format_version));
         }
         let (d, p, k) = (f.dim, f.frames, f.components);
         if f.centers.len() != k || f.covariances.len() != k {
@@ -256,8 +253,8 @@ impl TpGmm {
     /// Writes the model as RON, atomically (a temporary file renamed into place).
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
         let fail = |m: String| ModelError { file: path.display().to_string(), message: m };
-        let text = ron::ser::to_string_pretty(&self.to_file(), ron::ser::PrettyConfig::new().depth_limit(3))
-            .map_err(|e| fail(e.to_string()))?;
+        let text =
+            ron::ser::to_string_pretty(&self.to_file(), ron::ser::PrettyConfig::new().depth_limit(3)).map_err(|e| fail(e.to_string()))?;
         write_atomic(path, text.as_bytes()).map_err(fail)
     }
 
@@ -282,15 +279,12 @@ impl TpGmm {
         if let Ok(v) = lenient.from_str::<ron::Value>(&text) {
             if let Ok(Version { format_version }) = v.into_rust::<Version>() {
                 if format_version != MODEL_FORMAT_VERSION {
-                    return Err(fail(format!(
-                        "format version {format_version}; this supple reads version {MODEL_FORMAT_VERSION}"
-                    )));
+                    return Err(fail(format!("format version {format_version}; this supple reads version {MODEL_FORMAT_VERSION}")));
                 }
             }
         }
-        let f: ModelFile = ron::from_str(&text).map_err(|e| {
-            fail(format!("does not parse at line {}, column {}: {}", e.span.start.line, e.span.start.col, e.code))
-        })?;
+        let f: ModelFile = ron::from_str(&text)
+            .map_err(|e| fail(format!("does not parse at line {}, column {}: {}", e.span.start.line, e.span.start.col, e.code)))?;
         TpGmm::from_file(f).map_err(fail)
     }
 }

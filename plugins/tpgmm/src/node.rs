@@ -107,7 +107,10 @@ fn parse(params: &Params) -> Result<PolicyParams, ParamError> {
     // the step is the node's rate, known when it is made; the default one checks the rest
     p.config(PolicyConfig::default().step_s).check().map_err(ParamError::new)?;
     if !(p.safe_stiffness.is_finite() && p.safe_stiffness >= p.k_min && p.safe_stiffness <= p.k_max) {
-        return Err(ParamError::new(format!("safe_stiffness {} must lie in [k_min, k_max] = [{}, {}]", p.safe_stiffness, p.k_min, p.k_max)));
+        return Err(ParamError::new(format!(
+            "safe_stiffness {} must lie in [k_min, k_max] = [{}, {}]",
+            p.safe_stiffness, p.k_min, p.k_max
+        )));
     }
     if !(p.max_age_s.is_finite() && p.max_age_s > 0.0 && p.ramp_s.is_finite() && p.ramp_s >= 0.0) {
         return Err(ParamError::new("max_age_s must be > 0 and ramp_s ≥ 0 (seconds)"));
@@ -166,7 +169,10 @@ impl Plugin for PolicyPlugin {
         let path = ctx.resolve(&p.model);
         let model = TpGmm::load(&path).map_err(|e| NodeError::new(e.to_string()))?;
         if ![3, 6, 9].contains(&model.dim) {
-            return Err(NodeError::new(format!("the model has D = {}; the policy node builds ξ = [x], [x; F] or [x; F; T] (D = 3, 6 or 9)", model.dim)));
+            return Err(NodeError::new(format!(
+                "the model has D = {}; the policy node builds ξ = [x], [x; F] or [x; F; T] (D = 3, 6 or 9)",
+                model.dim
+            )));
         }
         if model.frames != p.frames.len() {
             return Err(NodeError::new(format!(
@@ -178,7 +184,10 @@ impl Plugin for PolicyPlugin {
         }
         for (j, (name, _)) in p.frames.iter().enumerate() {
             if &model.frame_names[j] != name {
-                return Err(NodeError::new(format!("frame {j} of the model is `{}`, the parameters call it `{name}`", model.frame_names[j])));
+                return Err(NodeError::new(format!(
+                    "frame {j} of the model is `{}`, the parameters call it `{name}`",
+                    model.frame_names[j]
+                )));
             }
         }
         let policy = Policy::new(&model, p.config(1.0 / ctx.rate_hz)).map_err(NodeError::new)?;

@@ -59,7 +59,10 @@ impl PolicyConfig {
             return Err("expected f_max ≥ 0, damping_ratio ≥ 0 and mass > 0".into());
         }
         if !(self.activation_tau_s >= 0.0 && self.step_s > 0.0) {
-            return Err(format!("expected activation_tau_s ≥ 0 and a control step > 0 s, got {} and {}", self.activation_tau_s, self.step_s));
+            return Err(format!(
+                "expected activation_tau_s ≥ 0 and a control step > 0 s, got {} and {}",
+                self.activation_tau_s, self.step_s
+            ));
         }
         Ok(())
     }

@@ -52,11 +52,7 @@ pub fn component_series(model: &TpGmm, data: &TaskData, force: [usize; 3]) -> Re
         kernel.step(xi, a, b, true).map_err(|e| format!("time step {t}: {e}"))?;
         let (mu, h, cov) = (kernel.mu_hat(), kernel.activations(), kernel.position_cov());
         for (i, s) in out.iter_mut().enumerate() {
-            s.offsets.push([
-                mu[i * d + pos[0]] - xi[pos[0]],
-                mu[i * d + pos[1]] - xi[pos[1]],
-                mu[i * d + pos[2]] - xi[pos[2]],
-            ]);
+            s.offsets.push([mu[i * d + pos[0]] - xi[pos[0]], mu[i * d + pos[1]] - xi[pos[1]], mu[i * d + pos[2]] - xi[pos[2]]]);
             s.forces.push([xi[force[0]], xi[force[1]], xi[force[2]]]);
             s.weights.push(h[i]);
             let mut c = [0.0; 9];

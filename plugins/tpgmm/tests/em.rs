@@ -12,7 +12,12 @@ fn em_never_decreases_the_log_likelihood() {
     for (seed, init) in [(1, Init::KMeans), (2, Init::Time), (3, Init::KMeans)] {
         let (data, _) = sample(4, 2, 3, 6, 150, seed);
         // reg = 0: plain EM, whose monotonicity is a theorem (a regularised M-step is not an exact maximisation)
-        let f = fit(&data, &FitOptions { components: 3, reg: 0.0, tol: 0.0, min_iter: 60, max_iter: 60, init, seed, ..Default::default() }, |_, _| {}).unwrap();
+        let f = fit(
+            &data,
+            &FitOptions { components: 3, reg: 0.0, tol: 0.0, min_iter: 60, max_iter: 60, init, seed, ..Default::default() },
+            |_, _| {},
+        )
+        .unwrap();
         assert_eq!(f.history.len(), 60);
         for w in f.history.windows(2) {
             assert!(w[1] >= w[0] - 1e-10 * w[0].abs().max(1.0), "decreased: {} -> {}", w[0], w[1]);
@@ -180,8 +185,7 @@ fn bad_fits_are_errors() {
     let e = fit(&data, &FitOptions { components: 5, ..Default::default() }, |_, _| {}).unwrap_err();
     assert!(e.0.contains("3 data points for 5 components"), "{e}");
     let mut same = TaskData::new(2, 1);
-    same.push_demo("same", &[0.0, 1.0, 2.0], &[1.0, 2.0, 1.0, 2.0, 1.0, 2.0], &[1.0, 0.0, 0.0, 1.0].repeat(3), &[0.0; 6], None)
-        .unwrap();
+    same.push_demo("same", &[0.0, 1.0, 2.0], &[1.0, 2.0, 1.0, 2.0, 1.0, 2.0], &[1.0, 0.0, 0.0, 1.0].repeat(3), &[0.0; 6], None).unwrap();
     let e = fit(&same, &FitOptions { components: 1, ..Default::default() }, |_, _| {}).unwrap_err();
     assert!(e.0.contains("identical"), "{e}");
 }
@@ -194,9 +198,8 @@ fn pbdlib() -> Option<TaskData> {
         eprintln!("skipping: {} is absent", dir.display());
         return None;
     }
-    let nums = |f: &str| -> Vec<f64> {
-        std::fs::read_to_string(dir.join(f)).unwrap().split_whitespace().map(|v| v.parse().unwrap()).collect()
-    };
+    let nums =
+        |f: &str| -> Vec<f64> { std::fs::read_to_string(dir.join(f)).unwrap().split_whitespace().map(|v| v.parse().unwrap()).collect() };
     let mut data = TaskData::new(3, 2);
     for m in 1..=4 {
         let v = nums(&format!("Data0{m}.txt"));
@@ -251,7 +254,8 @@ fn pbdlib_demonstrations_fit_with_both_initialisations() {
 fn restarts_keep_the_most_likely_fit() {
     let (data, _) = sample(3, 2, 3, 6, 150, 41);
     let o = FitOptions { components: 3, seed: 10, ..Default::default() };
-    let singles: Vec<f64> = (0..4).map(|r| fit(&data, &FitOptions { seed: 10 + r, ..o.clone() }, |_, _| {}).unwrap().avg_log_likelihood).collect();
+    let singles: Vec<f64> =
+        (0..4).map(|r| fit(&data, &FitOptions { seed: 10 + r, ..o.clone() }, |_, _| {}).unwrap().avg_log_likelihood).collect();
     let best = fit(&data, &FitOptions { restarts: 4, ..o }, |_, _| {}).unwrap().avg_log_likelihood;
     assert_eq!(best, singles.iter().cloned().fold(f64::NEG_INFINITY, f64::max), "{singles:?}");
 }

@@ -71,10 +71,12 @@ fn with_stiffness(mut m: TpGmm) -> TpGmm {
     let k = m.components;
     m.stiffness = Some(StiffnessSet {
         estimator: "test".into(),
-        matrices: (0..k).map(|i| {
-            let s = 100.0 * (i + 1) as f64;
-            [s, 0.0, 0.0, 0.0, 2.0 * s, 0.0, 0.0, 0.0, 50.0 * (i + 1) as f64]
-        }).collect(),
+        matrices: (0..k)
+            .map(|i| {
+                let s = 100.0 * (i + 1) as f64;
+                [s, 0.0, 0.0, 0.0, 2.0 * s, 0.0, 0.0, 0.0, 50.0 * (i + 1) as f64]
+            })
+            .collect(),
     });
     m
 }
@@ -99,7 +101,8 @@ fn policy_respects_its_limits_and_refuses_bad_input() {
         assert!((c.activations.iter().sum::<f64>() - 1.0).abs() < 1e-12);
         assert!(c.stiffness.iter().chain(&c.damping).chain(&c.force).all(|v| v.is_finite()));
     }
-    let good_a: Vec<f64> = [DMatrix::<f64>::identity(9, 9), DMatrix::identity(9, 9)].iter().flat_map(|m| m.iter().copied().collect::<Vec<_>>()).collect();
+    let good_a: Vec<f64> =
+        [DMatrix::<f64>::identity(9, 9), DMatrix::identity(9, 9)].iter().flat_map(|m| m.iter().copied().collect::<Vec<_>>()).collect();
     let mut xi = vec![0.0; 9];
     xi[0] = f64::NAN;
     assert_eq!(pol.step(&xi, &good_a, &[0.0; 18]).unwrap_err(), StepError::NotFinite);
@@ -149,7 +152,8 @@ fn model_file_round_trip_and_bad_files() {
 #[test]
 fn the_activation_filter_is_first_order_and_resets() {
     let m = with_stiffness(model(9, 2, 5, 4));
-    let ident: Vec<f64> = [DMatrix::<f64>::identity(9, 9), DMatrix::identity(9, 9)].iter().flat_map(|m| m.iter().copied().collect::<Vec<_>>()).collect();
+    let ident: Vec<f64> =
+        [DMatrix::<f64>::identity(9, 9), DMatrix::identity(9, 9)].iter().flat_map(|m| m.iter().copied().collect::<Vec<_>>()).collect();
     let mut r = rng(4);
     let xis: Vec<Vec<f64>> = (0..6).map(|_| (0..9).map(|_| normal(&mut r) * 3.0).collect()).collect();
     let mut raw = Policy::new(&m, PolicyConfig::default()).unwrap();

@@ -6,7 +6,11 @@ use std::path::PathBuf;
 
 /// `supple`.
 #[derive(Parser, Debug)]
-#[command(name = "supple", version, about = "Learn collaborative impedance behaviours from demonstration and run them (Rozo et al., AAAI 2013)")]
+#[command(
+    name = "supple",
+    version,
+    about = "Learn collaborative impedance behaviours from demonstration and run them (Rozo et al., AAAI 2013)"
+)]
 pub(super) struct Cli {
     /// More log output (-v info, -vv debug).
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]

@@ -10,73 +10,73 @@ use supple_tpgmm::fit_job::{FitArgs, FitFailure};
 /// The flags of `supple fit`.
 #[derive(Args, Debug)]
 pub(super) struct FitFlags {
-        /// Demonstration files or folders (.csv, .mcap).
-        #[arg(long, num_args = 1.., required = true)]
-        demos: Vec<PathBuf>,
-        /// K, or a range A..B chosen by BIC.
-        #[arg(long)]
-        components: String,
-        /// P, the number of frames.
-        #[arg(long)]
-        frames: usize,
-        /// Initialisation: kmeans or time.
-        #[arg(long, default_value = "kmeans", value_parser = supple_tpgmm::fit_job::parse_init)]
-        init: supple_tpgmm::Init,
-        /// Diagonal regularisation of the covariances.
-        #[arg(long, default_value_t = 1e-6)]
-        reg: f64,
-        /// Stop when the mean log-likelihood gains less than this.
-        #[arg(long, default_value_t = 1e-6)]
-        tol: f64,
-        /// Fewest EM iterations.
-        #[arg(long, default_value_t = 5)]
-        min_iter: usize,
-        /// Most EM iterations.
-        #[arg(long, default_value_t = 200)]
-        max_iter: usize,
-        /// Seed of the initialisation.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Stiffness estimator (wls-higham, inverse-covariance, or a plugin's).
-        #[arg(long)]
-        estimator: Option<String>,
-        /// Estimator parameters, RON, e.g. "(gain: 0.02)".
-        #[arg(long, default_value = "()")]
-        estimator_params: String,
-        /// The three force variables of ξ, for the estimator.
-        #[arg(long, default_value = "3,4,5")]
-        force_vars: String,
-        /// Plugin libraries to load (estimators).
-        #[arg(long)]
-        load: Vec<PathBuf>,
-        /// MCAP demonstrations: the tool pose topic.
-        #[arg(long, default_value = "/lwr/tool")]
-        pose_topic: String,
-        /// MCAP demonstrations: the wrench topic.
-        #[arg(long, default_value = "/ft/wrench")]
-        wrench_topic: String,
-        /// MCAP demonstrations: a moving frame's pose topic (frames 1, 2, … in order).
-        #[arg(long = "frame-topic")]
-        frame_topics: Vec<String>,
-        /// MCAP demonstrations: take time steps at most this often, Hz (default: every pose).
-        #[arg(long)]
-        sample_hz: Option<f64>,
-        /// MCAP demonstrations: leave out time steps whose latest frame pose is older than
-        /// this, s (motion-capture dropouts; default: keep them, with the last pose).
-        #[arg(long)]
-        max_frame_age: Option<f64>,
-        /// Also write the model as JSON.
-        #[arg(long)]
-        json: Option<PathBuf>,
-        /// Threads for EM (0: all).
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// k-means initialisations to try; the fit of highest log-likelihood is kept.
-        #[arg(long, default_value_t = 1)]
-        restarts: usize,
-        /// The model file to write (RON).
-        #[arg(long)]
-        out: PathBuf,
+    /// Demonstration files or folders (.csv, .mcap).
+    #[arg(long, num_args = 1.., required = true)]
+    demos: Vec<PathBuf>,
+    /// K, or a range A..B chosen by BIC.
+    #[arg(long)]
+    components: String,
+    /// P, the number of frames.
+    #[arg(long)]
+    frames: usize,
+    /// Initialisation: kmeans or time.
+    #[arg(long, default_value = "kmeans", value_parser = supple_tpgmm::fit_job::parse_init)]
+    init: supple_tpgmm::Init,
+    /// Diagonal regularisation of the covariances.
+    #[arg(long, default_value_t = 1e-6)]
+    reg: f64,
+    /// Stop when the mean log-likelihood gains less than this.
+    #[arg(long, default_value_t = 1e-6)]
+    tol: f64,
+    /// Fewest EM iterations.
+    #[arg(long, default_value_t = 5)]
+    min_iter: usize,
+    /// Most EM iterations.
+    #[arg(long, default_value_t = 200)]
+    max_iter: usize,
+    /// Seed of the initialisation.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Stiffness estimator (wls-higham, inverse-covariance, or a plugin's).
+    #[arg(long)]
+    estimator: Option<String>,
+    /// Estimator parameters, RON, e.g. "(gain: 0.02)".
+    #[arg(long, default_value = "()")]
+    estimator_params: String,
+    /// The three force variables of ξ, for the estimator.
+    #[arg(long, default_value = "3,4,5")]
+    force_vars: String,
+    /// Plugin libraries to load (estimators).
+    #[arg(long)]
+    load: Vec<PathBuf>,
+    /// MCAP demonstrations: the tool pose topic.
+    #[arg(long, default_value = "/lwr/tool")]
+    pose_topic: String,
+    /// MCAP demonstrations: the wrench topic.
+    #[arg(long, default_value = "/ft/wrench")]
+    wrench_topic: String,
+    /// MCAP demonstrations: a moving frame's pose topic (frames 1, 2, … in order).
+    #[arg(long = "frame-topic")]
+    frame_topics: Vec<String>,
+    /// MCAP demonstrations: take time steps at most this often, Hz (default: every pose).
+    #[arg(long)]
+    sample_hz: Option<f64>,
+    /// MCAP demonstrations: leave out time steps whose latest frame pose is older than
+    /// this, s (motion-capture dropouts; default: keep them, with the last pose).
+    #[arg(long)]
+    max_frame_age: Option<f64>,
+    /// Also write the model as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Threads for EM (0: all).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// k-means initialisations to try; the fit of highest log-likelihood is kept.
+    #[arg(long, default_value_t = 1)]
+    restarts: usize,
+    /// The model file to write (RON).
+    #[arg(long)]
+    out: PathBuf,
 }
 
 /// Runs `supple fit`; prints the JSON summary as the last line of stdout.

@@ -13,7 +13,12 @@ pub fn run(urdf: &Path, q: &str, link: Option<&str>, json: bool) -> Result<(), S
         .map(|v| v.trim().parse::<f64>().map_err(|_| format!("--q: `{}` is not a number", v.trim())))
         .collect::<Result<_, _>>()?;
     if q.len() != n {
-        return Err(format!("--q has {} values; {} has {n} joints ({})", q.len(), urdf.display(), robot.joints().iter().map(|j| j.name.as_str()).collect::<Vec<_>>().join(", ")));
+        return Err(format!(
+            "--q has {} values; {} has {n} joints ({})",
+            q.len(),
+            urdf.display(),
+            robot.joints().iter().map(|j| j.name.as_str()).collect::<Vec<_>>().join(", ")
+        ));
     }
     let link = match link {
         Some(l) => l.to_string(),

@@ -29,11 +29,8 @@ fn init_logs(verbose: u8) {
         1 => tracing::Level::INFO,
         _ => tracing::Level::DEBUG,
     };
-    let _ = tracing_subscriber::fmt()
-        .with_max_level(level)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .try_init();
+    let _ =
+        tracing_subscriber::fmt().with_max_level(level).with_writer(std::io::stderr).with_ansi(std::io::stderr().is_terminal()).try_init();
 }
 
 /// Runs the command line; returns the exit code.
@@ -74,13 +71,10 @@ pub(super) fn report_invalid(d: &Diagnostics) -> i32 {
 }
 
 pub(super) fn overrides(set: &[String]) -> Result<Vec<Override>, i32> {
-    set.iter()
-        .map(|s| Override::parse(s))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| {
-            eprintln!("error: {e}");
-            EXIT_INVALID
-        })
+    set.iter().map(|s| Override::parse(s)).collect::<Result<Vec<_>, _>>().map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_INVALID
+    })
 }
 
 pub(super) fn load_and_plan(file: &Path, set: &[String], registry: &mut Registry) -> Result<supple_runtime::Plan, i32> {
@@ -88,4 +82,3 @@ pub(super) fn load_and_plan(file: &Path, set: &[String], registry: &mut Registry
     let p = supple_runtime::load(file, &ov).map_err(|d| report_invalid(&d))?;
     supple_runtime::plan(p, registry).map_err(|d| report_invalid(&d))
 }
-

@@ -16,12 +16,8 @@ pub(super) fn cmd_plugins(load: &[PathBuf], json: bool) -> i32 {
     for e in r.entries() {
         let ports = if e.info.role.makes_nodes() {
             // ports may depend on parameters: show them for the defaults where they parse
-            let defaults: Vec<String> = e
-                .info
-                .params
-                .iter()
-                .filter_map(|p| p.default.as_ref().map(|d| format!("{}: {d}", p.name)))
-                .collect();
+            let defaults: Vec<String> =
+                e.info.params.iter().filter_map(|p| p.default.as_ref().map(|d| format!("{}: {d}", p.name))).collect();
             e.plugin.ports(&supple_plugin_api::Params::from_ron(format!("({})", defaults.join(", ")))).ok()
         } else {
             None

@@ -34,7 +34,12 @@ fn run_if_staged(file: &Path, set: &[String], out: &Option<PathBuf>, quiet: bool
         Ok(reports) => {
             if !quiet {
                 for rep in &reports {
-                    eprintln!("stage {}: {:.1} s{}", rep.stage, rep.seconds, rep.summary.as_ref().map(|s| format!(" — {s}")).unwrap_or_default());
+                    eprintln!(
+                        "stage {}: {:.1} s{}",
+                        rep.stage,
+                        rep.seconds,
+                        rep.summary.as_ref().map(|s| format!(" — {s}")).unwrap_or_default()
+                    );
                 }
             }
             println!("outputs in {}", run_dir.display());
@@ -87,10 +92,7 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
     if !remote.is_empty() {
         // The Transport seam exists (supple_runtime::transport); no transport between hosts
         // ships yet, so every node runs here.
-        eprintln!(
-            "warning: nodes {} name a host; without a transport between hosts they all run in this process",
-            remote.join(", ")
-        );
+        eprintln!("warning: nodes {} name a host; without a transport between hosts they all run in this process", remote.join(", "));
     }
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&plan.pipeline.name));
     let bar = if !quiet && std::io::stderr().is_terminal() {

@@ -2,10 +2,10 @@
 //! ([`supple_recording::CsvRecorder`]), in the run's output folder, by the file's extension. The
 //! pipeline's `recordings: [...]` are recorders of this kind.
 
-use supple_recording::{CsvRecorder, McapRecorder, RecordingError};
 use serde::Deserialize;
 use supple_msgs::MsgType;
 use supple_plugin_api::*;
+use supple_recording::{CsvRecorder, McapRecorder, RecordingError};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -69,18 +69,12 @@ impl Plugin for RecordPlugin {
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         let p = parse(params)?;
-        Ok(Ports {
-            inputs: p.inputs.iter().map(|i| Port::new(&i.port, i.ty, "recorded")).collect(),
-            outputs: vec![],
-        })
+        Ok(Ports { inputs: p.inputs.iter().map(|i| Port::new(&i.port, i.ty, "recorded")).collect(), outputs: vec![] })
     }
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p = parse(params)?;
-        let topics: Vec<(String, MsgType)> = p
-            .inputs
-            .iter()
-            .map(|i| (i.topic.clone().unwrap_or_else(|| format!("/{}/{}", ctx.name, i.port)), i.ty))
-            .collect();
+        let topics: Vec<(String, MsgType)> =
+            p.inputs.iter().map(|i| (i.topic.clone().unwrap_or_else(|| format!("/{}/{}", ctx.name, i.port)), i.ty)).collect();
         Ok(Box::new(Record { path: ctx.out_dir.join(&p.file), topics, rec: None }))
     }
 }

@@ -6,10 +6,10 @@
 //! first tick whose time is ≥ t / speed. Each output holds the latest value, so if several
 //! messages of one topic fall into one tick, the last one is what consumers see.
 
-use supple_recording::read_recording;
 use serde::Deserialize;
 use supple_msgs::{Msg, MsgType};
 use supple_plugin_api::*;
+use supple_recording::read_recording;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -63,7 +63,10 @@ fn parse(params: &Params) -> Result<SignalParams, ParamError> {
     let p: SignalParams = params.parse()?;
     for (name, v) in [("amplitude", &p.amplitude), ("offset", &p.offset)] {
         if v.len() != 6 {
-            return Err(ParamError::new(format!("{name} has {} values; expected 6 (Fx Fy Fz Tx Ty Tz, or x y z and three unused)", v.len())));
+            return Err(ParamError::new(format!(
+                "{name} has {} values; expected 6 (Fx Fy Fz Tx Ty Tz, or x y z and three unused)",
+                v.len()
+            )));
         }
     }
     let all = p.amplitude.iter().chain(&p.offset).chain([&p.frequency_hz, &p.step_time_s, &p.noise_std]);

@@ -168,16 +168,16 @@ pub enum PipelineFile {
 
 /// Reads a pipeline or a staged file (overrides apply to single pipelines only).
 pub fn load_any(path: &Path, overrides: &[Override]) -> Result<PipelineFile, Diagnostics> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        Diagnostics(vec![Diagnostic::plain(path.display().to_string(), format!("cannot read the pipeline file: {e}"))])
-    })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Diagnostics(vec![Diagnostic::plain(path.display().to_string(), format!("cannot read the pipeline file: {e}"))]))?;
     let trimmed = strip_comments_start(&text);
     if !trimmed.starts_with("Stages") {
         return load(path, overrides).map(PipelineFile::Single);
     }
     let name = path.display().to_string();
     if !overrides.is_empty() {
-        return Err(Diagnostics(vec![Diagnostic::plain(name, "--set applies to a single pipeline, not to a staged file").expected("the overrides in the stages' `sweep` lists")]));
+        return Err(Diagnostics(vec![Diagnostic::plain(name, "--set applies to a single pipeline, not to a staged file")
+            .expected("the overrides in the stages' `sweep` lists")]));
     }
     let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let base_dir = if base_dir.as_os_str().is_empty() { PathBuf::from(".") } else { base_dir };
@@ -201,9 +201,8 @@ fn strip_comments_start(text: &str) -> &str {
 
 /// Reads a pipeline file, applying `--set` overrides.
 pub fn load(path: &Path, overrides: &[Override]) -> Result<Pipeline, Diagnostics> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        Diagnostics(vec![Diagnostic::plain(path.display().to_string(), format!("cannot read the pipeline file: {e}"))])
-    })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Diagnostics(vec![Diagnostic::plain(path.display().to_string(), format!("cannot read the pipeline file: {e}"))]))?;
     let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let base_dir = if base_dir.as_os_str().is_empty() { PathBuf::from(".") } else { base_dir };
     parse_str(&path.display().to_string(), &text, base_dir, overrides)
@@ -231,8 +230,6 @@ fn syntax(src: &SourceFile) -> Result<SValue, Diagnostics> {
         let end = if end == at { (at + 1).min(src.text.len()) } else { end };
         return Err(Diagnostics(vec![Diagnostic::new(src, at..end, format!("RON syntax: {}", e.code))]));
     }
-    sron::parse(&src.text).map_err(|e| {
-        Diagnostics(vec![Diagnostic::new(src, e.at..(e.at + 1).min(src.text.len()), format!("RON syntax: {}", e.message))])
-    })
+    sron::parse(&src.text)
+        .map_err(|e| Diagnostics(vec![Diagnostic::new(src, e.at..(e.at + 1).min(src.text.len()), format!("RON syntax: {}", e.message))]))
 }
-

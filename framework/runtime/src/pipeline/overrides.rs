@@ -19,18 +19,13 @@ pub struct Override {
 impl Override {
     /// Parses `node.param=value`.
     pub fn parse(s: &str) -> Result<Override, String> {
-        let (lhs, value) = s
-            .split_once('=')
-            .ok_or_else(|| format!("--set {s}: expected node.param=value"))?;
-        let (target, field) = lhs
-            .trim()
-            .rsplit_once('.')
-            .ok_or_else(|| format!("--set {s}: expected node.param=value, found no `.` in `{lhs}`"))?;
+        let (lhs, value) = s.split_once('=').ok_or_else(|| format!("--set {s}: expected node.param=value"))?;
+        let (target, field) =
+            lhs.trim().rsplit_once('.').ok_or_else(|| format!("--set {s}: expected node.param=value, found no `.` in `{lhs}`"))?;
         if target.is_empty() || field.is_empty() {
             return Err(format!("--set {s}: expected node.param=value"));
         }
-        ron::from_str::<ron::Value>(value.trim())
-            .map_err(|e| format!("--set {s}: the value `{value}` is not RON ({})", e.code))?;
+        ron::from_str::<ron::Value>(value.trim()).map_err(|e| format!("--set {s}: the value `{value}` is not RON ({})", e.code))?;
         Ok(Override { target: target.trim().into(), field: field.trim().into(), value: value.trim().into() })
     }
 }
@@ -47,10 +42,10 @@ pub(super) fn apply_overrides(src: &SourceFile, root: &SValue, overrides: &[Over
         };
         let Some((value, is_node)) = container else {
             let names: Vec<String> = node_entries(root).iter().map(|(n, _, _)| format!("`{n}`")).collect();
-            errs.push(Diagnostic::plain(
-                format!("--set {}.{}", o.target, o.field),
-                format!("no node `{}` in {}", o.target, src.name),
-            ).expected(format!("`clock` or one of the nodes {}", names.join(", "))));
+            errs.push(
+                Diagnostic::plain(format!("--set {}.{}", o.target, o.field), format!("no node `{}` in {}", o.target, src.name))
+                    .expected(format!("`clock` or one of the nodes {}", names.join(", "))),
+            );
             continue;
         };
         let target = if is_node {
@@ -74,9 +69,10 @@ pub(super) fn apply_overrides(src: &SourceFile, root: &SValue, overrides: &[Over
                 let open = src.text[target.span.clone()].find('(').map(|k| target.span.start + k + 1);
                 match open {
                     Some(at) => edits.push((at..at, format!("{}: {}, ", o.field, o.value))),
-                    None => errs.push(Diagnostic::new(src, target.span.clone(), format!(
-                        "--set {}.{}: cannot add a field here", o.target, o.field
-                    )).expected("a struct `( ... )`")),
+                    None => errs.push(
+                        Diagnostic::new(src, target.span.clone(), format!("--set {}.{}: cannot add a field here", o.target, o.field))
+                            .expected("a struct `( ... )`"),
+                    ),
                 }
             }
         }
@@ -94,11 +90,7 @@ pub(super) fn apply_overrides(src: &SourceFile, root: &SValue, overrides: &[Over
 
 fn node_entries(root: &SValue) -> Vec<(&str, Span, &SValue)> {
     match root.field("nodes").map(|f| &f.2.kind) {
-        Some(SKind::Map(entries)) => entries
-            .iter()
-            .filter_map(|(k, v)| k.as_str().map(|n| (n, k.span.clone(), v)))
-            .collect(),
+        Some(SKind::Map(entries)) => entries.iter().filter_map(|(k, v)| k.as_str().map(|n| (n, k.span.clone(), v))).collect(),
         _ => vec![],
     }
 }
-

@@ -39,7 +39,11 @@ impl Reader<'_> {
                 Some(fields)
             }
             _ => {
-                self.err(v.span.clone(), format!("{what} is {}", v.describe()), format!("a struct `( ... )` with fields {}", list(allowed)));
+                self.err(
+                    v.span.clone(),
+                    format!("{what} is {}", v.describe()),
+                    format!("a struct `( ... )` with fields {}", list(allowed)),
+                );
                 None
             }
         }
@@ -125,7 +129,11 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
     let (clock, clock_span) = match root.field("clock") {
         Some((_, _, v)) => (read_clock(&mut r, v), v.span.clone()),
         None => {
-            r.err(head.clone(), "the pipeline has no `clock`", "`clock: Sim(rate_hz: ..., duration_s: ..., seed: ...)` or `clock: Wall(rate_hz: ...)`");
+            r.err(
+                head.clone(),
+                "the pipeline has no `clock`",
+                "`clock: Sim(rate_hz: ..., duration_s: ..., seed: ...)` or `clock: Wall(rate_hz: ...)`",
+            );
             (None, head.clone())
         }
     };
@@ -182,7 +190,11 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
                     } else if let Some(k) = s.find("~>") {
                         (k, true)
                     } else {
-                        r.err(it.span.clone(), format!("link `{s}` has no arrow"), "`\"node.port -> node.port\"` (or `~>` for a one-tick delay)");
+                        r.err(
+                            it.span.clone(),
+                            format!("link `{s}` has no arrow"),
+                            "`\"node.port -> node.port\"` (or `~>` for a one-tick delay)",
+                        );
                         continue;
                     };
                     let from = r.endpoint(&s[..sep], at);
@@ -254,7 +266,11 @@ fn read_clock(r: &mut Reader<'_>, v: &SValue) -> Option<ClockSpec> {
         "Sim" => &["rate_hz", "duration_s", "seed"],
         "Wall" => &["rate_hz", "duration_s", "driven_by"],
         _ => {
-            r.err(v.span.clone(), "unknown clock", "`Sim(rate_hz: ..., duration_s: ..., seed: ...)` or `Wall(rate_hz: ..., duration_s: ..., driven_by: ...)`");
+            r.err(
+                v.span.clone(),
+                "unknown clock",
+                "`Sim(rate_hz: ..., duration_s: ..., seed: ...)` or `Wall(rate_hz: ..., duration_s: ..., driven_by: ...)`",
+            );
             return None;
         }
     };

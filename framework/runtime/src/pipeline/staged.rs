@@ -94,7 +94,11 @@ pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) ->
                     "Runs" => &["name", "pipeline", "sweep", "repeat"],
                     "Job" => &["name", "job", "params"],
                     _ => {
-                        r.err(it.span.clone(), "unknown stage", "`Runs(name: ..., pipeline: ..., sweep: [...])` or `Job(name: ..., job: ..., params: (...))`");
+                        r.err(
+                            it.span.clone(),
+                            "unknown stage",
+                            "`Runs(name: ..., pipeline: ..., sweep: [...])` or `Job(name: ..., job: ..., params: (...))`",
+                        );
                         continue;
                     }
                 };
@@ -136,7 +140,9 @@ pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) ->
                                         SKind::Tuple { name: None, items } if items.len() == 2 => {
                                             let target = r.string(&items[0], "a sweep target");
                                             let values: Option<Vec<String>> = match &items[1].kind {
-                                                SKind::List(vs) => vs.iter().map(|x| r.string(x, "a sweep value (RON text in quotes)")).collect(),
+                                                SKind::List(vs) => {
+                                                    vs.iter().map(|x| r.string(x, "a sweep value (RON text in quotes)")).collect()
+                                                }
                                                 _ => None,
                                             };
                                             match (target, values) {
@@ -154,14 +160,22 @@ pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) ->
                                     }
                                 }
                             }
-                            _ => r.err(v.span.clone(), format!("`sweep` is {}", v.describe()), "a list of `(\"node.param\", [\"value\", ...])`"),
+                            _ => r.err(
+                                v.span.clone(),
+                                format!("`sweep` is {}", v.describe()),
+                                "a list of `(\"node.param\", [\"value\", ...])`",
+                            ),
                         }
                     }
                     let repeat = match it.field("repeat").map(|f| &f.2) {
                         Some(v) => match v.as_u64() {
                             Some(x) if (1..=10_000).contains(&x) => x as usize,
                             _ => {
-                                r.err(v.span.clone(), "`repeat` is not a whole number from 1 to 10000", "how many times each combination runs, like `4`");
+                                r.err(
+                                    v.span.clone(),
+                                    "`repeat` is not a whole number from 1 to 10000",
+                                    "how many times each combination runs, like `4`",
+                                );
                                 1
                             }
                         },
@@ -193,4 +207,3 @@ pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) ->
     }
     Ok(StagesDecl { name, source: src.clone(), base_dir, seed, stages })
 }
-

@@ -26,10 +26,7 @@ impl Plugin for TestGain {
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         let _: P = params.parse()?;
-        Ok(Ports {
-            inputs: vec![Port::new("in", MsgType::WrenchStamped, "")],
-            outputs: vec![Port::new("out", MsgType::WrenchStamped, "")],
-        })
+        Ok(Ports { inputs: vec![Port::new("in", MsgType::WrenchStamped, "")], outputs: vec![Port::new("out", MsgType::WrenchStamped, "")] })
     }
     fn create_node(&self, params: &Params, _: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p: P = params.parse()?;
@@ -84,10 +81,8 @@ pub fn example_library(crate_name: &str) -> PathBuf {
     let path = profile_dir().join(&file);
     if !path.exists() {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = std::process::Command::new(cargo)
-            .args(["build", "-p", crate_name])
-            .status()
-            .expect("run cargo build for the example plugin");
+        let status =
+            std::process::Command::new(cargo).args(["build", "-p", crate_name]).status().expect("run cargo build for the example plugin");
         assert!(status.success(), "building {crate_name} failed");
     }
     assert!(path.exists(), "{} missing after the build", path.display());

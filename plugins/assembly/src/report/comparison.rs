@@ -82,4 +82,3 @@ pub(super) fn paper_comparison(estimators: &serde_json::Map<String, Value>, demo
     }
     rows
 }
-

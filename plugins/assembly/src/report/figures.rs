@@ -70,15 +70,22 @@ pub(super) fn envelope_figure(r: &Reproduction) -> String {
     let axes = ["x", "y", "z"];
     let series: Vec<(String, Vec<(f64, f64, f64)>)> = (0..3)
         .map(|a| {
-            let pts = r.t.iter().zip(&r.stiffness).step_by(step).map(|(t, k)| (*t, (pos_at(*t)[a] - x0[a]) * 1000.0, 5.0 * k[a * 4] / kmax)).collect();
+            let pts =
+                r.t.iter()
+                    .zip(&r.stiffness)
+                    .step_by(step)
+                    .map(|(t, k)| (*t, (pos_at(*t)[a] - x0[a]) * 1000.0, 5.0 * k[a * 4] / kmax))
+                    .collect();
             (format!("{} (band: K{}{})", axes[a], axes[a], axes[a]), pts)
         })
         .collect();
-    let mut s = svg::bands(&format!("{}: tool path, mm, with the stiffness envelope", r.situation), "time, s", "mm from the start", &series);
-    let fs: Vec<(String, Vec<(f64, f64)>)> = (0..3).map(|a| (format!("F{}", axes[a]), r.spring.iter().step_by(step).map(|p| (p.0, p.1[a].abs())).collect())).collect();
+    let mut s =
+        svg::bands(&format!("{}: tool path, mm, with the stiffness envelope", r.situation), "time, s", "mm from the start", &series);
+    let fs: Vec<(String, Vec<(f64, f64)>)> =
+        (0..3).map(|a| (format!("F{}", axes[a]), r.spring.iter().step_by(step).map(|p| (p.0, p.1[a].abs())).collect())).collect();
     s.push_str(&svg::lines(&format!("{}: spring force (magnitude per axis)", r.situation), "time, s", "N", &fs, &[]));
-    let ts: Vec<(String, Vec<(f64, f64)>)> = (0..3).map(|a| (format!("T{}", axes[a]), r.spring.iter().step_by(step).map(|p| (p.0, p.1[a + 3].abs())).collect())).collect();
+    let ts: Vec<(String, Vec<(f64, f64)>)> =
+        (0..3).map(|a| (format!("T{}", axes[a]), r.spring.iter().step_by(step).map(|p| (p.0, p.1[a + 3].abs())).collect())).collect();
     s.push_str(&svg::lines(&format!("{}: spring torque (magnitude per axis)", r.situation), "time, s", "N·m", &ts, &[]));
     s
 }
-

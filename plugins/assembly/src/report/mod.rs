@@ -60,11 +60,15 @@ impl Job for ReportJob {
     }
     fn run(&self, params: &Params, ctx: &JobContext, progress: &mut dyn FnMut(&str)) -> Result<String, String> {
         let p: ReportParams = params.parse().map_err(|e| e.to_string())?;
-        let fit: Value = serde_json::from_slice(&std::fs::read(ctx.run_dir.join(&p.fit).join("fit.json")).map_err(|e| format!("fit.json: {e}"))?)
-            .map_err(|e| format!("fit.json: {e}"))?;
+        let fit: Value =
+            serde_json::from_slice(&std::fs::read(ctx.run_dir.join(&p.fit).join("fit.json")).map_err(|e| format!("fit.json: {e}"))?)
+                .map_err(|e| format!("fit.json: {e}"))?;
         // each run's overrides (written by the runtime) name its situation
         let rep_dir = ctx.run_dir.join(&p.reproduce);
-        let mut runs: Vec<_> = std::fs::read_dir(&rep_dir).map_err(|e| format!("{}: {e}", rep_dir.display()))?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        let mut runs: Vec<_> = std::fs::read_dir(&rep_dir)
+            .map_err(|e| format!("{}: {e}", rep_dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect();
         runs.sort();
         let mut reproductions = vec![];
         for run in &runs {
@@ -79,10 +83,13 @@ impl Job for ReportJob {
         let mut ncomp = 0;
         // per estimator: its mean stiff trace, its matrices and the truth's
         let mut stiff_means: Vec<(&str, f64, Vec<Vec<f64>>, Vec<Vec<f64>>)> = vec![];
-        let matrices = |v: &Value| -> Vec<Vec<f64>> { v.as_array().into_iter().flatten().map(|m| m.as_array().into_iter().flatten().filter_map(|x| x.as_f64()).collect()).collect() };
+        let matrices = |v: &Value| -> Vec<Vec<f64>> {
+            v.as_array().into_iter().flatten().map(|m| m.as_array().into_iter().flatten().filter_map(|x| x.as_f64()).collect()).collect()
+        };
         for (name, paper) in PAPER_RATIO {
             let Some(e) = fit["estimators"].get(name) else { continue };
-            let traces: Vec<f64> = e["stiffness_trace"].as_array().map(|a| a.iter().filter_map(|v| v.as_f64()).collect()).unwrap_or_default();
+            let traces: Vec<f64> =
+                e["stiffness_trace"].as_array().map(|a| a.iter().filter_map(|v| v.as_f64()).collect()).unwrap_or_default();
             let truth_m = matrices(&e["truth_stiffness"]);
             let truth: Vec<f64> = truth_m.iter().map(|m| if m.len() == 9 { trace(m) } else { f64::NAN }).collect();
             ncomp = traces.len();
@@ -138,11 +145,18 @@ impl Job for ReportJob {
         html.push_str("<h2>Stiffness of each component (paper Fig. 5)</h2>");
         html.push_str(&svg::bars("Stiffness trace per component", "trace, N/m", &labels, &bars_series));
         html.push_str("<h2>Paper beside supple</h2><table><tr><th>estimator</th><th>stiff / compliant, paper</th><th>stiff / compliant, supple</th><th>relative error per component</th><th>scaled to WLS + Higham's range</th></tr>");
-        let pct = |v: &Value| v.as_array().map(|a| a.iter().map(|x| format!("{:.1} %", x.as_f64().unwrap_or(f64::NAN) * 100.0)).collect::<Vec<_>>().join(", ")).unwrap_or_default();
+        let pct = |v: &Value| {
+            v.as_array()
+                .map(|a| a.iter().map(|x| format!("{:.1} %", x.as_f64().unwrap_or(f64::NAN) * 100.0)).collect::<Vec<_>>().join(", "))
+                .unwrap_or_default()
+        };
         for (name, e) in &estimators {
             html.push_str(&format!(
                 "<tr><td>{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-                e["paper_stiff_to_compliant_ratio"], e["stiff_to_compliant_ratio"], pct(&e["relative_error"]), pct(&e["scaled_relative_error"])
+                e["paper_stiff_to_compliant_ratio"],
+                e["stiff_to_compliant_ratio"],
+                pct(&e["relative_error"]),
+                pct(&e["scaled_relative_error"])
             ));
         }
         html.push_str("</table><h2>The paper's claims, and where supple differs</h2><table><tr><th>claim</th><th>paper</th><th>supple</th><th>agrees</th><th>why it differs</th></tr>");
@@ -154,19 +168,35 @@ impl Job for ReportJob {
             };
             html.push_str(&format!(
                 "<tr><td style=\"text-align:left\">{}</td><td>{}</td><td>{}</td><td>{}</td><td style=\"text-align:left\">{}</td></tr>",
-                show(&c["claim"]), show(&c["paper"]), show(&c["supple"]), if c["agrees"] == true { "yes" } else { "no" }, show(&c["why"])
+                show(&c["claim"]),
+                show(&c["paper"]),
+                show(&c["supple"]),
+                if c["agrees"] == true { "yes" } else { "no" },
+                show(&c["why"])
             ));
         }
         html.push_str("</table><h2>Which component is stiff for which leg (demonstrations)</h2><table><tr><th>demonstration</th><th>component</th><th>mean activation while screwing</th></tr>");
         for d in fit["demonstrations"].as_array().into_iter().flatten() {
-            html.push_str(&format!("<tr><td>{}</td><td>{}</td><td>{:.3}</td></tr>", d["situation"].as_str().unwrap_or("?"), d["stiff_component"], d["activation"].as_f64().unwrap_or(f64::NAN)));
+            html.push_str(&format!(
+                "<tr><td>{}</td><td>{}</td><td>{:.3}</td></tr>",
+                d["situation"].as_str().unwrap_or("?"),
+                d["stiff_component"],
+                d["activation"].as_f64().unwrap_or(f64::NAN)
+            ));
         }
         html.push_str("</table><h2>Reproductions (paper Figs. 6 and 8)</h2><table><tr><th>situation</th><th>trace moving</th><th>trace screwing</th><th>ratio</th><th>component</th><th>deflection, mm</th><th>push, N</th><th>table moved, mm</th><th>safe mode</th></tr>");
         for t in &tasks {
             html.push_str(&format!(
                 "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-                t["situation"].as_str().unwrap_or("?"), t["stiffness_trace_moving"], t["stiffness_trace_screwing"], t["screwing_to_moving_ratio"],
-                t["screwing_component"], t["deflection_screwing_mm"], t["peak_push_moving_n"], t["table_moved_mm"], t["safe_mode_fraction"]
+                t["situation"].as_str().unwrap_or("?"),
+                t["stiffness_trace_moving"],
+                t["stiffness_trace_screwing"],
+                t["screwing_to_moving_ratio"],
+                t["screwing_component"],
+                t["deflection_screwing_mm"],
+                t["peak_push_moving_n"],
+                t["table_moved_mm"],
+                t["safe_mode_fraction"]
             ));
         }
         html.push_str("</table>");
@@ -195,7 +225,13 @@ impl Job for ReportJob {
                 spans.push(("moving".to_string(), 0.0, a));
                 spans.push(("screwing".to_string(), b, end));
             }
-            html.push_str(&svg::lines(&format!("{}: commanded stiffness", r.situation), "time, s", "trace, N/m", &[("trace of K".into(), trace_pts)], &spans));
+            html.push_str(&svg::lines(
+                &format!("{}: commanded stiffness", r.situation),
+                "time, s",
+                "trace, N/m",
+                &[("trace of K".into(), trace_pts)],
+                &spans,
+            ));
             let ncomp = r.activations.first().map_or(0, |a| a.len());
             let acts: Vec<(String, Vec<(f64, f64)>)> = (0..ncomp)
                 .map(|i| (format!("h{i}"), r.t.iter().zip(&r.activations).step_by(step).map(|(t, a)| (*t, a[i])).collect()))

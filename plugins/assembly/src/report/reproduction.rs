@@ -133,7 +133,12 @@ pub(super) fn task_figures(r: &Reproduction) -> Value {
         Some((_, x0)) => r.tool.iter().filter(|p| blend_at(r, p.0) < 0.01).map(|p| dist(p.1, *x0)).fold(0.0, f64::max),
         None => f64::NAN,
     };
-    let push = r.partner.iter().filter(|p| blend_at(r, p.0) < 0.01).map(|p| (p.1[0].powi(2) + p.1[1].powi(2) + p.1[2].powi(2)).sqrt()).fold(0.0, f64::max);
+    let push = r
+        .partner
+        .iter()
+        .filter(|p| blend_at(r, p.0) < 0.01)
+        .map(|p| (p.1[0].powi(2) + p.1[1].powi(2) + p.1[2].powi(2)).sqrt())
+        .fold(0.0, f64::max);
     json!({
         "situation": r.situation,
         "seconds_moving": round(compliant.len() as f64 * dt, 3),
@@ -150,4 +155,3 @@ pub(super) fn task_figures(r: &Reproduction) -> Value {
         "safe_mode_fraction": round(r.safe.iter().filter(|s| **s).count() as f64 / r.safe.len().max(1) as f64, 4),
     })
 }
-

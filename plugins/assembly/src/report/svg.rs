@@ -15,7 +15,9 @@ const COLOURS: [&str; 8] = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd
 
 /// The `<svg>` element's opening and the chart's title.
 fn open(title: &str) -> String {
-    let mut s = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#);
+    let mut s = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"#
+    );
     s.push_str(&format!(r#"<text x="{}" y="16" font-size="13" font-weight="bold">{}</text>"#, L, esc(title)));
     s
 }
@@ -24,7 +26,15 @@ fn open(title: &str) -> String {
 fn y_grid(s: &mut String, lo: f64, hi: f64, py: &dyn Fn(f64) -> f64) {
     for i in 0..=4 {
         let y = lo + (hi - lo) * i as f64 / 4.0;
-        s.push_str(&format!(r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ccc"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##, W - R, py(y), py(y), L - 4.0, py(y) + 4.0, format_tick(y)));
+        s.push_str(&format!(
+            r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ccc"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
+            W - R,
+            py(y),
+            py(y),
+            L - 4.0,
+            py(y) + 4.0,
+            format_tick(y)
+        ));
     }
 }
 
@@ -39,12 +49,24 @@ fn x_axis(s: &mut String, xmax: f64, px: &dyn Fn(f64) -> f64, xlabel: &str) {
 
 /// The vertical axis label.
 fn y_label(s: &mut String, ylabel: &str) {
-    s.push_str(&format!(r#"<text x="12" y="{:.1}" transform="rotate(-90 12 {:.1})" text-anchor="middle">{}</text>"#, H / 2.0, H / 2.0, esc(ylabel)));
+    s.push_str(&format!(
+        r#"<text x="12" y="{:.1}" transform="rotate(-90 12 {:.1})" text-anchor="middle">{}</text>"#,
+        H / 2.0,
+        H / 2.0,
+        esc(ylabel)
+    ));
 }
 
 /// Legend entry k of a line chart.
 fn line_legend(s: &mut String, k: usize, c: &str, label: &str) {
-    s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="10" height="3" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#, W - R - 150.0, T + 8.0 + 13.0 * k as f64, W - R - 136.0, T + 12.0 + 13.0 * k as f64, esc(label)));
+    s.push_str(&format!(
+        r#"<rect x="{:.1}" y="{:.1}" width="10" height="3" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#,
+        W - R - 150.0,
+        T + 8.0 + 13.0 * k as f64,
+        W - R - 136.0,
+        T + 12.0 + 13.0 * k as f64,
+        esc(label)
+    ));
 }
 
 fn nice_max(v: f64) -> f64 {
@@ -53,7 +75,15 @@ fn nice_max(v: f64) -> f64 {
     }
     let e = 10f64.powf(v.log10().floor());
     let m = v / e;
-    let n = if m <= 1.0 { 1.0 } else if m <= 2.0 { 2.0 } else if m <= 5.0 { 5.0 } else { 10.0 };
+    let n = if m <= 1.0 {
+        1.0
+    } else if m <= 2.0 {
+        2.0
+    } else if m <= 5.0 {
+        5.0
+    } else {
+        10.0
+    };
     n * e
 }
 
@@ -66,7 +96,15 @@ pub fn lines(title: &str, xlabel: &str, ylabel: &str, series: &[(String, Vec<(f6
     let mut s = open(title);
     for (k, (label, a, b)) in spans.iter().enumerate() {
         let fill = if k % 2 == 0 { "#f0f0f0" } else { "#e0ecf8" };
-        s.push_str(&format!(r##"<rect x="{:.1}" y="{T}" width="{:.1}" height="{:.1}" fill="{fill}"/><text x="{:.1}" y="{:.1}" fill="#666">{}</text>"##, px(*a), (px(*b) - px(*a)).max(0.0), H - T - B, px(*a) + 3.0, T + 12.0, esc(label)));
+        s.push_str(&format!(
+            r##"<rect x="{:.1}" y="{T}" width="{:.1}" height="{:.1}" fill="{fill}"/><text x="{:.1}" y="{:.1}" fill="#666">{}</text>"##,
+            px(*a),
+            (px(*b) - px(*a)).max(0.0),
+            H - T - B,
+            px(*a) + 3.0,
+            T + 12.0,
+            esc(label)
+        ));
     }
     y_grid(&mut s, 0.0, ymax, &py);
     x_axis(&mut s, xmax, &px, xlabel);
@@ -94,13 +132,27 @@ pub fn bars(title: &str, ylabel: &str, labels: &[String], series: &[(String, Vec
         let x0 = L + gw * g as f64 + gw * 0.1;
         for (k, (_, vals)) in series.iter().enumerate() {
             let v = vals.get(g).copied().unwrap_or(0.0);
-            s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="{}"/>"#, x0 + bw * k as f64, py(v), bw * 0.95, (H - B - py(v)).max(0.0), COLOURS[k % COLOURS.len()]));
+            s.push_str(&format!(
+                r#"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="{}"/>"#,
+                x0 + bw * k as f64,
+                py(v),
+                bw * 0.95,
+                (H - B - py(v)).max(0.0),
+                COLOURS[k % COLOURS.len()]
+            ));
         }
         s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, x0 + gw * 0.4, H - B + 14.0, esc(label)));
     }
     for (k, (name, _)) in series.iter().enumerate() {
         let c = COLOURS[k % COLOURS.len()];
-        s.push_str(&format!(r#"<rect x="{:.1}" y="{:.1}" width="10" height="10" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#, W - R - 170.0, T + 13.0 * k as f64, W - R - 156.0, T + 9.0 + 13.0 * k as f64, esc(name)));
+        s.push_str(&format!(
+            r#"<rect x="{:.1}" y="{:.1}" width="10" height="10" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#,
+            W - R - 170.0,
+            T + 13.0 * k as f64,
+            W - R - 156.0,
+            T + 9.0 + 13.0 * k as f64,
+            esc(name)
+        ));
     }
     y_label(&mut s, ylabel);
     s.push_str("</svg>");

@@ -232,7 +232,8 @@ impl Episode {
         if self.anchor.is_none() && t >= self.blend_window().0 {
             self.anchor = Some(*tool);
         }
-        let f = self.k_compliant * (self.home.translation.vector - x) * (1.0 - w) + self.k_stiff * (self.anchor() - x) * w - self.teacher_damping(t) * v;
+        let f = self.k_compliant * (self.home.translation.vector - x) * (1.0 - w) + self.k_stiff * (self.anchor() - x) * w
+            - self.teacher_damping(t) * v;
         [f.x, f.y, f.z, 0.0, 0.0, 0.0]
     }
 
@@ -289,7 +290,9 @@ impl Episode {
             let turn = std::f64::consts::TAU * self.screw_hz * s;
             let ins = self.insert * smoothstep(0.0, 1.0, s) * (1.0 + self.push_depth * smoothstep(0.5, 1.0, s) * turn.sin());
             let screw = self.screw * smoothstep(0.5, 1.0, s) * turn.sin();
-            let wob = rt * Vector3::new((self.wobble.1 + 2.1 * s).cos(), (self.wobble.1 + 2.1 * s).sin(), 0.0) * (self.wobble.0 * smoothstep(0.0, 1.0, s));
+            let wob = rt
+                * Vector3::new((self.wobble.1 + 2.1 * s).cos(), (self.wobble.1 + 2.1 * s).sin(), 0.0)
+                * (self.wobble.0 * smoothstep(0.0, 1.0, s));
             let upside = matches!(self.situation, Situation::UpsideDown(_));
             // upside down, the leg cannot engage: the person pushes but cannot screw
             let fw = n * ins + wob;
@@ -326,7 +329,9 @@ impl Episode {
         // where a teacher holds the table, the thread is where they hold it
         let table = self.anchor.unwrap_or(*tool);
         let rot = match self.situation {
-            Situation::UpsideDown(_) => table.rotation * UnitQuaternion::from_rotation_matrix(&Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)),
+            Situation::UpsideDown(_) => {
+                table.rotation * UnitQuaternion::from_rotation_matrix(&Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+            }
             _ => table.rotation,
         };
         // the leg stands below the table, its screw end at the thread (the person pushes
@@ -343,8 +348,11 @@ impl Episode {
             return at_thread;
         }
         let p = self.rest.translation.vector * (1.0 - carry) + at_thread.translation.vector * carry;
-        let q = self.rest.rotation.try_slerp(&at_thread.rotation, carry, 1e-9).unwrap_or(if carry < 0.5 { self.rest.rotation } else { at_thread.rotation });
+        let q = self.rest.rotation.try_slerp(&at_thread.rotation, carry, 1e-9).unwrap_or(if carry < 0.5 {
+            self.rest.rotation
+        } else {
+            at_thread.rotation
+        });
         Isometry3::from_parts(Translation3::from(p), q)
     }
 }
-

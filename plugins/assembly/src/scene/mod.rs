@@ -198,4 +198,3 @@ pub(crate) fn draw(r: &mut rand_pcg::Pcg64Mcg, (lo, hi): Range) -> f64 {
         lo
     }
 }
-

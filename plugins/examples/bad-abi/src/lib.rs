@@ -4,10 +4,7 @@
 use supple_plugin_api::abi::{guest, PluginDeclaration, PluginVTable, API_VERSION};
 use supple_plugin_api::Role;
 
-unsafe extern "C" fn describe(
-    _out: *mut supple_plugin_api::abi::OutBuf,
-    _err: *mut supple_plugin_api::abi::OutBuf,
-) -> i32 {
+unsafe extern "C" fn describe(_out: *mut supple_plugin_api::abi::OutBuf, _err: *mut supple_plugin_api::abi::OutBuf) -> i32 {
     // Never called by a loader that checks the version first.
     std::process::abort()
 }
