@@ -154,9 +154,8 @@ fn write_demo(path: &Path, seed: u64, rows: usize, k: f64) {
                     row.push(if r == c { 1.0 } else { 0.0 });
                 }
             }
-            for r in 0..9 {
-                row.push(if j == 1 && r < 3 { p[r] } else { 0.0 });
-            }
+            // b: the frame's origin on the position part, for frame 1 only
+            row.extend((0..9).map(|r| if j == 1 && r < 3 { p[r] } else { 0.0 }));
         }
         s.push_str(&row.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(","));
         s.push('\n');

@@ -219,13 +219,13 @@ impl Chain {
                         }
                         has_moving_child[slot] = true;
                         let axis = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
-                        if !(axis.norm() > 1e-9) || !axis.iter().all(|v| v.is_finite()) {
+                        if !axis.iter().all(|v| v.is_finite()) || axis.norm() <= 1e-9 {
                             return Err(unsupported(&j.name, format!("axis {:?}; expected a non-zero direction", j.axis.xyz.0)));
                         }
                         let continuous = j.joint_type == urdf_rs::JointType::Continuous;
                         let lim = &j.limit;
                         let (lower, upper) = if continuous { (f64::NEG_INFINITY, f64::INFINITY) } else { (lim.lower, lim.upper) };
-                        if !continuous && !(lower <= upper) {
+                        if !continuous && (lower.is_nan() || upper.is_nan() || lower > upper) {
                             return Err(unsupported(&j.name, format!("limits {lower} … {upper}; expected lower ≤ upper")));
                         }
                         let nonzero = |v: f64| if v > 0.0 { v } else { f64::INFINITY };

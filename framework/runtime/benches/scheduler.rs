@@ -108,7 +108,7 @@ fn bench(c: &mut Criterion) {
                     let now = supple_msgs::Time::from_nanos(tick as i64 * 1_000_000);
                     for k in 0..10 {
                         let (before, rest) = d.slots.split_at_mut(k);
-                        let mut io = DirectIo { input: before.last().map(|m| &*m), output: &mut rest[0] };
+                        let mut io = DirectIo { input: before.last(), output: &mut rest[0] };
                         d.nodes[k].step(&mut StepIo::new(now, tick, &mut io)).unwrap();
                     }
                 }

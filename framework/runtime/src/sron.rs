@@ -417,7 +417,7 @@ impl<'a> P<'a> {
         self.ws()?;
         // A struct when the first item is `ident :` (but not `ident ::`).
         let save = self.i;
-        let is_struct = if let Some(_) = self.ident() {
+        let is_struct = if self.ident().is_some() {
             self.ws()?;
             let r = self.peek() == Some(b':');
             self.i = save;

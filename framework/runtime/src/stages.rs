@@ -149,13 +149,17 @@ pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Resu
     }
 }
 
+/// One run of a `Runs` stage: its overrides, ticks and wall seconds (a JSON array in
+/// `stages.json`).
+pub type StageRun = (Vec<(String, String)>, u64, f64);
+
 /// What one stage did.
 #[derive(Clone, Debug, Serialize)]
 pub struct StageReport {
     /// Its name.
     pub stage: String,
     /// For a `Runs` stage: each run's overrides, ticks and wall seconds.
-    pub runs: Vec<(Vec<(String, String)>, u64, f64)>,
+    pub runs: Vec<StageRun>,
     /// For a job: its summary line.
     pub summary: Option<String>,
     /// Wall seconds.

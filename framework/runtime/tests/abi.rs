@@ -61,7 +61,7 @@ fn library_estimator_answers() {
 #[test]
 fn wrong_abi_version_is_refused_naming_both_versions() {
     let lib = example_library("supple-example-bad-abi");
-    let err = registry().load(&lib).err().expect("refused");
+    let err = registry().load(&lib).expect_err("refused");
     let msg = err.to_string();
     assert!(msg.contains("ABI version 999"), "{msg}");
     assert!(msg.contains(&format!("this supple has ABI version {}", supple_plugin_api::abi::ABI_VERSION)), "{msg}");

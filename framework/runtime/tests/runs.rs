@@ -88,7 +88,7 @@ fn recording_replays_into_a_pipeline() {
     assert_eq!(original[0].header.frame_id, "ft");
 
     let file = out.join("rec.mcap");
-    for (speed, rate) in [(1.0, 1000), (2.0, 1000)] {
+    for (speed, rate) in [(1.0f64, 1000), (2.0, 1000)] {
         let text = format!(
             r#"Pipeline(
     name: "replay",
@@ -104,7 +104,7 @@ fn recording_replays_into_a_pipeline() {
         let out2 = tmpdir(&format!("replay-{speed}"));
         let report = run(&plan, RunOptions::new(&out2)).unwrap();
         // ends when the replay is done, not after 10 s
-        let expect_ticks = (499.0 / speed as f64).ceil() as u64 + 1;
+        let expect_ticks = (499.0 / speed).ceil() as u64 + 1;
         assert_eq!(report.ticks, expect_ticks, "speed {speed}");
         let again = read_recording(&out2.join("again.mcap")).unwrap();
         let replayed: Vec<WrenchStamped> =

@@ -12,8 +12,8 @@
 //! saturated and reported.
 //!
 //! **Integrator**: semi-implicit Euler at the node's rate with the damping implicit,
-//! (M + h D_q) q̇⁺ = M q̇ + h (τ − b + Jᵀ W_ext), q⁺ = q + h q̇⁺, D_q = Jᵀ diag(D, D_rot) J
-//! + d_joint I. The implicit damping is unconditionally stable, whatever D; the explicit
+//! (M + h D_q) q̇⁺ = M q̇ + h (τ − b + Jᵀ W_ext), q⁺ = q + h q̇⁺, with
+//! D_q = Jᵀ diag(D, D_rot) J + d_joint I. The implicit damping is unconditionally stable, whatever D; the explicit
 //! stiffness needs h·ω < 2 for the stiffest mode ω = √(λ_max(M⁻¹ Jᵀ K J)): for the LWR's
 //! 5000 N/m and 300 N·m/rad at 1 kHz ω·h stays below 0.4. Joint limits stop the joint
 //! (position clamped, velocity zeroed), and velocities beyond the URDF limits are clamped.

@@ -417,12 +417,12 @@ impl Sim {
         let ts = rt * t_world;
         let truth = [fs.x, fs.y, fs.z, ts.x, ts.y, ts.z];
         self.state.sensor_true = truth;
-        for i in 0..6 {
+        for (i, (t, out)) in truth.iter().zip(self.state.sensor.iter_mut()).enumerate() {
             let (noise, res) =
                 if i < 3 { (self.cfg.force_noise, self.cfg.force_resolution) } else { (self.cfg.torque_noise, self.cfg.torque_resolution) };
             let z: f64 = StandardNormal.sample(&mut self.rng);
-            let v = truth[i] + noise * z;
-            self.state.sensor[i] = if res > 0.0 { (v / res).round() * res } else { v };
+            let v = t + noise * z;
+            *out = if res > 0.0 { (v / res).round() * res } else { v };
         }
         self.state.q.copy_from_slice(self.q.as_slice());
         self.state.qd.copy_from_slice(self.qd.as_slice());

@@ -1,5 +1,8 @@
 //! The simulated arm: energy of a free arm, the impedance controller's steady deflection,
 //! gravity compensation, the wrist sensor, saturation, limits, bad commands.
+// The loops index several arrays at once by the equations' subscripts, as the code under
+// test does.
+#![allow(clippy::needless_range_loop)]
 
 use nalgebra::{Matrix3, Vector3};
 use std::path::PathBuf;

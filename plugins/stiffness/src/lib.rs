@@ -77,7 +77,7 @@ pub fn weighted_least_squares(data: &ComponentData<'_>) -> Result<Matrix3<f64>, 
     // weighted scatter says whether they do.
     let e = SymmetricEigen::new(dd);
     let (lo, hi) = (e.eigenvalues.min(), e.eigenvalues.max());
-    if !(hi > 0.0) || lo <= hi * 1e-12 {
+    if hi.is_nan() || hi <= 0.0 || lo <= hi * 1e-12 {
         return Err(EstimatorError(format!(
             "the position offsets do not span three directions (scatter eigenvalues {:.3e} … {:.3e}): the stiffness is not observable",
             lo, hi

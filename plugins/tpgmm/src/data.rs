@@ -246,7 +246,7 @@ pub fn read_csv(path: &Path, data: &mut TaskData) -> Result<(), DataError> {
     data.push_demo(&name, &t, &xi, &a, &b, Some(&rows))
 }
 
-/// The frame of a pose for a ξ laid out as 3-D blocks ([x], [x; F], [x; F; T]):
+/// The frame of a pose for a ξ laid out as 3-D blocks (`[x]`, `[x; F]`, `[x; F; T]`):
 /// A = blockdiag(R, …, R), b = [p; 0; …] (DESIGN.md, "Frames").
 pub fn pose_frame(r: &[[f64; 3]; 3], p: [f64; 3], dim: usize, a: &mut [f64], b: &mut [f64]) {
     for v in a.iter_mut() {

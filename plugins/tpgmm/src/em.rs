@@ -10,11 +10,11 @@
 //! that changes neither the responsibilities nor the choice of K.
 //!
 //! M-step (Eq. 3), per frame on the frame-local data: π_i = Σ_n h_n,i / N,
-//! µ_i,j = Σ_n h_n,i X_n,j / Σ_n h_n,i, Σ_i,j = Σ_n h_n,i (X_n,j − µ_i,j)(·)ᵀ / Σ_n h_n,i
-//! + reg·I.
+//! µ_i,j = Σ_n h_n,i X_n,j / Σ_n h_n,i, and
+//! Σ_i,j = Σ_n h_n,i (X_n,j − µ_i,j)(·)ᵀ / Σ_n h_n,i + reg·I.
 //!
-//! The initialisations are in [`crate::init`]. The kernels ([`crate::kernels`]) work on the data laid out per dimension, in chunks
-//! that stay in cache, compiled for the baseline and for AVX2 + FMA, and split over
+//! The initialisations are in `init.rs`. The kernels (`kernels.rs`) work on the data
+//! laid out per dimension, in chunks that stay in cache, compiled for the baseline and for AVX2 + FMA, and split over
 //! threads so that the result does not depend on the thread count. The M-step's
 //! covariance is one pass over the data shifted by the previous centre.
 
@@ -116,6 +116,10 @@ pub fn parameter_count(k: usize, p: usize, d: usize) -> usize {
 
 const LN_2PI: f64 = 1.8378770664093453;
 
+/// One chunk of the data for the E-step: its first index, its slice of every component's
+/// row of h, and its slice of the log-likelihoods.
+type ChunkRows<'a> = (usize, Vec<&'a mut [f64]>, &'a mut [f64]);
+
 /// The EM state over one data set: frame-local data and reusable buffers.
 pub struct Em {
     pub(crate) d: usize,
@@ -189,7 +193,7 @@ impl Em {
         };
         // Per chunk: its slice of every component's row of h, and of ll.
         let nc = n.div_ceil(CHUNK);
-        let mut parts: Vec<(usize, Vec<&mut [f64]>, &mut [f64])> = Vec::with_capacity(nc);
+        let mut parts: Vec<ChunkRows<'_>> = Vec::with_capacity(nc);
         let mut rows: Vec<std::slice::ChunksMut<'_, f64>> = self.h.chunks_mut(n).map(|r| r.chunks_mut(CHUNK)).collect();
         for (c, llc) in self.ll.chunks_mut(CHUNK).enumerate() {
             let hs: Vec<&mut [f64]> = rows.iter_mut().map(|r| r.next().expect("same chunking")).collect();
@@ -202,7 +206,7 @@ impl Em {
             }
         } else {
             let per = nc.div_ceil(t);
-            let mut groups: Vec<Vec<(usize, Vec<&mut [f64]>, &mut [f64])>> = Vec::new();
+            let mut groups: Vec<Vec<ChunkRows<'_>>> = Vec::new();
             let mut it = parts.into_iter();
             loop {
                 let g: Vec<_> = it.by_ref().take(per).collect();
@@ -340,7 +344,7 @@ pub fn fit(data: &TaskData, opts: &FitOptions, mut progress: impl FnMut(usize, f
 fn fit_once(data: &TaskData, opts: &FitOptions, progress: &mut dyn FnMut(usize, f64)) -> Result<Fit, FitError> {
     let k = opts.components;
     check_data(data, k)?;
-    if !(opts.reg >= 0.0 && opts.reg.is_finite()) || !(opts.tol >= 0.0) || opts.max_iter == 0 || opts.min_iter > opts.max_iter {
+    if !(opts.reg >= 0.0 && opts.reg.is_finite() && opts.tol >= 0.0) || opts.max_iter == 0 || opts.min_iter > opts.max_iter {
         return Err(FitError(format!(
             "reg {} and tol {} must be ≥ 0, and 1 ≤ max_iter ({}) with min_iter ({}) ≤ max_iter",
             opts.reg, opts.tol, opts.max_iter, opts.min_iter

@@ -99,6 +99,9 @@ fn demo_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     Ok(out)
 }
 
+/// A frame's pose as the data take it: rotation (rows) and origin.
+type FramePose = ([[f64; 3]; 3], [f64; 3]);
+
 /// Reads an MCAP demonstration: one time step per message on the pose topic, with the
 /// latest wrench and frame poses at that time (ξ = [x; F; T], D = 9; frame 0 is the
 /// robot base, A = I; frame j ≥ 1 comes from frame topic j − 1, A = blockdiag(R, R, R)).
@@ -127,7 +130,7 @@ pub fn read_mcap_demo(path: &Path, args: &FitArgs, data: &mut TaskData) -> Resul
     }
     let d = 9;
     let mut wrench: Option<[f64; 6]> = None;
-    let mut frames: Vec<Option<([[f64; 3]; 3], [f64; 3])>> = vec![None; frame_ts.len()];
+    let mut frames: Vec<Option<FramePose>> = vec![None; frame_ts.len()];
     let mut frame_stamps = vec![f64::NEG_INFINITY; frame_ts.len()];
     let (mut t, mut xi, mut a, mut b) = (vec![], vec![], vec![], vec![]);
     let mut ab = vec![0.0; d * d];

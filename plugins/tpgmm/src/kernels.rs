@@ -44,13 +44,13 @@ pub(crate) fn fast_path() -> bool {
     }
 }
 
-/// e^x for x ≤ 0, to about 1 ulp, branch-free so that loops over it vectorise: x = n ln 2
-/// + r with |r| ≤ ln2/2, e^r by its Taylor series to r¹², 2ⁿ put into the exponent bits.
+/// e^x for x ≤ 0, to about 1 ulp, branch-free so that loops over it vectorise:
+/// x = n ln 2 + r with |r| ≤ ln2/2, e^r by its Taylor series to r¹², 2ⁿ put into the exponent bits.
 /// Results below 2⁻¹⁰²² (x < −708.39) flush to 0, which a responsibility can afford.
 #[inline(always)]
 pub(crate) fn exp_nonpos<A: Arith>(x: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52: adding it rounds to an integer
     let xc = x.max(-708.0);

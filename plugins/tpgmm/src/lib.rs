@@ -10,6 +10,10 @@
 //! - [`fit_job`]: fitting from recorded demonstrations, for `supple fit` and the
 //!   `tpgmm-fit` stage.
 #![deny(missing_docs)]
+// The numeric loops index several arrays at once by the equations' subscripts (i
+// components, j frames, r and c rows and columns); an iterator over one of them would
+// hide the others.
+#![allow(clippy::needless_range_loop)]
 
 pub mod data;
 pub mod em;

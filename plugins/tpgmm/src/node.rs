@@ -1,8 +1,8 @@
 //! `tpgmm-policy`: the learned impedance policy as a pipeline node.
 //!
 //! Inputs: `pose` (the tool's PoseStamped, giving x), `wrench` (the wrist F/T, giving F
-//! and T), and one `frame_<name>` PoseStamped per moving frame; ξ is [x], [x; F] or
-//! [x; F; T] for D = 3, 6, 9, and a moving frame's pose (R, p) gives A = blockdiag(R, …)
+//! and T), and one `frame_<name>` PoseStamped per moving frame; ξ is `[x]`, `[x; F]` or
+//! `[x; F; T]` for D = 3, 6, 9, and a moving frame's pose (R, p) gives A = blockdiag(R, …)
 //! and b = [p; 0; …]. Output: `cmd`, an Impedance message.
 //!
 //! Safety (DESIGN.md): an input older than `max_age_s` (or never received), or a step the

@@ -1,5 +1,8 @@
 //! EM: monotone likelihood, agreement with a plain GMM computed independently, recovery
 //! of known parameters under known frames, the real PbDlib demonstrations, BIC.
+// The loops index several arrays at once by the equations' subscripts, as the code under
+// test does.
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 use common::*;

@@ -1,5 +1,8 @@
 //! The Gaussian product and activations against a direct computation, the policy's
 //! limits, its refusal of bad input, and the model file.
+// The loops index several arrays at once by the equations' subscripts, as the code under
+// test does.
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 use common::*;

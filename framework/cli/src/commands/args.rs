@@ -61,7 +61,7 @@ pub(super) enum Command {
         format: GraphFormat,
     },
     /// Fit a TP-GMM to demonstrations (CSV or MCAP), optionally estimating stiffness.
-    Fit(FitFlags),
+    Fit(Box<FitFlags>),
     /// Robot descriptions.
     Robot {
         #[command(subcommand)]

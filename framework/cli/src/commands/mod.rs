@@ -50,7 +50,7 @@ pub fn main(args: Vec<OsString>) -> i32 {
         Command::Plugins { load, json } => plugins::cmd_plugins(&load, json),
         Command::Graph { file, format } => graph::cmd_graph(&file, format),
         Command::Replay { file, topic, summary } => replay::cmd_replay(&file, topic.as_deref(), summary),
-        Command::Fit(flags) => fit::cmd_fit(flags),
+        Command::Fit(flags) => fit::cmd_fit(*flags),
         Command::Robot { command: RobotCommand::Inspect { urdf, q, link, json } } => match inspect::run(&urdf, &q, link.as_deref(), json) {
             Ok(()) => EXIT_OK,
             Err(m) => {

@@ -80,7 +80,7 @@ pub(super) fn apply_overrides(src: &SourceFile, root: &SValue, overrides: &[Over
     if !errs.is_empty() {
         return Err(Diagnostics(errs));
     }
-    edits.sort_by(|a, b| b.0.start.cmp(&a.0.start));
+    edits.sort_by_key(|e| std::cmp::Reverse(e.0.start));
     let mut text = src.text.to_string();
     for (span, new) in edits {
         text.replace_range(span, &new);

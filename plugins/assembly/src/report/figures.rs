@@ -18,7 +18,7 @@ pub(super) fn gaussians_figure(r: &Reproduction, model: &supple_tpgmm::TpGmm) ->
     let q = r.tool_rot[ti];
     let rt = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z)).to_rotation_matrix();
     let w = near(&r.spring)?;
-    let leg = r.leg.iter().filter(|l| l.0 <= t + 1e-9).last()?.1;
+    let leg = r.leg.iter().rfind(|l| l.0 <= t + 1e-9)?.1;
     let rl = supple_tpgmm::node::rotation(&leg.orientation)?;
     let d = model.dim;
     if d != 9 || model.frames != 2 {
@@ -68,7 +68,7 @@ pub(super) fn envelope_figure(r: &Reproduction) -> String {
     let x0 = r.tool.first().map(|p| p.1).unwrap_or([0.0; 3]);
     let pos_at = |t: f64| nearest(&r.tool, t).map(|i| r.tool[i].1).unwrap_or(x0);
     let axes = ["x", "y", "z"];
-    let series: Vec<(String, Vec<(f64, f64, f64)>)> = (0..3)
+    let series: Vec<svg::Band> = (0..3)
         .map(|a| {
             let pts =
                 r.t.iter()
@@ -81,10 +81,10 @@ pub(super) fn envelope_figure(r: &Reproduction) -> String {
         .collect();
     let mut s =
         svg::bands(&format!("{}: tool path, mm, with the stiffness envelope", r.situation), "time, s", "mm from the start", &series);
-    let fs: Vec<(String, Vec<(f64, f64)>)> =
+    let fs: Vec<svg::Line> =
         (0..3).map(|a| (format!("F{}", axes[a]), r.spring.iter().step_by(step).map(|p| (p.0, p.1[a].abs())).collect())).collect();
     s.push_str(&svg::lines(&format!("{}: spring force (magnitude per axis)", r.situation), "time, s", "N", &fs, &[]));
-    let ts: Vec<(String, Vec<(f64, f64)>)> =
+    let ts: Vec<svg::Line> =
         (0..3).map(|a| (format!("T{}", axes[a]), r.spring.iter().step_by(step).map(|p| (p.0, p.1[a + 3].abs())).collect())).collect();
     s.push_str(&svg::lines(&format!("{}: spring torque (magnitude per axis)", r.situation), "time, s", "N·m", &ts, &[]));
     s

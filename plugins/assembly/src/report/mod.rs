@@ -82,7 +82,8 @@ impl Job for ReportJob {
         let mut bars_series = vec![];
         let mut ncomp = 0;
         // per estimator: its mean stiff trace, its matrices and the truth's
-        let mut stiff_means: Vec<(&str, f64, Vec<Vec<f64>>, Vec<Vec<f64>>)> = vec![];
+        type Matrices = Vec<Vec<f64>>;
+        let mut stiff_means: Vec<(&str, f64, Matrices, Matrices)> = vec![];
         let matrices = |v: &Value| -> Vec<Vec<f64>> {
             v.as_array().into_iter().flatten().map(|m| m.as_array().into_iter().flatten().filter_map(|x| x.as_f64()).collect()).collect()
         };
@@ -233,7 +234,7 @@ impl Job for ReportJob {
                 &spans,
             ));
             let ncomp = r.activations.first().map_or(0, |a| a.len());
-            let acts: Vec<(String, Vec<(f64, f64)>)> = (0..ncomp)
+            let acts: Vec<svg::Line> = (0..ncomp)
                 .map(|i| (format!("h{i}"), r.t.iter().zip(&r.activations).step_by(step).map(|(t, a)| (*t, a[i])).collect()))
                 .collect();
             html.push_str(&svg::lines(&format!("{}: activations", r.situation), "time, s", "h", &acts, &spans));

@@ -1,6 +1,13 @@
 //! A few plain SVG charts for the report: no fonts to load (text is SVG text), no
 //! network to view. Each function returns one `<svg>` element.
 
+/// A named line: its (x, y) points.
+pub type Line = (String, Vec<(f64, f64)>);
+/// A named band: its (x, y, half-width) points.
+pub type Band = (String, Vec<(f64, f64, f64)>);
+/// A labelled closed outline and where its label goes.
+pub type Outline = (String, Vec<(f64, f64)>, (f64, f64));
+
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
@@ -88,7 +95,7 @@ fn nice_max(v: f64) -> f64 {
 }
 
 /// A line chart of several series over x, with shaded spans (label, from, to).
-pub fn lines(title: &str, xlabel: &str, ylabel: &str, series: &[(String, Vec<(f64, f64)>)], spans: &[(String, f64, f64)]) -> String {
+pub fn lines(title: &str, xlabel: &str, ylabel: &str, series: &[Line], spans: &[(String, f64, f64)]) -> String {
     let xmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).fold(0.0f64, f64::max).max(1e-9);
     let ymax = nice_max(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)).fold(0.0f64, f64::max));
     let px = |x: f64| L + (W - L - R) * x / xmax;
@@ -173,7 +180,7 @@ fn format_tick(v: f64) -> String {
 
 /// Ellipses in a plane (each a closed path of points), labelled at their centres, with
 /// equal axes in metres.
-pub fn ellipses(title: &str, items: &[(String, Vec<(f64, f64)>, (f64, f64))]) -> String {
+pub fn ellipses(title: &str, items: &[Outline]) -> String {
     let pts: Vec<(f64, f64)> = items.iter().flat_map(|i| i.1.iter().copied().chain(std::iter::once(i.2))).collect();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for (x, y) in &pts {
@@ -204,7 +211,7 @@ pub fn ellipses(title: &str, items: &[(String, Vec<(f64, f64)>, (f64, f64))]) ->
 }
 
 /// Series over time, each with a band of half-width w around it: (label, [(t, y, w)]).
-pub fn bands(title: &str, xlabel: &str, ylabel: &str, series: &[(String, Vec<(f64, f64, f64)>)]) -> String {
+pub fn bands(title: &str, xlabel: &str, ylabel: &str, series: &[Band]) -> String {
     let xmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).fold(0.0f64, f64::max).max(1e-9);
     let lo = series.iter().flat_map(|s| s.1.iter().map(|p| p.1 - p.2)).fold(f64::INFINITY, f64::min);
     let hi = series.iter().flat_map(|s| s.1.iter().map(|p| p.1 + p.2)).fold(f64::NEG_INFINITY, f64::max);

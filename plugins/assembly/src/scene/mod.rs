@@ -1,9 +1,9 @@
 //! The table, the legs, motion capture and one randomised episode.
 //!
 //! - this file: the table and its legs, the situations, the scene's settings;
-//! - [`episode`]: the person (moving the table, bringing and screwing a leg) and the
+//! - [`Episode`] (`episode.rs`): the person (moving the table, bringing and screwing a leg) and the
 //!   teacher (the virtual spring of known stiffness) over one episode;
-//! - [`mocap`]: the motion capture of one rigid body (rate, noise, dropouts).
+//! - [`Mocap`] (`mocap.rs`): the motion capture of one rigid body (rate, noise, dropouts).
 
 mod episode;
 mod mocap;
