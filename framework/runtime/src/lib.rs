@@ -1,6 +1,7 @@
-//! The supple runtime: reads RON pipelines, checks them against the plugin registry
-//! (built-ins and shared libraries), and runs them on a sim or wall clock with an
-//! in-process bus, MCAP recording and per-node timing.
+//! The supple runtime: reads RON pipelines and staged files, checks them against the
+//! plugin registry (plugins handed in, or loaded from shared libraries), and runs them on
+//! a sim or wall clock with an in-process bus, per-node timing, and recorder and replay
+//! nodes (on `supple-recording`). It knows no plugin crate and no transport library.
 //!
 //! ```text
 //! pipeline::load ──► plan::plan (validation, all errors at once) ──► scheduler::run
