@@ -686,6 +686,27 @@ fn bad_staged_files_are_reported_before_any_stage_runs() {
     let o = supple(&["run", f.to_str().unwrap(), "--set", "a.b=1"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("--set applies to a single pipeline"));
+    // `validate` reports a staged file's own errors, as `run` does (it used to read such a
+    // file as a pipeline and say only that it holds `Stages`)
+    let f3 = dir.join("schema.ron");
+    std::fs::write(&f3, "Stages(name: \"s\", seed: -1, stages: [Other(name: \"z\")])").unwrap();
+    let out3 = dir.join("out3");
+    let validate = ["validate", f3.to_str().unwrap()];
+    let run = ["run", f3.to_str().unwrap(), "--out", out3.to_str().unwrap()];
+    for args in [&validate[..], &run[..]] {
+        let (cmd, o) = (args[0], supple(args));
+        assert_eq!(o.status.code(), Some(2), "{cmd}");
+        let e = text(&o.stderr);
+        assert!(
+            e.contains("schema.ron:1:25") && e.contains("`seed` is not a whole number ≥ 0") && e.contains("unknown stage"),
+            "{cmd}: {e}"
+        );
+        assert!(!e.contains("the file holds `Stages`"), "{cmd}: {e}");
+    }
+    assert!(!out3.exists(), "nothing ran");
+    let o = supple(&["validate", f.to_str().unwrap(), "--set", "a.b=1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--set applies to a single pipeline"));
 }
 
 /// The main job, reduced (pipelines/assembly/ci.ron): what it learns, by the figures in

@@ -4,6 +4,7 @@
 use super::{load_and_plan, overrides, report_invalid, EXIT_FAILURE, EXIT_OK};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use supple_runtime::pipeline::PipelineFile;
 use supple_runtime::{Registry, RunOptions};
 
 /// Runs a staged file (returns None for a single pipeline).
@@ -54,29 +55,36 @@ fn run_if_staged(file: &Path, set: &[String], out: &Option<PathBuf>, quiet: bool
 
 pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
     let mut r = crate::builtin_registry();
-    if let Ok(supple_runtime::pipeline::PipelineFile::Stages(decl)) = supple_runtime::pipeline::load_any(file, &[]) {
-        return match supple_runtime::stages::check(&decl, &mut r, &PathBuf::from("out").join(&decl.name)) {
-            Ok(()) => {
-                println!("{}: stages `{}` are valid: {} stages", file.display(), decl.name, decl.stages.len());
-                EXIT_OK
-            }
-            Err(d) => report_invalid(&d),
-        };
-    }
-    match load_and_plan(file, set, &mut r) {
-        Ok(plan) => {
-            println!(
-                "{}: pipeline `{}` is valid: {} nodes, {} links, clock {} Hz",
-                file.display(),
-                plan.pipeline.name,
-                plan.pipeline.nodes.len(),
-                plan.pipeline.links.len(),
-                plan.pipeline.clock.rate_hz()
-            );
-            EXIT_OK
+    let ov = match overrides(set) {
+        Ok(o) => o,
+        Err(code) => return code,
+    };
+    // a staged file's own errors are reported as such (not as a pipeline's), as `run` does
+    let plan = match supple_runtime::pipeline::load_any(file, &ov) {
+        Ok(PipelineFile::Stages(decl)) => {
+            return match supple_runtime::stages::check(&decl, &mut r, &PathBuf::from("out").join(&decl.name)) {
+                Ok(()) => {
+                    println!("{}: stages `{}` are valid: {} stages", file.display(), decl.name, decl.stages.len());
+                    EXIT_OK
+                }
+                Err(d) => report_invalid(&d),
+            };
         }
-        Err(code) => code,
-    }
+        Ok(PipelineFile::Single(p)) => match supple_runtime::plan(p, &mut r) {
+            Ok(plan) => plan,
+            Err(d) => return report_invalid(&d),
+        },
+        Err(d) => return report_invalid(&d),
+    };
+    println!(
+        "{}: pipeline `{}` is valid: {} nodes, {} links, clock {} Hz",
+        file.display(),
+        plan.pipeline.name,
+        plan.pipeline.nodes.len(),
+        plan.pipeline.links.len(),
+        plan.pipeline.clock.rate_hz()
+    );
+    EXIT_OK
 }
 
 pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: bool) -> i32 {
