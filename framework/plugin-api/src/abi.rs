@@ -17,11 +17,14 @@
 use std::ffi::c_void;
 
 /// The version of this ABI. Bumped on any change of [`PluginDeclaration`] or [`PluginVTable`].
-pub const ABI_VERSION: u32 = 1;
+pub const ABI_VERSION: u32 = 2;
 /// The exported symbol holding the [`PluginDeclaration`].
 pub const DECLARATION_SYMBOL: &[u8] = b"supple_plugin_declaration\0";
 /// The supple-plugin-api version a plugin was built against, NUL-terminated.
 pub const API_VERSION: &[u8] = concat!(env!("CARGO_PKG_VERSION"), "\0").as_bytes();
+
+/// A `step` flag: the run is stopping ([`crate::StepIo::stopping`]).
+pub const STEP_STOPPING: u32 = 1;
 
 /// The call succeeded.
 pub const STATUS_OK: i32 = 0;
@@ -129,10 +132,12 @@ pub struct PluginVTable {
     /// Makes a node; null on failure.
     pub create_node: unsafe extern "C" fn(plugin: u32, params: Bytes, ctx: *const AbiNodeContext, err: *mut OutBuf) -> *mut c_void,
     pub start: unsafe extern "C" fn(node: *mut c_void, ctx: *const AbiNodeContext, err: *mut OutBuf) -> i32,
+    /// `flags`: [`STEP_STOPPING`] while the run is stopping.
     pub step: unsafe extern "C" fn(
         node: *mut c_void,
         now_ns: i64,
         tick: u64,
+        flags: u32,
         inputs: *const AbiInput,
         n_inputs: usize,
         outputs: *mut AbiOutput,
@@ -140,6 +145,8 @@ pub struct PluginVTable {
         err: *mut OutBuf,
     ) -> i32,
     pub stop: unsafe extern "C" fn(node: *mut c_void, err: *mut OutBuf) -> i32,
+    /// 1 when the node is ready to stop, 0 when not yet (`Node::ready_to_stop`).
+    pub ready_to_stop: unsafe extern "C" fn(node: *mut c_void) -> u8,
     pub destroy_node: unsafe extern "C" fn(node: *mut c_void),
     /// Makes an estimator; null on failure.
     pub create_estimator: unsafe extern "C" fn(plugin: u32, params: Bytes, err: *mut OutBuf) -> *mut c_void,
@@ -349,6 +356,7 @@ pub mod guest {
         node: *mut c_void,
         now_ns: i64,
         tick: u64,
+        flags: u32,
         inputs: *const AbiInput,
         n_inputs: usize,
         outputs: *mut AbiOutput,
@@ -380,6 +388,7 @@ pub mod guest {
             g.written.iter_mut().for_each(|w| *w = false);
             let mut io = GuestIo { inputs: &g.inputs, fresh: &g.fresh, outputs: &mut g.outputs, written: &mut g.written };
             let mut step_io = StepIo::new(Time::from_nanos(now_ns), tick, &mut io);
+            step_io.stopping = flags & STEP_STOPPING != 0;
             g.node.step(&mut step_io).map_err(|e: NodeError| e.message)?;
             let outs = if n_outputs == 0 { &mut [][..] } else { std::slice::from_raw_parts_mut(outputs, n_outputs) };
             for (k, o) in outs.iter_mut().enumerate() {
@@ -400,6 +409,12 @@ pub mod guest {
             let g = (node as *mut GuestNode).as_mut().ok_or("null node")?;
             g.node.stop().map_err(|e| e.message)
         })
+    }
+
+    /// `ready_to_stop`: a panic counts as ready (the node is then stopped).
+    pub unsafe extern "C" fn ready_to_stop(node: *mut c_void) -> u8 {
+        let Some(g) = (node as *mut GuestNode).as_mut() else { return 1 };
+        catch_unwind(AssertUnwindSafe(|| g.node.ready_to_stop() as u8)).unwrap_or(1)
     }
 
     /// `destroy_node`.
@@ -514,6 +529,7 @@ macro_rules! export_plugin {
                     start: guest::start,
                     step: guest::step,
                     stop: guest::stop,
+                    ready_to_stop: guest::ready_to_stop,
                     destroy_node: guest::destroy_node,
                     create_estimator,
                     estimate: guest::estimate,

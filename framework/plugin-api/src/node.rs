@@ -135,13 +135,19 @@ pub struct StepIo<'a> {
     pub now: Time,
     /// The tick's index (0 at start).
     pub tick: u64,
+    /// The run is stopping (Ctrl-C, SIGTERM, or asked to by its caller): a node that
+    /// drives an arm ramps to its safe state now, and says when it is there through
+    /// [`Node::ready_to_stop`]. The scheduler keeps stepping every node until all are
+    /// ready (or a bound passes), then calls `stop`. A run that ends at its duration does
+    /// not go through this.
+    pub stopping: bool,
     backend: &'a mut dyn StepIoBackend,
 }
 
 impl<'a> StepIo<'a> {
     /// Wraps a backend (the runtime does this).
     pub fn new(now: Time, tick: u64, backend: &'a mut dyn StepIoBackend) -> Self {
-        StepIo { now, tick, backend }
+        StepIo { now, tick, stopping: false, backend }
     }
     /// The latest message of type `T` on input `port`, if one has arrived.
     pub fn input<T: Message>(&self, port: usize) -> Option<&T> {
@@ -196,6 +202,16 @@ pub trait Node: Send {
     fn wait_cycle(&mut self, timeout: Duration) -> Result<bool, NodeError> {
         let _ = timeout;
         Err(NodeError::new("this node cannot drive the clock"))
+    }
+    /// While the run is stopping ([`StepIo::stopping`]): true once this node is in the
+    /// state it may be left in (an arm at its safe stiffness). Most nodes are at once.
+    fn ready_to_stop(&self) -> bool {
+        true
+    }
+    /// Counters for the run's statistics (`stats.json`), asked once after `stop`: for
+    /// example the messages a recorder dropped.
+    fn counters(&self) -> Vec<(String, u64)> {
+        Vec::new()
     }
     /// True once a source has nothing more to produce (a replay at its end); the
     /// scheduler ends a run whose clock has no duration when every such source is done.

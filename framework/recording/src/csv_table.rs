@@ -7,15 +7,19 @@
 //! holds the latest message of every stream (sample and hold), from the first step at
 //! which every stream has one: a table has no holes, and its columns are known then
 //! (joint names and the number of activations come from the first message). Like MCAP
-//! recordings, the table is written to `NAME.tmp` and renamed when complete.
+//! recordings, the table is written to `NAME.tmp` and renamed when complete; a thread
+//! writes it in blocks of whole rows (64 KiB or a second of the table's time), so the
+//! `.tmp` of a killed process ends after a whole row.
 
 use std::fmt::Write as _;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use supple_msgs::{Msg, MsgType};
 
-use crate::{create_partial, RecordingError};
+use crate::{create_partial, Backpressure, RecordingError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::thread::JoinHandle;
 
 /// The column names of one message, after `prefix.` (fixed for a stream once its first
 /// message is seen).
@@ -90,9 +94,102 @@ fn values(msg: &Msg, out: &mut Vec<f64>) {
     }
 }
 
+/// Whole rows handed to a thread that writes them, so that a step makes no system call
+/// and the file only ever ends after a whole row: rows gather in a buffer that goes to
+/// the thread at [`CSV_BLOCK_BYTES`] or after a second of the table's time.
+struct RowWriter {
+    tx: Option<SyncSender<Vec<u8>>>,
+    back: Receiver<Vec<u8>>,
+    thread: Option<JoinHandle<std::io::Result<()>>>,
+    pending: Vec<u8>,
+    since_ns: Option<i64>,
+    mode: Backpressure,
+}
+
+/// See [`RowWriter`].
+const CSV_BLOCK_BYTES: usize = 64 * 1024;
+/// Blocks in flight between a table and its writer thread.
+const CSV_BLOCKS: usize = 4;
+/// Where a table whose disk does not keep up starts dropping rows (wall clock only).
+const CSV_MAX_PENDING: usize = 8 << 20;
+
+impl RowWriter {
+    fn new(file: File, mode: Backpressure) -> std::io::Result<Self> {
+        let (tx, rx) = sync_channel::<Vec<u8>>(CSV_BLOCKS);
+        let (back_tx, back) = sync_channel::<Vec<u8>>(CSV_BLOCKS + 1);
+        for _ in 0..CSV_BLOCKS {
+            let _ = back_tx.try_send(Vec::with_capacity(2 * CSV_BLOCK_BYTES));
+        }
+        let thread = std::thread::Builder::new().name("supple-csv".into()).spawn(move || {
+            let mut file = file;
+            for mut block in rx {
+                file.write_all(&block)?;
+                block.clear();
+                let _ = back_tx.try_send(block);
+            }
+            file.sync_all()
+        })?;
+        Ok(RowWriter { tx: Some(tx), back, thread: Some(thread), pending: Vec::with_capacity(2 * CSV_BLOCK_BYTES), since_ns: None, mode })
+    }
+
+    /// Adds one whole row (or the header) at table time `t_ns`; false when the row was
+    /// dropped because the disk has not kept up.
+    fn push(&mut self, row: &[u8], t_ns: i64) -> Result<bool, String> {
+        if self.mode == Backpressure::Drop && self.pending.len() + row.len() > CSV_MAX_PENDING {
+            return Ok(false);
+        }
+        self.pending.extend_from_slice(row);
+        let since = *self.since_ns.get_or_insert(t_ns);
+        if self.pending.len() >= CSV_BLOCK_BYTES || t_ns.saturating_sub(since) >= 1_000_000_000 {
+            self.hand_off(false)?;
+        }
+        Ok(true)
+    }
+
+    /// Sends the pending rows to the thread (waiting for a free block when `wait`, or on
+    /// the sim clock; otherwise keeping them for the next time).
+    fn hand_off(&mut self, wait: bool) -> Result<(), String> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let next = if wait || self.mode == Backpressure::Block { self.back.recv().ok() } else { self.back.try_recv().ok() };
+        let Some(next) = next else {
+            return match self.thread.as_ref().map(|t| t.is_finished()) {
+                Some(true) | None => Err(self.failure()),
+                Some(false) => Ok(()), // the thread is busy: the rows wait in `pending`
+            };
+        };
+        let block = std::mem::replace(&mut self.pending, next);
+        self.since_ns = None;
+        let tx = self.tx.as_ref().ok_or("already finished")?;
+        tx.send(block).map_err(|_| self.failure())
+    }
+
+    fn failure(&mut self) -> String {
+        self.tx = None;
+        match self.thread.take().map(|t| t.join()) {
+            Some(Ok(Err(e))) => e.to_string(),
+            Some(Err(_)) => "the writer thread panicked".into(),
+            _ => "the writer thread stopped".into(),
+        }
+    }
+
+    /// Writes what is pending and waits for the thread to have written and synced it all.
+    fn finish(&mut self) -> Result<(), String> {
+        self.hand_off(true)?;
+        self.tx = None;
+        match self.thread.take().map(|t| t.join()) {
+            Some(Ok(r)) => r.map_err(|e| e.to_string()),
+            Some(Err(_)) => Err("the writer thread panicked".into()),
+            None => Err("already finished".into()),
+        }
+    }
+}
+
 /// A CSV table being written.
 pub struct CsvRecorder {
-    out: Option<BufWriter<File>>,
+    out: Option<RowWriter>,
+    dropped: u64,
     tmp: PathBuf,
     path: PathBuf,
     topics: Vec<(String, MsgType)>,
@@ -107,10 +204,13 @@ pub struct CsvRecorder {
 
 impl CsvRecorder {
     /// Starts a table of these topics (name, type) at `path`.
-    pub fn create(path: &Path, topics: &[(String, MsgType)]) -> Result<Self, RecordingError> {
+    pub fn create(path: &Path, topics: &[(String, MsgType)], mode: Backpressure) -> Result<Self, RecordingError> {
         let (file, tmp) = create_partial(path, "csv")?;
+        let out = RowWriter::new(file, mode)
+            .map_err(|e| RecordingError { path: path.to_path_buf(), message: format!("cannot start the writer thread: {e}") })?;
         Ok(CsvRecorder {
-            out: Some(BufWriter::new(file)),
+            out: Some(out),
+            dropped: 0,
             tmp,
             path: path.to_path_buf(),
             topics: topics.to_vec(),
@@ -185,20 +285,30 @@ impl CsvRecorder {
             let _ = write!(self.line, ",{v}");
         }
         self.line.push('\n');
-        let line = std::mem::take(&mut self.line);
         let r = match self.out.as_mut() {
-            Some(o) => o.write_all(line.as_bytes()).map_err(|e| e.to_string()),
+            Some(o) => o.push(self.line.as_bytes(), t_ns),
             None => Err("already finished".into()),
         };
-        self.line = line;
-        r.map_err(|m| self.fail(m))
+        match r {
+            Ok(true) => Ok(()),
+            Ok(false) => {
+                self.dropped += 1;
+                Ok(())
+            }
+            Err(m) => Err(self.fail(m)),
+        }
+    }
+
+    /// Rows dropped because the disk had not kept up (wall clock only).
+    pub fn dropped(&self) -> u64 {
+        self.dropped
     }
 
     /// Completes the table and moves it to its name. A recording in which some stream
     /// never had a message holds the header of the streams that had one.
     pub fn finish(&mut self) -> Result<PathBuf, RecordingError> {
         let Some(mut o) = self.out.take() else { return Ok(self.path.clone()) };
-        let res = (|| -> std::io::Result<()> {
+        let res = (|| -> Result<(), String> {
             if !self.header {
                 let mut h = String::from("t");
                 for n in self.names.iter().filter(|n| !n.is_empty()) {
@@ -206,15 +316,14 @@ impl CsvRecorder {
                     h.push_str(n);
                 }
                 h.push('\n');
-                o.write_all(h.as_bytes())?;
+                o.push(h.as_bytes(), 0)?;
             }
-            o.flush()?;
-            o.get_ref().sync_all()
+            o.finish()
         })();
         drop(o);
         if let Err(e) = res {
             let _ = std::fs::remove_file(&self.tmp);
-            return Err(self.fail(e.to_string()));
+            return Err(self.fail(e));
         }
         std::fs::rename(&self.tmp, &self.path).map_err(|e| self.fail(format!("cannot move into place: {e}")))?;
         Ok(self.path.clone())
@@ -223,7 +332,11 @@ impl CsvRecorder {
 
 impl Drop for CsvRecorder {
     fn drop(&mut self) {
-        if self.out.take().is_some() {
+        if let Some(mut o) = self.out.take() {
+            o.tx = None;
+            if let Some(t) = o.thread.take() {
+                let _ = t.join();
+            }
             // never finished: leave no partial file behind
             let _ = std::fs::remove_file(&self.tmp);
         }
@@ -246,7 +359,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("supple-csv-{}", std::process::id()));
         let path = dir.join("t.csv");
         let topics = vec![("/lwr/tool".to_string(), MsgType::PoseStamped), ("/load/spring".to_string(), MsgType::WrenchStamped)];
-        let mut r = CsvRecorder::create(&path, &topics).unwrap();
+        let mut r = CsvRecorder::create(&path, &topics, Backpressure::Block).unwrap();
         r.write(0, &pose(0.1)).unwrap();
         r.end_step(1_000_000).unwrap(); // no wrench yet: no row
         let mut w = WrenchStamped::default();
@@ -277,7 +390,7 @@ mod tests {
     fn a_stream_that_changes_width_is_refused_and_no_file_is_left() {
         let dir = std::env::temp_dir().join(format!("supple-csv-w-{}", std::process::id()));
         let path = dir.join("cmd.csv");
-        let mut r = CsvRecorder::create(&path, &[("/policy/cmd".to_string(), MsgType::Impedance)]).unwrap();
+        let mut r = CsvRecorder::create(&path, &[("/policy/cmd".to_string(), MsgType::Impedance)], Backpressure::Block).unwrap();
         let m = Impedance { activations: vec![0.5, 0.5], ..Default::default() };
         r.write(0, &Msg::Impedance(m.clone())).unwrap();
         r.end_step(1).unwrap();

@@ -11,7 +11,10 @@ mod csv_table;
 mod mcap_file;
 
 pub use csv_table::CsvRecorder;
-pub use mcap_file::{read_recording, McapRecorder, Recording, Topic};
+pub use mcap_file::{
+    read_recording, read_recording_partial, Backpressure, McapRecorder, Recording, Topic, Unfinished, WriterStats, CHUNK_AGE_NS,
+    CHUNK_BYTES, QUEUE_MESSAGES,
+};
 
 use std::fs::File;
 use std::path::{Path, PathBuf};

@@ -1,34 +1,97 @@
 //! MCAP recordings: ros2msg schemas, CDR messages, one channel per recorded port, so a
 //! recording opens in Foxglove or `ros2 bag`. A recording is written to `NAME.tmp` and
-//! renamed when it is complete: a crash never leaves a half-written file under its name.
+//! renamed when it is complete: a crash never leaves a half-written file under its name,
+//! and the `.tmp` of a killed process holds every chunk written out before it died, which
+//! [`read_recording_partial`] reads.
 
 use crate::{create_partial, RecordingError};
+use mcap::read::Options;
+use mcap::write::NoSeek;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::thread::JoinHandle;
+use std::time::Duration;
 use supple_msgs::{ros2msg_schema, Msg, MsgType};
 
-/// An MCAP file being written.
+/// How long a chunk may grow before it is written out: this much message data, or this
+/// much of the recording's own time (its log times), whichever comes first. A process
+/// that is killed loses at most the chunk being built.
+pub const CHUNK_BYTES: usize = 1 << 20;
+/// See [`CHUNK_BYTES`]: one second of log time, ns.
+pub const CHUNK_AGE_NS: u64 = 1_000_000_000;
+/// Messages the queue to the writer thread holds; each has a buffer made at the start.
+pub const QUEUE_MESSAGES: usize = 4096;
+/// The size each queued message's buffer is made with (it grows for a larger message).
+const BUFFER_BYTES: usize = 1024;
+
+/// What a recorder does when its writer thread has not taken the previous messages yet.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backpressure {
+    /// Wait for it (the sim clock, where a run has no deadline and every message must be
+    /// kept for the run to be reproducible; and offline tools).
+    Block,
+    /// Drop the message and count it (the wall clock, where a control step must never
+    /// wait for the disk). Chunks are then also written out after a second without
+    /// messages, so a quiet stream reaches the disk too.
+    Drop,
+}
+
+struct Packet {
+    channel: u16,
+    sequence: u32,
+    log_time: u64,
+    publish_time: u64,
+    bytes: Vec<u8>,
+}
+
+/// What the writer thread did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WriterStats {
+    /// Messages written.
+    pub messages: u64,
+    /// Chunks written out.
+    pub chunks: u64,
+}
+
+/// An MCAP file being written. [`McapRecorder::write`] encodes the message into one of
+/// the buffers made at the start and queues it; a thread of the recorder's own writes the
+/// queue into chunks and writes each chunk out, whole, when it reaches [`CHUNK_BYTES`] or
+/// [`CHUNK_AGE_NS`] (the chunk is built in memory: the file never holds half a chunk).
+/// So the caller's step makes no system call and allocates nothing, and a file whose
+/// process was killed is readable up to its last chunk (`supple recover`).
 pub struct McapRecorder {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
+    tx: Option<SyncSender<Packet>>,
+    back: Receiver<Vec<u8>>,
+    spare: Vec<Vec<u8>>,
+    thread: Option<JoinHandle<Result<WriterStats, String>>>,
+    mode: Backpressure,
     tmp: PathBuf,
     path: PathBuf,
     channels: Vec<u16>,
     sequence: Vec<u32>,
-    buf: Vec<u8>,
+    dropped: u64,
+    queued: u64,
 }
+
+type FileWriter = mcap::Writer<NoSeek<BufWriter<File>>>;
 
 impl McapRecorder {
     /// Starts a recording of these topics (name, type) at `path`.
-    pub fn create(path: &Path, topics: &[(String, MsgType)]) -> Result<Self, RecordingError> {
+    pub fn create(path: &Path, topics: &[(String, MsgType)], mode: Backpressure) -> Result<Self, RecordingError> {
         let fail = |m: String| RecordingError { path: path.to_path_buf(), message: m };
         let (file, tmp) = create_partial(path, "mcap")?;
-        let mut w = mcap::WriteOptions::new()
+        // Without seeking the writer builds each chunk in memory and writes it whole; the
+        // size bound is this recorder's (its flush), not the library's.
+        let mut w: FileWriter = mcap::WriteOptions::new()
             .compression(None)
             .profile("ros2")
             .library(concat!("supple ", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(file))
+            .disable_seeking(true)
+            .chunk_size(None)
+            .create(NoSeek::new(BufWriter::new(file)))
             .map_err(|e| fail(e.to_string()))?;
         let mut schemas: BTreeMap<MsgType, u16> = BTreeMap::new();
         let mut channels = vec![];
@@ -43,50 +106,168 @@ impl McapRecorder {
             };
             channels.push(w.add_channel(sid, topic, "cdr", &BTreeMap::new()).map_err(|e| fail(e.to_string()))?);
         }
+        // the header, schemas and channels reach the disk before any message
+        w.flush().map_err(|e| fail(e.to_string()))?;
+        let (tx, rx) = sync_channel::<Packet>(QUEUE_MESSAGES);
+        let (back_tx, back) = sync_channel::<Vec<u8>>(QUEUE_MESSAGES);
+        let idle_flush = mode == Backpressure::Drop;
+        let thread = std::thread::Builder::new()
+            .name("supple-mcap".into())
+            .spawn(move || write_chunks(w, rx, back_tx, idle_flush))
+            .map_err(|e| fail(format!("cannot start the writer thread: {e}")))?;
+        let mut spare = Vec::with_capacity(QUEUE_MESSAGES);
+        spare.extend((0..QUEUE_MESSAGES).map(|_| Vec::with_capacity(BUFFER_BYTES)));
         Ok(McapRecorder {
-            writer: Some(w),
+            tx: Some(tx),
+            back,
+            spare,
+            thread: Some(thread),
+            mode,
             tmp,
             path: path.to_path_buf(),
             sequence: vec![0; channels.len()],
             channels,
-            buf: Vec::with_capacity(1024),
+            dropped: 0,
+            queued: 0,
         })
     }
 
-    /// Writes one message on topic `index` at `log_time_ns`.
+    /// Queues one message on topic `index` at `log_time_ns`. With [`Backpressure::Drop`]
+    /// a full queue drops it (counted in [`McapRecorder::dropped`]).
     pub fn write(&mut self, index: usize, msg: &Msg, log_time_ns: u64) -> Result<(), RecordingError> {
-        msg.encode_into(&mut self.buf);
-        let publish = msg.header().stamp.as_nanos().max(0) as u64;
+        while let Ok(b) = self.back.try_recv() {
+            self.spare.push(b);
+        }
+        let mut bytes = match self.spare.pop() {
+            Some(b) => b,
+            None if self.mode == Backpressure::Block => match self.back.recv() {
+                Ok(b) => b,
+                Err(_) => return Err(self.thread_failure()),
+            },
+            None => {
+                self.dropped += 1;
+                return Ok(());
+            }
+        };
+        msg.encode_into(&mut bytes);
         self.sequence[index] = self.sequence[index].wrapping_add(1);
-        let header = mcap::records::MessageHeader {
-            channel_id: self.channels[index],
+        let packet = Packet {
+            channel: self.channels[index],
             sequence: self.sequence[index],
             log_time: log_time_ns,
-            publish_time: publish,
+            publish_time: msg.header().stamp.as_nanos().max(0) as u64,
+            bytes,
         };
-        let w = self.writer.as_mut().ok_or_else(|| RecordingError { path: self.path.clone(), message: "already finished".into() })?;
-        w.write_to_known_channel(&header, &self.buf).map_err(|e| RecordingError { path: self.path.clone(), message: e.to_string() })
+        let Some(tx) = &self.tx else { return Err(RecordingError { path: self.path.clone(), message: "already finished".into() }) };
+        let sent = match self.mode {
+            Backpressure::Block => tx.send(packet).map_err(|e| Some(e.0)),
+            Backpressure::Drop => tx.try_send(packet).map_err(|e| match e {
+                TrySendError::Full(p) => {
+                    self.dropped += 1;
+                    self.spare.push(p.bytes);
+                    None
+                }
+                TrySendError::Disconnected(p) => Some(p),
+            }),
+        };
+        match sent {
+            Ok(()) => {
+                self.queued += 1;
+                Ok(())
+            }
+            Err(None) => Ok(()),
+            Err(Some(_)) => Err(self.thread_failure()),
+        }
     }
 
-    /// Completes the file and moves it to its name.
+    /// Messages dropped because the writer thread had not kept up (wall clock only).
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// The writer thread's error, once it has stopped on one.
+    fn thread_failure(&mut self) -> RecordingError {
+        self.tx = None;
+        let message = match self.thread.take().map(|t| t.join()) {
+            Some(Ok(Err(e))) => e,
+            Some(Err(_)) => "the writer thread panicked".into(),
+            _ => "the writer thread stopped".into(),
+        };
+        RecordingError { path: self.path.clone(), message }
+    }
+
+    /// Writes out what is queued, completes the file (summary and index) and moves it to
+    /// its name.
     pub fn finish(&mut self) -> Result<PathBuf, RecordingError> {
         let fail = |m: String| RecordingError { path: self.path.clone(), message: m };
-        if let Some(mut w) = self.writer.take() {
-            w.finish().map_err(|e| fail(e.to_string()))?;
-            let mut inner = w.into_inner();
-            std::io::Write::flush(&mut inner).map_err(|e| fail(e.to_string()))?;
-            drop(inner);
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            let stats = t.join().map_err(|_| fail("the writer thread panicked".into()))?.map_err(fail)?;
+            debug_assert_eq!(stats.messages, self.queued);
             std::fs::rename(&self.tmp, &self.path).map_err(|e| fail(format!("cannot move into place: {e}")))?;
         }
         Ok(self.path.clone())
     }
 }
 
+/// The writer thread: messages into chunks, each chunk written out whole at its bound,
+/// then the summary. Every buffer goes back to the recorder.
+fn write_chunks(mut w: FileWriter, rx: Receiver<Packet>, back: SyncSender<Vec<u8>>, idle_flush: bool) -> Result<WriterStats, String> {
+    let mut stats = WriterStats::default();
+    let mut chunk_bytes = 0usize;
+    let mut chunk_start: Option<u64> = None;
+    let idle = Duration::from_nanos(CHUNK_AGE_NS);
+    loop {
+        let p = if idle_flush && chunk_start.is_some() {
+            match rx.recv_timeout(idle) {
+                Ok(p) => p,
+                Err(RecvTimeoutError::Timeout) => {
+                    w.flush().map_err(|e| e.to_string())?;
+                    stats.chunks += 1;
+                    (chunk_bytes, chunk_start) = (0, None);
+                    continue;
+                }
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        } else {
+            match rx.recv() {
+                Ok(p) => p,
+                Err(_) => break,
+            }
+        };
+        let header = mcap::records::MessageHeader {
+            channel_id: p.channel,
+            sequence: p.sequence,
+            log_time: p.log_time,
+            publish_time: p.publish_time,
+        };
+        w.write_to_known_channel(&header, &p.bytes).map_err(|e| e.to_string())?;
+        stats.messages += 1;
+        chunk_bytes += p.bytes.len();
+        let start = *chunk_start.get_or_insert(p.log_time);
+        // the recorder may be gone (finishing after an error); the buffer is then freed
+        let _ = back.try_send(p.bytes);
+        if chunk_bytes >= CHUNK_BYTES || p.log_time.saturating_sub(start) >= CHUNK_AGE_NS {
+            w.flush().map_err(|e| e.to_string())?;
+            stats.chunks += 1;
+            (chunk_bytes, chunk_start) = (0, None);
+        }
+    }
+    w.finish().map_err(|e| e.to_string())?;
+    let mut inner = w.into_inner().into_inner();
+    inner.flush().map_err(|e| e.to_string())?;
+    inner.get_ref().sync_all().map_err(|e| e.to_string())?;
+    Ok(stats)
+}
+
 impl Drop for McapRecorder {
     fn drop(&mut self) {
-        if self.writer.is_some() {
-            // never finished: leave no partial file behind
-            self.writer = None;
+        if self.thread.is_some() {
+            // never finished (an error elsewhere): leave no partial file behind
+            self.tx = None;
+            if let Some(t) = self.thread.take() {
+                let _ = t.join();
+            }
             let _ = std::fs::remove_file(&self.tmp);
         }
     }
@@ -121,17 +302,63 @@ impl Recording {
     }
 }
 
-/// Reads and decodes a whole recording; a channel whose schema is not one of supple's
-/// message types, or whose encoding is not CDR, is an error naming it.
+/// Reads and decodes a whole, finished recording; a channel whose schema is not one of
+/// supple's message types, or whose encoding is not CDR, is an error naming it, and so is
+/// an unfinished file (its process was killed: see [`read_recording_partial`]).
 pub fn read_recording(path: &Path) -> Result<Recording, RecordingError> {
+    match read(path, false)? {
+        (rec, None) => Ok(rec),
+        (_, Some(u)) => Err(RecordingError { path: path.to_path_buf(), message: format!("{u}; `supple recover` saves what it holds") }),
+    }
+}
+
+/// Where an unfinished recording ends.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Unfinished {
+    /// What the reader met where the readable part ends.
+    pub reason: String,
+}
+
+impl std::fmt::Display for Unfinished {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "the recording is unfinished (its process stopped before completing it): {}", self.reason)
+    }
+}
+
+/// Reads a recording that may be unfinished (the `.tmp` of a process that was killed or
+/// aborted): every message of every whole chunk, and where the readable part ended. A
+/// finished file is read as [`read_recording`] reads it (and its errors are errors).
+pub fn read_recording_partial(path: &Path) -> Result<(Recording, Option<Unfinished>), RecordingError> {
+    read(path, true)
+}
+
+/// The closing magic of an MCAP file.
+const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+fn read(path: &Path, partial: bool) -> Result<(Recording, Option<Unfinished>), RecordingError> {
     let fail = |m: String| RecordingError { path: path.to_path_buf(), message: m };
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| fail(format!("not a readable MCAP file: {e}")))?;
+    let finished = bytes.len() >= 2 * MAGIC.len() && bytes.ends_with(MAGIC);
+    let stream = if finished {
+        mcap::MessageStream::new(&bytes)
+    } else {
+        mcap::MessageStream::new_with_options(&bytes, Options::IgnoreEndMagic.into())
+    }
+    .map_err(|e| fail(format!("not a readable MCAP file: {e}")))?;
     let mut topics: Vec<Topic> = vec![];
     let mut by_channel: BTreeMap<u16, usize> = BTreeMap::new();
     let mut messages = vec![];
+    let mut unfinished = None;
     for m in stream {
-        let m = m.map_err(|e| fail(format!("corrupt MCAP data: {e}")))?;
+        let m = match m {
+            Ok(m) => m,
+            // an unfinished file ends inside its last chunk (or inside a record)
+            Err(e) if !finished => {
+                unfinished = Some(Unfinished { reason: format!("it ends inside a record ({e})") });
+                break;
+            }
+            Err(e) => return Err(fail(format!("corrupt MCAP data: {e}"))),
+        };
         let ch = &m.channel;
         let idx = match by_channel.get(&ch.id) {
             Some(i) => *i,
@@ -150,6 +377,13 @@ pub fn read_recording(path: &Path) -> Result<Recording, RecordingError> {
         let msg = topics[idx].ty.decode(&m.data).map_err(|e| fail(format!("topic `{}`, message {}: {e}", ch.topic, m.sequence)))?;
         messages.push((idx, m.log_time, msg));
     }
+    if !finished && unfinished.is_none() {
+        unfinished = Some(Unfinished { reason: "it has no summary and no closing magic".into() });
+    }
+    if unfinished.is_some() && !partial {
+        // the strict reader refuses it (with the reason) without sorting what it read
+        return Ok((Recording { topics: vec![], messages: vec![] }, unfinished));
+    }
     messages.sort_by_key(|m| m.1);
-    Ok(Recording { topics, messages })
+    Ok((Recording { topics, messages }, unfinished))
 }

@@ -291,6 +291,7 @@ impl Node for LibraryNode {
                 self.inst,
                 io.now.as_nanos(),
                 io.tick,
+                if io.stopping { abi::STEP_STOPPING } else { 0 },
                 self.inputs.as_ptr(),
                 self.inputs.len(),
                 self.outputs.as_mut_ptr(),
@@ -315,6 +316,9 @@ impl Node for LibraryNode {
         self.check_poison()?;
         let s = unsafe { (self.lib.vtable.stop)(self.inst, self.err.ptr()) };
         self.status("stop", s)
+    }
+    fn ready_to_stop(&self) -> bool {
+        self.poisoned || unsafe { (self.lib.vtable.ready_to_stop)(self.inst) } != 0
     }
 }
 

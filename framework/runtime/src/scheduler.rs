@@ -14,6 +14,7 @@ use crate::plan::{InputSource, Plan};
 use crate::stats::{NodeStats, NodeTimer, Summary};
 use serde::Serialize;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use supple_msgs::{Msg, Time};
 use supple_plugin_api::{ClockKind, Node, NodeContext, Role, StepIo, StepIoBackend};
@@ -26,12 +27,19 @@ pub struct RunOptions<'a> {
     pub progress: Option<&'a mut dyn FnMut(u64, u64)>,
     /// Write `stats.json` into `out_dir` at the end.
     pub write_stats: bool,
+    /// Set (by a signal handler, say) to end the run at the end of the current tick: the
+    /// nodes then step with [`StepIo::stopping`] until every one is
+    /// [`Node::ready_to_stop`] (an arm ramped to its safe stiffness), at most
+    /// `stop_timeout_s` of pipeline time, then stop as at the end of the duration.
+    pub stop: Option<&'a AtomicBool>,
+    /// The bound on the stopping phase, s of pipeline time.
+    pub stop_timeout_s: f64,
 }
 
 impl RunOptions<'_> {
     /// Options writing into `out_dir`, with statistics and without progress.
     pub fn new(out_dir: impl Into<PathBuf>) -> Self {
-        RunOptions { out_dir: out_dir.into(), progress: None, write_stats: true }
+        RunOptions { out_dir: out_dir.into(), progress: None, write_stats: true, stop: None, stop_timeout_s: 5.0 }
     }
 }
 
@@ -56,6 +64,12 @@ pub struct RunReport {
     pub late_ticks: u64,
     /// Per-node timing.
     pub nodes: Vec<NodeStats>,
+    /// The run was asked to stop ([`RunOptions::stop`]) before its end.
+    pub interrupted: bool,
+    /// Ticks it took to stop once asked (the nodes' ramps).
+    pub stopping_ticks: u64,
+    /// Nodes that were not ready to stop when the bound passed (then stopped anyway).
+    pub not_ready_to_stop: Vec<String>,
 }
 
 /// A failure while running, naming the node and the tick.
@@ -286,9 +300,27 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
     let mut seq: u64 = 0;
     let mut tick: u64 = 0;
     let mut failure: Option<RunError> = None;
+    // the tick at which the run was asked to stop
+    let mut stopping_since: Option<u64> = None;
+    let stop_bound = (opts.stop_timeout_s.max(0.0) * rate as f64).ceil() as u64;
+    let mut not_ready: Vec<String> = vec![];
 
     'run: loop {
-        if let Some(t) = total_ticks {
+        if stopping_since.is_none() && opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            stopping_since = Some(tick);
+            tracing::info!(tick, "stopping: the nodes wind down, then stop");
+        }
+        if let Some(since) = stopping_since {
+            // a stopping run goes on past its duration until every node is ready
+            if nodes.iter().all(|n| n.node.ready_to_stop()) {
+                break;
+            }
+            if tick - since >= stop_bound {
+                not_ready = plan.nodes.iter().zip(&nodes).filter(|(_, n)| !n.node.ready_to_stop()).map(|(p, _)| p.name.clone()).collect();
+                tracing::warn!("stopping: {} not ready after {} s; stopping them anyway", not_ready.join(", "), opts.stop_timeout_s);
+                break;
+            }
+        } else if let Some(t) = total_ticks {
             if tick >= t {
                 break;
             }
@@ -348,7 +380,9 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
             let RtNode { node, outputs, written, seen, wires, timer, .. } = me;
             written.iter_mut().for_each(|w| *w = false);
             let mut bus = Bus { me: i, before, after, delays: &delays, wires, seen, outputs, written };
-            let r = node.step(&mut StepIo::new(now, tick, &mut bus));
+            let mut io = StepIo::new(now, tick, &mut bus);
+            io.stopping = stopping_since.is_some();
+            let r = node.step(&mut io);
             let t1 = base.elapsed().as_nanos() as u64;
             timer.record(t_last, t1 - t_last);
             t_last = t1;
@@ -396,7 +430,7 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
                 cb(tick, total_ticks.unwrap_or(0));
             }
         }
-        if any_source && nodes.iter().all(|n| !n.is_source || n.node.finished()) {
+        if stopping_since.is_none() && any_source && nodes.iter().all(|n| !n.is_source || n.node.finished()) {
             break;
         }
     }
@@ -433,8 +467,12 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
                 exec: Summary::from(&rn.timer.exec),
                 period: Summary::from(&rn.timer.period),
                 overruns: rn.timer.overruns,
+                counters: rn.node.counters().into_iter().collect(),
             })
             .collect(),
+        interrupted: stopping_since.is_some(),
+        stopping_ticks: stopping_since.map_or(0, |s| tick - s),
+        not_ready_to_stop: not_ready,
     };
     if opts.write_stats {
         write_json_atomic(&opts.out_dir.join("stats.json"), &report).map_err(RunError::Output)?;

@@ -9,6 +9,7 @@ use crate::registry::Registry;
 use crate::scheduler::{node_seed, run, write_json_atomic, RunError, RunOptions};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use supple_plugin_api::JobContext;
 
 /// Every combination of a sweep, as override lists (one empty list for no sweep).
@@ -187,16 +188,37 @@ pub enum StageEvent<'a> {
     },
 }
 
-/// Runs every stage in order into `run_dir`; writes `stages.json` there.
+/// What a staged run did.
+#[derive(Clone, Debug)]
+pub struct StagesOutcome {
+    /// The stages that ran (the last one cut short when interrupted).
+    pub reports: Vec<StageReport>,
+    /// Asked to stop ([`RunOptions::stop`]): the run in progress was stopped cleanly and
+    /// no later run or stage started.
+    pub interrupted: bool,
+    /// The stages that did not run (or did not finish their runs), in order.
+    pub not_run: Vec<String>,
+}
+
+/// Runs every stage in order into `run_dir`; writes `stages.json` there. With `stop` set
+/// (a signal), the run in progress stops as a single pipeline does, and nothing after it
+/// starts.
 pub fn run_stages(
     decl: &StagesDecl,
     registry: &mut Registry,
     run_dir: &Path,
+    stop: Option<&AtomicBool>,
     progress: &mut dyn FnMut(StageEvent<'_>),
-) -> Result<Vec<StageReport>, RunError> {
+) -> Result<StagesOutcome, RunError> {
     std::fs::create_dir_all(run_dir).map_err(|e| RunError::Output(format!("cannot create {}: {e}", run_dir.display())))?;
     let mut reports = vec![];
+    let asked = || stop.is_some_and(|s| s.load(Ordering::Relaxed));
+    let mut not_run = vec![];
     for s in &decl.stages {
+        if asked() {
+            not_run.push(s.name.clone());
+            continue;
+        }
         let t0 = std::time::Instant::now();
         // a stage starts from an empty folder, so nothing of an earlier run is read as its
         // output (stage names hold no `/`, `\` or `.`: this stays inside the run folder)
@@ -209,12 +231,19 @@ pub fn run_stages(
             StageKind::Runs { pipeline, sweep, repeat, .. } => {
                 let combos = stage_runs(decl.seed, &s.name, sweep, *repeat);
                 for (k, combo) in combos.iter().enumerate() {
+                    if asked() {
+                        // the stage's later runs are not made: it did not finish
+                        not_run.push(s.name.clone());
+                        break;
+                    }
                     progress(StageEvent::Run { stage: &s.name, k, n: combos.len() });
                     let ov = overrides(combo, run_dir).map_err(RunError::Output)?;
                     let p = pipeline::load(pipeline, &ov).map_err(|d| RunError::Output(d.to_string()))?;
                     let plan = crate::plan::plan(p, registry).map_err(|d| RunError::Output(d.to_string()))?;
                     let out = run_folder(run_dir, &s.name, k);
-                    let r = run(&plan, RunOptions::new(&out))?;
+                    let mut opts = RunOptions::new(&out);
+                    opts.stop = stop;
+                    let r = run(&plan, opts)?;
                     let listed: String = combo.iter().map(|(t, v)| format!("{t}={v}\n")).collect();
                     crate::scheduler::write_atomic(&out.join("overrides.txt"), listed.as_bytes()).map_err(RunError::Output)?;
                     rep.runs.push((combo.clone(), r.ticks, r.wall_seconds));
@@ -237,5 +266,5 @@ pub fn run_stages(
         reports.push(rep);
     }
     write_json_atomic(&run_dir.join("stages.json"), &reports).map_err(RunError::Output)?;
-    Ok(reports)
+    Ok(StagesOutcome { reports, interrupted: asked(), not_run })
 }

@@ -126,6 +126,10 @@ pub struct NodeStats {
     pub period: Summary,
     /// Steps whose execution took longer than the node's period.
     pub overruns: u64,
+    /// The node's own counters ([`supple_plugin_api::Node::counters`]), such as the
+    /// messages a recorder dropped.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub counters: std::collections::BTreeMap<String, u64>,
 }
 
 /// Gathers one node's timing during a run.

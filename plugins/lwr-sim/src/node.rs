@@ -51,6 +51,22 @@ struct SimParams {
     torque_resolution: Option<f64>,
     #[serde(default = "d_one")]
     substeps: usize,
+    #[serde(default = "d_safe_k")]
+    safe_stiffness: f64,
+    #[serde(default = "d_safe_d")]
+    safe_damping: f64,
+    #[serde(default = "d_ramp")]
+    stop_ramp_s: f64,
+}
+
+fn d_safe_k() -> f64 {
+    200.0
+}
+fn d_safe_d() -> f64 {
+    50.0
+}
+fn d_ramp() -> f64 {
+    0.5
 }
 
 fn d_tool() -> String {
@@ -110,6 +126,15 @@ fn config(p: &SimParams, seed: u64) -> Result<SimConfig, ParamError> {
             *into = v;
         }
     }
+    for (name, v) in [("safe_stiffness", p.safe_stiffness), ("safe_damping", p.safe_damping), ("stop_ramp_s", p.stop_ramp_s)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(ParamError::new(format!("{name} is {v}; expected a finite value ≥ 0")));
+        }
+    }
+    if p.safe_stiffness <= 0.0 {
+        // zero stiffness with a payload held lets it sink: never the safe state
+        return Err(ParamError::new("safe_stiffness is 0; expected a stiffness > 0 N/m that holds the payload where it is"));
+    }
     if p.substeps == 0 || p.substeps > 100 {
         return Err(ParamError::new(format!("substeps is {}; expected 1 to 100", p.substeps)));
     }
@@ -145,6 +170,14 @@ impl Plugin for LwrSimPlugin {
                 ParamSpec::optional("force_resolution", "f64", "0.0625", "sensor force resolution, N"),
                 ParamSpec::optional("torque_resolution", "f64", "0.00133", "sensor torque resolution, N·m"),
                 ParamSpec::optional("substeps", "usize", "1", "integration steps per tick"),
+                ParamSpec::optional(
+                    "safe_stiffness",
+                    "f64",
+                    "200.0",
+                    "isotropic stiffness the arm holds about where it is when the run stops, N/m",
+                ),
+                ParamSpec::optional("safe_damping", "f64", "50.0", "damping with it, N·s/m"),
+                ParamSpec::optional("stop_ramp_s", "f64", "0.5", "time to ramp from the last command to that safe spring, s"),
             ],
         }
     }
@@ -176,7 +209,16 @@ impl Plugin for LwrSimPlugin {
         let payload = p.payload.as_ref().map(|f| ctx.resolve(f));
         let sim = Sim::new(&urdf, payload.as_deref(), cfg).map_err(|e| NodeError::new(e.to_string()))?;
         let names = sim_joint_names(&urdf)?;
-        Ok(Box::new(LwrSimNode { sim, dt: 1.0 / ctx.rate_hz, cmd: CartesianCommand::FLOAT, names, rejected: 0 }))
+        let safe = SafeStop { stiffness: p.safe_stiffness, damping: p.safe_damping, ramp_s: p.stop_ramp_s, since: None, done: false };
+        Ok(Box::new(LwrSimNode {
+            sim,
+            dt: 1.0 / ctx.rate_hz,
+            cmd: CartesianCommand::FLOAT,
+            names,
+            rejected: 0,
+            safe,
+            setpoint: p.setpoint,
+        }))
     }
 }
 
@@ -191,9 +233,50 @@ struct LwrSimNode {
     cmd: CartesianCommand,
     names: Vec<String>,
     rejected: u64,
+    safe: SafeStop,
+    setpoint: Setpoint,
+}
+
+/// The arm's own stop: whatever the controller last sent, the arm ramps over `ramp_s` to
+/// an isotropic safe spring about where the tool was when the stop began, with no force
+/// command, and stays there (never the last stiff command forever, never zero stiffness
+/// with a payload held).
+struct SafeStop {
+    stiffness: f64,
+    damping: f64,
+    ramp_s: f64,
+    /// When the stop began (pipeline time, s).
+    since: Option<f64>,
+    done: bool,
+}
+
+impl SafeStop {
+    /// The command to apply at time `t` of a stopping run, given the controller's `cmd`.
+    /// With `hold` (the `Current` set-point, where the command's force carries the spring)
+    /// the safe spring acts about the hold point and the force fades; in `Initial` mode the
+    /// spring keeps its set-point and its stiffness blends to the safe one.
+    fn blend(&mut self, t: f64, cmd: &CartesianCommand, hold: bool) -> CartesianCommand {
+        let since = *self.since.get_or_insert(t);
+        let a = if self.ramp_s > 0.0 { ((t - since) / self.ramp_s).clamp(0.0, 1.0) } else { 1.0 };
+        self.done = a >= 1.0;
+        let mut out = CartesianCommand::FLOAT;
+        for i in 0..9 {
+            let eye = if i % 4 == 0 { 1.0 } else { 0.0 };
+            let k_from = if hold { 0.0 } else { cmd.stiffness[i] };
+            out.stiffness[i] = (1.0 - a) * k_from + a * self.stiffness * eye;
+            out.damping[i] = (1.0 - a) * cmd.damping[i] + a * self.damping * eye;
+        }
+        for i in 0..3 {
+            out.force[i] = (1.0 - a) * cmd.force[i];
+        }
+        out
+    }
 }
 
 impl Node for LwrSimNode {
+    fn ready_to_stop(&self) -> bool {
+        self.safe.done
+    }
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
         if io.is_fresh(0) {
             if let Some(c) = io.input::<Impedance>(0) {
@@ -225,7 +308,20 @@ impl Node for LwrSimNode {
         };
         let ext = wrench_of(1, "external")?;
         let guide = wrench_of(2, "guide")?;
-        let st = self.sim.step_guided(self.dt, &self.cmd, &ext, &guide).map_err(|e| NodeError::new(e.to_string()))?;
+        let applied = if io.stopping {
+            let hold = self.setpoint == Setpoint::Current;
+            if self.safe.since.is_none() {
+                let x = self.sim.state().tool.translation.vector;
+                if hold {
+                    self.sim.hold_at(x);
+                }
+                tracing::info!(t = io.now.as_secs_f64(), "lwr-sim stopping: ramping to the safe stiffness about the tool's pose");
+            }
+            self.safe.blend(io.now.as_secs_f64(), &self.cmd, hold)
+        } else {
+            self.cmd
+        };
+        let st = self.sim.step_guided(self.dt, &applied, &ext, &guide).map_err(|e| NodeError::new(e.to_string()))?;
         let now = io.now;
         {
             let js = io.output::<JointState>(0)?;

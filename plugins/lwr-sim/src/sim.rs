@@ -158,6 +158,8 @@ pub struct Sim {
     payload_mass: f64,
     payload_com: Vector3<f64>,
     x_d: Vector3<f64>,
+    /// Where the arm is held while it stops (the spring's set-point then, whatever the mode).
+    hold: Option<Vector3<f64>>,
     r_d: UnitQuaternion<f64>,
     q: Vec7,
     qd: Vec7,
@@ -215,6 +217,7 @@ impl Sim {
         let mut s = Sim {
             rng: rand_pcg::Pcg64Mcg::seed_from_u64(cfg.seed),
             x_d: x0.translation.vector,
+            hold: None,
             r_d: x0.rotation,
             robot,
             tool,
@@ -251,6 +254,12 @@ impl Sim {
     pub fn robot(&mut self) -> &mut Robot {
         &mut self.robot
     }
+    /// Holds the command's spring about `at` from now on, in either set-point mode (the
+    /// arm stopping: its safe spring pulls towards where it was when the stop began).
+    pub fn hold_at(&mut self, at: Vector3<f64>) {
+        self.hold = Some(at);
+    }
+
     /// The spring's set-point (for `Setpoint::Initial`).
     pub fn setpoint(&self) -> Vector3<f64> {
         self.x_d
@@ -307,9 +316,10 @@ impl Sim {
         // controller, explicit part: springs and feed-forward force
         let k = Matrix3::from_row_slice(&cmd.stiffness);
         let d = Matrix3::from_row_slice(&cmd.damping);
-        let xd = match self.cfg.setpoint {
-            Setpoint::Current => x.translation.vector,
-            Setpoint::Initial => self.x_d,
+        let xd = match (self.hold, self.cfg.setpoint) {
+            (Some(h), _) => h,
+            (None, Setpoint::Current) => x.translation.vector,
+            (None, Setpoint::Initial) => self.x_d,
         };
         let f = Vector3::from_row_slice(&cmd.force) + k * (xd - x.translation.vector);
         let e_r = (self.r_d * x.rotation.inverse()).scaled_axis();

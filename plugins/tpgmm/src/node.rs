@@ -8,8 +8,10 @@
 //! Safety (DESIGN.md): an input older than `max_age_s` (or never received), or a step the
 //! model cannot evaluate, sends the command to `safe_stiffness` (isotropic) and zero
 //! force, ramped linearly over `ramp_s` from the last command, with `safe_mode` set; the
-//! event is logged once per episode. Stiffness stays within [k_min, k_max] and the force
-//! below f_max by construction of [`Policy`].
+//! event is logged once per episode. When the run stops (Ctrl-C, SIGTERM), the command
+//! ramps to the same safe command over `ramp_s`, and the node is ready to stop once it is
+//! there. Stiffness stays within [k_min, k_max] and the force below f_max by construction
+//! of [`Policy`].
 
 use crate::data::pose_frame;
 use crate::model::TpGmm;
@@ -208,6 +210,8 @@ impl Plugin for PolicyPlugin {
             stale_since: None,
             warned: false,
             started: false,
+            at_safe: false,
+            stop_logged: false,
             dim: d,
             components: model.components,
             policy,
@@ -232,6 +236,10 @@ struct PolicyNode {
     /// A command has been computed at least once (before that, missing inputs are the
     /// normal start, not an event).
     started: bool,
+    /// The safe command is reached (the ramp is over): the node may be stopped.
+    at_safe: bool,
+    /// The run's stop has been logged.
+    stop_logged: bool,
 }
 
 fn age_ok(now: Time, stamp: Time, max: f64) -> bool {
@@ -300,7 +308,9 @@ fn write9(dst: &mut [f64; 9], m: &Matrix3<f64>) {
 impl Node for PolicyNode {
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
         let now = io.now;
-        let ok = self.gather(io);
+        // a stopping run ramps to the safe command exactly as stale inputs do
+        let stopping = io.stopping;
+        let ok = !stopping && self.gather(io);
         let result = if ok { self.policy.step(&self.xi, &self.a, &self.b).ok() } else { None };
         let k = self.components;
         let out = io.output::<Impedance>(0)?;
@@ -321,6 +331,7 @@ impl Node for PolicyNode {
                 self.last_k = Matrix3::from_row_slice(&cmd.stiffness);
                 self.last_f = cmd.force;
                 self.started = true;
+                self.at_safe = false;
                 if self.stale_since.take().is_some() {
                     tracing::info!(t = now.as_secs_f64(), "policy inputs fresh again; leaving the safe command");
                 }
@@ -329,6 +340,11 @@ impl Node for PolicyNode {
             None => {
                 self.policy.reset();
                 let since = *self.stale_since.get_or_insert(now);
+                if stopping && !self.stop_logged {
+                    tracing::info!(t = now.as_secs_f64(), ramp_s = self.p.ramp_s, "policy stopping: ramping to the safe stiffness");
+                    self.stop_logged = true;
+                    self.warned = true;
+                }
                 if !self.warned {
                     if self.started {
                         tracing::warn!(t = now.as_secs_f64(), "policy input missing, stale or invalid; ramping to the safe stiffness");
@@ -339,6 +355,7 @@ impl Node for PolicyNode {
                 }
                 let elapsed = (now.as_nanos() - since.as_nanos()) as f64 * 1e-9;
                 let alpha = if self.p.ramp_s > 0.0 { (elapsed / self.p.ramp_s).min(1.0) } else { 1.0 };
+                self.at_safe = alpha >= 1.0;
                 let safe = Matrix3::identity() * self.p.safe_stiffness;
                 let kk = self.last_k * (1.0 - alpha) + safe * alpha;
                 let dd = damping_for(&kk, self.p.damping_ratio, self.p.mass);
@@ -351,5 +368,8 @@ impl Node for PolicyNode {
             }
         }
         Ok(())
+    }
+    fn ready_to_stop(&self) -> bool {
+        self.at_safe
     }
 }

@@ -78,6 +78,15 @@ pub(super) enum Command {
         #[arg(long)]
         summary: bool,
     },
+    /// Complete an unfinished recording (the `.tmp` of a process that was killed): its
+    /// whole chunks into a finished MCAP file, with summary and index.
+    Recover {
+        /// The unfinished recording, `NAME.mcap.tmp`.
+        file: PathBuf,
+        /// The finished file to write (default: the name without `.tmp`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand, Debug)]

@@ -5,7 +5,9 @@ mod args;
 mod fit;
 mod graph;
 mod inspect;
+mod interrupt;
 mod plugins;
+mod recover;
 mod replay;
 mod run;
 
@@ -51,6 +53,7 @@ pub fn main(args: Vec<OsString>) -> i32 {
         Command::Graph { file, format } => graph::cmd_graph(&file, format),
         Command::Replay { file, topic, summary } => replay::cmd_replay(&file, topic.as_deref(), summary),
         Command::Fit(flags) => fit::cmd_fit(*flags),
+        Command::Recover { file, out } => recover::cmd_recover(&file, out.as_deref()),
         Command::Robot { command: RobotCommand::Inspect { urdf, q, link, json } } => match inspect::run(&urdf, &q, link.as_deref(), json) {
             Ok(()) => EXIT_OK,
             Err(m) => {

@@ -1,11 +1,17 @@
-//! `supple replay`: a recording's messages as JSON lines, or a summary of its topics.
+//! `supple replay`: a recording's messages as JSON lines, or a summary of its topics. An
+//! unfinished recording (the `.tmp` of a process that was killed) is read up to its last
+//! whole chunk, with a warning saying so.
 
 use super::{EXIT_INVALID, EXIT_OK};
 use std::path::Path;
 
 pub(super) fn cmd_replay(file: &Path, topic: Option<&str>, summary: bool) -> i32 {
-    let rec = match supple_recording::read_recording(file) {
-        Ok(r) => r,
+    let rec = match supple_recording::read_recording_partial(file) {
+        Ok((r, None)) => r,
+        Ok((r, Some(u))) => {
+            eprintln!("warning: {}: {u}; showing the {} messages of its whole chunks", file.display(), r.messages.len());
+            r
+        }
         Err(e) => {
             eprintln!("error: {e}");
             return EXIT_INVALID;

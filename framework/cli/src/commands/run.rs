@@ -1,6 +1,7 @@
 //! `supple run` and `supple validate`: a pipeline or a staged file, checked against the
 //! built-in registry, then run with a progress bar and the statistics table.
 
+use super::interrupt::Interrupts;
 use super::{load_and_plan, overrides, report_invalid, EXIT_FAILURE, EXIT_OK};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -31,10 +32,11 @@ fn run_if_staged(file: &Path, set: &[String], out: &Option<PathBuf>, quiet: bool
             supple_runtime::stages::StageEvent::Job { stage, message } => eprintln!("stage {stage}: {message}"),
         }
     };
-    match supple_runtime::stages::run_stages(&decl, r, &run_dir, &mut progress) {
-        Ok(reports) => {
+    let interrupts = Interrupts::install(&run_dir);
+    match supple_runtime::stages::run_stages(&decl, r, &run_dir, Some(interrupts.flag()), &mut progress) {
+        Ok(outcome) => {
             if !quiet {
-                for rep in &reports {
+                for rep in &outcome.reports {
                     eprintln!(
                         "stage {}: {:.1} s{}",
                         rep.stage,
@@ -42,6 +44,17 @@ fn run_if_staged(file: &Path, set: &[String], out: &Option<PathBuf>, quiet: bool
                         rep.summary.as_ref().map(|s| format!(" — {s}")).unwrap_or_default()
                     );
                 }
+            }
+            if let (true, Some((signal, code))) = (outcome.interrupted, interrupts.received()) {
+                // the stage in progress is the last one that reported; its run was stopped
+                let during = outcome.reports.last().map_or("none", |r| r.stage.as_str());
+                let not_run: Vec<&str> = outcome.not_run.iter().map(String::as_str).filter(|s| *s != during).collect();
+                println!(
+                    "interrupted by {signal} during stage {during}; kept in {}: what ran (stages.json lists it); did not run: {}",
+                    run_dir.display(),
+                    if not_run.is_empty() { "nothing".into() } else { not_run.join(", ") }
+                );
+                return Some(code);
             }
             println!("outputs in {}", run_dir.display());
             Some(EXIT_OK)
@@ -125,8 +138,10 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
             }
         }
     };
+    let interrupts = Interrupts::install(&out_dir);
     let mut opts = RunOptions::new(&out_dir);
     opts.progress = Some(&mut progress);
+    opts.stop = Some(interrupts.flag());
     let result = supple_runtime::run(&plan, opts);
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -139,6 +154,25 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
                     "{} ticks, {:.3} s of {} time in {:.3} s ({:.0}× real time)",
                     report.ticks, report.clock_seconds, report.clock, report.wall_seconds, report.real_time_factor
                 );
+            }
+            if let (true, Some((signal, code))) = (report.interrupted, interrupts.received()) {
+                if !report.not_ready_to_stop.is_empty() {
+                    eprintln!("warning: {} had not wound down when the stop's bound passed", report.not_ready_to_stop.join(", "));
+                }
+                let mut kept: Vec<String> =
+                    plan.pipeline.recordings.iter().filter(|r| out_dir.join(&r.file).exists()).map(|r| r.file.clone()).collect();
+                if out_dir.join("stats.json").exists() {
+                    kept.push("stats.json".into());
+                }
+                println!(
+                    "interrupted by {signal} at {:.3} s of {} time ({} ticks to wind down); kept in {}: {}",
+                    report.clock_seconds,
+                    report.clock,
+                    report.stopping_ticks,
+                    out_dir.display(),
+                    if kept.is_empty() { "nothing".into() } else { kept.join(", ") }
+                );
+                return code;
             }
             println!("outputs in {}", out_dir.display());
             EXIT_OK

@@ -5,7 +5,7 @@
 use serde::Deserialize;
 use supple_msgs::MsgType;
 use supple_plugin_api::*;
-use supple_recording::{CsvRecorder, McapRecorder, RecordingError};
+use supple_recording::{Backpressure, CsvRecorder, McapRecorder, RecordingError};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -75,30 +75,37 @@ impl Plugin for RecordPlugin {
         let p = parse(params)?;
         let topics: Vec<(String, MsgType)> =
             p.inputs.iter().map(|i| (i.topic.clone().unwrap_or_else(|| format!("/{}/{}", ctx.name, i.port)), i.ty)).collect();
-        Ok(Box::new(Record { path: ctx.out_dir.join(&p.file), topics, rec: None }))
+        Ok(Box::new(Record { path: ctx.out_dir.join(&p.file), topics, rec: None, dropped: 0 }))
     }
 }
 
 enum Recorder {
-    // boxed: the MCAP writer is far larger than the CSV table (made once, at start)
-    Mcap(Box<McapRecorder>),
-    Csv(CsvRecorder),
+    Mcap(McapRecorder),
+    // boxed: the CSV table is far larger than the MCAP recorder's handle (made once)
+    Csv(Box<CsvRecorder>),
 }
 
 struct Record {
     path: std::path::PathBuf,
     topics: Vec<(String, MsgType)>,
     rec: Option<Recorder>,
+    dropped: u64,
 }
 
 impl Node for Record {
-    fn start(&mut self, _ctx: &NodeContext) -> Result<(), NodeError> {
+    fn start(&mut self, ctx: &NodeContext) -> Result<(), NodeError> {
         let csv = self.path.extension().is_some_and(|e| e == "csv");
         let e = |e: RecordingError| NodeError::new(e.to_string());
+        // The sim clock waits for the disk (every message kept, the same bytes each run);
+        // the wall clock never does: a message the writer cannot take is dropped, counted.
+        let mode = match ctx.clock {
+            ClockKind::Sim => Backpressure::Block,
+            ClockKind::Wall => Backpressure::Drop,
+        };
         self.rec = Some(if csv {
-            Recorder::Csv(CsvRecorder::create(&self.path, &self.topics).map_err(e)?)
+            Recorder::Csv(Box::new(CsvRecorder::create(&self.path, &self.topics, mode).map_err(e)?))
         } else {
-            Recorder::Mcap(Box::new(McapRecorder::create(&self.path, &self.topics).map_err(e)?))
+            Recorder::Mcap(McapRecorder::create(&self.path, &self.topics, mode).map_err(e)?)
         });
         Ok(())
     }
@@ -123,11 +130,24 @@ impl Node for Record {
     }
     fn stop(&mut self) -> Result<(), NodeError> {
         let e = |e: RecordingError| NodeError::new(e.to_string());
-        match self.rec.take() {
-            Some(Recorder::Mcap(mut r)) => drop(r.finish().map_err(e)?),
-            Some(Recorder::Csv(mut r)) => drop(r.finish().map_err(e)?),
-            None => {}
+        let dropped = match self.rec.take() {
+            Some(Recorder::Mcap(mut r)) => {
+                r.finish().map_err(e)?;
+                r.dropped()
+            }
+            Some(Recorder::Csv(mut r)) => {
+                r.finish().map_err(e)?;
+                r.dropped()
+            }
+            None => 0,
+        };
+        if dropped > 0 {
+            tracing::warn!("recording {}: {dropped} messages dropped (the disk did not keep up)", self.path.display());
         }
+        self.dropped = dropped;
         Ok(())
+    }
+    fn counters(&self) -> Vec<(String, u64)> {
+        vec![("dropped".into(), self.dropped)]
     }
 }

@@ -1,16 +1,17 @@
-//! `--set node.param=value` overrides: parsed from the command line and spliced into the
-//! pipeline's text before it is read, so that every diagnostic points into the text as
-//! changed (and the file says `(with --set)`).
+//! `--set node.param=value` overrides (and `--set clock=...`, the whole clock): parsed
+//! from the command line and spliced into the pipeline's text before it is read, so that
+//! every diagnostic points into the text as changed (and the file says `(with --set)`).
 
 use crate::diag::{Diagnostic, Diagnostics, SourceFile};
 use crate::sron::{SKind, SValue, Span};
 
-/// A `--set target=value` override: `node.param` or `clock.field`.
+/// A `--set target=value` override: `node.param`, `clock.field`, or `clock` (the whole
+/// clock, say `Wall(rate_hz: 1000, duration_s: None)` to run a sim pipeline in real time).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Override {
     /// Node name (or `clock`).
     pub target: String,
-    /// Parameter (or clock field) name.
+    /// Parameter (or clock field) name; empty for the whole clock.
     pub field: String,
     /// The new value, RON text.
     pub value: String,
@@ -20,6 +21,10 @@ impl Override {
     /// Parses `node.param=value`.
     pub fn parse(s: &str) -> Result<Override, String> {
         let (lhs, value) = s.split_once('=').ok_or_else(|| format!("--set {s}: expected node.param=value"))?;
+        if lhs.trim() == "clock" {
+            ron::from_str::<ron::Value>(value.trim()).map_err(|e| format!("--set {s}: the value `{value}` is not RON ({})", e.code))?;
+            return Ok(Override { target: "clock".into(), field: String::new(), value: value.trim().into() });
+        }
         let (target, field) =
             lhs.trim().rsplit_once('.').ok_or_else(|| format!("--set {s}: expected node.param=value, found no `.` in `{lhs}`"))?;
         if target.is_empty() || field.is_empty() {
@@ -35,6 +40,14 @@ pub(super) fn apply_overrides(src: &SourceFile, root: &SValue, overrides: &[Over
     let mut edits: Vec<(Span, String)> = Vec::new();
     let mut errs = Vec::new();
     for o in overrides {
+        if o.target == "clock" && o.field.is_empty() {
+            match root.field("clock") {
+                Some((_, _, v)) => edits.push((v.span.clone(), o.value.clone())),
+                None => errs
+                    .push(Diagnostic::plain("--set clock", format!("{} has no `clock` to replace", src.name)).expected("a pipeline file")),
+            }
+            continue;
+        }
         let container: Option<(&SValue, bool)> = if o.target == "clock" {
             root.field("clock").map(|f| (&f.2, false))
         } else {

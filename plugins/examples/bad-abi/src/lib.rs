@@ -46,6 +46,7 @@ static DECLARATION: PluginDeclaration = PluginDeclaration {
         start: guest::start,
         step: guest::step,
         stop: guest::stop,
+        ready_to_stop: guest::ready_to_stop,
         destroy_node: guest::destroy_node,
         create_estimator: no_estimator,
         estimate: guest::estimate,
