@@ -235,6 +235,13 @@ fn write_chunks(mut w: FileWriter, rx: Receiver<Packet>, back: SyncSender<Vec<u8
                 Err(_) => break,
             }
         };
+        // a chunk holds at most a second of log time, [start, start + 1 s): one that this
+        // message would carry past that is written out first
+        if chunk_start.is_some_and(|s| p.log_time.saturating_sub(s) >= CHUNK_AGE_NS) {
+            w.flush().map_err(|e| e.to_string())?;
+            stats.chunks += 1;
+            (chunk_bytes, chunk_start) = (0, None);
+        }
         let header = mcap::records::MessageHeader {
             channel_id: p.channel,
             sequence: p.sequence,
@@ -244,10 +251,10 @@ fn write_chunks(mut w: FileWriter, rx: Receiver<Packet>, back: SyncSender<Vec<u8
         w.write_to_known_channel(&header, &p.bytes).map_err(|e| e.to_string())?;
         stats.messages += 1;
         chunk_bytes += p.bytes.len();
-        let start = *chunk_start.get_or_insert(p.log_time);
+        chunk_start.get_or_insert(p.log_time);
         // the recorder may be gone (finishing after an error); the buffer is then freed
         let _ = back.try_send(p.bytes);
-        if chunk_bytes >= CHUNK_BYTES || p.log_time.saturating_sub(start) >= CHUNK_AGE_NS {
+        if chunk_bytes >= CHUNK_BYTES {
             w.flush().map_err(|e| e.to_string())?;
             stats.chunks += 1;
             (chunk_bytes, chunk_start) = (0, None);
@@ -338,6 +345,9 @@ const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 fn read(path: &Path, partial: bool) -> Result<(Recording, Option<Unfinished>), RecordingError> {
     let fail = |m: String| RecordingError { path: path.to_path_buf(), message: m };
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+    if !bytes.starts_with(MAGIC) {
+        return Err(fail("not an MCAP file (it does not begin with the MCAP magic)".into()));
+    }
     let finished = bytes.len() >= 2 * MAGIC.len() && bytes.ends_with(MAGIC);
     let stream = if finished {
         mcap::MessageStream::new(&bytes)
@@ -386,4 +396,99 @@ fn read(path: &Path, partial: bool) -> Result<(Recording, Option<Unfinished>), R
     }
     messages.sort_by_key(|m| m.1);
     Ok((Recording { topics, messages }, unfinished))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use supple_msgs::WrenchStamped;
+
+    fn dir(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("supple-mcap-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    /// A recording of `n` wrenches at 1 kHz of log time, `pad` bytes of frame id each.
+    fn record(path: &Path, n: u64, pad: usize) -> Vec<(usize, u64, Msg)> {
+        let mut r = McapRecorder::create(path, &[("/w".into(), MsgType::WrenchStamped)], Backpressure::Block).unwrap();
+        let mut sent = vec![];
+        for k in 0..n {
+            let mut w = WrenchStamped::default();
+            w.wrench.force.x = k as f64;
+            w.header.frame_id = "f".repeat(pad);
+            let m = Msg::WrenchStamped(w);
+            r.write(0, &m, k * 1_000_000).unwrap();
+            sent.push((0, k * 1_000_000, m));
+        }
+        r.finish().unwrap();
+        sent
+    }
+
+    fn chunks(path: &Path) -> usize {
+        let bytes = std::fs::read(path).unwrap();
+        mcap::Summary::read(&bytes).unwrap().expect("a summary").chunk_indexes.len()
+    }
+
+    #[test]
+    fn chunks_close_at_one_second_of_log_time_and_at_one_mebibyte() {
+        let d = dir("bounds");
+        // 2.5 s of small messages: chunks close by age, at 1 s and 2 s, then at the end
+        // (after the first chunk, which holds the schemas and channels)
+        let p = d.join("age.mcap");
+        let sent = record(&p, 2500, 0);
+        assert_eq!(chunks(&p), 1 + 3);
+        assert_eq!(read_recording(&p).unwrap().messages, sent);
+        // 0.5 s of 8 KiB messages (4 MB): chunks close by size, about every 128 messages
+        let p = d.join("size.mcap");
+        record(&p, 500, 8 << 10);
+        let c = chunks(&p) - 1;
+        assert!((4..=5).contains(&c), "{c} chunks");
+    }
+
+    #[test]
+    fn a_cut_recording_reads_up_to_its_last_whole_chunk_and_never_panics() {
+        let d = dir("cut");
+        let p = d.join("whole.mcap");
+        let sent = record(&p, 3500, 0);
+        let bytes = std::fs::read(&p).unwrap();
+        let cut = d.join("cut.mcap.tmp");
+        // every cut: a prefix of the messages, the longer the later the cut (the whole
+        // chunks before it, and the whole messages of the chunk it falls in: the reader
+        // streams a chunk's records), or an error that the file is not MCAP when the cut
+        // falls inside the opening magic
+        let mut seen = std::collections::BTreeSet::new();
+        let mut before = 0;
+        for at in (0..bytes.len()).step_by(997).chain([bytes.len() - 1]) {
+            std::fs::write(&cut, &bytes[..at]).unwrap();
+            match read_recording_partial(&cut) {
+                Ok((rec, unfinished)) => {
+                    assert!(unfinished.is_some(), "cut at {at}");
+                    assert_eq!(rec.messages[..], sent[..rec.messages.len()], "cut at {at}: a prefix");
+                    assert!(rec.messages.len() >= before, "cut at {at}: fewer messages than an earlier cut");
+                    before = rec.messages.len();
+                    seen.insert(rec.messages.len() / 1000);
+                    assert!(read_recording(&cut).is_err());
+                }
+                Err(e) => {
+                    assert!(at < MAGIC.len(), "cut at {at}: {e}");
+                    assert!(e.message.contains("not an MCAP file"), "{e}");
+                }
+            }
+        }
+        // the cuts fall in every chunk, and one inside the summary leaves every message
+        assert_eq!(seen.into_iter().collect::<Vec<_>>(), vec![0, 1, 2, 3], "thousands of messages read");
+        assert_eq!(before, 3500);
+    }
+
+    #[test]
+    fn an_unfinished_recording_is_removed_when_dropped_without_finish() {
+        let d = dir("drop");
+        let p = d.join("x.mcap");
+        {
+            let mut r = McapRecorder::create(&p, &[("/w".into(), MsgType::WrenchStamped)], Backpressure::Drop).unwrap();
+            r.write(0, &Msg::WrenchStamped(WrenchStamped::default()), 0).unwrap();
+        }
+        assert!(!p.exists() && !d.join("x.mcap.tmp").exists());
+    }
 }

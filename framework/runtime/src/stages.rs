@@ -30,19 +30,21 @@ pub fn combinations(sweep: &[(String, Vec<String>, crate::sron::Span)]) -> Vec<V
 }
 
 /// The runs of a `Runs` stage: every combination of the sweep, `repeat` times each, and
-/// each run with a clock seed of its own (derived from the file's seed, the stage's name
-/// and the run's index) unless the sweep sets `clock.seed`.
+/// each run of a sim-clock pipeline (`seeded`) with a clock seed of its own (derived from
+/// the file's seed, the stage's name and the run's index) unless the sweep sets
+/// `clock.seed`. A wall clock has no seed.
 pub fn stage_runs(
     file_seed: u64,
     stage: &str,
     sweep: &[(String, Vec<String>, crate::sron::Span)],
     repeat: usize,
+    seeded: bool,
 ) -> Vec<Vec<(String, String)>> {
     let mut runs = vec![];
     for combo in combinations(sweep) {
         for _ in 0..repeat.max(1) {
             let mut c = combo.clone();
-            if !c.iter().any(|(t, _)| t == "clock.seed") {
+            if seeded && !c.iter().any(|(t, _)| t == "clock.seed") {
                 // 53 bits: the seed lands in overrides.txt and stages.json, and readers that
                 // hold numbers as doubles (JSON, Python) keep it exact
                 c.push(("clock.seed".into(), (node_seed(file_seed, &format!("{stage}/{}", runs.len())) >> 11).to_string()));
@@ -51,6 +53,12 @@ pub fn stage_runs(
         }
     }
     runs
+}
+
+/// Whether a stage's pipeline runs on the sim clock (and so takes a seed per run). A file
+/// that does not read is taken as sim: the check then reports why it does not.
+fn is_sim(pipeline: &Path) -> bool {
+    pipeline::load(pipeline, &[]).map_or(true, |p| matches!(p.clock, crate::pipeline::ClockSpec::Sim { .. }))
 }
 
 /// The overrides of one combination; `{run}` in a value stands for the run's output
@@ -92,7 +100,7 @@ pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Resu
                     );
                     continue;
                 }
-                for combo in stage_runs(decl.seed, &s.name, sweep, *repeat) {
+                for combo in stage_runs(decl.seed, &s.name, sweep, *repeat, is_sim(pipeline)) {
                     let ov = match overrides(&combo, run_dir) {
                         Ok(o) => o,
                         Err(e) => {
@@ -229,7 +237,7 @@ pub fn run_stages(
         let mut rep = StageReport { stage: s.name.clone(), runs: vec![], summary: None, seconds: 0.0 };
         match &s.kind {
             StageKind::Runs { pipeline, sweep, repeat, .. } => {
-                let combos = stage_runs(decl.seed, &s.name, sweep, *repeat);
+                let combos = stage_runs(decl.seed, &s.name, sweep, *repeat, is_sim(pipeline));
                 for (k, combo) in combos.iter().enumerate() {
                     if asked() {
                         // the stage's later runs are not made: it did not finish
