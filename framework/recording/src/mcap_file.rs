@@ -11,9 +11,9 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use supple_msgs::{ros2msg_schema, Msg, MsgType};
 
 /// How long a chunk may grow before it is written out: this much message data, or this
@@ -22,10 +22,15 @@ use supple_msgs::{ros2msg_schema, Msg, MsgType};
 pub const CHUNK_BYTES: usize = 1 << 20;
 /// See [`CHUNK_BYTES`]: one second of log time, ns.
 pub const CHUNK_AGE_NS: u64 = 1_000_000_000;
-/// Messages the queue to the writer thread holds; each has a buffer made at the start.
-pub const QUEUE_MESSAGES: usize = 4096;
-/// The size each queued message's buffer is made with (it grows for a larger message).
-const BUFFER_BYTES: usize = 1024;
+/// Batches the queue to the writer thread holds: one per step that recorded something,
+/// so about a second of a 1 kHz pipeline; each is made at the start.
+pub const QUEUE_BATCHES: usize = 1024;
+/// The bytes each batch is made with (it grows for a step that records more).
+const BATCH_BYTES: usize = 4096;
+/// A batch is sent when it holds this many messages even within a step.
+const BATCH_MESSAGES: usize = 64;
+/// How often the writer thread looks at its queue.
+const POLL: Duration = Duration::from_millis(1);
 
 /// What a recorder does when its writer thread has not taken the previous messages yet.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -33,18 +38,32 @@ pub enum Backpressure {
     /// Wait for it (the sim clock, where a run has no deadline and every message must be
     /// kept for the run to be reproducible; and offline tools).
     Block,
-    /// Drop the message and count it (the wall clock, where a control step must never
+    /// Drop the messages and count them (the wall clock, where a control step must never
     /// wait for the disk). Chunks are then also written out after a second without
     /// messages, so a quiet stream reaches the disk too.
     Drop,
 }
 
-struct Packet {
+/// One message of a batch: where its CDR bytes end in the batch, and its header.
+#[derive(Clone, Copy)]
+struct Entry {
+    end: usize,
     channel: u16,
     sequence: u32,
     log_time: u64,
     publish_time: u64,
+}
+
+/// The messages of one step, encoded back to back: what crosses to the writer thread.
+struct Batch {
     bytes: Vec<u8>,
+    entries: Vec<Entry>,
+}
+
+impl Batch {
+    fn new() -> Self {
+        Batch { bytes: Vec::with_capacity(BATCH_BYTES), entries: Vec::with_capacity(BATCH_MESSAGES) }
+    }
 }
 
 /// What the writer thread did.
@@ -56,16 +75,20 @@ pub struct WriterStats {
     pub chunks: u64,
 }
 
-/// An MCAP file being written. [`McapRecorder::write`] encodes the message into one of
-/// the buffers made at the start and queues it; a thread of the recorder's own writes the
-/// queue into chunks and writes each chunk out, whole, when it reaches [`CHUNK_BYTES`] or
-/// [`CHUNK_AGE_NS`] (the chunk is built in memory: the file never holds half a chunk).
-/// So the caller's step makes no system call and allocates nothing, and a file whose
-/// process was killed is readable up to its last chunk (`supple recover`).
+/// An MCAP file being written. [`McapRecorder::write`] encodes a message into the step's
+/// batch (a buffer made at the start) and [`McapRecorder::end_step`] queues the batch; a
+/// thread of the recorder's own writes the queue into chunks and writes each chunk out,
+/// whole, when it reaches [`CHUNK_BYTES`] or [`CHUNK_AGE_NS`] (the chunk is built in
+/// memory: the file never holds half a chunk). So a step makes no system call, allocates
+/// nothing and crosses to the other thread once, and a file whose process was killed is
+/// readable up to its last chunk (`supple recover`).
 pub struct McapRecorder {
-    tx: Option<SyncSender<Packet>>,
-    back: Receiver<Vec<u8>>,
-    spare: Vec<Vec<u8>>,
+    tx: Option<SyncSender<Batch>>,
+    back: Receiver<Batch>,
+    spare: Vec<Batch>,
+    /// The step's batch; `None` once dropped for want of a free one (wall clock).
+    current: Option<Batch>,
+    scratch: Vec<u8>,
     thread: Option<JoinHandle<Result<WriterStats, String>>>,
     mode: Backpressure,
     tmp: PathBuf,
@@ -108,19 +131,21 @@ impl McapRecorder {
         }
         // the header, schemas and channels reach the disk before any message
         w.flush().map_err(|e| fail(e.to_string()))?;
-        let (tx, rx) = sync_channel::<Packet>(QUEUE_MESSAGES);
-        let (back_tx, back) = sync_channel::<Vec<u8>>(QUEUE_MESSAGES);
+        let (tx, rx) = sync_channel::<Batch>(QUEUE_BATCHES);
+        let (back_tx, back) = sync_channel::<Batch>(QUEUE_BATCHES + 1);
         let idle_flush = mode == Backpressure::Drop;
         let thread = std::thread::Builder::new()
             .name("supple-mcap".into())
             .spawn(move || write_chunks(w, rx, back_tx, idle_flush))
             .map_err(|e| fail(format!("cannot start the writer thread: {e}")))?;
-        let mut spare = Vec::with_capacity(QUEUE_MESSAGES);
-        spare.extend((0..QUEUE_MESSAGES).map(|_| Vec::with_capacity(BUFFER_BYTES)));
+        let mut spare = Vec::with_capacity(QUEUE_BATCHES + 1);
+        spare.extend((0..QUEUE_BATCHES).map(|_| Batch::new()));
         Ok(McapRecorder {
             tx: Some(tx),
             back,
+            current: spare.pop(),
             spare,
+            scratch: Vec::with_capacity(BATCH_BYTES),
             thread: Some(thread),
             mode,
             tmp,
@@ -132,51 +157,74 @@ impl McapRecorder {
         })
     }
 
-    /// Queues one message on topic `index` at `log_time_ns`. With [`Backpressure::Drop`]
-    /// a full queue drops it (counted in [`McapRecorder::dropped`]).
+    /// Adds one message on topic `index` at `log_time_ns` to the step's batch. With
+    /// [`Backpressure::Drop`] and no free batch, it is dropped (counted in
+    /// [`McapRecorder::dropped`]).
     pub fn write(&mut self, index: usize, msg: &Msg, log_time_ns: u64) -> Result<(), RecordingError> {
-        while let Ok(b) = self.back.try_recv() {
-            self.spare.push(b);
+        if self.current.is_none() {
+            self.current = self.free_batch()?;
         }
-        let mut bytes = match self.spare.pop() {
-            Some(b) => b,
-            None if self.mode == Backpressure::Block => match self.back.recv() {
-                Ok(b) => b,
-                Err(_) => return Err(self.thread_failure()),
-            },
-            None => {
-                self.dropped += 1;
-                return Ok(());
-            }
-        };
-        msg.encode_into(&mut bytes);
         self.sequence[index] = self.sequence[index].wrapping_add(1);
-        let packet = Packet {
+        let Some(batch) = self.current.as_mut() else {
+            self.dropped += 1;
+            return Ok(());
+        };
+        msg.encode_into(&mut self.scratch);
+        batch.bytes.extend_from_slice(&self.scratch);
+        batch.entries.push(Entry {
+            end: batch.bytes.len(),
             channel: self.channels[index],
             sequence: self.sequence[index],
             log_time: log_time_ns,
             publish_time: msg.header().stamp.as_nanos().max(0) as u64,
-            bytes,
-        };
-        let Some(tx) = &self.tx else { return Err(RecordingError { path: self.path.clone(), message: "already finished".into() }) };
+        });
+        if batch.entries.len() >= BATCH_MESSAGES {
+            self.end_step()?;
+        }
+        Ok(())
+    }
+
+    /// Hands the step's messages to the writer thread (a step that wrote none sends none).
+    pub fn end_step(&mut self) -> Result<(), RecordingError> {
+        let Some(batch) = self.current.take_if(|b| !b.entries.is_empty()) else { return Ok(()) };
+        let tx = self.tx.as_ref().ok_or_else(|| RecordingError { path: self.path.clone(), message: "already finished".into() })?;
+        let n = batch.entries.len() as u64;
         let sent = match self.mode {
-            Backpressure::Block => tx.send(packet).map_err(|e| Some(e.0)),
-            Backpressure::Drop => tx.try_send(packet).map_err(|e| match e {
-                TrySendError::Full(p) => {
-                    self.dropped += 1;
-                    self.spare.push(p.bytes);
+            Backpressure::Block => tx.send(batch).map_err(|e| Some(e.0)),
+            Backpressure::Drop => tx.try_send(batch).map_err(|e| match e {
+                TrySendError::Full(mut b) => {
+                    self.dropped += n;
+                    b.bytes.clear();
+                    b.entries.clear();
+                    self.spare.push(b);
                     None
                 }
-                TrySendError::Disconnected(p) => Some(p),
+                TrySendError::Disconnected(b) => Some(b),
             }),
         };
         match sent {
             Ok(()) => {
-                self.queued += 1;
+                self.queued += n;
                 Ok(())
             }
             Err(None) => Ok(()),
             Err(Some(_)) => Err(self.thread_failure()),
+        }
+    }
+
+    /// A batch to fill: one the writer gave back, else (on the sim clock) the next one it
+    /// gives back; `None` on the wall clock when every batch is still queued.
+    fn free_batch(&mut self) -> Result<Option<Batch>, RecordingError> {
+        while let Ok(b) = self.back.try_recv() {
+            self.spare.push(b);
+        }
+        match self.spare.pop() {
+            Some(b) => Ok(Some(b)),
+            None if self.mode == Backpressure::Block => match self.back.recv() {
+                Ok(b) => Ok(Some(b)),
+                Err(_) => Err(self.thread_failure()),
+            },
+            None => Ok(None),
         }
     }
 
@@ -199,6 +247,9 @@ impl McapRecorder {
     /// Writes out what is queued, completes the file (summary and index) and moves it to
     /// its name.
     pub fn finish(&mut self) -> Result<PathBuf, RecordingError> {
+        if self.thread.is_some() {
+            self.end_step()?;
+        }
         let fail = |m: String| RecordingError { path: self.path.clone(), message: m };
         self.tx = None;
         if let Some(t) = self.thread.take() {
@@ -210,55 +261,62 @@ impl McapRecorder {
     }
 }
 
-/// The writer thread: messages into chunks, each chunk written out whole at its bound,
-/// then the summary. Every buffer goes back to the recorder.
-fn write_chunks(mut w: FileWriter, rx: Receiver<Packet>, back: SyncSender<Vec<u8>>, idle_flush: bool) -> Result<WriterStats, String> {
+/// The writer thread: batches into chunks, each chunk written out whole at its bound,
+/// then the summary. Every batch goes back to the recorder.
+fn write_chunks(mut w: FileWriter, rx: Receiver<Batch>, back: SyncSender<Batch>, idle_flush: bool) -> Result<WriterStats, String> {
     let mut stats = WriterStats::default();
     let mut chunk_bytes = 0usize;
     let mut chunk_start: Option<u64> = None;
     let idle = Duration::from_nanos(CHUNK_AGE_NS);
+    let mut last_batch = Instant::now();
     loop {
-        let p = if idle_flush && chunk_start.is_some() {
-            match rx.recv_timeout(idle) {
-                Ok(p) => p,
-                Err(RecvTimeoutError::Timeout) => {
+        // The thread polls instead of waiting in `recv`: a receiver parked in `recv` must
+        // be woken by a system call in a `send`, which would then be the control step's.
+        let mut batch = match rx.try_recv() {
+            Ok(b) => b,
+            Err(TryRecvError::Disconnected) => break,
+            Err(TryRecvError::Empty) => {
+                if idle_flush && chunk_start.is_some() && last_batch.elapsed() >= idle {
+                    // a quiet stream's last chunk reaches the disk too
                     w.flush().map_err(|e| e.to_string())?;
                     stats.chunks += 1;
                     (chunk_bytes, chunk_start) = (0, None);
-                    continue;
                 }
-                Err(RecvTimeoutError::Disconnected) => break,
-            }
-        } else {
-            match rx.recv() {
-                Ok(p) => p,
-                Err(_) => break,
+                std::thread::sleep(POLL);
+                continue;
             }
         };
-        // a chunk holds at most a second of log time, [start, start + 1 s): one that this
-        // message would carry past that is written out first
-        if chunk_start.is_some_and(|s| p.log_time.saturating_sub(s) >= CHUNK_AGE_NS) {
-            w.flush().map_err(|e| e.to_string())?;
-            stats.chunks += 1;
-            (chunk_bytes, chunk_start) = (0, None);
+        last_batch = Instant::now();
+        let mut start = 0;
+        for e in &batch.entries {
+            // a chunk holds at most a second of log time, [start, start + 1 s): one that
+            // this message would carry past that is written out first
+            if chunk_start.is_some_and(|s| e.log_time.saturating_sub(s) >= CHUNK_AGE_NS) {
+                w.flush().map_err(|e| e.to_string())?;
+                stats.chunks += 1;
+                (chunk_bytes, chunk_start) = (0, None);
+            }
+            let header = mcap::records::MessageHeader {
+                channel_id: e.channel,
+                sequence: e.sequence,
+                log_time: e.log_time,
+                publish_time: e.publish_time,
+            };
+            w.write_to_known_channel(&header, &batch.bytes[start..e.end]).map_err(|e| e.to_string())?;
+            stats.messages += 1;
+            chunk_bytes += e.end - start;
+            start = e.end;
+            chunk_start.get_or_insert(e.log_time);
+            if chunk_bytes >= CHUNK_BYTES {
+                w.flush().map_err(|e| e.to_string())?;
+                stats.chunks += 1;
+                (chunk_bytes, chunk_start) = (0, None);
+            }
         }
-        let header = mcap::records::MessageHeader {
-            channel_id: p.channel,
-            sequence: p.sequence,
-            log_time: p.log_time,
-            publish_time: p.publish_time,
-        };
-        w.write_to_known_channel(&header, &p.bytes).map_err(|e| e.to_string())?;
-        stats.messages += 1;
-        chunk_bytes += p.bytes.len();
-        chunk_start.get_or_insert(p.log_time);
-        // the recorder may be gone (finishing after an error); the buffer is then freed
-        let _ = back.try_send(p.bytes);
-        if chunk_bytes >= CHUNK_BYTES {
-            w.flush().map_err(|e| e.to_string())?;
-            stats.chunks += 1;
-            (chunk_bytes, chunk_start) = (0, None);
-        }
+        batch.bytes.clear();
+        batch.entries.clear();
+        // the recorder may be gone (finishing after an error); the batch is then freed
+        let _ = back.try_send(batch);
     }
     w.finish().map_err(|e| e.to_string())?;
     let mut inner = w.into_inner().into_inner();

@@ -80,8 +80,8 @@ impl Plugin for RecordPlugin {
 }
 
 enum Recorder {
-    Mcap(McapRecorder),
-    // boxed: the CSV table is far larger than the MCAP recorder's handle (made once)
+    // boxed, both: their sizes differ widely, and each is made once, at start
+    Mcap(Box<McapRecorder>),
     Csv(Box<CsvRecorder>),
 }
 
@@ -105,7 +105,7 @@ impl Node for Record {
         self.rec = Some(if csv {
             Recorder::Csv(Box::new(CsvRecorder::create(&self.path, &self.topics, mode).map_err(e)?))
         } else {
-            Recorder::Mcap(McapRecorder::create(&self.path, &self.topics, mode).map_err(e)?)
+            Recorder::Mcap(Box::new(McapRecorder::create(&self.path, &self.topics, mode).map_err(e)?))
         });
         Ok(())
     }
@@ -123,8 +123,10 @@ impl Node for Record {
                 }
             }
         }
-        if let Recorder::Csv(r) = rec {
-            r.end_step(t).map_err(e)?;
+        // the step's messages cross to the writer thread (MCAP) or become a row (CSV)
+        match rec {
+            Recorder::Mcap(r) => r.end_step().map_err(e)?,
+            Recorder::Csv(r) => r.end_step(t).map_err(e)?,
         }
         Ok(())
     }
