@@ -19,7 +19,7 @@ sed -e 's|clock: Sim(rate_hz: 1000, duration_s: None, seed: 200)|clock: Wall(rat
     "$here/pipelines/assembly/reproduce.ron" > "$here/pipelines/assembly/.wall_all.ron"
 trap 'rm -f "$here/pipelines/assembly/.wall_all.ron"; rm -rf "$work"' EXIT
 grep -q 'Wall(' "$here/pipelines/assembly/.wall_all.ron"
-printf '%-10s %4s %10s %10s %10s %12s %9s %6s %9s\n' binary run "rec p50" "rec p99" "rec max" "sum of p99" overruns late messages
+printf '%-10s %4s %10s %10s %10s %12s %9s %6s %9s  %s\n' binary run "rec p50" "rec p99" "rec max" "sum of p99" overruns late dropped "overruns by node"
 for r in $(seq 1 "$repeat"); do
   for pair in "$@"; do
     name=${pair%%=*}; bin=${pair#*=}
@@ -31,8 +31,9 @@ s = json.load(open(sys.argv[1]))
 rec = [n for n in s["nodes"] if n["plugin"] == "record"][0]
 p99 = sum(n["exec"]["p99_us"] for n in s["nodes"])
 over = sum(n["overruns"] for n in s["nodes"])
-print("%-10s %4s %8.2fµs %8.2fµs %8.1fµs %10.1fµs %9d %6d %9s" % (sys.argv[2], sys.argv[3], rec["exec"]["p50_us"], rec["exec"]["p99_us"],
-      rec["exec"]["max_us"], p99, over, s["late_ticks"], rec.get("counters", {}).get("dropped", "-")))
+by = ", ".join("%s %d" % (n["node"], n["overruns"]) for n in s["nodes"] if n["overruns"])
+print("%-10s %4s %8.2fµs %8.2fµs %8.1fµs %10.1fµs %9d %6d %9s  %s" % (sys.argv[2], sys.argv[3], rec["exec"]["p50_us"], rec["exec"]["p99_us"],
+      rec["exec"]["max_us"], p99, over, s["late_ticks"], rec.get("counters", {}).get("dropped", "-"), by))
 PY
   done
 done
