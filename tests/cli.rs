@@ -74,6 +74,21 @@ fn failure_while_running_exits_1() {
 }
 
 #[test]
+fn set_clock_replaces_the_whole_clock() {
+    let o = supple(&["validate", "pipelines/signals.ron", "--set", "clock=Wall(rate_hz: 500, duration_s: Some(1.0))"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("clock 500 Hz"), "{}", text(&o.stdout));
+    // what replaces it is checked as the file's own clock would be, at its place
+    let o = supple(&["validate", "pipelines/signals.ron", "--set", "clock=Wall(rate_hz: 0)"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = text(&o.stderr);
+    assert!(e.contains("signals.ron (with --set)") && e.contains("rate_hz"), "{e}");
+    let o = supple(&["validate", "pipelines/signals.ron", "--set", "clock=Wall(rate_hz: "]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("is not RON"), "{}", text(&o.stderr));
+}
+
+#[test]
 fn validate_and_graph() {
     let o = supple(&["validate", "pipelines/signals.ron"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));

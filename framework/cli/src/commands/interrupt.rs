@@ -49,17 +49,25 @@ fn name(signal: i32) -> &'static str {
     }
 }
 
-/// The unfinished recordings (`*.tmp`) under `dir`, sorted.
+/// The unfinished recordings (`*.tmp`) under `dir`, sorted. A run's folder holds its
+/// stages' and runs' folders, two levels deep; the walk stops at four levels and 10,000
+/// entries (an `--out` given as a large folder is not searched whole while aborting).
 fn unfinished(dir: &Path) -> Vec<PathBuf> {
     let mut out = vec![];
-    let mut todo = vec![dir.to_path_buf()];
-    // bounded: a run's folder holds its stages' folders, a few levels deep
-    while let Some(d) = todo.pop() {
+    let mut todo = vec![(dir.to_path_buf(), 0)];
+    let mut seen = 0;
+    while let Some((d, depth)) = todo.pop() {
         let Ok(entries) = std::fs::read_dir(&d) else { continue };
         for e in entries.flatten() {
+            seen += 1;
+            if seen > 10_000 {
+                break;
+            }
             let p = e.path();
             if p.is_dir() {
-                todo.push(p);
+                if depth < 4 {
+                    todo.push((p, depth + 1));
+                }
             } else if p.extension().is_some_and(|x| x == "tmp") {
                 out.push(p);
             }
