@@ -23,6 +23,34 @@ fn pipeline_with(lib: &std::path::Path, nodes: &str, links: &str) -> String {
 }
 
 #[test]
+fn a_library_node_sees_the_stop_and_is_waited_for_across_the_abi() {
+    let lib = example_library("supple-example-gain");
+    let text = pipeline_with(&lib, r#""x": (plugin: "gain", params: (gain: 3.0, fade_steps: 10)),"#, r#""gen.out -> x.in""#);
+    let plan = plan_text("abi.ron", &text).unwrap();
+    let out = tmpdir("abi-fade");
+    // asked to stop before the first tick: the gain fades over 10 steps, then all stop
+    let stop = std::sync::atomic::AtomicBool::new(true);
+    let mut opts = RunOptions::new(&out);
+    opts.stop = Some(&stop);
+    let report = run(&plan, opts).unwrap();
+    assert!(report.interrupted && report.not_ready_to_stop.is_empty());
+    assert_eq!((report.ticks, report.stopping_ticks), (10, 10));
+    let rec = supple_recording::read_recording(&out.join("out.mcap")).unwrap();
+    let forces: Vec<f64> = rec
+        .of_topic(0)
+        .map(|(_, m)| match m {
+            supple_plugin_api::msgs::Msg::WrenchStamped(w) => w.wrench.force.x,
+            _ => panic!("wrench expected"),
+        })
+        .collect();
+    let expect: Vec<f64> = (1..=10).map(|k| 6.0 * (1.0 - k as f64 / 10.0)).collect();
+    assert_eq!(forces.len(), 10);
+    for (f, e) in forces.iter().zip(&expect) {
+        assert!((f - e).abs() < 1e-12, "{forces:?}");
+    }
+}
+
+#[test]
 fn library_plugin_runs_in_a_pipeline() {
     let lib = example_library("supple-example-gain");
     let text = pipeline_with(&lib, r#""x": (plugin: "gain", params: (gain: 3.0)),"#, r#""gen.out -> x.in""#);

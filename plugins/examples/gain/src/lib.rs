@@ -1,6 +1,7 @@
 //! An example third-party plugin, built against supple-plugin-api alone: a `gain`
-//! processor (scales a wrench) and an `isotropic-ls` estimator (the least-squares
-//! scalar stiffness k·I). Build it with `cargo build -p supple-example-gain` and list it
+//! processor (scales a wrench; when the run stops it fades its output out over
+//! `fade_steps` steps, as a node that drives hardware ramps down) and an `isotropic-ls`
+//! estimator (the least-squares scalar stiffness k·I). Build it with `cargo build -p supple-example-gain` and list it
 //! with `supple plugins --load target/debug/libsupple_example_gain.so`.
 #![forbid(unsafe_code)]
 
@@ -12,6 +13,8 @@ use supple_plugin_api::*;
 #[serde(deny_unknown_fields)]
 struct GainParams {
     gain: f64,
+    #[serde(default)]
+    fade_steps: u32,
 }
 
 /// Multiplies force and torque by `gain`.
@@ -23,7 +26,10 @@ impl Plugin for GainPlugin {
             name: "gain".into(),
             role: Role::Processor,
             doc: "multiplies a wrench by a constant".into(),
-            params: vec![ParamSpec::required("gain", "f64", "the factor")],
+            params: vec![
+                ParamSpec::required("gain", "f64", "the factor"),
+                ParamSpec::optional("fade_steps", "u32", "0", "steps over which the output fades to zero when the run stops"),
+            ],
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
@@ -35,25 +41,38 @@ impl Plugin for GainPlugin {
     }
     fn create_node(&self, params: &Params, _ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p: GainParams = params.parse()?;
-        Ok(Box::new(Gain { gain: p.gain }))
+        Ok(Box::new(Gain { gain: p.gain, fade_steps: p.fade_steps, faded: 0 }))
     }
 }
 
 struct Gain {
     gain: f64,
+    fade_steps: u32,
+    /// Steps taken since the run began to stop.
+    faded: u32,
 }
 
 impl Node for Gain {
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        // a stopping run: the factor goes linearly to zero over `fade_steps`
+        let fade = if io.stopping && self.fade_steps > 0 {
+            self.faded = (self.faded + 1).min(self.fade_steps);
+            1.0 - self.faded as f64 / self.fade_steps as f64
+        } else {
+            1.0
+        };
         let Some(w) = io.input::<WrenchStamped>(0).cloned() else { return Ok(()) };
         let out = io.output::<WrenchStamped>(0)?;
         *out = w;
-        let g = self.gain;
+        let g = self.gain * fade;
         let f = &mut out.wrench.force;
         (f.x, f.y, f.z) = (f.x * g, f.y * g, f.z * g);
         let t = &mut out.wrench.torque;
         (t.x, t.y, t.z) = (t.x * g, t.y * g, t.z * g);
         Ok(())
+    }
+    fn ready_to_stop(&self) -> bool {
+        self.faded >= self.fade_steps
     }
 }
 
