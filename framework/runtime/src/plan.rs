@@ -67,6 +67,11 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// The hosts the pipeline is spread over (none for a pipeline on one machine).
+    pub fn hosts(&self) -> Vec<&str> {
+        let set: std::collections::BTreeSet<&str> = self.nodes.iter().filter_map(|n| n.host.as_deref()).collect();
+        set.into_iter().collect()
+    }
     /// The index of a node by name.
     pub fn node_index(&self, name: &str) -> Option<usize> {
         self.nodes.iter().position(|n| n.name == name)
@@ -205,6 +210,25 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
             host: d.host.clone(),
         }));
     }
+    // A pipeline spread over hosts names the host of every node: a node without one
+    // would run nowhere, or twice.
+    let hosts: std::collections::BTreeSet<&str> = pipeline.nodes.iter().filter_map(|d| d.host.as_deref()).collect();
+    if !hosts.is_empty() {
+        for d in pipeline.nodes.iter().filter(|d| d.host.is_none()) {
+            errs.push(
+                Diagnostic::new(
+                    &src,
+                    d.name_span.clone(),
+                    format!(
+                        "node `{}` names no host, while the pipeline runs on hosts {}",
+                        d.name,
+                        names_list(&hosts.iter().copied().collect::<Vec<_>>())
+                    ),
+                )
+                .expected("`host: \"name\"` on every node of a pipeline spread over hosts"),
+            );
+        }
+    }
     if pipeline.clock.duration_s().is_none()
         && nodes.iter().flatten().all(|n| n.info.role != supple_plugin_api::Role::Source)
         && errs.is_empty()
@@ -324,6 +348,12 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
                 continue;
             }
         };
+        // a recording runs on the host of its first port (the others reach it over the
+        // transport)
+        let host = inputs.first().and_then(|s| match s {
+            InputSource::Direct { node, .. } => nodes[*node].as_ref().and_then(|n| n.host.clone()),
+            _ => None,
+        });
         recorders.push(PlannedNode {
             name: format!("record:{}", rec.file),
             info: plugin.info(),
@@ -333,7 +363,7 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
             rate_hz: clock_rate as f64,
             divisor: 1,
             inputs,
-            host: None,
+            host,
         });
     }
 

@@ -12,12 +12,13 @@
 use crate::pipeline::ClockSpec;
 use crate::plan::{InputSource, Plan};
 use crate::stats::{NodeStats, NodeTimer, Summary};
+use crate::transport::{key_for, Subscription, Transport};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use supple_msgs::{Msg, Time};
-use supple_plugin_api::{ClockKind, Node, NodeContext, Role, StepIo, StepIoBackend};
+use supple_plugin_api::{ClockKind, Node, NodeContext, NodeError, Role, StepIo, StepIoBackend};
 
 /// How to run.
 pub struct RunOptions<'a> {
@@ -34,12 +35,27 @@ pub struct RunOptions<'a> {
     pub stop: Option<&'a AtomicBool>,
     /// The bound on the stopping phase, s of pipeline time.
     pub stop_timeout_s: f64,
+    /// Run only one host's nodes of a pipeline spread over hosts, its links to the other
+    /// hosts through a transport. `None` runs every node here.
+    pub host: Option<HostRun<'a>>,
+}
+
+/// This process's share of a pipeline spread over hosts ([`crate::plan::Plan::hosts`]).
+/// A link between two of its nodes stays a slot read; an output that a node of another
+/// host reads is published under [`crate::transport::key_for`] after each step that
+/// writes it, and an input from another host reads the latest payload received, decoded
+/// into a slot that mirrors the remote output.
+pub struct HostRun<'a> {
+    /// The host this process is.
+    pub name: String,
+    /// How its links to the other hosts travel.
+    pub transport: &'a mut dyn Transport,
 }
 
 impl RunOptions<'_> {
     /// Options writing into `out_dir`, with statistics and without progress.
     pub fn new(out_dir: impl Into<PathBuf>) -> Self {
-        RunOptions { out_dir: out_dir.into(), progress: None, write_stats: true, stop: None, stop_timeout_s: 5.0 }
+        RunOptions { out_dir: out_dir.into(), progress: None, write_stats: true, stop: None, stop_timeout_s: 5.0, host: None }
     }
 }
 
@@ -125,6 +141,27 @@ impl std::error::Error for RunError {}
 struct Slot {
     msg: Msg,
     seq: u64,
+}
+
+/// A node of another host, in this host's run: its output slots are filled from the
+/// transport; it is never started or stepped here.
+struct Mirror;
+
+impl Node for Mirror {
+    fn step(&mut self, _: &mut StepIo<'_>) -> Result<(), NodeError> {
+        Ok(())
+    }
+}
+
+/// An output of another host that a node here reads.
+struct Feed {
+    node: usize,
+    port: usize,
+    key: String,
+    sub: Box<dyn Subscription>,
+    buf: Vec<u8>,
+    /// Payloads refused (undecodable, non-finite) or receive errors.
+    refused: u64,
 }
 
 #[derive(Clone, Copy)]
@@ -215,8 +252,9 @@ fn tick_time_ns(tick: u64, rate: u32) -> i64 {
 }
 
 /// Makes every node of the plan (in declaration order), then runs it.
-pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
+pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError> {
     let p = &plan.pipeline;
+    let mut host = opts.host.take();
     let rate = p.clock.rate_hz();
     let clock_kind = match p.clock {
         ClockSpec::Sim { .. } => ClockKind::Sim,
@@ -237,11 +275,39 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
         .collect();
     std::fs::create_dir_all(&opts.out_dir).map_err(|e| RunError::Output(format!("cannot create {}: {e}", opts.out_dir.display())))?;
 
+    // The nodes this process runs: all of them, or one host's.
+    let local: Vec<bool> = match &host {
+        None => vec![true; plan.nodes.len()],
+        Some(h) => {
+            if clock_kind == ClockKind::Sim {
+                return Err(RunError::Output(format!(
+                    "host `{}`: a pipeline spread over hosts runs on the wall clock (each host's own); its clock is Sim",
+                    h.name
+                )));
+            }
+            let local: Vec<bool> = plan.nodes.iter().map(|n| n.host.as_deref() == Some(h.name.as_str())).collect();
+            if !local.iter().any(|l| *l) {
+                return Err(RunError::Output(format!(
+                    "no node runs on host `{}`; the pipeline's hosts are {}",
+                    h.name,
+                    plan.hosts().join(", ")
+                )));
+            }
+            local
+        }
+    };
+
     // Make every node before starting any, so a bad file or parameter stops the run here.
+    // A node of another host is a mirror: never made, started or stepped here; its output
+    // slots hold what arrives from it.
     let mut delays: Vec<Delay> = vec![];
     let mut nodes: Vec<RtNode> = Vec::with_capacity(plan.nodes.len());
     for (i, n) in plan.nodes.iter().enumerate() {
-        let node = n.plugin.create_node(&n.params, &ctxs[i]).map_err(|e| RunError::Create { node: n.name.clone(), message: e.message })?;
+        let node: Box<dyn Node> = if local[i] {
+            n.plugin.create_node(&n.params, &ctxs[i]).map_err(|e| RunError::Create { node: n.name.clone(), message: e.message })?
+        } else {
+            Box::new(Mirror)
+        };
         let wires = n
             .inputs
             .iter()
@@ -269,13 +335,39 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
             wires,
             divisor: n.divisor,
             timer: NodeTimer::new(Duration::from_nanos((1e9 / n.rate_hz) as u64)),
-            is_source: n.info.role == Role::Source,
+            is_source: local[i] && n.info.role == Role::Source,
         });
     }
 
+    // The links that cross to or from this host.
+    let mut feeds: Vec<Feed> = vec![];
+    let mut publish: Vec<Vec<Option<String>>> = plan.nodes.iter().map(|n| vec![None; n.ports.outputs.len()]).collect();
+    if let Some(h) = host.as_mut() {
+        for (i, n) in plan.nodes.iter().enumerate() {
+            for s in &n.inputs {
+                let (from, port) = match *s {
+                    InputSource::Direct { node, port } | InputSource::Delayed { node, port } => (node, port),
+                    InputSource::Unconnected => continue,
+                };
+                let key = key_for(&p.name, &plan.nodes[from].name, &plan.nodes[from].ports.outputs[port].name);
+                if local[i] && !local[from] && !feeds.iter().any(|f| f.node == from && f.port == port) {
+                    let sub = h
+                        .transport
+                        .subscribe(&key)
+                        .map_err(|e| RunError::Output(format!("host `{}`: cannot subscribe to {key}: {e}", h.name)))?;
+                    feeds.push(Feed { node: from, port, key, sub, buf: Vec::with_capacity(1024), refused: 0 });
+                } else if !local[i] && local[from] {
+                    publish[from][port] = Some(key);
+                }
+            }
+        }
+    }
+    let mut encoded: Vec<u8> = Vec::with_capacity(1024);
+    let mut publish_failures = 0u64;
+
     // Start in step order; on failure stop those already started.
     let mut started: Vec<usize> = vec![];
-    for &i in &plan.order {
+    for &i in plan.order.iter().filter(|&&i| local[i]) {
         if let Err(e) = nodes[i].node.start(&ctxs[i]) {
             for &j in started.iter().rev() {
                 let _ = nodes[j].node.stop();
@@ -371,8 +463,40 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
         // One clock read per step: a step's start is the previous step's end, so the
         // scheduler's few nanoseconds of bookkeeping between steps count to the node.
         let mut t_last = base.elapsed().as_nanos() as u64;
+        // what arrived from the other hosts since the last tick: the latest of each link
+        for f in feeds.iter_mut() {
+            match f.sub.take_latest(&mut f.buf) {
+                Ok(false) => {}
+                Ok(true) => match plan.nodes[f.node].ports.outputs[f.port].ty.decode(&f.buf) {
+                    // untrusted bytes: a payload that does not decode, or holds a NaN, is
+                    // refused (counted, logged once) and never reaches a node
+                    Ok(m) if m.all_finite() => {
+                        let slot = &mut nodes[f.node].outputs[f.port];
+                        slot.msg = m;
+                        seq += 1;
+                        slot.seq = seq;
+                    }
+                    other => {
+                        f.refused += 1;
+                        if f.refused == 1 {
+                            let why = match other {
+                                Err(e) => e.to_string(),
+                                Ok(_) => "it holds a NaN or an infinity".into(),
+                            };
+                            tracing::warn!("{}: a payload was refused ({why}); refusing the next ones silently, counted", f.key);
+                        }
+                    }
+                },
+                Err(e) => {
+                    f.refused += 1;
+                    if f.refused == 1 {
+                        tracing::warn!("{}: cannot receive: {e}", f.key);
+                    }
+                }
+            }
+        }
         for &i in &plan.order {
-            if tick % nodes[i].divisor != 0 {
+            if !local[i] || tick % nodes[i].divisor != 0 {
                 continue;
             }
             let (before, rest) = nodes.split_at_mut(i);
@@ -414,6 +538,17 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
                     }
                     seq += 1;
                     outputs[k].seq = seq;
+                    if let (Some(key), Some(h)) = (&publish[i][k], host.as_mut()) {
+                        outputs[k].msg.encode_into(&mut encoded);
+                        // a link that cannot be published is counted, not a stop: the hosts
+                        // that read it see its age grow and go to their safe behaviour
+                        if let Err(e) = h.transport.publish(key, &encoded) {
+                            publish_failures += 1;
+                            if publish_failures == 1 {
+                                tracing::warn!("{key}: cannot publish: {e}");
+                            }
+                        }
+                    }
                 }
             }
         }
@@ -436,7 +571,7 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
     }
     let wall = base.elapsed().as_secs_f64();
 
-    for &i in plan.order.iter() {
+    for &i in plan.order.iter().filter(|&&i| local[i]) {
         if let Err(e) = nodes[i].node.stop() {
             if failure.is_none() {
                 failure = Some(RunError::Node { node: plan.nodes[i].name.clone(), phase: "stop", tick, message: e.message });
@@ -460,7 +595,9 @@ pub fn run(plan: &Plan, opts: RunOptions<'_>) -> Result<RunReport, RunError> {
             .nodes
             .iter()
             .zip(&nodes)
-            .map(|(pn, rn)| NodeStats {
+            .zip(&local)
+            .filter(|(_, l)| **l)
+            .map(|((pn, rn), _)| NodeStats {
                 node: pn.name.clone(),
                 plugin: pn.info.name.clone(),
                 rate_hz: pn.rate_hz,

@@ -1,0 +1,117 @@
+//! A pipeline spread over hosts, each host's share run on its own with its links to the
+//! others through a transport (here the in-memory `LoopbackTransport`, two threads as two
+//! hosts; the Zenoh transport implements the same trait between processes).
+
+mod common;
+use common::*;
+use supple_plugin_api::msgs::{Msg, WrenchStamped};
+use supple_recording::read_recording;
+use supple_runtime::scheduler::HostRun;
+use supple_runtime::transport::{key_for, LoopbackTransport, Transport};
+use supple_runtime::{run, RunError, RunOptions};
+
+const SPREAD: &str = r#"Pipeline(
+    name: "spread",
+    clock: Wall(rate_hz: 1000, duration_s: Some(0.6)),
+    nodes: {
+        "gen": (plugin: "signal", host: "sensing", params: (shape: Constant, amplitude: [2, 0, 0, 0, 0, 0])),
+        "x": (plugin: "test-gain", host: "control", params: (gain: 3.0)),
+    },
+    links: ["gen.out -> x.in"],
+    recordings: [(file: "x.mcap", ports: ["x.out", "gen.out"])],
+)"#;
+
+fn forces(rec: &supple_recording::Recording, topic: &str) -> Vec<f64> {
+    let t = rec.topic(topic).unwrap();
+    rec.of_topic(t)
+        .map(|(_, m)| match m {
+            Msg::WrenchStamped(w) => w.wrench.force.x,
+            m => panic!("{m:?}"),
+        })
+        .collect()
+}
+
+fn run_host(
+    text: &str,
+    host: &str,
+    transport: &mut dyn Transport,
+    tag: &str,
+) -> (Result<supple_runtime::RunReport, RunError>, std::path::PathBuf) {
+    let plan = plan_text("spread.ron", text).unwrap();
+    let out = tmpdir(tag);
+    let mut opts = RunOptions::new(&out);
+    opts.host = Some(HostRun { name: host.into(), transport });
+    (run(&plan, opts), out)
+}
+
+#[test]
+fn two_hosts_run_one_pipeline_through_a_transport() {
+    let board = LoopbackTransport::default();
+    let (mut a, mut b) = (board.clone(), board.clone());
+    let sensing = std::thread::spawn(move || run_host(SPREAD, "sensing", &mut a, "host-sensing"));
+    let (control, out) = run_host(SPREAD, "control", &mut b, "host-control");
+    let control = control.unwrap();
+    let (sensing, _) = sensing.join().unwrap();
+    let sensing = sensing.unwrap();
+    // each host made and stepped only its own nodes (the recording is the control host's:
+    // its first port is there)
+    let names = |r: &supple_runtime::RunReport| r.nodes.iter().map(|n| n.node.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&sensing), ["gen"]);
+    assert_eq!(names(&control), ["x", "record:x.mcap"]);
+    // what crossed arrived whole: the gain of what the other host sent, and the samples
+    // themselves recorded on the receiving host
+    let rec = read_recording(&out.join("x.mcap")).unwrap();
+    let (x, gen) = (forces(&rec, "/x/out"), forces(&rec, "/gen/out"));
+    assert!(x.len() > 300 && gen.len() > 300, "{} and {} messages", x.len(), gen.len());
+    assert!(x.iter().all(|f| *f == 6.0) && gen.iter().all(|f| *f == 2.0));
+}
+
+#[test]
+fn a_host_refuses_payloads_that_do_not_decode_or_hold_a_nan() {
+    let board = LoopbackTransport::default();
+    let mut b = board.clone();
+    let mut other = board.clone();
+    let key = key_for("spread", "gen", "out");
+    // another "host" sends junk, then a NaN, then a good sample, as the run goes
+    let feeder = std::thread::spawn(move || {
+        let mut w = WrenchStamped::default();
+        for k in 0..300 {
+            match k % 3 {
+                0 => other.publish(&key, b"not cdr at all").unwrap(),
+                1 => {
+                    w.wrench.force.x = f64::NAN;
+                    other.publish(&key, &supple_plugin_api::msgs::Message::to_cdr(&w)).unwrap()
+                }
+                _ => {
+                    w.wrench.force.x = 1.0;
+                    other.publish(&key, &supple_plugin_api::msgs::Message::to_cdr(&w)).unwrap()
+                }
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+    });
+    let (control, out) = run_host(SPREAD, "control", &mut b, "host-refuses");
+    feeder.join().unwrap();
+    // the run went on; nothing but the good samples reached the gain
+    control.unwrap();
+    let rec = read_recording(&out.join("x.mcap")).unwrap();
+    let x = forces(&rec, "/x/out");
+    assert!(!x.is_empty() && x.iter().all(|f| *f == 3.0), "{x:?}");
+}
+
+#[test]
+fn a_spread_pipeline_must_name_every_host_and_run_on_the_wall_clock() {
+    // a node without a host, beside nodes with one
+    let text = SPREAD.replace(r#"host: "control", "#, "");
+    let e = plan_text("spread.ron", &text).err().expect("refused").to_string();
+    assert!(e.contains("node `x` names no host") && e.contains("`sensing`"), "{e}");
+    // a sim clock cannot be split
+    let text = SPREAD.replace("Wall(rate_hz: 1000, duration_s: Some(0.6))", "Sim(rate_hz: 1000, duration_s: 0.6, seed: 1)");
+    let mut t = LoopbackTransport::default();
+    let (r, _) = run_host(&text, "control", &mut t, "host-sim");
+    assert!(r.unwrap_err().to_string().contains("runs on the wall clock"));
+    // a host that runs nothing
+    let (r, _) = run_host(SPREAD, "robot", &mut t, "host-none");
+    let e = r.unwrap_err().to_string();
+    assert!(e.contains("no node runs on host `robot`") && e.contains("control, sensing"), "{e}");
+}
