@@ -356,7 +356,11 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                         .subscribe(&key)
                         .map_err(|e| RunError::Output(format!("host `{}`: cannot subscribe to {key}: {e}", h.name)))?;
                     feeds.push(Feed { node: from, port, key, sub, buf: Vec::with_capacity(1024), refused: 0 });
-                } else if !local[i] && local[from] {
+                } else if !local[i] && local[from] && publish[from][port].is_none() {
+                    let ty = plan.nodes[from].ports.outputs[port].ty;
+                    h.transport
+                        .advertise(&key, ty)
+                        .map_err(|e| RunError::Output(format!("host `{}`: cannot publish {key}: {e}", h.name)))?;
                     publish[from][port] = Some(key);
                 }
             }

@@ -35,6 +35,12 @@ pub trait Subscription: Send {
 
 /// Publishes and subscribes CDR payloads by key.
 pub trait Transport: Send {
+    /// Says, before the first `publish`, which message type a key carries (a transport
+    /// that labels its samples, as Zenoh's encoding does, declares its publisher here).
+    fn advertise(&mut self, key: &str, ty: supple_msgs::MsgType) -> Result<(), TransportError> {
+        let _ = (key, ty);
+        Ok(())
+    }
     /// Publishes a payload (CDR with its encapsulation header).
     fn publish(&mut self, key: &str, payload: &[u8]) -> Result<(), TransportError>;
     /// Subscribes to a key.

@@ -34,6 +34,12 @@ pub(super) enum Command {
         /// No progress bar and no statistics table.
         #[arg(long, short)]
         quiet: bool,
+        /// Run only this host's nodes of a pipeline spread over hosts; its links to the
+        /// other hosts go over Zenoh.
+        #[arg(long)]
+        host: Option<String>,
+        #[command(flatten)]
+        zenoh: ZenohFlags,
     },
     /// Check a pipeline without running it.
     Validate {
@@ -87,6 +93,26 @@ pub(super) enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// How a host's Zenoh session is set up (with `--host`).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub(super) struct ZenohFlags {
+    /// A Zenoh endpoint to connect to, such as `tcp/192.168.1.10:7447` (repeatable).
+    #[arg(long)]
+    pub(super) connect: Vec<String>,
+    /// A Zenoh endpoint to listen on, such as `tcp/0.0.0.0:7447` (repeatable).
+    #[arg(long)]
+    pub(super) listen: Vec<String>,
+    /// A Zenoh JSON5 configuration file (TLS, user/password, ...); the flags apply over it.
+    #[arg(long = "zenoh-config")]
+    pub(super) config: Option<PathBuf>,
+    /// `peer` (default) or `client`.
+    #[arg(long = "zenoh-mode")]
+    pub(super) mode: Option<String>,
+    /// Find peers by multicast scouting (off by default).
+    #[arg(long)]
+    pub(super) multicast_scouting: bool,
 }
 
 #[derive(Subcommand, Debug)]

@@ -47,7 +47,7 @@ pub fn main(args: Vec<OsString>) -> i32 {
     };
     init_logs(cli.verbose);
     match cli.command {
-        Command::Run { file, set, out, quiet } => run::cmd_run(&file, &set, out, quiet),
+        Command::Run { file, set, out, quiet, host, zenoh } => run::cmd_run(&file, &set, out, quiet, host, zenoh),
         Command::Validate { file, set } => run::cmd_validate(&file, &set),
         Command::Plugins { load, json } => plugins::cmd_plugins(&load, json),
         Command::Graph { file, format } => graph::cmd_graph(&file, format),

@@ -1,8 +1,9 @@
 //! `supple run` and `supple validate`: a pipeline or a staged file, checked against the
 //! built-in registry, then run with a progress bar and the statistics table.
 
+use super::args::ZenohFlags;
 use super::interrupt::Interrupts;
-use super::{load_and_plan, overrides, report_invalid, EXIT_FAILURE, EXIT_OK};
+use super::{load_and_plan, overrides, report_invalid, EXIT_FAILURE, EXIT_INVALID, EXIT_OK};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use supple_runtime::pipeline::PipelineFile;
@@ -100,7 +101,7 @@ pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
     EXIT_OK
 }
 
-pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: bool) -> i32 {
+pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: bool, host: Option<String>, zenoh: ZenohFlags) -> i32 {
     let mut r = crate::builtin_registry();
     if let Some(code) = run_if_staged(file, set, &out, quiet, &mut r) {
         return code;
@@ -109,12 +110,43 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
         Ok(p) => p,
         Err(code) => return code,
     };
-    let remote: Vec<&str> = plan.pipeline.nodes.iter().filter(|n| n.host.is_some()).map(|n| n.name.as_str()).collect();
-    if !remote.is_empty() {
-        // The Transport seam exists (supple_runtime::transport); no transport between hosts
-        // ships yet, so every node runs here.
-        eprintln!("warning: nodes {} name a host; without a transport between hosts they all run in this process", remote.join(", "));
-    }
+    let hosts = plan.hosts();
+    let mut transport = match &host {
+        None => {
+            if !hosts.is_empty() {
+                eprintln!("note: the pipeline runs on hosts {}; without --host every node runs in this process", hosts.join(", "));
+            }
+            None
+        }
+        Some(h) => {
+            if !hosts.contains(&h.as_str()) {
+                eprintln!(
+                    "error: --host {h}: no node of {} runs there; expected one of {}",
+                    file.display(),
+                    if hosts.is_empty() { "(none: the pipeline names no host)".to_string() } else { hosts.join(", ") }
+                );
+                return EXIT_INVALID;
+            }
+            if !matches!(plan.pipeline.clock, supple_runtime::pipeline::ClockSpec::Wall { .. }) {
+                eprintln!("error: --host {h}: a pipeline spread over hosts runs on the wall clock (each host's own); {} has a Sim clock (`--set 'clock=Wall(...)'`)", file.display());
+                return EXIT_INVALID;
+            }
+            let options = supple_zenoh::ZenohOptions {
+                config_file: zenoh.config.clone(),
+                mode: zenoh.mode.clone(),
+                connect: zenoh.connect.clone(),
+                listen: zenoh.listen.clone(),
+                multicast_scouting: zenoh.multicast_scouting,
+            };
+            match supple_zenoh::ZenohTransport::open(&options) {
+                Ok(t) => Some(t),
+                Err(e) => {
+                    eprintln!("error: host {h}: {e}");
+                    return EXIT_FAILURE;
+                }
+            }
+        }
+    };
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&plan.pipeline.name));
     let bar = if !quiet && std::io::stderr().is_terminal() {
         let b = indicatif::ProgressBar::new(1000);
@@ -142,6 +174,9 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
     let mut opts = RunOptions::new(&out_dir);
     opts.progress = Some(&mut progress);
     opts.stop = Some(interrupts.flag());
+    if let (Some(name), Some(t)) = (&host, transport.as_mut()) {
+        opts.host = Some(supple_runtime::scheduler::HostRun { name: name.clone(), transport: t });
+    }
     let result = supple_runtime::run(&plan, opts);
     if let Some(b) = &bar {
         b.finish_and_clear();

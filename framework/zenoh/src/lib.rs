@@ -1,0 +1,148 @@
+//! supple's transport between hosts over Zenoh: [`ZenohTransport`] implements the
+//! runtime's `Transport` over one Zenoh session, so one host's share of a spread pipeline
+//! (`supple run FILE --host NAME`) publishes the outputs other hosts read and subscribes
+//! to the outputs it reads. Only this crate (and the command that wires it) depends on
+//! `zenoh`; a pipeline on one host opens no session.
+//!
+//! On the wire, for each output another host reads:
+//! - key expression `supple/<pipeline>/<node>/<port>`;
+//! - payload: the message's CDR bytes (XCDR1 little-endian, with the 4-byte encapsulation
+//!   header `00 01 00 00`), exactly as in supple's MCAP recordings;
+//! - encoding `application/cdr` with the ros2msg type name as its schema (for example
+//!   `application/cdr;geometry_msgs/msg/WrenchStamped`);
+//! - attachment: the publisher's sequence number, a u64 little-endian (8 bytes), 1 for
+//!   the first sample, so a subscriber counts what it missed.
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use supple_msgs::MsgType;
+use supple_runtime::transport::{Subscription, Transport, TransportError};
+use zenoh::bytes::Encoding;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::Wait;
+
+/// How a host's Zenoh session is set up: the options `supple run` takes.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ZenohOptions {
+    /// A Zenoh JSON5 configuration file, read first; the options below are applied over it.
+    pub config_file: Option<PathBuf>,
+    /// `peer` (the default) or `client` (then `connect` names a router).
+    pub mode: Option<String>,
+    /// Endpoints to connect to, such as `tcp/192.168.1.10:7447`.
+    pub connect: Vec<String>,
+    /// Endpoints to listen on, such as `tcp/0.0.0.0:7447`.
+    pub listen: Vec<String>,
+    /// Multicast scouting: off unless asked for (a lab's network is not for guessing).
+    pub multicast_scouting: bool,
+}
+
+impl ZenohOptions {
+    /// The Zenoh configuration these options give.
+    pub fn config(&self) -> Result<zenoh::Config, String> {
+        let mut c = match &self.config_file {
+            Some(f) => zenoh::Config::from_file(f).map_err(|e| format!("the Zenoh configuration {}: {e}", f.display()))?,
+            None => zenoh::Config::default(),
+        };
+        let set = |c: &mut zenoh::Config, key: &str, value: String| {
+            c.insert_json5(key, &value).map_err(|e| format!("Zenoh configuration `{key}` = {value}: {e}"))
+        };
+        if let Some(m) = &self.mode {
+            if m != "peer" && m != "client" {
+                return Err(format!("Zenoh mode `{m}`: expected `peer` or `client`"));
+            }
+            set(&mut c, "mode", format!("{m:?}"))?;
+        }
+        let list = |v: &[String]| format!("[{}]", v.iter().map(|e| format!("{e:?}")).collect::<Vec<_>>().join(","));
+        if !self.connect.is_empty() {
+            set(&mut c, "connect/endpoints", list(&self.connect))?;
+        }
+        if !self.listen.is_empty() {
+            set(&mut c, "listen/endpoints", list(&self.listen))?;
+        }
+        set(&mut c, "scouting/multicast/enabled", self.multicast_scouting.to_string())?;
+        Ok(c)
+    }
+}
+
+/// A Zenoh session as supple's transport.
+pub struct ZenohTransport {
+    session: zenoh::Session,
+    publishers: BTreeMap<String, (Publisher<'static>, u64)>,
+    // subscribers live as long as the transport (dropping one undeclares it)
+    subscribers: Vec<Subscriber<()>>,
+}
+
+impl ZenohTransport {
+    /// Opens a session; an error says why (an endpoint that cannot be bound or reached,
+    /// a refused authentication, a bad configuration).
+    pub fn open(options: &ZenohOptions) -> Result<Self, TransportError> {
+        let config = options.config().map_err(TransportError)?;
+        let session = zenoh::open(config).wait().map_err(|e| TransportError(format!("cannot open the Zenoh session: {e}")))?;
+        Ok(ZenohTransport { session, publishers: BTreeMap::new(), subscribers: vec![] })
+    }
+}
+
+impl Transport for ZenohTransport {
+    fn advertise(&mut self, key: &str, ty: MsgType) -> Result<(), TransportError> {
+        if !self.publishers.contains_key(key) {
+            let p = self
+                .session
+                .declare_publisher(key.to_string())
+                .encoding(Encoding::APPLICATION_CDR.with_schema(ty.ros_name()))
+                .wait()
+                .map_err(|e| TransportError(format!("cannot declare a publisher on {key}: {e}")))?;
+            self.publishers.insert(key.to_string(), (p, 0));
+        }
+        Ok(())
+    }
+
+    fn publish(&mut self, key: &str, payload: &[u8]) -> Result<(), TransportError> {
+        let (p, seq) = match self.publishers.get_mut(key) {
+            Some(p) => p,
+            None => return Err(TransportError(format!("{key} was not advertised before its first sample"))),
+        };
+        *seq += 1;
+        p.put(payload.to_vec()).attachment(seq.to_le_bytes().to_vec()).wait().map_err(|e| TransportError(format!("{key}: {e}")))
+    }
+
+    fn subscribe(&mut self, key: &str) -> Result<Box<dyn Subscription>, TransportError> {
+        let latest: Arc<Mutex<(u64, Vec<u8>)>> = Arc::default();
+        let into = latest.clone();
+        let sub = self
+            .session
+            .declare_subscriber(key.to_string())
+            .callback(move |sample| {
+                // on Zenoh's thread: keep the latest payload (as the in-process bus does)
+                if let Ok(mut l) = into.lock() {
+                    l.0 += 1;
+                    l.1.clear();
+                    l.1.extend_from_slice(&sample.payload().to_bytes());
+                }
+            })
+            .wait()
+            .map_err(|e| TransportError(format!("cannot subscribe to {key}: {e}")))?;
+        self.subscribers.push(sub);
+        Ok(Box::new(LatestPayload { latest, seen: 0 }))
+    }
+}
+
+struct LatestPayload {
+    latest: Arc<Mutex<(u64, Vec<u8>)>>,
+    seen: u64,
+}
+
+impl Subscription for LatestPayload {
+    fn take_latest(&mut self, buf: &mut Vec<u8>) -> Result<bool, TransportError> {
+        let l = self.latest.lock().map_err(|_| TransportError("a subscription's latest sample is poisoned".into()))?;
+        if l.0 == self.seen {
+            return Ok(false);
+        }
+        self.seen = l.0;
+        buf.clear();
+        buf.extend_from_slice(&l.1);
+        Ok(true)
+    }
+}
