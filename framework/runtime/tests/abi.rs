@@ -36,13 +36,7 @@ fn a_library_node_sees_the_stop_and_is_waited_for_across_the_abi() {
     assert!(report.interrupted && report.not_ready_to_stop.is_empty());
     assert_eq!((report.ticks, report.stopping_ticks), (10, 10));
     let rec = supple_recording::read_recording(&out.join("out.mcap")).unwrap();
-    let forces: Vec<f64> = rec
-        .of_topic(0)
-        .map(|(_, m)| match m {
-            supple_plugin_api::msgs::Msg::WrenchStamped(w) => w.wrench.force.x,
-            _ => panic!("wrench expected"),
-        })
-        .collect();
+    let forces = forces_x(&rec, 0);
     let expect: Vec<f64> = (1..=10).map(|k| 6.0 * (1.0 - k as f64 / 10.0)).collect();
     assert_eq!(forces.len(), 10);
     for (f, e) in forces.iter().zip(&expect) {
@@ -59,13 +53,7 @@ fn library_plugin_runs_in_a_pipeline() {
     let report = run(&plan, RunOptions::new(&out)).unwrap();
     assert_eq!(report.ticks, 50);
     let rec = supple_recording::read_recording(&out.join("out.mcap")).unwrap();
-    let forces: Vec<f64> = rec
-        .of_topic(0)
-        .map(|(_, m)| match m {
-            supple_plugin_api::msgs::Msg::WrenchStamped(w) => w.wrench.force.x,
-            _ => panic!("wrench expected"),
-        })
-        .collect();
+    let forces = forces_x(&rec, 0);
     assert_eq!(forces.len(), 50);
     assert!(forces.iter().all(|&f| f == 6.0), "{forces:?}");
 }

@@ -4,7 +4,7 @@
 
 mod common;
 use common::*;
-use supple_plugin_api::msgs::{Msg, WrenchStamped};
+use supple_plugin_api::msgs::WrenchStamped;
 use supple_recording::read_recording;
 use supple_runtime::scheduler::HostRun;
 use supple_runtime::transport::{key_for, LoopbackTransport, Transport};
@@ -22,13 +22,7 @@ const SPREAD: &str = r#"Pipeline(
 )"#;
 
 fn forces(rec: &supple_recording::Recording, topic: &str) -> Vec<f64> {
-    let t = rec.topic(topic).unwrap();
-    rec.of_topic(t)
-        .map(|(_, m)| match m {
-            Msg::WrenchStamped(w) => w.wrench.force.x,
-            m => panic!("{m:?}"),
-        })
-        .collect()
+    forces_x(rec, rec.topic(topic).unwrap())
 }
 
 fn run_host(

@@ -59,13 +59,7 @@ fn the_csv_table_holds_what_the_mcap_recording_holds() {
     // gen publishes every tick, slow every 10th from the first: a row per tick
     assert_eq!(rows.len(), 500);
     let gen = rec.topic("/gen/out").unwrap();
-    let fx: Vec<f64> = rec
-        .of_topic(gen)
-        .map(|(_, m)| match m {
-            Msg::WrenchStamped(w) => w.wrench.force.x,
-            _ => unreachable!(),
-        })
-        .collect();
+    let fx = forces_x(&rec, gen);
     for (r, f) in rows.iter().zip(&fx) {
         assert_eq!(r[1], *f, "the table's numbers are the recording's, exactly");
     }

@@ -97,11 +97,7 @@ fn a_stopping_run_steps_its_nodes_until_they_are_ready() {
     // the recording is whole and holds the wind-down, one message a tick
     let rec = read_recording(&out.join("w.mcap")).unwrap();
     assert_eq!(rec.messages.len(), log.len());
-    let last = match &rec.messages.last().unwrap().2 {
-        supple_plugin_api::msgs::Msg::WrenchStamped(w) => w.wrench.force.x,
-        m => panic!("{m:?}"),
-    };
-    assert_eq!(last, 40.0);
+    assert_eq!(common::forces_x(&rec, 0).last(), Some(&40.0));
     let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("stats.json")).unwrap()).unwrap();
     assert_eq!(stats["interrupted"], true);
     assert_eq!(stats["stopping_ticks"], 40);

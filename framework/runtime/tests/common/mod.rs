@@ -95,3 +95,13 @@ pub fn tmpdir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// The force along x of every WrenchStamped a recording holds on topic `topic`.
+pub fn forces_x(rec: &supple_recording::Recording, topic: usize) -> Vec<f64> {
+    rec.of_topic(topic)
+        .map(|(_, m)| match m {
+            supple_plugin_api::msgs::Msg::WrenchStamped(w) => w.wrench.force.x,
+            m => panic!("a WrenchStamped expected, found {m:?}"),
+        })
+        .collect()
+}
