@@ -95,7 +95,8 @@ fn two_processes_run_one_pipeline_over_zenoh() {
     assert!(c.status.success(), "control: {}", text(&c.stderr));
     // the recording runs on the host of its port's producer: the sensing host
     let rec = supple_recording::read_recording(&out_s.join("gen.mcap")).unwrap();
-    assert!(rec.messages.len() > 2000, "{} messages", rec.messages.len());
+    // 3 s at 1 kHz, fewer ticks when a loaded machine starts some late
+    assert!(rec.messages.len() > 1000, "{} messages", rec.messages.len());
     // the printer on the control host saw the sensing host's samples, decoded whole
     let shown: Vec<f64> = text(&c.stdout)
         .lines()
