@@ -7,49 +7,19 @@
 #![cfg(unix)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
-}
+mod support;
+use support::{finish, root, start, text};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("supple-stop-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn start(args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_supple"))
-        .args(args)
-        .current_dir(root())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start supple")
+    support::tmp("stop", name)
 }
 
 fn signal(child: &Child, sig: &str) {
     let ok = Command::new("kill").arg(format!("-{sig}")).arg(child.id().to_string()).status().expect("kill").success();
     assert!(ok, "kill -{sig} {}", child.id());
-}
-
-/// Waits at most `bound` for the process to end; kills it and fails otherwise.
-fn finish(mut child: Child, bound: Duration) -> (Output, Duration) {
-    let t0 = Instant::now();
-    loop {
-        if child.try_wait().expect("wait").is_some() {
-            return (child.wait_with_output().expect("output"), t0.elapsed());
-        }
-        if t0.elapsed() > bound {
-            let _ = child.kill();
-            let out = child.wait_with_output().expect("output");
-            panic!("supple did not exit within {bound:?}; stderr: {}", String::from_utf8_lossy(&out.stderr));
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// Waits (at most 20 s) until `path` exists; returns when it appeared.
@@ -60,10 +30,6 @@ fn appears(path: &Path) -> Instant {
         std::thread::sleep(Duration::from_millis(5));
     }
     Instant::now()
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
 }
 
 /// A 1 kHz wall-clock pipeline of 30 s recording a signal to MCAP and CSV.
@@ -268,7 +234,8 @@ fn a_second_sigint_aborts_at_once_naming_the_unfinished_recordings() {
         "--quiet",
     ]);
     appears(&out.join("lwr.mcap.tmp"));
-    std::thread::sleep(Duration::from_millis(500));
+    // past the first chunk's second of log time, so a chunk is on disk when it aborts
+    std::thread::sleep(Duration::from_millis(1500));
     signal(&child, "INT");
     std::thread::sleep(Duration::from_millis(500));
     signal(&child, "INT");
