@@ -7,19 +7,14 @@
 #![cfg(unix)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod support;
-use support::{finish, root, start, text};
+use support::{finish, root, signal, start, text};
 
 fn tmp(name: &str) -> PathBuf {
     support::tmp("stop", name)
-}
-
-fn signal(child: &Child, sig: &str) {
-    let ok = Command::new("kill").arg(format!("-{sig}")).arg(child.id().to_string()).status().expect("kill").success();
-    assert!(ok, "kill -{sig} {}", child.id());
 }
 
 /// Waits (at most 20 s) until `path` exists; returns when it appeared.

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 mod support;
-use support::{start, text};
+use support::{free_port, start, text};
 
 fn tmp(name: &str) -> PathBuf {
     support::tmp("zenoh", name)
@@ -16,11 +16,6 @@ fn tmp(name: &str) -> PathBuf {
 
 fn finish(child: std::process::Child, bound: Duration) -> std::process::Output {
     support::finish(child, bound).0
-}
-
-/// A port on 127.0.0.1 that was free a moment ago.
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
 fn spread(dir: &Path, seconds: f64) -> PathBuf {

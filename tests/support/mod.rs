@@ -49,3 +49,14 @@ pub fn finish(mut child: Child, bound: Duration) -> (Output, Duration) {
 pub fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
+
+/// Sends a signal (`INT`, `TERM`, `KILL`) to a process by its id.
+pub fn signal(child: &Child, sig: &str) {
+    let ok = Command::new("kill").arg(format!("-{sig}")).arg(child.id().to_string()).status().expect("kill").success();
+    assert!(ok, "kill -{sig} {}", child.id());
+}
+
+/// A port on 127.0.0.1 that was free a moment ago.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}

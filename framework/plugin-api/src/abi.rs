@@ -17,7 +17,7 @@
 use std::ffi::c_void;
 
 /// The version of this ABI. Bumped on any change of [`PluginDeclaration`] or [`PluginVTable`].
-pub const ABI_VERSION: u32 = 2;
+pub const ABI_VERSION: u32 = 3;
 /// The exported symbol holding the [`PluginDeclaration`].
 pub const DECLARATION_SYMBOL: &[u8] = b"supple_plugin_declaration\0";
 /// The supple-plugin-api version a plugin was built against, NUL-terminated.
@@ -87,6 +87,8 @@ pub struct AbiNodeContext {
     pub rate_hz: f64,
     /// 0 sim, 1 wall.
     pub clock: u32,
+    /// The clock's origin, ns (`NodeContext::epoch`).
+    pub epoch_ns: i64,
     /// Output folder, UTF-8.
     pub out_dir: Bytes,
     /// Pipeline folder, UTF-8.
@@ -253,6 +255,7 @@ pub mod guest {
             seed: c.seed,
             rate_hz: c.rate_hz,
             clock: if c.clock == 0 { crate::ClockKind::Sim } else { crate::ClockKind::Wall },
+            epoch: supple_msgs::Time::from_nanos(c.epoch_ns),
             out_dir: text(c.out_dir, "output folder")?.into(),
             base_dir: text(c.base_dir, "pipeline folder")?.into(),
         })

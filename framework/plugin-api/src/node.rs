@@ -50,6 +50,11 @@ pub struct NodeContext {
     pub rate_hz: f64,
     /// The pipeline's clock.
     pub clock: ClockKind,
+    /// The pipeline clock's origin: 0 on the sim clock; on the wall clock, the Unix time
+    /// at which the run began, so that the stamps of several hosts (each its own process)
+    /// compare. A node whose behaviour follows time since the start (a scene's timeline,
+    /// a signal's phase) measures it from here: `now - epoch`.
+    pub epoch: Time,
     /// Where the run writes its outputs.
     pub out_dir: PathBuf,
     /// The folder of the pipeline file, against which relative paths in parameters resolve.
@@ -64,6 +69,7 @@ impl NodeContext {
             seed: 0,
             rate_hz: 1000.0,
             clock: ClockKind::Sim,
+            epoch: Time::from_nanos(0),
             out_dir: std::env::temp_dir(),
             base_dir: PathBuf::from("."),
         }
@@ -131,7 +137,9 @@ pub trait StepIoBackend {
 
 /// A node's view of one scheduler tick: the time, its inputs and its outputs.
 pub struct StepIo<'a> {
-    /// The tick's time on the pipeline clock.
+    /// The tick's time on the pipeline clock: tick / rate on the sim clock; on the wall
+    /// clock, the Unix time at the tick's start (read from a monotonic clock from the
+    /// run's [`NodeContext::epoch`] on, so it never steps back). Header stamps carry it.
     pub now: Time,
     /// The tick's index (0 at start).
     pub tick: u64,

@@ -175,6 +175,7 @@ impl CtxStrings {
                 ClockKind::Sim => 0,
                 ClockKind::Wall => 1,
             },
+            epoch_ns: ctx.epoch.as_nanos(),
             out_dir: Bytes::from_slice(self.out_dir.as_bytes()),
             base_dir: Bytes::from_slice(self.base_dir.as_bytes()),
         }

@@ -72,10 +72,45 @@ impl Plan {
         let set: std::collections::BTreeSet<&str> = self.nodes.iter().filter_map(|n| n.host.as_deref()).collect();
         set.into_iter().collect()
     }
+    /// The links of one host to the others: the keys it publishes (its outputs that a
+    /// node of another host reads) and those it subscribes to, each with its type, in
+    /// node and port order.
+    pub fn host_links(&self, host: &str) -> HostLinks {
+        let on = |i: usize| self.nodes[i].host.as_deref() == Some(host);
+        let mut links = HostLinks::default();
+        for (i, n) in self.nodes.iter().enumerate() {
+            for s in &n.inputs {
+                let (from, port) = match *s {
+                    InputSource::Direct { node, port } | InputSource::Delayed { node, port } => (node, port),
+                    InputSource::Unconnected => continue,
+                };
+                let out = &self.nodes[from].ports.outputs[port];
+                let entry = (crate::transport::key_for(&self.pipeline.name, &self.nodes[from].name, &out.name), out.ty);
+                let list = match (on(i), on(from)) {
+                    (true, false) => &mut links.subscribes,
+                    (false, true) => &mut links.publishes,
+                    _ => continue,
+                };
+                if !list.contains(&entry) {
+                    list.push(entry);
+                }
+            }
+        }
+        links
+    }
     /// The index of a node by name.
     pub fn node_index(&self, name: &str) -> Option<usize> {
         self.nodes.iter().position(|n| n.name == name)
     }
+}
+
+/// What crosses between one host and the others ([`Plan::host_links`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct HostLinks {
+    /// The keys this host publishes, with their types.
+    pub publishes: Vec<(String, supple_msgs::MsgType)>,
+    /// The keys this host subscribes to, with their types.
+    pub subscribes: Vec<(String, supple_msgs::MsgType)>,
 }
 
 fn names_list(names: &[&str]) -> String {
@@ -226,6 +261,21 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
                     ),
                 )
                 .expected("`host: \"name\"` on every node of a pipeline spread over hosts"),
+            );
+        }
+        if let crate::pipeline::ClockSpec::Sim { .. } = pipeline.clock {
+            // each host's process keeps its own time; sim steps are not kept in lock step
+            // across processes, so a spread pipeline's bytes would not be reproducible
+            errs.push(
+                Diagnostic::new(
+                    &src,
+                    pipeline.clock_span.clone(),
+                    format!(
+                        "the pipeline is spread over hosts {} and has a Sim clock; a spread pipeline runs on the wall clock (its hosts are not stepped in lock step)",
+                        names_list(&hosts.iter().copied().collect::<Vec<_>>())
+                    ),
+                )
+                .expected("`clock: Wall(rate_hz: ..., duration_s: ...)`, or no `host` on any node to run the Sim clock in one process"),
             );
         }
     }

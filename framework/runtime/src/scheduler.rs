@@ -261,6 +261,15 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         ClockSpec::Wall { .. } => ClockKind::Wall,
     };
     let seed = p.clock.seed();
+    // The wall clock reads Unix time (so the stamps of hosts on one network compare: the
+    // policy's input ages across machines), advanced by the monotonic clock from here.
+    let (epoch, epoch_at) = match clock_kind {
+        ClockKind::Sim => (0i64, Instant::now()),
+        ClockKind::Wall => {
+            let unix = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0);
+            (unix, Instant::now())
+        }
+    };
     let ctxs: Vec<NodeContext> = plan
         .nodes
         .iter()
@@ -269,6 +278,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
             seed: node_seed(seed, &n.name),
             rate_hz: n.rate_hz,
             clock: clock_kind,
+            epoch: Time::from_nanos(epoch),
             out_dir: opts.out_dir.clone(),
             base_dir: p.base_dir.clone(),
         })
@@ -462,7 +472,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         }
         let now = Time::from_nanos(match clock_kind {
             ClockKind::Sim => tick_time_ns(tick, rate),
-            ClockKind::Wall => base.elapsed().as_nanos() as i64,
+            ClockKind::Wall => epoch + epoch_at.elapsed().as_nanos() as i64,
         });
         // One clock read per step: a step's start is the previous step's end, so the
         // scheduler's few nanoseconds of bookkeeping between steps count to the node.

@@ -100,11 +100,11 @@ fn a_spread_pipeline_must_name_every_host_and_run_on_the_wall_clock() {
     let text = SPREAD.replace(r#"host: "control", "#, "");
     let e = plan_text("spread.ron", &text).err().expect("refused").to_string();
     assert!(e.contains("node `x` names no host") && e.contains("`sensing`"), "{e}");
-    // a sim clock cannot be split
+    // a sim clock cannot be split: refused by validation, naming the hosts
     let text = SPREAD.replace("Wall(rate_hz: 1000, duration_s: Some(0.6))", "Sim(rate_hz: 1000, duration_s: 0.6, seed: 1)");
+    let e = plan_text("spread.ron", &text).err().expect("refused").to_string();
+    assert!(e.contains("spread over hosts `control`, `sensing` and has a Sim clock") && e.contains("runs on the wall clock"), "{e}");
     let mut t = LoopbackTransport::default();
-    let (r, _) = run_host(&text, "control", &mut t, "host-sim");
-    assert!(r.unwrap_err().to_string().contains("runs on the wall clock"));
     // a host that runs nothing
     let (r, _) = run_host(SPREAD, "robot", &mut t, "host-none");
     let e = r.unwrap_err().to_string();

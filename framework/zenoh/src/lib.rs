@@ -12,9 +12,18 @@
 //!   `application/cdr;geometry_msgs/msg/WrenchStamped`);
 //! - attachment: the publisher's sequence number, a u64 little-endian (8 bytes), 1 for
 //!   the first sample, so a subscriber counts what it missed.
+//!
+//! Each running host also says that it is there ([`ZenohTransport::announce`]):
+//! - a liveliness token `supple-host/<pipeline>/<host>`, alive while the process and its
+//!   session are (a killed host's token goes within Zenoh's lease);
+//! - a queryable on the same key answering a [`HostInfo`] as JSON: its nodes, and the keys
+//!   it publishes and subscribes to, with their types (what `supple topic list` shows).
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod tap;
+
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -37,6 +46,11 @@ pub struct ZenohOptions {
     pub listen: Vec<String>,
     /// Multicast scouting: off unless asked for (a lab's network is not for guessing).
     pub multicast_scouting: bool,
+    /// How long opening the session waits for the `connect` endpoints (peers started
+    /// later are waited for); one still unreachable, or refusing this session (a wrong
+    /// user or password), then fails the open. `None` keeps Zenoh's own setting (a peer
+    /// retries forever, in the background).
+    pub connect_timeout_s: Option<f64>,
 }
 
 impl ZenohOptions {
@@ -63,8 +77,47 @@ impl ZenohOptions {
             set(&mut c, "listen/endpoints", list(&self.listen))?;
         }
         set(&mut c, "scouting/multicast/enabled", self.multicast_scouting.to_string())?;
+        if let Some(t) = self.connect_timeout_s {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(format!("the connect timeout {t} s: expected a number of seconds > 0"));
+            }
+            set(&mut c, "connect/timeout_ms", format!("{}", (t * 1e3).round() as i64))?;
+            set(&mut c, "connect/exit_on_failure", "true".into())?;
+        }
         Ok(c)
     }
+}
+
+/// The key of a host's liveliness token and of its [`HostInfo`] queryable.
+pub fn host_key(pipeline: &str, host: &str) -> String {
+    format!("supple-host/{pipeline}/{host}")
+}
+
+/// A key a host publishes or subscribes to, with its message type.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KeyInfo {
+    /// The key expression.
+    pub key: String,
+    /// The ros2msg type name, such as `geometry_msgs/msg/WrenchStamped`.
+    #[serde(rename = "type")]
+    pub ty: String,
+}
+
+/// What a running host says about itself (its queryable's answer, as JSON).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HostInfo {
+    /// The pipeline's name.
+    pub pipeline: String,
+    /// The host's name in the pipeline file.
+    pub host: String,
+    /// Its process id on its machine.
+    pub pid: u32,
+    /// The nodes it runs.
+    pub nodes: Vec<String>,
+    /// The keys it publishes (the outputs other hosts read).
+    pub publishes: Vec<KeyInfo>,
+    /// The keys it subscribes to (the inputs it reads from other hosts).
+    pub subscribes: Vec<KeyInfo>,
 }
 
 /// A Zenoh session as supple's transport.
@@ -73,6 +126,10 @@ pub struct ZenohTransport {
     publishers: BTreeMap<String, (Publisher<'static>, u64)>,
     // subscribers live as long as the transport (dropping one undeclares it)
     subscribers: Vec<Subscriber<()>>,
+    // the host's presence, while the transport lives
+    token: Option<zenoh::liveliness::LivelinessToken>,
+    queryable: Option<zenoh::query::Queryable<()>>,
+    watch: Option<Subscriber<()>>,
 }
 
 impl ZenohTransport {
@@ -80,9 +137,72 @@ impl ZenohTransport {
     /// a refused authentication, a bad configuration).
     pub fn open(options: &ZenohOptions) -> Result<Self, TransportError> {
         let config = options.config().map_err(TransportError)?;
-        let session = zenoh::open(config).wait().map_err(|e| TransportError(format!("cannot open the Zenoh session: {e}")))?;
-        Ok(ZenohTransport { session, publishers: BTreeMap::new(), subscribers: vec![] })
+        let session = open_session(config, options)?;
+        Ok(ZenohTransport { session, publishers: BTreeMap::new(), subscribers: vec![], token: None, queryable: None, watch: None })
     }
+
+    /// Says that this host is there: its liveliness token and its [`HostInfo`] queryable
+    /// ([`host_key`]), and logs, with the time, every other host of the pipeline that
+    /// joins or is lost (a killed process, a cut link), as Zenoh's liveliness sees it.
+    pub fn announce(&mut self, info: &HostInfo) -> Result<(), TransportError> {
+        let key = host_key(&info.pipeline, &info.host);
+        let err = |what: &str, e: zenoh::Error| TransportError(format!("cannot declare {what} {key}: {e}"));
+        let json = serde_json::to_vec(info).map_err(|e| TransportError(e.to_string()))?;
+        let reply_key = key.clone();
+        self.queryable = Some(
+            self.session
+                .declare_queryable(key.clone())
+                .callback(move |q| {
+                    let _ = q.reply(reply_key.clone(), json.clone()).wait();
+                })
+                .wait()
+                .map_err(|e| err("the queryable", e))?,
+        );
+        let me = key.clone();
+        self.watch = Some(
+            self.session
+                .liveliness()
+                .declare_subscriber(format!("supple-host/{}/*", info.pipeline))
+                .history(true)
+                .callback(move |s| {
+                    let k = s.key_expr().as_str();
+                    if k == me {
+                        return;
+                    }
+                    let host = k.rsplit('/').next().unwrap_or(k);
+                    let t = unix_seconds();
+                    match s.kind() {
+                        zenoh::sample::SampleKind::Put => tracing::info!(t, host, "host {host} is alive"),
+                        zenoh::sample::SampleKind::Delete => tracing::warn!(t, host, "host {host} lost (its process or its link)"),
+                    }
+                })
+                .wait()
+                .map_err(|e| err("the liveliness subscriber on", e))?,
+        );
+        self.token = Some(self.session.liveliness().declare_token(key.clone()).wait().map_err(|e| err("the liveliness token", e))?);
+        Ok(())
+    }
+}
+
+/// Opens a session; an error says why, with what it likely means.
+pub(crate) fn open_session(config: zenoh::Config, options: &ZenohOptions) -> Result<zenoh::Session, TransportError> {
+    let auth = config.get_json("transport/auth/usrpwd/user").map(|u| u != "null").unwrap_or(false);
+    zenoh::open(config).wait().map_err(|e| {
+        let mut m = format!("cannot open the Zenoh session: {e}");
+        if !options.connect.is_empty() || options.config_file.is_some() {
+            m.push_str(if auth {
+                "; user/password authentication is configured: either a peer refused the user or password (it closes the link while it opens, which Zenoh reports as not connecting) or no host is reachable on the endpoint"
+            } else {
+                "; is a host listening on the endpoint (and reachable from here)?"
+            });
+        }
+        TransportError(m)
+    })
+}
+
+/// The Unix time, s (the events' times; the wall clock's stamps are Unix time too).
+fn unix_seconds() -> f64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
 }
 
 impl Transport for ZenohTransport {

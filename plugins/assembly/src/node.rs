@@ -95,13 +95,23 @@ impl Plugin for ScenePlugin {
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p = parse(params)?;
         let seed = p.episode_seed.unwrap_or(ctx.seed);
-        Ok(Box::new(SceneNode { mocap: Mocap::new(&p.scene, seed), p, seed, episode: None, last: None, done: false }))
+        Ok(Box::new(SceneNode {
+            mocap: Mocap::new(&p.scene, seed),
+            p,
+            seed,
+            epoch: ctx.epoch.as_nanos(),
+            episode: None,
+            last: None,
+            done: false,
+        }))
     }
 }
 
 struct SceneNode {
     p: SceneParams,
     seed: u64,
+    /// The clock's origin (Unix time on the wall clock): the episode's time starts there.
+    epoch: i64,
     episode: Option<Episode>,
     mocap: Mocap,
     last: Option<(f64, Vector3<f64>)>,
@@ -126,7 +136,7 @@ fn set_wrench(w: &mut WrenchStamped, now: Time, v: &[f64; 6]) {
 impl Node for SceneNode {
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
         let now = io.now;
-        let t = now.as_secs_f64();
+        let t = (now.as_nanos() - self.epoch) as f64 * 1e-9;
         // the episode starts around the first tool pose seen (the arm's home)
         let Some(tool) = io.input::<PoseStamped>(0).map(iso) else { return Ok(()) };
         if self.episode.is_none() {
@@ -158,7 +168,7 @@ impl Node for SceneNode {
         set_wrench(io.output::<WrenchStamped>(1)?, now, &teacher);
         if let Some((stamp, seen)) = self.mocap.sample(t, &leg) {
             let out = io.output::<PoseStamped>(2)?;
-            out.header.stamp = Time::from_nanos((stamp * 1e9).round() as i64);
+            out.header.stamp = Time::from_nanos(self.epoch + (stamp * 1e9).round() as i64);
             if out.header.frame_id.is_empty() {
                 out.header.frame_id = "base".into();
             }

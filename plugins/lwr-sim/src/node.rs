@@ -7,6 +7,14 @@
 //! feel). Outputs: `joints` (JointState with the applied torques), `tool`
 //! (PoseStamped, base frame), `wrench` (the wrist sensor, its frame), `truth` (the
 //! noise-free sensor wrench).
+//!
+//! The arm does not trust a silent controller: a command whose stamp is older than
+//! `max_command_age_s` (a controller on another host that died, or a cut link) is lost.
+//! The arm then ramps, over `stop_ramp_s`, to `safe_stiffness` about where the tool is,
+//! with no force, and holds there (safe mode, logged) until a fresh command arrives; as
+//! when the run stops, never the last stiff command forever, never zero stiffness.
+//! An `external` or `guide` wrench as old is no longer applied (the scene that pushed
+//! is gone).
 
 use crate::sim::{CartesianCommand, Compensation, Setpoint, Sim, SimConfig};
 use serde::Deserialize;
@@ -57,6 +65,12 @@ struct SimParams {
     safe_damping: f64,
     #[serde(default = "d_ramp")]
     stop_ramp_s: f64,
+    #[serde(default = "d_cmd_age")]
+    max_command_age_s: f64,
+}
+
+fn d_cmd_age() -> f64 {
+    0.1
 }
 
 fn d_safe_k() -> f64 {
@@ -126,6 +140,9 @@ fn config(p: &SimParams, seed: u64) -> Result<SimConfig, ParamError> {
             *into = v;
         }
     }
+    if !(p.max_command_age_s.is_finite() && p.max_command_age_s > 0.0) {
+        return Err(ParamError::new(format!("max_command_age_s is {}; expected a finite age > 0 s", p.max_command_age_s)));
+    }
     for (name, v) in [("safe_stiffness", p.safe_stiffness), ("safe_damping", p.safe_damping), ("stop_ramp_s", p.stop_ramp_s)] {
         if !(v.is_finite() && v >= 0.0) {
             return Err(ParamError::new(format!("{name} is {v}; expected a finite value ≥ 0")));
@@ -178,6 +195,12 @@ impl Plugin for LwrSimPlugin {
                 ),
                 ParamSpec::optional("safe_damping", "f64", "50.0", "damping with it, N·s/m"),
                 ParamSpec::optional("stop_ramp_s", "f64", "0.5", "time to ramp from the last command to that safe spring, s"),
+                ParamSpec::optional(
+                    "max_command_age_s",
+                    "f64",
+                    "0.1",
+                    "a command older than this (by its stamp) is lost: the arm goes to its safe stiffness about where it is",
+                ),
             ],
         }
     }
@@ -214,8 +237,12 @@ impl Plugin for LwrSimPlugin {
             sim,
             dt: 1.0 / ctx.rate_hz,
             cmd: CartesianCommand::FLOAT,
+            cmd_stamp: None,
+            max_cmd_age_ns: (p.max_command_age_s * 1e9).round() as i64,
+            lost: None,
             names,
             rejected: 0,
+            lost_events: 0,
             safe,
             setpoint: p.setpoint,
         }))
@@ -231,8 +258,15 @@ struct LwrSimNode {
     sim: Sim,
     dt: f64,
     cmd: CartesianCommand,
+    /// The stamp of the command in `cmd` (None while the arm floats, before any).
+    cmd_stamp: Option<i64>,
+    max_cmd_age_ns: i64,
+    /// While the commands are lost: the safe ramp from the last one.
+    lost: Option<SafeStop>,
     names: Vec<String>,
     rejected: u64,
+    /// Times the commands were lost.
+    lost_events: u64,
     safe: SafeStop,
     setpoint: Setpoint,
 }
@@ -241,6 +275,7 @@ struct LwrSimNode {
 /// an isotropic safe spring about where the tool was when the stop began, with no force
 /// command, and stays there (never the last stiff command forever, never zero stiffness
 /// with a payload held).
+#[derive(Clone, Copy)]
 struct SafeStop {
     stiffness: f64,
     damping: f64,
@@ -277,12 +312,18 @@ impl Node for LwrSimNode {
     fn ready_to_stop(&self) -> bool {
         self.safe.done
     }
+    fn counters(&self) -> Vec<(String, u64)> {
+        vec![("commands_rejected".into(), self.rejected), ("commands_lost".into(), self.lost_events)]
+    }
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
         if io.is_fresh(0) {
             if let Some(c) = io.input::<Impedance>(0) {
                 let cand = CartesianCommand { stiffness: c.stiffness, damping: c.damping, force: [c.force.x, c.force.y, c.force.z] };
                 match cand.check() {
-                    Ok(()) => self.cmd = cand,
+                    Ok(()) => {
+                        self.cmd = cand;
+                        self.cmd_stamp = Some(c.header.stamp.as_nanos());
+                    }
                     Err(why) => {
                         if self.rejected == 0 {
                             tracing::warn!("lwr-sim: command rejected ({why}); keeping the last good one");
@@ -292,8 +333,12 @@ impl Node for LwrSimNode {
                 }
             }
         }
+        let max_age = self.max_cmd_age_ns;
         let wrench_of = |port: usize, what: &str| -> Result<[f64; 6], NodeError> {
             let v = match io.input::<WrenchStamped>(port) {
+                // a wrench older than the command age is from a scene that stopped (its
+                // host died): nobody pushes any more, rather than a push frozen forever
+                Some(w) if io.now.as_nanos() - w.header.stamp.as_nanos() > max_age => [0.0; 6],
                 Some(w) => {
                     let (f, t) = (w.wrench.force, w.wrench.torque);
                     [f.x, f.y, f.z, t.x, t.y, t.z]
@@ -308,8 +353,34 @@ impl Node for LwrSimNode {
         };
         let ext = wrench_of(1, "external")?;
         let guide = wrench_of(2, "guide")?;
-        let applied = if io.stopping {
-            let hold = self.setpoint == Setpoint::Current;
+        // a command older than its age is lost (its controller or link failed): safe mode
+        let now_ns = io.now.as_nanos();
+        let lost = self.cmd_stamp.is_some_and(|s| now_ns - s > self.max_cmd_age_ns);
+        let hold = self.setpoint == Setpoint::Current;
+        if lost && self.lost.is_none() {
+            let age = (now_ns - self.cmd_stamp.unwrap_or(now_ns)) as f64 * 1e-9;
+            tracing::warn!(
+                t = io.now.as_secs_f64(),
+                age_s = age,
+                "lwr-sim: the command is {age:.3} s old (max {:.3} s): lost; safe mode, ramping to the safe stiffness about the tool's pose",
+                self.max_cmd_age_ns as f64 * 1e-9
+            );
+            self.sim.hold_at(self.sim.state().tool.translation.vector);
+            self.lost = Some(SafeStop { since: None, done: false, ..self.safe });
+            self.lost_events += 1;
+        } else if !lost && self.lost.is_some() {
+            tracing::info!(t = io.now.as_secs_f64(), "lwr-sim: commands fresh again; leaving safe mode");
+            self.lost = None;
+            if !io.stopping {
+                self.sim.release_hold();
+            }
+        }
+        let applied = if let Some(l) = self.lost.as_mut() {
+            // lost commands, and perhaps stopping too: the one safe ramp goes on
+            let c = l.blend(io.now.as_secs_f64(), &self.cmd, hold);
+            self.safe.done = l.done;
+            c
+        } else if io.stopping {
             if self.safe.since.is_none() {
                 let x = self.sim.state().tool.translation.vector;
                 if hold {

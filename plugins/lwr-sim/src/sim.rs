@@ -259,6 +259,11 @@ impl Sim {
     pub fn hold_at(&mut self, at: Vector3<f64>) {
         self.hold = Some(at);
     }
+    /// Ends a hold ([`Sim::hold_at`]): the command's spring acts per its set-point mode
+    /// again (a controller that came back after its commands were lost).
+    pub fn release_hold(&mut self) {
+        self.hold = None;
+    }
 
     /// The spring's set-point (for `Setpoint::Initial`).
     pub fn setpoint(&self) -> Vector3<f64> {

@@ -84,6 +84,11 @@ pub(super) enum Command {
         #[arg(long)]
         summary: bool,
     },
+    /// Look at a running deployment over Zenoh: hosts, keys, messages, rates.
+    Topic {
+        #[command(subcommand)]
+        command: TopicCommand,
+    },
     /// Complete an unfinished recording (the `.tmp` of a process that was killed): its
     /// whole chunks into a finished MCAP file, with summary and index.
     Recover {
@@ -95,7 +100,8 @@ pub(super) enum Command {
     },
 }
 
-/// How a host's Zenoh session is set up (with `--host`).
+/// How a host's Zenoh session is set up (with `--host`, and for `supple topic`); over the
+/// pipeline file's `hosts` entry for that host.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub(super) struct ZenohFlags {
     /// A Zenoh endpoint to connect to, such as `tcp/192.168.1.10:7447` (repeatable).
@@ -105,7 +111,7 @@ pub(super) struct ZenohFlags {
     #[arg(long)]
     pub(super) listen: Vec<String>,
     /// A Zenoh JSON5 configuration file (TLS, user/password, ...); the flags apply over it.
-    #[arg(long = "zenoh-config")]
+    #[arg(long = "zenoh-config", visible_alias = "config")]
     pub(super) config: Option<PathBuf>,
     /// `peer` (default) or `client`.
     #[arg(long = "zenoh-mode")]
@@ -113,6 +119,76 @@ pub(super) struct ZenohFlags {
     /// Find peers by multicast scouting (off by default).
     #[arg(long)]
     pub(super) multicast_scouting: bool,
+    /// Wait at most this long, s, for the `--connect` endpoints when opening the session
+    /// (30 for `run`, 5 for `topic`); then, or when refused (a wrong user or password),
+    /// exit with code 1.
+    #[arg(long, value_name = "S")]
+    pub(super) connect_timeout: Option<f64>,
+}
+
+impl ZenohFlags {
+    /// The session options: the pipeline file's settings for the host (if any), with
+    /// these flags over them (a list given here replaces the file's).
+    pub(super) fn options_for(
+        &self,
+        decl: Option<&supple_runtime::pipeline::HostDecl>,
+        connect_timeout_s: f64,
+    ) -> supple_zenoh::ZenohOptions {
+        let d = decl.cloned().unwrap_or_default();
+        let pick = |flag: &Vec<String>, file: Vec<String>| if flag.is_empty() { file } else { flag.clone() };
+        supple_zenoh::ZenohOptions {
+            config_file: self.config.clone().or(d.config),
+            mode: self.mode.clone().or(d.mode),
+            connect: pick(&self.connect, d.connect),
+            listen: pick(&self.listen, d.listen),
+            multicast_scouting: self.multicast_scouting || d.multicast_scouting.unwrap_or(false),
+            connect_timeout_s: Some(self.connect_timeout.unwrap_or(connect_timeout_s)),
+        }
+    }
+}
+
+#[derive(Subcommand, Debug)]
+pub(super) enum TopicCommand {
+    /// The hosts alive, their nodes, and the keys they publish and subscribe to, with types.
+    List {
+        /// As JSON (one array of hosts).
+        #[arg(long)]
+        json: bool,
+        /// How long to wait for the hosts' answers, s.
+        #[arg(long, default_value_t = 1.0)]
+        wait: f64,
+        #[command(flatten)]
+        zenoh: ZenohFlags,
+    },
+    /// Print the messages on a key expression, decoded, as they arrive.
+    Echo {
+        /// The key expression, such as `supple/reproduce/policy/cmd` or `supple/**`.
+        key_expr: String,
+        /// Stop after this many messages.
+        #[arg(long)]
+        count: Option<u64>,
+        /// Stop after this many seconds.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// One JSON object a line: key, type, sequence, stamp, message.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        zenoh: ZenohFlags,
+    },
+    /// Rate, jitter and samples lost (by sequence number) per key.
+    Hz {
+        /// The key expression.
+        key_expr: String,
+        /// How long to measure, s.
+        #[arg(long, default_value_t = 5.0)]
+        duration: f64,
+        /// As JSON (one array of keys).
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        zenoh: ZenohFlags,
+    },
 }
 
 #[derive(Subcommand, Debug)]

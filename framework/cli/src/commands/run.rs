@@ -131,14 +131,22 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
                 eprintln!("error: --host {h}: a pipeline spread over hosts runs on the wall clock (each host's own); {} has a Sim clock (`--set 'clock=Wall(...)'`)", file.display());
                 return EXIT_INVALID;
             }
-            let options = supple_zenoh::ZenohOptions {
-                config_file: zenoh.config.clone(),
-                mode: zenoh.mode.clone(),
-                connect: zenoh.connect.clone(),
-                listen: zenoh.listen.clone(),
-                multicast_scouting: zenoh.multicast_scouting,
-            };
-            match supple_zenoh::ZenohTransport::open(&options) {
+            let options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == *h), 30.0);
+            match supple_zenoh::ZenohTransport::open(&options).and_then(|mut t| {
+                let links = plan.host_links(h);
+                let info = |l: &[(String, supple_msgs::MsgType)]| {
+                    l.iter().map(|(k, ty)| supple_zenoh::KeyInfo { key: k.clone(), ty: ty.ros_name().into() }).collect()
+                };
+                t.announce(&supple_zenoh::HostInfo {
+                    pipeline: plan.pipeline.name.clone(),
+                    host: h.clone(),
+                    pid: std::process::id(),
+                    nodes: plan.nodes.iter().filter(|n| n.host.as_deref() == Some(h.as_str())).map(|n| n.name.clone()).collect(),
+                    publishes: info(&links.publishes),
+                    subscribes: info(&links.subscribes),
+                })?;
+                Ok(t)
+            }) {
                 Ok(t) => Some(t),
                 Err(e) => {
                     eprintln!("error: host {h}: {e}");

@@ -99,7 +99,7 @@ impl Plugin for ReplayPlugin {
             .into_iter()
             .filter_map(|(ti, t, m)| streams.iter().find(|s| s.0 == ti).map(|s| (((t - t0) as f64 / p.speed) as u64, s.1, m)))
             .collect();
-        Ok(Box::new(Replay { queue, next: 0, restamp: p.restamp }))
+        Ok(Box::new(Replay { queue, next: 0, restamp: p.restamp, epoch: ctx.epoch.as_nanos() }))
     }
 }
 
@@ -107,12 +107,14 @@ struct Replay {
     queue: Vec<(u64, usize, Msg)>,
     next: usize,
     restamp: bool,
+    /// The clock's origin: the recording's first message plays there.
+    epoch: i64,
 }
 
 impl Node for Replay {
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
         let stamp = io.now;
-        let now = stamp.as_nanos().max(0) as u64;
+        let now = (stamp.as_nanos() - self.epoch).max(0) as u64;
         while let Some((t, port, msg)) = self.queue.get(self.next) {
             if *t > now {
                 break;

@@ -107,18 +107,20 @@ impl Plugin for SignalPlugin {
     }
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p = parse(params)?;
-        Ok(Box::new(Signal { rng: rand_pcg::Pcg64Mcg::seed_from_u64(ctx.seed), p }))
+        Ok(Box::new(Signal { rng: rand_pcg::Pcg64Mcg::seed_from_u64(ctx.seed), p, epoch: ctx.epoch.as_nanos() }))
     }
 }
 
 struct Signal {
     p: SignalParams,
     rng: rand_pcg::Pcg64Mcg,
+    /// The clock's origin: the signal's time starts there (Unix time on the wall clock).
+    epoch: i64,
 }
 
 impl Node for Signal {
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
-        let t = io.now.as_secs_f64();
+        let t = (io.now.as_nanos() - self.epoch) as f64 * 1e-9;
         let s = match self.p.shape {
             Shape::Constant => 1.0,
             Shape::Sine => (std::f64::consts::TAU * self.p.frequency_hz * t).sin(),

@@ -14,7 +14,10 @@
 //!     recordings: [(file: "gen.mcap", ports: ["gen.wrench"])],
 //! )
 //! ```
-//! A link `a.out ~> b.in` is delayed by one tick (it may close a cycle).
+//! A link `a.out ~> b.in` is delayed by one tick (it may close a cycle). A pipeline
+//! spread over machines names each node's `host`, and may give each host its
+//! transport's settings in `hosts: { "name": (listen: [...], connect: [...], ...) }`
+//! ([`HostDecl`]).
 
 mod overrides;
 mod reader;
@@ -122,6 +125,27 @@ pub struct LinkDecl {
     pub span: Span,
 }
 
+/// A host's transport settings (for Zenoh: its session's), given in the pipeline file so
+/// one file describes the deployment; `supple run --host NAME` applies its flags over them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct HostDecl {
+    /// The host's name (the map key).
+    pub name: String,
+    /// Where the name stands.
+    pub span: Span,
+    /// `peer` or `client`.
+    pub mode: Option<String>,
+    /// Endpoints to listen on (`tcp/0.0.0.0:7447`).
+    pub listen: Vec<String>,
+    /// Endpoints to connect to (another host's, or a router's).
+    pub connect: Vec<String>,
+    /// A transport configuration file (Zenoh JSON5: TLS, user and password), resolved
+    /// against the pipeline's folder.
+    pub config: Option<PathBuf>,
+    /// Find peers by multicast scouting (off unless asked for).
+    pub multicast_scouting: Option<bool>,
+}
+
 /// A recording of some output ports into one MCAP file.
 #[derive(Clone, Debug)]
 pub struct RecordingDecl {
@@ -154,6 +178,8 @@ pub struct Pipeline {
     pub links: Vec<LinkDecl>,
     /// The recordings.
     pub recordings: Vec<RecordingDecl>,
+    /// The hosts' transport settings (`hosts:`), in file order.
+    pub hosts: Vec<HostDecl>,
 }
 
 /// What a pipeline file holds.

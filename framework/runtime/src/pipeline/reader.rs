@@ -3,13 +3,14 @@
 //! with its place and what was expected. The graph (plugins, ports, types) is checked
 //! later, by [`crate::plan`].
 
-use super::{ClockSpec, Endpoint, LinkDecl, NodeDecl, Pipeline, RecordingDecl};
+use super::{ClockSpec, Endpoint, HostDecl, LinkDecl, NodeDecl, Pipeline, RecordingDecl};
 use crate::diag::{Diagnostic, Diagnostics, SourceFile};
 use crate::sron::{SKind, SValue, Span};
 use std::path::PathBuf;
 use supple_plugin_api::Params;
 
-const TOP_FIELDS: [&str; 6] = ["name", "clock", "plugins", "nodes", "links", "recordings"];
+const TOP_FIELDS: [&str; 7] = ["name", "clock", "plugins", "nodes", "links", "recordings", "hosts"];
+const HOST_FIELDS: [&str; 5] = ["mode", "listen", "connect", "config", "multicast_scouting"];
 const NODE_FIELDS: [&str; 4] = ["plugin", "rate_hz", "params", "host"];
 
 pub(super) struct Reader<'a> {
@@ -244,6 +245,37 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
             _ => r.err(v.span.clone(), format!("`recordings` is {}", v.describe()), "a list of `(file: \"...\", ports: [...])`"),
         }
     }
+    let mut hosts: Vec<HostDecl> = vec![];
+    if let Some((_, _, v)) = root.field("hosts") {
+        match &v.kind {
+            SKind::Map(entries) => {
+                for (k, hv) in entries {
+                    let Some(name) = r.string(k, "a host name") else { continue };
+                    if hosts.iter().any(|h| h.name == name) {
+                        r.err(k.span.clone(), format!("host `{name}` given twice in `hosts`"), "each host once");
+                        continue;
+                    }
+                    if let Some(h) = read_host(&mut r, name, k.span.clone(), hv, &base_dir) {
+                        hosts.push(h);
+                    }
+                }
+            }
+            _ => {
+                r.err(v.span.clone(), format!("`hosts` is {}", v.describe()), "a map `{ \"host\": (listen: [...], connect: [...]), ... }`")
+            }
+        }
+        for h in &hosts {
+            if !nodes.iter().any(|n| n.host.as_deref() == Some(h.name.as_str())) {
+                let named: std::collections::BTreeSet<&str> = nodes.iter().filter_map(|n| n.host.as_deref()).collect();
+                let named: Vec<&str> = named.into_iter().collect();
+                r.err(
+                    h.span.clone(),
+                    format!("host `{}` in `hosts` runs no node", h.name),
+                    if named.is_empty() { "a host named by a node's `host`".to_string() } else { format!("one of {}", list(&named)) },
+                );
+            }
+        }
+    }
     if !r.errs.is_empty() {
         return Err(Diagnostics(r.errs));
     }
@@ -257,7 +289,66 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
         nodes,
         links,
         recordings,
+        hosts,
     })
+}
+
+fn read_host(r: &mut Reader<'_>, name: String, span: Span, v: &SValue, base_dir: &std::path::Path) -> Option<HostDecl> {
+    r.fields(v, &format!("host `{name}`"), &HOST_FIELDS)?;
+    let mut h = HostDecl { name, span, ..Default::default() };
+    let mut ok = true;
+    if let Some(m) = v.field("mode").and_then(|f| r.option(&f.2)) {
+        match r.string(m, "`mode`") {
+            Some(s) if s == "peer" || s == "client" => h.mode = Some(s),
+            Some(s) => {
+                r.err(m.span.clone(), format!("mode `{s}`"), "`\"peer\"` or `\"client\"`");
+                ok = false;
+            }
+            None => ok = false,
+        }
+    }
+    for (field, into) in [("listen", &mut h.listen), ("connect", &mut h.connect)] {
+        if let Some((_, _, l)) = v.field(field) {
+            match &l.kind {
+                SKind::List(items) => {
+                    for it in items {
+                        match r.string(it, &format!("a `{field}` endpoint")) {
+                            // an endpoint is `protocol/address`: catch `127.0.0.1:7447` here, not in Zenoh
+                            Some(e) if e.split_once('/').is_some_and(|(p, a)| !p.is_empty() && !a.is_empty()) => into.push(e),
+                            Some(e) => {
+                                r.err(it.span.clone(), format!("endpoint `{e}`"), "`protocol/address`, such as `tcp/192.168.1.10:7447`");
+                                ok = false;
+                            }
+                            None => ok = false,
+                        }
+                    }
+                }
+                _ => {
+                    r.err(l.span.clone(), format!("`{field}` is {}", l.describe()), "a list of endpoints `[\"tcp/...:7447\"]`");
+                    ok = false;
+                }
+            }
+        }
+    }
+    if let Some(c) = v.field("config").and_then(|f| r.option(&f.2)) {
+        match r.string(c, "`config`") {
+            Some(s) => {
+                let p = PathBuf::from(s);
+                h.config = Some(if p.is_absolute() { p } else { base_dir.join(p) });
+            }
+            None => ok = false,
+        }
+    }
+    if let Some((_, _, b)) = v.field("multicast_scouting") {
+        match &b.kind {
+            SKind::Bool(x) => h.multicast_scouting = Some(*x),
+            _ => {
+                r.err(b.span.clone(), format!("`multicast_scouting` is {}", b.describe()), "`true` or `false`");
+                ok = false;
+            }
+        }
+    }
+    ok.then_some(h)
 }
 
 fn read_clock(r: &mut Reader<'_>, v: &SValue) -> Option<ClockSpec> {

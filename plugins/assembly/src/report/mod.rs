@@ -19,6 +19,14 @@ use supple_stiffness::relative_frobenius;
 /// The job.
 pub struct ReportJob;
 
+/// The task figures of one reproduction recording (those `report.json` gives under
+/// `reproductions`): time per phase, stiffness trace moving and screwing and their ratio,
+/// the component carrying the screwing, the table's deflection and travel, the share of
+/// commands in safe mode. `situation` labels it.
+pub fn reproduction_figures(recording: &std::path::Path, situation: &str) -> Result<Value, String> {
+    read_reproduction(recording, situation.to_string()).map(|r| task_figures(&r))
+}
+
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ReportParams {

@@ -73,6 +73,16 @@ pub(super) fn read_reproduction(path: &Path, situation: String) -> Result<Reprod
             _ => {}
         }
     }
+    // the episode ends with the scene's last message: commands after it (a host of a
+    // spread pipeline that ran on after the scene's host ended) are not the task's
+    if let Some(&(end, _)) = r.blend.last() {
+        let keep = r.t.partition_point(|t| *t <= end);
+        r.t.truncate(keep);
+        r.trace.truncate(keep);
+        r.activations.truncate(keep);
+        r.safe.truncate(keep);
+        r.stiffness.truncate(keep);
+    }
     Ok(r)
 }
 

@@ -1,0 +1,237 @@
+//! `supple topic list | echo | hz`: a running deployment seen from outside, over Zenoh.
+
+use super::{EXIT_FAILURE, EXIT_INVALID, EXIT_OK};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+use supple_msgs::MsgType;
+use supple_zenoh::tap::{recv_until, Tap, TapSample};
+use supple_zenoh::ZenohOptions;
+
+fn open(options: &ZenohOptions) -> Result<Tap, i32> {
+    Tap::open(options).map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_FAILURE
+    })
+}
+
+fn seconds(what: &str, s: f64) -> Result<Duration, i32> {
+    if s.is_finite() && s > 0.0 && s < 1e7 {
+        Ok(Duration::from_secs_f64(s))
+    } else {
+        eprintln!("error: {what} {s}: expected a number of seconds > 0");
+        Err(EXIT_INVALID)
+    }
+}
+
+pub(super) fn cmd_list(options: &ZenohOptions, json: bool, wait: f64) -> i32 {
+    let wait = match seconds("--wait", wait) {
+        Ok(w) => w,
+        Err(c) => return c,
+    };
+    let tap = match open(options) {
+        Ok(t) => t,
+        Err(c) => return c,
+    };
+    let hosts = match tap.hosts(wait) {
+        Ok(h) => h,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_FAILURE;
+        }
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&hosts).unwrap_or_default());
+        return EXIT_OK;
+    }
+    if hosts.is_empty() {
+        println!("no supple host alive (is the session connected to them? --connect tcp/HOST:PORT)");
+    }
+    for h in &hosts {
+        println!("{}/{} (pid {}): nodes {}", h.pipeline, h.host, h.pid, h.nodes.join(", "));
+        for k in &h.publishes {
+            println!("  publishes  {}  {}", k.key, k.ty);
+        }
+        for k in &h.subscribes {
+            println!("  subscribes {}  {}", k.key, k.ty);
+        }
+    }
+    EXIT_OK
+}
+
+#[derive(Serialize)]
+struct Echoed<'a> {
+    key: &'a str,
+    #[serde(rename = "type")]
+    ty: &'a str,
+    seq: Option<u64>,
+    /// The header stamp, ns (Unix time on a wall clock).
+    stamp_ns: i64,
+    message: serde_json::Value,
+}
+
+/// The sample decoded, or why not.
+fn decode(s: &TapSample) -> Result<(MsgType, supple_msgs::Msg), String> {
+    let Some(name) = &s.ty else { return Err("its encoding names no type (expected `application/cdr;<ros2 type>`)".into()) };
+    let Some(ty) = MsgType::parse(name) else { return Err(format!("type `{name}` is not one supple knows")) };
+    let m = ty.decode(&s.payload).map_err(|e| format!("{ty}: {e}"))?;
+    Ok((ty, m))
+}
+
+pub(super) fn cmd_echo(options: &ZenohOptions, key_expr: &str, count: Option<u64>, duration: Option<f64>, json: bool) -> i32 {
+    let bound = match duration.map(|d| seconds("--duration", d)).transpose() {
+        Ok(b) => b,
+        Err(c) => return c,
+    };
+    let mut tap = match open(options) {
+        Ok(t) => t,
+        Err(c) => return c,
+    };
+    let rx = match tap.subscribe(key_expr) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_INVALID;
+        }
+    };
+    // without a bound, until interrupted (a year is as good as forever here)
+    let deadline = Instant::now() + bound.unwrap_or(Duration::from_secs(365 * 24 * 3600));
+    let mut shown = 0u64;
+    while count.is_none_or(|c| shown < c) {
+        let Some(s) = recv_until(&rx, deadline) else { break };
+        match decode(&s) {
+            Ok((ty, m)) => {
+                // the message itself, without serde's enum tag
+                let message = match serde_json::to_value(&m) {
+                    Ok(serde_json::Value::Object(mut o)) if o.len() == 1 => o.remove(ty.short_name()).unwrap_or_default(),
+                    Ok(v) => v,
+                    Err(_) => serde_json::Value::Null,
+                };
+                let stamp_ns = m.header().stamp.as_nanos();
+                if json {
+                    let e = Echoed { key: &s.key, ty: ty.ros_name(), seq: s.seq, stamp_ns, message };
+                    println!("{}", serde_json::to_string(&e).unwrap_or_default());
+                } else {
+                    let seq = s.seq.map_or("-".to_string(), |q| q.to_string());
+                    println!("{} #{seq} {} t={:.6} {message}", s.key, ty.short_name(), stamp_ns as f64 * 1e-9);
+                }
+                shown += 1;
+            }
+            Err(why) => eprintln!("warning: {} (seq {:?}): not decoded: {why}", s.key, s.seq),
+        }
+    }
+    EXIT_OK
+}
+
+/// One key's rate, as `topic hz` measures it.
+#[derive(Serialize, Default)]
+struct Rate {
+    key: String,
+    #[serde(rename = "type")]
+    ty: String,
+    samples: u64,
+    /// Samples per second between the first and the last arrival.
+    rate_hz: f64,
+    /// Mean, standard deviation (jitter), smallest and largest time between arrivals, s.
+    period_mean_s: f64,
+    jitter_s: f64,
+    period_min_s: f64,
+    period_max_s: f64,
+    /// Samples missing by sequence number (gaps), and times the sequence went back (a
+    /// publisher that restarted).
+    lost: u64,
+    restarts: u64,
+    #[serde(skip)]
+    first: Option<Instant>,
+    #[serde(skip)]
+    last: Option<Instant>,
+    #[serde(skip)]
+    last_seq: Option<u64>,
+    #[serde(skip)]
+    sum: f64,
+    #[serde(skip)]
+    sum_sq: f64,
+}
+
+impl Rate {
+    fn add(&mut self, s: &TapSample) {
+        if let Some(prev) = self.last {
+            let dt = (s.arrived - prev).as_secs_f64();
+            self.sum += dt;
+            self.sum_sq += dt * dt;
+            self.period_min_s = if self.samples == 1 { dt } else { self.period_min_s.min(dt) };
+            self.period_max_s = self.period_max_s.max(dt);
+        }
+        self.first.get_or_insert(s.arrived);
+        self.last = Some(s.arrived);
+        self.samples += 1;
+        if let Some(q) = s.seq {
+            match self.last_seq {
+                Some(p) if q > p => self.lost += q - p - 1,
+                Some(_) => self.restarts += 1,
+                None => {}
+            }
+            self.last_seq = Some(q);
+        }
+        if self.ty.is_empty() {
+            self.ty = s.ty.clone().unwrap_or_default();
+        }
+    }
+    fn finish(&mut self) {
+        let n = self.samples.saturating_sub(1) as f64;
+        if n > 0.0 {
+            self.period_mean_s = self.sum / n;
+            self.jitter_s = (self.sum_sq / n - self.period_mean_s * self.period_mean_s).max(0.0).sqrt();
+            let span = (self.last.unwrap_or(Instant::now()) - self.first.unwrap_or(Instant::now())).as_secs_f64();
+            self.rate_hz = if span > 0.0 { n / span } else { 0.0 };
+        }
+    }
+}
+
+pub(super) fn cmd_hz(options: &ZenohOptions, key_expr: &str, duration: f64, json: bool) -> i32 {
+    let d = match seconds("--duration", duration) {
+        Ok(d) => d,
+        Err(c) => return c,
+    };
+    let mut tap = match open(options) {
+        Ok(t) => t,
+        Err(c) => return c,
+    };
+    let rx = match tap.subscribe(key_expr) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_INVALID;
+        }
+    };
+    let deadline = Instant::now() + d;
+    let mut rates: BTreeMap<String, Rate> = BTreeMap::new();
+    while let Some(s) = recv_until(&rx, deadline) {
+        rates.entry(s.key.clone()).or_insert_with(|| Rate { key: s.key.clone(), ..Default::default() }).add(&s);
+    }
+    let mut rates: Vec<Rate> = rates.into_values().collect();
+    rates.iter_mut().for_each(Rate::finish);
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rates).unwrap_or_default());
+        return EXIT_OK;
+    }
+    if rates.is_empty() {
+        println!("no samples on {key_expr} in {duration} s");
+    }
+    for r in &rates {
+        println!(
+            "{}  {}: {} samples, {:.1} Hz, period {:.3} ms ± {:.3} ms (min {:.3}, max {:.3}), lost {}{}",
+            r.key,
+            r.ty,
+            r.samples,
+            r.rate_hz,
+            r.period_mean_s * 1e3,
+            r.jitter_s * 1e3,
+            r.period_min_s * 1e3,
+            r.period_max_s * 1e3,
+            r.lost,
+            if r.restarts > 0 { format!(", {} restarts", r.restarts) } else { String::new() }
+        );
+    }
+    EXIT_OK
+}
