@@ -161,7 +161,9 @@ fn sigkill_leaves_a_recording_readable_up_to_its_last_chunk() {
     // going for `ran` s since its file appeared (the clock starts after that)
     let (rec, unfinished) = supple_recording::read_recording_partial(&tmp_file).expect("readable");
     assert!(unfinished.is_some());
-    let last = rec.messages.last().expect("messages").1 as f64 * 1e-9;
+    // log times are Unix time on the wall clock: measured from the first message (tick 0)
+    let first = rec.messages.first().expect("messages").1;
+    let last = (rec.messages.last().expect("messages").1 - first) as f64 * 1e-9;
     // (0.5 s of slack: the start of the clock after the file, and the writer thread's
     // turn on a loaded machine)
     assert!(last >= ran - 1.0 - 0.5, "read up to {last:.3} s of a run killed after {ran:.3} s");
@@ -191,7 +193,10 @@ fn sigkill_leaves_a_recording_readable_up_to_its_last_chunk() {
     let o = Command::new(env!("CARGO_BIN_EXE_supple")).args(["recover", tmp_file.to_str().unwrap()]).output().unwrap();
     assert!(o.status.success(), "{}", text(&o.stderr));
     let said = text(&o.stdout);
-    assert!(said.contains(&format!("recovered {n} messages")) && said.contains("log times 0.000 s to"), "{said}");
+    assert!(
+        said.contains(&format!("recovered {n} messages")) && said.contains(&format!("log times {:.3} s to", first as f64 * 1e-9)),
+        "{said}"
+    );
     let done = out.join("gen.mcap");
     let again = supple_recording::read_recording(&done).expect("a finished file");
     assert_eq!(again.messages, rec.messages);

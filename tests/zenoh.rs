@@ -108,3 +108,116 @@ fn a_host_that_cannot_open_its_session_exits_1_saying_why() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("runs on the wall clock"), "{}", text(&o.stderr));
 }
+
+#[test]
+fn topic_list_echo_and_hz_see_a_running_deployment() {
+    let dir = tmp("topic");
+    let f = spread(&dir, 6.0);
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let fs = f.to_str().unwrap();
+    let sensing = start(&["run", fs, "--host", "sensing", "--listen", &endpoint, "--out", dir.join("s").to_str().unwrap(), "--quiet"]);
+    let own = format!("tcp/127.0.0.1:{}", free_port());
+    let control = start(&[
+        "run",
+        fs,
+        "--host",
+        "control",
+        "--connect",
+        &endpoint,
+        "--listen",
+        &own,
+        "--out",
+        dir.join("c").to_str().unwrap(),
+        "--quiet",
+    ]);
+    // the tools connect to the sensing host, listening on loopback themselves
+    let tool = |args: &[&str]| {
+        let mine = format!("tcp/127.0.0.1:{}", free_port());
+        let mut a: Vec<&str> = args.to_vec();
+        a.extend(["--connect", &endpoint, "--listen", &mine]);
+        finish(start(&a), Duration::from_secs(20))
+    };
+    // both hosts alive (the control host may still be opening its session: ask again)
+    let mut hosts = serde_json::Value::Null;
+    for _ in 0..20 {
+        let o = tool(&["topic", "list", "--json"]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        hosts = serde_json::from_slice(&o.stdout).unwrap();
+        if hosts.as_array().unwrap().len() == 2 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let hs = hosts.as_array().unwrap();
+    assert_eq!(hs.len(), 2, "{hosts}");
+    assert_eq!((hs[0]["host"].as_str(), hs[1]["host"].as_str()), (Some("control"), Some("sensing")), "{hosts}");
+    assert_eq!(hs[1]["nodes"], serde_json::json!(["gen", "record:gen.mcap"]));
+    assert_eq!(hs[1]["publishes"], serde_json::json!([{"key": "supple/spread/gen/out", "type": "geometry_msgs/msg/WrenchStamped"}]));
+    assert_eq!(hs[0]["subscribes"], hs[1]["publishes"]);
+    // echo: five decoded messages, one JSON object a line, sequence numbers in order
+    let o = tool(&["topic", "echo", "supple/spread/**", "--count", "5", "--json"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let lines: Vec<serde_json::Value> = text(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 5, "{}", text(&o.stdout));
+    for (k, l) in lines.iter().enumerate() {
+        assert_eq!(l["key"], "supple/spread/gen/out");
+        assert_eq!(l["type"], "geometry_msgs/msg/WrenchStamped");
+        assert_eq!(l["message"]["wrench"]["force"]["x"], 2.0);
+        assert!(l["stamp_ns"].as_i64().unwrap() > 1_600_000_000_000_000_000, "a Unix-time stamp: {l}");
+        if k > 0 {
+            assert!(l["seq"].as_u64().unwrap() > lines[k - 1]["seq"].as_u64().unwrap(), "{l}");
+        }
+    }
+    // hz: about the clock's 1 kHz (fewer on a loaded machine), nothing lost on loopback
+    let o = tool(&["topic", "hz", "supple/spread/**", "--duration", "1", "--json"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let rates: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r = &rates[0];
+    assert_eq!(r["key"], "supple/spread/gen/out", "{rates}");
+    assert!(r["rate_hz"].as_f64().unwrap() > 500.0 && r["samples"].as_u64().unwrap() > 500, "{rates}");
+    assert_eq!(r["lost"], 0, "{rates}");
+    let (s, c) = (finish(sensing, Duration::from_secs(20)), finish(control, Duration::from_secs(20)));
+    assert!(s.status.success() && c.status.success(), "{} {}", text(&s.stderr), text(&c.stderr));
+}
+
+#[test]
+fn a_pipeline_file_gives_each_host_its_session_and_bad_settings_are_refused_where_they_stand() {
+    let dir = tmp("hosts_section");
+    let f = dir.join("h.ron");
+    let text_of = |hosts: &str| {
+        format!(
+            r#"Pipeline(
+    name: "h",
+    clock: Wall(rate_hz: 100, duration_s: Some(1.0)),
+    nodes: {{
+        "gen": (plugin: "signal", host: "sensing", params: (shape: Constant, amplitude: [1, 0, 0, 0, 0, 0])),
+        "show": (plugin: "printer", host: "control", rate_hz: 10),
+    }},
+    links: ["gen.out -> show.in"],
+    hosts: {hosts},
+)"#
+        )
+    };
+    for (hosts, says) in [
+        (r#"{ "sensing": (listen: ["127.0.0.1:7447"]) }"#, "endpoint `127.0.0.1:7447`"),
+        (r#"{ "sensing": (mode: "router") }"#, "mode `router`"),
+        (r#"{ "robot": (listen: ["tcp/127.0.0.1:7447"]) }"#, "host `robot` in `hosts` runs no node"),
+        (r#"{ "sensing": (lissen: []) }"#, "unknown field `lissen` in host `sensing`"),
+    ] {
+        std::fs::write(&f, text_of(hosts)).unwrap();
+        let o = finish(start(&["validate", f.to_str().unwrap()]), Duration::from_secs(10));
+        assert_eq!(o.status.code(), Some(2), "{hosts}");
+        assert!(text(&o.stderr).contains(says), "{hosts}: {}", text(&o.stderr));
+    }
+    // the file's endpoints are used: the sensing host listens where the file says, and
+    // a port that is taken there fails its session
+    let taken = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port();
+    std::fs::write(&f, text_of(&format!(r#"{{ "sensing": (listen: ["tcp/127.0.0.1:{port}"]) }}"#))).unwrap();
+    let o = finish(
+        start(&["run", f.to_str().unwrap(), "--host", "sensing", "--out", dir.join("o").to_str().unwrap()]),
+        Duration::from_secs(20),
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains(&format!("127.0.0.1:{port}")), "{}", text(&o.stderr));
+}
