@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use supple_msgs::{Impedance, Message, Msg, MsgType};
-use supple_runtime::transport::{Subscription, Transport};
+use supple_runtime::transport::Transport;
 use supple_zenoh::{ZenohOptions, ZenohTransport};
 use zenoh::Wait;
 
@@ -34,11 +34,12 @@ fn options(listen: Option<u16>, connect: Option<u16>) -> ZenohOptions {
 }
 
 fn command() -> Impedance {
-    let mut c = Impedance::default();
-    c.stiffness = [800.0, 1.0, 2.0, 1.0, 900.0, 3.0, 2.0, 3.0, 1000.0];
-    c.damping = [60.0; 9];
-    c.activations = vec![0.2, 0.3, 0.1, 0.3, 0.1];
-    c
+    Impedance {
+        stiffness: [800.0, 1.0, 2.0, 1.0, 900.0, 3.0, 2.0, 3.0, 1000.0],
+        damping: [60.0; 9],
+        activations: vec![0.2, 0.3, 0.1, 0.3, 0.1],
+        ..Default::default()
+    }
 }
 
 /// The peer: echoes each ping, through supple's transport or bare Zenoh, for at most 300 s.
