@@ -99,6 +99,18 @@ fn validate_and_graph() {
     assert!(g.contains("push -> show"), "{g}");
     let o = supple(&["graph", "pipelines/signals.ron", "--format", "mermaid"]);
     assert!(text(&o.stdout).starts_with("flowchart LR"));
+    // a spread pipeline: hosts as clusters, the links between them bold with their key
+    let o = supple(&["graph", "pipelines/distributed/reproduce.ron"]);
+    let g = text(&o.stdout);
+    assert!(g.contains("subgraph cluster_robot {\n    label=\"host robot\";\n    lwr ["), "{g}");
+    assert!(
+        g.contains("lwr -> policy [label=\"tool → pose (PoseStamped) over supple/reproduce_distributed/lwr/tool\", style=bold]"),
+        "{g}"
+    );
+    assert!(g.contains("load -> policy [label=\"spring → wrench (WrenchStamped)\"]"), "{g}");
+    let o = supple(&["graph", "pipelines/distributed/reproduce.ron", "--format", "mermaid"]);
+    let g = text(&o.stdout);
+    assert!(g.contains("subgraph host_sensing[\"host sensing\"]") && g.contains("lwr ==>"), "{g}");
 }
 
 #[test]

@@ -31,7 +31,11 @@ fn spread(dir: &Path, seconds: f64) -> PathBuf {
         "show": (plugin: "printer", host: "control", rate_hz: 10),
     }},
     links: ["gen.out -> show.in"],
-    recordings: [(file: "gen.mcap", ports: ["gen.out"])],
+    recordings: [
+        (file: "gen.mcap", ports: ["gen.out"]),
+        // on the receiving host: every sample that arrived
+        (file: "seen.mcap", ports: ["gen.out"], host: "control"),
+    ],
 )"#
         ),
     )
@@ -80,7 +84,21 @@ fn two_processes_run_one_pipeline_over_zenoh() {
     assert!(shown.len() >= 10 && shown.iter().all(|x| *x == 2.0), "{shown:?}: {}", text(&c.stdout));
     let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(out_c.join("stats.json")).unwrap()).unwrap();
     let nodes: Vec<&str> = stats["nodes"].as_array().unwrap().iter().map(|n| n["node"].as_str().unwrap()).collect();
-    assert_eq!(nodes, ["show"]);
+    assert_eq!(nodes, ["show", "record:seen.mcap"]);
+    // the receiving host recorded every sample that arrived, not one a tick: from its
+    // first to its last, each sample the sensing host sent is there, once, in order
+    let seen = supple_recording::read_recording(&out_c.join("seen.mcap")).unwrap();
+    let stamps = |r: &supple_recording::Recording| -> Vec<i64> { r.messages.iter().map(|m| m.2.header().stamp.as_nanos()).collect() };
+    let (sent, got) = (stamps(&rec), stamps(&seen));
+    assert!(got.len() > 1000, "{} samples recorded on the receiving host", got.len());
+    let (a, b) = (sent.iter().position(|t| *t == got[0]).unwrap(), sent.iter().position(|t| t == got.last().unwrap()).unwrap());
+    assert_eq!(got, sent[a..=b], "every sample from the first to the last that arrived");
+    let link = &stats["remote_inputs"][0];
+    assert_eq!(
+        (link["key"].as_str(), link["refused"].as_u64(), link["overflowed"].as_u64()),
+        (Some("supple/spread/gen/out"), Some(0), Some(0))
+    );
+    assert_eq!(link["delivered"].as_u64(), Some(got.len() as u64), "{link}");
 }
 
 #[test]

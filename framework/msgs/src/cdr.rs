@@ -268,6 +268,27 @@ impl<'a> CdrReader<'a> {
         }
         Ok(v)
     }
+    /// Reads a `f64` sequence into `out` (reusing its allocation).
+    pub fn f64_seq_into(&mut self, out: &mut Vec<f64>, what: &'static str) -> Result<(), CdrError> {
+        let n = self.count(8, what)?;
+        out.clear();
+        for _ in 0..n {
+            out.push(self.f64(what)?);
+        }
+        Ok(())
+    }
+    /// Reads a sequence of strings into `out` (reusing its strings' allocations).
+    pub fn string_seq_into(&mut self, out: &mut Vec<String>, what: &'static str) -> Result<(), CdrError> {
+        let n = self.count(5, what)?;
+        out.truncate(n);
+        for k in 0..n {
+            match out.get_mut(k) {
+                Some(s) => self.string_into(s, what)?,
+                None => out.push(self.string(what)?),
+            }
+        }
+        Ok(())
+    }
     /// Reads a sequence of strings.
     pub fn string_seq(&mut self, what: &'static str) -> Result<Vec<String>, CdrError> {
         // Each string needs at least its 4-byte length and its NUL.

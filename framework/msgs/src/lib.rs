@@ -33,6 +33,13 @@ pub trait Message: Clone + Default + std::fmt::Debug + PartialEq + Send + Sync +
     fn write_cdr(&self, w: &mut CdrWriter<'_>);
     /// Reads the CDR body (after the encapsulation header) from `r`.
     fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError>;
+    /// Reads the CDR body into `self`, reusing its allocations (strings, sequences). On an
+    /// error `self` holds a partly read message: decode into a scratch message, not into
+    /// one a reader sees.
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        *self = Self::read_cdr(r)?;
+        Ok(())
+    }
     /// True when every floating-point field is finite (no NaN, no infinity).
     fn all_finite(&self) -> bool;
     /// Borrows this type out of a type-erased [`Msg`], if it holds one.
@@ -53,6 +60,12 @@ pub trait Message: Clone + Default + std::fmt::Debug + PartialEq + Send + Sync +
         let mut buf = Vec::new();
         self.encode_into(&mut buf);
         buf
+    }
+    /// Decodes a complete CDR payload into `self`, reusing its allocations (see
+    /// [`Message::read_cdr_into`] for what an error leaves).
+    fn decode_into(&mut self, bytes: &[u8]) -> Result<(), CdrError> {
+        let mut r = CdrReader::new(bytes)?;
+        self.read_cdr_into(&mut r)
     }
     /// Decodes a complete CDR payload (with its encapsulation header).
     fn from_cdr(bytes: &[u8]) -> Result<Self, CdrError> {
@@ -120,6 +133,21 @@ impl MsgType {
             MsgType::WrenchStamped => Msg::WrenchStamped(Default::default()),
             MsgType::JointState => Msg::JointState(Default::default()),
             MsgType::Impedance => Msg::Impedance(Default::default()),
+        }
+    }
+
+    /// Decodes a CDR payload of this type into `into`, reusing its allocations when it
+    /// already holds this type (a receiving host's scratch message: no allocation per
+    /// sample). On an error `into` holds a partly read message.
+    pub fn decode_into(self, bytes: &[u8], into: &mut Msg) -> Result<(), CdrError> {
+        if into.msg_type() != self {
+            *into = self.default_msg();
+        }
+        match into {
+            Msg::PoseStamped(m) => m.decode_into(bytes),
+            Msg::WrenchStamped(m) => m.decode_into(bytes),
+            Msg::JointState(m) => m.decode_into(bytes),
+            Msg::Impedance(m) => m.decode_into(bytes),
         }
     }
 

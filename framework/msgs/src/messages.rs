@@ -56,6 +56,10 @@ impl Header {
         let frame_id = r.string("header.frame_id")?;
         Ok(Header { stamp, frame_id })
     }
+    fn read_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.stamp = Time::read(r)?;
+        r.string_into(&mut self.frame_id, "header.frame_id")
+    }
 }
 
 /// `geometry_msgs/msg/Vector3`.
@@ -234,6 +238,13 @@ impl Message for PoseStamped {
         let [qx, qy, qz, qw] = r.f64_array::<4>("pose.orientation")?;
         Ok(PoseStamped { header, pose: Pose { position: Point { x, y, z }, orientation: Quaternion { x: qx, y: qy, z: qz, w: qw } } })
     }
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.header.read_into(r)?;
+        let [x, y, z] = r.f64_array::<3>("pose.position")?;
+        let [qx, qy, qz, qw] = r.f64_array::<4>("pose.orientation")?;
+        self.pose = Pose { position: Point { x, y, z }, orientation: Quaternion { x: qx, y: qy, z: qz, w: qw } };
+        Ok(())
+    }
     fn all_finite(&self) -> bool {
         let p = &self.pose;
         [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
@@ -261,6 +272,12 @@ impl Message for WrenchStamped {
         let force = read_vec3(r, "wrench.force")?;
         let torque = read_vec3(r, "wrench.torque")?;
         Ok(WrenchStamped { header, wrench: Wrench { force, torque } })
+    }
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.header.read_into(r)?;
+        self.wrench.force = read_vec3(r, "wrench.force")?;
+        self.wrench.torque = read_vec3(r, "wrench.torque")?;
+        Ok(())
     }
     fn all_finite(&self) -> bool {
         self.wrench.force.finite() && self.wrench.torque.finite()
@@ -291,6 +308,13 @@ impl Message for JointState {
             velocity: r.f64_seq("velocity")?,
             effort: r.f64_seq("effort")?,
         })
+    }
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.header.read_into(r)?;
+        r.string_seq_into(&mut self.name, "name")?;
+        r.f64_seq_into(&mut self.position, "position")?;
+        r.f64_seq_into(&mut self.velocity, "velocity")?;
+        r.f64_seq_into(&mut self.effort, "effort")
     }
     fn all_finite(&self) -> bool {
         self.position.iter().chain(&self.velocity).chain(&self.effort).all(|v| v.is_finite())
@@ -323,6 +347,15 @@ impl Message for Impedance {
             activations: r.f64_seq("activations")?,
             safe_mode: r.bool("safe_mode")?,
         })
+    }
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.header.read_into(r)?;
+        self.stiffness = r.f64_array::<9>("stiffness")?;
+        self.damping = r.f64_array::<9>("damping")?;
+        self.force = read_vec3(r, "force")?;
+        r.f64_seq_into(&mut self.activations, "activations")?;
+        self.safe_mode = r.bool("safe_mode")?;
+        Ok(())
     }
     fn all_finite(&self) -> bool {
         self.stiffness.iter().chain(&self.damping).chain(&self.activations).all(|v| v.is_finite()) && self.force.finite()

@@ -222,3 +222,36 @@ fn fuzz_decoders_never_panic() {
     }
     assert!(decoded > 1000, "the mutations should leave many payloads decodable ({decoded})");
 }
+
+#[test]
+fn decode_into_gives_what_from_cdr_gives_reusing_the_message() {
+    let a = JointState {
+        header: hdr(3, 4, "base_long_frame_name"),
+        name: (0..7).map(|i| format!("joint_{i}")).collect(),
+        position: vec![0.5; 7],
+        velocity: vec![0.25; 7],
+        effort: vec![1.0; 7],
+    };
+    let b = JointState { header: hdr(5, 6, "b"), name: vec!["j".into(); 2], position: vec![1.0; 2], velocity: vec![], effort: vec![2.0] };
+    let c = Impedance { header: hdr(7, 8, "base"), activations: vec![0.1, 0.9], safe_mode: true, ..Default::default() };
+    let mut into = MsgType::WrenchStamped.default_msg();
+    // another type, a longer message, then a shorter one over it: each equals its decode
+    for m in [Msg::JointState(a.clone()), Msg::JointState(b), Msg::JointState(a), Msg::Impedance(c)] {
+        let mut bytes = vec![];
+        m.encode_into(&mut bytes);
+        m.msg_type().decode_into(&bytes, &mut into).unwrap();
+        assert_eq!(into, m.msg_type().decode(&bytes).unwrap());
+        assert_eq!(into, m);
+        // a cut payload is an error, as from_cdr says
+        let e = m.msg_type().decode_into(&bytes[..bytes.len() - 3], &mut into).unwrap_err();
+        assert_eq!(e, m.msg_type().decode(&bytes[..bytes.len() - 3]).unwrap_err());
+    }
+    let w = WrenchStamped { header: hdr(1, 2, "ft"), ..Default::default() };
+    let mut into = Msg::WrenchStamped(WrenchStamped::default());
+    MsgType::WrenchStamped.decode_into(&w.to_cdr(), &mut into).unwrap();
+    assert_eq!(into, Msg::WrenchStamped(w));
+    let mut p = MsgType::PoseStamped.default_msg();
+    let pose = PoseStamped { header: hdr(9, 1, "x"), ..Default::default() };
+    MsgType::PoseStamped.decode_into(&pose.to_cdr(), &mut p).unwrap();
+    assert_eq!(p, Msg::PoseStamped(pose));
+}

@@ -398,12 +398,28 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
                 continue;
             }
         };
-        // a recording runs on the host of its first port (the others reach it over the
-        // transport)
-        let host = inputs.first().and_then(|s| match s {
-            InputSource::Direct { node, .. } => nodes[*node].as_ref().and_then(|n| n.host.clone()),
-            _ => None,
-        });
+        // a recording runs on the host it names, else on the host of its first port (the
+        // others reach it over the transport, every sample of them)
+        let host = match &rec.host {
+            Some((h, span)) => {
+                let known: std::collections::BTreeSet<&str> = pipeline.nodes.iter().filter_map(|d| d.host.as_deref()).collect();
+                if !known.contains(h.as_str()) {
+                    errs.push(
+                        Diagnostic::new(&src, span.clone(), format!("recording `{}` names host `{h}`, which runs no node", rec.file))
+                            .expected(if known.is_empty() {
+                                "no `host` (the pipeline runs on one machine)".to_string()
+                            } else {
+                                format!("one of {}", names_list(&known.iter().copied().collect::<Vec<_>>()))
+                            }),
+                    );
+                }
+                Some(h.clone())
+            }
+            None => inputs.first().and_then(|s| match s {
+                InputSource::Direct { node, .. } => nodes[*node].as_ref().and_then(|n| n.host.clone()),
+                _ => None,
+            }),
+        };
         recorders.push(PlannedNode {
             name: format!("record:{}", rec.file),
             info: plugin.info(),

@@ -86,6 +86,21 @@ pub struct RunReport {
     pub stopping_ticks: u64,
     /// Nodes that were not ready to stop when the bound passed (then stopped anyway).
     pub not_ready_to_stop: Vec<String>,
+    /// The links from other hosts this host read (a spread pipeline's), per key.
+    pub remote_inputs: Vec<RemoteInput>,
+}
+
+/// What arrived on one link from another host.
+#[derive(Clone, Debug, Serialize)]
+pub struct RemoteInput {
+    /// Its key.
+    pub key: String,
+    /// Samples delivered into the slot (every one, where a recorder here reads it).
+    pub delivered: u64,
+    /// Samples refused: undecodable, not finite, or a receive error.
+    pub refused: u64,
+    /// Samples the transport's queue passed over (full between two ticks).
+    pub overflowed: u64,
 }
 
 /// A failure while running, naming the node and the tick.
@@ -160,8 +175,52 @@ struct Feed {
     key: String,
     sub: Box<dyn Subscription>,
     buf: Vec<u8>,
+    /// What a payload is decoded into before it is checked and reaches the slot.
+    scratch: Msg,
+    /// The recorders here that read it: they record every sample that arrived, not only
+    /// the latest of each tick.
+    recorders: Vec<usize>,
     /// Payloads refused (undecodable, non-finite) or receive errors.
     refused: u64,
+    /// Payloads delivered into the slot.
+    delivered: u64,
+}
+
+/// Decodes an untrusted payload into `scratch` and, if whole and finite, into the slot.
+fn deliver(ty: supple_msgs::MsgType, payload: &[u8], scratch: &mut Msg, slot: &mut Slot, seq: &mut u64) -> Result<(), String> {
+    ty.decode_into(payload, scratch).map_err(|e| e.to_string())?;
+    if !scratch.all_finite() {
+        return Err("it holds a NaN or an infinity".into());
+    }
+    slot.msg.assign(scratch);
+    *seq += 1;
+    slot.seq = *seq;
+    Ok(())
+}
+
+/// Updates what node `i` has seen of its inputs (after a step).
+fn mark_seen(i: usize, before: &[RtNode], after: &[RtNode], delays: &[Delay], wires: &[Wire], seen: &mut [u64]) {
+    for k in 0..seen.len() {
+        seen[k] = match wires[k] {
+            Wire::None => 0,
+            Wire::Direct { node, port } => {
+                let n = if node < i { &before[node] } else { &after[node - i - 1] };
+                n.outputs[port].seq
+            }
+            Wire::Delayed { buf } => delays[buf].slot.seq,
+        };
+    }
+}
+
+/// Steps a node that has no outputs (a recorder) between two samples of one tick.
+fn step_recorder(nodes: &mut [RtNode], delays: &[Delay], i: usize, now: Time, tick: u64) -> Result<(), NodeError> {
+    let (before, rest) = nodes.split_at_mut(i);
+    let (me, after) = rest.split_first_mut().expect("index in range");
+    let RtNode { node, outputs, written, seen, wires, .. } = me;
+    let mut bus = Bus { me: i, before, after, delays, wires, seen, outputs, written };
+    let r = node.step(&mut StepIo::new(now, tick, &mut bus));
+    mark_seen(i, before, after, delays, wires, seen);
+    r
 }
 
 #[derive(Clone, Copy)]
@@ -365,7 +424,26 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                         .transport
                         .subscribe(&key)
                         .map_err(|e| RunError::Output(format!("host `{}`: cannot subscribe to {key}: {e}", h.name)))?;
-                    feeds.push(Feed { node: from, port, key, sub, buf: Vec::with_capacity(1024), refused: 0 });
+                    let ty = plan.nodes[from].ports.outputs[port].ty;
+                    let recorders = (0..plan.nodes.len())
+                        .filter(|&r| local[r] && plan.nodes[r].info.name == "record" && plan.nodes[r].ports.outputs.is_empty())
+                        .filter(|&r| {
+                            plan.nodes[r].inputs.iter().any(|s| {
+                                matches!(*s, InputSource::Direct { node, port: q } | InputSource::Delayed { node, port: q } if node == from && q == port)
+                            })
+                        })
+                        .collect();
+                    feeds.push(Feed {
+                        node: from,
+                        port,
+                        key,
+                        sub,
+                        buf: Vec::with_capacity(1024),
+                        scratch: ty.default_msg(),
+                        recorders,
+                        refused: 0,
+                        delivered: 0,
+                    });
                 } else if !local[i] && local[from] && publish[from][port].is_none() {
                     let ty = plan.nodes[from].ports.outputs[port].ty;
                     h.transport
@@ -478,34 +556,65 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         // scheduler's few nanoseconds of bookkeeping between steps count to the node.
         let mut t_last = base.elapsed().as_nanos() as u64;
         // what arrived from the other hosts since the last tick: the latest of each link
+        // into its slot; where a recorder here reads the link, every sample, the
+        // recorders stepped between them. Untrusted bytes: a payload that does not
+        // decode, or holds a NaN, is refused (counted, logged once), never reaches a node.
         for f in feeds.iter_mut() {
-            match f.sub.take_latest(&mut f.buf) {
-                Ok(false) => {}
-                Ok(true) => match plan.nodes[f.node].ports.outputs[f.port].ty.decode(&f.buf) {
-                    // untrusted bytes: a payload that does not decode, or holds a NaN, is
-                    // refused (counted, logged once) and never reaches a node
-                    Ok(m) if m.all_finite() => {
-                        let slot = &mut nodes[f.node].outputs[f.port];
-                        slot.msg = m;
-                        seq += 1;
-                        slot.seq = seq;
+            let ty = plan.nodes[f.node].ports.outputs[f.port].ty;
+            let Feed { node: from, port, key, sub, buf, scratch, recorders, refused, delivered } = f;
+            let mut why: Option<String> = None;
+            let got = if recorders.is_empty() {
+                match sub.take_latest(buf) {
+                    Ok(true) => {
+                        match deliver(ty, buf, scratch, &mut nodes[*from].outputs[*port], &mut seq) {
+                            Ok(()) => *delivered += 1,
+                            Err(e) => {
+                                *refused += 1;
+                                why.get_or_insert(e);
+                            }
+                        }
+                        Ok(())
                     }
-                    other => {
-                        f.refused += 1;
-                        if f.refused == 1 {
-                            let why = match other {
-                                Err(e) => e.to_string(),
-                                Ok(_) => "it holds a NaN or an infinity".into(),
-                            };
-                            tracing::warn!("{}: a payload was refused ({why}); refusing the next ones silently, counted", f.key);
+                    Ok(false) => Ok(()),
+                    Err(e) => Err(e),
+                }
+            } else {
+                let mut pending = false;
+                let mut record_failure: Option<RunError> = None;
+                let r = sub.take_each(&mut |payload| {
+                    // the sample before this one was delivered: record it before it goes
+                    if pending && record_failure.is_none() {
+                        for &r in recorders.iter() {
+                            if let Err(e) = step_recorder(&mut nodes, &delays, r, now, tick) {
+                                record_failure =
+                                    Some(RunError::Node { node: plan.nodes[r].name.clone(), phase: "step", tick, message: e.message });
+                            }
                         }
                     }
-                },
-                Err(e) => {
-                    f.refused += 1;
-                    if f.refused == 1 {
-                        tracing::warn!("{}: cannot receive: {e}", f.key);
+                    match deliver(ty, payload, scratch, &mut nodes[*from].outputs[*port], &mut seq) {
+                        Ok(()) => {
+                            pending = true;
+                            *delivered += 1;
+                        }
+                        Err(e) => {
+                            *refused += 1;
+                            why.get_or_insert(e);
+                        }
                     }
+                });
+                if let Some(e) = record_failure {
+                    failure = Some(e);
+                    break 'run;
+                }
+                r.map(|_| ())
+            };
+            if let Err(e) = got {
+                *refused += 1;
+                why.get_or_insert(format!("cannot receive: {e}"));
+            }
+            if let Some(why) = why {
+                if *refused == 1 {
+                    tracing::warn!("{key}: a payload was refused ({why}); refusing the next ones silently, counted");
                 }
             }
         }
@@ -525,17 +634,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
             timer.record(t_last, t1 - t_last);
             t_last = t1;
             // what the node has now seen
-            for k in 0..seen.len() {
-                let s = match wires[k] {
-                    Wire::None => 0,
-                    Wire::Direct { node, port } => {
-                        let n = if node < i { &before[node] } else { &after[node - i - 1] };
-                        n.outputs[port].seq
-                    }
-                    Wire::Delayed { buf } => delays[buf].slot.seq,
-                };
-                seen[k] = s;
-            }
+            mark_seen(i, before, after, &delays, wires, seen);
             if let Err(e) = r {
                 failure = Some(RunError::Node { node: plan.nodes[i].name.clone(), phase: "step", tick, message: e.message });
                 break 'run;
@@ -624,6 +723,10 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         interrupted: stopping_since.is_some(),
         stopping_ticks: stopping_since.map_or(0, |s| tick - s),
         not_ready_to_stop: not_ready,
+        remote_inputs: feeds
+            .iter()
+            .map(|f| RemoteInput { key: f.key.clone(), delivered: f.delivered, refused: f.refused, overflowed: f.sub.overflowed() })
+            .collect(),
     };
     if opts.write_stats {
         write_json_atomic(&opts.out_dir.join("stats.json"), &report).map_err(RunError::Output)?;

@@ -27,10 +27,27 @@ impl std::fmt::Display for TransportError {
 
 impl std::error::Error for TransportError {}
 
-/// The latest payload of one subscribed key.
+/// The payloads of one subscribed key.
 pub trait Subscription: Send {
-    /// Copies the newest payload into `buf` if one arrived since the last call.
+    /// Copies the newest payload into `buf` if one arrived since the last call (older
+    /// ones that arrived since are passed over, as the in-process bus keeps the latest).
     fn take_latest(&mut self, buf: &mut Vec<u8>) -> Result<bool, TransportError>;
+    /// Hands every payload that arrived since the last call to `each`, oldest first, and
+    /// returns how many (a host that records a remote port records every sample). A
+    /// transport that keeps only the latest hands that one; one with a bounded queue
+    /// counts what overflowed in [`Subscription::overflowed`].
+    fn take_each(&mut self, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
+        let mut buf = Vec::new();
+        if self.take_latest(&mut buf)? {
+            each(&buf);
+            return Ok(1);
+        }
+        Ok(0)
+    }
+    /// Payloads that arrived but were passed over because the queue was full.
+    fn overflowed(&self) -> u64 {
+        0
+    }
 }
 
 /// Publishes and subscribes CDR payloads by key.
@@ -76,6 +93,18 @@ impl Transport for LoopbackTransport {
 }
 
 impl Subscription for LoopbackSubscription {
+    fn take_each(&mut self, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
+        // the board keeps the latest only: that one
+        let b = self.board.lock().map_err(|_| TransportError("loopback board poisoned".into()))?;
+        match b.get(&self.key) {
+            Some((n, p)) if *n != self.seen => {
+                self.seen = *n;
+                each(p);
+                Ok(1)
+            }
+            _ => Ok(0),
+        }
+    }
     fn take_latest(&mut self, buf: &mut Vec<u8>) -> Result<bool, TransportError> {
         let b = self.board.lock().map_err(|_| TransportError("loopback board poisoned".into()))?;
         match b.get(&self.key) {

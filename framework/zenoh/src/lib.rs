@@ -229,40 +229,88 @@ impl Transport for ZenohTransport {
     }
 
     fn subscribe(&mut self, key: &str) -> Result<Box<dyn Subscription>, TransportError> {
-        let latest: Arc<Mutex<(u64, Vec<u8>)>> = Arc::default();
-        let into = latest.clone();
+        let queue: Arc<Mutex<Queue>> = Arc::default();
+        let into = queue.clone();
         let sub = self
             .session
             .declare_subscriber(key.to_string())
             .callback(move |sample| {
-                // on Zenoh's thread: keep the latest payload (as the in-process bus does)
-                if let Ok(mut l) = into.lock() {
-                    l.0 += 1;
-                    l.1.clear();
-                    l.1.extend_from_slice(&sample.payload().to_bytes());
+                // on Zenoh's thread: queue the payload in a recycled buffer
+                if let Ok(mut q) = into.lock() {
+                    q.push(&sample.payload().to_bytes());
                 }
             })
             .wait()
             .map_err(|e| TransportError(format!("cannot subscribe to {key}: {e}")))?;
         self.subscribers.push(sub);
-        Ok(Box::new(LatestPayload { latest, seen: 0 }))
+        Ok(Box::new(Queued { queue, taken: Vec::new() }))
     }
 }
 
-struct LatestPayload {
-    latest: Arc<Mutex<(u64, Vec<u8>)>>,
-    seen: u64,
+/// Payloads a subscription holds between two takes (its host's ticks): 4 s of a 1 kHz
+/// stream; beyond it the oldest go, counted.
+pub const QUEUE_LEN: usize = 4096;
+
+/// The payloads of a key not yet taken, oldest first; taken buffers come back to `free`,
+/// so a steady stream allocates nothing.
+#[derive(Default)]
+struct Queue {
+    pending: std::collections::VecDeque<Vec<u8>>,
+    free: Vec<Vec<u8>>,
+    overflowed: u64,
 }
 
-impl Subscription for LatestPayload {
+impl Queue {
+    fn push(&mut self, payload: &[u8]) {
+        let mut b = if self.pending.len() >= QUEUE_LEN {
+            self.overflowed += 1;
+            self.pending.pop_front().unwrap_or_default()
+        } else {
+            self.free.pop().unwrap_or_default()
+        };
+        b.clear();
+        b.extend_from_slice(payload);
+        self.pending.push_back(b);
+    }
+}
+
+struct Queued {
+    queue: Arc<Mutex<Queue>>,
+    // buffers moved out of the lock, handed to the reader, then given back
+    taken: Vec<Vec<u8>>,
+}
+
+fn lock(queue: &Mutex<Queue>) -> Result<std::sync::MutexGuard<'_, Queue>, TransportError> {
+    queue.lock().map_err(|_| TransportError("a subscription's queue is poisoned".into()))
+}
+
+impl Subscription for Queued {
     fn take_latest(&mut self, buf: &mut Vec<u8>) -> Result<bool, TransportError> {
-        let l = self.latest.lock().map_err(|_| TransportError("a subscription's latest sample is poisoned".into()))?;
-        if l.0 == self.seen {
-            return Ok(false);
-        }
-        self.seen = l.0;
+        let mut q = lock(&self.queue)?;
+        let Some(last) = q.pending.pop_back() else { return Ok(false) };
         buf.clear();
-        buf.extend_from_slice(&l.1);
+        buf.extend_from_slice(&last);
+        q.free.push(last);
+        while let Some(b) = q.pending.pop_front() {
+            q.free.push(b);
+        }
         Ok(true)
+    }
+    fn take_each(&mut self, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
+        // out of the lock first: Zenoh's thread keeps queueing while the reader decodes
+        {
+            let mut q = lock(&self.queue)?;
+            self.taken.extend(q.pending.drain(..));
+        }
+        let n = self.taken.len();
+        for b in &self.taken {
+            each(b);
+        }
+        let mut q = lock(&self.queue)?;
+        q.free.append(&mut self.taken);
+        Ok(n)
+    }
+    fn overflowed(&self) -> u64 {
+        lock(&self.queue).map(|q| q.overflowed).unwrap_or(0)
     }
 }

@@ -1,4 +1,6 @@
-//! `supple graph`: a pipeline's nodes and links as Graphviz DOT or Mermaid.
+//! `supple graph`: a pipeline's nodes and links as Graphviz DOT or Mermaid; a pipeline
+//! spread over hosts draws each host as a cluster, and a link between two hosts (it goes
+//! over Zenoh) bold, labelled with its key.
 
 use super::args::GraphFormat;
 use super::{load_and_plan, EXIT_OK};
@@ -27,32 +29,64 @@ fn graph_text(plan: &supple_runtime::Plan, format: GraphFormat) -> String {
                 InputSource::Unconnected => continue,
             };
             let p = &plan.nodes[from];
-            edges.push((
-                p.name.clone(),
-                n.name.clone(),
-                format!("{} → {} ({})", p.ports.outputs[port].name, n.ports.inputs[k].name, p.ports.outputs[port].ty),
-                delayed,
-            ));
+            let crosses = p.host != n.host;
+            let mut label = format!("{} → {} ({})", p.ports.outputs[port].name, n.ports.inputs[k].name, p.ports.outputs[port].ty);
+            if crosses {
+                label.push_str(&format!(
+                    " over {}",
+                    supple_runtime::transport::key_for(&plan.pipeline.name, &p.name, &p.ports.outputs[port].name)
+                ));
+            }
+            edges.push((p.name.clone(), n.name.clone(), label, delayed, crosses));
         }
     }
     match format {
         GraphFormat::Dot => {
             s.push_str(&format!("digraph \"{}\" {{\n  rankdir=LR;\n  node [shape=box, fontname=\"monospace\"];\n", plan.pipeline.name));
-            for n in &plan.nodes {
-                s.push_str(&format!("  {} [label=\"{}\\n{} · {} Hz\"];\n", id(&n.name), n.name, n.info.name, n.rate_hz));
+            let node = |n: &supple_runtime::plan::PlannedNode| {
+                format!("{} [label=\"{}\\n{} · {} Hz\"];\n", id(&n.name), n.name, n.info.name, n.rate_hz)
+            };
+            for h in plan.hosts() {
+                s.push_str(&format!("  subgraph cluster_{} {{\n    label=\"host {h}\";\n", id(h)));
+                for n in plan.nodes.iter().filter(|n| n.host.as_deref() == Some(h)) {
+                    s.push_str(&format!("    {}", node(n)));
+                }
+                s.push_str("  }\n");
             }
-            for (a, b, l, d) in edges {
-                s.push_str(&format!("  {} -> {} [label=\"{}\"{}];\n", id(&a), id(&b), l, if d { ", style=dashed" } else { "" }));
+            for n in plan.nodes.iter().filter(|n| n.host.is_none()) {
+                s.push_str(&format!("  {}", node(n)));
+            }
+            for (a, b, l, d, x) in edges {
+                let style = match (d, x) {
+                    (true, true) => ", style=\"dashed,bold\"",
+                    (true, false) => ", style=dashed",
+                    (false, true) => ", style=bold",
+                    (false, false) => "",
+                };
+                s.push_str(&format!("  {} -> {} [label=\"{}\"{style}];\n", id(&a), id(&b), l));
             }
             s.push_str("}\n");
         }
         GraphFormat::Mermaid => {
             s.push_str("flowchart LR\n");
-            for n in &plan.nodes {
-                s.push_str(&format!("  {}[\"{}<br/>{} · {} Hz\"]\n", id(&n.name), n.name, n.info.name, n.rate_hz));
+            let node =
+                |n: &supple_runtime::plan::PlannedNode| format!("{}[\"{}<br/>{} · {} Hz\"]\n", id(&n.name), n.name, n.info.name, n.rate_hz);
+            for h in plan.hosts() {
+                s.push_str(&format!("  subgraph host_{}[\"host {h}\"]\n", id(h)));
+                for n in plan.nodes.iter().filter(|n| n.host.as_deref() == Some(h)) {
+                    s.push_str(&format!("    {}", node(n)));
+                }
+                s.push_str("  end\n");
             }
-            for (a, b, l, d) in edges {
-                let arrow = if d { "-.->" } else { "-->" };
+            for n in plan.nodes.iter().filter(|n| n.host.is_none()) {
+                s.push_str(&format!("  {}", node(n)));
+            }
+            for (a, b, l, d, x) in edges {
+                let arrow = match (d, x) {
+                    (true, _) => "-.->",
+                    (false, true) => "==>",
+                    (false, false) => "-->",
+                };
                 s.push_str(&format!("  {} {arrow}|\"{}\"| {}\n", id(&a), l, id(&b)));
             }
         }

@@ -153,6 +153,9 @@ pub struct RecordingDecl {
     pub file: String,
     /// The ports recorded.
     pub ports: Vec<Endpoint>,
+    /// The host that records (a spread pipeline's), with where it stands; by default the
+    /// host of the first port's node.
+    pub host: Option<(String, Span)>,
     /// Where the recording stands.
     pub span: Span,
 }

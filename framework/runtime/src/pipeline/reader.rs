@@ -213,7 +213,7 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
         match &v.kind {
             SKind::List(items) => {
                 for it in items {
-                    if r.fields(it, "a recording", &["file", "ports"]).is_none() {
+                    if r.fields(it, "a recording", &["file", "ports", "host"]).is_none() {
                         continue;
                     }
                     let file = match it.field("file") {
@@ -237,8 +237,12 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
                         Some(other) => r.err(other.span.clone(), format!("`ports` is {}", other.describe()), "a list of `\"node.port\"`"),
                         None => r.err(it.span.clone(), "the recording has no `ports`", "`ports: [\"node.port\", ...]`"),
                     }
+                    let host = match it.field("host").and_then(|f| r.option(&f.2)) {
+                        Some(h) => r.string(h, "`host`").map(|s| (s, h.span.clone())),
+                        None => None,
+                    };
                     if let Some(file) = file {
-                        recordings.push(RecordingDecl { file, ports, span: it.span.clone() });
+                        recordings.push(RecordingDecl { file, ports, host, span: it.span.clone() });
                     }
                 }
             }
