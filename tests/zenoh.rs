@@ -239,3 +239,97 @@ fn a_pipeline_file_gives_each_host_its_session_and_bad_settings_are_refused_wher
     assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
     assert!(text(&o.stderr).contains(&format!("127.0.0.1:{port}")), "{}", text(&o.stderr));
 }
+
+#[test]
+fn zenoh_source_and_sink_bring_data_in_and_out_and_refuse_bad_payloads() {
+    let dir = tmp("source_sink");
+    let (out_f, in_f) = (dir.join("out.ron"), dir.join("in.ron"));
+    std::fs::write(
+        &out_f,
+        r#"Pipeline(
+    name: "to_outside",
+    clock: Wall(rate_hz: 200, duration_s: Some(4.0)),
+    nodes: {
+        "gen": (plugin: "signal", params: (shape: Constant, amplitude: [3, 0, 0, 0, 0, 0])),
+        "out": (plugin: "zenoh-sink", params: (key: "lab/ft/wrench", type: WrenchStamped)),
+    },
+    links: ["gen.out -> out.in"],
+)"#,
+    )
+    .unwrap();
+    std::fs::write(
+        &in_f,
+        r#"Pipeline(
+    name: "from_outside",
+    clock: Wall(rate_hz: 200, duration_s: Some(3.0)),
+    nodes: {
+        "ft": (plugin: "zenoh-source", params: (key_expr: "lab/ft/*", type: WrenchStamped)),
+    },
+    recordings: [(file: "ft.mcap", ports: ["ft.out"])],
+)"#,
+    )
+    .unwrap();
+    let a = format!("tcp/127.0.0.1:{}", free_port());
+    let b = format!("tcp/127.0.0.1:{}", free_port());
+    let outside = start(&["run", out_f.to_str().unwrap(), "--listen", &a, "--out", dir.join("o").to_str().unwrap(), "--quiet"]);
+    let inside =
+        start(&["run", in_f.to_str().unwrap(), "--connect", &a, "--listen", &b, "--out", dir.join("i").to_str().unwrap(), "--quiet"]);
+    // a third party publishes bad payloads on a key the source reads: cut bytes, a NaN
+    std::thread::sleep(Duration::from_millis(1000));
+    let tap = supple_zenoh::tap::Tap::open(&supple_zenoh::ZenohOptions {
+        connect: vec![b.clone()],
+        listen: vec![format!("tcp/127.0.0.1:{}", free_port())],
+        connect_timeout_s: Some(10.0),
+        ..Default::default()
+    })
+    .unwrap();
+    let mut nan = supple_msgs::WrenchStamped::default();
+    nan.wrench.force.x = f64::NAN;
+    let cdr = supple_msgs::Message::to_cdr(&nan);
+    for k in 0..20u64 {
+        tap.put("lab/ft/bad", supple_msgs::MsgType::WrenchStamped, &cdr[..cdr.len() - 5], k).unwrap();
+        tap.put("lab/ft/bad", supple_msgs::MsgType::WrenchStamped, &cdr, k).unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let (i, o) = (finish(inside, Duration::from_secs(20)), finish(outside, Duration::from_secs(20)));
+    assert!(i.status.success(), "{}", text(&i.stderr));
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&i.stderr).contains("zenoh-source lab/ft/*: a payload was refused"), "{}", text(&i.stderr));
+    let rec = supple_recording::read_recording(&dir.join("i/ft.mcap")).unwrap();
+    let xs: Vec<f64> = rec.messages.iter().map(|m| m.2.header().stamp.as_nanos() as f64).collect();
+    assert!(xs.len() > 100, "{} samples came in", xs.len());
+    assert!(
+        rec.messages.iter().all(|m| matches!(&m.2, supple_msgs::Msg::WrenchStamped(w) if w.wrench.force.x == 3.0)),
+        "only the good samples, none of the bad"
+    );
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("i/stats.json")).unwrap()).unwrap();
+    let c = &stats["nodes"][0]["counters"];
+    // (a source takes the latest sample of each tick: a bad one counts where it was that)
+    assert!(c["refused"].as_u64().unwrap() >= 1 && c["received"].as_u64().unwrap() > 100, "{c}");
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("o/stats.json")).unwrap()).unwrap();
+    assert!(stats["nodes"][1]["counters"]["published"].as_u64().unwrap() > 500, "{stats}");
+}
+
+#[test]
+fn a_sink_with_a_wildcard_key_or_an_unknown_type_is_refused_by_validate() {
+    let dir = tmp("sink_bad");
+    let f = dir.join("bad.ron");
+    for (params, says) in [
+        (r#"(key: "lab/**", type: WrenchStamped)"#, "key `lab/**` has a wildcard"),
+        (r#"(key: "lab/x", type: Twist)"#, "Twist"),
+        (r#"(key: "lab//x", type: WrenchStamped)"#, "key `lab//x` is not a Zenoh key expression"),
+    ] {
+        std::fs::write(
+            &f,
+            format!(
+                r#"Pipeline(name: "b", clock: Wall(rate_hz: 10, duration_s: Some(1.0)),
+    nodes: {{ "gen": (plugin: "signal"), "out": (plugin: "zenoh-sink", params: {params}) }},
+    links: ["gen.out -> out.in"])"#
+            ),
+        )
+        .unwrap();
+        let o = finish(start(&["validate", f.to_str().unwrap()]), Duration::from_secs(10));
+        assert_eq!(o.status.code(), Some(2), "{params}");
+        assert!(text(&o.stderr).contains(says), "{params}: {}", text(&o.stderr));
+    }
+}

@@ -21,6 +21,7 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod nodes;
 pub mod tap;
 
 use serde::{Deserialize, Serialize};
@@ -141,6 +142,11 @@ impl ZenohTransport {
         Ok(ZenohTransport { session, publishers: BTreeMap::new(), subscribers: vec![], token: None, queryable: None, watch: None })
     }
 
+    /// The session (for the Zenoh source and sink nodes of the same host).
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
     /// Says that this host is there: its liveliness token and its [`HostInfo`] queryable
     /// ([`host_key`]), and logs, with the time, every other host of the pipeline that
     /// joins or is lost (a killed process, a cut link), as Zenoh's liveliness sees it.
@@ -254,14 +260,14 @@ pub const QUEUE_LEN: usize = 4096;
 /// The payloads of a key not yet taken, oldest first; taken buffers come back to `free`,
 /// so a steady stream allocates nothing.
 #[derive(Default)]
-struct Queue {
+pub(crate) struct Queue {
     pending: std::collections::VecDeque<Vec<u8>>,
     free: Vec<Vec<u8>>,
     overflowed: u64,
 }
 
 impl Queue {
-    fn push(&mut self, payload: &[u8]) {
+    pub(crate) fn push(&mut self, payload: &[u8]) {
         let mut b = if self.pending.len() >= QUEUE_LEN {
             self.overflowed += 1;
             self.pending.pop_front().unwrap_or_default()
@@ -274,10 +280,10 @@ impl Queue {
     }
 }
 
-struct Queued {
-    queue: Arc<Mutex<Queue>>,
+pub(crate) struct Queued {
+    pub(crate) queue: Arc<Mutex<Queue>>,
     // buffers moved out of the lock, handed to the reader, then given back
-    taken: Vec<Vec<u8>>,
+    pub(crate) taken: Vec<Vec<u8>>,
 }
 
 fn lock(queue: &Mutex<Queue>) -> Result<std::sync::MutexGuard<'_, Queue>, TransportError> {

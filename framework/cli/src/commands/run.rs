@@ -102,7 +102,11 @@ pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
 }
 
 pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: bool, host: Option<String>, zenoh: ZenohFlags) -> i32 {
-    let mut r = crate::builtin_registry();
+    // the Zenoh source and sink nodes share the run's session: the host's, or one opened
+    // from these flags
+    let sessions = std::sync::Arc::new(supple_zenoh::nodes::Sessions::default());
+    sessions.set_options(zenoh.options_for(None, 30.0));
+    let mut r = crate::builtin_registry_with(sessions.clone());
     if let Some(code) = run_if_staged(file, set, &out, quiet, &mut r) {
         return code;
     }
@@ -145,6 +149,7 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
                     publishes: info(&links.publishes),
                     subscribes: info(&links.subscribes),
                 })?;
+                sessions.set_session(t.session().clone());
                 Ok(t)
             }) {
                 Ok(t) => Some(t),
