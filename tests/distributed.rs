@@ -263,3 +263,273 @@ fn a_host_with_a_wrong_password_is_refused() {
     let r = finish(robot, Duration::from_secs(30)).0;
     assert!(r.status.success(), "{}", text(&r.stderr));
 }
+
+/// Whether Python can run the peer example (eclipse-zenoh and pycdr2 installed).
+fn python_peer() -> Result<(), String> {
+    let o = std::process::Command::new("python3").args(["-c", "import zenoh, pycdr2"]).output().map_err(|e| format!("no python3 ({e})"))?;
+    if o.status.success() {
+        Ok(())
+    } else {
+        Err(format!("python3 cannot import zenoh and pycdr2 ({})", text(&o.stderr).lines().last().unwrap_or("")))
+    }
+}
+
+#[test]
+fn a_python_peer_decodes_every_supple_message_and_a_pipeline_reads_what_it_publishes() {
+    if let Err(why) = python_peer() {
+        eprintln!("skipped: {why} (python3 -m pip install eclipse-zenoh pycdr2)");
+        return;
+    }
+    let dir = tmp("python");
+    let f = dir.join("peer.ron");
+    let urdf = support::root().join("urdf");
+    std::fs::write(
+        &f,
+        format!(
+            r#"Pipeline(
+    name: "python_peer",
+    clock: Wall(rate_hz: 500, duration_s: Some(8.0)),
+    nodes: {{
+        "scene": (plugin: "assembly-scene", params: (mode: Reproduce, situation: Leg(0))),
+        "lwr": (plugin: "lwr-sim", params: (urdf: {arm:?}, payload: Some({payload:?}))),
+        "load": (plugin: "load-compensation"),
+        "policy": (plugin: "tpgmm-policy", params: (model: {model:?}, frames: [("frame_0", Fixed), ("frame_1", Pose)],
+            k_min: 50.0, k_max: 4000.0, f_max: 40.0, max_age_s: 0.35)),
+        "to_cmd": (plugin: "zenoh-sink", params: (key: "lab/policy/cmd", type: Impedance)),
+        "to_joints": (plugin: "zenoh-sink", params: (key: "lab/lwr/joints", type: JointState)),
+        "to_tool": (plugin: "zenoh-sink", params: (key: "lab/lwr/tool", type: PoseStamped)),
+        "to_wrench": (plugin: "zenoh-sink", params: (key: "lab/lwr/wrench", type: WrenchStamped)),
+        "from_python": (plugin: "zenoh-source", params: (key_expr: "lab/python/push", type: WrenchStamped)),
+    }},
+    links: [
+        "lwr.tool ~> scene.tool", "scene.partner -> lwr.external", "lwr.wrench -> load.wrench", "lwr.tool -> load.tool",
+        "lwr.tool -> policy.pose", "load.spring -> policy.wrench", "scene.leg -> policy.frame_frame_1",
+        "policy.cmd ~> lwr.cmd", "policy.cmd ~> scene.robot",
+        "policy.cmd -> to_cmd.in", "lwr.joints -> to_joints.in", "lwr.tool -> to_tool.in", "lwr.wrench -> to_wrench.in",
+    ],
+    recordings: [(file: "python.mcap", ports: ["from_python.out"])],
+)"#,
+            arm = urdf.join("kuka_lwr4plus.urdf").display().to_string(),
+            payload = urdf.join("table_payload.urdf").display().to_string(),
+            model = model().display().to_string(),
+        ),
+    )
+    .unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let run = start(&["run", f.to_str().unwrap(), "--listen", &endpoint, "--out", dir.join("out").to_str().unwrap(), "--quiet"]);
+    std::thread::sleep(Duration::from_millis(1500));
+    // (its output to a file: 400 decoded messages outgrow a pipe nobody reads until the end)
+    let peer = |args: &[&str], name: &str| {
+        std::process::Command::new("python3")
+            .arg(support::root().join("examples/python/supple_peer.py"))
+            .args(["--connect", &endpoint])
+            .args(args)
+            .stdout(std::fs::File::create(dir.join(name)).unwrap())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("python3")
+    };
+    let echo = peer(&["echo", "lab/**", "--count", "400", "--duration", "5"], "echo.jsonl");
+    let publish = peer(&["publish", "lab/python/push", "--force", "5", "0", "-1", "--rate", "100", "--duration", "2"], "publish.txt");
+    let (e, p) = (finish(echo, Duration::from_secs(30)).0, finish(publish, Duration::from_secs(30)).0);
+    let echoed = std::fs::read_to_string(dir.join("echo.jsonl")).unwrap();
+    let r = finish(run, Duration::from_secs(60)).0;
+    assert!(e.status.success(), "python echo: {}", text(&e.stderr));
+    assert!(p.status.success(), "python publish: {}", text(&p.stderr));
+    assert!(r.status.success(), "the pipeline: {}", text(&r.stderr));
+    // Python decoded all four of supple's messages, field by field
+    let lines: Vec<serde_json::Value> = echoed.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 400);
+    let of = |ty: &str| lines.iter().filter(|l| l["type"] == ty).collect::<Vec<_>>();
+    let (cmds, joints, tools, wrenches) = (
+        of("supple_msgs/msg/Impedance"),
+        of("sensor_msgs/msg/JointState"),
+        of("geometry_msgs/msg/PoseStamped"),
+        of("geometry_msgs/msg/WrenchStamped"),
+    );
+    assert!(!cmds.is_empty() && !joints.is_empty() && !tools.is_empty() && !wrenches.is_empty(), "{echoed}");
+    let c = &cmds[0]["message"];
+    assert_eq!(c["stiffness"].as_array().unwrap().len(), 9);
+    assert_eq!(c["activations"].as_array().unwrap().len(), 5, "{c}");
+    assert!(c["safe_mode"].is_boolean());
+    let j = &joints[0]["message"];
+    assert_eq!(j["name"].as_array().unwrap().len(), 7, "{j}");
+    assert_eq!(j["position"].as_array().unwrap().len(), 7);
+    assert_eq!(tools[0]["message"]["header"]["frame_id"], "base");
+    assert_eq!(wrenches[0]["message"]["header"]["frame_id"], "ft_sensor");
+    // sequence numbers from the attachment, in order per key
+    for l in [&cmds, &joints] {
+        assert!(l.windows(2).all(|w| w[1]["seq"].as_u64() > w[0]["seq"].as_u64()), "{l:?}");
+    }
+    // and the pipeline read what Python published: its zenoh-source, recorded
+    let rec = supple_recording::read_recording(&dir.join("out/python.mcap")).unwrap();
+    assert!(rec.messages.len() > 50, "{} samples from Python", rec.messages.len());
+    for (_, _, m) in &rec.messages {
+        let supple_msgs::Msg::WrenchStamped(w) = m else { panic!("{m:?}") };
+        assert_eq!((w.wrench.force.x, w.wrench.force.z, w.header.frame_id.as_str()), (5.0, -1.0, "ft_sensor"));
+        assert!(w.header.stamp.sec > 1_600_000_000, "a Unix-time stamp from Python: {w:?}");
+    }
+}
+
+/// Network namespaces this test made, deleted (with their veth pair) when it ends.
+struct Netns {
+    names: Vec<String>,
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        for n in &self.names {
+            let _ = std::process::Command::new("ip").args(["netns", "delete", n]).status();
+        }
+    }
+}
+
+fn ip(args: &[&str]) -> Result<(), String> {
+    let o = std::process::Command::new("ip").args(args).output().map_err(|e| format!("ip: {e}"))?;
+    if o.status.success() {
+        Ok(())
+    } else {
+        Err(format!("ip {}: {}", args.join(" "), text(&o.stderr).trim()))
+    }
+}
+
+/// Two namespaces joined by a veth pair: `sense` (10.231.0.2) for the sensing host,
+/// `ctl` (10.231.0.1) for the control and robot hosts.
+fn namespaces() -> Result<(Netns, String, String, String), String> {
+    let id = std::process::id() % 100_000;
+    let (sense, ctl) = (format!("supple_s{id}"), format!("supple_c{id}"));
+    let (va, vb) = (format!("sva{id}"), format!("svb{id}"));
+    let mut guard = Netns { names: vec![] };
+    ip(&["netns", "add", &sense])?;
+    guard.names.push(sense.clone());
+    ip(&["netns", "add", &ctl])?;
+    guard.names.push(ctl.clone());
+    ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb])?;
+    ip(&["link", "set", &va, "netns", &ctl])?;
+    ip(&["link", "set", &vb, "netns", &sense])?;
+    for (ns, dev, addr) in [(&ctl, &va, "10.231.0.1/24"), (&sense, &vb, "10.231.0.2/24")] {
+        ip(&["-n", ns, "addr", "add", addr, "dev", dev])?;
+        ip(&["-n", ns, "link", "set", dev, "up"])?;
+        ip(&["-n", ns, "link", "set", "lo", "up"])?;
+    }
+    Ok((guard, sense, ctl, vb))
+}
+
+/// `supple` started inside a namespace.
+fn start_in(ns: &str, args: &[&str], stdout: std::process::Stdio) -> Child {
+    std::process::Command::new("ip")
+        .args(["netns", "exec", ns, env!("CARGO_BIN_EXE_supple")])
+        .args(args)
+        .current_dir(support::root())
+        .stdout(stdout)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("ip netns exec supple")
+}
+
+#[test]
+fn hosts_in_network_namespaces_ride_out_a_cut_link() {
+    let can = std::process::Command::new("id").arg("-u").output().map(|o| text(&o.stdout).trim() == "0").unwrap_or(false);
+    if !can {
+        eprintln!("skipped: network namespaces need root");
+        return;
+    }
+    let (_guard, sense, ctl, sense_dev) = match namespaces() {
+        Ok(n) => n,
+        Err(why) => {
+            eprintln!("skipped: cannot make network namespaces here ({why})");
+            return;
+        }
+    };
+    // 2 ms of delay and 1 % loss on the sensing link, where the kernel has netem
+    let netem = std::process::Command::new("ip")
+        .args(["netns", "exec", &sense, "tc", "qdisc", "add", "dev", &sense_dev, "root", "netem", "delay", "2ms", "loss", "1%"])
+        .output();
+    match &netem {
+        Ok(o) if o.status.success() => eprintln!("netem: 2 ms delay, 1 % loss on the sensing link"),
+        Ok(o) => eprintln!("skipped the delay and loss: tc netem is not available ({})", text(&o.stderr).trim()),
+        Err(e) => eprintln!("skipped the delay and loss: no tc ({e})"),
+    }
+    let dir = tmp("netns");
+    let model = format!("policy.model={:?}", model().display().to_string());
+    let (robot_ep, control_ep, sensing_ep) = ("tcp/10.231.0.1:7461", "tcp/10.231.0.1:7462", "tcp/10.231.0.2:7463");
+    let long = "clock=Wall(rate_hz: 1000, duration_s: Some(40.0))";
+    let host = |ns: &str, name: &str, net: &[&str], extra: &[&str]| {
+        let out = dir.join(name);
+        let mut a = vec!["run", FILE, "--host", name, "--set", &model, "--out", out.to_str().unwrap(), "--quiet", "-v"];
+        a.extend(net);
+        a.extend(extra);
+        start_in(ns, &a, std::process::Stdio::null())
+    };
+    let robot = host(&ctl, "robot", &["--listen", robot_ep], &["--set", long]);
+    let control = host(&ctl, "control", &["--listen", control_ep, "--connect", robot_ep], &["--set", long]);
+    // the commands as the robot host sees them, from inside its namespace
+    let cmds = dir.join("cmds.jsonl");
+    let echo = start_in(
+        &ctl,
+        &[
+            "topic",
+            "echo",
+            &format!("supple/{PIPELINE}/policy/cmd"),
+            "--json",
+            "--duration",
+            "30",
+            "--connect",
+            robot_ep,
+            "--listen",
+            "tcp/10.231.0.1:7470",
+        ],
+        std::process::Stdio::from(std::fs::File::create(&cmds).unwrap()),
+    );
+    let sensing = host(&sense, "sensing", &["--listen", sensing_ep, "--connect", robot_ep, "--connect", control_ep], &[]);
+    // once the policy is stiff (screwing), cut the sensing link for 2 s
+    let read = || -> Vec<(f64, f64, bool)> {
+        std::fs::read_to_string(&cmds)
+            .unwrap_or_default()
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .map(|v| {
+                let m = &v["message"];
+                let k = m["stiffness"].as_array().unwrap();
+                (
+                    v["stamp_ns"].as_f64().unwrap() * 1e-9,
+                    k[0].as_f64().unwrap() + k[4].as_f64().unwrap() + k[8].as_f64().unwrap(),
+                    m["safe_mode"] == true,
+                )
+            })
+            .collect()
+    };
+    let t0 = Instant::now();
+    while !read().iter().any(|c| !c.2 && c.1 > 3000.0) {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the policy never became stiff");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let cut = unix_now();
+    ip(&["-n", &sense, "link", "set", &sense_dev, "down"]).unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    let restored = unix_now();
+    ip(&["-n", &sense, "link", "set", &sense_dev, "up"]).unwrap();
+    let s = finish(sensing, Duration::from_secs(60)).0;
+    for p in [&robot, &control] {
+        signal(p, "INT");
+    }
+    let (r, c) = (finish(robot, Duration::from_secs(30)).0, finish(control, Duration::from_secs(30)).0);
+    signal(&echo, "INT");
+    let _ = finish(echo, Duration::from_secs(10));
+    assert!(s.status.success(), "sensing: {}", text(&s.stderr));
+    assert_eq!(r.status.code(), Some(130), "{}", text(&r.stderr));
+    let all = read();
+    let safe = all.iter().find(|c| c.0 > cut && c.2).expect("safe mode after the cut");
+    let fresh = all.iter().find(|c| c.0 > restored && !c.2).expect("out of safe mode after the link came back");
+    eprintln!(
+        "link cut at {cut:.3}: safe mode +{:.3} s; restored at +{:.3} s: fresh +{:.3} s after",
+        safe.0 - cut,
+        restored - cut,
+        fresh.0 - restored
+    );
+    assert!(safe.0 - cut <= 0.35 + 0.05, "safe mode {:.3} s after the cut", safe.0 - cut);
+    // the TCP session rides out 2 s (Zenoh's lease is 10 s): the data come back at once
+    assert!(fresh.0 - restored <= 1.0, "fresh {:.3} s after the link came back", fresh.0 - restored);
+    let cl = text(&c.stderr);
+    assert!(cl.contains("policy input missing, stale or invalid") && cl.contains("policy inputs fresh again"), "{cl}");
+}

@@ -5,7 +5,9 @@
 //!   (the consumer polls, so its next tick's wait is not counted);
 //! - `bare_zenoh`: a put of the same number of bytes, echoed by the peer's callback.
 //!
-//! The peer is this benchmark's own executable, started again with `SUPPLE_RTT_PEER` set.
+//! Both sides poll, yielding the CPU between polls (two cores: a spinning poller would
+//! starve Zenoh's own threads). The peer is this benchmark's own executable, started again
+//! with `SUPPLE_RTT_PEER` set.
 //! Criterion gives the median time per round trip; the p50 and p99 of the individual
 //! round trips are printed after each case.
 //!
@@ -64,15 +66,17 @@ fn peer(mode: &str, port: u16) {
     t.advertise(PONG, MsgType::Impedance).unwrap();
     let mut sub = t.subscribe(PING).unwrap();
     let (mut buf, mut out) = (Vec::with_capacity(1024), Vec::with_capacity(1024));
-    let mut slot = MsgType::Impedance.default_msg();
+    let (mut slot, mut scratch) = (MsgType::Impedance.default_msg(), MsgType::Impedance.default_msg());
     while Instant::now() < deadline {
         if sub.take_latest(&mut buf).unwrap() {
             // delivered into the consumer's slot, as the scheduler does
-            slot.assign(&MsgType::Impedance.decode(&buf).unwrap());
+            MsgType::Impedance.decode_into(&buf, &mut scratch).unwrap();
+            assert!(scratch.all_finite());
+            slot.assign(&scratch);
             slot.encode_into(&mut out);
             t.publish(PONG, &out).unwrap();
         } else {
-            std::hint::spin_loop();
+            std::thread::yield_now();
         }
     }
 }
@@ -115,7 +119,7 @@ fn rtt(c: &mut Criterion) {
         let _peer = start_peer("supple", port);
         let msg = Msg::Impedance(command());
         let (mut out, mut buf) = (Vec::with_capacity(1024), Vec::with_capacity(1024));
-        let mut slot = MsgType::Impedance.default_msg();
+        let (mut slot, mut scratch) = (MsgType::Impedance.default_msg(), MsgType::Impedance.default_msg());
         let mut one = |t: &mut ZenohTransport| -> Option<Duration> {
             let t0 = Instant::now();
             msg.encode_into(&mut out);
@@ -124,9 +128,11 @@ fn rtt(c: &mut Criterion) {
                 if t0.elapsed() > bound {
                     return None;
                 }
-                std::hint::spin_loop();
+                std::thread::yield_now();
             }
-            slot.assign(&MsgType::Impedance.decode(&buf).unwrap());
+            MsgType::Impedance.decode_into(&buf, &mut scratch).unwrap();
+            assert!(scratch.all_finite());
+            slot.assign(&scratch);
             Some(t0.elapsed())
         };
         // the peer is up once a ping comes back
@@ -173,7 +179,7 @@ fn rtt(c: &mut Criterion) {
                 if t0.elapsed() > bound {
                     return None;
                 }
-                std::hint::spin_loop();
+                std::thread::yield_now();
             }
             Some(t0.elapsed())
         };
