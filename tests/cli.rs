@@ -99,7 +99,15 @@ fn validate_and_graph() {
     assert!(g.contains("push -> show"), "{g}");
     let o = supple(&["graph", "pipelines/signals.ron", "--format", "mermaid"]);
     assert!(text(&o.stdout).starts_with("flowchart LR"));
-    // a spread pipeline: hosts as clusters, the links between them bold with their key
+    // a spread pipeline: validate says what each host runs and what crosses
+    let o = supple(&["validate", "pipelines/distributed/reproduce.ron"]);
+    let v = text(&o.stdout);
+    assert!(v.contains("  host sensing: scene\n    publishes  supple/reproduce_distributed/scene/partner (WrenchStamped)"), "{v}");
+    assert!(
+        v.contains("  host control: load, policy\n") && v.contains("    subscribes supple/reproduce_distributed/policy/cmd (Impedance)"),
+        "{v}"
+    );
+    // and graph draws hosts as clusters, the links between them bold with their key
     let o = supple(&["graph", "pipelines/distributed/reproduce.ron"]);
     let g = text(&o.stdout);
     assert!(g.contains("subgraph cluster_robot {\n    label=\"host robot\";\n    lwr ["), "{g}");

@@ -98,6 +98,20 @@ pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
         plan.pipeline.links.len(),
         plan.pipeline.clock.rate_hz()
     );
+    // a deployment: what each host runs, and what crosses between them (every message
+    // type has its CDR encoding, so every link can cross)
+    for h in plan.hosts() {
+        let nodes: Vec<&str> = plan.nodes.iter().filter(|n| n.host.as_deref() == Some(h)).map(|n| n.name.as_str()).collect();
+        let links = plan.host_links(h);
+        let keys = |l: &[(String, supple_msgs::MsgType)]| l.iter().map(|(k, t)| format!("{k} ({t})")).collect::<Vec<_>>();
+        println!("  host {h}: {}", nodes.join(", "));
+        for k in keys(&links.publishes) {
+            println!("    publishes  {k}");
+        }
+        for k in keys(&links.subscribes) {
+            println!("    subscribes {k}");
+        }
+    }
     EXIT_OK
 }
 
