@@ -3,7 +3,10 @@
 //! - `supple_transport`: encode into the publisher's buffer, `Transport::publish`, the
 //!   consumer's `Subscription::take_latest` and decode into its slot, then the same back
 //!   (the consumer polls, so its next tick's wait is not counted);
-//! - `bare_zenoh`: a put of the same number of bytes, echoed by the peer's callback.
+//! - `bare_zenoh`: a put of the same number of bytes, echoed by the peer's callback;
+//! - `bare_zenoh_handoff`: the same, but the peer's callback hands the sample to the
+//!   peer's main thread, which echoes it: the thread crossing every consumer of a
+//!   subscription makes (the scheduler's thread is not Zenoh's), without supple's code.
 //!
 //! Both sides poll, yielding the CPU between polls (two cores: a spinning poller would
 //! starve Zenoh's own threads). The peer is this benchmark's own executable, started again
@@ -47,6 +50,27 @@ fn command() -> Impedance {
 /// The peer: echoes each ping, through supple's transport or bare Zenoh, for at most 300 s.
 fn peer(mode: &str, port: u16) {
     let deadline = Instant::now() + Duration::from_secs(300);
+    if mode == "handoff" {
+        let session = zenoh::open(options(None, Some(port)).config().unwrap()).wait().unwrap();
+        let back = session.declare_publisher(PONG).wait().unwrap();
+        let latest: Arc<Mutex<Option<zenoh::bytes::ZBytes>>> = Arc::default();
+        let into = latest.clone();
+        let _sub = session
+            .declare_subscriber(PING)
+            .callback(move |s| {
+                *into.lock().unwrap() = Some(s.payload().clone());
+            })
+            .wait()
+            .unwrap();
+        while Instant::now() < deadline {
+            let got = latest.lock().unwrap().take();
+            match got {
+                Some(p) => back.put(p).wait().unwrap(),
+                None => std::thread::yield_now(),
+            }
+        }
+        return;
+    }
     if mode == "bare" {
         let session = zenoh::open(options(None, Some(port)).config().unwrap()).wait().unwrap();
         let back = session.declare_publisher(PONG).wait().unwrap();
@@ -156,8 +180,8 @@ fn rtt(c: &mut Criterion) {
         percentiles("supple_transport", &mut all.lock().unwrap());
     }
 
-    // bare Zenoh: the same bytes put and echoed
-    {
+    // bare Zenoh: the same bytes put and echoed, by the callback or by the main thread
+    for (name, mode) in [("bare_zenoh", "bare"), ("bare_zenoh_handoff", "handoff")] {
         let port = free_port();
         let session = zenoh::open(options(Some(port), None).config().unwrap()).wait().unwrap();
         let publisher = session.declare_publisher(PING).wait().unwrap();
@@ -170,7 +194,7 @@ fn rtt(c: &mut Criterion) {
             })
             .wait()
             .unwrap();
-        let _peer = start_peer("bare", port);
+        let _peer = start_peer(mode, port);
         let one = || -> Option<Duration> {
             let before = got.load(Ordering::Acquire);
             let t0 = Instant::now();
@@ -185,10 +209,10 @@ fn rtt(c: &mut Criterion) {
         };
         let up = Instant::now();
         while one().is_none() {
-            assert!(up.elapsed() < Duration::from_secs(30), "the bare peer never answered");
+            assert!(up.elapsed() < Duration::from_secs(30), "the {mode} peer never answered");
         }
         let all: Arc<Mutex<Vec<Duration>>> = Arc::default();
-        g.bench_function("bare_zenoh", |b| {
+        g.bench_function(name, |b| {
             b.iter_custom(|n| {
                 let mut total = Duration::ZERO;
                 let mut v = all.lock().unwrap();
@@ -200,7 +224,7 @@ fn rtt(c: &mut Criterion) {
                 total
             })
         });
-        percentiles("bare_zenoh", &mut all.lock().unwrap());
+        percentiles(name, &mut all.lock().unwrap());
     }
     g.finish();
 }
