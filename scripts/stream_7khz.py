@@ -32,9 +32,10 @@ PIPELINE = """Pipeline(
         "show": (plugin: "printer", host: "consumer", rate_hz: 1),
     }},
     links: ["gen.out -> show.in"],
-    recordings: [(file: "stream.mcap", ports: ["gen.out"], host: "consumer")],
+    recordings: [{recordings}],
 )
 """
+RECORDING = '(file: "stream.mcap", ports: ["gen.out"], host: "consumer")'
 
 
 def free_port():
@@ -64,11 +65,12 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("supple")
     ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--no-record", action="store_true", help="the consumer only takes the latest sample a tick (no recording)")
     args = ap.parse_args()
     d = tempfile.mkdtemp(prefix="supple-stream-")
     f = os.path.join(d, "stream.ron")
     with open(f, "w") as fh:
-        fh.write(PIPELINE.format(seconds=args.seconds))
+        fh.write(PIPELINE.format(seconds=args.seconds, recordings="" if args.no_record else RECORDING))
     a, b = f"tcp/127.0.0.1:{free_port()}", f"tcp/127.0.0.1:{free_port()}"
     consumer_clock = f"clock=Wall(rate_hz: 1000, duration_s: Some({args.seconds + 4}))"
 
@@ -91,8 +93,8 @@ def main():
     cs = json.load(open(os.path.join(d, "consumer", "stats.json")))
     link = cs["remote_inputs"][0]
     sent = ps["ticks"]
-    out = subprocess.run([args.supple, "replay", os.path.join(d, "consumer", "stream.mcap"), "--summary"],
-                         capture_output=True, text=True)
+    rec = os.path.join(d, "consumer", "stream.mcap")
+    out = subprocess.run([args.supple, "replay", rec, "--summary"], capture_output=True, text=True) if not args.no_record else None
     stream_cpu = consumer_cpu - idle_cpu
     result = {
         "seconds": args.seconds,
@@ -102,16 +104,19 @@ def main():
         "consumer_delivered": link["delivered"],
         "consumer_refused": link["refused"],
         "consumer_overflowed": link["overflowed"],
-        "lost": sent - link["delivered"],
-        "recording": out.stdout.strip().splitlines()[-1] if out.stdout.strip() else out.stderr.strip(),
+        # with a recording every sample is delivered; without, the latest of each tick
+        "lost": sent - link["delivered"] if not args.no_record else None,
+        "recording": (out.stdout.strip().splitlines()[-1] if out.stdout.strip() else out.stderr.strip()) if out else None,
         "producer_cpu_s": round(producer_cpu, 2),
         "consumer_cpu_s": round(consumer_cpu, 2),
         "consumer_idle_cpu_s": round(idle_cpu, 2),
-        "consumer_cpu_per_sample_us": round(stream_cpu / max(link["delivered"], 1) * 1e6, 2),
+        # every sample sent reaches the consumer's session (without a recording its
+        # scheduler takes the latest of each tick)
+        "consumer_cpu_per_sample_us": round(stream_cpu / max(sent, 1) * 1e6, 2),
         "producer_cpu_per_sample_us": round(producer_cpu / max(sent, 1) * 1e6, 2),
     }
     print(json.dumps(result, indent=2))
-    return 0 if result["lost"] == 0 else 1
+    return 0 if result["lost"] in (0, None) else 1
 
 
 if __name__ == "__main__":

@@ -6,7 +6,8 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Child;
-use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 use supple_msgs::{Msg, MsgType};
 
@@ -38,12 +39,15 @@ struct Ports {
     robot: String,
     control: String,
     sensing: String,
+    /// Where the sensing host connects to the robot and the control host (through a
+    /// relay, for a link with latency); their own endpoints by default.
+    sensing_to: Option<(String, String)>,
 }
 
 impl Ports {
     fn new() -> Self {
         let e = || format!("tcp/127.0.0.1:{}", free_port());
-        Ports { robot: e(), control: e(), sensing: e() }
+        Ports { robot: e(), control: e(), sensing: e(), sensing_to: None }
     }
     /// The flags of one host: it listens on its endpoint and connects to those before it.
     fn flags(&self, host: &str) -> Vec<String> {
@@ -51,7 +55,10 @@ impl Ports {
         match host {
             "robot" => f.push(self.robot.clone()),
             "control" => f.extend([self.control.clone(), "--connect".into(), self.robot.clone()]),
-            _ => f.extend([self.sensing.clone(), "--connect".into(), self.robot.clone(), "--connect".into(), self.control.clone()]),
+            _ => {
+                let (r, c) = self.sensing_to.clone().unwrap_or((self.robot.clone(), self.control.clone()));
+                f.extend([self.sensing.clone(), "--connect".into(), r, "--connect".into(), c]);
+            }
         }
         f
     }
@@ -74,19 +81,12 @@ fn f(v: &serde_json::Value, k: &str) -> f64 {
     v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
 }
 
-#[test]
-fn the_reproduction_over_three_hosts_meets_the_one_process_figures() {
-    let dir = tmp("three");
-    let model = format!("policy.model={:?}", model().display().to_string());
-    // one process: the same file, the same wall clock, every node here
-    let one = dir.join("one");
-    let o = finish(start(&["run", FILE, "--set", &model, "--out", one.to_str().unwrap(), "--quiet"]), Duration::from_secs(120)).0;
-    assert!(o.status.success(), "one process: {}", text(&o.stderr));
-    // three processes, started robot first, sensing (the scene, which ends the episode) last
-    let ports = Ports::new();
-    let robot = host("robot", &ports, &dir.join("robot"), &[]);
-    let control = host("control", &ports, &dir.join("control"), &[]);
-    let sensing = host("sensing", &ports, &dir.join("sensing"), &[]);
+/// The reproduction over three processes; returns its figures and the control host's log.
+fn three_hosts(dir: &Path, ports: &Ports) -> (serde_json::Value, String) {
+    // started robot first, sensing (the scene, which ends the episode) last
+    let robot = host("robot", ports, &dir.join("robot"), &[]);
+    let control = host("control", ports, &dir.join("control"), &[]);
+    let sensing = host("sensing", ports, &dir.join("sensing"), &[]);
     let s = finish(sensing, Duration::from_secs(120)).0;
     assert!(s.status.success(), "sensing: {}", text(&s.stderr));
     // the episode is over: the others wind down on SIGINT (the arm ramps to its safe
@@ -96,24 +96,108 @@ fn the_reproduction_over_three_hosts_meets_the_one_process_figures() {
     let (r, c) = (finish(robot, Duration::from_secs(30)).0, finish(control, Duration::from_secs(30)).0);
     assert_eq!(r.status.code(), Some(130), "robot: {}", text(&r.stderr));
     assert_eq!(c.status.code(), Some(130), "control: {}", text(&c.stderr));
-    let (a, b) = (figures(&one.join("reproduction.mcap")), figures(&dir.join("robot/reproduction.mcap")));
+    (figures(&dir.join("robot/reproduction.mcap")), text(&c.stderr))
+}
+
+/// The task figures of a spread run against the one-process run's: the same component
+/// carries the screwing, the arm is stiff while screwing and compliant while moving, and
+/// the figures agree within what the transport's delay (a tick or more each way on the
+/// person-arm loop) and wall-clock jitter move them: 15 % on the ratio, 1.5 mm on the
+/// deflection (of 3–6 mm).
+fn same_task(a: &serde_json::Value, b: &serde_json::Value, what: &str) {
+    assert_eq!(a["screwing_component"], b["screwing_component"], "{what}: {a}\n{b}");
+    let (ra, rb) = (f(a, "screwing_to_moving_ratio"), f(b, "screwing_to_moving_ratio"));
+    assert!(ra > 4.0 && rb > 4.0, "{what}: ratios {ra} and {rb}");
+    assert!((rb / ra - 1.0).abs() < 0.15, "ratio {rb} {what}, {ra} in one process");
+    let (da, db) = (f(a, "deflection_screwing_mm"), f(b, "deflection_screwing_mm"));
+    assert!((da - db).abs() < 1.5, "deflection {db} mm {what}, {da} mm in one process");
+    // stale inputs only at the very start (waiting for the other hosts)
+    assert!(f(b, "safe_mode_fraction") < 0.1, "{what}: {b}");
+}
+
+/// A TCP relay on 127.0.0.1 that holds every byte for `delay` each way: a link with that
+/// latency (loss it does not make: TCP's own retransmissions need a kernel's netem).
+/// Its threads end when the test process does; every loop is bounded.
+fn relay(target: &str, delay: Duration) -> (String, Arc<AtomicU64>) {
+    use std::io::{Read, Write};
+    use std::net::{TcpListener, TcpStream};
+    let target = target.trim_start_matches("tcp/").to_string();
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let forwarded = Arc::new(AtomicU64::new(0));
+    let count = forwarded.clone();
+    let pump = move |mut from: TcpStream, mut to: TcpStream| {
+        let count = count.clone();
+        let (tx, rx) = std::sync::mpsc::channel::<(Instant, Vec<u8>)>();
+        std::thread::spawn(move || {
+            let mut buf = vec![0u8; 65536];
+            while let Ok(n) = from.read(&mut buf) {
+                if n == 0 || tx.send((Instant::now() + delay, buf[..n].to_vec())).is_err() {
+                    break;
+                }
+                count.fetch_add(n as u64, Ordering::Relaxed);
+            }
+        });
+        std::thread::spawn(move || {
+            while let Ok((due, bytes)) = rx.recv_timeout(Duration::from_secs(300)) {
+                if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                    std::thread::sleep(wait);
+                }
+                if to.write_all(&bytes).is_err() {
+                    break;
+                }
+            }
+            let _ = to.shutdown(std::net::Shutdown::Both);
+        });
+    };
+    std::thread::spawn(move || {
+        // at most 64 connections (Zenoh opens one per peer, and retries while the host
+        // it connects to is not up yet)
+        for c in listener.incoming().take(64) {
+            let Ok(inbound) = c else { break };
+            let outbound = match TcpStream::connect(&target) {
+                Ok(o) => o,
+                Err(e) => {
+                    eprintln!("relay to {target}: {e}");
+                    continue;
+                }
+            };
+            let _ = (inbound.set_nodelay(true), outbound.set_nodelay(true));
+            pump(inbound.try_clone().unwrap(), outbound.try_clone().unwrap());
+            pump(outbound, inbound);
+        }
+    });
+    (format!("tcp/127.0.0.1:{port}"), forwarded)
+}
+
+#[test]
+fn the_reproduction_over_three_hosts_meets_the_one_process_figures() {
+    let dir = tmp("three");
+    let model = format!("policy.model={:?}", model().display().to_string());
+    // one process: the same file, the same wall clock, every node here
+    let one = dir.join("one");
+    let o = finish(start(&["run", FILE, "--set", &model, "--out", one.to_str().unwrap(), "--quiet"]), Duration::from_secs(120)).0;
+    assert!(o.status.success(), "one process: {}", text(&o.stderr));
+    let a = figures(&one.join("reproduction.mcap"));
+    // three processes on loopback
+    let (b, control_log) = three_hosts(&dir.join("loopback"), &Ports::new());
     eprintln!("one process: {a}\nthree hosts: {b}");
-    // the same component carries the screwing, the arm is stiff while screwing and
-    // compliant while moving in both, and the figures agree within what the extra
-    // transport delay (one tick each way on the person-arm loop) and wall-clock jitter
-    // move them: 15 % on the ratio, 1.5 mm on the deflection (of ~5 mm)
-    assert_eq!(a["screwing_component"], b["screwing_component"], "{a}\n{b}");
-    let (ra, rb) = (f(&a, "screwing_to_moving_ratio"), f(&b, "screwing_to_moving_ratio"));
-    assert!(ra > 4.0 && rb > 4.0, "ratios {ra} and {rb}");
-    assert!((rb / ra - 1.0).abs() < 0.15, "ratio {rb} over three hosts, {ra} in one process");
-    let (da, db) = (f(&a, "deflection_screwing_mm"), f(&b, "deflection_screwing_mm"));
-    assert!((da - db).abs() < 1.5, "deflection {db} mm over three hosts, {da} mm in one process");
-    // stale inputs only at the very start (waiting for the other hosts) and the end
-    assert!(f(&b, "safe_mode_fraction") < 0.1, "{b}");
+    same_task(&a, &b, "over three hosts");
     // the events: each host saw the others join, and sensing leave at the end
-    let control_log = text(&c.stderr);
     assert!(control_log.contains("host robot is alive") && control_log.contains("host sensing is alive"), "{control_log}");
     assert!(control_log.contains("host sensing lost"), "{control_log}");
+    // again with 2 ms each way on the sensing host's links (the person-arm loop and the
+    // leg's motion capture cross it)
+    let mut ports = Ports::new();
+    let ((to_robot, via_robot), (to_control, via_control)) =
+        (relay(&ports.robot, Duration::from_millis(2)), relay(&ports.control, Duration::from_millis(2)));
+    ports.sensing_to = Some((to_robot, to_control));
+    let (c, _) = three_hosts(&dir.join("delayed"), &ports);
+    let (vr, vc) = (via_robot.load(Ordering::Relaxed), via_control.load(Ordering::Relaxed));
+    eprintln!("2 ms on the sensing links ({vr} and {vc} bytes through the relays): {c}");
+    // the sensing host's traffic went through them (some 100 bytes a sample, 1 kHz)
+    assert!(vr > 500_000 && vc > 200_000, "{vr} and {vc} bytes relayed");
+    same_task(&a, &c, "with 2 ms on the sensing links");
 }
 
 /// The commands on the wire, as the robot host receives them: (stamp s, trace, safe mode).
