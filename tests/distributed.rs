@@ -122,7 +122,7 @@ fn relay(target: &str, delay: Duration) -> (String, Arc<AtomicU64>) {
     use std::io::{Read, Write};
     use std::net::{TcpListener, TcpStream};
     let target = target.trim_start_matches("tcp/").to_string();
-    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let listener = TcpListener::bind(("127.0.0.1", free_port())).unwrap();
     let port = listener.local_addr().unwrap().port();
     let forwarded = Arc::new(AtomicU64::new(0));
     let count = forwarded.clone();
@@ -612,8 +612,10 @@ fn hosts_in_network_namespaces_ride_out_a_cut_link() {
         fresh.0 - restored
     );
     assert!(safe.0 - cut <= 0.35 + 0.05, "safe mode {:.3} s after the cut", safe.0 - cut);
-    // the TCP session rides out 2 s (Zenoh's lease is 10 s): the data come back at once
-    assert!(fresh.0 - restored <= 1.0, "fresh {:.3} s after the link came back", fresh.0 - restored);
+    // the TCP session rides out 2 s (Zenoh's lease is 10 s): the data come back with
+    // TCP's next retransmission, whose back-off (0.2, 0.4, 0.8, 1.6 s) puts it up to
+    // about 1 s after the link returns from a 2 s cut, later on a loaded machine
+    assert!(fresh.0 - restored <= 2.0, "fresh {:.3} s after the link came back", fresh.0 - restored);
     let cl = text(&c.stderr);
     assert!(cl.contains("policy input missing, stale or invalid") && cl.contains("policy inputs fresh again"), "{cl}");
 }

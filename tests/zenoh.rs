@@ -43,6 +43,15 @@ fn spread(dir: &Path, seconds: f64) -> PathBuf {
     f
 }
 
+/// The control host of `spread`, connecting to the sensing host's endpoint. It listens on
+/// loopback too: a session's default (every interface) would advertise the machine's
+/// other addresses to its peer.
+fn control_host(file: &Path, sensing: &str, out: &Path) -> std::process::Child {
+    let own = format!("tcp/127.0.0.1:{}", free_port());
+    let f = file.to_str().unwrap();
+    start(&["run", f, "--host", "control", "--connect", sensing, "--listen", &own, "--out", out.to_str().unwrap(), "--quiet"])
+}
+
 #[test]
 fn two_processes_run_one_pipeline_over_zenoh() {
     let dir = tmp("two");
@@ -51,22 +60,7 @@ fn two_processes_run_one_pipeline_over_zenoh() {
     let (out_s, out_c) = (dir.join("sensing"), dir.join("control"));
     let sensing =
         start(&["run", f.to_str().unwrap(), "--host", "sensing", "--listen", &endpoint, "--out", out_s.to_str().unwrap(), "--quiet"]);
-    // the control host listens on loopback too: a session's default (every interface)
-    // would advertise the machine's other addresses to its peer
-    let own = format!("tcp/127.0.0.1:{}", free_port());
-    let control = start(&[
-        "run",
-        f.to_str().unwrap(),
-        "--host",
-        "control",
-        "--connect",
-        &endpoint,
-        "--listen",
-        &own,
-        "--out",
-        out_c.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let control = control_host(&f, &endpoint, &out_c);
     let (s, c) = (finish(sensing, Duration::from_secs(20)), finish(control, Duration::from_secs(20)));
     assert!(s.status.success(), "sensing: {}", text(&s.stderr));
     assert!(c.status.success(), "control: {}", text(&c.stderr));
@@ -134,20 +128,7 @@ fn topic_list_echo_and_hz_see_a_running_deployment() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let fs = f.to_str().unwrap();
     let sensing = start(&["run", fs, "--host", "sensing", "--listen", &endpoint, "--out", dir.join("s").to_str().unwrap(), "--quiet"]);
-    let own = format!("tcp/127.0.0.1:{}", free_port());
-    let control = start(&[
-        "run",
-        fs,
-        "--host",
-        "control",
-        "--connect",
-        &endpoint,
-        "--listen",
-        &own,
-        "--out",
-        dir.join("c").to_str().unwrap(),
-        "--quiet",
-    ]);
+    let control = control_host(&f, &endpoint, &dir.join("c"));
     // the tools connect to the sensing host, listening on loopback themselves
     let tool = |args: &[&str]| {
         let mine = format!("tcp/127.0.0.1:{}", free_port());

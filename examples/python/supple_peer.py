@@ -18,6 +18,7 @@ publisher's sequence number (u64 little-endian).
 """
 
 import argparse
+import collections
 import json
 import sys
 import time
@@ -119,16 +120,27 @@ def session(args):
     return zenoh.open(conf)
 
 
+def close(s):
+    """Closes the session; a close that times out (a loaded machine) is not the peer's failure."""
+    try:
+        s.close()
+    except zenoh.ZError as e:
+        print(f"note: closing the session: {e}", file=sys.stderr)
+
+
 def echo(args):
     s = session(args)
-    sub = s.declare_subscriber(args.key_expr)
+    # a callback into a bounded deque: Zenoh's thread never waits for this one (a full
+    # channel would block it, and the session's close with it)
+    samples = collections.deque(maxlen=100_000)
+    sub = s.declare_subscriber(args.key_expr, samples.append)
     deadline = time.monotonic() + args.duration
     shown = 0
     while shown < args.count and time.monotonic() < deadline:
-        sample = sub.try_recv()
-        if sample is None:
+        if not samples:
             time.sleep(0.001)
             continue
+        sample = samples.popleft()
         encoding = str(sample.encoding)
         name = encoding.split(";", 1)[1] if ";" in encoding else ""
         if name not in TYPES:
@@ -140,7 +152,8 @@ def echo(args):
         print(json.dumps({"key": str(sample.key_expr), "type": name, "seq": seq,
                           "stamp_ns": stamp.sec * 1_000_000_000 + stamp.nanosec, "message": asdict(msg)}), flush=True)
         shown += 1
-    s.close()
+    sub.undeclare()
+    close(s)
     return 0 if shown == args.count else 1
 
 
@@ -155,7 +168,7 @@ def publish(args):
                           Wrench(Vector3(*args.force), Vector3(0.0, 0.0, 0.0)))
         pub.put(m.serialize(), attachment=seq.to_bytes(8, "little"))
         time.sleep(period)
-    s.close()
+    close(s)
     return 0
 
 

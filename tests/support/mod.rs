@@ -56,7 +56,20 @@ pub fn signal(child: &Child, sig: &str) {
     assert!(ok, "kill -{sig} {}", child.id());
 }
 
-/// A port on 127.0.0.1 that was free a moment ago.
+/// A port on 127.0.0.1 that was free a moment ago, below the kernel's ephemeral range
+/// (32768 and up on Linux): a port from that range, once released, can be handed to any
+/// outgoing connection (another test's Zenoh session) before the host meant to listen on
+/// it does. Ports go round 20000..32000 from a start drawn from the process id.
 pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    let base = (std::process::id().wrapping_mul(2654435761) % 12000) as u32;
+    for _ in 0..12000 {
+        let k = NEXT.fetch_add(1, Ordering::Relaxed);
+        let port = 20000 + ((base + k * 7) % 12000) as u16;
+        if std::net::TcpListener::bind(("127.0.0.1", port)).is_ok() {
+            return port;
+        }
+    }
+    panic!("no free port in 20000..32000 on 127.0.0.1");
 }

@@ -48,9 +48,9 @@ pub struct ZenohOptions {
     /// Multicast scouting: off unless asked for (a lab's network is not for guessing).
     pub multicast_scouting: bool,
     /// How long opening the session waits for the `connect` endpoints (peers started
-    /// later are waited for); one still unreachable, or refusing this session (a wrong
-    /// user or password), then fails the open. `None` keeps Zenoh's own setting (a peer
-    /// retries forever, in the background).
+    /// later are waited for): until as many peers are connected as endpoints are given;
+    /// one still unreachable, or refusing this session (a wrong user or password), then
+    /// fails the open. `None` does not wait (a peer retries in the background).
     pub connect_timeout_s: Option<f64>,
 }
 
@@ -82,8 +82,11 @@ impl ZenohOptions {
             if !(t.is_finite() && t > 0.0) {
                 return Err(format!("the connect timeout {t} s: expected a number of seconds > 0"));
             }
-            set(&mut c, "connect/timeout_ms", format!("{}", (t * 1e3).round() as i64))?;
-            set(&mut c, "connect/exit_on_failure", "true".into())?;
+            // a client needs its router to open at all: Zenoh waits for it this long. A
+            // peer retries its endpoints in the background; `open_session` waits for them.
+            if self.mode.as_deref() == Some("client") {
+                set(&mut c, "connect/timeout_ms", format!("{}", (t * 1e3).round() as i64))?;
+            }
         }
         Ok(c)
     }
@@ -193,17 +196,45 @@ impl ZenohTransport {
 /// Opens a session; an error says why, with what it likely means.
 pub(crate) fn open_session(config: zenoh::Config, options: &ZenohOptions) -> Result<zenoh::Session, TransportError> {
     let auth = config.get_json("transport/auth/usrpwd/user").map(|u| u != "null").unwrap_or(false);
-    zenoh::open(config).wait().map_err(|e| {
+    let hint = |m: &mut String| {
+        m.push_str(if auth {
+            "; user/password authentication is configured: either a peer refused the user or password (it closes the link while it opens, which Zenoh reports as not connecting) or no host is reachable on the endpoint"
+        } else {
+            "; is a host listening on the endpoint (and reachable from here)?"
+        })
+    };
+    let session = zenoh::open(config).wait().map_err(|e| {
         let mut m = format!("cannot open the Zenoh session: {e}");
         if !options.connect.is_empty() || options.config_file.is_some() {
-            m.push_str(if auth {
-                "; user/password authentication is configured: either a peer refused the user or password (it closes the link while it opens, which Zenoh reports as not connecting) or no host is reachable on the endpoint"
-            } else {
-                "; is a host listening on the endpoint (and reachable from here)?"
-            });
+            hint(&mut m);
         }
         TransportError(m)
-    })
+    })?;
+    // A peer's session opens at once and connects in the background (retrying, so hosts
+    // start in any order). Wait for as many peers as endpoints it connects to: one that
+    // never answers, or refuses this session, fails the open. (Zenoh's own exit-on-failure
+    // would also fail an endpoint whose host had already connected here by gossip.)
+    let want = options.connect.len();
+    if let (Some(t), false) = (options.connect_timeout_s, want == 0 || options.mode.as_deref() == Some("client")) {
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs_f64(t);
+        loop {
+            let info = session.info();
+            let n = info.peers_zid().wait().count() + info.routers_zid().wait().count();
+            if n >= want {
+                break;
+            }
+            if std::time::Instant::now() > deadline {
+                let mut m = format!(
+                    "cannot open the Zenoh session: connected to {n} of the {want} hosts it connects to ({}) within {t} s",
+                    options.connect.join(", ")
+                );
+                hint(&mut m);
+                return Err(TransportError(m));
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+    }
+    Ok(session)
 }
 
 /// The Unix time, s (the events' times; the wall clock's stamps are Unix time too).

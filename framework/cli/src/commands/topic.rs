@@ -15,6 +15,16 @@ fn open(options: &ZenohOptions) -> Result<Tap, i32> {
     })
 }
 
+/// A session subscribed to `key_expr`: the samples as they arrive.
+fn tap_on(options: &ZenohOptions, key_expr: &str) -> Result<(Tap, std::sync::mpsc::Receiver<TapSample>), i32> {
+    let mut tap = open(options)?;
+    let rx = tap.subscribe(key_expr).map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_INVALID
+    })?;
+    Ok((tap, rx))
+}
+
 fn seconds(what: &str, s: f64) -> Result<Duration, i32> {
     if s.is_finite() && s > 0.0 && s < 1e7 {
         Ok(Duration::from_secs_f64(s))
@@ -83,16 +93,9 @@ pub(super) fn cmd_echo(options: &ZenohOptions, key_expr: &str, count: Option<u64
         Ok(b) => b,
         Err(c) => return c,
     };
-    let mut tap = match open(options) {
+    let (_tap, rx) = match tap_on(options, key_expr) {
         Ok(t) => t,
         Err(c) => return c,
-    };
-    let rx = match tap.subscribe(key_expr) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return EXIT_INVALID;
-        }
     };
     // without a bound, until interrupted (a year is as good as forever here)
     let deadline = Instant::now() + bound.unwrap_or(Duration::from_secs(365 * 24 * 3600));
@@ -193,16 +196,9 @@ pub(super) fn cmd_hz(options: &ZenohOptions, key_expr: &str, duration: f64, json
         Ok(d) => d,
         Err(c) => return c,
     };
-    let mut tap = match open(options) {
+    let (_tap, rx) = match tap_on(options, key_expr) {
         Ok(t) => t,
         Err(c) => return c,
-    };
-    let rx = match tap.subscribe(key_expr) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return EXIT_INVALID;
-        }
     };
     let deadline = Instant::now() + d;
     let mut rates: BTreeMap<String, Rate> = BTreeMap::new();
