@@ -52,6 +52,11 @@ pub struct ZenohOptions {
     /// one still unreachable, or refusing this session (a wrong user or password), then
     /// fails the open. `None` does not wait (a peer retries in the background).
     pub connect_timeout_s: Option<f64>,
+    /// Connect by itself to the peers gossip tells of (for the tools, which connect to one
+    /// host and then see them all). A host does not: two hosts connecting to each other at
+    /// once make a redundant link, and closing it loses the samples on it (seen as a gap
+    /// of 5 to 7 consecutive samples); a deployment's file says who connects to whom.
+    pub autoconnect: bool,
 }
 
 impl ZenohOptions {
@@ -78,6 +83,17 @@ impl ZenohOptions {
             set(&mut c, "listen/endpoints", list(&self.listen))?;
         }
         set(&mut c, "scouting/multicast/enabled", self.multicast_scouting.to_string())?;
+        if !self.autoconnect {
+            set(&mut c, "scouting/gossip/autoconnect", "{ router: [], peer: [], client: [] }".into())?;
+        }
+        if self.config_file.is_none() {
+            // Zenoh seals a batch after 1 ms and drops a sample that finds no free batch
+            // for 1 ms: with its default of 2 batches a link drops samples when its
+            // sending thread is held off for 2 ms on a loaded machine. 16 (the most; lazily
+            // allocated, 64 KiB each) carry a control loop through 16 ms of that. A
+            // configuration file sets its own.
+            set(&mut c, "transport/link/tx/queue/size/data", "16".into())?;
+        }
         if let Some(t) = self.connect_timeout_s {
             if !(t.is_finite() && t > 0.0) {
                 return Err(format!("the connect timeout {t} s: expected a number of seconds > 0"));

@@ -128,11 +128,13 @@ pub(super) struct ZenohFlags {
 
 impl ZenohFlags {
     /// The session options: the pipeline file's settings for the host (if any), with
-    /// these flags over them (a list given here replaces the file's).
+    /// these flags over them (a list given here replaces the file's). `autoconnect`:
+    /// connect to the hosts gossip tells of (the tools do; a host does not).
     pub(super) fn options_for(
         &self,
         decl: Option<&supple_runtime::pipeline::HostDecl>,
         connect_timeout_s: f64,
+        autoconnect: bool,
     ) -> supple_zenoh::ZenohOptions {
         let d = decl.cloned().unwrap_or_default();
         let pick = |flag: &Vec<String>, file: Vec<String>| if flag.is_empty() { file } else { flag.clone() };
@@ -143,6 +145,7 @@ impl ZenohFlags {
             listen: pick(&self.listen, d.listen),
             multicast_scouting: self.multicast_scouting || d.multicast_scouting.unwrap_or(false),
             connect_timeout_s: Some(self.connect_timeout.unwrap_or(connect_timeout_s)),
+            autoconnect,
         }
     }
 }
@@ -180,9 +183,13 @@ pub(super) enum TopicCommand {
     Hz {
         /// The key expression.
         key_expr: String,
-        /// How long to measure, s.
+        /// How long to measure, s (after the settling time).
         #[arg(long, default_value_t = 5.0)]
         duration: f64,
+        /// Samples in this first time are not counted, s: while this tool's session
+        /// joins the hosts gossip tells of, Zenoh may drop a few samples to it.
+        #[arg(long, default_value_t = 0.5)]
+        settle: f64,
         /// As JSON (one array of keys).
         #[arg(long)]
         json: bool,

@@ -55,11 +55,13 @@ pub fn main(args: Vec<OsString>) -> i32 {
         Command::Replay { file, topic, summary } => replay::cmd_replay(&file, topic.as_deref(), summary),
         Command::Fit(flags) => fit::cmd_fit(*flags),
         Command::Topic { command } => match command {
-            TopicCommand::List { json, wait, zenoh } => topic::cmd_list(&zenoh.options_for(None, 5.0), json, wait),
+            TopicCommand::List { json, wait, zenoh } => topic::cmd_list(&zenoh.options_for(None, 5.0, true), json, wait),
             TopicCommand::Echo { key_expr, count, duration, json, zenoh } => {
-                topic::cmd_echo(&zenoh.options_for(None, 5.0), &key_expr, count, duration, json)
+                topic::cmd_echo(&zenoh.options_for(None, 5.0, true), &key_expr, count, duration, json)
             }
-            TopicCommand::Hz { key_expr, duration, json, zenoh } => topic::cmd_hz(&zenoh.options_for(None, 5.0), &key_expr, duration, json),
+            TopicCommand::Hz { key_expr, duration, settle, json, zenoh } => {
+                topic::cmd_hz(&zenoh.options_for(None, 5.0, true), &key_expr, duration, settle, json)
+            }
         },
         Command::Recover { file, out } => recover::cmd_recover(&file, out.as_deref()),
         Command::Robot { command: RobotCommand::Inspect { urdf, q, link, json } } => match inspect::run(&urdf, &q, link.as_deref(), json) {

@@ -119,7 +119,7 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
     // the Zenoh source and sink nodes share the run's session: the host's, or one opened
     // from these flags
     let sessions = std::sync::Arc::new(supple_zenoh::nodes::Sessions::default());
-    sessions.set_options(zenoh.options_for(None, 30.0));
+    sessions.set_options(zenoh.options_for(None, 30.0, false));
     let mut r = crate::builtin_registry_with(sessions.clone());
     if let Some(code) = run_if_staged(file, set, &out, quiet, &mut r) {
         return code;
@@ -149,7 +149,7 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
                 eprintln!("error: --host {h}: a pipeline spread over hosts runs on the wall clock (each host's own); {} has a Sim clock (`--set 'clock=Wall(...)'`)", file.display());
                 return EXIT_INVALID;
             }
-            let options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == *h), 30.0);
+            let options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == *h), 30.0, false);
             match supple_zenoh::ZenohTransport::open(&options).and_then(|mut t| {
                 let links = plan.host_links(h);
                 let info = |l: &[(String, supple_msgs::MsgType)]| {

@@ -144,12 +144,15 @@ struct Rate {
     /// publisher that restarted).
     lost: u64,
     restarts: u64,
+    /// The first and last sequence numbers seen.
+    first_seq: Option<u64>,
+    last_seq: Option<u64>,
+    /// The first gaps: (the sequence number before the gap, how many were missing).
+    gaps: Vec<(u64, u64)>,
     #[serde(skip)]
     first: Option<Instant>,
     #[serde(skip)]
     last: Option<Instant>,
-    #[serde(skip)]
-    last_seq: Option<u64>,
     #[serde(skip)]
     sum: f64,
     #[serde(skip)]
@@ -170,11 +173,17 @@ impl Rate {
         self.samples += 1;
         if let Some(q) = s.seq {
             match self.last_seq {
-                Some(p) if q > p => self.lost += q - p - 1,
+                Some(p) if q > p => {
+                    if q > p + 1 && self.gaps.len() < 10 {
+                        self.gaps.push((p, q - p - 1));
+                    }
+                    self.lost += q - p - 1
+                }
                 Some(_) => self.restarts += 1,
                 None => {}
             }
             self.last_seq = Some(q);
+            self.first_seq.get_or_insert(q);
         }
         if self.ty.is_empty() {
             self.ty = s.ty.clone().unwrap_or_default();
@@ -191,15 +200,21 @@ impl Rate {
     }
 }
 
-pub(super) fn cmd_hz(options: &ZenohOptions, key_expr: &str, duration: f64, json: bool) -> i32 {
+pub(super) fn cmd_hz(options: &ZenohOptions, key_expr: &str, duration: f64, settle: f64, json: bool) -> i32 {
     let d = match seconds("--duration", duration) {
         Ok(d) => d,
         Err(c) => return c,
     };
+    if !(settle.is_finite() && settle >= 0.0) {
+        eprintln!("error: --settle {settle}: expected a number of seconds ≥ 0");
+        return EXIT_INVALID;
+    }
     let (_tap, rx) = match tap_on(options, key_expr) {
         Ok(t) => t,
         Err(c) => return c,
     };
+    let settled = Instant::now() + Duration::from_secs_f64(settle);
+    while recv_until(&rx, settled).is_some() {}
     let deadline = Instant::now() + d;
     let mut rates: BTreeMap<String, Rate> = BTreeMap::new();
     while let Some(s) = recv_until(&rx, deadline) {
