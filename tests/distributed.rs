@@ -207,6 +207,8 @@ fn watch_commands(ports: &Ports) -> std::sync::mpsc::Receiver<(f64, f64, bool)> 
         connect: vec![ports.robot.clone()],
         listen: vec![format!("tcp/127.0.0.1:{}", free_port())],
         connect_timeout_s: Some(30.0),
+        // as the tools do: on to the control host, which publishes the commands
+        autoconnect: true,
         ..Default::default()
     };
     std::thread::spawn(move || {
