@@ -72,6 +72,10 @@ impl Plan {
         let set: std::collections::BTreeSet<&str> = self.nodes.iter().filter_map(|n| n.host.as_deref()).collect();
         set.into_iter().collect()
     }
+    /// The names of the nodes that run on `host`, in declaration order.
+    pub fn nodes_on(&self, host: &str) -> Vec<&str> {
+        self.nodes.iter().filter(|n| n.host.as_deref() == Some(host)).map(|n| n.name.as_str()).collect()
+    }
     /// The links of one host to the others: the keys it publishes (its outputs that a
     /// node of another host reads) and those it subscribes to, each with its type, in
     /// node and port order.

@@ -140,10 +140,50 @@ pub struct HostInfo {
     pub subscribes: Vec<KeyInfo>,
 }
 
+/// A publisher in supple's wire format: the type in the encoding's schema, the sequence
+/// number (from 1) in each sample's attachment. The transport's publishers and the
+/// `zenoh-sink` node's.
+pub(crate) struct WirePublisher {
+    publisher: Publisher<'static>,
+    seq: u64,
+}
+
+impl WirePublisher {
+    pub(crate) fn declare(session: &zenoh::Session, key: &str, ty: MsgType) -> zenoh::Result<Self> {
+        let publisher = session.declare_publisher(key.to_string()).encoding(Encoding::APPLICATION_CDR.with_schema(ty.ros_name())).wait()?;
+        Ok(WirePublisher { publisher, seq: 0 })
+    }
+    /// Publishes one CDR payload, the next sequence number attached.
+    pub(crate) fn put(&mut self, payload: &[u8]) -> zenoh::Result<()> {
+        self.seq += 1;
+        self.publisher.put(payload).attachment(self.seq.to_le_bytes().to_vec()).wait()
+    }
+    /// Samples published so far (failed puts included).
+    pub(crate) fn seq(&self) -> u64 {
+        self.seq
+    }
+}
+
+/// Subscribes to `key`, queueing each payload in a recycled buffer on Zenoh's thread; the
+/// subscriber must live as long as the queue is read.
+pub(crate) fn queued_subscriber(session: &zenoh::Session, key: &str) -> zenoh::Result<(Subscriber<()>, Queued)> {
+    let queue: Arc<Mutex<Queue>> = Arc::default();
+    let into = queue.clone();
+    let sub = session
+        .declare_subscriber(key.to_string())
+        .callback(move |sample| {
+            if let Ok(mut q) = into.lock() {
+                q.push(&sample.payload().to_bytes());
+            }
+        })
+        .wait()?;
+    Ok((sub, Queued { queue, taken: Vec::new() }))
+}
+
 /// A Zenoh session as supple's transport.
 pub struct ZenohTransport {
     session: zenoh::Session,
-    publishers: BTreeMap<String, (Publisher<'static>, u64)>,
+    publishers: BTreeMap<String, WirePublisher>,
     // subscribers live as long as the transport (dropping one undeclares it)
     subscribers: Vec<Subscriber<()>>,
     // the host's presence, while the transport lives
@@ -187,7 +227,7 @@ impl ZenohTransport {
         self.watch = Some(
             self.session
                 .liveliness()
-                .declare_subscriber(format!("supple-host/{}/*", info.pipeline))
+                .declare_subscriber(host_key(&info.pipeline, "*"))
                 .history(true)
                 .callback(move |s| {
                     let k = s.key_expr().as_str();
@@ -261,42 +301,24 @@ fn unix_seconds() -> f64 {
 impl Transport for ZenohTransport {
     fn advertise(&mut self, key: &str, ty: MsgType) -> Result<(), TransportError> {
         if !self.publishers.contains_key(key) {
-            let p = self
-                .session
-                .declare_publisher(key.to_string())
-                .encoding(Encoding::APPLICATION_CDR.with_schema(ty.ros_name()))
-                .wait()
+            let p = WirePublisher::declare(&self.session, key, ty)
                 .map_err(|e| TransportError(format!("cannot declare a publisher on {key}: {e}")))?;
-            self.publishers.insert(key.to_string(), (p, 0));
+            self.publishers.insert(key.to_string(), p);
         }
         Ok(())
     }
 
     fn publish(&mut self, key: &str, payload: &[u8]) -> Result<(), TransportError> {
-        let (p, seq) = match self.publishers.get_mut(key) {
-            Some(p) => p,
-            None => return Err(TransportError(format!("{key} was not advertised before its first sample"))),
-        };
-        *seq += 1;
-        p.put(payload.to_vec()).attachment(seq.to_le_bytes().to_vec()).wait().map_err(|e| TransportError(format!("{key}: {e}")))
+        match self.publishers.get_mut(key) {
+            Some(p) => p.put(payload).map_err(|e| TransportError(format!("{key}: {e}"))),
+            None => Err(TransportError(format!("{key} was not advertised before its first sample"))),
+        }
     }
 
     fn subscribe(&mut self, key: &str) -> Result<Box<dyn Subscription>, TransportError> {
-        let queue: Arc<Mutex<Queue>> = Arc::default();
-        let into = queue.clone();
-        let sub = self
-            .session
-            .declare_subscriber(key.to_string())
-            .callback(move |sample| {
-                // on Zenoh's thread: queue the payload in a recycled buffer
-                if let Ok(mut q) = into.lock() {
-                    q.push(&sample.payload().to_bytes());
-                }
-            })
-            .wait()
-            .map_err(|e| TransportError(format!("cannot subscribe to {key}: {e}")))?;
+        let (sub, queued) = queued_subscriber(&self.session, key).map_err(|e| TransportError(format!("cannot subscribe to {key}: {e}")))?;
         self.subscribers.push(sub);
-        Ok(Box::new(Queued { queue, taken: Vec::new() }))
+        Ok(Box::new(queued))
     }
 }
 
@@ -307,14 +329,14 @@ pub const QUEUE_LEN: usize = 4096;
 /// The payloads of a key not yet taken, oldest first; taken buffers come back to `free`,
 /// so a steady stream allocates nothing.
 #[derive(Default)]
-pub(crate) struct Queue {
+struct Queue {
     pending: std::collections::VecDeque<Vec<u8>>,
     free: Vec<Vec<u8>>,
     overflowed: u64,
 }
 
 impl Queue {
-    pub(crate) fn push(&mut self, payload: &[u8]) {
+    fn push(&mut self, payload: &[u8]) {
         let mut b = if self.pending.len() >= QUEUE_LEN {
             self.overflowed += 1;
             self.pending.pop_front().unwrap_or_default()
@@ -328,9 +350,9 @@ impl Queue {
 }
 
 pub(crate) struct Queued {
-    pub(crate) queue: Arc<Mutex<Queue>>,
+    queue: Arc<Mutex<Queue>>,
     // buffers moved out of the lock, handed to the reader, then given back
-    pub(crate) taken: Vec<Vec<u8>>,
+    taken: Vec<Vec<u8>>,
 }
 
 fn lock(queue: &Mutex<Queue>) -> Result<std::sync::MutexGuard<'_, Queue>, TransportError> {

@@ -10,13 +10,12 @@
 //! Both use the process's session ([`Sessions`]): the host's, with `--host`, or one
 //! opened from `supple run`'s Zenoh flags.
 
-use crate::{Queue, Queued, ZenohOptions};
+use crate::{queued_subscriber, Queued, WirePublisher, ZenohOptions};
 use serde::Deserialize;
 use std::sync::{Arc, Mutex};
 use supple_msgs::{Msg, MsgType};
 use supple_plugin_api::*;
 use supple_runtime::transport::Subscription;
-use zenoh::Wait;
 
 /// The Zenoh session the `zenoh-source` and `zenoh-sink` nodes of this process share:
 /// given (a host's), or opened on first use from options.
@@ -111,19 +110,10 @@ impl Plugin for SourcePlugin {
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p: SourceParams = params.parse()?;
         let session = self.sessions.get().map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
-        let queue: Arc<Mutex<Queue>> = Arc::default();
-        let into = queue.clone();
-        let subscriber = session
-            .declare_subscriber(p.key_expr.clone())
-            .callback(move |s| {
-                if let Ok(mut q) = into.lock() {
-                    q.push(&s.payload().to_bytes());
-                }
-            })
-            .wait()
-            .map_err(|e| NodeError::new(format!("cannot subscribe to {}: {e}", p.key_expr)))?;
+        let (subscriber, sub) =
+            queued_subscriber(&session, &p.key_expr).map_err(|e| NodeError::new(format!("cannot subscribe to {}: {e}", p.key_expr)))?;
         Ok(Box::new(Source {
-            sub: Queued { queue, taken: Vec::new() },
+            sub,
             _subscriber: subscriber,
             buf: Vec::with_capacity(1024),
             scratch: p.ty.default_msg(),
@@ -193,20 +183,16 @@ impl Plugin for SinkPlugin {
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p: SinkParams = params.parse()?;
         let session = self.sessions.get().map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
-        let publisher = session
-            .declare_publisher(p.key.clone())
-            .encoding(zenoh::bytes::Encoding::APPLICATION_CDR.with_schema(p.ty.ros_name()))
-            .wait()
-            .map_err(|e| NodeError::new(format!("cannot publish on {}: {e}", p.key)))?;
-        Ok(Box::new(Sink { p, publisher, buf: Vec::with_capacity(1024), seq: 0, failed: 0 }))
+        let publisher =
+            WirePublisher::declare(&session, &p.key, p.ty).map_err(|e| NodeError::new(format!("cannot publish on {}: {e}", p.key)))?;
+        Ok(Box::new(Sink { p, publisher, buf: Vec::with_capacity(1024), failed: 0 }))
     }
 }
 
 struct Sink {
     p: SinkParams,
-    publisher: zenoh::pubsub::Publisher<'static>,
+    publisher: WirePublisher,
     buf: Vec<u8>,
-    seq: u64,
     failed: u64,
 }
 
@@ -217,8 +203,7 @@ impl Node for Sink {
         }
         let Some(m) = io.input_msg(0) else { return Ok(()) };
         m.encode_into(&mut self.buf);
-        self.seq += 1;
-        if let Err(e) = self.publisher.put(self.buf.as_slice()).attachment(self.seq.to_le_bytes().to_vec()).wait() {
+        if let Err(e) = self.publisher.put(&self.buf) {
             self.failed += 1;
             if self.failed == 1 {
                 tracing::warn!("zenoh-sink {}: cannot publish: {e}", self.p.key);
@@ -227,6 +212,6 @@ impl Node for Sink {
         Ok(())
     }
     fn counters(&self) -> Vec<(String, u64)> {
-        vec![("published".into(), self.seq - self.failed), ("failed".into(), self.failed)]
+        vec![("published".into(), self.publisher.seq() - self.failed), ("failed".into(), self.failed)]
     }
 }

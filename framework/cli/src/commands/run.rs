@@ -101,10 +101,9 @@ pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
     // a deployment: what each host runs, and what crosses between them (every message
     // type has its CDR encoding, so every link can cross)
     for h in plan.hosts() {
-        let nodes: Vec<&str> = plan.nodes.iter().filter(|n| n.host.as_deref() == Some(h)).map(|n| n.name.as_str()).collect();
         let links = plan.host_links(h);
         let keys = |l: &[(String, supple_msgs::MsgType)]| l.iter().map(|(k, t)| format!("{k} ({t})")).collect::<Vec<_>>();
-        println!("  host {h}: {}", nodes.join(", "));
+        println!("  host {h}: {}", plan.nodes_on(h).join(", "));
         for k in keys(&links.publishes) {
             println!("    publishes  {k}");
         }
@@ -145,10 +144,6 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
                 );
                 return EXIT_INVALID;
             }
-            if !matches!(plan.pipeline.clock, supple_runtime::pipeline::ClockSpec::Wall { .. }) {
-                eprintln!("error: --host {h}: a pipeline spread over hosts runs on the wall clock (each host's own); {} has a Sim clock (`--set 'clock=Wall(...)'`)", file.display());
-                return EXIT_INVALID;
-            }
             let options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == *h), 30.0, false);
             match supple_zenoh::ZenohTransport::open(&options).and_then(|mut t| {
                 let links = plan.host_links(h);
@@ -159,7 +154,7 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
                     pipeline: plan.pipeline.name.clone(),
                     host: h.clone(),
                     pid: std::process::id(),
-                    nodes: plan.nodes.iter().filter(|n| n.host.as_deref() == Some(h.as_str())).map(|n| n.name.clone()).collect(),
+                    nodes: plan.nodes_on(h).into_iter().map(String::from).collect(),
                     publishes: info(&links.publishes),
                     subscribes: info(&links.subscribes),
                 })?;
