@@ -350,20 +350,11 @@ fn a_host_with_a_wrong_password_is_refused() {
     assert!(r.status.success(), "{}", text(&r.stderr));
 }
 
-/// Whether Python can run the peer example (eclipse-zenoh and pycdr2 installed).
-fn python_peer() -> Result<(), String> {
-    let o = std::process::Command::new("python3").args(["-c", "import zenoh, pycdr2"]).output().map_err(|e| format!("no python3 ({e})"))?;
-    if o.status.success() {
-        Ok(())
-    } else {
-        Err(format!("python3 cannot import zenoh and pycdr2 ({})", text(&o.stderr).lines().last().unwrap_or("")))
-    }
-}
-
 #[test]
 fn a_python_peer_decodes_every_supple_message_and_a_pipeline_reads_what_it_publishes() {
-    if let Err(why) = python_peer() {
-        eprintln!("skipped: {why} (python3 -m pip install eclipse-zenoh pycdr2)");
+    // the peer example needs eclipse-zenoh and pycdr2
+    if let Err(why) = support::python_imports("zenoh, pycdr2", "eclipse-zenoh pycdr2") {
+        eprintln!("skipped: {why}");
         return;
     }
     let dir = tmp("python");

@@ -45,12 +45,7 @@ fn wall_pipeline(dir: &Path) -> PathBuf {
 
 /// Python with the `mcap` and `mcap-ros2-support` packages, or why not.
 fn python_mcap() -> Result<(), String> {
-    let out = Command::new("python3").args(["-c", "import mcap, mcap_ros2"]).output().map_err(|e| format!("no python3 ({e})"))?;
-    if out.status.success() {
-        Ok(())
-    } else {
-        Err("python3 lacks the `mcap` and `mcap-ros2-support` packages (`pip install mcap mcap-ros2-support`)".into())
-    }
+    support::python_imports("mcap, mcap_ros2", "mcap mcap-ros2-support")
 }
 
 /// Runs a Python snippet with `path` as its argument; its stdout.

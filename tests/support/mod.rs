@@ -73,3 +73,15 @@ pub fn free_port() -> u16 {
     }
     panic!("no free port in 20000..32000 on 127.0.0.1");
 }
+
+/// Whether `python3` imports these modules, or why not (`pip` names the packages to
+/// install): the tests that use Python skip with that reason where it is missing.
+pub fn python_imports(modules: &str, pip: &str) -> Result<(), String> {
+    let o = Command::new("python3").args(["-c", &format!("import {modules}")]).output().map_err(|e| format!("no python3 ({e})"))?;
+    if o.status.success() {
+        Ok(())
+    } else {
+        let why = String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("").to_string();
+        Err(format!("python3 cannot import {modules} ({why}; `python3 -m pip install {pip}`)"))
+    }
+}
