@@ -111,7 +111,8 @@ fn same_task(a: &serde_json::Value, b: &serde_json::Value, what: &str) {
     assert!((rb / ra - 1.0).abs() < 0.15, "ratio {rb} {what}, {ra} in one process");
     let (da, db) = (f(a, "deflection_screwing_mm"), f(b, "deflection_screwing_mm"));
     assert!((da - db).abs() < 1.5, "deflection {db} mm {what}, {da} mm in one process");
-    // stale inputs only at the very start (waiting for the other hosts)
+    // within the episode (the figures count from the scene's first message, so a wait
+    // for the scene's host to join is not counted), stale inputs are rare
     assert!(f(b, "safe_mode_fraction") < 0.1, "{what}: {b}");
 }
 

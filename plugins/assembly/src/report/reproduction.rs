@@ -73,15 +73,16 @@ pub(super) fn read_reproduction(path: &Path, situation: String) -> Result<Reprod
             _ => {}
         }
     }
-    // the episode ends with the scene's last message: commands after it (a host of a
-    // spread pipeline that ran on after the scene's host ended) are not the task's
-    if let Some(&(end, _)) = r.blend.last() {
-        let keep = r.t.partition_point(|t| *t <= end);
-        r.t.truncate(keep);
-        r.trace.truncate(keep);
-        r.activations.truncate(keep);
-        r.safe.truncate(keep);
-        r.stiffness.truncate(keep);
+    // the episode is the span of the scene's messages: commands before it (the policy
+    // waiting for the scene's host to join) and after it (hosts of a spread pipeline that
+    // ran on after the scene's host ended) are not the task's
+    if let (Some(&(start, _)), Some(&(end, _))) = (r.blend.first(), r.blend.last()) {
+        let (from, to) = (r.t.partition_point(|t| *t < start), r.t.partition_point(|t| *t <= end));
+        r.t = r.t[from..to].to_vec();
+        r.trace = r.trace[from..to].to_vec();
+        r.activations = r.activations[from..to].to_vec();
+        r.safe = r.safe[from..to].to_vec();
+        r.stiffness = r.stiffness[from..to].to_vec();
     }
     Ok(r)
 }
