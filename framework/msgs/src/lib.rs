@@ -16,6 +16,7 @@
 pub mod cdr;
 mod messages;
 mod schema;
+pub mod type_hash;
 
 pub use cdr::{CdrError, CdrReader, CdrWriter};
 pub use messages::*;
