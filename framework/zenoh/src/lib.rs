@@ -22,6 +22,7 @@
 #![deny(missing_docs)]
 
 pub mod nodes;
+pub mod ros2;
 pub mod tap;
 
 use serde::{Deserialize, Serialize};
@@ -167,11 +168,24 @@ impl WirePublisher {
 /// Subscribes to `key`, queueing each payload in a recycled buffer on Zenoh's thread; the
 /// subscriber must live as long as the queue is read.
 pub(crate) fn queued_subscriber(session: &zenoh::Session, key: &str) -> zenoh::Result<(Subscriber<()>, Queued)> {
+    queued_subscriber_with(session, key, |_| true)
+}
+
+/// As [`queued_subscriber`], queueing only the samples `take` accepts (it sees the key
+/// and the attachment).
+pub(crate) fn queued_subscriber_with(
+    session: &zenoh::Session,
+    key: &str,
+    take: impl Fn(&zenoh::sample::Sample) -> bool + Send + Sync + 'static,
+) -> zenoh::Result<(Subscriber<()>, Queued)> {
     let queue: Arc<Mutex<Queue>> = Arc::default();
     let into = queue.clone();
     let sub = session
         .declare_subscriber(key.to_string())
         .callback(move |sample| {
+            if !take(&sample) {
+                return;
+            }
             if let Ok(mut q) = into.lock() {
                 q.push(&sample.payload().to_bytes());
             }
