@@ -102,10 +102,61 @@ impl Plan {
         }
         links
     }
+    /// The `ros2:` settings that apply on `host` (its own over the pipeline's; `None` for
+    /// the whole pipeline in one process): `None` when neither has a section.
+    pub fn ros2(&self, host: Option<&str>) -> Option<crate::pipeline::Ros2Decl> {
+        let own = host.and_then(|h| self.pipeline.hosts.iter().find(|d| d.name == h)).and_then(|d| d.ros2.as_ref());
+        match (&self.pipeline.ros2, own) {
+            (Some(p), Some(h)) => Some(p.over(h)),
+            (p, h) => p.clone().or_else(|| h.cloned()),
+        }
+    }
+    /// The outputs published as ROS 2 topics on `host` (every node's for `None`), in node
+    /// and port order: those `topics` names (`/node/port`), or by default those recorded
+    /// or read by a node of another host. Each is named as in the recordings.
+    pub fn ros2_outputs(&self, host: Option<&str>, topics: Option<&[String]>) -> Vec<Ros2Output> {
+        let here = |i: usize| host.is_none() || self.nodes[i].host.as_deref() == host;
+        let mut out = vec![];
+        for (i, n) in self.nodes.iter().enumerate() {
+            if !here(i) {
+                continue;
+            }
+            for (k, p) in n.ports.outputs.iter().enumerate() {
+                let topic = format!("/{}/{}", n.name, p.name);
+                let wanted = match topics {
+                    Some(list) => list.contains(&topic),
+                    None => self.nodes.iter().any(|m| {
+                        let reads = m.inputs.iter().any(|s| {
+                            matches!(*s, InputSource::Direct { node, port } | InputSource::Delayed { node, port } if node == i && port == k)
+                        });
+                        let recorder = m.info.name == "record" && m.name.starts_with("record:");
+                        reads && (recorder || (host.is_some() && m.host != n.host))
+                    }),
+                };
+                if wanted {
+                    out.push(Ros2Output { node: i, port: k, topic, ty: p.ty });
+                }
+            }
+        }
+        out
+    }
     /// The index of a node by name.
     pub fn node_index(&self, name: &str) -> Option<usize> {
         self.nodes.iter().position(|n| n.name == name)
     }
+}
+
+/// An output also published as a ROS 2 topic ([`Plan::ros2_outputs`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ros2Output {
+    /// The node's index.
+    pub node: usize,
+    /// The output port's index.
+    pub port: usize,
+    /// `/node/port`, as in the recordings.
+    pub topic: String,
+    /// Its message type.
+    pub ty: supple_msgs::MsgType,
 }
 
 /// What crosses between one host and the others ([`Plan::host_links`]).
@@ -453,6 +504,27 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
                     .expected(format!("a link `\"<node>.<port> -> {}.{}\"` from an output of type {}", n.name, p.name, p.ty)),
                 );
             }
+        }
+    }
+
+    // The ROS 2 topics a `ros2:` section lists are outputs, named as in the recordings.
+    let sections = pipeline.ros2.iter().chain(pipeline.hosts.iter().filter_map(|h| h.ros2.as_ref()));
+    for (topic, span) in sections.filter_map(|d| d.topics.as_ref()).flatten() {
+        let found = topic
+            .strip_prefix('/')
+            .and_then(|t| t.split_once('/'))
+            .is_some_and(|(node, port)| nodes.iter().flatten().any(|n| n.name == node && n.ports.outputs.iter().any(|p| p.name == port)));
+        if !found {
+            let outputs: Vec<String> =
+                nodes.iter().flatten().flat_map(|n| n.ports.outputs.iter().map(move |p| format!("/{}/{}", n.name, p.name))).collect();
+            let shown: Vec<&str> = outputs.iter().take(12).map(String::as_str).collect();
+            errs.push(
+                Diagnostic::new(&src, span.clone(), format!("ROS 2 topic `{topic}` is not an output of this pipeline")).expected(format!(
+                    "an output as `/node/port`: {}{}",
+                    names_list(&shown),
+                    if outputs.len() > 12 { ", …" } else { "" }
+                )),
+            );
         }
     }
 

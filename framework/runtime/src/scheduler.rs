@@ -38,6 +38,18 @@ pub struct RunOptions<'a> {
     /// Run only one host's nodes of a pipeline spread over hosts, its links to the other
     /// hosts through a transport. `None` runs every node here.
     pub host: Option<HostRun<'a>>,
+    /// Outputs also published elsewhere (as ROS 2 topics): after each step that writes
+    /// one, its CDR payload goes to the mirror's transport under its name.
+    pub mirror: Option<MirrorRun<'a>>,
+}
+
+/// Outputs published, besides the pipeline's own links, to a transport of their own
+/// (ROS 2's, [`crate::plan::Plan::ros2_outputs`]).
+pub struct MirrorRun<'a> {
+    /// `(node index, output port index, name)` of each output.
+    pub outputs: Vec<(usize, usize, String)>,
+    /// Where they go.
+    pub transport: &'a mut dyn Transport,
 }
 
 /// This process's share of a pipeline spread over hosts ([`crate::plan::Plan::hosts`]).
@@ -55,7 +67,7 @@ pub struct HostRun<'a> {
 impl RunOptions<'_> {
     /// Options writing into `out_dir`, with statistics and without progress.
     pub fn new(out_dir: impl Into<PathBuf>) -> Self {
-        RunOptions { out_dir: out_dir.into(), progress: None, write_stats: true, stop: None, stop_timeout_s: 5.0, host: None }
+        RunOptions { out_dir: out_dir.into(), progress: None, write_stats: true, stop: None, stop_timeout_s: 5.0, host: None, mirror: None }
     }
 }
 
@@ -456,6 +468,19 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
     }
     let mut encoded: Vec<u8> = Vec::with_capacity(1024);
     let mut publish_failures = 0u64;
+    let mut mirror = opts.mirror.take();
+    let mut mirrored: Vec<Vec<Option<String>>> = plan.nodes.iter().map(|n| vec![None; n.ports.outputs.len()]).collect();
+    if let Some(m) = mirror.as_mut() {
+        for (node, port, name) in &m.outputs {
+            if *node < plan.nodes.len() && *port < plan.nodes[*node].ports.outputs.len() && local[*node] {
+                m.transport
+                    .advertise(name, plan.nodes[*node].ports.outputs[*port].ty)
+                    .map_err(|e| RunError::Output(format!("cannot publish {name}: {e}")))?;
+                mirrored[*node][*port] = Some(name.clone());
+            }
+        }
+    }
+    let mut mirror_failures = 0u64;
 
     // Start in step order; on failure stop those already started.
     let mut started: Vec<usize> = vec![];
@@ -639,6 +664,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                 failure = Some(RunError::Node { node: plan.nodes[i].name.clone(), phase: "step", tick, message: e.message });
                 break 'run;
             }
+            let mut sent = false;
             for k in 0..outputs.len() {
                 if written[k] {
                     if !outputs[k].msg.all_finite() {
@@ -651,8 +677,21 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                     }
                     seq += 1;
                     outputs[k].seq = seq;
-                    if let (Some(key), Some(h)) = (&publish[i][k], host.as_mut()) {
+                    let to_host = publish[i][k].as_ref().zip(host.as_mut());
+                    let to_mirror = mirrored[i][k].as_ref().zip(mirror.as_mut());
+                    if to_host.is_some() || to_mirror.is_some() {
                         outputs[k].msg.encode_into(&mut encoded);
+                        sent = true;
+                    }
+                    if let Some((name, m)) = to_mirror {
+                        if let Err(e) = m.transport.publish(name, &encoded) {
+                            mirror_failures += 1;
+                            if mirror_failures == 1 {
+                                tracing::warn!("{name}: cannot publish: {e}");
+                            }
+                        }
+                    }
+                    if let Some((key, h)) = to_host {
                         // a link that cannot be published is counted, not a stop: the hosts
                         // that read it see its age grow and go to their safe behaviour
                         if let Err(e) = h.transport.publish(key, &encoded) {
@@ -663,6 +702,10 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                         }
                     }
                 }
+            }
+            if sent {
+                // the next node's time starts after the publication, not charged to it
+                t_last = base.elapsed().as_nanos() as u64;
             }
         }
         for d in delays.iter_mut() {

@@ -7,9 +7,16 @@
 //! - `zenoh-sink` publishes every fresh message of its input to a key, in supple's wire
 //!   format (CDR, the type in the encoding, the sequence number in the attachment).
 //!
-//! Both use the process's session ([`Sessions`]): the host's, with `--host`, or one
-//! opened from `supple run`'s Zenoh flags.
+//! - `ros2-topic` (a source) subscribes to a ROS 2 topic in rmw_zenoh's format (a ROS
+//!   camera, a ROS driver's joint states: no bridge between) and outputs the latest
+//!   message, as `zenoh-source` does; a sample without rmw_zenoh's attachment, or of
+//!   another type hash, is counted and dropped.
+//! - `ros2-topic-sink` publishes each fresh message of its input as a ROS 2 topic.
+//!
+//! All use the process's session ([`Sessions`]): the host's, with `--host`, or one
+//! opened from `supple run`'s Zenoh flags; the ROS 2 ones its [`Ros2Graph`].
 
+use crate::ros2::{check_topic, Ros2Graph, Ros2Options, Ros2Publisher, Ros2Subscription};
 use crate::{queued_subscriber, Queued, WirePublisher, ZenohOptions};
 use serde::Deserialize;
 use std::sync::{Arc, Mutex};
@@ -23,9 +30,29 @@ use supple_runtime::transport::Subscription;
 pub struct Sessions {
     options: Mutex<ZenohOptions>,
     session: Mutex<Option<zenoh::Session>>,
+    ros2_options: Mutex<Ros2Options>,
+    ros2: Mutex<Option<Arc<Ros2Graph>>>,
 }
 
 impl Sessions {
+    /// Sets the ROS 2 domain and namespace the graph is joined with.
+    pub fn set_ros2_options(&self, options: Ros2Options) {
+        if let Ok(mut o) = self.ros2_options.lock() {
+            *o = options;
+        }
+    }
+    /// This process's place in the ROS 2 graph, joined now (over [`Sessions::get`]'s
+    /// session) if it was not yet.
+    pub fn ros2(&self) -> Result<Arc<Ros2Graph>, String> {
+        let mut g = self.ros2.lock().map_err(|_| "the ROS 2 graph cell is poisoned".to_string())?;
+        if let Some(g) = g.as_ref() {
+            return Ok(g.clone());
+        }
+        let options = self.ros2_options.lock().map_err(|_| "the ROS 2 options are poisoned".to_string())?.clone();
+        let graph = Ros2Graph::new(self.get()?, options)?;
+        *g = Some(graph.clone());
+        Ok(graph)
+    }
     /// Sets the options a session is opened with, if none is given.
     pub fn set_options(&self, options: ZenohOptions) {
         if let Ok(mut o) = self.options.lock() {
@@ -54,7 +81,9 @@ impl Sessions {
 /// Registers `zenoh-source` and `zenoh-sink`, sharing `sessions`.
 pub fn register(mut add: impl FnMut(Box<dyn Plugin>), sessions: Arc<Sessions>) {
     add(Box::new(SourcePlugin { sessions: sessions.clone() }));
-    add(Box::new(SinkPlugin { sessions }));
+    add(Box::new(SinkPlugin { sessions: sessions.clone() }));
+    add(Box::new(Ros2SourcePlugin { sessions: sessions.clone() }));
+    add(Box::new(Ros2SinkPlugin { sessions }));
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -213,5 +242,153 @@ impl Node for Sink {
     }
     fn counters(&self) -> Vec<(String, u64)> {
         vec![("published".into(), self.publisher.seq() - self.failed), ("failed".into(), self.failed)]
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Ros2Params {
+    topic: String,
+    #[serde(rename = "type")]
+    ty: MsgType,
+}
+
+impl Ros2Params {
+    fn read(params: &Params) -> Result<Ros2Params, ParamError> {
+        let p: Ros2Params = params.parse()?;
+        check_topic(&p.topic).map_err(ParamError::new)?;
+        Ok(p)
+    }
+}
+
+struct Ros2SourcePlugin {
+    sessions: Arc<Sessions>,
+}
+
+impl Plugin for Ros2SourcePlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "ros2-topic".into(),
+            role: Role::Source,
+            doc: "the latest message on a ROS 2 topic, in rmw_zenoh's format (a ROS node's data, no bridge between)".into(),
+            params: vec![
+                ParamSpec::required("topic", "String", "the ROS 2 topic, such as `/ft/wrench`"),
+                ParamSpec::required("type", &types(), "its message type"),
+            ],
+        }
+    }
+    fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
+        let p = Ros2Params::read(params)?;
+        Ok(Ports { inputs: vec![], outputs: vec![Port::new("out", p.ty, &format!("the latest message on ROS 2 topic {}", p.topic))] })
+    }
+    fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        let p = Ros2Params::read(params)?;
+        let graph = self.sessions.ros2().map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
+        let sub = graph.subscribe(&ctx.name, &p.topic, p.ty).map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
+        Ok(Box::new(Ros2Source { sub, buf: Vec::with_capacity(1024), scratch: p.ty.default_msg(), p, received: 0, refused: 0, stamped: 0 }))
+    }
+}
+
+struct Ros2Source {
+    p: Ros2Params,
+    sub: Ros2Subscription,
+    buf: Vec<u8>,
+    scratch: Msg,
+    received: u64,
+    refused: u64,
+    stamped: u64,
+}
+
+impl Node for Ros2Source {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        if !self.sub.take_latest(&mut self.buf).map_err(|e| NodeError::new(e.0))? {
+            return Ok(());
+        }
+        let why = match self.p.ty.decode_into(&self.buf, &mut self.scratch) {
+            Ok(()) if self.scratch.all_finite() => {
+                // a ROS message keeps its publisher's stamp (Unix time, as the wall
+                // clock's); one left at zero is stamped with its arrival, so that an age
+                // check downstream measures something
+                if self.scratch.header().stamp == supple_msgs::Time::default() {
+                    self.scratch.header_mut().stamp = io.now;
+                    self.stamped += 1;
+                }
+                io.output_msg(0)?.assign(&self.scratch);
+                self.received += 1;
+                return Ok(());
+            }
+            Ok(()) => "it holds a NaN or an infinity".to_string(),
+            Err(e) => format!("not a {}: {e}", self.p.ty),
+        };
+        self.refused += 1;
+        if self.refused == 1 {
+            tracing::warn!("ros2-topic {}: a message was refused ({why}); refusing the next ones silently, counted", self.p.topic);
+        }
+        Ok(())
+    }
+    fn counters(&self) -> Vec<(String, u64)> {
+        let (bad_attachment, wrong_type_hash) = self.sub.dropped();
+        vec![
+            ("received".into(), self.received),
+            ("refused".into(), self.refused),
+            ("bad_attachment".into(), bad_attachment),
+            ("wrong_type_hash".into(), wrong_type_hash),
+            ("stamped_on_arrival".into(), self.stamped),
+            ("overflowed".into(), self.sub.overflowed()),
+        ]
+    }
+}
+
+struct Ros2SinkPlugin {
+    sessions: Arc<Sessions>,
+}
+
+impl Plugin for Ros2SinkPlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "ros2-topic-sink".into(),
+            role: Role::Sink,
+            doc: "publishes each fresh message of its input as a ROS 2 topic, in rmw_zenoh's format".into(),
+            params: vec![
+                ParamSpec::required("topic", "String", "the ROS 2 topic, such as `/supple/cmd`"),
+                ParamSpec::required("type", &types(), "the message type of its input"),
+            ],
+        }
+    }
+    fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
+        let p = Ros2Params::read(params)?;
+        Ok(Ports { inputs: vec![Port::new("in", p.ty, &format!("published as ROS 2 topic {}", p.topic))], outputs: vec![] })
+    }
+    fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        let p = Ros2Params::read(params)?;
+        let graph = self.sessions.ros2().map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
+        let publisher = graph.publisher(&ctx.name, &p.topic, p.ty).map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
+        Ok(Box::new(Ros2Sink { publisher, buf: Vec::with_capacity(1024), failed: 0 }))
+    }
+}
+
+struct Ros2Sink {
+    publisher: Ros2Publisher,
+    buf: Vec<u8>,
+    failed: u64,
+}
+
+impl Node for Ros2Sink {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        if !io.is_fresh(0) {
+            return Ok(());
+        }
+        let Some(m) = io.input_msg(0) else { return Ok(()) };
+        m.encode_into(&mut self.buf);
+        if let Err(e) = self.publisher.put(&self.buf) {
+            self.failed += 1;
+            if self.failed == 1 {
+                tracing::warn!("ros2-topic-sink {}: cannot publish: {e}", self.publisher.topic());
+            }
+        }
+        Ok(())
+    }
+    fn counters(&self) -> Vec<(String, u64)> {
+        vec![("published".into(), self.publisher.seq() as u64 - self.failed), ("failed".into(), self.failed)]
     }
 }

@@ -43,6 +43,8 @@ pub const ADMIN_SPACE: &str = "@ros2_lv";
 /// Where rmw_zenoh's nodes find their router unless told otherwise (`rmw_zenohd`'s
 /// default listening endpoint).
 pub const DEFAULT_ROUTER: &str = "tcp/localhost:7447";
+/// Where `supple router` listens unless told otherwise (as `rmw_zenohd` does).
+pub const ROUTER_LISTEN: &str = "tcp/[::]:7447";
 /// The namespace supple's nodes are announced under unless the pipeline says otherwise.
 pub const DEFAULT_NAMESPACE: &str = "/supple";
 /// The type hash a ROS 2 Humble publisher writes (it has none).
@@ -98,6 +100,24 @@ pub fn check_namespace(ns: &str) -> Result<(), String> {
         return Ok(());
     }
     check_topic(ns).map_err(|e| e.replace("topic", "namespace").replace("`/lwr/tool`", "`/supple`"))
+}
+
+/// The ROS domain `ROS_DOMAIN_ID` names, if it is set; an error if it is not a domain.
+pub fn env_domain() -> Result<Option<u32>, String> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) if v.trim().is_empty() => Ok(None),
+        Ok(v) => match v.trim().parse::<u32>() {
+            Ok(d) if d <= 232 => Ok(Some(d)),
+            _ => Err(format!("ROS_DOMAIN_ID=`{v}`: expected a ROS domain id, a whole number 0 ..= 232")),
+        },
+        Err(_) => Ok(None),
+    }
+}
+
+/// The key expression of every sample of `topic`, whatever its type:
+/// `<domain>/<topic>/*/*`.
+pub fn topic_key_expr(domain: u32, topic: &str) -> String {
+    format!("{domain}/{}/*/*", topic.trim_matches('/'))
 }
 
 /// The data key of a topic of a type: `<domain>/<topic>/<dds type>/<hash>`.
@@ -421,8 +441,9 @@ impl Ros2Graph {
         }
     }
 
-    /// Announces a ROS node (once per name) and returns its id.
-    fn node(&self, name: &str) -> Result<u64, String> {
+    /// Announces a ROS node (its `NN` token; once per name, a supple name made a ROS
+    /// name by [`ros_token`]) and returns its id.
+    pub fn node(&self, name: &str) -> Result<u64, String> {
         let name = ros_token(name);
         let mut nodes = self.nodes.lock().map_err(|_| "the ROS 2 graph's nodes are poisoned".to_string())?;
         if let Some((id, _)) = nodes.get(&name) {
@@ -583,6 +604,25 @@ impl Transport for Ros2Mirror {
     fn subscribe(&mut self, topic: &str) -> Result<Box<dyn Subscription>, TransportError> {
         Err(TransportError(format!("the ROS 2 mirror publishes only; {topic} cannot be subscribed to here")))
     }
+}
+
+/// Opens a Zenoh router listening on `listen` (over `config_file`'s settings, if given),
+/// multicast scouting off; an error says why (an endpoint in use, say).
+pub fn open_router(listen: &[String], config_file: Option<&std::path::Path>) -> Result<zenoh::Session, String> {
+    let mut c = match config_file {
+        Some(f) => zenoh::Config::from_file(f).map_err(|e| format!("the Zenoh configuration {}: {e}", f.display()))?,
+        None => zenoh::Config::default(),
+    };
+    let set = |c: &mut zenoh::Config, key: &str, value: String| {
+        c.insert_json5(key, &value).map_err(|e| format!("Zenoh configuration `{key}` = {value}: {e}"))
+    };
+    set(&mut c, "mode", "\"router\"".into())?;
+    let list = format!("[{}]", listen.iter().map(|e| format!("{e:?}")).collect::<Vec<_>>().join(","));
+    set(&mut c, "listen/endpoints", list)?;
+    if config_file.is_none() {
+        set(&mut c, "scouting/multicast/enabled", "false".into())?;
+    }
+    zenoh::open(c).wait().map_err(|e| format!("cannot open the Zenoh router on {}: {e}", listen.join(", ")))
 }
 
 /// A topic of the ROS 2 graph: its name, type and who publishes and subscribes to it.

@@ -13,7 +13,8 @@ pub struct TapSample {
     pub key: String,
     /// The ros2msg type from its encoding's schema (`application/cdr;<type>`), if any.
     pub ty: Option<String>,
-    /// The publisher's sequence number from its attachment (8 bytes, little-endian), if any.
+    /// The publisher's sequence number from its attachment (supple's 8 bytes, little-endian,
+    /// or rmw_zenoh's 33), if any.
     pub seq: Option<u64>,
     /// The payload.
     pub payload: Vec<u8>,
@@ -33,6 +34,11 @@ impl Tap {
         let config = options.config()?;
         let session = crate::open_session(config, options).map_err(|e| e.0)?;
         Ok(Tap { session, subscriber: None })
+    }
+
+    /// The session.
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
     }
 
     /// The hosts alive (by their liveliness tokens) and what each says about itself,
@@ -84,10 +90,23 @@ impl Tap {
             .declare_subscriber(key_expr.to_string())
             .callback(move |s| {
                 let encoding = s.encoding().to_string();
-                let ty = encoding.split_once(';').map(|(_, t)| t.to_string()).filter(|t| !t.is_empty());
-                let seq = s.attachment().and_then(|a| <[u8; 8]>::try_from(a.to_bytes().as_ref()).ok()).map(u64::from_le_bytes);
+                let key = s.key_expr().as_str();
+                // supple's samples name their type in the encoding; a ROS 2 sample (rmw_zenoh)
+                // in its key's last but one chunk, as DDS writes it
+                let ty = encoding.split_once(';').map(|(_, t)| t.to_string()).filter(|t| !t.is_empty()).or_else(|| {
+                    let mut chunks = key.rsplit('/');
+                    chunks.next();
+                    chunks.next().and_then(supple_msgs::type_hash::ros_name_of_dds)
+                });
+                let seq = s.attachment().and_then(|a| {
+                    let b = a.to_bytes();
+                    match b.len() {
+                        8 => <[u8; 8]>::try_from(b.as_ref()).ok().map(u64::from_le_bytes),
+                        _ => crate::ros2::Attachment::decode(&b).ok().and_then(|a| u64::try_from(a.sequence_number).ok()),
+                    }
+                });
                 let _ = tx.send(TapSample {
-                    key: s.key_expr().as_str().to_string(),
+                    key: key.to_string(),
                     ty,
                     seq,
                     payload: s.payload().to_bytes().into_owned(),

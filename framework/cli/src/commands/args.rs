@@ -38,8 +38,22 @@ pub(super) enum Command {
         /// other hosts go over Zenoh.
         #[arg(long)]
         host: Option<String>,
+        /// Also publish outputs as ROS 2 topics (rmw_zenoh's format) in this domain, as a
+        /// `ros2:` section does (over the file's domain).
+        #[arg(long, value_name = "N")]
+        ros2_domain: Option<u32>,
         #[command(flatten)]
         zenoh: ZenohFlags,
+    },
+    /// Run a Zenoh router (what `rmw_zenohd` is to ROS 2): rmw_zenoh's nodes and supple's
+    /// sessions meet through it. Runs until interrupted.
+    Router {
+        /// Endpoints to listen on (default `tcp/[::]:7447`, rmw_zenoh's).
+        #[arg(long)]
+        listen: Vec<String>,
+        /// A Zenoh JSON5 configuration file; `--listen` applies over it.
+        #[arg(long = "zenoh-config", visible_alias = "config")]
+        config: Option<PathBuf>,
     },
     /// Check a pipeline without running it.
     Validate {
@@ -150,10 +164,24 @@ impl ZenohFlags {
     }
 }
 
+/// `supple topic`'s view of the ROS 2 graph.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub(super) struct Ros2Flags {
+    /// Topics are ROS 2 topics (rmw_zenoh's format), named as ROS names them.
+    #[arg(long)]
+    pub(super) ros2: bool,
+    /// The ROS domain (default: `ROS_DOMAIN_ID`, else 0).
+    #[arg(long, value_name = "N")]
+    pub(super) ros2_domain: Option<u32>,
+}
+
 #[derive(Subcommand, Debug)]
 pub(super) enum TopicCommand {
-    /// The hosts alive, their nodes, and the keys they publish and subscribe to, with types.
+    /// The hosts alive, their nodes, and the keys they publish and subscribe to, with
+    /// types; with `--ros2`, the ROS 2 graph's topics and types (`ros2 topic list -t`).
     List {
+        #[command(flatten)]
+        ros2: Ros2Flags,
         /// As JSON (one array of hosts).
         #[arg(long)]
         json: bool,
@@ -163,10 +191,13 @@ pub(super) enum TopicCommand {
         #[command(flatten)]
         zenoh: ZenohFlags,
     },
-    /// Print the messages on a key expression, decoded, as they arrive.
+    /// Print the messages on a key expression (or, with `--ros2`, a ROS 2 topic such as
+    /// `/policy/cmd`), decoded, as they arrive.
     Echo {
         /// The key expression, such as `supple/reproduce/policy/cmd` or `supple/**`.
         key_expr: String,
+        #[command(flatten)]
+        ros2: Ros2Flags,
         /// Stop after this many messages.
         #[arg(long)]
         count: Option<u64>,
@@ -181,8 +212,10 @@ pub(super) enum TopicCommand {
     },
     /// Rate, jitter and samples lost (by sequence number) per key.
     Hz {
-        /// The key expression.
+        /// The key expression (or, with `--ros2`, a ROS 2 topic).
         key_expr: String,
+        #[command(flatten)]
+        ros2: Ros2Flags,
         /// How long to measure, s (after the settling time).
         #[arg(long, default_value_t = 5.0)]
         duration: f64,

@@ -48,19 +48,20 @@ pub fn main(args: Vec<OsString>) -> i32 {
     };
     init_logs(cli.verbose);
     match cli.command {
-        Command::Run { file, set, out, quiet, host, zenoh } => run::cmd_run(&file, &set, out, quiet, host, zenoh),
+        Command::Run { file, set, out, quiet, host, ros2_domain, zenoh } => run::cmd_run(&file, &set, out, quiet, host, ros2_domain, zenoh),
+        Command::Router { listen, config } => topic::cmd_router(&listen, config.as_deref()),
         Command::Validate { file, set } => run::cmd_validate(&file, &set),
         Command::Plugins { load, json } => plugins::cmd_plugins(&load, json),
         Command::Graph { file, format } => graph::cmd_graph(&file, format),
         Command::Replay { file, topic, summary } => replay::cmd_replay(&file, topic.as_deref(), summary),
         Command::Fit(flags) => fit::cmd_fit(*flags),
         Command::Topic { command } => match command {
-            TopicCommand::List { json, wait, zenoh } => topic::cmd_list(&zenoh.options_for(None, 5.0, true), json, wait),
-            TopicCommand::Echo { key_expr, count, duration, json, zenoh } => {
-                topic::cmd_echo(&zenoh.options_for(None, 5.0, true), &key_expr, count, duration, json)
+            TopicCommand::List { ros2, json, wait, zenoh } => topic::cmd_list(&zenoh.options_for(None, 5.0, true), &ros2, json, wait),
+            TopicCommand::Echo { key_expr, ros2, count, duration, json, zenoh } => {
+                topic::cmd_echo(&zenoh.options_for(None, 5.0, true), &key_expr, &ros2, count, duration, json)
             }
-            TopicCommand::Hz { key_expr, duration, settle, json, zenoh } => {
-                topic::cmd_hz(&zenoh.options_for(None, 5.0, true), &key_expr, duration, settle, json)
+            TopicCommand::Hz { key_expr, ros2, duration, settle, json, zenoh } => {
+                topic::cmd_hz(&zenoh.options_for(None, 5.0, true), &key_expr, &ros2, duration, settle, json)
             }
         },
         Command::Recover { file, out } => recover::cmd_recover(&file, out.as_deref()),

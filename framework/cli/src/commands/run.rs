@@ -114,7 +114,86 @@ pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
     EXIT_OK
 }
 
-pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: bool, host: Option<String>, zenoh: ZenohFlags) -> i32 {
+/// The ROS 2 publication of a run: the `ros2:` section that applies here (or the one
+/// `--ros2-domain` asks for), its domain resolved.
+struct Ros2Run {
+    options: supple_zenoh::ros2::Ros2Options,
+    topics: Option<Vec<String>>,
+}
+
+fn ros2_run(plan: &supple_runtime::Plan, host: Option<&str>, flag: Option<u32>) -> Result<Option<Ros2Run>, i32> {
+    let Some(decl) = plan.ros2(host).or_else(|| flag.map(|_| Default::default())) else { return Ok(None) };
+    let domain = match (flag, decl.domain) {
+        (Some(d), _) => super::topic::ros2_domain(Some(d))?,
+        (None, Some(d)) => d,
+        (None, None) => super::topic::ros2_domain(None)?,
+    };
+    Ok(Some(Ros2Run {
+        options: supple_zenoh::ros2::Ros2Options {
+            domain,
+            namespace: decl.namespace.unwrap_or_else(|| supple_zenoh::ros2::DEFAULT_NAMESPACE.into()),
+        },
+        topics: decl.topics.map(|t| t.into_iter().map(|(name, _)| name).collect()),
+    }))
+}
+
+/// A session that takes part in ROS 2 connects to rmw_zenoh's router unless it is told
+/// where to connect (flags, the host's entry, or a configuration file).
+fn with_router(mut o: supple_zenoh::ZenohOptions) -> supple_zenoh::ZenohOptions {
+    if o.connect.is_empty() && o.config_file.is_none() {
+        o.connect.push(supple_zenoh::ros2::DEFAULT_ROUTER.into());
+    }
+    o
+}
+
+/// An output mirrored to ROS 2: (node index, port index, ROS topic name).
+type MirroredOutput = (usize, usize, String);
+
+/// Announces this process's nodes in the ROS 2 graph and makes the publishers of the
+/// outputs it mirrors there; returns them with each output's (node, port, ROS name).
+fn ros2_mirror(
+    plan: &supple_runtime::Plan,
+    host: Option<&str>,
+    run: &Ros2Run,
+    sessions: &supple_zenoh::nodes::Sessions,
+) -> Result<(supple_zenoh::ros2::Ros2Mirror, Vec<MirroredOutput>), String> {
+    use supple_zenoh::ros2::ros_token;
+    let graph = sessions.ros2()?;
+    for n in plan.nodes.iter().filter(|n| !n.name.starts_with("record:") && (host.is_none() || n.host.as_deref() == host)) {
+        graph.node(&n.name)?;
+    }
+    let outputs = plan.ros2_outputs(host, run.topics.as_deref());
+    let mut published = vec![];
+    let mut topics = vec![];
+    for o in &outputs {
+        let n = &plan.nodes[o.node];
+        // a ROS name has letters, digits and `_` only
+        let name = format!("/{}/{}", ros_token(&n.name), ros_token(&n.ports.outputs[o.port].name));
+        if name != o.topic {
+            tracing::warn!("{} is published to ROS 2 as {name} (a ROS 2 name has letters, digits and `_` only)", o.topic);
+        }
+        topics.push((n.name.clone(), name.clone(), o.ty));
+        published.push((o.node, o.port, name));
+    }
+    let mirror = supple_zenoh::ros2::Ros2Mirror::new(graph.clone(), &topics)?;
+    tracing::info!(
+        "ROS 2 domain {}, namespace {}: publishing {}",
+        graph.options().domain,
+        graph.options().namespace,
+        if published.is_empty() { "no topic".to_string() } else { published.iter().map(|p| p.2.as_str()).collect::<Vec<_>>().join(", ") }
+    );
+    Ok((mirror, published))
+}
+
+pub(super) fn cmd_run(
+    file: &Path,
+    set: &[String],
+    out: Option<PathBuf>,
+    quiet: bool,
+    host: Option<String>,
+    ros2_domain: Option<u32>,
+    zenoh: ZenohFlags,
+) -> i32 {
     // the Zenoh source and sink nodes share the run's session: the host's, or one opened
     // from these flags
     let sessions = std::sync::Arc::new(supple_zenoh::nodes::Sessions::default());
@@ -128,6 +207,20 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
         Err(code) => return code,
     };
     let hosts = plan.hosts();
+    let ros2 = match ros2_run(&plan, host.as_deref(), ros2_domain) {
+        Ok(r) => r,
+        Err(code) => return code,
+    };
+    let ros2_nodes = plan.nodes.iter().any(|n| n.info.name == "ros2-topic" || n.info.name == "ros2-topic-sink");
+    if ros2.is_some() || ros2_nodes {
+        sessions.set_ros2_options(ros2.as_ref().map(|r| r.options.clone()).unwrap_or_else(|| supple_zenoh::ros2::Ros2Options {
+            domain: supple_zenoh::ros2::env_domain().ok().flatten().unwrap_or(0),
+            ..Default::default()
+        }));
+        if host.is_none() {
+            sessions.set_options(with_router(zenoh.options_for(None, 30.0, false)));
+        }
+    }
     let mut transport = match &host {
         None => {
             if !hosts.is_empty() {
@@ -144,7 +237,10 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
                 );
                 return EXIT_INVALID;
             }
-            let options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == *h), 30.0, false);
+            let mut options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == *h), 30.0, false);
+            if ros2.is_some() || ros2_nodes {
+                options = with_router(options);
+            }
             match supple_zenoh::ZenohTransport::open(&options).and_then(|mut t| {
                 let links = plan.host_links(h);
                 let info = |l: &[(String, supple_msgs::MsgType)]| {
@@ -168,6 +264,16 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
                 }
             }
         }
+    };
+    let mut mirror = match &ros2 {
+        None => None,
+        Some(r) => match ros2_mirror(&plan, host.as_deref(), r, &sessions) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                eprintln!("error: ROS 2: {e}");
+                return EXIT_FAILURE;
+            }
+        },
     };
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&plan.pipeline.name));
     let bar = if !quiet && std::io::stderr().is_terminal() {
@@ -198,6 +304,9 @@ pub(super) fn cmd_run(file: &Path, set: &[String], out: Option<PathBuf>, quiet: 
     opts.stop = Some(interrupts.flag());
     if let (Some(name), Some(t)) = (&host, transport.as_mut()) {
         opts.host = Some(supple_runtime::scheduler::HostRun { name: name.clone(), transport: t });
+    }
+    if let Some((m, outputs)) = mirror.as_mut() {
+        opts.mirror = Some(supple_runtime::scheduler::MirrorRun { outputs: std::mem::take(outputs), transport: m });
     }
     let result = supple_runtime::run(&plan, opts);
     if let Some(b) = &bar {

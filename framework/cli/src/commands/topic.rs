@@ -1,5 +1,6 @@
 //! `supple topic list | echo | hz`: a running deployment seen from outside, over Zenoh.
 
+use super::args::Ros2Flags;
 use super::{EXIT_FAILURE, EXIT_INVALID, EXIT_OK};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -34,15 +35,69 @@ fn seconds(what: &str, s: f64) -> Result<Duration, i32> {
     }
 }
 
-pub(super) fn cmd_list(options: &ZenohOptions, json: bool, wait: f64) -> i32 {
+/// The ROS domain: the flag's, else `ROS_DOMAIN_ID`'s, else 0.
+pub(super) fn ros2_domain(flag: Option<u32>) -> Result<u32, i32> {
+    if let Some(d) = flag {
+        if d > 232 {
+            eprintln!("error: --ros2-domain {d}: expected a ROS domain id, a whole number 0 ..= 232");
+            return Err(EXIT_INVALID);
+        }
+        return Ok(d);
+    }
+    supple_zenoh::ros2::env_domain().map(|d| d.unwrap_or(0)).map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_INVALID
+    })
+}
+
+/// The key expression to watch: the argument, or a ROS 2 topic's samples of any type.
+fn watched(key_expr: &str, ros2: &Ros2Flags) -> Result<String, i32> {
+    if !ros2.ros2 {
+        return Ok(key_expr.to_string());
+    }
+    supple_zenoh::ros2::check_topic(key_expr).map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_INVALID
+    })?;
+    Ok(supple_zenoh::ros2::topic_key_expr(ros2_domain(ros2.ros2_domain)?, key_expr))
+}
+
+pub(super) fn cmd_list(options: &ZenohOptions, ros2: &Ros2Flags, json: bool, wait: f64) -> i32 {
     let wait = match seconds("--wait", wait) {
         Ok(w) => w,
+        Err(c) => return c,
+    };
+    let domain = match ros2.ros2.then(|| ros2_domain(ros2.ros2_domain)).transpose() {
+        Ok(d) => d,
         Err(c) => return c,
     };
     let tap = match open(options) {
         Ok(t) => t,
         Err(c) => return c,
     };
+    if let Some(domain) = domain {
+        let (topics, unreadable) = match supple_zenoh::ros2::graph_topics(tap.session(), domain, wait) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return EXIT_FAILURE;
+            }
+        };
+        if unreadable > 0 {
+            eprintln!("warning: {unreadable} liveliness tokens under @ros2_lv/{domain} are not in rmw_zenoh's format (not listed)");
+        }
+        if json {
+            println!("{}", serde_json::to_string_pretty(&topics).unwrap_or_default());
+        } else {
+            if topics.is_empty() {
+                eprintln!("no ROS 2 topic in domain {domain} (is the session connected to the router? --connect tcp/HOST:7447)");
+            }
+            for t in &topics {
+                println!("{} [{}]", t.name, t.types.join(", "));
+            }
+        }
+        return EXIT_OK;
+    }
     let hosts = match tap.hosts(wait) {
         Ok(h) => h,
         Err(e) => {
@@ -88,12 +143,23 @@ fn decode(s: &TapSample) -> Result<(MsgType, supple_msgs::Msg), String> {
     Ok((ty, m))
 }
 
-pub(super) fn cmd_echo(options: &ZenohOptions, key_expr: &str, count: Option<u64>, duration: Option<f64>, json: bool) -> i32 {
+pub(super) fn cmd_echo(
+    options: &ZenohOptions,
+    key_expr: &str,
+    ros2: &Ros2Flags,
+    count: Option<u64>,
+    duration: Option<f64>,
+    json: bool,
+) -> i32 {
     let bound = match duration.map(|d| seconds("--duration", d)).transpose() {
         Ok(b) => b,
         Err(c) => return c,
     };
-    let (_tap, rx) = match tap_on(options, key_expr) {
+    let key_expr = match watched(key_expr, ros2) {
+        Ok(k) => k,
+        Err(c) => return c,
+    };
+    let (_tap, rx) = match tap_on(options, &key_expr) {
         Ok(t) => t,
         Err(c) => return c,
     };
@@ -200,11 +266,16 @@ impl Rate {
     }
 }
 
-pub(super) fn cmd_hz(options: &ZenohOptions, key_expr: &str, duration: f64, settle: f64, json: bool) -> i32 {
+pub(super) fn cmd_hz(options: &ZenohOptions, key_expr: &str, ros2: &Ros2Flags, duration: f64, settle: f64, json: bool) -> i32 {
     let d = match seconds("--duration", duration) {
         Ok(d) => d,
         Err(c) => return c,
     };
+    let key_expr = match watched(key_expr, ros2) {
+        Ok(k) => k,
+        Err(c) => return c,
+    };
+    let key_expr = key_expr.as_str();
     if !(settle.is_finite() && settle >= 0.0) {
         eprintln!("error: --settle {settle}: expected a number of seconds ≥ 0");
         return EXIT_INVALID;
@@ -245,4 +316,47 @@ pub(super) fn cmd_hz(options: &ZenohOptions, key_expr: &str, duration: f64, sett
         );
     }
     EXIT_OK
+}
+
+/// `supple router`: a Zenoh router until SIGINT or SIGTERM.
+pub(super) fn cmd_router(listen: &[String], config: Option<&std::path::Path>) -> i32 {
+    let listen: Vec<String> = if listen.is_empty() { vec![supple_zenoh::ros2::ROUTER_LISTEN.to_string()] } else { listen.to_vec() };
+    let router = match supple_zenoh::ros2::open_router(&listen, config) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_FAILURE;
+        }
+    };
+    println!(
+        "Zenoh router {} listening on {}; ROS 2 nodes with RMW_IMPLEMENTATION=rmw_zenoh_cpp and supple runs meet here (Ctrl-C stops it)",
+        router.zid(),
+        listen.join(", ")
+    );
+    wait_for_stop();
+    drop(router);
+    EXIT_OK
+}
+
+#[cfg(unix)]
+fn wait_for_stop() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    match signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) {
+        Ok(mut s) => {
+            let _ = s.forever().next();
+        }
+        Err(e) => {
+            eprintln!("warning: cannot wait for signals ({e}); the router runs until killed");
+            loop {
+                std::thread::park();
+            }
+        }
+    }
+}
+
+#[cfg(not(unix))]
+fn wait_for_stop() {
+    loop {
+        std::thread::park();
+    }
 }

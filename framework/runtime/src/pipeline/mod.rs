@@ -144,6 +144,35 @@ pub struct HostDecl {
     pub config: Option<PathBuf>,
     /// Find peers by multicast scouting (off unless asked for).
     pub multicast_scouting: Option<bool>,
+    /// This host's `ros2:` section, over the pipeline's.
+    pub ros2: Option<Ros2Decl>,
+}
+
+/// A `ros2:` section (the pipeline's, or a host's): the outputs also published as ROS 2
+/// topics in rmw_zenoh's format, under their recordings' names (`/lwr/tool`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Ros2Decl {
+    /// The ROS domain (`ROS_DOMAIN_ID`; by default that variable's value, else 0).
+    pub domain: Option<u32>,
+    /// The namespace supple's nodes are announced under (default `/supple`).
+    pub namespace: Option<String>,
+    /// The topics to publish (`/node/port`), each with where it stands; by default the
+    /// outputs that are recorded or that cross to another host.
+    pub topics: Option<Vec<(String, Span)>>,
+    /// Where the section stands.
+    pub span: Span,
+}
+
+impl Ros2Decl {
+    /// `other`'s settings over these (a host's over the pipeline's).
+    pub fn over(&self, other: &Ros2Decl) -> Ros2Decl {
+        Ros2Decl {
+            domain: other.domain.or(self.domain),
+            namespace: other.namespace.clone().or_else(|| self.namespace.clone()),
+            topics: other.topics.clone().or_else(|| self.topics.clone()),
+            span: other.span.clone(),
+        }
+    }
 }
 
 /// A recording of some output ports into one MCAP file.
@@ -183,6 +212,8 @@ pub struct Pipeline {
     pub recordings: Vec<RecordingDecl>,
     /// The hosts' transport settings (`hosts:`), in file order.
     pub hosts: Vec<HostDecl>,
+    /// The `ros2:` section: off (`None`) unless the file has one.
+    pub ros2: Option<Ros2Decl>,
 }
 
 /// What a pipeline file holds.

@@ -3,14 +3,15 @@
 //! with its place and what was expected. The graph (plugins, ports, types) is checked
 //! later, by [`crate::plan`].
 
-use super::{ClockSpec, Endpoint, HostDecl, LinkDecl, NodeDecl, Pipeline, RecordingDecl};
+use super::{ClockSpec, Endpoint, HostDecl, LinkDecl, NodeDecl, Pipeline, RecordingDecl, Ros2Decl};
 use crate::diag::{Diagnostic, Diagnostics, SourceFile};
 use crate::sron::{SKind, SValue, Span};
 use std::path::PathBuf;
 use supple_plugin_api::Params;
 
-const TOP_FIELDS: [&str; 7] = ["name", "clock", "plugins", "nodes", "links", "recordings", "hosts"];
-const HOST_FIELDS: [&str; 5] = ["mode", "listen", "connect", "config", "multicast_scouting"];
+const TOP_FIELDS: [&str; 8] = ["name", "clock", "plugins", "nodes", "links", "recordings", "hosts", "ros2"];
+const HOST_FIELDS: [&str; 6] = ["mode", "listen", "connect", "config", "multicast_scouting", "ros2"];
+const ROS2_FIELDS: [&str; 3] = ["domain", "namespace", "topics"];
 const NODE_FIELDS: [&str; 4] = ["plugin", "rate_hz", "params", "host"];
 
 pub(super) struct Reader<'a> {
@@ -280,6 +281,10 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
             }
         }
     }
+    let ros2 = match root.field("ros2").and_then(|f| r.option(&f.2)) {
+        Some(v) => read_ros2(&mut r, v, "the `ros2` section"),
+        None => None,
+    };
     if !r.errs.is_empty() {
         return Err(Diagnostics(r.errs));
     }
@@ -294,7 +299,59 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
         links,
         recordings,
         hosts,
+        ros2,
     })
+}
+
+/// A `ros2:` section: `(domain: 0, namespace: "/supple", topics: ["/lwr/tool"])`, every
+/// field optional.
+fn read_ros2(r: &mut Reader<'_>, v: &SValue, what: &str) -> Option<Ros2Decl> {
+    r.fields(v, what, &ROS2_FIELDS)?;
+    let mut d = Ros2Decl { span: v.span.clone(), ..Default::default() };
+    let mut ok = true;
+    if let Some(x) = v.field("domain").and_then(|f| r.option(&f.2)) {
+        // ROS 2 domains are 0..=232 (REP 2000's port arithmetic); rmw_zenoh takes any u32
+        match x.as_f64() {
+            Some(n) if n.fract() == 0.0 && (0.0..=232.0).contains(&n) => d.domain = Some(n as u32),
+            _ => {
+                r.err(x.span.clone(), format!("`domain` is {}", x.describe()), "a ROS domain id, a whole number 0 ..= 232");
+                ok = false;
+            }
+        }
+    }
+    if let Some(x) = v.field("namespace").and_then(|f| r.option(&f.2)) {
+        match r.string(x, "`namespace`") {
+            Some(s) if s == "/" || (s.starts_with('/') && !s.ends_with('/') && !s.contains("//")) => d.namespace = Some(s),
+            Some(s) => {
+                r.err(x.span.clone(), format!("namespace `{s}`"), "a ROS namespace such as `\"/supple\"` (or `\"/\"`)");
+                ok = false;
+            }
+            None => ok = false,
+        }
+    }
+    if let Some(x) = v.field("topics").and_then(|f| r.option(&f.2)) {
+        match &x.kind {
+            SKind::List(items) => {
+                let mut topics = vec![];
+                for it in items {
+                    match r.string(it, "a ROS 2 topic") {
+                        Some(t) if t.starts_with('/') => topics.push((t, it.span.clone())),
+                        Some(t) => {
+                            r.err(it.span.clone(), format!("topic `{t}`"), "an output's recording name, `/node/port`");
+                            ok = false;
+                        }
+                        None => ok = false,
+                    }
+                }
+                d.topics = Some(topics);
+            }
+            _ => {
+                r.err(x.span.clone(), format!("`topics` is {}", x.describe()), "a list of outputs' names `[\"/lwr/tool\", ...]`");
+                ok = false;
+            }
+        }
+    }
+    ok.then_some(d)
 }
 
 fn read_host(r: &mut Reader<'_>, name: String, span: Span, v: &SValue, base_dir: &std::path::Path) -> Option<HostDecl> {
@@ -350,6 +407,12 @@ fn read_host(r: &mut Reader<'_>, name: String, span: Span, v: &SValue, base_dir:
                 r.err(b.span.clone(), format!("`multicast_scouting` is {}", b.describe()), "`true` or `false`");
                 ok = false;
             }
+        }
+    }
+    if let Some(x) = v.field("ros2").and_then(|f| r.option(&f.2)) {
+        match read_ros2(r, x, &format!("host `{}`'s `ros2` section", h.name)) {
+            Some(d) => h.ros2 = Some(d),
+            None => ok = false,
         }
     }
     ok.then_some(h)
