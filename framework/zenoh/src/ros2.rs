@@ -457,22 +457,26 @@ impl Ros2Graph {
         Ok(id)
     }
 
-    fn endpoint(&self, node: &str, topic: &str, ty: MsgType, kind: EntityKind) -> Result<(Entity, LivelinessToken), String> {
+    /// The entity of a publisher or subscription (its node announced, the first time).
+    fn endpoint(&self, node: &str, topic: &str, ty: MsgType, kind: EntityKind) -> Result<Entity, String> {
         check_topic(topic)?;
         let nid = self.node(node)?;
         let eid = self.next_id.fetch_add(1, Ordering::Relaxed);
         let info = TopicInfo { name: topic.to_string(), dds_type: ty.dds_name(), hash: ty.type_hash().to_string(), qos: Qos::default() };
-        let e = self.entity(&ros_token(node), nid, eid, kind, Some(info));
+        Ok(self.entity(&ros_token(node), nid, eid, kind, Some(info)))
+    }
+
+    /// Declares an entity's token: after its Zenoh publisher or subscriber, so that who
+    /// sees the token finds it ready.
+    fn token(&self, e: &Entity) -> Result<LivelinessToken, String> {
         let key = e.token_key();
-        let token =
-            self.session.liveliness().declare_token(key.clone()).wait().map_err(|e| format!("cannot declare the token {key}: {e}"))?;
-        Ok((e, token))
+        self.session.liveliness().declare_token(key.clone()).wait().map_err(|e| format!("cannot declare the token {key}: {e}"))
     }
 
     /// A publisher of `topic` for node `node`: its Zenoh publisher on the data key and
     /// its `MP` token (the node's `NN` token too, the first time).
     pub fn publisher(&self, node: &str, topic: &str, ty: MsgType) -> Result<Ros2Publisher, String> {
-        let (entity, token) = self.endpoint(node, topic, ty, EntityKind::Publisher)?;
+        let entity = self.endpoint(node, topic, ty, EntityKind::Publisher)?;
         let key = data_key(self.options.domain, topic, ty);
         let publisher = self
             .session
@@ -480,6 +484,7 @@ impl Ros2Graph {
             .encoding(Encoding::APPLICATION_CDR.with_schema(ty.ros_name()))
             .wait()
             .map_err(|e| format!("cannot declare a publisher on {key}: {e}"))?;
+        let token = self.token(&entity)?;
         Ok(Ros2Publisher { gid: gid_of(&entity.token_key()), publisher, _token: token, seq: 0, topic: topic.to_string() })
     }
 
@@ -488,7 +493,7 @@ impl Ros2Graph {
     /// key names supple's type hash (or a Humble publisher's `TypeHashNotSupported`);
     /// others are counted in [`Ros2Counters`] and dropped.
     pub fn subscribe(&self, node: &str, topic: &str, ty: MsgType) -> Result<Ros2Subscription, String> {
-        let (_, token) = self.endpoint(node, topic, ty, EntityKind::Subscription)?;
+        let entity = self.endpoint(node, topic, ty, EntityKind::Subscription)?;
         // any hash: a publisher with another one is counted, not silently unheard
         let key = format!("{}/{}/{}/*", self.options.domain, topic.trim_matches('/'), ty.dds_name());
         let counters = Arc::new(Ros2Counters::default());
@@ -508,6 +513,7 @@ impl Ros2Graph {
             }
         })
         .map_err(|e| format!("cannot subscribe to {key}: {e}"))?;
+        let token = self.token(&entity)?;
         Ok(Ros2Subscription { queue, counters, _subscriber: subscriber, _token: token })
     }
 }

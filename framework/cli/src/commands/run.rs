@@ -137,15 +137,6 @@ fn ros2_run(plan: &supple_runtime::Plan, host: Option<&str>, flag: Option<u32>) 
     }))
 }
 
-/// A session that takes part in ROS 2 connects to rmw_zenoh's router unless it is told
-/// where to connect (flags, the host's entry, or a configuration file).
-fn with_router(mut o: supple_zenoh::ZenohOptions) -> supple_zenoh::ZenohOptions {
-    if o.connect.is_empty() && o.config_file.is_none() {
-        o.connect.push(supple_zenoh::ros2::DEFAULT_ROUTER.into());
-    }
-    o
-}
-
 /// An output mirrored to ROS 2: (node index, port index, ROS topic name).
 type MirroredOutput = (usize, usize, String);
 
@@ -218,7 +209,9 @@ pub(super) fn cmd_run(
             ..Default::default()
         }));
         if host.is_none() {
-            sessions.set_options(with_router(zenoh.options_for(None, 30.0, false)));
+            // as rmw_zenoh's sessions do, connect to the peers the router tells of (a
+            // router does not forward between peers; ROS nodes connect here in turn)
+            sessions.set_options(super::topic::with_router(zenoh.options_for(None, 30.0, true)));
         }
     }
     let mut transport = match &host {
@@ -239,7 +232,7 @@ pub(super) fn cmd_run(
             }
             let mut options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == *h), 30.0, false);
             if ros2.is_some() || ros2_nodes {
-                options = with_router(options);
+                options = super::topic::with_router(options);
             }
             match supple_zenoh::ZenohTransport::open(&options).and_then(|mut t| {
                 let links = plan.host_links(h);
@@ -270,7 +263,10 @@ pub(super) fn cmd_run(
         Some(r) => match ros2_mirror(&plan, host.as_deref(), r, &sessions) {
             Ok(m) => Some(m),
             Err(e) => {
-                eprintln!("error: ROS 2: {e}");
+                eprintln!(
+                    "error: ROS 2: {e}\n  (a run that publishes to ROS 2 connects to rmw_zenoh's router, at {} unless --connect or the host's entry says otherwise: start one with `supple router` or `ros2 run rmw_zenoh_cpp rmw_zenohd`)",
+                    supple_zenoh::ros2::DEFAULT_ROUTER
+                );
                 return EXIT_FAILURE;
             }
         },

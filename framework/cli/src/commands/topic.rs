@@ -35,6 +35,27 @@ fn seconds(what: &str, s: f64) -> Result<Duration, i32> {
     }
 }
 
+/// A session that takes part in ROS 2 connects to rmw_zenoh's router unless it is told
+/// where to connect (flags, the host's entry, or a configuration file).
+pub(super) fn with_router(mut o: ZenohOptions) -> ZenohOptions {
+    if o.connect.is_empty() && o.config_file.is_none() {
+        o.connect.push(supple_zenoh::ros2::DEFAULT_ROUTER.into());
+    }
+    o
+}
+
+/// The session `topic --ros2` opens: a client of the router (unless `--zenoh-mode` says
+/// otherwise), which answers for the whole ROS 2 graph at once (a peer would first have
+/// to meet every other peer, which a router does not forward between).
+fn ros2_tool(options: &ZenohOptions, ros2: &Ros2Flags) -> ZenohOptions {
+    if !ros2.ros2 {
+        return options.clone();
+    }
+    let mut o = with_router(options.clone());
+    o.mode.get_or_insert_with(|| "client".into());
+    o
+}
+
 /// The ROS domain: the flag's, else `ROS_DOMAIN_ID`'s, else 0.
 pub(super) fn ros2_domain(flag: Option<u32>) -> Result<u32, i32> {
     if let Some(d) = flag {
@@ -71,7 +92,7 @@ pub(super) fn cmd_list(options: &ZenohOptions, ros2: &Ros2Flags, json: bool, wai
         Ok(d) => d,
         Err(c) => return c,
     };
-    let tap = match open(options) {
+    let tap = match open(&ros2_tool(options, ros2)) {
         Ok(t) => t,
         Err(c) => return c,
     };
@@ -159,7 +180,7 @@ pub(super) fn cmd_echo(
         Ok(k) => k,
         Err(c) => return c,
     };
-    let (_tap, rx) = match tap_on(options, &key_expr) {
+    let (_tap, rx) = match tap_on(&ros2_tool(options, ros2), &key_expr) {
         Ok(t) => t,
         Err(c) => return c,
     };
@@ -280,7 +301,7 @@ pub(super) fn cmd_hz(options: &ZenohOptions, key_expr: &str, ros2: &Ros2Flags, d
         eprintln!("error: --settle {settle}: expected a number of seconds ≥ 0");
         return EXIT_INVALID;
     }
-    let (_tap, rx) = match tap_on(options, key_expr) {
+    let (_tap, rx) = match tap_on(&ros2_tool(options, ros2), key_expr) {
         Ok(t) => t,
         Err(c) => return c,
     };
