@@ -352,9 +352,32 @@ fn ros2_sections_and_topics_are_checked_where_they_stand() {
         assert_eq!(o.status.code(), Some(2), "{ros2} {ft}");
         assert!(text(&o.stderr).contains(says), "{ros2} {ft}: {}", text(&o.stderr));
     }
+    // a Sim clock with ROS 2, in the file or from the flag
+    let sim = text_of(r#"ros2: (),"#, "/ft/wrench")
+        .replace("Wall(rate_hz: 100, duration_s: Some(1.0))", "Sim(rate_hz: 100, duration_s: 1.0, seed: 1)");
+    std::fs::write(&f, &sim).unwrap();
+    let o = finish(start(&["validate", f.to_str().unwrap()]), Duration::from_secs(10)).0;
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("the pipeline publishes to ROS 2 and has a Sim clock"), "{}", text(&o.stderr));
+    std::fs::write(&f, sim.replace("ros2: (),", "")).unwrap();
+    let o = finish(
+        start(&["run", f.to_str().unwrap(), "--ros2-domain", "3", "--quiet", "--out", dir.join("s").to_str().unwrap()]),
+        Duration::from_secs(10),
+    )
+    .0;
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--set 'clock=Wall(rate_hz: 100, duration_s: None)'"), "{}", text(&o.stderr));
     std::fs::write(&f, text_of(r#"ros2: (domain: 3, namespace: "/lab", topics: ["/gen/out"]),"#, "/ft/wrench")).unwrap();
     let o = finish(start(&["validate", f.to_str().unwrap()]), Duration::from_secs(10)).0;
     assert!(o.status.success(), "{}", text(&o.stderr));
+    // validate lists what goes to ROS 2, with each type's hash
+    assert!(
+        text(&o.stdout).contains(
+            "ROS 2 (domain 3, namespace /lab):\n    publishes  /gen/out (geometry_msgs/msg/WrenchStamped, RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77)"
+        ),
+        "{}",
+        text(&o.stdout)
+    );
     // with no router where it connects, the run says what it needs, within its timeout
     let nobody = format!("tcp/127.0.0.1:{}", free_port());
     let (o, took) = finish(

@@ -6,7 +6,8 @@
 //! One encoding everywhere: CDR (XCDR1, little-endian, with the 4-byte encapsulation
 //! header `00 01 00 00`), the encoding ROS 2 uses on the wire and in MCAP, so a Python
 //! user decodes a payload with an off-the-shelf CDR reader and `ros2 bag` reads a
-//! recording. Each message also carries its `ros2msg` schema text for MCAP.
+//! recording. Each message also carries its `ros2msg` schema text for MCAP, and its
+//! REP 2011 type hash ([`type_hash`]), by which ROS 2 names its type on the wire.
 //!
 //! Decoding takes untrusted bytes: every read is bounds-checked, no length field
 //! allocates more than the bytes that remain, and errors say where and what.

@@ -507,6 +507,18 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
         }
     }
 
+    // ROS 2 runs in real time with Unix stamps: a Sim clock (as fast as it can, from 0)
+    // would show ROS tools a burst of messages from 1970
+    if let (crate::pipeline::ClockSpec::Sim { .. }, Some(d)) =
+        (&pipeline.clock, pipeline.ros2.as_ref().or_else(|| pipeline.hosts.iter().find_map(|h| h.ros2.as_ref())))
+    {
+        errs.push(
+            Diagnostic::new(&src, d.span.clone(), "the pipeline publishes to ROS 2 and has a Sim clock")
+                .expected("`clock: Wall(rate_hz: ..., duration_s: ...)`: ROS 2 nodes run in real time and read Unix stamps")
+                .related(pipeline.clock_span.clone(), "the Sim clock"),
+        );
+    }
+
     // The ROS 2 topics a `ros2:` section lists are outputs, named as in the recordings.
     let sections = pipeline.ros2.iter().chain(pipeline.hosts.iter().filter_map(|h| h.ros2.as_ref()));
     for (topic, span) in sections.filter_map(|d| d.topics.as_ref()).flatten() {

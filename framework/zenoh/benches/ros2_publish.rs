@@ -69,7 +69,8 @@ fn bench(c: &mut Criterion) {
     drop(mirror);
     drop(transport);
 
-    let mut alone = ZenohTransport::open(&ZenohOptions { listen: vec![format!("tcp/127.0.0.1:{}", free_port())], ..Default::default() }).unwrap();
+    let mut alone =
+        ZenohTransport::open(&ZenohOptions { listen: vec![format!("tcp/127.0.0.1:{}", free_port())], ..Default::default() }).unwrap();
     alone.advertise(key, MsgType::Impedance).unwrap();
     let graph = Ros2Graph::new(alone.session().clone(), Ros2Options::default()).unwrap();
     let mut mirror = Ros2Mirror::new(graph, &[("policy".into(), "/policy/cmd".into(), MsgType::Impedance)]).unwrap();

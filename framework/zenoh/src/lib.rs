@@ -13,6 +13,10 @@
 //! - attachment: the publisher's sequence number, a u64 little-endian (8 bytes), 1 for
 //!   the first sample, so a subscriber counts what it missed.
 //!
+//! [`ros2`] speaks ROS 2's own format over the same session (rmw_zenoh's keys, tokens and
+//! attachments), for the outputs a pipeline also publishes as ROS 2 topics and the
+//! `ros2-topic` plugins.
+//!
 //! Each running host also says that it is there ([`ZenohTransport::announce`]):
 //! - a liveliness token `supple-host/<pipeline>/<host>`, alive while the process and its
 //!   session are (a killed host's token goes within Zenoh's lease);

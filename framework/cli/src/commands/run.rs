@@ -100,6 +100,21 @@ pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
     );
     // a deployment: what each host runs, and what crosses between them (every message
     // type has its CDR encoding, so every link can cross)
+    // what goes to ROS 2, per host (or for the whole pipeline), with each type's hash
+    let scopes: Vec<Option<&str>> = if plan.hosts().is_empty() { vec![None] } else { plan.hosts().into_iter().map(Some).collect() };
+    for h in scopes {
+        let Some(decl) = plan.ros2(h) else { continue };
+        let topics = decl.topics.map(|t| t.into_iter().map(|(n, _)| n).collect::<Vec<_>>());
+        let at = h.map(|h| format!(" from host {h}")).unwrap_or_default();
+        let domain = decl.domain.map_or_else(|| "ROS_DOMAIN_ID or 0".to_string(), |d| d.to_string());
+        println!(
+            "  ROS 2{at} (domain {domain}, namespace {}):",
+            decl.namespace.as_deref().unwrap_or(supple_zenoh::ros2::DEFAULT_NAMESPACE)
+        );
+        for o in plan.ros2_outputs(h, topics.as_deref()) {
+            println!("    publishes  {} ({}, {})", o.topic, o.ty.ros_name(), o.ty.type_hash());
+        }
+    }
     for h in plan.hosts() {
         let links = plan.host_links(h);
         let keys = |l: &[(String, supple_msgs::MsgType)]| l.iter().map(|(k, t)| format!("{k} ({t})")).collect::<Vec<_>>();
@@ -202,6 +217,14 @@ pub(super) fn cmd_run(
         Ok(r) => r,
         Err(code) => return code,
     };
+    if ros2.is_some() && matches!(plan.pipeline.clock, supple_runtime::pipeline::ClockSpec::Sim { .. }) {
+        eprintln!(
+            "error: --ros2-domain: {} runs on a Sim clock; ROS 2 nodes run in real time and read Unix stamps: run it on the wall clock, such as --set 'clock=Wall(rate_hz: {}, duration_s: None)'",
+            file.display(),
+            plan.pipeline.clock.rate_hz()
+        );
+        return EXIT_INVALID;
+    }
     let ros2_nodes = plan.nodes.iter().any(|n| n.info.name == "ros2-topic" || n.info.name == "ros2-topic-sink");
     if ros2.is_some() || ros2_nodes {
         sessions.set_ros2_options(ros2.as_ref().map(|r| r.options.clone()).unwrap_or_else(|| supple_zenoh::ros2::Ros2Options {
