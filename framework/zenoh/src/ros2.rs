@@ -753,6 +753,52 @@ mod tests {
     }
 
     #[test]
+    fn tokens_and_attachments_from_the_network_never_panic() {
+        // whatever arrives: cut keys, stray separators, non-ASCII, huge numbers; an error
+        // or an entity, never a panic (a small xorshift, so the cases are the same each run)
+        let good = Entity {
+            domain: 0,
+            zid: "ab".into(),
+            nid: 1,
+            eid: 2,
+            kind: EntityKind::Subscription,
+            enclave: "/".into(),
+            namespace: "/".into(),
+            node: "n".into(),
+            topic: Some(TopicInfo { name: "/t".into(), dds_type: "p::msg::dds_::T_".into(), hash: "h".into(), qos: Qos::default() }),
+        }
+        .token_key();
+        let alphabet: Vec<char> = "/%:,0123456789aMPNS_é".chars().collect();
+        let mut x: u64 = 0x9e3779b97f4a7c15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for _ in 0..20_000 {
+            let mut k: Vec<char> = good.chars().collect();
+            for _ in 0..(next() % 4) {
+                let at = (next() as usize) % k.len().max(1);
+                match next() % 3 {
+                    0 if !k.is_empty() => {
+                        k.remove(at);
+                    }
+                    1 => k.insert(at, alphabet[(next() as usize) % alphabet.len()]),
+                    _ => k.truncate(at),
+                }
+            }
+            let k: String = k.into_iter().collect();
+            let _ = Entity::parse(&k);
+            let _ = Qos::decode(k.rsplit('/').next().unwrap_or_default());
+            let bytes: Vec<u8> = (0..(next() % 40)).map(|_| next() as u8).collect();
+            let _ = Attachment::decode(&bytes);
+        }
+        assert!(Entity::parse(&good).is_ok());
+        assert!(Entity::parse(&format!("@ros2_lv/99999999999/ab/1/2/MS/%/%/n/%t/x/h/{}", Qos::default().encode())).is_err());
+    }
+
+    #[test]
     fn names_are_checked_and_made_ros_tokens() {
         assert!(check_topic("/lwr/tool").is_ok());
         for bad in ["lwr/tool", "/", "/a//b", "/a/", "/1a", "/a-b"] {
