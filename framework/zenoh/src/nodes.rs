@@ -141,50 +141,132 @@ impl Plugin for SourcePlugin {
         let session = self.sessions.get().map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
         let (subscriber, sub) =
             queued_subscriber(&session, &p.key_expr).map_err(|e| NodeError::new(format!("cannot subscribe to {}: {e}", p.key_expr)))?;
-        Ok(Box::new(Source {
-            sub,
-            _subscriber: subscriber,
-            buf: Vec::with_capacity(1024),
-            scratch: p.ty.default_msg(),
-            p,
-            received: 0,
-            refused: 0,
-        }))
+        Ok(Box::new(Source { sub, _subscriber: subscriber, intake: Intake::new(format!("zenoh-source {}", p.key_expr), p.ty) }))
     }
 }
 
 struct Source {
-    p: SourceParams,
     sub: Queued,
     _subscriber: zenoh::pubsub::Subscriber<()>,
+    intake: Intake,
+}
+
+impl Node for Source {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        if let Some(m) = self.intake.take(&mut self.sub)? {
+            io.output_msg(0)?.assign(m);
+        }
+        Ok(())
+    }
+    fn counters(&self) -> Vec<(String, u64)> {
+        let mut c = self.intake.counters();
+        c.push(("overflowed".into(), self.sub.overflowed()));
+        c
+    }
+}
+
+/// What a source keeps between ticks: the buffer of the latest payload, the scratch
+/// message it is decoded into, and what it took and refused.
+struct Intake {
+    /// `zenoh-source lab/ft/*`, for the log.
+    what: String,
+    ty: MsgType,
     buf: Vec<u8>,
     scratch: Msg,
     received: u64,
     refused: u64,
 }
 
-impl Node for Source {
-    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
-        if !self.sub.take_latest(&mut self.buf).map_err(|e| NodeError::new(e.0))? {
-            return Ok(());
+impl Intake {
+    fn new(what: String, ty: MsgType) -> Self {
+        Intake { what, ty, buf: Vec::with_capacity(1024), scratch: ty.default_msg(), received: 0, refused: 0 }
+    }
+
+    /// The latest payload that arrived since the last tick, decoded and finite; one that
+    /// does not decode or holds a NaN is refused (counted, the first logged) and the
+    /// tick outputs nothing new.
+    fn take(&mut self, sub: &mut dyn Subscription) -> Result<Option<&mut Msg>, NodeError> {
+        if !sub.take_latest(&mut self.buf).map_err(|e| NodeError::new(e.0))? {
+            return Ok(None);
         }
-        let why = match self.p.ty.decode_into(&self.buf, &mut self.scratch) {
+        let why = match self.ty.decode_into(&self.buf, &mut self.scratch) {
             Ok(()) if self.scratch.all_finite() => {
-                io.output_msg(0)?.assign(&self.scratch);
                 self.received += 1;
-                return Ok(());
+                return Ok(Some(&mut self.scratch));
             }
             Ok(()) => "it holds a NaN or an infinity".to_string(),
-            Err(e) => format!("not a {}: {e}", self.p.ty),
+            Err(e) => format!("not a {}: {e}", self.ty),
         };
         self.refused += 1;
         if self.refused == 1 {
-            tracing::warn!("zenoh-source {}: a payload was refused ({why}); refusing the next ones silently, counted", self.p.key_expr);
+            tracing::warn!("{}: a payload was refused ({why}); refusing the next ones silently, counted", self.what);
+        }
+        Ok(None)
+    }
+
+    fn counters(&self) -> Vec<(String, u64)> {
+        vec![("received".into(), self.received), ("refused".into(), self.refused)]
+    }
+}
+
+/// A sink's publisher: supple's wire format or ROS 2's.
+trait Put: Send {
+    fn put(&mut self, payload: &[u8]) -> zenoh::Result<()>;
+    /// Samples published so far (failed puts included).
+    fn seq(&self) -> u64;
+}
+
+impl Put for WirePublisher {
+    fn put(&mut self, payload: &[u8]) -> zenoh::Result<()> {
+        WirePublisher::put(self, payload)
+    }
+    fn seq(&self) -> u64 {
+        WirePublisher::seq(self)
+    }
+}
+
+impl Put for Ros2Publisher {
+    fn put(&mut self, payload: &[u8]) -> zenoh::Result<()> {
+        Ros2Publisher::put(self, payload)
+    }
+    fn seq(&self) -> u64 {
+        Ros2Publisher::seq(self).max(0) as u64
+    }
+}
+
+/// A sink: publishes each fresh message of its input; a failed put is counted (the first
+/// logged), not a stop.
+struct Outlet<P: Put> {
+    /// `zenoh-sink lab/policy/cmd`, for the log.
+    what: String,
+    publisher: P,
+    buf: Vec<u8>,
+    failed: u64,
+}
+
+impl<P: Put> Outlet<P> {
+    fn new(what: String, publisher: P) -> Self {
+        Outlet { what, publisher, buf: Vec::with_capacity(1024), failed: 0 }
+    }
+}
+
+impl<P: Put> Node for Outlet<P> {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        if !io.is_fresh(0) {
+            return Ok(());
+        }
+        let Some(m) = io.input_msg(0) else { return Ok(()) };
+        m.encode_into(&mut self.buf);
+        if let Err(e) = self.publisher.put(&self.buf) {
+            self.failed += 1;
+            if self.failed == 1 {
+                tracing::warn!("{}: cannot publish: {e}", self.what);
+            }
         }
         Ok(())
     }
     fn counters(&self) -> Vec<(String, u64)> {
-        vec![("received".into(), self.received), ("refused".into(), self.refused), ("overflowed".into(), self.sub.overflowed())]
+        vec![("published".into(), self.publisher.seq() - self.failed), ("failed".into(), self.failed)]
     }
 }
 
@@ -214,34 +296,7 @@ impl Plugin for SinkPlugin {
         let session = self.sessions.get().map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
         let publisher =
             WirePublisher::declare(&session, &p.key, p.ty).map_err(|e| NodeError::new(format!("cannot publish on {}: {e}", p.key)))?;
-        Ok(Box::new(Sink { p, publisher, buf: Vec::with_capacity(1024), failed: 0 }))
-    }
-}
-
-struct Sink {
-    p: SinkParams,
-    publisher: WirePublisher,
-    buf: Vec<u8>,
-    failed: u64,
-}
-
-impl Node for Sink {
-    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
-        if !io.is_fresh(0) {
-            return Ok(());
-        }
-        let Some(m) = io.input_msg(0) else { return Ok(()) };
-        m.encode_into(&mut self.buf);
-        if let Err(e) = self.publisher.put(&self.buf) {
-            self.failed += 1;
-            if self.failed == 1 {
-                tracing::warn!("zenoh-sink {}: cannot publish: {e}", self.p.key);
-            }
-        }
-        Ok(())
-    }
-    fn counters(&self) -> Vec<(String, u64)> {
-        vec![("published".into(), self.publisher.seq() - self.failed), ("failed".into(), self.failed)]
+        Ok(Box::new(Outlet::new(format!("zenoh-sink {}", p.key), publisher)))
     }
 }
 
@@ -285,57 +340,40 @@ impl Plugin for Ros2SourcePlugin {
         let p = Ros2Params::read(params)?;
         let graph = self.sessions.ros2().map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
         let sub = graph.subscribe(&ctx.name, &p.topic, p.ty).map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
-        Ok(Box::new(Ros2Source { sub, buf: Vec::with_capacity(1024), scratch: p.ty.default_msg(), p, received: 0, refused: 0, stamped: 0 }))
+        Ok(Box::new(Ros2Source { sub, intake: Intake::new(format!("ros2-topic {}", p.topic), p.ty), stamped: 0 }))
     }
 }
 
 struct Ros2Source {
-    p: Ros2Params,
     sub: Ros2Subscription,
-    buf: Vec<u8>,
-    scratch: Msg,
-    received: u64,
-    refused: u64,
+    intake: Intake,
     stamped: u64,
 }
 
 impl Node for Ros2Source {
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
-        if !self.sub.take_latest(&mut self.buf).map_err(|e| NodeError::new(e.0))? {
-            return Ok(());
-        }
-        let why = match self.p.ty.decode_into(&self.buf, &mut self.scratch) {
-            Ok(()) if self.scratch.all_finite() => {
-                // a ROS message keeps its publisher's stamp (Unix time, as the wall
-                // clock's); one left at zero is stamped with its arrival, so that an age
-                // check downstream measures something
-                if self.scratch.header().stamp == supple_msgs::Time::default() {
-                    self.scratch.header_mut().stamp = io.now;
-                    self.stamped += 1;
-                }
-                io.output_msg(0)?.assign(&self.scratch);
-                self.received += 1;
-                return Ok(());
+        if let Some(m) = self.intake.take(&mut self.sub)? {
+            // a ROS message keeps its publisher's stamp (Unix time, as the wall clock's);
+            // one left at zero is stamped with its arrival, so that an age check
+            // downstream measures something
+            if m.header().stamp == supple_msgs::Time::default() {
+                m.header_mut().stamp = io.now;
+                self.stamped += 1;
             }
-            Ok(()) => "it holds a NaN or an infinity".to_string(),
-            Err(e) => format!("not a {}: {e}", self.p.ty),
-        };
-        self.refused += 1;
-        if self.refused == 1 {
-            tracing::warn!("ros2-topic {}: a message was refused ({why}); refusing the next ones silently, counted", self.p.topic);
+            io.output_msg(0)?.assign(m);
         }
         Ok(())
     }
     fn counters(&self) -> Vec<(String, u64)> {
         let (bad_attachment, wrong_type_hash) = self.sub.dropped();
-        vec![
-            ("received".into(), self.received),
-            ("refused".into(), self.refused),
+        let mut c = self.intake.counters();
+        c.extend([
             ("bad_attachment".into(), bad_attachment),
             ("wrong_type_hash".into(), wrong_type_hash),
             ("stamped_on_arrival".into(), self.stamped),
             ("overflowed".into(), self.sub.overflowed()),
-        ]
+        ]);
+        c
     }
 }
 
@@ -363,32 +401,6 @@ impl Plugin for Ros2SinkPlugin {
         let p = Ros2Params::read(params)?;
         let graph = self.sessions.ros2().map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
         let publisher = graph.publisher(&ctx.name, &p.topic, p.ty).map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
-        Ok(Box::new(Ros2Sink { publisher, buf: Vec::with_capacity(1024), failed: 0 }))
-    }
-}
-
-struct Ros2Sink {
-    publisher: Ros2Publisher,
-    buf: Vec<u8>,
-    failed: u64,
-}
-
-impl Node for Ros2Sink {
-    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
-        if !io.is_fresh(0) {
-            return Ok(());
-        }
-        let Some(m) = io.input_msg(0) else { return Ok(()) };
-        m.encode_into(&mut self.buf);
-        if let Err(e) = self.publisher.put(&self.buf) {
-            self.failed += 1;
-            if self.failed == 1 {
-                tracing::warn!("ros2-topic-sink {}: cannot publish: {e}", self.publisher.topic());
-            }
-        }
-        Ok(())
-    }
-    fn counters(&self) -> Vec<(String, u64)> {
-        vec![("published".into(), self.publisher.seq() as u64 - self.failed), ("failed".into(), self.failed)]
+        Ok(Box::new(Outlet::new(format!("ros2-topic-sink {}", p.topic), publisher)))
     }
 }
