@@ -352,6 +352,24 @@ fn ros2_sections_and_topics_are_checked_where_they_stand() {
         assert_eq!(o.status.code(), Some(2), "{ros2} {ft}");
         assert!(text(&o.stderr).contains(says), "{ros2} {ft}: {}", text(&o.stderr));
     }
+    // two outputs ROS 2 would name alike
+    std::fs::write(
+        &f,
+        r#"Pipeline(
+    name: "alike",
+    clock: Wall(rate_hz: 100, duration_s: Some(1.0)),
+    nodes: {
+        "a-b": (plugin: "signal", params: (shape: Constant, amplitude: [1, 0, 0, 0, 0, 0])),
+        "a_b": (plugin: "signal", params: (shape: Constant, amplitude: [1, 0, 0, 0, 0, 0])),
+    },
+    recordings: [(file: "r.mcap", ports: ["a-b.out", "a_b.out"])],
+    ros2: (),
+)"#,
+    )
+    .unwrap();
+    let o = finish(start(&["validate", f.to_str().unwrap()]), Duration::from_secs(10)).0;
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("outputs /a-b/out and /a_b/out would both be ROS 2 topic /a_b/out"), "{}", text(&o.stderr));
     // a Sim clock with ROS 2, in the file or from the flag
     let sim = text_of(r#"ros2: (),"#, "/ft/wrench")
         .replace("Wall(rate_hz: 100, duration_s: Some(1.0))", "Sim(rate_hz: 100, duration_s: 1.0, seed: 1)");

@@ -134,7 +134,8 @@ impl Plan {
                     }),
                 };
                 if wanted {
-                    out.push(Ros2Output { node: i, port: k, topic, ty: p.ty });
+                    let ros_topic = format!("/{}/{}", ros_token(&n.name), ros_token(&p.name));
+                    out.push(Ros2Output { node: i, port: k, topic, ros_topic, ty: p.ty });
                 }
             }
         }
@@ -155,6 +156,9 @@ pub struct Ros2Output {
     pub port: usize,
     /// `/node/port`, as in the recordings.
     pub topic: String,
+    /// The ROS 2 topic: the same, with characters ROS does not take written `_`
+    /// ([`ros_token`]).
+    pub ros_topic: String,
     /// Its message type.
     pub ty: supple_msgs::MsgType,
 }
@@ -568,7 +572,35 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
         }
     }
     let order = topo_order(all.len(), &all_edges);
-    Ok(Plan { pipeline, nodes: all, order })
+    let plan = Plan { pipeline, nodes: all, order };
+    // two outputs that ROS 2 would name alike (`a-b.out` and `a_b.out`)
+    let sections = plan.pipeline.ros2.iter().chain(plan.pipeline.hosts.iter().filter_map(|h| h.ros2.as_ref()));
+    for d in sections {
+        let topics: Option<Vec<String>> = d.topics.as_ref().map(|t| t.iter().map(|(n, _)| n.clone()).collect());
+        let outputs = plan.ros2_outputs(None, topics.as_deref());
+        for (k, o) in outputs.iter().enumerate() {
+            if let Some(first) = outputs[..k].iter().find(|f| f.ros_topic == o.ros_topic) {
+                errs.push(
+                    Diagnostic::new(&src, d.span.clone(), format!("outputs {} and {} would both be ROS 2 topic {}", first.topic, o.topic, o.ros_topic))
+                        .expected("node and port names that stay apart once ROS 2's letters, digits and `_` replace the others (rename a node), or a `topics` list without one of them"),
+                );
+            }
+        }
+    }
+    if !errs.is_empty() {
+        return Err(Diagnostics(errs));
+    }
+    Ok(plan)
+}
+
+/// A supple name as a ROS 2 name token: characters other than letters, digits and `_`
+/// become `_`, and a leading digit gets a `_` before it (`load-comp` → `load_comp`).
+pub fn ros_token(name: &str) -> String {
+    let mut s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' { c } else { '_' }).collect();
+    if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
+        s.insert(0, '_');
+    }
+    s
 }
 
 fn divisors_hint(rate: u32) -> String {

@@ -84,15 +84,7 @@ pub fn check_topic(topic: &str) -> Result<(), String> {
     Ok(())
 }
 
-/// A supple name as a ROS 2 name token: characters other than letters, digits and `_`
-/// become `_`, and a leading digit gets a `_` before it (`load-comp` → `load_comp`).
-pub fn ros_token(name: &str) -> String {
-    let mut s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' { c } else { '_' }).collect();
-    if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
-        s.insert(0, '_');
-    }
-    s
-}
+pub use supple_runtime::plan::ros_token;
 
 /// Checks a ROS 2 namespace: `/`, or a topic-like name (`/supple`, `/lab/arm`).
 pub fn check_namespace(ns: &str) -> Result<(), String> {

@@ -163,23 +163,23 @@ fn ros2_mirror(
     run: &Ros2Run,
     sessions: &supple_zenoh::nodes::Sessions,
 ) -> Result<(supple_zenoh::ros2::Ros2Mirror, Vec<MirroredOutput>), String> {
-    use supple_zenoh::ros2::ros_token;
-    let graph = sessions.ros2()?;
+    let graph = sessions.ros2().map_err(|e| {
+        format!(
+            "{e}\n  (a run that publishes to ROS 2 connects to rmw_zenoh's router, at {} unless --connect or the host's entry says otherwise: start one with `supple router` or `ros2 run rmw_zenoh_cpp rmw_zenohd`)",
+            supple_zenoh::ros2::DEFAULT_ROUTER
+        )
+    })?;
     for n in plan.nodes.iter().filter(|n| !n.name.starts_with("record:") && (host.is_none() || n.host.as_deref() == host)) {
         graph.node(&n.name)?;
     }
-    let outputs = plan.ros2_outputs(host, run.topics.as_deref());
     let mut published = vec![];
     let mut topics = vec![];
-    for o in &outputs {
-        let n = &plan.nodes[o.node];
-        // a ROS name has letters, digits and `_` only
-        let name = format!("/{}/{}", ros_token(&n.name), ros_token(&n.ports.outputs[o.port].name));
-        if name != o.topic {
-            tracing::warn!("{} is published to ROS 2 as {name} (a ROS 2 name has letters, digits and `_` only)", o.topic);
+    for o in plan.ros2_outputs(host, run.topics.as_deref()) {
+        if o.ros_topic != o.topic {
+            tracing::warn!("{} is published to ROS 2 as {} (a ROS 2 name has letters, digits and `_` only)", o.topic, o.ros_topic);
         }
-        topics.push((n.name.clone(), name.clone(), o.ty));
-        published.push((o.node, o.port, name));
+        topics.push((plan.nodes[o.node].name.clone(), o.ros_topic.clone(), o.ty));
+        published.push((o.node, o.port, o.ros_topic));
     }
     let mirror = supple_zenoh::ros2::Ros2Mirror::new(graph.clone(), &topics)?;
     tracing::info!(
@@ -286,10 +286,7 @@ pub(super) fn cmd_run(
         Some(r) => match ros2_mirror(&plan, host.as_deref(), r, &sessions) {
             Ok(m) => Some(m),
             Err(e) => {
-                eprintln!(
-                    "error: ROS 2: {e}\n  (a run that publishes to ROS 2 connects to rmw_zenoh's router, at {} unless --connect or the host's entry says otherwise: start one with `supple router` or `ros2 run rmw_zenoh_cpp rmw_zenohd`)",
-                    supple_zenoh::ros2::DEFAULT_ROUTER
-                );
+                eprintln!("error: ROS 2: {e}");
                 return EXIT_FAILURE;
             }
         },
