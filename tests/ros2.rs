@@ -396,6 +396,20 @@ fn ros2_sections_and_topics_are_checked_where_they_stand() {
         "{}",
         text(&o.stdout)
     );
+    // a domain that is none, from the flag or from ROS_DOMAIN_ID, is refused before any session
+    let o = finish(start(&["topic", "list", "--ros2", "--ros2-domain", "300"]), Duration::from_secs(10)).0;
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--ros2-domain 300: expected a ROS domain id"), "{}", text(&o.stderr));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_supple"))
+        .args(["topic", "hz", "--ros2", "/lwr/tool"])
+        .env("ROS_DOMAIN_ID", "abc")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("ROS_DOMAIN_ID=`abc`: expected a ROS domain id"), "{}", text(&o.stderr));
+    let o = finish(start(&["topic", "echo", "--ros2", "lwr/tool"]), Duration::from_secs(10)).0;
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("it does not start with `/`"), "{}", text(&o.stderr));
     // with no router where it connects, the run says what it needs, within its timeout
     let nobody = format!("tcp/127.0.0.1:{}", free_port());
     let (o, took) = finish(
