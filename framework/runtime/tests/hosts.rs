@@ -110,3 +110,52 @@ fn a_spread_pipeline_must_name_every_host_and_run_on_the_wall_clock() {
     let e = r.unwrap_err().to_string();
     assert!(e.contains("no node runs on host `robot`") && e.contains("control, sensing"), "{e}");
 }
+
+/// A transport that keeps what is published to it (the ROS 2 mirror's place).
+#[derive(Default)]
+struct Kept(Vec<(String, Vec<u8>)>);
+
+impl Transport for Kept {
+    fn publish(&mut self, key: &str, payload: &[u8]) -> Result<(), supple_runtime::transport::TransportError> {
+        self.0.push((key.to_string(), payload.to_vec()));
+        Ok(())
+    }
+    fn subscribe(
+        &mut self,
+        key: &str,
+    ) -> Result<Box<dyn supple_runtime::transport::Subscription>, supple_runtime::transport::TransportError> {
+        Err(supple_runtime::transport::TransportError(format!("{key}: publishes only")))
+    }
+}
+
+#[test]
+fn ros2_publishes_the_recorded_and_crossing_outputs_or_those_listed_and_the_mirror_gets_each_sample() {
+    let with = |ros2: &str| SPREAD.replace("recordings:", &format!("{ros2}\n    recordings:"));
+    let plan = plan_text("spread.ron", &with("ros2: (domain: 4),")).unwrap();
+    let names = |host: Option<&str>, topics: Option<&[String]>| -> Vec<String> {
+        plan.ros2_outputs(host, topics).into_iter().map(|o| o.ros_topic).collect()
+    };
+    // by default: on sensing, gen.out crosses to control; on control, x.out is recorded
+    // (the recording runs there, with gen.out: a remote port is not control's to publish)
+    assert_eq!(names(Some("sensing"), None), ["/gen/out"]);
+    assert_eq!(names(Some("control"), None), ["/x/out"]);
+    assert_eq!(names(None, None), ["/gen/out", "/x/out"]);
+    assert_eq!(names(None, Some(&["/x/out".to_string()])), ["/x/out"]);
+    assert_eq!(plan.ros2(Some("control")).unwrap().domain, Some(4));
+    assert!(plan_text("spread.ron", SPREAD).unwrap().ros2(None).is_none(), "off unless asked for");
+
+    // the mirror gets each sample of its outputs, the same CDR the transport carries
+    let single = SPREAD.replace("host: \"sensing\", ", "").replace("host: \"control\", ", "");
+    let plan = plan_text("single.ron", &single).unwrap();
+    let outputs: Vec<(usize, usize, String)> = plan.ros2_outputs(None, None).into_iter().map(|o| (o.node, o.port, o.ros_topic)).collect();
+    let mut kept = Kept::default();
+    let out = tmpdir("ros2-mirror");
+    let mut opts = RunOptions::new(&out);
+    opts.mirror = Some(supple_runtime::scheduler::MirrorRun { outputs, transport: &mut kept });
+    let report = run(&plan, opts).unwrap();
+    let of = |t: &str| kept.0.iter().filter(|(k, _)| k == t).map(|(_, p)| p.clone()).collect::<Vec<_>>();
+    assert_eq!(of("/gen/out").len() as u64, report.ticks, "a sample each tick");
+    assert_eq!(of("/x/out").len() as u64, report.ticks);
+    let w = <WrenchStamped as supple_plugin_api::msgs::Message>::from_cdr(&of("/x/out")[10]).unwrap();
+    assert_eq!(w.wrench.force.x, 6.0, "gain 3 × 2");
+}
