@@ -344,6 +344,7 @@ fn ros2_sections_and_topics_are_checked_where_they_stand() {
         (r#"ros2: (namespace: "supple"),"#, "/ft/wrench", "namespace `supple`"),
         (r#"ros2: (domain: 300),"#, "/ft/wrench", "a ROS domain id, a whole number 0 ..= 232"),
         (r#"ros2: (domian: 1),"#, "/ft/wrench", "unknown field `domian` in the `ros2` section"),
+        (r#"ros2: (router: "localhost:7447"),"#, "/ft/wrench", "router `localhost:7447`"),
         ("", "ft/wrench", "ROS 2 topic `ft/wrench`: it does not start with `/`"),
         ("", "/ft/wr-ench", "part `wr-ench` is not letters, digits and `_`"),
     ] {
@@ -459,4 +460,67 @@ fn every_type_hash_agrees_with_an_independent_serialisation() {
         let msg = TypeDescriptionMsg { type_description: convert(&main), referenced_type_descriptions: refs.iter().map(convert).collect() };
         assert_eq!(hiroz_schema::calculate_hash(&msg).to_rihs_string(), ty.type_hash(), "{ty}");
     }
+}
+
+#[test]
+fn every_host_of_a_spread_pipeline_is_seen_through_the_router() {
+    // a router does not forward between peers: each host that publishes to ROS 2
+    // connects to it (the file's `router`), not only the one the others connect to
+    let dir = tmp("ros2", "spread");
+    let router_ep = format!("tcp/127.0.0.1:{}", free_port());
+    let router = start(&["router", "--listen", &router_ep]);
+    wait_listening(&router_ep, Duration::from_secs(10));
+    let (a, b) = (format!("tcp/127.0.0.1:{}", free_port()), format!("tcp/127.0.0.1:{}", free_port()));
+    let f = dir.join("spread.ron");
+    std::fs::write(
+        &f,
+        format!(
+            r#"Pipeline(
+    name: "spread_ros",
+    clock: Wall(rate_hz: 100, duration_s: Some(6.0)),
+    nodes: {{
+        "gen": (plugin: "signal", host: "sensing", params: (shape: Constant, amplitude: [2, 0, 0, 0, 0, 0])),
+        "show": (plugin: "printer", host: "control", rate_hz: 1),
+        "gen2": (plugin: "signal", host: "control", params: (shape: Constant, amplitude: [3, 0, 0, 0, 0, 0])),
+    }},
+    links: ["gen.out -> show.in"],
+    recordings: [(file: "c.mcap", ports: ["gen2.out"])],
+    hosts: {{
+        "control": (listen: ["{a}"]),
+        "sensing": (listen: ["{b}"], connect: ["{a}"]),
+    }},
+    ros2: (domain: 18, router: "{router_ep}"),
+)"#
+        ),
+    )
+    .unwrap();
+    let hosts: Vec<_> = ["control", "sensing"]
+        .iter()
+        .map(|h| start(&["run", f.to_str().unwrap(), "--host", h, "--out", dir.join(h).to_str().unwrap(), "--quiet"]))
+        .collect();
+    // the topics of both hosts, through the router, within a bound
+    let t0 = Instant::now();
+    let topics = loop {
+        let list = finish(
+            start(&["topic", "list", "--ros2", "--ros2-domain", "18", "--connect", &router_ep, "--wait", "0.5", "--json"]),
+            Duration::from_secs(20),
+        )
+        .0;
+        assert!(list.status.success(), "{}", text(&list.stderr));
+        let topics: serde_json::Value = serde_json::from_slice(&list.stdout).unwrap();
+        let names: Vec<String> = topics.as_array().unwrap().iter().map(|t| t["name"].as_str().unwrap().to_string()).collect();
+        if names.contains(&"/gen/out".to_string()) && names.contains(&"/gen2/out".to_string()) {
+            break topics;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(5), "both hosts' topics through the router: {names:?}");
+    };
+    let publishers = |name: &str| topics.as_array().unwrap().iter().find(|t| t["name"] == name).unwrap()["publishers"].clone();
+    assert_eq!(publishers("/gen/out"), serde_json::json!(["/supple/gen"]), "crossing from sensing");
+    assert_eq!(publishers("/gen2/out"), serde_json::json!(["/supple/gen2"]), "recorded on control");
+    for h in hosts {
+        let o = finish(h, Duration::from_secs(30)).0;
+        assert!(o.status.success(), "{}", text(&o.stderr));
+    }
+    signal(&router, "INT");
+    finish(router, Duration::from_secs(10));
 }

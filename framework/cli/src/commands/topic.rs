@@ -35,9 +35,9 @@ fn seconds(what: &str, s: f64) -> Result<Duration, i32> {
     }
 }
 
-/// A session that takes part in ROS 2 connects to rmw_zenoh's router unless it is told
-/// where to connect (flags, the host's entry, or a configuration file).
-pub(super) fn with_router(mut o: ZenohOptions) -> ZenohOptions {
+/// A tool's session that looks at ROS 2 connects to rmw_zenoh's router unless it is told
+/// where to connect (flags, or a configuration file).
+fn with_router(mut o: ZenohOptions) -> ZenohOptions {
     if o.connect.is_empty() && o.config_file.is_none() {
         o.connect.push(supple_zenoh::ros2::DEFAULT_ROUTER.into());
     }

@@ -159,6 +159,10 @@ pub struct Ros2Decl {
     /// The topics to publish (`/node/port`), each with where it stands; by default the
     /// outputs that are recorded or that cross to another host.
     pub topics: Option<Vec<(String, Span)>>,
+    /// The Zenoh router where rmw_zenoh's nodes meet: `Some(Some(endpoint))` to connect
+    /// to it, `Some(None)` (`router: None`) to connect to none; by default rmw_zenoh's
+    /// `tcp/localhost:7447` unless the command line says where to connect.
+    pub router: Option<Option<String>>,
     /// Where the section stands.
     pub span: Span,
 }
@@ -170,6 +174,7 @@ impl Ros2Decl {
             domain: other.domain.or(self.domain),
             namespace: other.namespace.clone().or_else(|| self.namespace.clone()),
             topics: other.topics.clone().or_else(|| self.topics.clone()),
+            router: other.router.clone().or_else(|| self.router.clone()),
             span: other.span.clone(),
         }
     }

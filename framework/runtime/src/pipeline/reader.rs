@@ -11,7 +11,7 @@ use supple_plugin_api::Params;
 
 const TOP_FIELDS: [&str; 8] = ["name", "clock", "plugins", "nodes", "links", "recordings", "hosts", "ros2"];
 const HOST_FIELDS: [&str; 6] = ["mode", "listen", "connect", "config", "multicast_scouting", "ros2"];
-const ROS2_FIELDS: [&str; 3] = ["domain", "namespace", "topics"];
+const ROS2_FIELDS: [&str; 4] = ["domain", "namespace", "topics", "router"];
 const NODE_FIELDS: [&str; 4] = ["plugin", "rate_hz", "params", "host"];
 
 pub(super) struct Reader<'a> {
@@ -327,6 +327,23 @@ fn read_ros2(r: &mut Reader<'_>, v: &SValue, what: &str) -> Option<Ros2Decl> {
                 ok = false;
             }
             None => ok = false,
+        }
+    }
+    if let Some((_, _, x)) = v.field("router") {
+        match r.option(x) {
+            None => d.router = Some(None),
+            Some(e) => match r.string(e, "`router`") {
+                Some(s) if s.split_once('/').is_some_and(|(p, a)| !p.is_empty() && !a.is_empty()) => d.router = Some(Some(s)),
+                Some(s) => {
+                    r.err(
+                        e.span.clone(),
+                        format!("router `{s}`"),
+                        "an endpoint `protocol/address`, such as `\"tcp/192.168.1.10:7447\"`, or `None`",
+                    );
+                    ok = false;
+                }
+                None => ok = false,
+            },
         }
     }
     if let Some(x) = v.field("topics").and_then(|f| r.option(&f.2)) {
