@@ -342,6 +342,7 @@ fn ros2_sections_and_topics_are_checked_where_they_stand() {
     for (ros2, ft, says) in [
         (r#"ros2: (topics: ["/gen/nope"]),"#, "/ft/wrench", "ROS 2 topic `/gen/nope` is not an output of this pipeline"),
         (r#"ros2: (namespace: "supple"),"#, "/ft/wrench", "namespace `supple`"),
+        (r#"ros2: (namespace: "/lab/arm-1"),"#, "/ft/wrench", "namespace `/lab/arm-1`"),
         (r#"ros2: (domain: 300),"#, "/ft/wrench", "a ROS domain id, a whole number 0 ..= 232"),
         (r#"ros2: (domian: 1),"#, "/ft/wrench", "unknown field `domian` in the `ros2` section"),
         (r#"ros2: (router: "localhost:7447"),"#, "/ft/wrench", "router `localhost:7447`"),
