@@ -98,8 +98,6 @@ pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
         plan.pipeline.links.len(),
         plan.pipeline.clock.rate_hz()
     );
-    // a deployment: what each host runs, and what crosses between them (every message
-    // type has its CDR encoding, so every link can cross)
     // what goes to ROS 2, per host (or for the whole pipeline), with each type's hash
     let scopes: Vec<Option<&str>> = if plan.hosts().is_empty() { vec![None] } else { plan.hosts().into_iter().map(Some).collect() };
     for h in scopes {
@@ -115,6 +113,8 @@ pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
             println!("    publishes  {} ({}, {})", o.topic, o.ty.ros_name(), o.ty.type_hash());
         }
     }
+    // a deployment: what each host runs, and what crosses between them (every message
+    // type has its CDR encoding, so every link can cross)
     for h in plan.hosts() {
         let links = plan.host_links(h);
         let keys = |l: &[(String, supple_msgs::MsgType)]| l.iter().map(|(k, t)| format!("{k} ({t})")).collect::<Vec<_>>();
@@ -249,10 +249,15 @@ pub(super) fn cmd_run(
     }
     let ros2_nodes = plan.nodes.iter().any(|n| n.info.name == "ros2-topic" || n.info.name == "ros2-topic-sink");
     if ros2.is_some() || ros2_nodes {
-        sessions.set_ros2_options(ros2.as_ref().map(|r| r.options.clone()).unwrap_or_else(|| supple_zenoh::ros2::Ros2Options {
-            domain: supple_zenoh::ros2::env_domain().ok().flatten().unwrap_or(0),
-            ..Default::default()
-        }));
+        let options = match &ros2 {
+            Some(r) => r.options.clone(),
+            // ros2-topic nodes without a section: the environment's domain
+            None => match super::topic::ros2_domain(None) {
+                Ok(domain) => supple_zenoh::ros2::Ros2Options { domain, ..Default::default() },
+                Err(code) => return code,
+            },
+        };
+        sessions.set_ros2_options(options);
         if host.is_none() {
             // as rmw_zenoh's sessions do, connect to the peers the router tells of (a
             // router does not forward between peers; ROS nodes connect here in turn)
