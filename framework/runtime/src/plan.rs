@@ -513,9 +513,7 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
 
     // ROS 2 runs in real time with Unix stamps: a Sim clock (as fast as it can, from 0)
     // would show ROS tools a burst of messages from 1970
-    if let (crate::pipeline::ClockSpec::Sim { .. }, Some(d)) =
-        (&pipeline.clock, pipeline.ros2.as_ref().or_else(|| pipeline.hosts.iter().find_map(|h| h.ros2.as_ref())))
-    {
+    if let (crate::pipeline::ClockSpec::Sim { .. }, Some(d)) = (&pipeline.clock, pipeline.ros2_sections().next()) {
         errs.push(
             Diagnostic::new(&src, d.span.clone(), "the pipeline publishes to ROS 2 and has a Sim clock")
                 .expected("`clock: Wall(rate_hz: ..., duration_s: ...)`: ROS 2 nodes run in real time and read Unix stamps")
@@ -524,8 +522,7 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
     }
 
     // The ROS 2 topics a `ros2:` section lists are outputs, named as in the recordings.
-    let sections = pipeline.ros2.iter().chain(pipeline.hosts.iter().filter_map(|h| h.ros2.as_ref()));
-    for (topic, span) in sections.filter_map(|d| d.topics.as_ref()).flatten() {
+    for (topic, span) in pipeline.ros2_sections().filter_map(|d| d.topics.as_ref()).flatten() {
         let found = topic
             .strip_prefix('/')
             .and_then(|t| t.split_once('/'))
@@ -574,8 +571,7 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
     let order = topo_order(all.len(), &all_edges);
     let plan = Plan { pipeline, nodes: all, order };
     // two outputs that ROS 2 would name alike (`a-b.out` and `a_b.out`)
-    let sections = plan.pipeline.ros2.iter().chain(plan.pipeline.hosts.iter().filter_map(|h| h.ros2.as_ref()));
-    for d in sections {
+    for d in plan.pipeline.ros2_sections() {
         let topics: Option<Vec<String>> = d.topics.as_ref().map(|t| t.iter().map(|(n, _)| n.clone()).collect());
         let outputs = plan.ros2_outputs(None, topics.as_deref());
         for (k, o) in outputs.iter().enumerate() {
@@ -591,6 +587,12 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
         return Err(Diagnostics(errs));
     }
     Ok(plan)
+}
+
+/// Whether `t` is a ROS 2 name token (rcl's rule): letters, digits and `_`, not
+/// starting with a digit.
+pub fn is_ros_token(t: &str) -> bool {
+    !t.is_empty() && !t.starts_with(|c: char| c.is_ascii_digit()) && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
 /// A supple name as a ROS 2 name token: characters other than letters, digits and `_`

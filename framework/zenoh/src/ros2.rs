@@ -77,14 +77,14 @@ pub fn check_topic(topic: &str) -> Result<(), String> {
         if tok.is_empty() {
             return bad("it has an empty part (`//` or a trailing `/`)");
         }
-        if tok.starts_with(|c: char| c.is_ascii_digit()) || !tok.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        if !is_ros_token(tok) {
             return bad(&format!("part `{tok}` is not letters, digits and `_` (not starting with a digit)"));
         }
     }
     Ok(())
 }
 
-pub use supple_runtime::plan::ros_token;
+pub use supple_runtime::plan::{is_ros_token, ros_token};
 
 /// Checks a ROS 2 namespace: `/`, or a topic-like name (`/supple`, `/lab/arm`).
 pub fn check_namespace(ns: &str) -> Result<(), String> {

@@ -137,32 +137,11 @@ struct Ros2Run {
     router: Option<Option<String>>,
 }
 
-/// Where a run that takes part in ROS 2 meets rmw_zenoh's nodes: the section's `router`
-/// joins the session's connect list; by default rmw_zenoh's `tcp/localhost:7447` does,
-/// unless `--connect` or a configuration file says where to connect (`router: None`:
-/// none). Every host of a spread pipeline connects to it: a router does not forward
-/// between peers, so a host reached only through another host would be unseen by ROS.
-fn with_router(mut o: supple_zenoh::ZenohOptions, router: Option<&Option<String>>, flags: &ZenohFlags) -> supple_zenoh::ZenohOptions {
-    let endpoint = match router {
-        Some(Some(e)) => Some(e.clone()),
-        Some(None) => None,
-        None if flags.connect.is_empty() && o.config_file.is_none() => Some(supple_zenoh::ros2::DEFAULT_ROUTER.to_string()),
-        None => None,
-    };
-    if let Some(e) = endpoint {
-        if !o.connect.contains(&e) {
-            o.connect.push(e);
-        }
-    }
-    o
-}
-
 fn ros2_run(plan: &supple_runtime::Plan, host: Option<&str>, flag: Option<u32>) -> Result<Option<Ros2Run>, i32> {
     let Some(decl) = plan.ros2(host).or_else(|| flag.map(|_| Default::default())) else { return Ok(None) };
     let domain = match (flag, decl.domain) {
-        (Some(d), _) => super::topic::ros2_domain(Some(d))?,
         (None, Some(d)) => d,
-        (None, None) => super::topic::ros2_domain(None)?,
+        _ => super::topic::ros2_domain(flag)?,
     };
     Ok(Some(Ros2Run {
         options: supple_zenoh::ros2::Ros2Options {
@@ -261,7 +240,11 @@ pub(super) fn cmd_run(
         if host.is_none() {
             // as rmw_zenoh's sessions do, connect to the peers the router tells of (a
             // router does not forward between peers; ROS nodes connect here in turn)
-            sessions.set_options(with_router(zenoh.options_for(None, 30.0, true), ros2.as_ref().and_then(|r| r.router.as_ref()), &zenoh));
+            sessions.set_options(super::topic::with_router(
+                zenoh.options_for(None, 30.0, true),
+                ros2.as_ref().and_then(|r| r.router.as_ref()),
+                !zenoh.connect.is_empty(),
+            ));
         }
     }
     let mut transport = match &host {
@@ -282,7 +265,7 @@ pub(super) fn cmd_run(
             }
             let mut options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == *h), 30.0, false);
             if ros2.is_some() || ros2_nodes {
-                options = with_router(options, ros2.as_ref().and_then(|r| r.router.as_ref()), &zenoh);
+                options = super::topic::with_router(options, ros2.as_ref().and_then(|r| r.router.as_ref()), !zenoh.connect.is_empty());
             }
             match supple_zenoh::ZenohTransport::open(&options).and_then(|mut t| {
                 let links = plan.host_links(h);

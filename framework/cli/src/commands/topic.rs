@@ -35,11 +35,23 @@ fn seconds(what: &str, s: f64) -> Result<Duration, i32> {
     }
 }
 
-/// A tool's session that looks at ROS 2 connects to rmw_zenoh's router unless it is told
-/// where to connect (flags, or a configuration file).
-fn with_router(mut o: ZenohOptions) -> ZenohOptions {
-    if o.connect.is_empty() && o.config_file.is_none() {
-        o.connect.push(supple_zenoh::ros2::DEFAULT_ROUTER.into());
+/// Where a session that takes part in ROS 2 meets rmw_zenoh's nodes: `router` (a
+/// `ros2:` section's) joins its connect list; by default rmw_zenoh's `tcp/localhost:7447`
+/// does, unless the command line's `--connect` (`told_where`) or a configuration file
+/// says where to connect; `router: None`, none. Every host of a spread pipeline connects
+/// to it: a router does not forward between peers, so a host reached only through
+/// another host would be unseen by ROS.
+pub(super) fn with_router(mut o: ZenohOptions, router: Option<&Option<String>>, told_where: bool) -> ZenohOptions {
+    let endpoint = match router {
+        Some(Some(e)) => Some(e.clone()),
+        Some(None) => None,
+        None if !told_where && o.config_file.is_none() => Some(supple_zenoh::ros2::DEFAULT_ROUTER.to_string()),
+        None => None,
+    };
+    if let Some(e) = endpoint {
+        if !o.connect.contains(&e) {
+            o.connect.push(e);
+        }
     }
     o
 }
@@ -51,7 +63,8 @@ fn ros2_tool(options: &ZenohOptions, ros2: &Ros2Flags) -> ZenohOptions {
     if !ros2.ros2 {
         return options.clone();
     }
-    let mut o = with_router(options.clone());
+    // a tool's connect list is its flags'
+    let mut o = with_router(options.clone(), None, !options.connect.is_empty());
     o.mode.get_or_insert_with(|| "client".into());
     o
 }

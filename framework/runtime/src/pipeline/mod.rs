@@ -221,6 +221,13 @@ pub struct Pipeline {
     pub ros2: Option<Ros2Decl>,
 }
 
+impl Pipeline {
+    /// Its `ros2:` sections: the pipeline's, then each host's.
+    pub fn ros2_sections(&self) -> impl Iterator<Item = &Ros2Decl> {
+        self.ros2.iter().chain(self.hosts.iter().filter_map(|h| h.ros2.as_ref()))
+    }
+}
+
 /// What a pipeline file holds.
 #[derive(Clone, Debug)]
 #[allow(clippy::large_enum_variant)]

@@ -303,11 +303,6 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
     })
 }
 
-/// A ROS 2 name token (rcl's rule): letters, digits and `_`, not starting with a digit.
-fn ros_name_token(t: &str) -> bool {
-    !t.is_empty() && !t.starts_with(|c: char| c.is_ascii_digit()) && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
-}
-
 /// A `ros2:` section: `(domain: 0, namespace: "/supple", topics: ["/lwr/tool"])`, every
 /// field optional.
 fn read_ros2(r: &mut Reader<'_>, v: &SValue, what: &str) -> Option<Ros2Decl> {
@@ -326,7 +321,9 @@ fn read_ros2(r: &mut Reader<'_>, v: &SValue, what: &str) -> Option<Ros2Decl> {
     }
     if let Some(x) = v.field("namespace").and_then(|f| r.option(&f.2)) {
         match r.string(x, "`namespace`") {
-            Some(s) if s == "/" || s.strip_prefix('/').is_some_and(|rest| rest.split('/').all(ros_name_token)) => d.namespace = Some(s),
+            Some(s) if s == "/" || s.strip_prefix('/').is_some_and(|rest| rest.split('/').all(crate::plan::is_ros_token)) => {
+                d.namespace = Some(s)
+            }
             Some(s) => {
                 r.err(x.span.clone(), format!("namespace `{s}`"), "a ROS namespace such as `\"/supple\"` (or `\"/\"`)");
                 ok = false;
