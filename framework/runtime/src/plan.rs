@@ -606,7 +606,7 @@ pub fn ros_token(name: &str) -> String {
 }
 
 fn divisors_hint(rate: u32) -> String {
-    let ds: Vec<String> = (1..=rate).filter(|d| rate % d == 0).map(|d| d.to_string()).collect();
+    let ds: Vec<String> = (1..=rate).filter(|d| rate.is_multiple_of(*d)).map(|d| d.to_string()).collect();
     if ds.len() > 8 {
         format!("{}, …, {}", ds[..6].join(", "), ds[ds.len() - 1])
     } else {

@@ -644,7 +644,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
             }
         }
         for &i in &plan.order {
-            if !local[i] || tick % nodes[i].divisor != 0 {
+            if !local[i] || !tick.is_multiple_of(nodes[i].divisor) {
                 continue;
             }
             let (before, rest) = nodes.split_at_mut(i);
@@ -716,7 +716,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
             }
         }
         tick += 1;
-        if tick % progress_every == 0 {
+        if tick.is_multiple_of(progress_every) {
             if let Some(cb) = progress.as_mut() {
                 cb(tick, total_ticks.unwrap_or(0));
             }
