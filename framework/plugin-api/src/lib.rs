@@ -24,6 +24,6 @@ mod plugin;
 pub use estimator::{ComponentData, Estimator, EstimatorError};
 pub use job::{Estimators, Job, JobContext, JobInfo};
 pub use node::{ClockKind, Node, NodeContext, NodeError, Port, StepIo, StepIoBackend};
-pub use params::{ParamError, ParamSpec, Params};
+pub use params::{numbers, ParamError, ParamSpec, Params};
 pub use plugin::{Plugin, PluginInfo, Ports, Role};
 pub use supple_msgs as msgs;

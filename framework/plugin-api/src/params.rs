@@ -85,3 +85,28 @@ impl Params {
             .map_err(|e| ParamError { message: e.code.to_string(), position: Some((e.span.start.line, e.span.start.col)) })
     }
 }
+
+/// For a fixed-size array of numbers in a parameter struct: `#[serde(deserialize_with =
+/// "supple_plugin_api::numbers")]` reads it written as a list `[x, y, z]` (what a user
+/// writes) or as RON's tuple `(x, y, z)` (what serde's arrays are by default), and says how
+/// many numbers were expected when the count is wrong.
+pub fn numbers<'de, D: serde::Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+    struct Numbers<const N: usize>;
+    impl<'de, const N: usize> serde::de::Visitor<'de> for Numbers<N> {
+        type Value = [f64; N];
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(f, "a list of {N} numbers, [a, b, …]")
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<[f64; N], A::Error> {
+            let mut out = [0.0; N];
+            for (i, v) in out.iter_mut().enumerate() {
+                *v = seq.next_element()?.ok_or_else(|| serde::de::Error::invalid_length(i, &self))?;
+            }
+            if seq.next_element::<f64>()?.is_some() {
+                return Err(serde::de::Error::invalid_length(N + 1, &self));
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_any(Numbers::<N>)
+}

@@ -203,9 +203,9 @@ impl Node for SceneNode {
 struct LoadParams {
     #[serde(default = "d_mass")]
     payload_mass: f64,
-    #[serde(default = "d_com")]
+    #[serde(default = "d_com", deserialize_with = "supple_plugin_api::numbers")]
     payload_com: [f64; 3],
-    #[serde(default = "d_tool")]
+    #[serde(default = "d_tool", deserialize_with = "supple_plugin_api::numbers")]
     tool_in_sensor: [f64; 3],
     #[serde(default = "d_g")]
     gravity: f64,

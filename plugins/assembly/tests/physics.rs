@@ -174,3 +174,14 @@ fn places_by_corner_and_the_leg_held_while_the_arm_holds() {
     let w = ep.partner_wrench(0.6 * ep.t1, &home);
     assert!(w[3].abs() + w[4].abs() > 1e-3, "{w:?}");
 }
+
+#[test]
+fn load_compensation_takes_its_vectors_written_as_lists_or_tuples() {
+    use supple_plugin_api::{Params, Plugin};
+    let p = supple_assembly::node::LoadCompensationPlugin;
+    for text in ["(payload_com: [0, 0, 0.01], tool_in_sensor: [0.0, 0.0, 0.05])", "(payload_com: (0.0, 0.0, 0.01))"] {
+        p.ports(&Params::from_ron(text.to_string())).unwrap_or_else(|e| panic!("{text}: {e}"));
+    }
+    let e = p.ports(&Params::from_ron("(payload_com: [0.0, 0.01])".to_string())).unwrap_err().to_string();
+    assert!(e.contains("3 numbers"), "{e}");
+}

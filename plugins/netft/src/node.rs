@@ -279,9 +279,9 @@ struct SimParams {
     counts_per_force: f64,
     #[serde(default = "d_counts")]
     counts_per_torque: f64,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "supple_plugin_api::numbers")]
     offset: [f64; 6],
-    #[serde(default)]
+    #[serde(default, deserialize_with = "supple_plugin_api::numbers")]
     noise: [f64; 2],
     #[serde(default)]
     gap_every: Option<u64>,

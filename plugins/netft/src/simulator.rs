@@ -359,7 +359,8 @@ impl Sensor {
                 self.rdt_sequence = self.rdt_sequence.wrapping_add(1);
                 self.stats.gaps.fetch_add(1, Ordering::Relaxed);
             }
-            let status = if self.cfg.status_every.is_some_and(|s| self.sent.is_multiple_of(s)) { STATUS_ERROR | self.cfg.status_bits } else { 0 };
+            let status =
+                if self.cfg.status_every.is_some_and(|s| self.sent.is_multiple_of(s)) { STATUS_ERROR | self.cfg.status_bits } else { 0 };
             let r = Record { rdt_sequence: self.rdt_sequence, ft_sequence: k as u32, status, counts };
             self.batch.extend_from_slice(&r.encode());
             self.stats.records.fetch_add(1, Ordering::Relaxed);

@@ -1,0 +1,72 @@
+//! The rigid fit behind `supple calibrate mocap` recovers a known transform from noisy
+//! pairs, gives each pair's residual, and refuses what leaves the rotation undetermined.
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use supple_optitrack::calibration::{rigid_fit, Calibration};
+
+fn known() -> Isometry3<f64> {
+    // Motive's Y up turned to the base's Z up, then a yaw and an offset of a real cell
+    let r = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.63)
+        * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+    Isometry3::from_parts(Translation3::new(1.12, -0.48, 0.05), r)
+}
+
+#[test]
+fn the_fit_recovers_a_known_transform_from_noisy_pairs() {
+    let t = known();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
+    let noise = Normal::new(0.0, 0.0005).unwrap(); // 0.5 mm, a marker's jitter
+    let mut n = || Vector3::new(noise.sample(&mut rng), noise.sample(&mut rng), noise.sample(&mut rng));
+    // 12 poses of the arm's tool in a 0.5 m box in front of it (base frame)
+    let mut grid = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+    let u = rand_distr::Uniform::new(-0.25, 0.25).unwrap();
+    let pairs: Vec<(Vector3<f64>, Vector3<f64>)> = (0..12)
+        .map(|_| {
+            let b = Vector3::new(0.5 + u.sample(&mut grid), u.sample(&mut grid), 0.4 + u.sample(&mut grid));
+            let m = t.inverse() * Point3::from(b);
+            (m.coords + n(), b + n())
+        })
+        .collect();
+    let fit = rigid_fit(&pairs).unwrap();
+    // 0.7 mm of noise a pair over 12 pairs spread some 0.15 m: the rotation within a few
+    // milliradians; where it is used, in the workspace, the points within a millimetre (the
+    // origin, 0.7 m from them, moves by the rotation's error times that lever)
+    let dr = fit.transform.rotation.angle_to(&t.rotation);
+    assert!(dr < 4e-3, "rotation {dr} rad off");
+    let worst = pairs.iter().map(|(_, b)| (fit.transform * (t.inverse() * Point3::from(*b)) - Point3::from(*b)).norm()).fold(0.0, f64::max);
+    assert!(worst < 1e-3, "a workspace point {worst} m off");
+    let dt = (fit.transform.translation.vector - t.translation.vector).norm();
+    assert!(dt < 4e-3, "translation {dt} m off");
+    assert_eq!(fit.residuals.len(), 12);
+    // √2 × 0.5 mm × √3 per pair expected, less the fit's share
+    assert!(fit.rms() > 2e-4 && fit.rms() < 2e-3, "rms {}", fit.rms());
+    // exact pairs: exact transform
+    let exact: Vec<_> = pairs.iter().map(|(_, b)| ((t.inverse() * Point3::from(*b)).coords, *b)).collect();
+    let f = rigid_fit(&exact).unwrap();
+    assert!((f.transform.translation.vector - t.translation.vector).norm() < 1e-9 && f.rms() < 1e-9);
+    // the file round-trips
+    let mut c = Calibration::from_isometry(&fit.transform);
+    c.rms_residual_m = Some(fit.rms());
+    let back: Calibration = ron::from_str(&c.to_ron()).unwrap();
+    assert!((back.isometry().unwrap().translation.vector - fit.transform.translation.vector).norm() < 1e-12);
+    assert!(c.to_ron().contains("translation: ["), "written as a list: {}", c.to_ron());
+}
+
+#[test]
+fn the_fit_refuses_too_few_or_collinear_pairs() {
+    let p = |x: f64, y: f64, z: f64| Vector3::new(x, y, z);
+    let e = rigid_fit(&[(p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0)), (p(1.0, 0.0, 0.0), p(2.0, 0.0, 0.0))]).unwrap_err();
+    assert!(e.contains("at least 3"), "{e}");
+    let line: Vec<_> = (0..6).map(|k| (p(0.1 * k as f64, 0.0, 0.0), p(0.0, 0.1 * k as f64, 0.0))).collect();
+    let e = rigid_fit(&line).unwrap_err();
+    assert!(e.contains("one line"), "{e}");
+    let nan = [(p(f64::NAN, 0.0, 0.0), p(0.0, 0.0, 0.0)), (p(1.0, 0.0, 0.0), p(1.0, 0.0, 0.0)), (p(0.0, 1.0, 0.0), p(0.0, 1.0, 0.0))];
+    assert!(rigid_fit(&nan).unwrap_err().contains("non-finite"));
+    // a mirror image is no rotation: the fit still gives a proper rotation
+    let mirrored: Vec<_> =
+        [p(0.0, 0.0, 0.0), p(0.3, 0.0, 0.0), p(0.0, 0.3, 0.0), p(0.0, 0.0, 0.3)].iter().map(|a| (*a, p(a.x, a.y, -a.z))).collect();
+    let f = rigid_fit(&mirrored).unwrap();
+    assert!((f.transform.rotation.to_rotation_matrix().matrix().determinant() - 1.0).abs() < 1e-9);
+}
