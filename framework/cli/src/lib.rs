@@ -25,5 +25,7 @@ pub fn builtin_registry_with(sessions: std::sync::Arc<supple_zenoh::nodes::Sessi
     supple_lwr_sim::register(|p| r.register_boxed(p));
     supple_assembly::register(|p| r.register_boxed(p));
     supple_assembly::register_jobs(|j| r.register_job(j));
+    supple_optitrack::register(|p| r.register_boxed(p));
+    supple_netft::register(|p| r.register_boxed(p));
     r
 }

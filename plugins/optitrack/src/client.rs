@@ -81,6 +81,7 @@ pub struct MotiveClient {
     latest: Vec<u8>,
     fresh: bool,
     last_frame: Option<i32>,
+    every: Option<std::collections::VecDeque<Vec<u8>>>,
     /// Counts so far.
     pub stats: ClientStats,
     /// A problem the caller should stop on (an unsupported version), said once.
@@ -149,6 +150,7 @@ impl MotiveClient {
             latest: Vec::with_capacity(MAX_DATAGRAM + 1),
             fresh: false,
             last_frame: None,
+            every: None,
             stats: ClientStats::default(),
             fatal: None,
         };
@@ -287,6 +289,14 @@ impl MotiveClient {
                 self.latest.clear();
                 self.latest.extend_from_slice(&self.buf[..n]);
                 self.fresh = true;
+                if let Some(q) = self.every.as_mut() {
+                    // bounded: a reader that falls behind loses the oldest, counted
+                    if q.len() >= 1024 {
+                        q.pop_front();
+                        self.stats.stale += 1;
+                    }
+                    q.push_back(self.buf[..n].to_vec());
+                }
                 self.stats.frames += 1;
                 1
             }
@@ -381,9 +391,20 @@ impl MotiveClient {
         parse_frame(&self.latest, self.layout?).ok()
     }
 
-    /// The newest frame's datagram (for the tools, which decode it whole).
-    pub fn latest_datagram(&self) -> &[u8] {
-        &self.latest
+    /// Keeps every frame taken, not only the newest, for [`Self::next_datagram`] (the
+    /// tools; it allocates a copy of each).
+    pub fn keep_every_frame(&mut self) {
+        self.every = Some(std::collections::VecDeque::new());
+    }
+
+    /// The oldest frame datagram kept by [`Self::keep_every_frame`] and not yet taken.
+    pub fn next_datagram(&mut self) -> Option<Vec<u8>> {
+        self.every.as_mut()?.pop_front()
+    }
+
+    /// The layout frames are read in, once the server said its version.
+    pub fn layout(&self) -> Option<Layout> {
+        self.layout
     }
 
     /// Tells the server this client leaves.

@@ -103,6 +103,27 @@ pub(super) enum Command {
         #[command(subcommand)]
         command: TopicCommand,
     },
+    /// The lab's devices simulated on the wire: a Motive server (NatNet) or a Net F/T
+    /// sensor (RDT), driven by a recording or a built-in signal.
+    Sim {
+        #[command(subcommand)]
+        command: SimCommand,
+    },
+    /// Check an OptiTrack setup: print Motive's frames, or decode saved datagrams.
+    Natnet {
+        #[command(subcommand)]
+        command: NatNetCommand,
+    },
+    /// Check an ATI Net F/T: print its records, or tare it.
+    Netft {
+        #[command(subcommand)]
+        command: NetFtCommand,
+    },
+    /// Calibrations of the lab.
+    Calibrate {
+        #[command(subcommand)]
+        command: CalibrateCommand,
+    },
     /// Complete an unfinished recording (the `.tmp` of a process that was killed): its
     /// whole chunks into a finished MCAP file, with summary and index.
     Recover {
@@ -253,4 +274,51 @@ pub(super) enum RobotCommand {
 pub(super) enum GraphFormat {
     Dot,
     Mermaid,
+}
+
+#[derive(Subcommand, Debug)]
+pub(super) enum SimCommand {
+    /// A simulated OptiTrack Motive: the handshake, model definitions and frames of NatNet
+    /// 3.0–4.1, by multicast or unicast.
+    NatnetServer(super::devices::NatNetServerFlags),
+    /// A simulated ATI Net F/T: RDT start, stop, bias and counts, its sequence numbers, and
+    /// its netftapi2.xml page.
+    Netft(super::devices::NetFtSimFlags),
+}
+
+#[derive(Subcommand, Debug)]
+pub(super) enum NatNetCommand {
+    /// Connect to Motive and print its frames, in its own units and axes.
+    Listen(super::devices::NatNetListenFlags),
+    /// Decode datagrams saved one a file (a server information first sets the version).
+    Decode {
+        /// The files, in order.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Read frames as this NatNet version (without a server information).
+        #[arg(long)]
+        version: Option<String>,
+        /// One JSON object a message.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub(super) enum NetFtCommand {
+    /// Stream the sensor's records, in N and N·m.
+    Stream(super::devices::NetFtStreamFlags),
+    /// Set the sensor's software bias (tare) now.
+    Bias {
+        /// The sensor: host (port 49152) or host:port.
+        #[arg(long)]
+        sensor: String,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub(super) enum CalibrateCommand {
+    /// The motion-capture frame in the robot's base, from a marker held by the arm at
+    /// several poses (one recording of the tool pose and the marker's mocap pose).
+    Mocap(super::calibrate::MocapFlags),
 }

@@ -2,6 +2,8 @@
 //! failure while running.
 
 mod args;
+mod calibrate;
+mod devices;
 mod fit;
 mod graph;
 mod inspect;
@@ -12,7 +14,7 @@ mod replay;
 mod run;
 mod topic;
 
-use args::{Cli, Command, RobotCommand, TopicCommand};
+use args::{CalibrateCommand, Cli, Command, NatNetCommand, NetFtCommand, RobotCommand, SimCommand, TopicCommand};
 use clap::Parser;
 use std::ffi::OsString;
 use std::io::IsTerminal;
@@ -64,6 +66,15 @@ pub fn main(args: Vec<OsString>) -> i32 {
                 topic::cmd_hz(&zenoh.options_for(None, 5.0, true), &key_expr, &ros2, duration, settle, json)
             }
         },
+        Command::Sim { command: SimCommand::NatnetServer(f) } => devices::cmd_sim_natnet(f),
+        Command::Sim { command: SimCommand::Netft(f) } => devices::cmd_sim_netft(f),
+        Command::Natnet { command: NatNetCommand::Listen(f) } => devices::cmd_natnet_listen(f),
+        Command::Natnet { command: NatNetCommand::Decode { files, version, json } } => {
+            devices::cmd_natnet_decode(&files, version.as_deref(), json)
+        }
+        Command::Netft { command: NetFtCommand::Stream(f) } => devices::cmd_netft_stream(f),
+        Command::Netft { command: NetFtCommand::Bias { sensor } } => devices::cmd_netft_bias(&sensor),
+        Command::Calibrate { command: CalibrateCommand::Mocap(f) } => calibrate::cmd_calibrate_mocap(f),
         Command::Recover { file, out } => recover::cmd_recover(&file, out.as_deref()),
         Command::Robot { command: RobotCommand::Inspect { urdf, q, link, json } } => match inspect::run(&urdf, &q, link.as_deref(), json) {
             Ok(()) => EXIT_OK,
