@@ -552,6 +552,7 @@ pub(super) fn cmd_netft_stream(f: NetFtStreamFlags) -> i32 {
     let mut out = std::io::stdout().lock();
     let mut printed = 0u64;
     let mut last = Instant::now();
+    let mut seen = 0u64;
     let mut closed = false;
     while !stop.load(Ordering::SeqCst) && f.count.is_none_or(|n| printed < n) && !closed {
         c.wait(Duration::from_millis(50), |r| {
@@ -567,11 +568,13 @@ pub(super) fn cmd_netft_stream(f: NetFtStreamFlags) -> i32 {
             closed = writeln!(out, "{line}").is_err();
             printed += 1;
         });
-        if c.stats.records > 0 {
+        if c.stats.records > seen {
+            seen = c.stats.records;
             last = Instant::now();
         } else if last.elapsed().as_secs_f64() > f.timeout {
             let _ = c.send(Rdt::Stop, 0);
-            return fail(format!("no record from the Net F/T at {} within {} s", c.sensor(), f.timeout), EXIT_FAILURE);
+            let what = if seen == 0 { "no record".to_string() } else { format!("the stream stopped after {seen} records: none") };
+            return fail(format!("{what} from the Net F/T at {} within {} s", c.sensor(), f.timeout), EXIT_FAILURE);
         }
     }
     let _ = out.flush();

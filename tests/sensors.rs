@@ -1,0 +1,307 @@
+//! The lab's sensors on the wire: the reproduction with the leg's pose through the NatNet
+//! simulator and the optitrack source, and the wrist wrench through the Net F/T simulator
+//! and the netft source (`pipelines/assembly/sensors.ron`), over UDP on loopback, against
+//! the same episode with both in the process (`pipelines/distributed/reproduce.ron`
+//! without `--host`, the same wall clock). And the tools a user checks a setup with:
+//! `supple natnet decode` on the Motive captures, `supple sim natnet-server` with
+//! `supple natnet listen`, `supple sim netft` with `supple netft stream`, `supple calibrate
+//! mocap` on a recording. Every process is killed by its id if it outlives its bound;
+//! every address is on 127.0.0.1 (multicast out of 127.0.0.1, TTL 0).
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::time::Duration;
+
+mod support;
+use support::{finish, free_port, root, signal, start, text};
+
+fn tmp(name: &str) -> PathBuf {
+    support::tmp("sensors", name)
+}
+
+fn model() -> &'static Path {
+    static MODEL: OnceLock<PathBuf> = OnceLock::new();
+    MODEL.get_or_init(|| {
+        let dir = tmp("main_job");
+        let o = finish(start(&["run", "pipelines/assembly/ci.ron", "--out", dir.to_str().unwrap(), "--quiet"]), Duration::from_secs(300)).0;
+        assert!(o.status.success(), "the main job: {}", text(&o.stderr));
+        dir.join("fit/model-wls-higham.ron")
+    })
+}
+
+fn f(v: &serde_json::Value, k: &str) -> f64 {
+    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
+}
+
+fn counter(stats: &serde_json::Value, node: &str, name: &str) -> u64 {
+    let n = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == node).unwrap_or_else(|| panic!("no node {node}"));
+    n["counters"][name].as_u64().unwrap_or_else(|| panic!("no counter {name} of {node}: {n}"))
+}
+
+/// The sensors pipeline's addresses, free ports on 127.0.0.1 over the file's.
+fn sensor_ports() -> Vec<String> {
+    let p = || free_port();
+    let (cmd, data, rdt, page) = (p(), p(), p(), p());
+    [
+        format!("motive.command=\"127.0.0.1:{cmd}\""),
+        format!("motive.data=Multicast(group: \"239.255.42.99:{data}\", interface: \"127.0.0.1\", ttl: 0)"),
+        format!("mocap.server=\"127.0.0.1:{cmd}\""),
+        format!("ftsim.listen=\"127.0.0.1:{rdt}\""),
+        format!("ftsim.page=Some(\"127.0.0.1:{page}\")"),
+        format!("ft.sensor=\"127.0.0.1:{rdt}\""),
+        format!("ft.calibration_page=Some(\"127.0.0.1:{page}\")"),
+    ]
+    .into_iter()
+    .flat_map(|s| ["--set".to_string(), s])
+    .collect()
+}
+
+#[test]
+fn the_reproduction_with_its_sensors_on_the_wire_meets_the_in_process_figures() {
+    let dir = tmp("reproduce");
+    let model = format!("policy.model={:?}", model().display().to_string());
+    let (one, wire) = (dir.join("one"), dir.join("wire"));
+    // side by side, on the same machine's wall clock
+    let a = start(&["run", "pipelines/distributed/reproduce.ron", "--set", &model, "--out", one.to_str().unwrap(), "--quiet"]);
+    let mut args: Vec<String> =
+        ["run", "pipelines/assembly/sensors.ron", "--set", &model, "--out", wire.to_str().unwrap(), "--quiet"].map(String::from).to_vec();
+    args.extend(sensor_ports());
+    let b = start(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let (oa, ob) = (finish(a, Duration::from_secs(120)).0, finish(b, Duration::from_secs(120)).0);
+    assert!(oa.status.success(), "in process: {}", text(&oa.stderr));
+    assert!(ob.status.success(), "sensors on the wire: {}", text(&ob.stderr));
+    let fa = supple_assembly::report::reproduction_figures(&one.join("reproduction.mcap"), "Leg(0)").unwrap();
+    let fb = supple_assembly::report::reproduction_figures(&wire.join("reproduction.mcap"), "Leg(0)").unwrap();
+    eprintln!("in process: {fa}\nsensors on the wire: {fb}");
+    // the same task: the leg's own component carries the screwing, stiff while screwing and
+    // compliant while moving. The wire adds a tick of delay to the wrench (the source reads
+    // what the simulator sent after the arm's previous step) and samples the leg at 120 Hz
+    // with Motive's 4 ms latency: 15 % on the ratio, 1.5 mm on the deflection (of 3–6 mm),
+    // as for the reproduction spread over hosts
+    assert_eq!(fa["screwing_component"], fb["screwing_component"], "{fa}\n{fb}");
+    let (ra, rb) = (f(&fa, "screwing_to_moving_ratio"), f(&fb, "screwing_to_moving_ratio"));
+    assert!(ra > 4.0 && rb > 4.0, "ratios {ra} and {rb}");
+    assert!((rb / ra - 1.0).abs() < 0.15, "ratio {rb} on the wire, {ra} in process");
+    let (da, db) = (f(&fa, "deflection_screwing_mm"), f(&fb, "deflection_screwing_mm"));
+    assert!((da - db).abs() < 1.5, "deflection {db} mm on the wire, {da} mm in process");
+    assert!(f(&fb, "safe_mode_fraction") < 0.1, "{fb}");
+    // nothing lost or refused on loopback: every RDT record of the 7 kHz stream came
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(wire.join("stats.json")).unwrap()).unwrap();
+    assert_eq!(counter(&stats, "ft", "lost"), 0);
+    assert_eq!(counter(&stats, "ft", "malformed"), 0);
+    assert!(counter(&stats, "ft", "records") > 150_000, "7 kHz for 30 s: {}", counter(&stats, "ft", "records"));
+    assert_eq!(counter(&stats, "mocap", "malformed"), 0);
+    assert!(counter(&stats, "mocap", "frames") > 3000, "120 Hz for 30 s: {}", counter(&stats, "mocap", "frames"));
+}
+
+#[test]
+fn natnet_decode_prints_the_motive_captures_as_json() {
+    let dir = root().join("../shared/data/natnet-motive21");
+    if !dir.is_dir() {
+        eprintln!("skipped: {} is absent", dir.display());
+        return;
+    }
+    let files: Vec<String> =
+        ["serverinfo", "modeldef", "mocapframe"].iter().map(|n| dir.join(format!("{n}_packet_v3.bin")).display().to_string()).collect();
+    let mut args = vec!["natnet", "decode", "--json"];
+    args.extend(files.iter().map(String::as_str));
+    let o = finish(start(&args), Duration::from_secs(20)).0;
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let lines: Vec<serde_json::Value> = text(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines[0]["server_info"]["natnet"], "3.0");
+    assert_eq!(lines[1]["model_definitions"][0]["name"], "RaceQuad");
+    let frame = &lines[2];
+    assert_eq!(frame["frame"], 162734);
+    let body = &frame["rigid_bodies"][0];
+    assert_eq!((body["id"].as_i64(), body["name"].as_str(), body["tracking_valid"].as_bool()), (Some(2), Some("RaceQuad"), Some(true)));
+    let p: Vec<f64> = body["position"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!((p[0] - 0.17).abs() < 0.005 && (p[1] - 1.45).abs() < 0.005 && (p[2] + 0.73).abs() < 0.005, "{p:?}");
+    assert!(frame["latency_s"].as_f64().unwrap() > 0.0);
+    // a frame alone cannot be read: its version is unknown, and the message says how
+    let o = finish(start(&["natnet", "decode", &files[2]]), Duration::from_secs(20)).0;
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--version"), "{}", text(&o.stderr));
+    // a file that is no datagram is refused with its name
+    let junk = tmp("junk");
+    std::fs::create_dir_all(&junk).unwrap();
+    std::fs::write(junk.join("x.bin"), [7u8, 0, 9, 9, 1]).unwrap();
+    let o = finish(start(&["natnet", "decode", "--version", "4.1", junk.join("x.bin").to_str().unwrap()]), Duration::from_secs(20)).0;
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("x.bin") && text(&o.stderr).contains("ends inside"), "{}", text(&o.stderr));
+}
+
+/// Waits for a simulator's first line, which it prints once its ports are bound; returns
+/// the rest of its output to read after it ended.
+fn ready(child: &mut std::process::Child) -> std::io::BufReader<std::process::ChildStdout> {
+    use std::io::BufRead;
+    let mut r = std::io::BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    r.read_line(&mut line).unwrap();
+    assert!(line.starts_with("a simulated"), "{line:?}");
+    r
+}
+
+#[test]
+fn the_simulators_answer_the_tools_on_loopback() {
+    use std::io::Read;
+    let (cmd, data) = (free_port(), free_port());
+    let mut sim = start(&[
+        "sim",
+        "natnet-server",
+        "--command",
+        &format!("127.0.0.1:{cmd}"),
+        "--multicast",
+        &format!("239.255.42.99:{data}"),
+        "--version",
+        "3.1",
+        "--body",
+        "leg=1",
+        "--body",
+        "table=2",
+        "--duration",
+        "20",
+    ]);
+    let mut rest = ready(&mut sim);
+    let o = finish(
+        start(&["natnet", "listen", "--server", &format!("127.0.0.1:{cmd}"), "--bind", "127.0.0.1", "--count", "5", "--json"]),
+        Duration::from_secs(20),
+    )
+    .0;
+    signal(&sim, "INT");
+    let s = finish(sim, Duration::from_secs(10)).0;
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let mut said = String::new();
+    rest.read_to_string(&mut said).unwrap();
+    assert!(s.status.success() && said.contains("frames sent"), "{said}{}", text(&s.stderr));
+    let frames: Vec<serde_json::Value> = text(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(frames.len(), 5);
+    assert!(frames.windows(2).all(|w| w[1]["frame"].as_i64() > w[0]["frame"].as_i64()));
+    let names: Vec<&str> = frames[0]["rigid_bodies"].as_array().unwrap().iter().map(|b| b["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["leg", "table"]);
+    // the built-in motion at Motive's 1.5 m height (Y up: no calibration applied)
+    assert_eq!(frames[0]["rigid_bodies"][0]["position"][1], 1.5);
+    assert_eq!(frames[0]["latency_s"], 0.004);
+
+    let (rdt, page) = (free_port(), free_port());
+    let mut sim = start(&[
+        "sim",
+        "netft",
+        "--listen",
+        &format!("127.0.0.1:{rdt}"),
+        "--page",
+        &format!("127.0.0.1:{page}"),
+        "--counts-per-force",
+        "1000000",
+        "--status-every",
+        "50",
+        "--duration",
+        "20",
+    ]);
+    let _ = ready(&mut sim);
+    let o = finish(
+        start(&[
+            "netft",
+            "stream",
+            "--sensor",
+            &format!("127.0.0.1:{rdt}"),
+            "--page",
+            &format!("127.0.0.1:{page}"),
+            "--count",
+            "300",
+            "--json",
+        ]),
+        Duration::from_secs(20),
+    )
+    .0;
+    signal(&sim, "INT");
+    let _ = finish(sim, Duration::from_secs(10));
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let recs: Vec<serde_json::Value> = text(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(recs.len(), 300);
+    assert!(recs.windows(2).all(|w| w[1]["rdt_sequence"].as_u64() == w[0]["rdt_sequence"].as_u64().map(|s| s + 1)));
+    assert_eq!(recs.iter().filter(|r| r["status"] != 0).count(), 6, "a status every 50 records");
+    // (300 lines: what the pipe holds, as finish reads the output only at the end)
+    // the built-in signal: 10 N along z at most
+    assert!(recs.iter().all(|r| r["force"][2].as_f64().unwrap().abs() <= 10.0 + 1e-6));
+    // nothing there: a clear message, exit 1
+    let o = finish(
+        start(&[
+            "netft",
+            "stream",
+            "--sensor",
+            &format!("127.0.0.1:{}", free_port()),
+            "--counts-per-force",
+            "1e6",
+            "--counts-per-torque",
+            "1e6",
+            "--timeout",
+            "0.5",
+        ]),
+        Duration::from_secs(20),
+    )
+    .0;
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o.stderr).contains("no record"), "{}", text(&o.stderr));
+}
+
+#[test]
+fn calibrate_mocap_recovers_the_cells_transform_from_a_recording() {
+    use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+    use supple_msgs::{Msg, MsgType, PoseStamped, Time};
+    let dir = tmp("calibrate");
+    std::fs::create_dir_all(&dir).unwrap();
+    let truth = Isometry3::from_parts(
+        Translation3::new(0.9, 0.2, -0.75),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, 0.5) * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+    );
+    let record = |path: &Path, stations: &[[f64; 3]]| {
+        let topics = [("/lwr/tool".to_string(), MsgType::PoseStamped), ("/mocap/marker".to_string(), MsgType::PoseStamped)];
+        let mut w = supple_recording::McapRecorder::create(path, &topics, supple_recording::Backpressure::Block).unwrap();
+        let mut t = 0i64;
+        let pose = |p: Vector3<f64>, t: i64| {
+            let mut m = PoseStamped::default();
+            m.header.stamp = Time::from_nanos(t);
+            m.pose.position = supple_msgs::Point { x: p.x, y: p.y, z: p.z };
+            m.pose.orientation.w = 1.0;
+            Msg::PoseStamped(m)
+        };
+        // the arm holds each station 1 s and moves 0.5 s to the next; tool at 1 kHz, mocap at
+        // 120 Hz with a 0.3 mm jitter
+        let mut k = 0u64;
+        for (s, next) in stations.iter().zip(stations.iter().skip(1).chain(std::iter::once(&stations[0]))) {
+            for i in 0..1500 {
+                let (a, b) = (Vector3::from(*s), Vector3::from(*next));
+                let p = if i < 1000 { a } else { a + (b - a) * ((i - 1000) as f64 / 500.0) };
+                w.write(0, &pose(p, t), t as u64).unwrap();
+                if i % 8 == 0 {
+                    k += 1;
+                    let jitter = Vector3::new((k as f64 * 1.7).sin(), (k as f64 * 2.3).cos(), (k as f64 * 0.7).sin()) * 0.0003;
+                    let m = truth.inverse() * Point3::from(p);
+                    w.write(1, &pose(m.coords + jitter, t), t as u64).unwrap();
+                }
+                w.end_step().unwrap();
+                t += 1_000_000;
+            }
+        }
+        w.finish().unwrap();
+    };
+    let rec = dir.join("marker.mcap");
+    record(&rec, &[[0.5, 0.0, 0.3], [0.7, 0.2, 0.5], [0.4, -0.3, 0.6], [0.6, 0.1, 0.2], [0.3, 0.25, 0.45]]);
+    let out = dir.join("mocap_calibration.ron");
+    let o = finish(start(&["calibrate", "mocap", rec.to_str().unwrap(), "--out", out.to_str().unwrap()]), Duration::from_secs(30)).0;
+    assert!(o.status.success(), "{}\n{}", text(&o.stdout), text(&o.stderr));
+    assert!(text(&o.stdout).contains("5 stations") && text(&o.stdout).contains("residual"), "{}", text(&o.stdout));
+    let c = supple_optitrack::calibration::Calibration::read(&out).unwrap();
+    let fit = c.isometry().unwrap();
+    assert!((fit.translation.vector - truth.translation.vector).norm() < 1e-3, "{c:?}");
+    assert!(fit.rotation.angle_to(&truth.rotation) < 2e-3, "{c:?}");
+    assert_eq!(c.pairs, Some(5));
+    // two stations cannot fix a rotation: refused, and nothing written
+    let few = dir.join("few.mcap");
+    record(&few, &[[0.5, 0.0, 0.3], [0.7, 0.2, 0.5]]);
+    let out2 = dir.join("few.ron");
+    let o = finish(start(&["calibrate", "mocap", few.to_str().unwrap(), "--out", out2.to_str().unwrap()]), Duration::from_secs(30)).0;
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("at least 3 non-collinear"), "{}", text(&o.stderr));
+    assert!(!out2.exists());
+}
