@@ -8,7 +8,12 @@ use std::hint::black_box;
 use supple_netft::rdt::{records, CountsPerUnit, Record, RECORD_LEN};
 
 fn bench(c: &mut Criterion) {
-    let r = Record { rdt_sequence: 123_456, ft_sequence: 987_654, status: 0, counts: [1_234_567, -2_345_678, 19_620_000, 12_345, -23_456, 34_567] };
+    let r = Record {
+        rdt_sequence: 123_456,
+        ft_sequence: 987_654,
+        status: 0,
+        counts: [1_234_567, -2_345_678, 19_620_000, 12_345, -23_456, 34_567],
+    };
     let one = r.encode();
     let ten: Vec<u8> = (0..10).flat_map(|_| r.encode()).collect();
     let scale = CountsPerUnit { force: 1e6, torque: 1e6 };

@@ -15,13 +15,38 @@ fn frame(v: Version) -> Vec<u8> {
         frame_number: 162_734,
         marker_sets: Vec::new(),
         other_markers: Vec::new(),
-        rigid_bodies: (1..=4).map(|i| RigidBody { id: i, position: [0.1 * i as f32, 1.45, -0.73], orientation: [-0.05, 0.51, 0.04, -0.86], mean_marker_error: 0.0002, params: 1 }).collect(),
+        rigid_bodies: (1..=4)
+            .map(|i| RigidBody {
+                id: i,
+                position: [0.1 * i as f32, 1.45, -0.73],
+                orientation: [-0.05, 0.51, 0.04, -0.86],
+                mean_marker_error: 0.0002,
+                params: 1,
+            })
+            .collect(),
         skeletons: empty(),
         assets: empty(),
-        labeled_markers: (0..20).map(|k| LabeledMarker { id: ((k / 5 + 1) << 16) | (k % 5 + 1), position: [0.1, 1.4, -0.7], size: 0.014, params: 0x0a, residual: 0.0001 }).collect(),
+        labeled_markers: (0..20)
+            .map(|k| LabeledMarker {
+                id: ((k / 5 + 1) << 16) | (k % 5 + 1),
+                position: [0.1, 1.4, -0.7],
+                size: 0.014,
+                params: 0x0a,
+                residual: 0.0001,
+            })
+            .collect(),
         force_plates: empty(),
         devices: empty(),
-        timing: FrameTiming { timecode: 0, timecode_subframe: 0, timestamp: 1356.1, camera_mid_exposure: 4_490_000_000, camera_data_received: 4_490_010_000, transmit: 4_490_018_000, precision_timestamp_secs: 0, precision_timestamp_fractional_secs: 0 },
+        timing: FrameTiming {
+            timecode: 0,
+            timecode_subframe: 0,
+            timestamp: 1356.1,
+            camera_mid_exposure: 4_490_000_000,
+            camera_data_received: 4_490_010_000,
+            transmit: 4_490_018_000,
+            precision_timestamp_secs: 0,
+            precision_timestamp_fractional_secs: 0,
+        },
         params: 0,
     }
     .to_datagram(v)
