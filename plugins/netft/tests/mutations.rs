@@ -24,7 +24,7 @@ fn mutated_datagrams_are_taken_whole_or_refused() {
         }
         match records(&d) {
             Ok(rs) => {
-                assert!(d.len() % RECORD_LEN == 0 && (1..=MAX_RECORDS).contains(&(d.len() / RECORD_LEN)));
+                assert!(d.len().is_multiple_of(RECORD_LEN) && (1..=MAX_RECORDS).contains(&(d.len() / RECORD_LEN)));
                 for (i, r) in rs.enumerate() {
                     assert_eq!(&r.encode()[..], &d[i * RECORD_LEN..(i + 1) * RECORD_LEN]);
                 }
