@@ -137,7 +137,12 @@ fn ready(child: &mut std::process::Child) -> std::io::BufReader<std::process::Ch
     let mut r = std::io::BufReader::new(child.stdout.take().unwrap());
     let mut line = String::new();
     r.read_line(&mut line).unwrap();
-    assert!(line.starts_with("a simulated"), "{line:?}");
+    if !line.starts_with("a simulated") {
+        let mut err = String::new();
+        use std::io::Read;
+        let _ = child.stderr.take().map(|mut e| e.read_to_string(&mut err));
+        panic!("the simulator said {line:?}: {err}");
+    }
     r
 }
 
@@ -304,4 +309,118 @@ fn calibrate_mocap_recovers_the_cells_transform_from_a_recording() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("at least 3 non-collinear"), "{}", text(&o.stderr));
     assert!(!out2.exists());
+}
+
+#[test]
+fn the_simulators_replay_a_demonstration_of_the_main_job() {
+    use supple_msgs::Msg;
+    let demo = model().parent().unwrap().parent().unwrap().join("demos/00/demo.mcap");
+    let rec = supple_recording::read_recording(&demo).unwrap();
+    let leg: Vec<[f64; 3]> = rec
+        .of_topic(rec.topic("/scene/leg").unwrap())
+        .filter_map(|(_, m)| match m {
+            Msg::PoseStamped(p) => Some([p.pose.position.x, p.pose.position.y, p.pose.position.z]),
+            _ => None,
+        })
+        .collect();
+    let spring: Vec<[f64; 3]> = rec
+        .of_topic(rec.topic("/load/spring").unwrap())
+        .filter_map(|(_, m)| match m {
+            Msg::WrenchStamped(w) => Some([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]),
+            _ => None,
+        })
+        .collect();
+    let demo_s = demo.to_str().unwrap();
+    // the leg through a Motive with the identity calibration: every pose heard is one of
+    // the recording's, to f32
+    let cmd = free_port();
+    let mut sim = start(&[
+        "sim",
+        "natnet-server",
+        "--command",
+        &format!("127.0.0.1:{cmd}"),
+        "--unicast",
+        "--body",
+        "leg=1",
+        "--recording",
+        demo_s,
+        "--topic",
+        "leg=/scene/leg",
+        "--calibration",
+        "identity",
+        "--duration",
+        "20",
+    ]);
+    let _ = ready(&mut sim);
+    let o = finish(
+        start(&[
+            "natnet",
+            "listen",
+            "--server",
+            &format!("127.0.0.1:{cmd}"),
+            "--bind",
+            "127.0.0.1",
+            "--unicast",
+            "--count",
+            "60",
+            "--json",
+        ]),
+        Duration::from_secs(20),
+    )
+    .0;
+    signal(&sim, "INT");
+    let _ = finish(sim, Duration::from_secs(10));
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let mut heard = 0;
+    for l in text(&o.stdout).lines() {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        let b = &v["rigid_bodies"][0];
+        if b["tracking_valid"] != true {
+            continue; // the demonstration's motion capture dropped out here
+        }
+        let p: Vec<f64> = b["position"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        assert!(leg.iter().any(|q| (0..3).all(|i| (q[i] - p[i]).abs() < 1e-6)), "{p:?} is none of the recording's leg poses");
+        heard += 1;
+    }
+    assert!(heard > 30, "{heard} tracked frames of 60");
+    // the spring wrench through a Net F/T: every force one of the recording's, to a count
+    let rdt = free_port();
+    let mut sim = start(&[
+        "sim",
+        "netft",
+        "--listen",
+        &format!("127.0.0.1:{rdt}"),
+        "--recording",
+        demo_s,
+        "--topic",
+        "/load/spring",
+        "--duration",
+        "20",
+    ]);
+    let _ = ready(&mut sim);
+    let o = finish(
+        start(&[
+            "netft",
+            "stream",
+            "--sensor",
+            &format!("127.0.0.1:{rdt}"),
+            "--counts-per-force",
+            "1e6",
+            "--counts-per-torque",
+            "1e6",
+            "--count",
+            "200",
+            "--json",
+        ]),
+        Duration::from_secs(20),
+    )
+    .0;
+    signal(&sim, "INT");
+    let _ = finish(sim, Duration::from_secs(10));
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    for l in text(&o.stdout).lines() {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        let f: Vec<f64> = v["force"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        assert!(spring.iter().any(|q| (0..3).all(|i| (q[i] - f[i]).abs() <= 1e-6)), "{f:?} is none of the recording's spring forces");
+    }
 }
