@@ -122,7 +122,8 @@ pub(super) fn mean(v: impl Iterator<Item = f64>) -> f64 {
 pub(super) fn task_figures(r: &Reproduction) -> Value {
     let compliant: Vec<usize> = (0..r.t.len()).filter(|&k| blend_at(r, r.t[k]) < 0.01).collect();
     let stiff: Vec<usize> = (0..r.t.len()).filter(|&k| blend_at(r, r.t[k]) > 0.99).collect();
-    let dt = if r.t.len() > 1 { r.t[1] - r.t[0] } else { 0.001 };
+    // the mean step: on the wall clock the first interval is not the rest's
+    let dt = if r.t.len() > 1 { (r.t[r.t.len() - 1] - r.t[0]) / (r.t.len() - 1) as f64 } else { 0.001 };
     let k_moving = mean(compliant.iter().map(|&k| r.trace[k]));
     let k_screwing = mean(stiff.iter().map(|&k| r.trace[k]));
     let ncomp = r.activations.first().map_or(0, |a| a.len());
