@@ -87,11 +87,24 @@ fn the_reproduction_with_its_sensors_on_the_wire_meets_the_in_process_figures() 
     assert!(f(&fb, "safe_mode_fraction") < 0.1, "{fb}");
     // nothing lost or refused on loopback: every RDT record of the 7 kHz stream came
     let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(wire.join("stats.json")).unwrap()).unwrap();
+    // the live sources do not hold the run open: it ends with the scene's episode, as the
+    // in-process run does (the episode's length follows the person's pace, on the wall clock)
+    let in_process: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(one.join("stats.json")).unwrap()).unwrap();
+    let (ta, tb) = (in_process["ticks"].as_f64().unwrap(), stats["ticks"].as_f64().unwrap());
+    assert!(tb < 30_000.0 && (tb / ta - 1.0).abs() < 0.1, "{tb} ticks on the wire, {ta} in process");
     assert_eq!(counter(&stats, "ft", "lost"), 0);
     assert_eq!(counter(&stats, "ft", "malformed"), 0);
-    assert!(counter(&stats, "ft", "records") > 150_000, "7 kHz for 30 s: {}", counter(&stats, "ft", "records"));
+    assert!(
+        counter(&stats, "ft", "records") as f64 > 6_500.0 * tb / 1000.0,
+        "7 kHz: {} records in {tb} ticks",
+        counter(&stats, "ft", "records")
+    );
     assert_eq!(counter(&stats, "mocap", "malformed"), 0);
-    assert!(counter(&stats, "mocap", "frames") > 3000, "120 Hz for 30 s: {}", counter(&stats, "mocap", "frames"));
+    assert!(
+        counter(&stats, "mocap", "frames") as f64 > 110.0 * tb / 1000.0,
+        "120 Hz: {} frames in {tb} ticks",
+        counter(&stats, "mocap", "frames")
+    );
 }
 
 #[test]

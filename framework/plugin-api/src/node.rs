@@ -222,8 +222,15 @@ pub trait Node: Send {
         Vec::new()
     }
     /// True once a source has nothing more to produce (a replay at its end); the
-    /// scheduler ends a run whose clock has no duration when every such source is done.
+    /// scheduler ends a run (before its duration, or without one) when every source that
+    /// can end is done.
     fn finished(&self) -> bool {
+        false
+    }
+    /// A live source: a device that produces as long as it runs (a motion-capture system,
+    /// a force sensor) and so never finishes. It does not hold a run open: a run that also
+    /// has a source with an end (a replay, a scene's episode) ends when those are done.
+    fn live(&self) -> bool {
         false
     }
 }

@@ -499,7 +499,9 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         ClockSpec::Wall { driven_by: Some((name, _)), .. } => plan.node_index(name),
         _ => None,
     };
-    let any_source = nodes.iter().any(|n| n.is_source);
+    // the sources that can end (a live device cannot, and does not hold the run open)
+    let ending: Vec<bool> = nodes.iter().map(|n| n.is_source && !n.node.live()).collect();
+    let any_source = ending.iter().any(|&e| e);
     let mut progress = opts.progress;
     let progress_every = total_ticks.map(|t| (t / 200).max(1)).unwrap_or(rate as u64);
     let base = Instant::now();
@@ -721,7 +723,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                 cb(tick, total_ticks.unwrap_or(0));
             }
         }
-        if stopping_since.is_none() && any_source && nodes.iter().all(|n| !n.is_source || n.node.finished()) {
+        if stopping_since.is_none() && any_source && nodes.iter().zip(&ending).all(|(n, &e)| !e || n.node.finished()) {
             break;
         }
     }

@@ -283,6 +283,10 @@ impl Node for OptiTrackSource {
         Ok(())
     }
 
+    fn live(&self) -> bool {
+        true
+    }
+
     fn counters(&self) -> Vec<(String, u64)> {
         let s = self.client.as_ref().map(|c| c.stats).unwrap_or_default();
         vec![
