@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Child;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use supple_msgs::{Msg, MsgType};
 
@@ -21,16 +21,8 @@ fn tmp(name: &str) -> PathBuf {
     support::tmp("distributed", name)
 }
 
-/// A model fitted by the main job's CI pipeline (its demonstrations and fit), once per
-/// test process.
 fn model() -> &'static Path {
-    static MODEL: OnceLock<PathBuf> = OnceLock::new();
-    MODEL.get_or_init(|| {
-        let dir = tmp("main_job");
-        let o = finish(start(&["run", "pipelines/assembly/ci.ron", "--out", dir.to_str().unwrap(), "--quiet"]), Duration::from_secs(300)).0;
-        assert!(o.status.success(), "the main job: {}", text(&o.stderr));
-        dir.join("fit/model-wls-higham.ron")
-    })
+    support::main_job_model("distributed")
 }
 
 /// The three hosts' endpoints, free ports on 127.0.0.1 (over the file's, so tests can

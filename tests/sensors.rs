@@ -9,7 +9,6 @@
 //! every address is on 127.0.0.1 (multicast out of 127.0.0.1, TTL 0).
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 use std::time::Duration;
 
 mod support;
@@ -20,13 +19,7 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn model() -> &'static Path {
-    static MODEL: OnceLock<PathBuf> = OnceLock::new();
-    MODEL.get_or_init(|| {
-        let dir = tmp("main_job");
-        let o = finish(start(&["run", "pipelines/assembly/ci.ron", "--out", dir.to_str().unwrap(), "--quiet"]), Duration::from_secs(300)).0;
-        assert!(o.status.success(), "the main job: {}", text(&o.stderr));
-        dir.join("fit/model-wls-higham.ron")
-    })
+    support::main_job_model("sensors")
 }
 
 fn f(v: &serde_json::Value, k: &str) -> f64 {
@@ -159,39 +152,38 @@ fn ready(child: &mut std::process::Child) -> std::io::BufReader<std::process::Ch
     r
 }
 
-#[test]
-fn the_simulators_answer_the_tools_on_loopback() {
+/// Runs a simulator (`sim` arguments) and, once it is up, a tool against it; stops the
+/// simulator (SIGINT) when the tool is done. The tool's output, and the simulator's last
+/// words.
+fn against_simulator(sim: &[&str], tool: &[&str]) -> (std::process::Output, String) {
     use std::io::Read;
-    let (cmd, data) = (free_port(), free_port());
-    let mut sim = start(&[
-        "sim",
-        "natnet-server",
-        "--command",
-        &format!("127.0.0.1:{cmd}"),
-        "--multicast",
-        &format!("239.255.42.99:{data}"),
-        "--version",
-        "3.1",
-        "--body",
-        "leg=1",
-        "--body",
-        "table=2",
-        "--duration",
-        "20",
-    ]);
-    let mut rest = ready(&mut sim);
-    let o = finish(
-        start(&["natnet", "listen", "--server", &format!("127.0.0.1:{cmd}"), "--bind", "127.0.0.1", "--count", "5", "--json"]),
-        Duration::from_secs(20),
-    )
-    .0;
-    signal(&sim, "INT");
-    let s = finish(sim, Duration::from_secs(10)).0;
-    assert!(o.status.success(), "{}", text(&o.stderr));
+    let mut args = sim.to_vec();
+    args.extend(["--duration", "20"]);
+    let mut child = start(&args);
+    let mut rest = ready(&mut child);
+    let o = finish(start(tool), Duration::from_secs(20)).0;
+    signal(&child, "INT");
+    let s = finish(child, Duration::from_secs(10)).0;
     let mut said = String::new();
     rest.read_to_string(&mut said).unwrap();
-    assert!(s.status.success() && said.contains("frames sent"), "{said}{}", text(&s.stderr));
-    let frames: Vec<serde_json::Value> = text(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert!(s.status.success(), "the simulator: {said}{}", text(&s.stderr));
+    (o, said)
+}
+
+fn json_lines(o: &std::process::Output) -> Vec<serde_json::Value> {
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    text(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+#[test]
+fn the_simulators_answer_the_tools_on_loopback() {
+    let (cmd, data) = (format!("127.0.0.1:{}", free_port()), format!("239.255.42.99:{}", free_port()));
+    let (o, said) = against_simulator(
+        &["sim", "natnet-server", "--command", &cmd, "--multicast", &data, "--version", "3.1", "--body", "leg=1", "--body", "table=2"],
+        &["natnet", "listen", "--server", &cmd, "--bind", "127.0.0.1", "--count", "5", "--json"],
+    );
+    assert!(said.contains("frames sent"), "{said}");
+    let frames = json_lines(&o);
     assert_eq!(frames.len(), 5);
     assert!(frames.windows(2).all(|w| w[1]["frame"].as_i64() > w[0]["frame"].as_i64()));
     let names: Vec<&str> = frames[0]["rigid_bodies"].as_array().unwrap().iter().map(|b| b["name"].as_str().unwrap()).collect();
@@ -200,61 +192,22 @@ fn the_simulators_answer_the_tools_on_loopback() {
     assert_eq!(frames[0]["rigid_bodies"][0]["position"][1], 1.5);
     assert_eq!(frames[0]["latency_s"], 0.004);
 
-    let (rdt, page) = (free_port(), free_port());
-    let mut sim = start(&[
-        "sim",
-        "netft",
-        "--listen",
-        &format!("127.0.0.1:{rdt}"),
-        "--page",
-        &format!("127.0.0.1:{page}"),
-        "--counts-per-force",
-        "1000000",
-        "--status-every",
-        "50",
-        "--duration",
-        "20",
-    ]);
-    let _ = ready(&mut sim);
-    let o = finish(
-        start(&[
-            "netft",
-            "stream",
-            "--sensor",
-            &format!("127.0.0.1:{rdt}"),
-            "--page",
-            &format!("127.0.0.1:{page}"),
-            "--count",
-            "300",
-            "--json",
-        ]),
-        Duration::from_secs(20),
-    )
-    .0;
-    signal(&sim, "INT");
-    let _ = finish(sim, Duration::from_secs(10));
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let recs: Vec<serde_json::Value> = text(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let (rdt, page) = (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()));
+    // (300 lines: what a pipe holds, as finish reads the output only at the end)
+    let (o, _) = against_simulator(
+        &["sim", "netft", "--listen", &rdt, "--page", &page, "--counts-per-force", "1000000", "--status-every", "50"],
+        &["netft", "stream", "--sensor", &rdt, "--page", &page, "--count", "300", "--json"],
+    );
+    let recs = json_lines(&o);
     assert_eq!(recs.len(), 300);
     assert!(recs.windows(2).all(|w| w[1]["rdt_sequence"].as_u64() == w[0]["rdt_sequence"].as_u64().map(|s| s + 1)));
     assert_eq!(recs.iter().filter(|r| r["status"] != 0).count(), 6, "a status every 50 records");
-    // (300 lines: what the pipe holds, as finish reads the output only at the end)
     // the built-in signal: 10 N along z at most
     assert!(recs.iter().all(|r| r["force"][2].as_f64().unwrap().abs() <= 10.0 + 1e-6));
     // nothing there: a clear message, exit 1
+    let nobody = format!("127.0.0.1:{}", free_port());
     let o = finish(
-        start(&[
-            "netft",
-            "stream",
-            "--sensor",
-            &format!("127.0.0.1:{}", free_port()),
-            "--counts-per-force",
-            "1e6",
-            "--counts-per-torque",
-            "1e6",
-            "--timeout",
-            "0.5",
-        ]),
+        start(&["netft", "stream", "--sensor", &nobody, "--counts-per-force", "1e6", "--counts-per-torque", "1e6", "--timeout", "0.5"]),
         Duration::from_secs(20),
     )
     .0;
@@ -346,47 +299,27 @@ fn the_simulators_replay_a_demonstration_of_the_main_job() {
     let demo_s = demo.to_str().unwrap();
     // the leg through a Motive with the identity calibration: every pose heard is one of
     // the recording's, to f32
-    let cmd = free_port();
-    let mut sim = start(&[
-        "sim",
-        "natnet-server",
-        "--command",
-        &format!("127.0.0.1:{cmd}"),
-        "--unicast",
-        "--body",
-        "leg=1",
-        "--recording",
-        demo_s,
-        "--topic",
-        "leg=/scene/leg",
-        "--calibration",
-        "identity",
-        "--duration",
-        "20",
-    ]);
-    let _ = ready(&mut sim);
-    let o = finish(
-        start(&[
-            "natnet",
-            "listen",
-            "--server",
-            &format!("127.0.0.1:{cmd}"),
-            "--bind",
-            "127.0.0.1",
+    let cmd = format!("127.0.0.1:{}", free_port());
+    let (o, _) = against_simulator(
+        &[
+            "sim",
+            "natnet-server",
+            "--command",
+            &cmd,
             "--unicast",
-            "--count",
-            "60",
-            "--json",
-        ]),
-        Duration::from_secs(20),
-    )
-    .0;
-    signal(&sim, "INT");
-    let _ = finish(sim, Duration::from_secs(10));
-    assert!(o.status.success(), "{}", text(&o.stderr));
+            "--body",
+            "leg=1",
+            "--recording",
+            demo_s,
+            "--topic",
+            "leg=/scene/leg",
+            "--calibration",
+            "identity",
+        ],
+        &["natnet", "listen", "--server", &cmd, "--bind", "127.0.0.1", "--unicast", "--count", "60", "--json"],
+    );
     let mut heard = 0;
-    for l in text(&o.stdout).lines() {
-        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+    for v in json_lines(&o) {
         let b = &v["rigid_bodies"][0];
         if b["tracking_valid"] != true {
             continue; // the demonstration's motion capture dropped out here
@@ -397,42 +330,12 @@ fn the_simulators_replay_a_demonstration_of_the_main_job() {
     }
     assert!(heard > 30, "{heard} tracked frames of 60");
     // the spring wrench through a Net F/T: every force one of the recording's, to a count
-    let rdt = free_port();
-    let mut sim = start(&[
-        "sim",
-        "netft",
-        "--listen",
-        &format!("127.0.0.1:{rdt}"),
-        "--recording",
-        demo_s,
-        "--topic",
-        "/load/spring",
-        "--duration",
-        "20",
-    ]);
-    let _ = ready(&mut sim);
-    let o = finish(
-        start(&[
-            "netft",
-            "stream",
-            "--sensor",
-            &format!("127.0.0.1:{rdt}"),
-            "--counts-per-force",
-            "1e6",
-            "--counts-per-torque",
-            "1e6",
-            "--count",
-            "200",
-            "--json",
-        ]),
-        Duration::from_secs(20),
-    )
-    .0;
-    signal(&sim, "INT");
-    let _ = finish(sim, Duration::from_secs(10));
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    for l in text(&o.stdout).lines() {
-        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+    let rdt = format!("127.0.0.1:{}", free_port());
+    let (o, _) = against_simulator(
+        &["sim", "netft", "--listen", &rdt, "--recording", demo_s, "--topic", "/load/spring"],
+        &["netft", "stream", "--sensor", &rdt, "--counts-per-force", "1e6", "--counts-per-torque", "1e6", "--count", "200", "--json"],
+    );
+    for v in json_lines(&o) {
         let f: Vec<f64> = v["force"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
         assert!(spring.iter().any(|q| (0..3).all(|i| (q[i] - f[i]).abs() <= 1e-6)), "{f:?} is none of the recording's spring forces");
     }

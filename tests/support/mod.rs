@@ -85,3 +85,15 @@ pub fn python_imports(modules: &str, pip: &str) -> Result<(), String> {
         Err(format!("python3 cannot import {modules} ({why}; `python3 -m pip install {pip}`)"))
     }
 }
+
+/// A model fitted by the main job's CI pipeline (its demonstrations and fit), once per test
+/// process, in `suite`'s temporary folder (its demonstrations beside it, under `demos/`).
+pub fn main_job_model(suite: &str) -> &'static Path {
+    static MODEL: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    MODEL.get_or_init(|| {
+        let dir = tmp(suite, "main_job");
+        let o = finish(start(&["run", "pipelines/assembly/ci.ron", "--out", dir.to_str().unwrap(), "--quiet"]), Duration::from_secs(300)).0;
+        assert!(o.status.success(), "the main job: {}", text(&o.stderr));
+        dir.join("fit/model-wls-higham.ron")
+    })
+}

@@ -2,37 +2,9 @@
 //! 4 s of the same pipeline make the same number of allocations. And a wall clock driven
 //! by a node that owns the cycle.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    // Counted per thread, so tests running beside this one do not add to it.
-    static MINE: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
-}
-fn count() {
-    ALLOCS.fetch_add(1, Ordering::Relaxed);
-    let _ = MINE.try_with(|c| c.set(c.get() + 1));
-}
-fn mine() -> usize {
-    MINE.with(|c| c.get())
-}
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(p, l, n) }
-    }
-}
 #[global_allocator]
-static A: Counting = Counting;
+static A: supple_testing::Counting = supple_testing::Counting;
+use supple_testing::allocations_on_this_thread as mine;
 
 mod common;
 use common::*;

@@ -377,14 +377,6 @@ impl Node for NetFtSim {
         Ok(())
     }
     fn counters(&self) -> Vec<(String, u64)> {
-        use std::sync::atomic::Ordering::Relaxed;
-        let Some(s) = self.sim.as_ref() else { return vec![] };
-        let st = &s.stats;
-        vec![
-            ("records_sent".into(), st.records.load(Relaxed)),
-            ("datagrams_sent".into(), st.datagrams.load(Relaxed)),
-            ("requests".into(), st.requests.load(Relaxed)),
-            ("refused".into(), st.refused.load(Relaxed)),
-        ]
+        self.sim.as_ref().map(|s| s.stats.counts().into_iter().map(|(k, v)| (k.to_string(), v)).collect()).unwrap_or_default()
     }
 }

@@ -132,6 +132,21 @@ pub struct SimStats {
     pub biases: AtomicU64,
 }
 
+impl SimStats {
+    /// The counts by name (the node's counters, the command's summary).
+    pub fn counts(&self) -> Vec<(&'static str, u64)> {
+        let l = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        vec![
+            ("records_sent", l(&self.records)),
+            ("datagrams_sent", l(&self.datagrams)),
+            ("requests", l(&self.requests)),
+            ("biases", l(&self.biases)),
+            ("gaps_injected", l(&self.gaps)),
+            ("refused", l(&self.refused)),
+        ]
+    }
+}
+
 /// A running simulated sensor; stopped when dropped.
 pub struct Simulator {
     stop: Arc<AtomicBool>,

@@ -5,29 +5,13 @@
 
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
-use supple_msgs::{Msg, Time, WrenchStamped};
+use supple_msgs::{Msg, MsgType, Time, WrenchStamped};
 use supple_netft::client::RdtClient;
 use supple_netft::rdt::{Command, CountsPerUnit, Record};
 use supple_netft::simulator::{Drive, SimConfig, Simulator};
-use supple_plugin_api::{Node, NodeContext, Params, Plugin, StepIo, StepIoBackend};
+use supple_plugin_api::{Node, NodeContext, Params, Plugin, StepIo};
 
-struct Io {
-    outputs: Vec<Msg>,
-    written: bool,
-}
-
-impl StepIoBackend for Io {
-    fn input(&self, _: usize) -> Option<&Msg> {
-        None
-    }
-    fn input_fresh(&self, _: usize) -> bool {
-        false
-    }
-    fn output(&mut self, port: usize) -> Option<&mut Msg> {
-        self.written = true;
-        self.outputs.get_mut(port)
-    }
-}
+use supple_testing::Io;
 
 fn local() -> std::net::SocketAddr {
     "127.0.0.1:0".parse().unwrap()
@@ -42,15 +26,15 @@ fn source(params: &str) -> Box<dyn Node> {
 
 /// Steps the node every millisecond for up to `bound` until `until` holds of what it wrote.
 fn step_until(node: &mut Box<dyn Node>, bound: Duration, mut until: impl FnMut(&WrenchStamped) -> bool) -> Option<WrenchStamped> {
-    let mut io = Io { outputs: vec![Msg::WrenchStamped(WrenchStamped::default())], written: false };
+    let mut io = Io::outputs(&[MsgType::WrenchStamped]);
     let t0 = Instant::now();
     let mut tick = 0;
     while t0.elapsed() < bound {
-        io.written = false;
+        io.clear_written();
         let mut s = StepIo::new(Time::from_nanos(tick * 1_000_000), tick as u64, &mut io);
         node.step(&mut s).unwrap();
         tick += 1;
-        if io.written {
+        if io.written[0] {
             let Msg::WrenchStamped(w) = &io.outputs[0] else { unreachable!() };
             if until(w) {
                 return Some(w.clone());

@@ -479,13 +479,6 @@ impl Node for NatNetServerNode {
         Ok(())
     }
     fn counters(&self) -> Vec<(String, u64)> {
-        use std::sync::atomic::Ordering::Relaxed;
-        let Some(s) = self.server.as_ref() else { return vec![] };
-        vec![
-            ("frames_sent".into(), s.stats.frames.load(Relaxed)),
-            ("connects".into(), s.stats.connects.load(Relaxed)),
-            ("model_definitions".into(), s.stats.model_definitions.load(Relaxed)),
-            ("unrecognised".into(), s.stats.unrecognised.load(Relaxed)),
-        ]
+        self.server.as_ref().map(|s| s.stats.counts().into_iter().map(|(k, v)| (k.to_string(), v)).collect()).unwrap_or_default()
     }
 }

@@ -130,6 +130,19 @@ pub struct ServerStats {
     pub unrecognised: AtomicU64,
 }
 
+impl ServerStats {
+    /// The counts by name (the node's counters, the command's summary).
+    pub fn counts(&self) -> Vec<(&'static str, u64)> {
+        let l = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        vec![
+            ("frames_sent", l(&self.frames)),
+            ("connects", l(&self.connects)),
+            ("model_definitions", l(&self.model_definitions)),
+            ("unrecognised", l(&self.unrecognised)),
+        ]
+    }
+}
+
 struct SharedState {
     poses: Vec<Option<(MocapPose, Instant)>>,
     bodies: Vec<(String, i32)>,

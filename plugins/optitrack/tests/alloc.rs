@@ -2,35 +2,9 @@
 //! 4.1 by multicast and 3.0 by unicast, from the simulated Motive) stepped at 1 kHz on this
 //! thread make no allocation on it.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-
-struct Counting;
-thread_local! {
-    // counted per thread: the simulator's threads (which encode with allocations) and the
-    // tests beside this one do not add to it
-    static MINE: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
-}
-fn count() {
-    let _ = MINE.try_with(|c| c.set(c.get() + 1));
-}
-fn mine() -> usize {
-    MINE.with(|c| c.get())
-}
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(p, l, n) }
-    }
-}
 #[global_allocator]
-static A: Counting = Counting;
+static A: supple_testing::Counting = supple_testing::Counting;
+use supple_testing::allocations_on_this_thread as mine;
 
 mod support;
 use std::net::{Ipv4Addr, SocketAddrV4, UdpSocket};

@@ -38,6 +38,11 @@ fn fail(e: impl std::fmt::Display, code: i32) -> i32 {
     code
 }
 
+/// A simulator's counts as its last line: `name value, …`.
+fn summary(counts: &[(&str, u64)]) -> String {
+    counts.iter().map(|(k, v)| format!("{} {v}", k.replace('_', " "))).collect::<Vec<_>>().join(", ")
+}
+
 /// Runs until the duration passes or a signal comes.
 fn serve(duration: Option<f64>, stop: &AtomicBool) {
     let t0 = Instant::now();
@@ -184,14 +189,7 @@ pub(super) fn cmd_sim_natnet(f: NatNetServerFlags) -> i32 {
             let _ = std::io::stdout().flush();
             serve(duration, &stop_flag());
             s.stop();
-            let st = &s.stats;
-            println!(
-                "{} frames sent, {} connects, {} model definitions, {} requests not understood",
-                st.frames.load(Ordering::Relaxed),
-                st.connects.load(Ordering::Relaxed),
-                st.model_definitions.load(Ordering::Relaxed),
-                st.unrecognised.load(Ordering::Relaxed)
-            );
+            println!("{}", summary(&s.stats.counts()));
             EXIT_OK
         }
         Err((e, code)) => fail(e, code),
@@ -268,16 +266,7 @@ pub(super) fn cmd_sim_netft(f: NetFtSimFlags) -> i32 {
             let _ = std::io::stdout().flush();
             serve(f.duration, &stop_flag());
             s.stop();
-            let st = &s.stats;
-            println!(
-                "{} records in {} datagrams, {} requests, {} biases, {} gaps injected, {} datagrams refused",
-                st.records.load(Ordering::Relaxed),
-                st.datagrams.load(Ordering::Relaxed),
-                st.requests.load(Ordering::Relaxed),
-                st.biases.load(Ordering::Relaxed),
-                st.gaps.load(Ordering::Relaxed),
-                st.refused.load(Ordering::Relaxed)
-            );
+            println!("{}", summary(&s.stats.counts()));
             EXIT_OK
         }
         Err((e, code)) => fail(e, code),

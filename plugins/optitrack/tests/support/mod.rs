@@ -5,27 +5,9 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use supple_msgs::{Msg, PoseStamped, Time};
-use supple_plugin_api::{Node, NodeContext, NodeError, Params, Plugin, StepIo, StepIoBackend};
+use supple_plugin_api::{Node, NodeContext, NodeError, Params, Plugin, StepIo};
 
-pub struct Io {
-    pub outputs: Vec<Msg>,
-    pub written: Vec<bool>,
-}
-
-impl StepIoBackend for Io {
-    fn input(&self, _: usize) -> Option<&Msg> {
-        None
-    }
-    fn input_fresh(&self, _: usize) -> bool {
-        false
-    }
-    fn output(&mut self, port: usize) -> Option<&mut Msg> {
-        if let Some(w) = self.written.get_mut(port) {
-            *w = true;
-        }
-        self.outputs.get_mut(port)
-    }
-}
+pub use supple_testing::Io;
 
 /// An optitrack source made from `params` and started.
 pub fn source(params: &str) -> (Box<dyn Node>, Io) {
@@ -34,7 +16,7 @@ pub fn source(params: &str) -> (Box<dyn Node>, Io) {
     let ports = plugin.ports(&p).unwrap_or_else(|e| panic!("{params}: {e}"));
     let mut n = plugin.create_node(&p, &NodeContext::for_test("mocap")).unwrap();
     n.start(&NodeContext::for_test("mocap")).unwrap();
-    let io = Io { outputs: ports.outputs.iter().map(|p| p.ty.default_msg()).collect(), written: vec![false; ports.outputs.len()] };
+    let io = Io::outputs(&ports.outputs.iter().map(|p| p.ty).collect::<Vec<_>>());
     (n, io)
 }
 
@@ -55,7 +37,7 @@ pub fn step_until(
     let t0 = Instant::now();
     let mut tick = 0u64;
     while t0.elapsed() < bound {
-        io.written.iter_mut().for_each(|w| *w = false);
+        io.clear_written();
         let t = now();
         node.step(&mut StepIo::new(t, tick, io))?;
         tick += 1;
