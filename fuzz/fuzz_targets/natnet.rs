@@ -21,8 +21,13 @@ fuzz_target!(|data: &[u8]| {
             if let Ok(full) = FrameOfData::parse_with_policy(data, v, ParsePolicy::Strict) {
                 let f = walked.expect("the crate decoded a frame the walk refused");
                 assert_eq!(f.frame_number, full.frame_number);
-                let a: Vec<_> = f.bodies().map(|b| (b.id, b.position.map(f32::to_bits), b.orientation.map(f32::to_bits), b.params)).collect();
-                let b: Vec<_> = full.rigid_bodies.iter().map(|b| (b.id, b.position.map(f32::to_bits), b.orientation.map(f32::to_bits), b.params)).collect();
+                let a: Vec<_> =
+                    f.bodies().map(|b| (b.id, b.position.map(f32::to_bits), b.orientation.map(f32::to_bits), b.params)).collect();
+                let b: Vec<_> = full
+                    .rigid_bodies
+                    .iter()
+                    .map(|b| (b.id, b.position.map(f32::to_bits), b.orientation.map(f32::to_bits), b.params))
+                    .collect();
                 assert_eq!(a, b);
                 assert_eq!(f.timing.transmit, full.timing.transmit);
                 assert_eq!(f.params, full.params);

@@ -24,26 +24,57 @@ fn main() {
                 frame_number: 1000 + n,
                 marker_sets: Vec::new(),
                 other_markers: vec![[0.1, 0.2, 0.3]; n as usize],
-                rigid_bodies: (0..n).map(|i| RigidBody { id: i, position: [0.1 * i as f32, 1.5, -0.2], orientation: [0.0, 0.0, 0.0, 1.0], mean_marker_error: 0.0002, params: 1 }).collect(),
+                rigid_bodies: (0..n)
+                    .map(|i| RigidBody {
+                        id: i,
+                        position: [0.1 * i as f32, 1.5, -0.2],
+                        orientation: [0.0, 0.0, 0.0, 1.0],
+                        mean_marker_error: 0.0002,
+                        params: 1,
+                    })
+                    .collect(),
                 skeletons: empty(),
                 assets: empty(),
                 labeled_markers: Vec::new(),
                 force_plates: empty(),
                 devices: empty(),
-                timing: FrameTiming { timecode: 0, timecode_subframe: 0, timestamp: 1.5, camera_mid_exposure: 100, camera_data_received: 150, transmit: 200, precision_timestamp_secs: 0, precision_timestamp_fractional_secs: 0 },
+                timing: FrameTiming {
+                    timecode: 0,
+                    timecode_subframe: 0,
+                    timestamp: 1.5,
+                    camera_mid_exposure: 100,
+                    camera_data_received: 150,
+                    transmit: 200,
+                    precision_timestamp_secs: 0,
+                    precision_timestamp_fractional_secs: 0,
+                },
                 params: 0,
             };
             std::fs::write(nat.join(format!("frame_{major}{minor}_{n}.bin")), f.to_datagram(v).unwrap()).unwrap();
         }
-        let m = ModelDef { datasets: vec![DataSet::RigidBody(RigidBodyDef { name: "leg".into(), id: 1, parent_id: -1, offset: [0.0; 3], tail: 0i32.to_le_bytes().to_vec() })] };
+        let m = ModelDef {
+            datasets: vec![DataSet::RigidBody(RigidBodyDef {
+                name: "leg".into(),
+                id: 1,
+                parent_id: -1,
+                offset: [0.0; 3],
+                tail: 0i32.to_le_bytes().to_vec(),
+            })],
+        };
         std::fs::write(nat.join(format!("modeldef_{major}{minor}.bin")), m.to_datagram(v).unwrap()).unwrap();
     }
     for k in 1..=3usize {
         let r: Vec<u8> = (0..k)
-            .flat_map(|i| supple_netft::rdt::Record { rdt_sequence: i as u32 + 1, ft_sequence: 7, status: 0, counts: [1, -2, 3, -4, 5, -6] }.encode())
+            .flat_map(|i| {
+                supple_netft::rdt::Record { rdt_sequence: i as u32 + 1, ft_sequence: 7, status: 0, counts: [1, -2, 3, -4, 5, -6] }.encode()
+            })
             .collect();
         std::fs::write(rdt.join(format!("records_{k}.bin")), r).unwrap();
     }
-    std::fs::write(rdt.join("start.bin"), supple_netft::rdt::Request { command: supple_netft::rdt::Command::StartRealTime, sample_count: 0 }.encode()).unwrap();
+    std::fs::write(
+        rdt.join("start.bin"),
+        supple_netft::rdt::Request { command: supple_netft::rdt::Command::StartRealTime, sample_count: 0 }.encode(),
+    )
+    .unwrap();
     println!("seeds in {}", dir.display());
 }
