@@ -120,6 +120,28 @@ fn recording_replays_into_a_pipeline() {
 }
 
 #[test]
+fn a_live_source_holds_no_run_open_but_runs_to_the_duration_alone() {
+    let (_, out) = run_noisy(5, "replay-live");
+    let file = out.join("rec.mcap");
+    // beside a replay (it ends): the run ends with the replay, not at 10 s
+    let text = format!(
+        r#"Pipeline(
+    name: "live", clock: Sim(rate_hz: 1000, duration_s: 10.0),
+    nodes: {{
+        "play": (plugin: "replay", params: (file: {file:?}, outputs: [(port: "wrench", ty: WrenchStamped, topic: "/gen/out")])),
+        "device": (plugin: "test-live"),
+    }},
+)"#
+    );
+    let report = run(&plan_text("live.ron", &text).unwrap(), RunOptions::new(tmpdir("live-with-replay"))).unwrap();
+    assert_eq!(report.ticks, 500);
+    // alone: nothing ends it but the duration
+    let text = r#"Pipeline(name: "live", clock: Sim(rate_hz: 1000, duration_s: 0.3), nodes: { "device": (plugin: "test-live") })"#;
+    let report = run(&plan_text("live.ron", text).unwrap(), RunOptions::new(tmpdir("live-alone"))).unwrap();
+    assert_eq!(report.ticks, 300);
+}
+
+#[test]
 fn replay_with_a_missing_topic_fails_before_running() {
     let (_, out) = run_noisy(4, "replay-missing");
     let text = format!(

@@ -270,7 +270,8 @@ impl Sensor {
                 let span = s.last().map_or(0.0, |l| l.0).max(1e-9);
                 let tt = t % span;
                 let i = s.partition_point(|(ts, _)| *ts <= tt).saturating_sub(1);
-                s[i].1
+                // no samples: the sensor reads nothing
+                s.get(i).map_or([0.0; 6], |x| x.1)
             }
         };
         let mut c = [0i32; 6];

@@ -248,7 +248,7 @@ impl Motive {
         while !stop.load(Ordering::Relaxed) {
             for _ in 0..64 {
                 let Ok((n, from)) = command.recv_from(&mut buf) else { break };
-                self.request(&command, &data, &buf[..n], from);
+                self.request(&command, &buf[..n], from);
             }
             let now = Instant::now();
             if now >= next {
@@ -291,7 +291,7 @@ impl Motive {
         ModelDef { datasets }.to_datagram(self.cfg.version).ok()
     }
 
-    fn request(&mut self, command: &UdpSocket, data: &UdpSocket, bytes: &[u8], from: SocketAddr) {
+    fn request(&mut self, command: &UdpSocket, bytes: &[u8], from: SocketAddr) {
         let id = if bytes.len() >= 4 { Some(u16::from_le_bytes([bytes[0], bytes[1]])) } else { None };
         let answer = match id {
             Some(natnet::NAT_CONNECT) => {
@@ -323,10 +323,9 @@ impl Motive {
             }
         };
         if let Some(a) = answer {
-            // a keep-alive came from the data socket; answers go back where asked
+            // answers go back where asked (a keep-alive, from a data socket, has none)
             let _ = command.send_to(&a, from);
         }
-        let _ = data;
     }
 
     fn frame_datagram(&mut self) -> Option<Vec<u8>> {

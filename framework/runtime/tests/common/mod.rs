@@ -48,10 +48,38 @@ impl Node for G {
     }
 }
 
+/// A live source for tests (a device that never ends): `out` (WrenchStamped) every tick.
+pub struct TestLive;
+
+impl Plugin for TestLive {
+    fn info(&self) -> PluginInfo {
+        PluginInfo { name: "test-live".into(), role: Role::Source, doc: "test".into(), params: vec![] }
+    }
+    fn ports(&self, _: &Params) -> Result<Ports, ParamError> {
+        Ok(Ports { inputs: vec![], outputs: vec![Port::new("out", MsgType::WrenchStamped, "")] })
+    }
+    fn create_node(&self, _: &Params, _: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        Ok(Box::new(Live))
+    }
+}
+
+struct Live;
+impl Node for Live {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        let now = io.now;
+        io.output::<WrenchStamped>(0)?.header.stamp = now;
+        Ok(())
+    }
+    fn live(&self) -> bool {
+        true
+    }
+}
+
 pub fn registry() -> Registry {
     let mut r = Registry::default();
     supple_runtime::builtin::register(|p| r.register_boxed(p));
     r.register(TestGain);
+    r.register(TestLive);
     r
 }
 
