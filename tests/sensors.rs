@@ -134,6 +134,11 @@ fn natnet_decode_prints_the_motive_captures_as_json() {
     let o = finish(start(&["natnet", "decode", "--version", "4.1", junk.join("x.bin").to_str().unwrap()]), Duration::from_secs(20)).0;
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("x.bin") && text(&o.stderr).contains("ends inside"), "{}", text(&o.stderr));
+    // nor is a file longer than any datagram, refused before it is read
+    std::fs::write(junk.join("big.bin"), vec![7u8; 70_000]).unwrap();
+    let o = finish(start(&["natnet", "decode", "--version", "4.1", junk.join("big.bin").to_str().unwrap()]), Duration::from_secs(20)).0;
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("longer than a UDP datagram"), "{}", text(&o.stderr));
 }
 
 /// Waits for a simulator's first line, which it prints once its ports are bound; returns

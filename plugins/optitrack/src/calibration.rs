@@ -65,6 +65,11 @@ impl Calibration {
     }
     /// Reads a calibration file (RON, as `supple calibrate mocap` writes it).
     pub fn read(path: &Path) -> Result<Calibration, String> {
+        // a calibration is a few lines: anything past 64 KiB is not one
+        let len = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?.len();
+        if len > 64 * 1024 {
+            return Err(format!("{}: {len} bytes, not a calibration (expected (translation: [..], rotation: [..]))", path.display()));
+        }
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let c: Calibration = ron::from_str(&text).map_err(|e| {
             format!("{}:{}: {} (expected (translation: [x, y, z], rotation: [qx, qy, qz, qw]))", path.display(), e.span.start, e.code)

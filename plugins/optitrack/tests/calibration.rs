@@ -70,3 +70,19 @@ fn the_fit_refuses_too_few_or_collinear_pairs() {
     let f = rigid_fit(&mirrored).unwrap();
     assert!((f.transform.rotation.to_rotation_matrix().matrix().determinant() - 1.0).abs() < 1e-9);
 }
+
+#[test]
+fn a_calibration_file_that_is_not_one_is_refused_with_its_name() {
+    let dir = std::env::temp_dir().join(format!("supple-calibration-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.ron");
+    std::fs::write(&bad, "(translation: [0.0, 0.0], rotation: [0.0, 0.0, 0.0, 1.0])").unwrap();
+    let e = Calibration::read(&bad).unwrap_err();
+    assert!(e.contains("bad.ron") && e.contains("3 numbers"), "{e}");
+    let big = dir.join("big.ron");
+    std::fs::write(&big, vec![b' '; 100_000]).unwrap();
+    assert!(Calibration::read(&big).unwrap_err().contains("not a calibration"));
+    let nan = dir.join("nan.ron");
+    std::fs::write(&nan, "(translation: [0.0, 0.0, 0.0], rotation: [0.0, 0.0, 0.0, 2.0])").unwrap();
+    assert!(Calibration::read(&nan).unwrap_err().contains("norm"));
+}

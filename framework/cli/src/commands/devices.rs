@@ -420,10 +420,12 @@ pub(super) fn cmd_natnet_decode(files: &[PathBuf], version: Option<&str>, json: 
     let mut code = EXIT_OK;
     for path in files {
         let one = |v: &mut Option<natnet::Version>, clock: &mut Option<u64>, names: &mut Vec<(i32, String)>| -> Result<String, String> {
-            let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
-            if bytes.len() > supple_optitrack::client::MAX_DATAGRAM {
-                return Err(format!("{} bytes: longer than a UDP datagram", bytes.len()));
+            // sized before it is read: a file longer than a datagram is not one
+            let len = std::fs::metadata(path).map_err(|e| e.to_string())?.len();
+            if len > supple_optitrack::client::MAX_DATAGRAM as u64 {
+                return Err(format!("{len} bytes: longer than a UDP datagram ({} at most)", supple_optitrack::client::MAX_DATAGRAM));
             }
+            let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
             let id =
                 if bytes.len() >= 2 { u16::from_le_bytes([bytes[0], bytes[1]]) } else { return Err("shorter than a NatNet header".into()) };
             match id {
