@@ -1,6 +1,6 @@
 //! Writes the seed corpora: the Motive 2.1 captures, and frames and model definitions of
 //! the four versions with 0 to 4 rigid bodies, as the simulator encodes them; RDT records
-//! and requests.
+//! and requests; an FRI measurement and command.
 
 use natnet::{DataSet, FrameOfData, FrameTiming, ModelDef, RawSection, RigidBody, RigidBodyDef, Version};
 use std::path::Path;
@@ -76,5 +76,17 @@ fn main() {
         supple_netft::rdt::Request { command: supple_netft::rdt::Command::StartRealTime, sample_count: 0 }.encode(),
     )
     .unwrap();
+    let fri = dir.join("fri");
+    std::fs::create_dir_all(&fri).unwrap();
+    let mut m = supple_fri::packet::Measurement::default();
+    m.interface.state = supple_fri::packet::State::Command;
+    m.interface.quality = supple_fri::packet::Quality::Perfect;
+    m.msr_jnt_pos = [0.1, -0.4, 0.2, 1.2, 0.0, -0.6, 0.3];
+    let mut b = [0u8; supple_fri::packet::MEASUREMENT_LEN];
+    m.encode(&mut b);
+    std::fs::write(fri.join("measurement.bin"), b).unwrap();
+    let mut c = [0u8; supple_fri::packet::COMMAND_LEN];
+    supple_fri::packet::Command::default().encode(&mut c);
+    std::fs::write(fri.join("command.bin"), c).unwrap();
     println!("seeds in {}", dir.display());
 }
