@@ -128,6 +128,41 @@ impl CartesianCommand {
     }
 }
 
+/// A joint impedance command, as the KRC's joint impedance controller takes it over FRI:
+/// τ = K (q_cmd − q) − D q̇ + τ_add + g(q) (KUKA's FRI 1.x documentation; the KRC adds
+/// the gravity of the arm and its payload itself).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointCommand {
+    /// q_cmd, rad.
+    pub position: [f64; N],
+    /// K, N·m/rad a joint.
+    pub stiffness: [f64; N],
+    /// D, N·m·s/rad a joint.
+    pub damping: [f64; N],
+    /// τ_add, N·m.
+    pub torque: [f64; N],
+}
+
+impl JointCommand {
+    /// Checks a command: finite, stiffness and damping ≥ 0.
+    pub fn check(&self) -> Result<(), String> {
+        if !self.position.iter().chain(&self.stiffness).chain(&self.damping).chain(&self.torque).all(|v| v.is_finite()) {
+            return Err("the joint command holds a NaN or an infinity".into());
+        }
+        if self.stiffness.iter().chain(&self.damping).any(|&v| v < 0.0) {
+            return Err("the joint command's stiffness and damping must be ≥ 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// Which controller drives a step.
+#[derive(Clone, Copy, Debug)]
+enum Drive<'a> {
+    Cartesian(&'a CartesianCommand),
+    Joint(&'a JointCommand),
+}
+
 /// What the arm is doing after a step.
 #[derive(Clone, Debug, Default)]
 pub struct SimState {
@@ -296,13 +331,39 @@ impl Sim {
             both[i] = external[i] + guide[i];
         }
         for _ in 0..self.cfg.substeps.max(1) {
-            self.substep(h, cmd, &both)?;
+            self.substep(h, Drive::Cartesian(cmd), &both)?;
         }
         self.observe(external);
         Ok(&self.state)
     }
 
-    fn substep(&mut self, h: f64, cmd: &CartesianCommand, ext: &[f64; 6]) -> Result<(), RobotError> {
+    /// Advances by `dt` seconds under a joint impedance command (the KRC's controller, as
+    /// FRI commands it), with `external` applied at the tool in the base frame.
+    pub fn step_joint(&mut self, dt: f64, cmd: &JointCommand, external: &[f64; 6]) -> Result<&SimState, RobotError> {
+        let h = dt / self.cfg.substeps.max(1) as f64;
+        for _ in 0..self.cfg.substeps.max(1) {
+            self.substep(h, Drive::Joint(cmd), external)?;
+        }
+        self.observe(external);
+        Ok(&self.state)
+    }
+
+    /// The arm's Jacobian at the tool (6×7 row-major: linear rows, then angular; base
+    /// frame), its mass matrix (7×7 row-major) and its gravity torques, at the present
+    /// joints (what a KRC reports in each measurement).
+    pub fn dynamics(&mut self, jacobian: &mut [f64; 6 * N], mass: &mut [f64; N * N], gravity: &mut [f64; N]) -> Result<(), RobotError> {
+        let q = self.q;
+        self.robot.update_kinematics(q.as_slice())?;
+        self.robot.frame_jacobian(self.tool, &mut self.jbuf);
+        jacobian.copy_from_slice(&self.jbuf);
+        self.robot.mass_matrix_current(&mut self.mbuf);
+        mass.copy_from_slice(&self.mbuf);
+        self.robot.rnea_current(&[0.0; N], &[0.0; N], &mut self.bias, true);
+        gravity.copy_from_slice(&self.bias);
+        Ok(())
+    }
+
+    fn substep(&mut self, h: f64, drive: Drive<'_>, ext: &[f64; 6]) -> Result<(), RobotError> {
         let q = self.q;
         let qd = self.qd;
         // kinematics, Jacobian, M, b = C q̇ + g
@@ -318,44 +379,21 @@ impl Sim {
         let b = Vec7::from_row_slice(&bias);
         self.bias = bias;
         self.mbuf = mbuf;
-        // controller, explicit part: springs and feed-forward force
-        let k = Matrix3::from_row_slice(&cmd.stiffness);
-        let d = Matrix3::from_row_slice(&cmd.damping);
-        let xd = match (self.hold, self.cfg.setpoint) {
-            (Some(h), _) => h,
-            (None, Setpoint::Current) => x.translation.vector,
-            (None, Setpoint::Initial) => self.x_d,
-        };
-        let f = Vector3::from_row_slice(&cmd.force) + k * (xd - x.translation.vector);
-        let e_r = (self.r_d * x.rotation.inverse()).scaled_axis();
-        let mrot = e_r * self.cfg.rotational_stiffness;
-        let w = Vector6::new(f.x, f.y, f.z, mrot.x, mrot.y, mrot.z);
-        // posture in the null space: N = I − J⁺J with J⁺ = Jᵀ (J Jᵀ)⁻¹
-        let jjt = j * j.transpose();
-        let tau_null = match jjt.cholesky() {
-            Some(c) => {
-                let t0 = (Vec7::from_row_slice(&self.cfg.q0) - q) * self.cfg.nullspace_stiffness;
-                // Nᵀ t0 = t0 − Jᵀ (J Jᵀ)⁻¹ J t0
-                t0 - j.transpose() * c.solve(&(j * t0))
-            }
-            None => Vec7::zeros(), // singular configuration: no posture term
-        };
-        let comp = match self.cfg.compensation {
-            Compensation::Full => b,
-            Compensation::Gravity => {
+        let (tau_cmd, dq) = match drive {
+            Drive::Cartesian(cmd) => self.cartesian(cmd, &q, &j, &x, &b),
+            Drive::Joint(cmd) => {
+                // the KRC's joint impedance: the spring about q_cmd, the added torque, and
+                // the gravity it compensates; the damping implicit below
                 let mut g = std::mem::take(&mut self.bias);
                 self.robot.rnea_current(&[0.0; N], &[0.0; N], &mut g, true);
                 let gv = Vec7::from_row_slice(&g);
                 self.bias = g;
-                gv
+                let k = Vec7::from_row_slice(&cmd.stiffness);
+                let tau = k.component_mul(&(Vec7::from_row_slice(&cmd.position) - q)) + Vec7::from_row_slice(&cmd.torque) + gv;
+                let d = Mat7::from_diagonal(&Vec7::from_row_slice(&cmd.damping)) + Mat7::identity() * self.cfg.joint_damping;
+                (tau, d)
             }
         };
-        let tau_cmd = j.transpose() * w + tau_null + comp;
-        // damping matrix (implicit)
-        let mut dc = Matrix6::<f64>::zeros();
-        dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&d);
-        dc.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * self.cfg.rotational_damping));
-        let dq = j.transpose() * dc * j + Mat7::identity() * self.cfg.joint_damping;
         // damping implicit: (M + h D_q) q̇⁺ = M q̇ + h (τ − b + Jᵀ W_ext)
         let wext = Vector6::from_row_slice(ext);
         let jt_w = j.transpose() * wext;
@@ -410,6 +448,50 @@ impl Sim {
         self.qd = qd_new;
         self.state.tau.copy_from_slice(applied.as_slice());
         Ok(())
+    }
+
+    /// The Cartesian impedance controller's torque and damping matrix at q (see the crate
+    /// documentation).
+    fn cartesian(&mut self, cmd: &CartesianCommand, q: &Vec7, j: &Jac, x: &Isometry3<f64>, b: &Vec7) -> (Vec7, Mat7) {
+        // controller, explicit part: springs and feed-forward force
+        let k = Matrix3::from_row_slice(&cmd.stiffness);
+        let d = Matrix3::from_row_slice(&cmd.damping);
+        let xd = match (self.hold, self.cfg.setpoint) {
+            (Some(h), _) => h,
+            (None, Setpoint::Current) => x.translation.vector,
+            (None, Setpoint::Initial) => self.x_d,
+        };
+        let f = Vector3::from_row_slice(&cmd.force) + k * (xd - x.translation.vector);
+        let e_r = (self.r_d * x.rotation.inverse()).scaled_axis();
+        let mrot = e_r * self.cfg.rotational_stiffness;
+        let w = Vector6::new(f.x, f.y, f.z, mrot.x, mrot.y, mrot.z);
+        // posture in the null space: N = I − J⁺J with J⁺ = Jᵀ (J Jᵀ)⁻¹
+        let jjt = j * j.transpose();
+        let tau_null = match jjt.cholesky() {
+            Some(c) => {
+                let t0 = (Vec7::from_row_slice(&self.cfg.q0) - *q) * self.cfg.nullspace_stiffness;
+                // Nᵀ t0 = t0 − Jᵀ (J Jᵀ)⁻¹ J t0
+                t0 - j.transpose() * c.solve(&(j * t0))
+            }
+            None => Vec7::zeros(), // singular configuration: no posture term
+        };
+        let comp = match self.cfg.compensation {
+            Compensation::Full => *b,
+            Compensation::Gravity => {
+                let mut g = std::mem::take(&mut self.bias);
+                self.robot.rnea_current(&[0.0; N], &[0.0; N], &mut g, true);
+                let gv = Vec7::from_row_slice(&g);
+                self.bias = g;
+                gv
+            }
+        };
+        let tau_cmd = j.transpose() * w + tau_null + comp;
+        // damping matrix (implicit)
+        let mut dc = Matrix6::<f64>::zeros();
+        dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&d);
+        dc.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * self.cfg.rotational_damping));
+        let dq = j.transpose() * dc * j + Mat7::identity() * self.cfg.joint_damping;
+        (tau_cmd, dq)
     }
 
     fn observe(&mut self, ext: &[f64; 6]) {

@@ -162,3 +162,52 @@ fn bad_commands_and_models_are_refused() {
     let cfg = SimConfig { tool_link: "gripper".into(), ..Default::default() };
     assert!(Sim::new(&urdf(), None, cfg).is_err());
 }
+
+/// The joint impedance drive (what a KRC runs under FRI): a spring about q_cmd holds the
+/// arm where it is told; and zero joint stiffness with the added torque Jᵀ F (the paper's
+/// law, as the FRI sink commands it) moves the arm as the Cartesian controller does with
+/// the same force and no spring.
+#[test]
+fn the_joint_impedance_drive_holds_and_carries_the_papers_law() {
+    let cfg = || SimConfig {
+        nullspace_stiffness: 0.0,
+        rotational_stiffness: 0.0,
+        rotational_damping: 0.0,
+        force_noise: 0.0,
+        torque_noise: 0.0,
+        ..Default::default()
+    };
+    // held: 800 N·m/rad about where it starts, against the table's weight
+    let mut sim = Sim::new(&urdf(), Some(&table()), cfg()).unwrap();
+    let q0: [f64; 7] = sim.state().q;
+    let hold = JointCommand { position: q0, stiffness: [800.0; 7], damping: [20.0; 7], torque: [0.0; 7] };
+    for _ in 0..2000 {
+        sim.step_joint(0.001, &hold, &[0.0; 6]).unwrap();
+    }
+    let moved = sim.state().q.iter().zip(&q0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(moved < 1e-6, "held arm moved {moved} rad (gravity is the KRC's, compensated)");
+    // the paper's law against the Cartesian controller with the same 15 N push
+    let (mut a, mut b) = (Sim::new(&urdf(), Some(&table()), cfg()).unwrap(), Sim::new(&urdf(), Some(&table()), cfg()).unwrap());
+    let f = [0.0, 15.0, -5.0];
+    let cart = CartesianCommand { stiffness: [0.0; 9], damping: [0.0; 9], force: f };
+    let (mut jac, mut mass, mut grav) = ([0.0; 42], [0.0; 49], [0.0; 7]);
+    for _ in 0..500 {
+        a.step(0.001, &cart, &[0.0; 6]).unwrap();
+        b.dynamics(&mut jac, &mut mass, &mut grav).unwrap();
+        let mut tau = [0.0; 7];
+        for (j, t) in tau.iter_mut().enumerate() {
+            *t = (0..3).map(|r| jac[r * 7 + j] * f[r]).sum();
+        }
+        let law = JointCommand { position: b.state().q, stiffness: [0.0; 7], damping: [0.0; 7], torque: tau };
+        b.step_joint(0.001, &law, &[0.0; 6]).unwrap();
+    }
+    let gap = a.state().q.iter().zip(&b.state().q).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let travel = (a.state().tool.translation.vector - b.state().tool.translation.vector).norm();
+    assert!(gap < 1e-6 && travel < 1e-6, "the two drives parted by {gap} rad, {travel} m");
+    assert!(a.state().q.iter().zip(&q0).any(|(x, y)| (x - y).abs() > 1e-3), "the push moved the arm");
+    // and a command that is no command is refused
+    let bad = JointCommand { stiffness: [-1.0; 7], ..hold };
+    assert!(bad.check().unwrap_err().contains("≥ 0"));
+    let nan = JointCommand { torque: [f64::NAN; 7], ..hold };
+    assert!(nan.check().unwrap_err().contains("NaN"));
+}
