@@ -549,6 +549,11 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                                     break 'run;
                                 }
                             }
+                            // a silent device does not hold off a stop: the tick goes on
+                            // without its cycle, and the nodes wind down
+                            if opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                                break;
+                            }
                         }
                         Err(e) => {
                             failure =

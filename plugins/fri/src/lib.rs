@@ -5,10 +5,21 @@
 //! - [`packet`]: the two datagrams (916 and 376 bytes, little-endian, IEEE f32, 4-byte
 //!   aligned), decoded from and encoded into fixed buffers, allocation-free and panic-free
 //!   on any bytes.
+//! - [`krc`]: a KRC on the wire, running the LWR 4+ physics of `lwr-sim` under its joint
+//!   impedance controller, through monitor and command mode.
 //!
 //! The layouts are `../shared/PROTOCOLS.md`'s (from KUKA's FRI 1.x documentation and the
 //! open `friComm.h` of the FRI SDK, whose structures they follow field for field).
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
+pub mod krc;
 pub mod packet;
+mod sink;
+
+pub use sink::FriPlugin;
+
+/// Hands the plugins to a registry.
+pub fn register(mut add: impl FnMut(Box<dyn supple_plugin_api::Plugin>)) {
+    add(Box::new(FriPlugin));
+}

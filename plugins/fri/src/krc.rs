@@ -1,0 +1,415 @@
+//! A KRC on the wire: every cycle it sends a measurement of the simulated LWR 4+ (the
+//! `lwr-sim` physics: arm, payload, the KRC's joint impedance controller) to the remote
+//! side and waits, until the cycle's end, for the answer. It goes through monitor →
+//! command → monitor as a KRC does: command mode once the link quality is perfect and
+//! `friStart` was asked for; back to monitor on `friStop`, or when the quality drops
+//! below ok (late or missing answers). In monitor mode it holds the arm where it is.
+
+use crate::packet::{Command, Measurement, Quality, State, JOINTS, MEASUREMENT_LEN};
+use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use supple_lwr_sim::{JointCommand, Sim, SimConfig};
+
+/// The LWR 4+'s joint torque limits, N·m (PROTOCOLS.md): a command beyond them is refused.
+pub const TORQUE_LIMITS: [f64; JOINTS] = [176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0];
+/// The highest joint stiffness the KRC takes, N·m/rad.
+pub const MAX_JOINT_STIFFNESS: f64 = 5000.0;
+
+/// How the simulated KRC behaves.
+#[derive(Clone, Debug)]
+pub struct KrcConfig {
+    /// The KRC's own socket.
+    pub bind: SocketAddr,
+    /// The remote side (the `fri` sink).
+    pub remote: SocketAddr,
+    /// The cycle, s (1 to 100 ms).
+    pub cycle_s: f64,
+    /// The arm's URDF.
+    pub urdf: PathBuf,
+    /// A payload's URDF at the tool.
+    pub payload: Option<PathBuf>,
+    /// The physics.
+    pub sim: SimConfig,
+    /// Ask for command mode (`friStart`) once the quality is perfect.
+    pub start: bool,
+    /// How stiff the arm is held in monitor mode, N·m/rad a joint.
+    pub hold_stiffness: f64,
+}
+
+impl KrcConfig {
+    /// A KRC at 1 ms for the remote side at `remote`, the LWR 4+ of `urdf`.
+    pub fn new(bind: SocketAddr, remote: SocketAddr, urdf: PathBuf) -> KrcConfig {
+        KrcConfig { bind, remote, cycle_s: 0.001, urdf, payload: None, sim: SimConfig::default(), start: true, hold_stiffness: 1000.0 }
+    }
+}
+
+/// What the KRC counted, and its state now.
+#[derive(Debug, Default)]
+pub struct KrcStats {
+    /// Cycles run (measurements sent).
+    pub cycles: AtomicU64,
+    /// Answers received within their cycle, reflecting the measurement's counter.
+    pub answered: AtomicU64,
+    /// Answers that came after their cycle, or reflected an older measurement.
+    pub late: AtomicU64,
+    /// Cycles without an answer.
+    pub missed: AtomicU64,
+    /// Datagrams that were no command (size, id): dropped.
+    pub refused: AtomicU64,
+    /// Commands outside the LWR's limits or not finite: not applied.
+    pub rejected: AtomicU64,
+    /// Cycles in command mode.
+    pub command_cycles: AtomicU64,
+    /// Times the KRC entered command mode.
+    pub entered_command: AtomicU64,
+    /// Times it fell back to monitor mode.
+    pub left_command: AtomicU64,
+    /// The state now (0 off, 1 monitor, 2 command).
+    pub state: AtomicU8,
+    /// The quality now (0 to 3).
+    pub quality: AtomicU8,
+}
+
+impl KrcStats {
+    /// The counts by name.
+    pub fn counts(&self) -> Vec<(&'static str, u64)> {
+        let l = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        vec![
+            ("cycles", l(&self.cycles)),
+            ("answered", l(&self.answered)),
+            ("late", l(&self.late)),
+            ("missed", l(&self.missed)),
+            ("refused", l(&self.refused)),
+            ("rejected", l(&self.rejected)),
+            ("command_cycles", l(&self.command_cycles)),
+            ("entered_command", l(&self.entered_command)),
+            ("left_command", l(&self.left_command)),
+        ]
+    }
+    /// The state now.
+    pub fn state(&self) -> State {
+        match self.state.load(Ordering::Relaxed) {
+            1 => State::Monitor,
+            2 => State::Command,
+            _ => State::Off,
+        }
+    }
+}
+
+/// What the simulation shares with whoever drives it.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct KrcShared {
+    /// The external wrench at the tool (the person), base frame.
+    pub external: [f64; 6],
+    /// friStart asked for.
+    pub start: bool,
+    /// The tool's position now, base frame (what the KRC measures).
+    pub tool: [f64; 3],
+    /// The joints now.
+    pub q: [f64; JOINTS],
+}
+
+/// A running KRC; stopped when dropped.
+pub struct Krc {
+    stop: Arc<AtomicBool>,
+    shared: Arc<Mutex<KrcShared>>,
+    thread: Option<JoinHandle<()>>,
+    addr: SocketAddr,
+    /// Its counts.
+    pub stats: Arc<KrcStats>,
+}
+
+impl Krc {
+    /// Makes the arm and binds the socket (errors name what failed), then runs.
+    pub fn start(cfg: KrcConfig) -> Result<Krc, String> {
+        if !(cfg.cycle_s >= 0.001 && cfg.cycle_s <= 0.1) {
+            return Err(format!("cycle {} s: the KRC's FRI cycle is 1 to 100 ms", cfg.cycle_s));
+        }
+        let sim = Sim::new(&cfg.urdf, cfg.payload.as_deref(), cfg.sim.clone()).map_err(|e| format!("the simulated LWR: {e}"))?;
+        let socket = UdpSocket::bind(cfg.bind).map_err(|e| format!("the simulated KRC on {}: {e}", cfg.bind))?;
+        let addr = socket.local_addr().map_err(|e| e.to_string())?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let shared = Arc::new(Mutex::new(KrcShared { start: cfg.start, ..Default::default() }));
+        let stats = Arc::new(KrcStats::default());
+        let (st, sh, ss) = (stop.clone(), shared.clone(), stats.clone());
+        socket.set_nonblocking(true).map_err(|e| e.to_string())?;
+        let thread = std::thread::Builder::new()
+            .name("krc".into())
+            .spawn(move || Controller::new(cfg, sim, sh, ss).run(socket, st))
+            .map_err(|e| e.to_string())?;
+        Ok(Krc { stop, shared, thread: Some(thread), addr, stats })
+    }
+    /// The KRC's socket.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.addr
+    }
+    /// The external wrench at the tool from now on (base frame).
+    pub fn set_external(&self, w: [f64; 6]) {
+        if let Ok(mut s) = self.shared.lock() {
+            s.external = w;
+        }
+    }
+    /// friStart (true) or friStop (false).
+    pub fn set_start(&self, start: bool) {
+        if let Ok(mut s) = self.shared.lock() {
+            s.start = start;
+        }
+    }
+    /// The arm now: tool position and joints.
+    pub fn arm(&self) -> KrcShared {
+        self.shared.lock().map(|s| *s).unwrap_or_default()
+    }
+    /// Stops the thread and waits for it.
+    pub fn stop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for Krc {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+struct Controller {
+    cfg: KrcConfig,
+    sim: Sim,
+    shared: Arc<Mutex<KrcShared>>,
+    stats: Arc<KrcStats>,
+    state: State,
+    /// The last 100 cycles: answered in time or not (a bit each).
+    window: u128,
+    filled: u32,
+    seq: u16,
+    /// Where the arm is held in monitor mode.
+    held: [f64; JOINTS],
+    cmd: JointCommand,
+    jac: [f64; 42],
+    mass: [f64; 49],
+    grav: [f64; JOINTS],
+}
+
+impl Controller {
+    fn new(cfg: KrcConfig, sim: Sim, shared: Arc<Mutex<KrcShared>>, stats: Arc<KrcStats>) -> Controller {
+        let held = sim.state().q;
+        let cmd = JointCommand { position: held, stiffness: [cfg.hold_stiffness; JOINTS], damping: [0.0; JOINTS], torque: [0.0; JOINTS] };
+        Controller {
+            cfg,
+            sim,
+            shared,
+            stats,
+            state: State::Monitor,
+            window: 0,
+            filled: 0,
+            seq: 0,
+            held,
+            cmd,
+            jac: [0.0; 42],
+            mass: [0.0; 49],
+            grav: [0.0; JOINTS],
+        }
+    }
+
+    fn quality(&self) -> Quality {
+        if self.filled < 100 {
+            return if self.window.count_ones() == self.filled && self.filled > 0 { Quality::Ok } else { Quality::Unacceptable };
+        }
+        match (self.window & ((1u128 << 100) - 1)).count_ones() {
+            100 => Quality::Perfect,
+            98..=99 => Quality::Ok,
+            90..=97 => Quality::Bad,
+            _ => Quality::Unacceptable,
+        }
+    }
+
+    fn measurement(&mut self, m: &mut Measurement, t: f64) {
+        let s = self.sim.state().clone();
+        let _ = self.sim.dynamics(&mut self.jac, &mut self.mass, &mut self.grav);
+        m.header.send_seq = self.seq;
+        m.interface.timestamp = t as f32;
+        m.interface.state = self.state;
+        m.interface.quality = self.quality();
+        m.interface.desired_msr_sample_time = self.cfg.cycle_s as f32;
+        m.interface.desired_cmd_sample_time = self.cfg.cycle_s as f32;
+        m.interface.safety_limits = 1.0;
+        let n = self.stats.cycles.load(Ordering::Relaxed).max(1) as f32;
+        m.interface.answer_rate = self.stats.answered.load(Ordering::Relaxed) as f32 / n;
+        m.interface.miss_rate = self.stats.missed.load(Ordering::Relaxed) as f32 / n;
+        m.interface.miss_counter = self.stats.missed.load(Ordering::Relaxed) as u32;
+        m.robot.power = 0x7f;
+        // joint impedance: the strategy the sink commands the paper's law through
+        m.robot.control = 3;
+        m.robot.temperature = [30.0; JOINTS];
+        for i in 0..JOINTS {
+            m.msr_jnt_pos[i] = s.q[i] as f32;
+            m.cmd_jnt_pos[i] = self.cmd.position[i] as f32;
+            m.msr_jnt_trq[i] = s.tau[i] as f32;
+            m.gravity[i] = self.grav[i] as f32;
+        }
+        let r = s.tool.rotation.to_rotation_matrix();
+        let p = s.tool.translation.vector;
+        for row in 0..3 {
+            for col in 0..3 {
+                m.msr_cart_pos[row * 4 + col] = r[(row, col)] as f32;
+            }
+            m.msr_cart_pos[row * 4 + 3] = p[row] as f32;
+        }
+        // the external wrench as the KRC estimates it: [Fx Fy Fz Tz Ty Tx], and its joint torques
+        let ext = self.shared.lock().map(|x| x.external).unwrap_or([0.0; 6]);
+        m.est_ext_tcp_ft = [ext[0] as f32, ext[1] as f32, ext[2] as f32, ext[5] as f32, ext[4] as f32, ext[3] as f32];
+        for j in 0..JOINTS {
+            m.est_ext_jnt_trq[j] = (0..6).map(|r| self.jac[r * JOINTS + j] * ext[r]).sum::<f64>() as f32;
+        }
+        // FRI's Jacobian rows are X Y Z Rz Ry Rx; the model's X Y Z Rx Ry Rz
+        for (fri_row, model_row) in [0usize, 1, 2, 5, 4, 3].iter().enumerate() {
+            for j in 0..JOINTS {
+                m.jacobian[fri_row * JOINTS + j] = self.jac[model_row * JOINTS + j] as f32;
+            }
+        }
+        for (k, v) in self.mass.iter().enumerate() {
+            m.mass_matrix[k] = *v as f32;
+        }
+    }
+
+    /// The command as the KRC takes it, or why not.
+    fn take(&self, c: &Command) -> Result<JointCommand, &'static str> {
+        if !c.all_finite() {
+            return Err("not finite");
+        }
+        let mut j = JointCommand { position: [0.0; JOINTS], stiffness: [0.0; JOINTS], damping: [0.0; JOINTS], torque: [0.0; JOINTS] };
+        for (i, limit) in TORQUE_LIMITS.iter().enumerate() {
+            let (k, d, t) = (c.jnt_stiffness[i] as f64, c.jnt_damping[i] as f64, c.add_jnt_trq[i] as f64);
+            if !(0.0..=MAX_JOINT_STIFFNESS).contains(&k) || !(0.0..=1.0).contains(&d) || t.abs() > *limit {
+                return Err("outside the LWR's limits");
+            }
+            j.position[i] = c.jnt_pos[i] as f64;
+            j.stiffness[i] = k;
+            // normalised damping: d × 2 √(k m_ii), KUKA's convention
+            j.damping[i] = d * 2.0 * (k * self.mass[i * JOINTS + i].max(0.0)).sqrt();
+            j.torque[i] = t;
+        }
+        Ok(j)
+    }
+
+    fn hold(&mut self) {
+        self.held = self.sim.state().q;
+        let mut d = [0.0; JOINTS];
+        for (i, di) in d.iter_mut().enumerate() {
+            *di = 0.7 * 2.0 * (self.cfg.hold_stiffness * self.mass[i * JOINTS + i].max(0.0)).sqrt();
+        }
+        self.cmd = JointCommand { position: self.held, stiffness: [self.cfg.hold_stiffness; JOINTS], damping: d, torque: [0.0; JOINTS] };
+    }
+
+    fn run(mut self, socket: UdpSocket, stop: Arc<AtomicBool>) {
+        let cycle = Duration::from_secs_f64(self.cfg.cycle_s);
+        let mut out = [0u8; MEASUREMENT_LEN];
+        let mut buf = [0u8; 2048];
+        let mut m = Measurement::default();
+        let _ = self.sim.dynamics(&mut self.jac, &mut self.mass, &mut self.grav);
+        self.hold();
+        let t0 = Instant::now();
+        let mut next = t0;
+        let mut k: u64 = 0;
+        while !stop.load(Ordering::Relaxed) {
+            // the cycle's start
+            let now = Instant::now();
+            if next > now {
+                std::thread::sleep(next - now);
+            }
+            let deadline = next + cycle;
+            self.seq = self.seq.wrapping_add(1);
+            self.measurement(&mut m, k as f64 * self.cfg.cycle_s);
+            m.encode(&mut out);
+            let _ = socket.send_to(&out, self.cfg.remote);
+            self.stats.cycles.fetch_add(1, Ordering::Relaxed);
+            // the answer, until the cycle's end: polled, as a socket's read timeout is
+            // rounded up to the kernel's tick (4 ms), longer than the cycle
+            let mut answer = None;
+            loop {
+                match socket.recv_from(&mut buf) {
+                    Ok((n, from)) if from == self.cfg.remote => match Command::decode(&buf[..n]) {
+                        Ok(c) if c.header.reflected_seq == self.seq => {
+                            answer = Some(c);
+                            break;
+                        }
+                        Ok(_) => {
+                            self.stats.late.fetch_add(1, Ordering::Relaxed);
+                        }
+                        Err(_) => {
+                            self.stats.refused.fetch_add(1, Ordering::Relaxed);
+                        }
+                    },
+                    Ok(_) => {
+                        self.stats.refused.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Err(_) => {
+                        let left = deadline.saturating_duration_since(Instant::now());
+                        if left.is_zero() {
+                            break;
+                        }
+                        std::thread::sleep(left.min(Duration::from_micros(20)));
+                    }
+                }
+            }
+            self.window = (self.window << 1) | u128::from(answer.is_some());
+            self.filled = (self.filled + 1).min(100);
+            if answer.is_some() {
+                self.stats.answered.fetch_add(1, Ordering::Relaxed);
+            } else {
+                self.stats.missed.fetch_add(1, Ordering::Relaxed);
+            }
+            let quality = self.quality();
+            let (start, external) = self.shared.lock().map(|s| (s.start, s.external)).unwrap_or((false, [0.0; 6]));
+            // the state machine: command needs perfect quality and friStart; below ok, or on
+            // friStop, back to monitor, the arm held where it is
+            match self.state {
+                State::Command if quality < Quality::Ok || !start => {
+                    self.state = State::Monitor;
+                    self.stats.left_command.fetch_add(1, Ordering::Relaxed);
+                    self.hold();
+                }
+                State::Monitor | State::Off if quality == Quality::Perfect && start => {
+                    self.state = State::Command;
+                    self.stats.entered_command.fetch_add(1, Ordering::Relaxed);
+                }
+                _ => {}
+            }
+            if self.state == State::Command {
+                self.stats.command_cycles.fetch_add(1, Ordering::Relaxed);
+                match answer.as_ref().map(|c| self.take(c)) {
+                    Some(Ok(j)) => self.cmd = j,
+                    Some(Err(_)) => {
+                        // a command the KRC refuses: the arm held, as in monitor mode
+                        self.stats.rejected.fetch_add(1, Ordering::Relaxed);
+                        self.hold();
+                    }
+                    // a cycle without an answer: the previous command again
+                    None => {}
+                }
+            }
+            self.stats.state.store(self.state as u8, Ordering::Relaxed);
+            self.stats.quality.store(quality as u8, Ordering::Relaxed);
+            if self.sim.step_joint(self.cfg.cycle_s, &self.cmd, &external).is_err() {
+                // a diverged simulation holds where it was
+                self.hold();
+            }
+            if let Ok(mut s) = self.shared.lock() {
+                s.tool = self.sim.state().tool.translation.vector.into();
+                s.q = self.sim.state().q;
+            }
+            k += 1;
+            next = deadline;
+            // a stalled cycle is not caught up: the next starts now
+            if next + cycle < Instant::now() {
+                next = Instant::now();
+            }
+        }
+    }
+}

@@ -1,0 +1,428 @@
+//! The `fri` sink: the remote side of FRI. The KRC owns the cycle: the pipeline runs on
+//! `Wall(driven_by: Some("fri"))`, each tick started by a measurement's arrival
+//! (`wait_cycle`); the step answers it at once.
+//!
+//! It commands the learned impedance the paper's way (Rozo et al. 2013, Sec. "Robot
+//! control"): joint impedance with zero joint stiffness and the additional joint torque
+//! τ = Jᵀ [K (x_d − x) − D ẋ + F; K_rot e_R − D_rot ω], J the KRC's Jacobian from the
+//! measurement, x the measured tool pose, ẋ = J q̇ with q̇ from the measured joints. The
+//! KRC adds the gravity of the arm and its payload. Outside command mode it answers with
+//! the measured joints and no torque (the KRC holds the arm); when command mode starts it
+//! ramps from its safe spring to the command over `ramp_s`, and back to it when the
+//! command is older than `max_command_age_s` or the run stops. Every datagram it sends is
+//! checked: finite, torques within the LWR's limits.
+
+use crate::krc::TORQUE_LIMITS;
+use crate::packet::{flags, Command, Measurement, State, COMMAND_LEN, JOINTS, MEASUREMENT_LEN, REMOTE_PORT};
+use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+use supple_msgs::{Impedance, JointState, MsgType, PoseStamped, Time, WrenchStamped};
+use supple_plugin_api::{Node, NodeContext, NodeError, ParamError, ParamSpec, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
+
+#[derive(serde::Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+struct SinkParams {
+    #[serde(default = "d_listen")]
+    listen: String,
+    #[serde(default = "d_ramp")]
+    ramp_s: f64,
+    #[serde(default = "d_age")]
+    max_command_age_s: f64,
+    #[serde(default = "d_safe_k")]
+    safe_stiffness: f64,
+    #[serde(default = "d_safe_d")]
+    safe_damping: f64,
+    #[serde(default = "d_rot_k")]
+    rotational_stiffness: f64,
+    #[serde(default = "d_rot_d")]
+    rotational_damping: f64,
+}
+fn d_listen() -> String {
+    format!("0.0.0.0:{REMOTE_PORT}")
+}
+fn d_ramp() -> f64 {
+    0.5
+}
+fn d_age() -> f64 {
+    0.1
+}
+fn d_safe_k() -> f64 {
+    300.0
+}
+fn d_safe_d() -> f64 {
+    60.0
+}
+fn d_rot_k() -> f64 {
+    150.0
+}
+fn d_rot_d() -> f64 {
+    10.0
+}
+
+fn parse(params: &Params) -> Result<(SinkParams, SocketAddr), ParamError> {
+    let p: SinkParams = params.parse()?;
+    let addr = p.listen.parse::<SocketAddr>().map_err(|_| ParamError::new(format!("fri: listen {:?}: expected ip:port", p.listen)))?;
+    for (name, v) in [
+        ("ramp_s", p.ramp_s),
+        ("max_command_age_s", p.max_command_age_s),
+        ("safe_stiffness", p.safe_stiffness),
+        ("safe_damping", p.safe_damping),
+        ("rotational_stiffness", p.rotational_stiffness),
+        ("rotational_damping", p.rotational_damping),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(ParamError::new(format!("fri: {name} is {v}; expected a finite value > 0")));
+        }
+    }
+    if p.safe_stiffness > 5000.0 || p.rotational_stiffness > 300.0 {
+        return Err(ParamError::new("fri: the LWR's Cartesian stiffness is at most 5000 N/m and 300 N·m/rad"));
+    }
+    Ok((p, addr))
+}
+
+/// The `fri` plugin.
+pub struct FriPlugin;
+
+impl Plugin for FriPlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "fri".into(),
+            role: Role::Sink,
+            doc: "the KUKA LWR 4 over FRI 1.x: the learned impedance as joint torques Jᵀ F (the paper's law); drives the clock".into(),
+            params: vec![
+                ParamSpec::optional("listen", "String", "\"0.0.0.0:49938\"", "the remote side's UDP address, where the KRC sends"),
+                ParamSpec::optional("ramp_s", "f64", "0.5", "ramp from the safe spring to the command (and back), s"),
+                ParamSpec::optional("max_command_age_s", "f64", "0.1", "a command older than this is lost: the safe spring"),
+                ParamSpec::optional("safe_stiffness", "f64", "300", "the safe spring, N/m (about where the tool is)"),
+                ParamSpec::optional("safe_damping", "f64", "60", "its damping, N·s/m"),
+                ParamSpec::optional("rotational_stiffness", "f64", "150", "holds the tool's orientation, N·m/rad"),
+                ParamSpec::optional("rotational_damping", "f64", "10", "N·m·s/rad"),
+            ],
+        }
+    }
+    fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
+        parse(params)?;
+        Ok(Ports {
+            inputs: vec![Port::optional("cmd", MsgType::Impedance, "stiffness, damping and force command")],
+            outputs: vec![
+                Port::new("joints", MsgType::JointState, "measured positions, velocities (differenced), torques"),
+                Port::new("tool", MsgType::PoseStamped, "measured tool pose, base frame"),
+                Port::new("wrench", MsgType::WrenchStamped, "the KRC's estimate of the external wrench at the tool"),
+            ],
+        })
+    }
+    fn create_node(&self, params: &Params, _ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        let (p, addr) = parse(params)?;
+        Ok(Box::new(FriSink::new(p, addr)))
+    }
+}
+
+type Jac = SMatrix<f64, 6, JOINTS>;
+type Vec7 = SVector<f64, JOINTS>;
+
+/// What the sink counted.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SinkStats {
+    /// Measurements answered.
+    pub answered: u64,
+    /// Datagrams that were no measurement, or from another host than the KRC's: dropped.
+    pub refused: u64,
+    /// Measurements with a non-finite value: answered with no torque.
+    pub invalid: u64,
+    /// Torques clamped to the LWR's limits.
+    pub clamped: u64,
+    /// Cycles with the safe spring because the command was old or absent.
+    pub stale_cycles: u64,
+    /// Cycles in command mode.
+    pub command_cycles: u64,
+}
+
+struct FriSink {
+    p: SinkParams,
+    addr: SocketAddr,
+    socket: Option<UdpSocket>,
+    krc: Option<SocketAddr>,
+    m: Measurement,
+    fresh: bool,
+    buf: [u8; 2048],
+    out: [u8; COMMAND_LEN],
+    cmd: Command,
+    counter: u16,
+    /// The previous cycle's joints, for q̇.
+    q_prev: Option<(Vec7, f64)>,
+    qd: Vec7,
+    /// 0 at the safe spring, 1 at the command.
+    blend: f64,
+    /// Where the safe spring pulls, and the orientation held.
+    hold: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
+    state: State,
+    stopping: bool,
+    stats: SinkStats,
+    name: String,
+}
+
+impl FriSink {
+    fn new(p: SinkParams, addr: SocketAddr) -> FriSink {
+        FriSink {
+            p,
+            addr,
+            socket: None,
+            krc: None,
+            m: Measurement::default(),
+            fresh: false,
+            buf: [0; 2048],
+            out: [0; COMMAND_LEN],
+            cmd: Command::default(),
+            counter: 0,
+            q_prev: None,
+            qd: Vec7::zeros(),
+            blend: 0.0,
+            hold: None,
+            state: State::Off,
+            stopping: false,
+            stats: SinkStats::default(),
+            name: String::new(),
+        }
+    }
+
+    /// The command for the present measurement (the paper's law, blended with the safe
+    /// spring); fills `self.cmd`.
+    fn law(&mut self, impedance: Option<&Impedance>, now: Time) {
+        let m = &self.m;
+        let q = Vec7::from_iterator(m.msr_jnt_pos.iter().map(|&v| v as f64));
+        let dt = (m.interface.desired_msr_sample_time as f64).clamp(0.001, 0.1);
+        // q̇ by the difference over the cycle, smoothed (half from the new difference)
+        if let Some((qp, _)) = self.q_prev {
+            self.qd = self.qd * 0.5 + (q - qp) / dt * 0.5;
+        }
+        self.q_prev = Some((q, dt));
+        let c = &m.msr_cart_pos;
+        let x = Vector3::new(c[3] as f64, c[7] as f64, c[11] as f64);
+        let r = Rotation3::from_matrix(&Matrix3::new(
+            c[0] as f64,
+            c[1] as f64,
+            c[2] as f64,
+            c[4] as f64,
+            c[5] as f64,
+            c[6] as f64,
+            c[8] as f64,
+            c[9] as f64,
+            c[10] as f64,
+        ));
+        let rot = UnitQuaternion::from_rotation_matrix(&r);
+        // the KRC's Jacobian, rows X Y Z Rz Ry Rx, reordered to X Y Z Rx Ry Rz
+        let mut j = Jac::zeros();
+        for (model_row, fri_row) in [0usize, 1, 2, 5, 4, 3].iter().enumerate() {
+            for k in 0..JOINTS {
+                j[(model_row, k)] = m.jacobian[fri_row * JOINTS + k] as f64;
+            }
+        }
+        let v = j * self.qd;
+        let (xd, w) = (Vector3::new(v[0], v[1], v[2]), Vector3::new(v[3], v[4], v[5]));
+        let (hold_x, hold_r) = *self.hold.get_or_insert((x, rot));
+        // the command, if fresh: K, D, F as the policy sends them (its spring in F)
+        let age_ok = |i: &Impedance| (now.as_secs_f64() - i.header.stamp.as_secs_f64()) <= self.p.max_command_age_s;
+        let live = impedance.filter(|i| age_ok(i) && !i.safe_mode && i.stiffness.iter().chain(&i.damping).all(|v| v.is_finite()));
+        let target = if live.is_some() && !self.stopping { 1.0 } else { 0.0 };
+        if live.is_none() {
+            self.stats.stale_cycles += 1;
+        }
+        // ramp towards the target
+        let step = dt / self.p.ramp_s;
+        self.blend = if target > self.blend { (self.blend + step).min(1.0) } else { (self.blend - step).max(0.0) };
+        let safe = self.p.safe_stiffness * (hold_x - x) - self.p.safe_damping * xd;
+        let learned = match live {
+            Some(i) => {
+                // the policy's mode (lwr-sim's `setpoint: Current`): the set-point where
+                // the tool is, so K (x_d − x) = 0 and the learned spring is in F
+                let d = Matrix3::from_row_slice(&i.damping);
+                Vector3::new(i.force.x, i.force.y, i.force.z) - d * xd
+            }
+            None => safe,
+        };
+        let force = safe * (1.0 - self.blend) + learned * self.blend;
+        let e_r = (hold_r * rot.inverse()).scaled_axis();
+        let moment = e_r * self.p.rotational_stiffness - w * self.p.rotational_damping;
+        let wrench = nalgebra::Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
+        let mut tau = j.transpose() * wrench;
+        for (i, t) in tau.iter_mut().enumerate() {
+            if t.abs() > TORQUE_LIMITS[i] {
+                *t = t.signum() * TORQUE_LIMITS[i];
+                self.stats.clamped += 1;
+            }
+        }
+        self.cmd.cmd_flags = flags::JOINT_POSITION | flags::JOINT_TORQUE | flags::JOINT_STIFFNESS | flags::JOINT_DAMPING;
+        for i in 0..JOINTS {
+            self.cmd.jnt_pos[i] = m.msr_jnt_pos[i];
+            self.cmd.jnt_stiffness[i] = 0.0;
+            self.cmd.jnt_damping[i] = 0.0;
+            self.cmd.add_jnt_trq[i] = tau[i] as f32;
+        }
+    }
+
+    /// The answer when the KRC is not in command mode, or the measurement cannot be used:
+    /// its own joints, no torque (the KRC holds the arm).
+    fn hold_answer(&mut self) {
+        self.cmd.cmd_flags = flags::JOINT_POSITION | flags::JOINT_TORQUE | flags::JOINT_STIFFNESS | flags::JOINT_DAMPING;
+        self.cmd.jnt_pos = self.m.msr_jnt_pos;
+        self.cmd.add_jnt_trq = [0.0; JOINTS];
+        self.cmd.jnt_stiffness = [0.0; JOINTS];
+        self.cmd.jnt_damping = [0.0; JOINTS];
+    }
+}
+
+impl Node for FriSink {
+    fn start(&mut self, ctx: &NodeContext) -> Result<(), NodeError> {
+        self.name = ctx.name.clone();
+        let s = UdpSocket::bind(self.addr).map_err(|e| format!("{}: the FRI port {}: {e}", ctx.name, self.addr))?;
+        tracing::info!("{}: waiting for the KRC's measurements on {}", ctx.name, s.local_addr().map(|a| a.to_string()).unwrap_or_default());
+        self.socket = Some(s);
+        Ok(())
+    }
+
+    fn wait_cycle(&mut self, timeout: Duration) -> Result<bool, NodeError> {
+        let Some(s) = self.socket.as_ref() else { return Err("fri: not started".into()) };
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(false);
+            }
+            let _ = s.set_read_timeout(Some(left));
+            let (n, from) = match s.recv_from(&mut self.buf) {
+                Ok(x) => x,
+                Err(_) => return Ok(false),
+            };
+            // the first KRC heard is the KRC; another sender is not
+            if self.krc.is_some_and(|k| k != from) || n != MEASUREMENT_LEN {
+                self.stats.refused += 1;
+                continue;
+            }
+            match Measurement::decode(&self.buf[..n]) {
+                Ok(m) => {
+                    self.krc = Some(from);
+                    self.m = m;
+                    self.fresh = true;
+                    return Ok(true);
+                }
+                Err(_) => self.stats.refused += 1,
+            }
+        }
+    }
+
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        self.stopping |= io.stopping;
+        if !std::mem::take(&mut self.fresh) {
+            return Ok(());
+        }
+        let state = self.m.interface.state;
+        if state != self.state {
+            tracing::info!("{}: the KRC is in {state:?} mode (quality {:?})", self.name, self.m.interface.quality);
+            if state == State::Command {
+                // command mode begins at the safe spring about where the tool is
+                self.blend = 0.0;
+                self.hold = None;
+            }
+            self.state = state;
+        }
+        let finite = self.m.msr_jnt_pos.iter().chain(&self.m.msr_cart_pos).chain(&self.m.jacobian).all(|v| v.is_finite());
+        if !finite {
+            self.stats.invalid += 1;
+            self.hold_answer();
+        } else if state == State::Command {
+            self.stats.command_cycles += 1;
+            let imp = io.input::<Impedance>(0).cloned();
+            self.law(imp.as_ref(), io.now);
+        } else {
+            self.hold_answer();
+            self.blend = 0.0;
+            self.hold = None;
+        }
+        if !self.cmd.all_finite() {
+            self.stats.invalid += 1;
+            self.hold_answer();
+        }
+        self.cmd.answering(&self.m, &mut self.counter);
+        self.cmd.encode(&mut self.out);
+        if let (Some(s), Some(k)) = (self.socket.as_ref(), self.krc) {
+            let _ = s.send_to(&self.out, k);
+            self.stats.answered += 1;
+        }
+        // the outputs, as lwr-sim gives them
+        let now = io.now;
+        let m = self.m;
+        if finite {
+            let joints = io.output::<JointState>(0)?;
+            joints.header.stamp = now;
+            if joints.position.len() != JOINTS {
+                joints.position.resize(JOINTS, 0.0);
+                joints.velocity.resize(JOINTS, 0.0);
+                joints.effort.resize(JOINTS, 0.0);
+            }
+            for i in 0..JOINTS {
+                joints.position[i] = m.msr_jnt_pos[i] as f64;
+                joints.velocity[i] = self.qd[i];
+                joints.effort[i] = m.msr_jnt_trq[i] as f64;
+            }
+            let c = &m.msr_cart_pos;
+            let r = Rotation3::from_matrix(&Matrix3::new(
+                c[0] as f64,
+                c[1] as f64,
+                c[2] as f64,
+                c[4] as f64,
+                c[5] as f64,
+                c[6] as f64,
+                c[8] as f64,
+                c[9] as f64,
+                c[10] as f64,
+            ));
+            let q = UnitQuaternion::from_rotation_matrix(&r);
+            let tool = io.output::<PoseStamped>(1)?;
+            tool.header.stamp = now;
+            tool.pose.position = supple_msgs::Point { x: c[3] as f64, y: c[7] as f64, z: c[11] as f64 };
+            tool.pose.orientation = supple_msgs::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w };
+            let f = &m.est_ext_tcp_ft;
+            if f.iter().all(|v| v.is_finite()) {
+                let w = io.output::<WrenchStamped>(2)?;
+                w.header.stamp = now;
+                w.wrench.force = supple_msgs::Vector3 { x: f[0] as f64, y: f[1] as f64, z: f[2] as f64 };
+                // FRI's order is Tz Ty Tx
+                w.wrench.torque = supple_msgs::Vector3 { x: f[5] as f64, y: f[4] as f64, z: f[3] as f64 };
+            }
+        }
+        Ok(())
+    }
+
+    fn ready_to_stop(&self) -> bool {
+        // at the safe spring, or the KRC not commanding
+        self.blend <= 0.0 || self.state != State::Command
+    }
+
+    fn stop(&mut self) -> Result<(), NodeError> {
+        let s = self.stats;
+        tracing::info!(
+            "{}: {} measurements answered ({} in command mode), {} refused, {} invalid, {} torques clamped, {} cycles at the safe spring",
+            self.name,
+            s.answered,
+            s.command_cycles,
+            s.refused,
+            s.invalid,
+            s.clamped,
+            s.stale_cycles
+        );
+        Ok(())
+    }
+
+    fn counters(&self) -> Vec<(String, u64)> {
+        let s = self.stats;
+        vec![
+            ("answered".into(), s.answered),
+            ("command_cycles".into(), s.command_cycles),
+            ("refused".into(), s.refused),
+            ("invalid".into(), s.invalid),
+            ("clamped".into(), s.clamped),
+            ("stale_cycles".into(), s.stale_cycles),
+        ]
+    }
+}

@@ -1,0 +1,120 @@
+//! The fri sink against the simulated KRC over loopback UDP: a session from monitor to
+//! command mode and back (friStop), every answer reflecting its measurement, the arm held
+//! by the learned command and by the KRC; the sink gone mid-run, and the KRC falling back
+//! to monitor mode and holding the arm. Every wait is bounded.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use supple_fri::krc::{Krc, KrcConfig};
+use supple_fri::packet::State;
+use supple_msgs::{Impedance, Msg, Time};
+use supple_plugin_api::{Node, NodeContext, Params, Plugin, StepIo};
+use supple_testing::Io;
+
+fn free() -> SocketAddr {
+    UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap()
+}
+
+fn urdf(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf").join(name)
+}
+
+fn unix_now() -> Time {
+    Time::from_nanos(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as i64)
+}
+
+fn counter(n: &dyn Node, k: &str) -> u64 {
+    n.counters().into_iter().find(|(a, _)| a == k).unwrap().1
+}
+
+/// A stiff command, as the policy sends it while screwing (K = 2000 N/m, D = 90 N·s/m,
+/// no force: the tool held where it is).
+fn stiff(stamp: Time) -> Impedance {
+    let mut c = Impedance::default();
+    c.header.stamp = stamp;
+    c.stiffness = [2000.0, 0.0, 0.0, 0.0, 2000.0, 0.0, 0.0, 0.0, 2000.0];
+    c.damping = [90.0, 0.0, 0.0, 0.0, 90.0, 0.0, 0.0, 0.0, 90.0];
+    c
+}
+
+/// Runs the sink for `seconds`: each cycle started by a measurement, answered by a step.
+fn drive(node: &mut Box<dyn Node>, io: &mut Io, seconds: f64) -> u64 {
+    let t0 = Instant::now();
+    let mut ticks = 0;
+    while t0.elapsed().as_secs_f64() < seconds {
+        if node.wait_cycle(Duration::from_millis(20)).unwrap() {
+            let now = unix_now();
+            io.inputs[0] = Some(Msg::Impedance(stiff(now)));
+            io.fresh[0] = true;
+            node.step(&mut StepIo::new(now, ticks, io)).unwrap();
+            ticks += 1;
+        }
+    }
+    ticks
+}
+
+#[test]
+fn a_session_goes_from_monitor_to_command_and_back_and_the_krc_holds_the_arm_when_the_sink_is_gone() {
+    let sink_addr = free();
+    let params = Params::from_ron(format!("(listen: \"{sink_addr}\")"));
+    let plugin = supple_fri::FriPlugin;
+    let ports = plugin.ports(&params).unwrap();
+    let mut node = plugin.create_node(&params, &NodeContext::for_test("fri")).unwrap();
+    node.start(&NodeContext::for_test("fri")).unwrap();
+    let mut io = Io::outputs(&ports.outputs.iter().map(|p| p.ty).collect::<Vec<_>>());
+    io.inputs = vec![None];
+    io.fresh = vec![false];
+    let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), sink_addr, urdf("kuka_lwr4plus.urdf"));
+    cfg.payload = Some(urdf("table_payload.urdf"));
+    cfg.sim.force_noise = 0.0;
+    cfg.sim.torque_noise = 0.0;
+    let krc = Krc::start(cfg).unwrap();
+    let x0 = {
+        std::thread::sleep(Duration::from_millis(20));
+        krc.arm().tool
+    };
+    // 2 s: the link becomes perfect within 100 cycles, then command mode
+    let ticks = drive(&mut node, &mut io, 2.0);
+    let s = &krc.stats;
+    let count = |k: &str| s.counts().into_iter().find(|(a, _)| *a == k).unwrap().1;
+    eprintln!("after 2 s: {:?}; sink {:?}", s.counts(), node.counters());
+    assert_eq!(s.state(), State::Command, "{:?}", s.counts());
+    assert_eq!(count("entered_command"), 1);
+    // every answer reflected its measurement and was a 376-byte command: the KRC counts only
+    // those as answered (a wrong size or id is refused, an old counter late)
+    assert_eq!(count("refused") + count("rejected"), 0, "{:?}", s.counts());
+    // in time: all but a few cycles, on a machine running other tests beside this one (the
+    // 60 s run on an idle machine is in BENCHMARKS.md): at most 5 % late or missed
+    assert!(count("answered") * 100 >= count("cycles") * 95, "{:?}", s.counts());
+    assert!(counter(&*node, "command_cycles") > 1000 && ticks > 1500, "{ticks} ticks; {:?}", node.counters());
+    // the outputs as lwr-sim's: the measured joints and tool
+    let Msg::PoseStamped(tool) = &io.outputs[1] else { unreachable!() };
+    let Msg::JointState(joints) = &io.outputs[0] else { unreachable!() };
+    assert_eq!(joints.position.len(), 7);
+    // the learned spring (2000 N/m) holds the 3.5 kg table where it was, as the KRC compensates
+    // its weight: within a millimetre
+    let x = krc.arm().tool;
+    let drift = ((x[0] - x0[0]).powi(2) + (x[1] - x0[1]).powi(2) + (x[2] - x0[2]).powi(2)).sqrt();
+    assert!(drift < 1e-3, "the tool moved {drift} m under the stiff command");
+    assert!((tool.pose.position.z - x[2]).abs() < 1e-3);
+    // friStop: back to monitor, the arm held
+    krc.set_start(false);
+    drive(&mut node, &mut io, 0.3);
+    assert_eq!(s.state(), State::Monitor);
+    assert_eq!(count("left_command"), 1);
+    // friStart again, then the sink is gone (no more answers): the quality drops below ok
+    // within a few cycles, the KRC falls back to monitor mode and holds the arm
+    krc.set_start(true);
+    drive(&mut node, &mut io, 0.5);
+    assert_eq!(s.state(), State::Command);
+    let before = krc.arm().tool;
+    drop(node);
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(s.state(), State::Monitor, "{:?}", s.counts());
+    assert_eq!(count("left_command"), 2);
+    assert!(count("missed") > 300, "{:?}", s.counts());
+    let after = krc.arm().tool;
+    let sag = ((after[0] - before[0]).powi(2) + (after[1] - before[1]).powi(2) + (after[2] - before[2]).powi(2)).sqrt();
+    assert!(sag < 2e-3, "held in monitor mode: the tool moved {sag} m");
+}
