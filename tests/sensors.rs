@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 mod support;
-use support::{finish, free_port, root, signal, start, text};
+use support::{counter, f, finish, free_port, root, sensor_ports, signal, start, text};
 
 fn tmp(name: &str) -> PathBuf {
     support::tmp("sensors", name)
@@ -20,33 +20,6 @@ fn tmp(name: &str) -> PathBuf {
 
 fn model() -> &'static Path {
     support::main_job_model("sensors")
-}
-
-fn f(v: &serde_json::Value, k: &str) -> f64 {
-    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
-}
-
-fn counter(stats: &serde_json::Value, node: &str, name: &str) -> u64 {
-    let n = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == node).unwrap_or_else(|| panic!("no node {node}"));
-    n["counters"][name].as_u64().unwrap_or_else(|| panic!("no counter {name} of {node}: {n}"))
-}
-
-/// The sensors pipeline's addresses, free ports on 127.0.0.1 over the file's.
-fn sensor_ports() -> Vec<String> {
-    let p = || free_port();
-    let (cmd, data, rdt, page) = (p(), p(), p(), p());
-    [
-        format!("motive.command=\"127.0.0.1:{cmd}\""),
-        format!("motive.data=Multicast(group: \"239.255.42.99:{data}\", interface: \"127.0.0.1\", ttl: 0)"),
-        format!("mocap.server=\"127.0.0.1:{cmd}\""),
-        format!("ftsim.listen=\"127.0.0.1:{rdt}\""),
-        format!("ftsim.page=Some(\"127.0.0.1:{page}\")"),
-        format!("ft.sensor=\"127.0.0.1:{rdt}\""),
-        format!("ft.calibration_page=Some(\"127.0.0.1:{page}\")"),
-    ]
-    .into_iter()
-    .flat_map(|s| ["--set".to_string(), s])
-    .collect()
 }
 
 #[test]
@@ -93,6 +66,10 @@ fn the_reproduction_with_its_sensors_on_the_wire_meets_the_in_process_figures() 
         counter(&stats, "ft", "records")
     );
     assert_eq!(counter(&stats, "mocap", "malformed"), 0);
+    // the simulators' own counts: every record the source took was sent, and a frame sent
+    // every 8.3 ms
+    assert!(counter(&stats, "ftsim", "records_sent") >= counter(&stats, "ft", "records"));
+    assert!(counter(&stats, "motive", "frames_sent") >= counter(&stats, "mocap", "frames"));
     assert!(
         counter(&stats, "mocap", "frames") as f64 > 110.0 * tb / 1000.0,
         "120 Hz: {} frames in {tb} ticks",

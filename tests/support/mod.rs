@@ -97,3 +97,31 @@ pub fn main_job_model(suite: &str) -> &'static Path {
         dir.join("fit/model-wls-higham.ron")
     })
 }
+
+/// A reproduction figure of `reproduction_figures`' JSON.
+pub fn f(v: &serde_json::Value, k: &str) -> f64 {
+    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
+}
+
+pub fn counter(stats: &serde_json::Value, node: &str, name: &str) -> u64 {
+    let n = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == node).unwrap_or_else(|| panic!("no node {node}"));
+    n["counters"][name].as_u64().unwrap_or_else(|| panic!("no counter {name} of {node}: {n}"))
+}
+
+/// The sensor nodes' addresses (`pipelines/assembly/sensors.ron`, `pipelines/assembly-lab.ron`), free ports on 127.0.0.1 over the file's.
+pub fn sensor_ports() -> Vec<String> {
+    let p = || free_port();
+    let (cmd, data, rdt, page) = (p(), p(), p(), p());
+    [
+        format!("motive.command=\"127.0.0.1:{cmd}\""),
+        format!("motive.data=Multicast(group: \"239.255.42.99:{data}\", interface: \"127.0.0.1\", ttl: 0)"),
+        format!("mocap.server=\"127.0.0.1:{cmd}\""),
+        format!("ftsim.listen=\"127.0.0.1:{rdt}\""),
+        format!("ftsim.page=Some(\"127.0.0.1:{page}\")"),
+        format!("ft.sensor=\"127.0.0.1:{rdt}\""),
+        format!("ft.calibration_page=Some(\"127.0.0.1:{page}\")"),
+    ]
+    .into_iter()
+    .flat_map(|s| ["--set".to_string(), s])
+    .collect()
+}

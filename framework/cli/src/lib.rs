@@ -27,5 +27,6 @@ pub fn builtin_registry_with(sessions: std::sync::Arc<supple_zenoh::nodes::Sessi
     supple_assembly::register_jobs(|j| r.register_job(j));
     supple_optitrack::register(|p| r.register_boxed(p));
     supple_netft::register(|p| r.register_boxed(p));
+    supple_fri::register(|p| r.register_boxed(p));
     r
 }

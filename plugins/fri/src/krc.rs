@@ -111,6 +111,8 @@ pub struct KrcShared {
     pub tool: [f64; 3],
     /// The joints now.
     pub q: [f64; JOINTS],
+    /// The wrist F/T sensor now, sensor frame (what `lwr-sim`'s `wrench` port gives).
+    pub sensor: [f64; 6],
 }
 
 /// A running KRC; stopped when dropped.
@@ -403,6 +405,7 @@ impl Controller {
             if let Ok(mut s) = self.shared.lock() {
                 s.tool = self.sim.state().tool.translation.vector.into();
                 s.q = self.sim.state().q;
+                s.sensor = self.sim.state().sensor;
             }
             k += 1;
             next = deadline;

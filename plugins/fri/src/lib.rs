@@ -14,12 +14,15 @@
 #![forbid(unsafe_code)]
 
 pub mod krc;
+mod krc_node;
 pub mod packet;
 mod sink;
 
+pub use krc_node::KrcSimPlugin;
 pub use sink::FriPlugin;
 
 /// Hands the plugins to a registry.
 pub fn register(mut add: impl FnMut(Box<dyn supple_plugin_api::Plugin>)) {
     add(Box::new(FriPlugin));
+    add(Box::new(KrcSimPlugin));
 }

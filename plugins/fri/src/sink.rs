@@ -136,10 +136,50 @@ pub struct SinkStats {
     pub stale_cycles: u64,
     /// Cycles in command mode.
     pub command_cycles: u64,
+    /// Measurements passed over for a newer one queued behind them (the tick came late).
+    pub skipped: u64,
+}
+
+/// The time from a measurement's arrival to its answer's sending, in microsecond bins
+/// (fixed: nothing allocated per cycle), with the largest seen.
+struct AnswerTimes {
+    bins: Box<[u32; 5000]>,
+    over: u64,
+    max_ns: u64,
+    n: u64,
+}
+
+impl AnswerTimes {
+    fn add(&mut self, ns: u64) {
+        self.n += 1;
+        self.max_ns = self.max_ns.max(ns);
+        match self.bins.get_mut((ns / 1000) as usize) {
+            Some(b) => *b += 1,
+            None => self.over += 1,
+        }
+    }
+    /// The quantile q (0..1), in ns (the bin's upper edge); `u64::MAX` past 5 ms.
+    fn quantile(&self, q: f64) -> u64 {
+        let want = (q * self.n as f64).ceil() as u64;
+        let mut seen = 0u64;
+        for (i, b) in self.bins.iter().enumerate() {
+            seen += u64::from(*b);
+            if seen >= want.max(1) {
+                return (i as u64 + 1) * 1000;
+            }
+        }
+        if self.n == 0 {
+            0
+        } else {
+            u64::MAX
+        }
+    }
 }
 
 struct FriSink {
     p: SinkParams,
+    arrived: Option<Instant>,
+    answer_times: AnswerTimes,
     addr: SocketAddr,
     socket: Option<UdpSocket>,
     krc: Option<SocketAddr>,
@@ -166,6 +206,8 @@ impl FriSink {
     fn new(p: SinkParams, addr: SocketAddr) -> FriSink {
         FriSink {
             p,
+            arrived: None,
+            answer_times: AnswerTimes { bins: Box::new([0; 5000]), over: 0, max_ns: 0, n: 0 },
             addr,
             socket: None,
             krc: None,
@@ -301,9 +343,24 @@ impl Node for FriSink {
             }
             match Measurement::decode(&self.buf[..n]) {
                 Ok(m) => {
+                    self.arrived = Some(Instant::now());
                     self.krc = Some(from);
                     self.m = m;
                     self.fresh = true;
+                    // a tick that came late finds the next measurement queued behind this
+                    // one: answer the newest, or every answer after would be a cycle late
+                    let _ = s.set_nonblocking(true);
+                    while let Ok((n, from)) = s.recv_from(&mut self.buf) {
+                        match Measurement::decode(&self.buf[..n]) {
+                            Ok(m) if Some(from) == self.krc => {
+                                self.m = m;
+                                self.arrived = Some(Instant::now());
+                                self.stats.skipped += 1;
+                            }
+                            _ => self.stats.refused += 1,
+                        }
+                    }
+                    let _ = s.set_nonblocking(false);
                     return Ok(true);
                 }
                 Err(_) => self.stats.refused += 1,
@@ -348,6 +405,9 @@ impl Node for FriSink {
         if let (Some(s), Some(k)) = (self.socket.as_ref(), self.krc) {
             let _ = s.send_to(&self.out, k);
             self.stats.answered += 1;
+            if let Some(t) = self.arrived.take() {
+                self.answer_times.add(t.elapsed().as_nanos() as u64);
+            }
         }
         // the outputs, as lwr-sim gives them
         let now = io.now;
@@ -423,6 +483,11 @@ impl Node for FriSink {
             ("invalid".into(), s.invalid),
             ("clamped".into(), s.clamped),
             ("stale_cycles".into(), s.stale_cycles),
+            ("skipped".into(), s.skipped),
+            // from a measurement's arrival to its answer sent, ns
+            ("answer_p50_ns".into(), self.answer_times.quantile(0.5)),
+            ("answer_p99_ns".into(), self.answer_times.quantile(0.99)),
+            ("answer_max_ns".into(), self.answer_times.max_ns),
         ]
     }
 }

@@ -371,7 +371,8 @@ impl Node for NetFtSim {
         Ok(())
     }
     fn stop(&mut self) -> Result<(), NodeError> {
-        if let Some(mut s) = self.sim.take() {
+        // stopped in place: its counts are asked for after this
+        if let Some(s) = self.sim.as_mut() {
             s.stop();
         }
         Ok(())

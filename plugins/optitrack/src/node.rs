@@ -473,7 +473,8 @@ impl Node for NatNetServerNode {
         Ok(())
     }
     fn stop(&mut self) -> Result<(), NodeError> {
-        if let Some(mut s) = self.server.take() {
+        // stopped in place: its counts are asked for after this
+        if let Some(s) = self.server.as_mut() {
             s.stop();
         }
         Ok(())

@@ -1,0 +1,70 @@
+//! The reproduction in the paper's lab (`pipelines/assembly-lab.ron`): the arm over FRI
+//! against the simulated KRC (which drives the clock), the leg through NatNet and the
+//! wrist wrench through RDT, all on loopback, against the same episode in one process.
+//! Alone in its test binary: four wall-clock pipelines at 1 kHz side by side on two cores
+//! would measure the machine, not FRI. Every process is killed by its id if it outlives
+//! its bound.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+mod support;
+use support::{counter, f, finish, free_port, sensor_ports, start, text};
+
+fn tmp(name: &str) -> PathBuf {
+    support::tmp("lab", name)
+}
+
+fn model() -> &'static Path {
+    support::main_job_model("lab")
+}
+
+/// The lab pipeline's addresses (the KRC's, the sink's and the sensors'), free ports on
+/// 127.0.0.1 over the file's.
+fn lab_ports() -> Vec<String> {
+    let (krc, fri) = (free_port(), free_port());
+    let mut v: Vec<String> =
+        [format!("krc.bind=\"127.0.0.1:{krc}\""), format!("krc.remote=\"127.0.0.1:{fri}\""), format!("lwr.listen=\"127.0.0.1:{fri}\"")]
+            .into_iter()
+            .flat_map(|s| ["--set".to_string(), s])
+            .collect();
+    v.extend(sensor_ports());
+    v
+}
+
+#[test]
+fn the_reproduction_in_the_lab_over_fri_meets_the_in_process_figures() {
+    let dir = tmp("lab");
+    let model = format!("policy.model={:?}", model().display().to_string());
+    let (one, lab) = (dir.join("one"), dir.join("lab"));
+    let a = start(&["run", "pipelines/distributed/reproduce.ron", "--set", &model, "--out", one.to_str().unwrap(), "--quiet"]);
+    let mut args: Vec<String> =
+        ["run", "pipelines/assembly-lab.ron", "--set", &model, "--out", lab.to_str().unwrap(), "--quiet"].map(String::from).to_vec();
+    args.extend(lab_ports());
+    let b = start(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let (oa, ob) = (finish(a, Duration::from_secs(120)).0, finish(b, Duration::from_secs(120)).0);
+    assert!(oa.status.success(), "in process: {}", text(&oa.stderr));
+    assert!(ob.status.success(), "the lab over FRI: {}", text(&ob.stderr));
+    let fa = supple_assembly::report::reproduction_figures(&one.join("reproduction.mcap"), "Leg(0)").unwrap();
+    let fb = supple_assembly::report::reproduction_figures(&lab.join("reproduction.mcap"), "Leg(0)").unwrap();
+    eprintln!("in process: {fa}\nthe lab over FRI: {fb}");
+    // the same task. Through FRI the arm is the KRC's joint impedance carrying Jᵀ F with
+    // the KRC's Jacobian and velocities differenced from f32 joints, a tick behind, where
+    // lwr-sim's Cartesian controller has its own: 15 % on the ratio, 1.5 mm on the
+    // deflection, as for the spread pipeline
+    assert_eq!(fa["screwing_component"], fb["screwing_component"], "{fa}\n{fb}");
+    let (ra, rb) = (f(&fa, "screwing_to_moving_ratio"), f(&fb, "screwing_to_moving_ratio"));
+    assert!(ra > 4.0 && rb > 4.0 && (rb / ra - 1.0).abs() < 0.15, "ratio {rb} over FRI, {ra} in process");
+    let (da, db) = (f(&fa, "deflection_screwing_mm"), f(&fb, "deflection_screwing_mm"));
+    assert!((da - db).abs() < 1.5, "deflection {db} mm over FRI, {da} mm in process");
+    assert!(f(&fb, "safe_mode_fraction") < 0.1, "{fb}");
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(lab.join("stats.json")).unwrap()).unwrap();
+    // the KRC went to command mode once and stayed; answers late or missed stay under 2 %
+    // with this test beside others on the machine (the 60 s figures are in BENCHMARKS.md)
+    assert_eq!(counter(&stats, "krc", "entered_command"), 1);
+    assert_eq!(counter(&stats, "krc", "left_command"), 0);
+    assert_eq!(counter(&stats, "krc", "refused") + counter(&stats, "krc", "rejected"), 0);
+    let (cycles, answered) = (counter(&stats, "krc", "cycles"), counter(&stats, "krc", "answered"));
+    assert!(answered * 100 >= cycles * 98, "{answered} of {cycles} cycles answered in time");
+    assert_eq!(counter(&stats, "lwr", "invalid"), 0);
+}
