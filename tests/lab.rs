@@ -68,3 +68,65 @@ fn the_reproduction_in_the_lab_over_fri_meets_the_in_process_figures() {
     assert!(answered * 100 >= cycles * 98, "{answered} of {cycles} cycles answered in time");
     assert_eq!(counter(&stats, "lwr", "invalid"), 0);
 }
+
+/// The lines a process prints, as they come, on a channel (bounded waits on it).
+fn lines(child: &mut std::process::Child) -> std::sync::mpsc::Receiver<String> {
+    use std::io::BufRead;
+    let out = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for l in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+            if tx.send(l).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}
+
+fn wait_line(rx: &std::sync::mpsc::Receiver<String>, what: &str, bound: Duration) -> String {
+    let deadline = std::time::Instant::now() + bound;
+    while let Some(left) = deadline.checked_duration_since(std::time::Instant::now()) {
+        match rx.recv_timeout(left) {
+            Ok(l) if l.contains(what) => return l,
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    panic!("no line with {what:?} within {bound:?}");
+}
+
+/// `[x, y, z]` after "tool at" in a line of `supple sim krc`.
+fn tool_at(line: &str) -> [f64; 3] {
+    let s = line.split("tool at [").nth(1).and_then(|r| r.split(']').next()).unwrap_or_else(|| panic!("{line}"));
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse().unwrap()).collect();
+    [v[0], v[1], v[2]]
+}
+
+#[test]
+fn the_krc_drops_to_monitor_mode_and_holds_the_arm_when_the_sink_is_killed() {
+    let (krc, sink) = (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()));
+    let mut sim = start(&["sim", "krc", "--bind", &krc, "--remote", &sink, "--payload", "urdf/table_payload.urdf", "--duration", "60"]);
+    let said = lines(&mut sim);
+    wait_line(&said, "a simulated KRC", Duration::from_secs(10));
+    let out = tmp("killed");
+    let mut run =
+        start(&["run", "pipelines/fri_hold.ron", "--set", &format!("lwr.listen={sink:?}"), "--out", out.to_str().unwrap(), "--quiet"]);
+    wait_line(&said, "command mode", Duration::from_secs(10));
+    std::thread::sleep(Duration::from_millis(500));
+    // the remote side's process killed (SIGKILL, by its id): no more answers
+    run.kill().unwrap();
+    let _ = run.wait();
+    let dropped = wait_line(&said, "monitor mode", Duration::from_secs(5));
+    std::thread::sleep(Duration::from_secs(1));
+    support::signal(&sim, "INT");
+    let stopped = wait_line(&said, "stopped", Duration::from_secs(10));
+    let counts = wait_line(&said, "cycles", Duration::from_secs(10));
+    let _ = finish(sim, Duration::from_secs(10));
+    let (a, b) = (tool_at(&dropped), tool_at(&stopped));
+    let moved = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    eprintln!("{dropped}\n{stopped}\n{counts}");
+    // held by the KRC's joint spring (1000 N·m/rad) under the table's weight: within 2 mm
+    assert!(moved < 2e-3, "the arm moved {moved} m in monitor mode after the sink died");
+    assert!(counts.contains("left command 1"), "{counts}");
+}

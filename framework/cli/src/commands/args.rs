@@ -284,6 +284,9 @@ pub(super) enum SimCommand {
     /// A simulated ATI Net F/T: RDT start, stop, bias and counts, its sequence numbers, and
     /// its netftapi2.xml page.
     Netft(super::devices::NetFtSimFlags),
+    /// A simulated KUKA KRC: FRI 1.x measurements every cycle, the LWR 4+ physics under
+    /// the KRC's joint impedance controller, monitor and command mode.
+    Krc(super::devices::KrcFlags),
 }
 
 #[derive(Subcommand, Debug)]

@@ -585,3 +585,92 @@ pub(super) fn cmd_netft_bias(sensor: &str) -> i32 {
         Err(e) => fail(e, EXIT_FAILURE),
     }
 }
+
+/// `supple sim krc`'s flags.
+#[derive(clap::Args, Debug)]
+pub(super) struct KrcFlags {
+    /// The KRC's own socket.
+    #[arg(long, default_value = "127.0.0.1:49937")]
+    bind: String,
+    /// The remote side (the `fri` sink's listen address).
+    #[arg(long, default_value = "127.0.0.1:49938")]
+    remote: String,
+    /// The FRI cycle, ms (1 to 100).
+    #[arg(long, default_value_t = 1.0)]
+    cycle_ms: f64,
+    /// The arm's URDF.
+    #[arg(long, default_value = "urdf/kuka_lwr4plus.urdf")]
+    urdf: PathBuf,
+    /// A payload's URDF at the tool (the table).
+    #[arg(long)]
+    payload: Option<PathBuf>,
+    /// Stay in monitor mode (no friStart).
+    #[arg(long)]
+    no_start: bool,
+    /// The wrench on the arm from a recording's WrenchStamped topic (base frame) ...
+    #[arg(long)]
+    recording: Option<PathBuf>,
+    /// ... this one, replayed in time and again from the start.
+    #[arg(long, requires = "recording", default_value = "/scene/partner")]
+    topic: String,
+    /// Stop after this long, s (default: at Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+pub(super) fn cmd_sim_krc(f: KrcFlags) -> i32 {
+    use supple_fri::krc::{Krc, KrcConfig};
+    use supple_fri::packet::State;
+    let addr = |s: &str| s.parse::<std::net::SocketAddr>().map_err(|_| format!("{s:?}: expected ip:port"));
+    let (bind, remote) = match (addr(&f.bind), addr(&f.remote)) {
+        (Ok(b), Ok(r)) => (b, r),
+        (Err(e), _) | (_, Err(e)) => return fail(e, EXIT_INVALID),
+    };
+    let wrenches = match &f.recording {
+        Some(p) => match supple_netft::simulator::samples_from_recording(p, &f.topic) {
+            Ok(s) => Some(s),
+            Err(e) => return fail(e, EXIT_INVALID),
+        },
+        None => None,
+    };
+    let mut cfg = KrcConfig::new(bind, remote, f.urdf.clone());
+    cfg.payload = f.payload.clone();
+    cfg.cycle_s = f.cycle_ms / 1000.0;
+    cfg.start = !f.no_start;
+    let mut krc = match Krc::start(cfg) {
+        Ok(k) => k,
+        Err(e) => return fail(e, EXIT_FAILURE),
+    };
+    println!("a simulated KRC on {}, a {} ms cycle, measurements to {} (Ctrl-C stops it)", krc.local_addr(), f.cycle_ms, remote);
+    let _ = std::io::stdout().flush();
+    let stop = stop_flag();
+    let t0 = Instant::now();
+    let mut state = krc.stats.state();
+    let at = |krc: &Krc| {
+        let x = krc.arm().tool;
+        format!("tool at [{:.5}, {:.5}, {:.5}] m", x[0], x[1], x[2])
+    };
+    while !stop.load(Ordering::SeqCst) && f.duration.is_none_or(|d| t0.elapsed().as_secs_f64() < d) {
+        if let Some(w) = &wrenches {
+            let span = w.last().map_or(0.0, |l| l.0).max(1e-3);
+            let t = t0.elapsed().as_secs_f64() % span;
+            let i = w.partition_point(|(ts, _)| *ts <= t).saturating_sub(1);
+            krc.set_external(w.get(i).map_or([0.0; 6], |x| x.1));
+        }
+        let now = krc.stats.state();
+        if now != state {
+            let q = krc.stats.quality.load(Ordering::Relaxed);
+            match now {
+                State::Command => println!("{:.3} s: command mode; {}", t0.elapsed().as_secs_f64(), at(&krc)),
+                _ => println!("{:.3} s: monitor mode (quality {q} of 3), the arm held; {}", t0.elapsed().as_secs_f64(), at(&krc)),
+            }
+            let _ = std::io::stdout().flush();
+            state = now;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    println!("{:.3} s: stopped; {}", t0.elapsed().as_secs_f64(), at(&krc));
+    krc.stop();
+    println!("{}", summary(&krc.stats.counts()));
+    EXIT_OK
+}

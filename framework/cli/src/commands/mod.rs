@@ -68,6 +68,7 @@ pub fn main(args: Vec<OsString>) -> i32 {
         },
         Command::Sim { command: SimCommand::NatnetServer(f) } => devices::cmd_sim_natnet(f),
         Command::Sim { command: SimCommand::Netft(f) } => devices::cmd_sim_netft(f),
+        Command::Sim { command: SimCommand::Krc(f) } => devices::cmd_sim_krc(f),
         Command::Natnet { command: NatNetCommand::Listen(f) } => devices::cmd_natnet_listen(f),
         Command::Natnet { command: NatNetCommand::Decode { files, version, json } } => {
             devices::cmd_natnet_decode(&files, version.as_deref(), json)
