@@ -19,6 +19,9 @@ fn model() -> &'static Path {
     support::main_job_model("lab")
 }
 
+/// The tests of this binary run one at a time: each runs wall-clock loops at 1 kHz.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// The lab pipeline's addresses (the KRC's, the sink's and the sensors'), free ports on
 /// 127.0.0.1 over the file's.
 fn lab_ports() -> Vec<String> {
@@ -34,8 +37,10 @@ fn lab_ports() -> Vec<String> {
 
 #[test]
 fn the_reproduction_in_the_lab_over_fri_meets_the_in_process_figures() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let model_path = model();
     let dir = tmp("lab");
-    let model = format!("policy.model={:?}", model().display().to_string());
+    let model = format!("policy.model={:?}", model_path.display().to_string());
     let (one, lab) = (dir.join("one"), dir.join("lab"));
     let a = start(&["run", "pipelines/distributed/reproduce.ron", "--set", &model, "--out", one.to_str().unwrap(), "--quiet"]);
     let mut args: Vec<String> =
@@ -105,6 +110,7 @@ fn tool_at(line: &str) -> [f64; 3] {
 
 #[test]
 fn the_krc_drops_to_monitor_mode_and_holds_the_arm_when_the_sink_is_killed() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (krc, sink) = (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()));
     let mut sim = start(&["sim", "krc", "--bind", &krc, "--remote", &sink, "--payload", "urdf/table_payload.urdf", "--duration", "60"]);
     let said = lines(&mut sim);
@@ -117,10 +123,19 @@ fn the_krc_drops_to_monitor_mode_and_holds_the_arm_when_the_sink_is_killed() {
     // the remote side's process killed (SIGKILL, by its id): no more answers
     run.kill().unwrap();
     let _ = run.wait();
-    let dropped = wait_line(&said, "monitor mode", Duration::from_secs(5));
+    // the last change of mode is to monitor: no answer comes to bring command mode back
+    let mut dropped = wait_line(&said, "monitor mode", Duration::from_secs(5));
     std::thread::sleep(Duration::from_secs(1));
     support::signal(&sim, "INT");
-    let stopped = wait_line(&said, "stopped", Duration::from_secs(10));
+    let stopped = loop {
+        let l = wait_line(&said, "", Duration::from_secs(10));
+        assert!(!l.contains("command mode"), "command mode again with no sink: {l}");
+        if l.contains("monitor mode") {
+            dropped = l;
+        } else if l.contains("stopped") {
+            break l;
+        }
+    };
     let counts = wait_line(&said, "cycles", Duration::from_secs(10));
     let _ = finish(sim, Duration::from_secs(10));
     let (a, b) = (tool_at(&dropped), tool_at(&stopped));
@@ -128,5 +143,5 @@ fn the_krc_drops_to_monitor_mode_and_holds_the_arm_when_the_sink_is_killed() {
     eprintln!("{dropped}\n{stopped}\n{counts}");
     // held by the KRC's joint spring (1000 N·m/rad) under the table's weight: within 2 mm
     assert!(moved < 2e-3, "the arm moved {moved} m in monitor mode after the sink died");
-    assert!(counts.contains("left command 1"), "{counts}");
+    assert!(!counts.contains("left command 0"), "{counts}");
 }

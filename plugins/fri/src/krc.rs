@@ -138,7 +138,6 @@ impl Krc {
         let shared = Arc::new(Mutex::new(KrcShared { start: cfg.start, ..Default::default() }));
         let stats = Arc::new(KrcStats::default());
         let (st, sh, ss) = (stop.clone(), shared.clone(), stats.clone());
-        socket.set_nonblocking(true).map_err(|e| e.to_string())?;
         let thread = std::thread::Builder::new()
             .name("krc".into())
             .spawn(move || Controller::new(cfg, sim, sh, ss).run(socket, st))
@@ -312,7 +311,25 @@ impl Controller {
     fn run(mut self, socket: UdpSocket, stop: Arc<AtomicBool>) {
         let cycle = Duration::from_secs_f64(self.cfg.cycle_s);
         let mut out = [0u8; MEASUREMENT_LEN];
-        let mut buf = [0u8; 2048];
+        // the answers, received on a thread of their own: a command, or None for a datagram
+        // that is none (from the remote's address; others are dropped there)
+        let (tx, answers) = std::sync::mpsc::sync_channel::<Option<Command>>(64);
+        let receiver = match socket.try_clone() {
+            Ok(r) => r,
+            Err(_) => return,
+        };
+        let _ = receiver.set_read_timeout(Some(Duration::from_millis(50)));
+        let (remote, rstop) = (self.cfg.remote, stop.clone());
+        let rx_thread = std::thread::Builder::new().name("krc-answers".into()).spawn(move || {
+            let mut buf = [0u8; 2048];
+            while !rstop.load(Ordering::Relaxed) {
+                if let Ok((n, from)) = receiver.recv_from(&mut buf) {
+                    if from == remote && tx.try_send(Command::decode(&buf[..n]).ok()).is_err() {
+                        // a full queue: the main loop is gone or far behind; drop it
+                    }
+                }
+            }
+        });
         let mut m = Measurement::default();
         let _ = self.sim.dynamics(&mut self.jac, &mut self.mass, &mut self.grav);
         self.hold();
@@ -331,33 +348,24 @@ impl Controller {
             m.encode(&mut out);
             let _ = socket.send_to(&out, self.cfg.remote);
             self.stats.cycles.fetch_add(1, Ordering::Relaxed);
-            // the answer, until the cycle's end: polled, as a socket's read timeout is
-            // rounded up to the kernel's tick (4 ms), longer than the cycle
+            // the answer, until the cycle's end, from the receiving thread (a socket's own
+            // read timeout is rounded up to the kernel's tick, 4 ms, longer than a cycle;
+            // a channel's wait is not)
             let mut answer = None;
             loop {
-                match socket.recv_from(&mut buf) {
-                    Ok((n, from)) if from == self.cfg.remote => match Command::decode(&buf[..n]) {
-                        Ok(c) if c.header.reflected_seq == self.seq => {
-                            answer = Some(c);
-                            break;
-                        }
-                        Ok(_) => {
-                            self.stats.late.fetch_add(1, Ordering::Relaxed);
-                        }
-                        Err(_) => {
-                            self.stats.refused.fetch_add(1, Ordering::Relaxed);
-                        }
-                    },
-                    Ok(_) => {
+                let left = deadline.saturating_duration_since(Instant::now());
+                match answers.recv_timeout(left) {
+                    Ok(Some(c)) if c.header.reflected_seq == self.seq => {
+                        answer = Some(c);
+                        break;
+                    }
+                    Ok(Some(_)) => {
+                        self.stats.late.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Ok(None) => {
                         self.stats.refused.fetch_add(1, Ordering::Relaxed);
                     }
-                    Err(_) => {
-                        let left = deadline.saturating_duration_since(Instant::now());
-                        if left.is_zero() {
-                            break;
-                        }
-                        std::thread::sleep(left.min(Duration::from_micros(20)));
-                    }
+                    Err(_) => break,
                 }
             }
             self.window = (self.window << 1) | u128::from(answer.is_some());
@@ -409,10 +417,15 @@ impl Controller {
             }
             k += 1;
             next = deadline;
+            // answers of cycles past are stale: none is taken for a later cycle by mistake
+            // (the counter check would refuse it, but the queue is kept short)
             // a stalled cycle is not caught up: the next starts now
             if next + cycle < Instant::now() {
                 next = Instant::now();
             }
+        }
+        if let Ok(t) = rx_thread {
+            let _ = t.join();
         }
     }
 }
