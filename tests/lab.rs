@@ -112,12 +112,29 @@ fn tool_at(line: &str) -> [f64; 3] {
 fn the_krc_drops_to_monitor_mode_and_holds_the_arm_when_the_sink_is_killed() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (krc, sink) = (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()));
-    let mut sim = start(&["sim", "krc", "--bind", &krc, "--remote", &sink, "--payload", "urdf/table_payload.urdf", "--duration", "60"]);
+    // started in monitor mode; friStart typed on its standard input, as a user would
+    let mut sim = std::process::Command::new(env!("CARGO_BIN_EXE_supple"))
+        .args(["sim", "krc", "--bind", &krc, "--remote", &sink, "--payload", "urdf/table_payload.urdf", "--no-start", "--duration", "60"])
+        .current_dir(support::root())
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
     let said = lines(&mut sim);
     wait_line(&said, "a simulated KRC", Duration::from_secs(10));
     let out = tmp("killed");
     let mut run =
         start(&["run", "pipelines/fri_hold.ron", "--set", &format!("lwr.listen={sink:?}"), "--out", out.to_str().unwrap(), "--quiet"]);
+    // monitor mode while no friStart came, however perfect the link
+    std::thread::sleep(Duration::from_millis(500));
+    {
+        use std::io::Write;
+        let stdin = sim.stdin.as_mut().unwrap();
+        writeln!(stdin, "start").unwrap();
+        stdin.flush().unwrap();
+    }
+    wait_line(&said, "friStart", Duration::from_secs(5));
     wait_line(&said, "command mode", Duration::from_secs(10));
     std::thread::sleep(Duration::from_millis(500));
     // the remote side's process killed (SIGKILL, by its id): no more answers
@@ -144,4 +161,37 @@ fn the_krc_drops_to_monitor_mode_and_holds_the_arm_when_the_sink_is_killed() {
     // held by the KRC's joint spring (1000 N·m/rad) under the table's weight: within 2 mm
     assert!(moved < 2e-3, "the arm moved {moved} m in monitor mode after the sink died");
     assert!(!counts.contains("left command 0"), "{counts}");
+}
+
+#[test]
+fn the_sink_answers_every_cycle_of_a_minute_at_1_khz() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (krc, sink) = (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()));
+    let mut sim = start(&["sim", "krc", "--bind", &krc, "--remote", &sink, "--payload", "urdf/table_payload.urdf", "--duration", "90"]);
+    let said = lines(&mut sim);
+    wait_line(&said, "a simulated KRC", Duration::from_secs(10));
+    let out = tmp("minute");
+    let run =
+        start(&["run", "pipelines/fri_hold.ron", "--set", &format!("lwr.listen={sink:?}"), "--out", out.to_str().unwrap(), "--quiet"]);
+    let o = finish(run, Duration::from_secs(90)).0;
+    support::signal(&sim, "INT");
+    let counts = wait_line(&said, "cycles", Duration::from_secs(10));
+    let _ = finish(sim, Duration::from_secs(10));
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
+    let c = |k: &str| counter(&stats, "lwr", k);
+    eprintln!("{counts}\nsink: {}", stats["nodes"][0]["counters"]);
+    // every tick of the minute started by a measurement and answered
+    assert!(stats["ticks"].as_u64().unwrap() >= 59_000, "{}", stats["ticks"]);
+    assert_eq!(c("answered"), stats["ticks"].as_u64().unwrap());
+    assert_eq!(c("refused") + c("invalid"), 0);
+    // the KRC refused none (sizes, ids, flags, limits) and counted what came late
+    assert!(counts.contains("refused 0") && counts.contains("rejected 0"), "{counts}");
+    // missed by the sink (a tick late enough that the next measurement was queued) and
+    // late: on an idle machine a few in ten thousand (BENCHMARKS.md); the bound here is
+    // 0.5 %, with the rest of the test suite beside this run
+    let late: u64 = counts.split("late ").nth(1).and_then(|r| r.split(',').next()).and_then(|n| n.trim().parse().ok()).unwrap_or(u64::MAX);
+    assert!((c("skipped") + late) * 200 <= c("answered"), "{} skipped and {late} late of {}", c("skipped"), c("answered"));
+    // answered within a millisecond (the cycle) at the 99th percentile, even loaded
+    assert!(c("answer_p99_ns") < 1_000_000, "p99 {} ns", c("answer_p99_ns"));
 }

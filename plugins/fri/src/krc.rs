@@ -284,6 +284,14 @@ impl Controller {
         if !c.all_finite() {
             return Err("not finite");
         }
+        // joint impedance takes the joints, their stiffness and damping, and the torque
+        let needed = crate::packet::flags::JOINT_POSITION
+            | crate::packet::flags::JOINT_TORQUE
+            | crate::packet::flags::JOINT_STIFFNESS
+            | crate::packet::flags::JOINT_DAMPING;
+        if c.cmd_flags & needed != needed {
+            return Err("flags without joint position, torque, stiffness and damping");
+        }
         let mut j = JointCommand { position: [0.0; JOINTS], stiffness: [0.0; JOINTS], damping: [0.0; JOINTS], torque: [0.0; JOINTS] };
         for (i, limit) in TORQUE_LIMITS.iter().enumerate() {
             let (k, d, t) = (c.jnt_stiffness[i] as f64, c.jnt_damping[i] as f64, c.add_jnt_trq[i] as f64);

@@ -190,7 +190,7 @@ struct FriSink {
     cmd: Command,
     counter: u16,
     /// The previous cycle's joints, for q̇.
-    q_prev: Option<(Vec7, f64)>,
+    q_prev: Option<Vec7>,
     qd: Vec7,
     /// 0 at the safe spring, 1 at the command.
     blend: f64,
@@ -198,6 +198,8 @@ struct FriSink {
     hold: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
     state: State,
     stopping: bool,
+    /// The last cycle ramped towards the command (not the safe spring).
+    was_live: bool,
     stats: SinkStats,
     name: String,
 }
@@ -223,6 +225,7 @@ impl FriSink {
             hold: None,
             state: State::Off,
             stopping: false,
+            was_live: false,
             stats: SinkStats::default(),
             name: String::new(),
         }
@@ -235,10 +238,10 @@ impl FriSink {
         let q = Vec7::from_iterator(m.msr_jnt_pos.iter().map(|&v| v as f64));
         let dt = (m.interface.desired_msr_sample_time as f64).clamp(0.001, 0.1);
         // q̇ by the difference over the cycle, smoothed (half from the new difference)
-        if let Some((qp, _)) = self.q_prev {
+        if let Some(qp) = self.q_prev {
             self.qd = self.qd * 0.5 + (q - qp) / dt * 0.5;
         }
-        self.q_prev = Some((q, dt));
+        self.q_prev = Some(q);
         let c = &m.msr_cart_pos;
         let x = Vector3::new(c[3] as f64, c[7] as f64, c[11] as f64);
         let r = Rotation3::from_matrix(&Matrix3::new(
@@ -270,6 +273,16 @@ impl FriSink {
         if live.is_none() {
             self.stats.stale_cycles += 1;
         }
+        // the command lost (or the run stopping): the safe spring holds about where the
+        // tool is now, not where command mode began (the table may have travelled since)
+        let (hold_x, hold_r) = if target == 0.0 && self.was_live {
+            let h = (x, hold_r);
+            self.hold = Some(h);
+            h
+        } else {
+            (hold_x, hold_r)
+        };
+        self.was_live = target == 1.0;
         // ramp towards the target
         let step = dt / self.p.ramp_s;
         self.blend = if target > self.blend { (self.blend + step).min(1.0) } else { (self.blend - step).max(0.0) };

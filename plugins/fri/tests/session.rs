@@ -12,6 +12,9 @@ use supple_msgs::{Impedance, Msg, Time};
 use supple_plugin_api::{Node, NodeContext, Params, Plugin, StepIo};
 use supple_testing::Io;
 
+/// One test at a time: each runs a KRC and a sink at 1 kHz.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn free() -> SocketAddr {
     UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap()
 }
@@ -56,6 +59,7 @@ fn drive(node: &mut Box<dyn Node>, io: &mut Io, seconds: f64) -> u64 {
 
 #[test]
 fn a_session_goes_from_monitor_to_command_and_back_and_the_krc_holds_the_arm_when_the_sink_is_gone() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let sink_addr = free();
     let params = Params::from_ron(format!("(listen: \"{sink_addr}\")"));
     let plugin = supple_fri::FriPlugin;
@@ -117,4 +121,60 @@ fn a_session_goes_from_monitor_to_command_and_back_and_the_krc_holds_the_arm_whe
     let after = krc.arm().tool;
     let sag = ((after[0] - before[0]).powi(2) + (after[1] - before[1]).powi(2) + (after[2] - before[2]).powi(2)).sqrt();
     assert!(sag < 2e-3, "held in monitor mode: the tool moved {sag} m");
+}
+
+/// Steps the sink with `cmd` as its input, refreshed each cycle when `fresh`, or left as it
+/// was (growing old) when not.
+fn drive_with(node: &mut Box<dyn Node>, io: &mut Io, seconds: f64, mut cmd: impl FnMut(Time) -> Option<Impedance>) {
+    let t0 = Instant::now();
+    let mut ticks = 0;
+    while t0.elapsed().as_secs_f64() < seconds {
+        if node.wait_cycle(Duration::from_millis(20)).unwrap() {
+            let now = unix_now();
+            if let Some(c) = cmd(now) {
+                io.inputs[0] = Some(Msg::Impedance(c));
+            }
+            io.fresh[0] = true;
+            node.step(&mut StepIo::new(now, ticks, io)).unwrap();
+            ticks += 1;
+        }
+    }
+}
+
+#[test]
+fn a_lost_command_holds_the_arm_where_it_is_not_where_command_mode_began() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let sink_addr = free();
+    let params = Params::from_ron(format!("(listen: \"{sink_addr}\", max_command_age_s: 0.05, ramp_s: 0.2)"));
+    let plugin = supple_fri::FriPlugin;
+    let ports = plugin.ports(&params).unwrap();
+    let mut node = plugin.create_node(&params, &NodeContext::for_test("fri")).unwrap();
+    node.start(&NodeContext::for_test("fri")).unwrap();
+    let mut io = Io::outputs(&ports.outputs.iter().map(|p| p.ty).collect::<Vec<_>>());
+    io.inputs = vec![None];
+    io.fresh = vec![false];
+    let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), sink_addr, urdf("kuka_lwr4plus.urdf"));
+    cfg.payload = Some(urdf("table_payload.urdf"));
+    let krc = Krc::start(cfg).unwrap();
+    // compliant (no spring, a little damping): the person pushes the table 6 N along x
+    let compliant = |now: Time| {
+        let mut c = stiff(now);
+        c.stiffness = [0.0; 9];
+        c.damping = [30.0, 0.0, 0.0, 0.0, 30.0, 0.0, 0.0, 0.0, 30.0];
+        Some(c)
+    };
+    drive_with(&mut node, &mut io, 0.6, compliant);
+    assert_eq!(krc.stats.state(), State::Command);
+    let start = krc.arm().tool;
+    krc.set_external([6.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    drive_with(&mut node, &mut io, 0.4, compliant);
+    krc.set_external([0.0; 6]);
+    let pushed = krc.arm().tool;
+    assert!(pushed[0] - start[0] > 0.015, "the push moved the table {} m", pushed[0] - start[0]);
+    // the commands stop coming: after 50 ms the safe spring, about where the tool is then
+    drive_with(&mut node, &mut io, 1.0, |_| None);
+    let held = krc.arm().tool;
+    let back = pushed[0] - held[0];
+    assert!(back.abs() < 0.005, "the safe spring pulled the tool {back} m back towards where command mode began");
+    assert!(counter(&*node, "stale_cycles") > 800);
 }

@@ -641,8 +641,32 @@ pub(super) fn cmd_sim_krc(f: KrcFlags) -> i32 {
         Ok(k) => k,
         Err(e) => return fail(e, EXIT_FAILURE),
     };
-    println!("a simulated KRC on {}, a {} ms cycle, measurements to {} (Ctrl-C stops it)", krc.local_addr(), f.cycle_ms, remote);
+    println!(
+        "a simulated KRC on {}, a {} ms cycle, measurements to {} (type start or stop and Enter for friStart and friStop; Ctrl-C ends it)",
+        krc.local_addr(),
+        f.cycle_ms,
+        remote
+    );
     let _ = std::io::stdout().flush();
+    // friStart and friStop from the terminal, as the KRL program would call them
+    let (tx, commands) = std::sync::mpsc::channel::<bool>();
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in std::io::stdin().lock().lines().map_while(Result::ok) {
+            let start = match line.trim() {
+                "start" | "friStart" => true,
+                "stop" | "friStop" => false,
+                "" => continue,
+                other => {
+                    eprintln!("{other:?}: type start or stop");
+                    continue;
+                }
+            };
+            if tx.send(start).is_err() {
+                break;
+            }
+        }
+    });
     let stop = stop_flag();
     let t0 = Instant::now();
     let mut state = krc.stats.state();
@@ -656,6 +680,11 @@ pub(super) fn cmd_sim_krc(f: KrcFlags) -> i32 {
             let t = t0.elapsed().as_secs_f64() % span;
             let i = w.partition_point(|(ts, _)| *ts <= t).saturating_sub(1);
             krc.set_external(w.get(i).map_or([0.0; 6], |x| x.1));
+        }
+        while let Ok(start) = commands.try_recv() {
+            krc.set_start(start);
+            println!("{:.3} s: {}", t0.elapsed().as_secs_f64(), if start { "friStart" } else { "friStop" });
+            let _ = std::io::stdout().flush();
         }
         let now = krc.stats.state();
         if now != state {
