@@ -119,6 +119,14 @@ impl Plugin for FriPlugin {
 }
 
 type Jac = SMatrix<f64, 6, JOINTS>;
+
+/// A pose from FRI's 3×4 row-major matrix (rotation at 0, 1, 2, 4, 5, 6, 8, 9, 10; the
+/// position at 3, 7, 11).
+fn pose_of(c: &[f32; 12]) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    let e = |i: usize| c[i] as f64;
+    let r = Rotation3::from_matrix(&Matrix3::new(e(0), e(1), e(2), e(4), e(5), e(6), e(8), e(9), e(10)));
+    (Vector3::new(e(3), e(7), e(11)), UnitQuaternion::from_rotation_matrix(&r))
+}
 type Vec7 = SVector<f64, JOINTS>;
 
 /// What the sink counted.
@@ -242,20 +250,7 @@ impl FriSink {
             self.qd = self.qd * 0.5 + (q - qp) / dt * 0.5;
         }
         self.q_prev = Some(q);
-        let c = &m.msr_cart_pos;
-        let x = Vector3::new(c[3] as f64, c[7] as f64, c[11] as f64);
-        let r = Rotation3::from_matrix(&Matrix3::new(
-            c[0] as f64,
-            c[1] as f64,
-            c[2] as f64,
-            c[4] as f64,
-            c[5] as f64,
-            c[6] as f64,
-            c[8] as f64,
-            c[9] as f64,
-            c[10] as f64,
-        ));
-        let rot = UnitQuaternion::from_rotation_matrix(&r);
+        let (x, rot) = pose_of(&m.msr_cart_pos);
         // the KRC's Jacobian, rows X Y Z Rz Ry Rx, reordered to X Y Z Rx Ry Rz
         let mut j = Jac::zeros();
         for (model_row, fri_row) in [0usize, 1, 2, 5, 4, 3].iter().enumerate() {
@@ -438,22 +433,10 @@ impl Node for FriSink {
                 joints.velocity[i] = self.qd[i];
                 joints.effort[i] = m.msr_jnt_trq[i] as f64;
             }
-            let c = &m.msr_cart_pos;
-            let r = Rotation3::from_matrix(&Matrix3::new(
-                c[0] as f64,
-                c[1] as f64,
-                c[2] as f64,
-                c[4] as f64,
-                c[5] as f64,
-                c[6] as f64,
-                c[8] as f64,
-                c[9] as f64,
-                c[10] as f64,
-            ));
-            let q = UnitQuaternion::from_rotation_matrix(&r);
+            let (p, q) = pose_of(&m.msr_cart_pos);
             let tool = io.output::<PoseStamped>(1)?;
             tool.header.stamp = now;
-            tool.pose.position = supple_msgs::Point { x: c[3] as f64, y: c[7] as f64, z: c[11] as f64 };
+            tool.pose.position = supple_msgs::Point { x: p.x, y: p.y, z: p.z };
             tool.pose.orientation = supple_msgs::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w };
             let f = &m.est_ext_tcp_ft;
             if f.iter().all(|v| v.is_finite()) {

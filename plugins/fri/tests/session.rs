@@ -41,20 +41,9 @@ fn stiff(stamp: Time) -> Impedance {
     c
 }
 
-/// Runs the sink for `seconds`: each cycle started by a measurement, answered by a step.
+/// Runs the sink for `seconds` with a fresh stiff command each cycle; the ticks it stepped.
 fn drive(node: &mut Box<dyn Node>, io: &mut Io, seconds: f64) -> u64 {
-    let t0 = Instant::now();
-    let mut ticks = 0;
-    while t0.elapsed().as_secs_f64() < seconds {
-        if node.wait_cycle(Duration::from_millis(20)).unwrap() {
-            let now = unix_now();
-            io.inputs[0] = Some(Msg::Impedance(stiff(now)));
-            io.fresh[0] = true;
-            node.step(&mut StepIo::new(now, ticks, io)).unwrap();
-            ticks += 1;
-        }
-    }
-    ticks
+    drive_with(node, io, seconds, |now| Some(stiff(now)))
 }
 
 #[test]
@@ -123,9 +112,10 @@ fn a_session_goes_from_monitor_to_command_and_back_and_the_krc_holds_the_arm_whe
     assert!(sag < 2e-3, "held in monitor mode: the tool moved {sag} m");
 }
 
-/// Steps the sink with `cmd` as its input, refreshed each cycle when `fresh`, or left as it
-/// was (growing old) when not.
-fn drive_with(node: &mut Box<dyn Node>, io: &mut Io, seconds: f64, mut cmd: impl FnMut(Time) -> Option<Impedance>) {
+/// Runs the sink for `seconds`, each cycle started by a measurement and answered by a
+/// step, with `cmd`'s command as its input (or the last one, growing old, when it gives
+/// none); the ticks it stepped.
+fn drive_with(node: &mut Box<dyn Node>, io: &mut Io, seconds: f64, mut cmd: impl FnMut(Time) -> Option<Impedance>) -> u64 {
     let t0 = Instant::now();
     let mut ticks = 0;
     while t0.elapsed().as_secs_f64() < seconds {
@@ -139,6 +129,7 @@ fn drive_with(node: &mut Box<dyn Node>, io: &mut Io, seconds: f64, mut cmd: impl
             ticks += 1;
         }
     }
+    ticks
 }
 
 #[test]
@@ -163,16 +154,16 @@ fn a_lost_command_holds_the_arm_where_it_is_not_where_command_mode_began() {
         c.damping = [30.0, 0.0, 0.0, 0.0, 30.0, 0.0, 0.0, 0.0, 30.0];
         Some(c)
     };
-    drive_with(&mut node, &mut io, 0.6, compliant);
+    let _ = drive_with(&mut node, &mut io, 0.6, compliant);
     assert_eq!(krc.stats.state(), State::Command);
     let start = krc.arm().tool;
     krc.set_external([6.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-    drive_with(&mut node, &mut io, 0.4, compliant);
+    let _ = drive_with(&mut node, &mut io, 0.4, compliant);
     krc.set_external([0.0; 6]);
     let pushed = krc.arm().tool;
     assert!(pushed[0] - start[0] > 0.015, "the push moved the table {} m", pushed[0] - start[0]);
     // the commands stop coming: after 50 ms the safe spring, about where the tool is then
-    drive_with(&mut node, &mut io, 1.0, |_| None);
+    let _ = drive_with(&mut node, &mut io, 1.0, |_| None);
     let held = krc.arm().tool;
     let back = pushed[0] - held[0];
     assert!(back.abs() < 0.005, "the safe spring pulled the tool {back} m back towards where command mode began");
