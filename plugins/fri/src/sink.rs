@@ -208,6 +208,8 @@ struct FriSink {
     stopping: bool,
     /// The last cycle ramped towards the command (not the safe spring).
     was_live: bool,
+    /// The last joints measured whole (finite), once there were any.
+    last_joints: Option<[f32; JOINTS]>,
     stats: SinkStats,
     name: String,
 }
@@ -234,6 +236,7 @@ impl FriSink {
             state: State::Off,
             stopping: false,
             was_live: false,
+            last_joints: None,
             stats: SinkStats::default(),
             name: String::new(),
         }
@@ -263,7 +266,11 @@ impl FriSink {
         let (hold_x, hold_r) = *self.hold.get_or_insert((x, rot));
         // the command, if fresh: K, D, F as the policy sends them (its spring in F)
         let age_ok = |i: &Impedance| (now.as_secs_f64() - i.header.stamp.as_secs_f64()) <= self.p.max_command_age_s;
-        let live = impedance.filter(|i| age_ok(i) && !i.safe_mode && i.stiffness.iter().chain(&i.damping).all(|v| v.is_finite()));
+        let live = impedance.filter(|i| {
+            age_ok(i)
+                && !i.safe_mode
+                && i.stiffness.iter().chain(&i.damping).chain(&[i.force.x, i.force.y, i.force.z]).all(|v| v.is_finite())
+        });
         let target = if live.is_some() && !self.stopping { 1.0 } else { 0.0 };
         if live.is_none() {
             self.stats.stale_cycles += 1;
@@ -311,16 +318,31 @@ impl FriSink {
         }
     }
 
-    /// The answer when the KRC is not in command mode, or the measurement cannot be used:
-    /// its own joints, no torque (the KRC holds the arm).
+    /// The answer when the KRC is not in command mode (it ignores the command then), or
+    /// when a measurement cannot be used: the KRC's own joint spring about the last joints
+    /// measured whole (1000 N·m/rad, damping 0.7), no torque added, so the payload is never
+    /// left without a spring. Before any joints were measured whole there is nothing to hold
+    /// to: no spring then (the KRC compensates the gravity).
     fn hold_answer(&mut self) {
         self.cmd.cmd_flags = flags::JOINT_POSITION | flags::JOINT_TORQUE | flags::JOINT_STIFFNESS | flags::JOINT_DAMPING;
-        self.cmd.jnt_pos = self.m.msr_jnt_pos;
         self.cmd.add_jnt_trq = [0.0; JOINTS];
-        self.cmd.jnt_stiffness = [0.0; JOINTS];
-        self.cmd.jnt_damping = [0.0; JOINTS];
+        match self.last_joints {
+            Some(q) => {
+                self.cmd.jnt_pos = q;
+                self.cmd.jnt_stiffness = [HOLD_STIFFNESS; JOINTS];
+                self.cmd.jnt_damping = [0.7; JOINTS];
+            }
+            None => {
+                self.cmd.jnt_pos = [0.0; JOINTS];
+                self.cmd.jnt_stiffness = [0.0; JOINTS];
+                self.cmd.jnt_damping = [0.0; JOINTS];
+            }
+        }
     }
 }
+
+/// The joint stiffness of the KRC's hold when a measurement cannot be used, N·m/rad.
+const HOLD_STIFFNESS: f32 = 1000.0;
 
 impl Node for FriSink {
     fn start(&mut self, ctx: &NodeContext) -> Result<(), NodeError> {
@@ -392,6 +414,9 @@ impl Node for FriSink {
             self.state = state;
         }
         let finite = self.m.msr_jnt_pos.iter().chain(&self.m.msr_cart_pos).chain(&self.m.jacobian).all(|v| v.is_finite());
+        if self.m.msr_jnt_pos.iter().all(|v| v.is_finite()) {
+            self.last_joints = Some(self.m.msr_jnt_pos);
+        }
         if !finite {
             self.stats.invalid += 1;
             self.hold_answer();

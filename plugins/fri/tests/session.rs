@@ -169,3 +169,57 @@ fn a_lost_command_holds_the_arm_where_it_is_not_where_command_mode_began() {
     assert!(back.abs() < 0.005, "the safe spring pulled the tool {back} m back towards where command mode began");
     assert!(counter(&*node, "stale_cycles") > 800);
 }
+
+#[test]
+fn a_measurement_that_cannot_be_used_is_answered_with_the_krcs_hold_never_a_torque() {
+    use supple_fri::packet::{Command, Measurement, Quality, COMMAND_LEN, MEASUREMENT_LEN};
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let sink_addr = free();
+    let params = Params::from_ron(format!("(listen: \"{sink_addr}\")"));
+    let plugin = supple_fri::FriPlugin;
+    let ports = plugin.ports(&params).unwrap();
+    let mut node = plugin.create_node(&params, &NodeContext::for_test("fri")).unwrap();
+    node.start(&NodeContext::for_test("fri")).unwrap();
+    let mut io = Io::outputs(&ports.outputs.iter().map(|p| p.ty).collect::<Vec<_>>());
+    io.inputs = vec![None];
+    io.fresh = vec![false];
+    // a KRC of this test's own: measurements written by hand, in command mode
+    let krc = UdpSocket::bind("127.0.0.1:0").unwrap();
+    krc.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    let answer = |m: &Measurement, node: &mut Box<dyn Node>, io: &mut Io| -> Command {
+        let mut b = [0u8; MEASUREMENT_LEN];
+        m.encode(&mut b);
+        krc.send_to(&b, sink_addr).unwrap();
+        assert!(node.wait_cycle(Duration::from_secs(2)).unwrap());
+        let now = unix_now();
+        io.inputs[0] = Some(Msg::Impedance(stiff(now)));
+        node.step(&mut StepIo::new(now, 0, io)).unwrap();
+        let mut a = [0u8; 512];
+        let (n, _) = krc.recv_from(&mut a).unwrap();
+        assert_eq!(n, COMMAND_LEN);
+        Command::decode(&a[..n]).unwrap()
+    };
+    let mut m = Measurement::default();
+    m.interface.state = State::Command;
+    m.interface.quality = Quality::Perfect;
+    m.interface.desired_msr_sample_time = 0.001;
+    m.msr_cart_pos = [1.0, 0.0, 0.0, 0.5, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.6];
+    // before any joints were measured whole: NaN joints get no spring and no torque
+    m.msr_jnt_pos = [f32::NAN; 7];
+    let c = answer(&m, &mut node, &mut io);
+    assert!(c.all_finite() && c.add_jnt_trq == [0.0; 7] && c.jnt_stiffness == [0.0; 7], "{c:?}");
+    // whole joints, then NaN in the Jacobian: the KRC's spring about the joints last whole
+    m.msr_jnt_pos = [0.1, -0.4, 0.2, 1.2, 0.0, -0.6, 0.3];
+    m.header.send_seq = 2;
+    let c = answer(&m, &mut node, &mut io);
+    assert_eq!(c.header.reflected_seq, 2);
+    m.jacobian[5] = f32::NAN;
+    m.msr_jnt_pos[0] = f32::NAN;
+    m.header.send_seq = 3;
+    let c = answer(&m, &mut node, &mut io);
+    assert!(c.all_finite(), "{c:?}");
+    assert_eq!(c.add_jnt_trq, [0.0; 7]);
+    assert_eq!(c.jnt_stiffness, [1000.0; 7]);
+    assert_eq!(c.jnt_pos, [0.1, -0.4, 0.2, 1.2, 0.0, -0.6, 0.3]);
+    assert_eq!(counter(&*node, "invalid"), 2);
+}
