@@ -1,16 +1,17 @@
 //! The `fri` sink: the remote side of FRI. The KRC owns the cycle: the pipeline runs on
-//! `Wall(driven_by: Some("fri"))`, each tick started by a measurement's arrival
-//! (`wait_cycle`); the step answers it at once.
+//! `Wall(driven_by: Some("lwr"))` (the node named as `lwr-sim` is), each tick started by a
+//! measurement's arrival (`wait_cycle`); the step answers it at once.
 //!
-//! It commands the learned impedance the paper's way (Rozo et al. 2013, Sec. "Robot
-//! control"): joint impedance with zero joint stiffness and the additional joint torque
-//! τ = Jᵀ [K (x_d − x) − D ẋ + F; K_rot e_R − D_rot ω], J the KRC's Jacobian from the
-//! measurement, x the measured tool pose, ẋ = J q̇ with q̇ from the measured joints. The
-//! KRC adds the gravity of the arm and its payload. Outside command mode it answers with
-//! the measured joints and no torque (the KRC holds the arm); when command mode starts it
-//! ramps from its safe spring to the command over `ramp_s`, and back to it when the
-//! command is older than `max_command_age_s` or the run stops. Every datagram it sends is
-//! checked: finite, torques within the LWR's limits.
+//! It commands the learned impedance the paper's way (Rozo et al. 2013: τ = Jᵀ F +
+//! damping + dynamics): joint impedance with zero joint stiffness and the additional joint
+//! torque τ = Jᵀ [F − D ẋ; K_rot e_R − D_rot ω], J the KRC's Jacobian from the
+//! measurement, ẋ = J q̇ with q̇ differenced from the measured joints; the policy's spring
+//! K (x̂ − x) is in its F. The KRC adds the gravity of the arm and its payload. Outside
+//! command mode, and for a measurement it cannot use, it answers with the KRC's joint
+//! spring about the joints last measured whole; when command mode starts it ramps from its
+//! safe spring to the command over `ramp_s`, and back to it (about where the tool is then)
+//! when the command is older than `max_command_age_s` or the run stops. Every datagram it
+//! sends is checked: finite, torques within the LWR's limits.
 
 use crate::krc::TORQUE_LIMITS;
 use crate::packet::{flags, Command, Measurement, State, COMMAND_LEN, JOINTS, MEASUREMENT_LEN, REMOTE_PORT};
