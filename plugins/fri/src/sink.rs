@@ -423,8 +423,8 @@ impl Node for FriSink {
             self.hold_answer();
         } else if state == State::Command {
             self.stats.command_cycles += 1;
-            let imp = io.input::<Impedance>(0).cloned();
-            self.law(imp.as_ref(), io.now);
+            let now = io.now;
+            self.law(io.input::<Impedance>(0), now);
         } else {
             self.hold_answer();
             self.blend = 0.0;

@@ -1,0 +1,61 @@
+//! The fri sink allocates nothing per cycle: a second of command mode against the simulated
+//! KRC (whose own threads allocate as they like), waited for and stepped on this thread,
+//! makes no allocation on it.
+
+#[global_allocator]
+static A: supple_testing::Counting = supple_testing::Counting;
+use supple_testing::allocations_on_this_thread as mine;
+
+use std::net::UdpSocket;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use supple_fri::krc::{Krc, KrcConfig};
+use supple_fri::packet::State;
+use supple_msgs::{Impedance, Msg, Time};
+use supple_plugin_api::{NodeContext, Params, Plugin, StepIo};
+use supple_testing::Io;
+
+#[test]
+fn a_cycle_of_the_sink_allocates_nothing() {
+    let sink = UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let urdf = |n: &str| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf").join(n);
+    let params = Params::from_ron(format!("(listen: \"{sink}\")"));
+    let plugin = supple_fri::FriPlugin;
+    let ports = plugin.ports(&params).unwrap();
+    let mut node = plugin.create_node(&params, &NodeContext::for_test("fri")).unwrap();
+    node.start(&NodeContext::for_test("fri")).unwrap();
+    let mut io = Io::outputs(&ports.outputs.iter().map(|p| p.ty).collect::<Vec<_>>());
+    let cmd = Impedance {
+        stiffness: [2000.0, 0.0, 0.0, 0.0, 2000.0, 0.0, 0.0, 0.0, 2000.0],
+        damping: [90.0, 0.0, 0.0, 0.0, 90.0, 0.0, 0.0, 0.0, 90.0],
+        activations: vec![0.2; 5],
+        ..Default::default()
+    };
+    io.inputs = vec![Some(Msg::Impedance(cmd))];
+    io.fresh = vec![true];
+    let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), sink, urdf("kuka_lwr4plus.urdf"));
+    cfg.payload = Some(urdf("table_payload.urdf"));
+    let krc = Krc::start(cfg).unwrap();
+    let mut tick = 0;
+    let mut run = |seconds: f64, io: &mut Io| {
+        let t0 = Instant::now();
+        while t0.elapsed().as_secs_f64() < seconds {
+            if node.wait_cycle(Duration::from_millis(20)).unwrap() {
+                // the command's stamp kept fresh in place, as the runtime's slot is
+                let now = Time::from_nanos(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as i64);
+                if let Some(Msg::Impedance(c)) = io.inputs[0].as_mut() {
+                    c.header.stamp = now;
+                }
+                node.step(&mut StepIo::new(now, tick, io)).unwrap();
+                tick += 1;
+            }
+        }
+    };
+    // into command mode, every output written once
+    run(0.6, &mut io);
+    assert_eq!(krc.stats.state(), State::Command);
+    let before = mine();
+    run(1.0, &mut io);
+    let made = mine() - before;
+    assert_eq!(made, 0, "{made} allocations in a second of cycles");
+}
