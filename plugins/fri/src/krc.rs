@@ -5,7 +5,7 @@
 //! `friStart` was asked for; back to monitor on `friStop`, or when the quality drops
 //! below ok (late or missing answers). In monitor mode it holds the arm where it is.
 
-use crate::packet::{Command, Measurement, Quality, State, JOINTS, MEASUREMENT_LEN};
+use crate::packet::{flags, Command, Measurement, Quality, State, FRI_ORDER, JOINTS, MEASUREMENT_LEN};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
@@ -189,8 +189,6 @@ struct Controller {
     window: u128,
     filled: u32,
     seq: u16,
-    /// Where the arm is held in monitor mode.
-    held: [f64; JOINTS],
     cmd: JointCommand,
     jac: [f64; 42],
     mass: [f64; 49],
@@ -199,8 +197,13 @@ struct Controller {
 
 impl Controller {
     fn new(cfg: KrcConfig, sim: Sim, shared: Arc<Mutex<KrcShared>>, stats: Arc<KrcStats>) -> Controller {
-        let held = sim.state().q;
-        let cmd = JointCommand { position: held, stiffness: [cfg.hold_stiffness; JOINTS], damping: [0.0; JOINTS], torque: [0.0; JOINTS] };
+        // held from the first cycle on (`run` sets the damping once the mass matrix is known)
+        let cmd = JointCommand {
+            position: sim.state().q,
+            stiffness: [cfg.hold_stiffness; JOINTS],
+            damping: [0.0; JOINTS],
+            torque: [0.0; JOINTS],
+        };
         Controller {
             cfg,
             sim,
@@ -210,7 +213,6 @@ impl Controller {
             window: 0,
             filled: 0,
             seq: 0,
-            held,
             cmd,
             jac: [0.0; 42],
             mass: [0.0; 49],
@@ -264,12 +266,11 @@ impl Controller {
         }
         // the external wrench as the KRC estimates it: [Fx Fy Fz Tz Ty Tx], and its joint torques
         let ext = self.shared.lock().map(|x| x.external).unwrap_or([0.0; 6]);
-        m.est_ext_tcp_ft = [ext[0] as f32, ext[1] as f32, ext[2] as f32, ext[5] as f32, ext[4] as f32, ext[3] as f32];
+        m.est_ext_tcp_ft = FRI_ORDER.map(|i| ext[i] as f32);
         for j in 0..JOINTS {
             m.est_ext_jnt_trq[j] = (0..6).map(|r| self.jac[r * JOINTS + j] * ext[r]).sum::<f64>() as f32;
         }
-        // FRI's Jacobian rows are X Y Z Rz Ry Rx; the model's X Y Z Rx Ry Rz
-        for (fri_row, model_row) in [0usize, 1, 2, 5, 4, 3].iter().enumerate() {
+        for (fri_row, model_row) in FRI_ORDER.iter().enumerate() {
             for j in 0..JOINTS {
                 m.jacobian[fri_row * JOINTS + j] = self.jac[model_row * JOINTS + j] as f32;
             }
@@ -285,10 +286,7 @@ impl Controller {
             return Err("not finite");
         }
         // joint impedance takes the joints, their stiffness and damping, and the torque
-        let needed = crate::packet::flags::JOINT_POSITION
-            | crate::packet::flags::JOINT_TORQUE
-            | crate::packet::flags::JOINT_STIFFNESS
-            | crate::packet::flags::JOINT_DAMPING;
+        let needed = flags::JOINT_POSITION | flags::JOINT_TORQUE | flags::JOINT_STIFFNESS | flags::JOINT_DAMPING;
         if c.cmd_flags & needed != needed {
             return Err("flags without joint position, torque, stiffness and damping");
         }
@@ -300,20 +298,27 @@ impl Controller {
             }
             j.position[i] = c.jnt_pos[i] as f64;
             j.stiffness[i] = k;
-            // normalised damping: d × 2 √(k m_ii), KUKA's convention
-            j.damping[i] = d * 2.0 * (k * self.mass[i * JOINTS + i].max(0.0)).sqrt();
+            j.damping[i] = self.damping(i, d, k);
             j.torque[i] = t;
         }
         Ok(j)
     }
 
+    /// Joint i's damping, N·m·s/rad, for a normalised damping d at stiffness k: d × 2 √(k m_ii),
+    /// KUKA's convention.
+    fn damping(&self, i: usize, d: f64, k: f64) -> f64 {
+        d * 2.0 * (k * self.mass[i * JOINTS + i].max(0.0)).sqrt()
+    }
+
+    /// Holds the arm where it is: the joint spring of monitor mode, damping 0.7.
     fn hold(&mut self) {
-        self.held = self.sim.state().q;
-        let mut d = [0.0; JOINTS];
-        for (i, di) in d.iter_mut().enumerate() {
-            *di = 0.7 * 2.0 * (self.cfg.hold_stiffness * self.mass[i * JOINTS + i].max(0.0)).sqrt();
-        }
-        self.cmd = JointCommand { position: self.held, stiffness: [self.cfg.hold_stiffness; JOINTS], damping: d, torque: [0.0; JOINTS] };
+        let k = self.cfg.hold_stiffness;
+        self.cmd = JointCommand {
+            position: self.sim.state().q,
+            stiffness: [k; JOINTS],
+            damping: std::array::from_fn(|i| self.damping(i, 0.7, k)),
+            torque: [0.0; JOINTS],
+        };
     }
 
     fn run(mut self, socket: UdpSocket, stop: Arc<AtomicBool>) {
@@ -332,8 +337,9 @@ impl Controller {
             let mut buf = [0u8; 2048];
             while !rstop.load(Ordering::Relaxed) {
                 if let Ok((n, from)) = receiver.recv_from(&mut buf) {
-                    if from == remote && tx.try_send(Command::decode(&buf[..n]).ok()).is_err() {
-                        // a full queue: the main loop is gone or far behind; drop it
+                    // a full queue (the main loop gone or far behind) drops it
+                    if from == remote {
+                        let _ = tx.try_send(Command::decode(&buf[..n]).ok());
                     }
                 }
             }

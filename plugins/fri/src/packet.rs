@@ -14,6 +14,10 @@ pub const COMMAND_LEN: usize = 376;
 pub const COMMAND_ID: u16 = 0x1005;
 /// Joints of the LWR.
 pub const JOINTS: usize = 7;
+/// FRI orders the Jacobian's rows and a wrench's components X Y Z Rz Ry Rx (Fx Fy Fz Tz Ty
+/// Tx); a model and supple order them X Y Z Rx Ry Rz. Entry i is where the other order
+/// keeps entry i (the swap is its own inverse, so it serves both ways).
+pub const FRI_ORDER: [usize; 6] = [0, 1, 2, 5, 4, 3];
 
 /// Command flags: which fields of a command the KRC takes.
 pub mod flags {

@@ -14,7 +14,7 @@
 //! sends is checked: finite, torques within the LWR's limits.
 
 use crate::krc::TORQUE_LIMITS;
-use crate::packet::{flags, Command, Measurement, State, COMMAND_LEN, JOINTS, MEASUREMENT_LEN, REMOTE_PORT};
+use crate::packet::{flags, Command, Measurement, State, COMMAND_LEN, FRI_ORDER, JOINTS, MEASUREMENT_LEN, REMOTE_PORT};
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
@@ -255,9 +255,9 @@ impl FriSink {
         }
         self.q_prev = Some(q);
         let (x, rot) = pose_of(&m.msr_cart_pos);
-        // the KRC's Jacobian, rows X Y Z Rz Ry Rx, reordered to X Y Z Rx Ry Rz
+        // the KRC's Jacobian, in the model's row order
         let mut j = Jac::zeros();
-        for (model_row, fri_row) in [0usize, 1, 2, 5, 4, 3].iter().enumerate() {
+        for (model_row, fri_row) in FRI_ORDER.iter().enumerate() {
             for k in 0..JOINTS {
                 j[(model_row, k)] = m.jacobian[fri_row * JOINTS + k] as f64;
             }
@@ -468,9 +468,9 @@ impl Node for FriSink {
             if f.iter().all(|v| v.is_finite()) {
                 let w = io.output::<WrenchStamped>(2)?;
                 w.header.stamp = now;
-                w.wrench.force = supple_msgs::Vector3 { x: f[0] as f64, y: f[1] as f64, z: f[2] as f64 };
-                // FRI's order is Tz Ty Tx
-                w.wrench.torque = supple_msgs::Vector3 { x: f[5] as f64, y: f[4] as f64, z: f[3] as f64 };
+                let v = FRI_ORDER.map(|i| f[i] as f64);
+                w.wrench.force = supple_msgs::Vector3 { x: v[0], y: v[1], z: v[2] };
+                w.wrench.torque = supple_msgs::Vector3 { x: v[3], y: v[4], z: v[5] };
             }
         }
         Ok(())
