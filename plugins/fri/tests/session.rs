@@ -31,6 +31,21 @@ fn counter(n: &dyn Node, k: &str) -> u64 {
     n.counters().into_iter().find(|(a, _)| a == k).unwrap().1
 }
 
+/// A started fri sink on a free port, with `more` parameters (RON, after its address), and
+/// its ports: one input (the command, none yet), its outputs.
+fn sink(more: &str) -> (SocketAddr, Box<dyn Node>, Io) {
+    let addr = free();
+    let params = Params::from_ron(format!("(listen: \"{addr}\"{more})"));
+    let plugin = supple_fri::FriPlugin;
+    let ports = plugin.ports(&params).unwrap();
+    let mut node = plugin.create_node(&params, &NodeContext::for_test("fri")).unwrap();
+    node.start(&NodeContext::for_test("fri")).unwrap();
+    let mut io = Io::outputs(&ports.outputs.iter().map(|p| p.ty).collect::<Vec<_>>());
+    io.inputs = vec![None];
+    io.fresh = vec![false];
+    (addr, node, io)
+}
+
 /// A stiff command, as the policy sends it while screwing (K = 2000 N/m, D = 90 N·s/m,
 /// no force: the tool held where it is).
 fn stiff(stamp: Time) -> Impedance {
@@ -49,15 +64,7 @@ fn drive(node: &mut Box<dyn Node>, io: &mut Io, seconds: f64) -> u64 {
 #[test]
 fn a_session_goes_from_monitor_to_command_and_back_and_the_krc_holds_the_arm_when_the_sink_is_gone() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let sink_addr = free();
-    let params = Params::from_ron(format!("(listen: \"{sink_addr}\")"));
-    let plugin = supple_fri::FriPlugin;
-    let ports = plugin.ports(&params).unwrap();
-    let mut node = plugin.create_node(&params, &NodeContext::for_test("fri")).unwrap();
-    node.start(&NodeContext::for_test("fri")).unwrap();
-    let mut io = Io::outputs(&ports.outputs.iter().map(|p| p.ty).collect::<Vec<_>>());
-    io.inputs = vec![None];
-    io.fresh = vec![false];
+    let (sink_addr, mut node, mut io) = sink("");
     let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), sink_addr, urdf("kuka_lwr4plus.urdf"));
     cfg.payload = Some(urdf("table_payload.urdf"));
     cfg.sim.force_noise = 0.0;
@@ -135,15 +142,7 @@ fn drive_with(node: &mut Box<dyn Node>, io: &mut Io, seconds: f64, mut cmd: impl
 #[test]
 fn a_lost_command_holds_the_arm_where_it_is_not_where_command_mode_began() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let sink_addr = free();
-    let params = Params::from_ron(format!("(listen: \"{sink_addr}\", max_command_age_s: 0.05, ramp_s: 0.2)"));
-    let plugin = supple_fri::FriPlugin;
-    let ports = plugin.ports(&params).unwrap();
-    let mut node = plugin.create_node(&params, &NodeContext::for_test("fri")).unwrap();
-    node.start(&NodeContext::for_test("fri")).unwrap();
-    let mut io = Io::outputs(&ports.outputs.iter().map(|p| p.ty).collect::<Vec<_>>());
-    io.inputs = vec![None];
-    io.fresh = vec![false];
+    let (sink_addr, mut node, mut io) = sink(", max_command_age_s: 0.05, ramp_s: 0.2");
     let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), sink_addr, urdf("kuka_lwr4plus.urdf"));
     cfg.payload = Some(urdf("table_payload.urdf"));
     let krc = Krc::start(cfg).unwrap();
@@ -174,15 +173,7 @@ fn a_lost_command_holds_the_arm_where_it_is_not_where_command_mode_began() {
 fn a_measurement_that_cannot_be_used_is_answered_with_the_krcs_hold_never_a_torque() {
     use supple_fri::packet::{Command, Measurement, Quality, COMMAND_LEN, MEASUREMENT_LEN};
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let sink_addr = free();
-    let params = Params::from_ron(format!("(listen: \"{sink_addr}\")"));
-    let plugin = supple_fri::FriPlugin;
-    let ports = plugin.ports(&params).unwrap();
-    let mut node = plugin.create_node(&params, &NodeContext::for_test("fri")).unwrap();
-    node.start(&NodeContext::for_test("fri")).unwrap();
-    let mut io = Io::outputs(&ports.outputs.iter().map(|p| p.ty).collect::<Vec<_>>());
-    io.inputs = vec![None];
-    io.fresh = vec![false];
+    let (sink_addr, mut node, mut io) = sink("");
     // a KRC of this test's own: measurements written by hand, in command mode
     let krc = UdpSocket::bind("127.0.0.1:0").unwrap();
     krc.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
