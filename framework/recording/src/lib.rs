@@ -19,6 +19,37 @@ pub use mcap_file::{
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
+/// A series of samples read from a recording, (s since its start, value), in time order,
+/// played back as a simulator plays it: the sample at or before `t` held until the next
+/// (the first before it). `None` for an empty series.
+pub fn held_at<T>(series: &[(f64, T)], t: f64) -> Option<&(f64, T)> {
+    series.get(series.partition_point(|(ts, _)| *ts <= t).saturating_sub(1))
+}
+
+/// As [`held_at`], the series repeated from its start at its end (its last sample's time;
+/// a series of one instant holds that sample).
+pub fn looped_at<T>(series: &[(f64, T)], t: f64) -> Option<&(f64, T)> {
+    let span = series.last().map_or(0.0, |l| l.0);
+    held_at(series, if span > 0.0 { t % span } else { t })
+}
+
+#[cfg(test)]
+mod playback {
+    use super::*;
+
+    #[test]
+    fn a_series_is_held_between_samples_and_repeated() {
+        let s = [(0.0, 'a'), (1.0, 'b'), (2.0, 'c')];
+        assert_eq!(held_at(&s, -1.0).map(|x| x.1), Some('a'));
+        assert_eq!(held_at(&s, 1.5).map(|x| x.1), Some('b'));
+        assert_eq!(held_at(&s, 9.0).map(|x| x.1), Some('c'));
+        assert_eq!(looped_at(&s, 2.5).map(|x| x.1), Some('a'));
+        assert_eq!(looped_at(&s, 3.5).map(|x| x.1), Some('b'));
+        assert_eq!(looped_at(&[(0.0, 'x')], 7.0).map(|x| x.1), Some('x'));
+        assert!(held_at::<char>(&[], 1.0).is_none() && looped_at::<char>(&[], 1.0).is_none());
+    }
+}
+
 /// A recording that could not be written or read.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordingError {

@@ -266,13 +266,8 @@ impl Sensor {
         let v = match &self.drive {
             Drive::Shared => self.shared.lock().map(|w| *w).unwrap_or([0.0; 6]),
             Drive::Signal(f) => f(t),
-            Drive::Samples(s) => {
-                let span = s.last().map_or(0.0, |l| l.0).max(1e-9);
-                let tt = t % span;
-                let i = s.partition_point(|(ts, _)| *ts <= tt).saturating_sub(1);
-                // no samples: the sensor reads nothing
-                s.get(i).map_or([0.0; 6], |x| x.1)
-            }
+            // no samples: the sensor reads nothing
+            Drive::Samples(s) => supple_recording::looped_at(s, t).map_or([0.0; 6], |x| x.1),
         };
         let mut c = [0i32; 6];
         for (i, ci) in c.iter_mut().enumerate() {

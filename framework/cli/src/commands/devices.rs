@@ -164,13 +164,7 @@ pub(super) fn cmd_sim_natnet(f: NatNetServerFlags) -> i32 {
                 // sample within 0.1 s
                 Motion::Signal(Box::new(move |t| {
                     let tt = t % span;
-                    tracks
-                        .iter()
-                        .map(|tr| {
-                            let i = tr.partition_point(|(ts, _)| *ts <= tt).saturating_sub(1);
-                            (tt - tr[i].0 < 0.1).then_some(tr[i].1)
-                        })
-                        .collect()
+                    tracks.iter().map(|tr| supple_recording::held_at(tr, tt).filter(|(ts, _)| tt - ts < 0.1).map(|x| x.1)).collect()
                 }))
             }
         };
@@ -676,10 +670,7 @@ pub(super) fn cmd_sim_krc(f: KrcFlags) -> i32 {
     };
     while !stop.load(Ordering::SeqCst) && f.duration.is_none_or(|d| t0.elapsed().as_secs_f64() < d) {
         if let Some(w) = &wrenches {
-            let span = w.last().map_or(0.0, |l| l.0).max(1e-3);
-            let t = t0.elapsed().as_secs_f64() % span;
-            let i = w.partition_point(|(ts, _)| *ts <= t).saturating_sub(1);
-            krc.set_external(w.get(i).map_or([0.0; 6], |x| x.1));
+            krc.set_external(supple_recording::looped_at(w, t0.elapsed().as_secs_f64()).map_or([0.0; 6], |x| x.1));
         }
         while let Ok(start) = commands.try_recv() {
             krc.set_start(start);
