@@ -4,17 +4,26 @@
 # and missed answers.
 #
 #   scripts/fri_60s.sh [path/to/supple] [seconds]
+#
+# STRATEGY=cartesian runs both sides in FRI's Cartesian impedance (the stiffness in its
+# eigenbasis) instead of the paper's joint torques.
 set -euo pipefail
 SUPPLE=${1:-target/release/supple}
 SECONDS_=${2:-60}
 KRC=${KRC:-127.0.0.1:49937}
 SINK=${SINK:-127.0.0.1:49938}
 OUT=$(mktemp -d)
-"$SUPPLE" sim krc --bind "$KRC" --remote "$SINK" --payload urdf/table_payload.urdf --duration $((SECONDS_ + 10)) > "$OUT/krc.txt" &
+case "${STRATEGY:-joint}" in
+    joint) SINK_STRATEGY=JointImpedance ;;
+    cartesian) SINK_STRATEGY=CartesianImpedance ;;
+    *) echo "STRATEGY=$STRATEGY: joint or cartesian" >&2; exit 2 ;;
+esac
+"$SUPPLE" sim krc --bind "$KRC" --remote "$SINK" --payload urdf/table_payload.urdf --strategy "${STRATEGY:-joint}" \
+    --duration $((SECONDS_ + 10)) > "$OUT/krc.txt" &
 SIM=$!
 trap 'kill $SIM 2>/dev/null || true' EXIT
 sleep 0.5
-"$SUPPLE" run pipelines/fri_hold.ron --quiet --out "$OUT/run" --set "lwr.listen=\"$SINK\"" \
+"$SUPPLE" run pipelines/fri_hold.ron --quiet --out "$OUT/run" --set "lwr.listen=\"$SINK\"" --set "lwr.strategy=$SINK_STRATEGY" \
     --set "clock=Wall(rate_hz: 1000, duration_s: Some($SECONDS_.0), driven_by: Some(\"lwr\"))"
 kill -INT $SIM; wait $SIM || true
 python3 - "$OUT" <<'PY'

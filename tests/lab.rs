@@ -41,37 +41,51 @@ fn the_reproduction_in_the_lab_over_fri_meets_the_in_process_figures() {
     let model_path = model();
     let dir = tmp("lab");
     let model = format!("policy.model={:?}", model_path.display().to_string());
-    let (one, lab) = (dir.join("one"), dir.join("lab"));
+    let one = dir.join("one");
     let a = start(&["run", "pipelines/distributed/reproduce.ron", "--set", &model, "--out", one.to_str().unwrap(), "--quiet"]);
-    let mut args: Vec<String> =
-        ["run", "pipelines/assembly-lab.ron", "--set", &model, "--out", lab.to_str().unwrap(), "--quiet"].map(String::from).to_vec();
-    args.extend(lab_ports());
-    let b = start(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    // the lab in the paper's strategy (joint torques Jᵀ F) beside the in-process run, then
+    // alone in FRI's Cartesian impedance (the stiffness in its eigenbasis, both sides set)
+    let lab_run = |name: &str, more: &[&str]| {
+        let lab = dir.join(name);
+        let mut args: Vec<String> =
+            ["run", "pipelines/assembly-lab.ron", "--set", &model, "--out", lab.to_str().unwrap(), "--quiet"].map(String::from).to_vec();
+        args.extend(lab_ports());
+        args.extend(more.iter().map(|s| s.to_string()));
+        (lab, start(&args.iter().map(String::as_str).collect::<Vec<_>>()))
+    };
+    let (joint, b) = lab_run("lab", &[]);
     let (oa, ob) = (finish(a, Duration::from_secs(120)).0, finish(b, Duration::from_secs(120)).0);
     assert!(oa.status.success(), "in process: {}", text(&oa.stderr));
     assert!(ob.status.success(), "the lab over FRI: {}", text(&ob.stderr));
+    let (cartesian, c) =
+        lab_run("lab-cartesian", &["--set", "lwr.strategy=CartesianImpedance", "--set", "krc.strategy=CartesianImpedance"]);
+    let oc = finish(c, Duration::from_secs(120)).0;
+    assert!(oc.status.success(), "the lab over FRI, Cartesian impedance: {}", text(&oc.stderr));
     let fa = supple_assembly::report::reproduction_figures(&one.join("reproduction.mcap"), "Leg(0)").unwrap();
-    let fb = supple_assembly::report::reproduction_figures(&lab.join("reproduction.mcap"), "Leg(0)").unwrap();
-    eprintln!("in process: {fa}\nthe lab over FRI: {fb}");
-    // the same task. Through FRI the arm is the KRC's joint impedance carrying Jᵀ F with
-    // the KRC's Jacobian and velocities differenced from f32 joints, a tick behind, where
-    // lwr-sim's Cartesian controller has its own: 15 % on the ratio, 1.5 mm on the
-    // deflection, as for the spread pipeline
-    assert_eq!(fa["screwing_component"], fb["screwing_component"], "{fa}\n{fb}");
-    let (ra, rb) = (f(&fa, "screwing_to_moving_ratio"), f(&fb, "screwing_to_moving_ratio"));
-    assert!(ra > 4.0 && rb > 4.0 && (rb / ra - 1.0).abs() < 0.15, "ratio {rb} over FRI, {ra} in process");
-    let (da, db) = (f(&fa, "deflection_screwing_mm"), f(&fb, "deflection_screwing_mm"));
-    assert!((da - db).abs() < 1.5, "deflection {db} mm over FRI, {da} mm in process");
-    assert!(f(&fb, "safe_mode_fraction") < 0.1, "{fb}");
-    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(lab.join("stats.json")).unwrap()).unwrap();
-    // the KRC went to command mode once and stayed; answers late or missed stay under 2 %
-    // with this test beside others on the machine (the 60 s figures are in BENCHMARKS.md)
-    assert_eq!(counter(&stats, "krc", "entered_command"), 1);
-    assert_eq!(counter(&stats, "krc", "left_command"), 0);
-    assert_eq!(counter(&stats, "krc", "refused") + counter(&stats, "krc", "rejected"), 0);
-    let (cycles, answered) = (counter(&stats, "krc", "cycles"), counter(&stats, "krc", "answered"));
-    assert!(answered * 100 >= cycles * 98, "{answered} of {cycles} cycles answered in time");
-    assert_eq!(counter(&stats, "lwr", "invalid"), 0);
+    for (how, lab) in [("joint torques", &joint), ("Cartesian impedance", &cartesian)] {
+        let fb = supple_assembly::report::reproduction_figures(&lab.join("reproduction.mcap"), "Leg(0)").unwrap();
+        eprintln!("in process: {fa}\nthe lab over FRI, {how}: {fb}");
+        // the same task. Through FRI the arm is the KRC's controller with the KRC's
+        // Jacobian and velocities differenced from f32 joints, a tick behind, where
+        // lwr-sim's Cartesian controller has its own: 15 % on the ratio, 1.5 mm on the
+        // deflection, as for the spread pipeline
+        assert_eq!(fa["screwing_component"], fb["screwing_component"], "{how}: {fa}\n{fb}");
+        let (ra, rb) = (f(&fa, "screwing_to_moving_ratio"), f(&fb, "screwing_to_moving_ratio"));
+        assert!(ra > 4.0 && rb > 4.0 && (rb / ra - 1.0).abs() < 0.15, "{how}: ratio {rb} over FRI, {ra} in process");
+        let (da, db) = (f(&fa, "deflection_screwing_mm"), f(&fb, "deflection_screwing_mm"));
+        assert!((da - db).abs() < 1.5, "{how}: deflection {db} mm over FRI, {da} mm in process");
+        assert!(f(&fb, "safe_mode_fraction") < 0.1, "{how}: {fb}");
+        let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(lab.join("stats.json")).unwrap()).unwrap();
+        // the KRC went to command mode once and stayed; answers late or missed stay under
+        // 2 % with this test beside others on the machine (the 60 s figures are in
+        // BENCHMARKS.md)
+        assert_eq!(counter(&stats, "krc", "entered_command"), 1, "{how}");
+        assert_eq!(counter(&stats, "krc", "left_command"), 0, "{how}");
+        assert_eq!(counter(&stats, "krc", "refused") + counter(&stats, "krc", "rejected"), 0, "{how}");
+        let (cycles, answered) = (counter(&stats, "krc", "cycles"), counter(&stats, "krc", "answered"));
+        assert!(answered * 100 >= cycles * 98, "{how}: {answered} of {cycles} cycles answered in time");
+        assert_eq!(counter(&stats, "lwr", "invalid") + counter(&stats, "lwr", "wrong_strategy"), 0, "{how}");
+    }
 }
 
 /// The lines a process prints, as they come, on a channel (bounded waits on it).

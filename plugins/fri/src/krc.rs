@@ -5,14 +5,16 @@
 //! `friStart` was asked for; back to monitor on `friStop`, or when the quality drops
 //! below ok (late or missing answers). In monitor mode it holds the arm where it is.
 
-use crate::packet::{flags, Command, Measurement, Quality, State, FRI_ORDER, JOINTS, MEASUREMENT_LEN};
+use crate::cartesian::{self, Jac, Mat7, MAX_ROTATIONAL_STIFFNESS, MAX_TRANSLATIONAL_STIFFNESS};
+use crate::packet::{Command, Measurement, Quality, State, Strategy, FRI_ORDER, JOINTS, MEASUREMENT_LEN};
+use nalgebra::{Matrix3, Matrix6, Vector3};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
-use supple_lwr_sim::{JointCommand, Sim, SimConfig};
+use supple_lwr_sim::{FrameCommand, JointCommand, Sim, SimConfig};
 
 /// The LWR 4+'s joint torque limits, N·m (PROTOCOLS.md): a command beyond them is refused.
 pub const TORQUE_LIMITS: [f64; JOINTS] = [176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0];
@@ -38,12 +40,24 @@ pub struct KrcConfig {
     pub start: bool,
     /// How stiff the arm is held in monitor mode, N·m/rad a joint.
     pub hold_stiffness: f64,
+    /// The control strategy KRL set before `friStart`: the commands it takes.
+    pub strategy: Strategy,
 }
 
 impl KrcConfig {
     /// A KRC at 1 ms for the remote side at `remote`, the LWR 4+ of `urdf`.
     pub fn new(bind: SocketAddr, remote: SocketAddr, urdf: PathBuf) -> KrcConfig {
-        KrcConfig { bind, remote, cycle_s: 0.001, urdf, payload: None, sim: SimConfig::default(), start: true, hold_stiffness: 1000.0 }
+        KrcConfig {
+            bind,
+            remote,
+            cycle_s: 0.001,
+            urdf,
+            payload: None,
+            sim: SimConfig::default(),
+            start: true,
+            hold_stiffness: 1000.0,
+            strategy: Strategy::JointImpedance,
+        }
     }
 }
 
@@ -179,6 +193,13 @@ impl Drop for Krc {
     }
 }
 
+/// The command the KRC acts on: its joint impedance controller's, or its Cartesian one's.
+#[derive(Clone, Copy, Debug)]
+enum Applied {
+    Joint(JointCommand),
+    Frame(FrameCommand),
+}
+
 struct Controller {
     cfg: KrcConfig,
     sim: Sim,
@@ -189,7 +210,9 @@ struct Controller {
     window: u128,
     filled: u32,
     seq: u16,
-    cmd: JointCommand,
+    cmd: Applied,
+    /// The tool's operational-space inertia now (for Cartesian damping), if not singular.
+    lambda: Option<Matrix6<f64>>,
     jac: [f64; 42],
     mass: [f64; 49],
     grav: [f64; JOINTS],
@@ -198,12 +221,12 @@ struct Controller {
 impl Controller {
     fn new(cfg: KrcConfig, sim: Sim, shared: Arc<Mutex<KrcShared>>, stats: Arc<KrcStats>) -> Controller {
         // held from the first cycle on (`run` sets the damping once the mass matrix is known)
-        let cmd = JointCommand {
+        let cmd = Applied::Joint(JointCommand {
             position: sim.state().q,
             stiffness: [cfg.hold_stiffness; JOINTS],
             damping: [0.0; JOINTS],
             torque: [0.0; JOINTS],
-        };
+        });
         Controller {
             cfg,
             sim,
@@ -214,6 +237,7 @@ impl Controller {
             filled: 0,
             seq: 0,
             cmd,
+            lambda: None,
             jac: [0.0; 42],
             mass: [0.0; 49],
             grav: [0.0; JOINTS],
@@ -235,6 +259,7 @@ impl Controller {
     fn measurement(&mut self, m: &mut Measurement, t: f64) {
         let s = self.sim.state().clone();
         let _ = self.sim.dynamics(&mut self.jac, &mut self.mass, &mut self.grav);
+        self.lambda = cartesian::operational_inertia(&Jac::from_row_slice(&self.jac), &Mat7::from_row_slice(&self.mass));
         m.header.send_seq = self.seq;
         m.interface.timestamp = t as f32;
         m.interface.state = self.state;
@@ -247,23 +272,22 @@ impl Controller {
         m.interface.miss_rate = self.stats.missed.load(Ordering::Relaxed) as f32 / n;
         m.interface.miss_counter = self.stats.missed.load(Ordering::Relaxed) as u32;
         m.robot.power = 0x7f;
-        // joint impedance: the strategy the sink commands the paper's law through
-        m.robot.control = 3;
+        m.robot.control = self.cfg.strategy.wire();
         m.robot.temperature = [30.0; JOINTS];
         for i in 0..JOINTS {
             m.msr_jnt_pos[i] = s.q[i] as f32;
-            m.cmd_jnt_pos[i] = self.cmd.position[i] as f32;
+            m.cmd_jnt_pos[i] = match &self.cmd {
+                Applied::Joint(c) => c.position[i] as f32,
+                Applied::Frame(_) => s.q[i] as f32,
+            };
             m.msr_jnt_trq[i] = s.tau[i] as f32;
             m.gravity[i] = self.grav[i] as f32;
         }
-        let r = s.tool.rotation.to_rotation_matrix();
-        let p = s.tool.translation.vector;
-        for row in 0..3 {
-            for col in 0..3 {
-                m.msr_cart_pos[row * 4 + col] = r[(row, col)] as f32;
-            }
-            m.msr_cart_pos[row * 4 + 3] = p[row] as f32;
-        }
+        m.msr_cart_pos = crate::packet::pose_to_fri(&s.tool);
+        m.cmd_cart_pos = match &self.cmd {
+            Applied::Frame(c) => crate::packet::pose_to_fri(&c.frame),
+            Applied::Joint(_) => m.msr_cart_pos,
+        };
         // the external wrench as the KRC estimates it: [Fx Fy Fz Tz Ty Tx], and its joint torques
         let ext = self.shared.lock().map(|x| x.external).unwrap_or([0.0; 6]);
         m.est_ext_tcp_ft = FRI_ORDER.map(|i| ext[i] as f32);
@@ -280,16 +304,23 @@ impl Controller {
         }
     }
 
-    /// The command as the KRC takes it, or why not.
-    fn take(&self, c: &Command) -> Result<JointCommand, &'static str> {
+    /// The command as the KRC takes it in its strategy, or why not.
+    fn take(&self, c: &Command) -> Result<Applied, &'static str> {
         if !c.all_finite() {
             return Err("not finite");
         }
-        // joint impedance takes the joints, their stiffness and damping, and the torque
-        let needed = flags::JOINT_POSITION | flags::JOINT_TORQUE | flags::JOINT_STIFFNESS | flags::JOINT_DAMPING;
+        let needed = self.cfg.strategy.flags();
         if c.cmd_flags & needed != needed {
-            return Err("flags without joint position, torque, stiffness and damping");
+            return Err("flags without the fields of the KRC's control strategy");
         }
+        match self.cfg.strategy {
+            Strategy::JointImpedance => self.take_joint(c).map(Applied::Joint),
+            Strategy::CartesianImpedance => self.take_frame(c).map(Applied::Frame),
+        }
+    }
+
+    /// Joint impedance takes the joints, their stiffness and damping, and the torque.
+    fn take_joint(&self, c: &Command) -> Result<JointCommand, &'static str> {
         let mut j = JointCommand { position: [0.0; JOINTS], stiffness: [0.0; JOINTS], damping: [0.0; JOINTS], torque: [0.0; JOINTS] };
         for (i, limit) in TORQUE_LIMITS.iter().enumerate() {
             let (k, d, t) = (c.jnt_stiffness[i] as f64, c.jnt_damping[i] as f64, c.add_jnt_trq[i] as f64);
@@ -304,6 +335,48 @@ impl Controller {
         Ok(j)
     }
 
+    /// Cartesian impedance takes the commanded frame, a stiffness and a normalised damping
+    /// diagonal in it, and a wrench at the tool (base frame); the wrench's joint torques
+    /// within the LWR's limits.
+    fn take_frame(&self, c: &Command) -> Result<FrameCommand, &'static str> {
+        let frame = crate::packet::pose_from_fri(&c.cart_pos).ok_or("a commanded frame whose rotation is no rotation")?;
+        // FRI's order [x y z Rz Ry Rx] to the frame's axes x y z, then about x y z
+        let k = FRI_ORDER.map(|i| c.cart_stiffness[i] as f64);
+        let d = FRI_ORDER.map(|i| c.cart_damping[i] as f64);
+        let w = FRI_ORDER.map(|i| c.add_tcp_ft[i] as f64);
+        for (i, kv) in k.iter().enumerate() {
+            let max = if i < 3 { MAX_TRANSLATIONAL_STIFFNESS } else { MAX_ROTATIONAL_STIFFNESS };
+            if !(0.0..=max).contains(kv) || !(0.0..=1.0).contains(&d[i]) {
+                return Err("outside the LWR's limits");
+            }
+        }
+        let jac = Jac::from_row_slice(&self.jac);
+        let tau = jac.transpose() * nalgebra::Vector6::from_row_slice(&w);
+        if tau.iter().zip(TORQUE_LIMITS).any(|(t, l)| t.abs() > l) {
+            return Err("a TCP wrench beyond the LWR's joint torques");
+        }
+        // the damping: translational by the tool's inertia along each axis; rotational by
+        // the inertia about each axis
+        let r = frame.rotation.to_rotation_matrix().into_inner();
+        let along = cartesian::inertia_along(self.lambda.as_ref(), &r);
+        let about = match &self.lambda {
+            Some(l) => {
+                let lr: Matrix3<f64> = l.fixed_view::<3, 3>(3, 3).into_owned();
+                let a = r.transpose() * lr * r;
+                Vector3::new(a[(0, 0)], a[(1, 1)], a[(2, 2)])
+            }
+            None => Vector3::zeros(),
+        };
+        let damping = std::array::from_fn(|i| {
+            if i < 3 {
+                cartesian::damping_of(d[i], k[i], along[i])
+            } else {
+                cartesian::damping_of(d[i], k[i], about[i - 3])
+            }
+        });
+        Ok(FrameCommand { frame, stiffness: k, damping, wrench: w })
+    }
+
     /// Joint i's damping, N·m·s/rad, for a normalised damping d at stiffness k: d × 2 √(k m_ii),
     /// KUKA's convention.
     fn damping(&self, i: usize, d: f64, k: f64) -> f64 {
@@ -313,12 +386,12 @@ impl Controller {
     /// Holds the arm where it is: the joint spring of monitor mode, damping 0.7.
     fn hold(&mut self) {
         let k = self.cfg.hold_stiffness;
-        self.cmd = JointCommand {
+        self.cmd = Applied::Joint(JointCommand {
             position: self.sim.state().q,
             stiffness: [k; JOINTS],
             damping: std::array::from_fn(|i| self.damping(i, 0.7, k)),
             torque: [0.0; JOINTS],
-        };
+        });
     }
 
     fn run(mut self, socket: UdpSocket, stop: Arc<AtomicBool>) {
@@ -420,7 +493,11 @@ impl Controller {
             }
             self.stats.state.store(self.state as u8, Ordering::Relaxed);
             self.stats.quality.store(quality as u8, Ordering::Relaxed);
-            if self.sim.step_joint(self.cfg.cycle_s, &self.cmd, &external).is_err() {
+            let stepped = match &self.cmd {
+                Applied::Joint(c) => self.sim.step_joint(self.cfg.cycle_s, c, &external).is_err(),
+                Applied::Frame(c) => self.sim.step_frame(self.cfg.cycle_s, c, &external).is_err(),
+            };
+            if stepped {
                 // a diverged simulation holds where it was
                 self.hold();
             }

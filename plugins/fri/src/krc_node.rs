@@ -3,6 +3,7 @@
 //! the lab's pipeline runs against it on one machine.
 
 use crate::krc::{Krc, KrcConfig};
+use crate::packet::Strategy;
 use std::net::SocketAddr;
 use supple_msgs::{MsgType, WrenchStamped};
 use supple_plugin_api::{Node, NodeContext, NodeError, ParamError, ParamSpec, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
@@ -25,6 +26,8 @@ struct KrcParams {
     force_noise: f64,
     #[serde(default = "d_tnoise")]
     torque_noise: f64,
+    #[serde(default)]
+    strategy: Strategy,
 }
 fn d_bind() -> String {
     "127.0.0.1:49937".into()
@@ -76,6 +79,12 @@ impl Plugin for KrcSimPlugin {
                 ParamSpec::optional("start", "bool", "true", "friStart: command mode once the link is perfect"),
                 ParamSpec::optional("force_noise", "f64", "0.06", "the wrist sensor's noise, N"),
                 ParamSpec::optional("torque_noise", "f64", "0.002", "N·m"),
+                ParamSpec::optional(
+                    "strategy",
+                    "JointImpedance | CartesianImpedance",
+                    "JointImpedance",
+                    "the control strategy KRL set: the commands the KRC takes",
+                ),
             ],
         }
     }
@@ -92,6 +101,7 @@ impl Plugin for KrcSimPlugin {
         cfg.payload = p.payload.as_deref().map(|f| ctx.resolve(f));
         cfg.cycle_s = p.cycle_ms / 1000.0;
         cfg.start = p.start;
+        cfg.strategy = p.strategy;
         cfg.sim.force_noise = p.force_noise;
         cfg.sim.torque_noise = p.torque_noise;
         cfg.sim.seed = ctx.seed;

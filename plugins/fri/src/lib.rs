@@ -13,6 +13,7 @@
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
+pub mod cartesian;
 pub mod krc;
 mod krc_node;
 pub mod packet;

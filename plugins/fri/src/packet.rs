@@ -19,6 +19,38 @@ pub const JOINTS: usize = 7;
 /// keeps entry i (the swap is its own inverse, so it serves both ways).
 pub const FRI_ORDER: [usize; 6] = [0, 1, 2, 5, 4, 3];
 
+/// FRI's 3×4 row-major pose (rotation at 0, 1, 2, 4, 5, 6, 8, 9, 10; position at 3, 7, 11).
+pub fn pose_to_fri(p: &nalgebra::Isometry3<f64>) -> [f32; 12] {
+    let r = p.rotation.to_rotation_matrix();
+    let t = p.translation.vector;
+    let mut c = [0.0f32; 12];
+    for row in 0..3 {
+        for col in 0..3 {
+            c[row * 4 + col] = r[(row, col)] as f32;
+        }
+        c[row * 4 + 3] = t[row] as f32;
+    }
+    c
+}
+
+/// A pose from FRI's 3×4 layout, if its rotation part is one: finite, orthonormal to 1e-3
+/// (f32's rounding is far below) and right-handed.
+pub fn pose_from_fri(c: &[f32; 12]) -> Option<nalgebra::Isometry3<f64>> {
+    if !c.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let e = |i: usize| c[i] as f64;
+    let m = nalgebra::Matrix3::new(e(0), e(1), e(2), e(4), e(5), e(6), e(8), e(9), e(10));
+    if (m.transpose() * m - nalgebra::Matrix3::identity()).norm() > 1e-3 || m.determinant() < 0.0 {
+        return None;
+    }
+    let r = nalgebra::Rotation3::from_matrix(&m);
+    Some(nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(e(3), e(7), e(11)),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&r),
+    ))
+}
+
 /// Command flags: which fields of a command the KRC takes.
 pub mod flags {
     /// Joint positions.
@@ -37,6 +69,46 @@ pub mod flags {
     pub const CARTESIAN_STIFFNESS: u32 = 0x1000;
     /// Cartesian damping (normalised).
     pub const CARTESIAN_DAMPING: u32 = 0x2000;
+}
+
+/// The KRC's control strategy, as the measurement reports it (`robot.control`); set in KRL
+/// before `friStart` and changed only in monitor mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+pub enum Strategy {
+    /// Joint impedance (control 3): τ = K_j (q_cmd − q) + D(d_j) + τ_add + g(q). The
+    /// paper's law goes through it, with K_j = 0 and τ_add = Jᵀ F.
+    #[default]
+    JointImpedance,
+    /// Cartesian impedance (control 2): τ = Jᵀ (K_c (x_cmd − x) + F_cmd) + D(d_c) + g(q),
+    /// K_c diagonal in the commanded frame.
+    CartesianImpedance,
+}
+
+impl Strategy {
+    /// The measurement's `robot.control` value.
+    pub fn wire(self) -> u16 {
+        match self {
+            Strategy::JointImpedance => 3,
+            Strategy::CartesianImpedance => 2,
+        }
+    }
+    /// From the measurement's `robot.control` value (position control and others: none).
+    pub fn from_wire(v: u16) -> Option<Strategy> {
+        match v {
+            3 => Some(Strategy::JointImpedance),
+            2 => Some(Strategy::CartesianImpedance),
+            _ => None,
+        }
+    }
+    /// The command flags the strategy needs.
+    pub fn flags(self) -> u32 {
+        match self {
+            Strategy::JointImpedance => flags::JOINT_POSITION | flags::JOINT_TORQUE | flags::JOINT_STIFFNESS | flags::JOINT_DAMPING,
+            Strategy::CartesianImpedance => {
+                flags::CARTESIAN_POSE | flags::TCP_WRENCH | flags::CARTESIAN_STIFFNESS | flags::CARTESIAN_DAMPING
+            }
+        }
+    }
 }
 
 /// The FRI state of the KRC.

@@ -13,9 +13,10 @@
 //! when the command is older than `max_command_age_s` or the run stops. Every datagram it
 //! sends is checked: finite, torques within the LWR's limits.
 
-use crate::krc::TORQUE_LIMITS;
-use crate::packet::{flags, Command, Measurement, State, COMMAND_LEN, FRI_ORDER, JOINTS, MEASUREMENT_LEN, REMOTE_PORT};
-use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
+use crate::cartesian::{self, Jac, Mat7, MAX_ROTATIONAL_STIFFNESS, MAX_TRANSLATIONAL_STIFFNESS};
+use crate::krc::{MAX_JOINT_STIFFNESS, TORQUE_LIMITS};
+use crate::packet::{pose_to_fri, Command, Measurement, State, Strategy, COMMAND_LEN, FRI_ORDER, JOINTS, MEASUREMENT_LEN, REMOTE_PORT};
+use nalgebra::{Isometry3, Matrix3, Rotation3, SVector, Translation3, UnitQuaternion, Vector3, Vector6};
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 use supple_msgs::{Impedance, JointState, MsgType, PoseStamped, Time, WrenchStamped};
@@ -38,6 +39,32 @@ struct SinkParams {
     rotational_stiffness: f64,
     #[serde(default = "d_rot_d")]
     rotational_damping: f64,
+    /// How the impedance is commanded: the paper's joint torques, or FRI's Cartesian
+    /// impedance with the stiffness's eigenbasis as the commanded frame.
+    #[serde(default)]
+    strategy: Strategy,
+    /// Where the Jacobian comes from: the KRC's, in each measurement, or the model's at the
+    /// measured joints.
+    #[serde(default)]
+    jacobian: JacobianSource,
+}
+
+/// Where the sink's Jacobian comes from.
+#[derive(serde::Deserialize, Clone, Debug, Default, PartialEq)]
+#[serde(deny_unknown_fields)]
+enum JacobianSource {
+    /// The KRC's, from the measurement (it includes the tool the KRC was told of).
+    #[default]
+    Krc,
+    /// supple-robot's, from a URDF at the measured joints, at the link `tool_link`.
+    Model {
+        urdf: String,
+        #[serde(default = "d_tool_link")]
+        tool_link: String,
+    },
+}
+fn d_tool_link() -> String {
+    "tool".into()
 }
 fn d_listen() -> String {
     format!("0.0.0.0:{REMOTE_PORT}")
@@ -99,6 +126,18 @@ impl Plugin for FriPlugin {
                 ParamSpec::optional("safe_damping", "f64", "60", "its damping, N·s/m"),
                 ParamSpec::optional("rotational_stiffness", "f64", "150", "holds the tool's orientation, N·m/rad"),
                 ParamSpec::optional("rotational_damping", "f64", "10", "N·m·s/rad"),
+                ParamSpec::optional(
+                    "strategy",
+                    "JointImpedance | CartesianImpedance",
+                    "JointImpedance",
+                    "the paper's joint torques Jᵀ F, or FRI's Cartesian impedance in the stiffness's eigenbasis (set KRL's strategy to match)",
+                ),
+                ParamSpec::optional(
+                    "jacobian",
+                    "Krc | Model(urdf, tool_link)",
+                    "Krc",
+                    "the KRC's Jacobian from each measurement, or supple-robot's from a URDF at the measured joints",
+                ),
             ],
         }
     }
@@ -113,13 +152,25 @@ impl Plugin for FriPlugin {
             ],
         })
     }
-    fn create_node(&self, params: &Params, _ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+    fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let (p, addr) = parse(params)?;
-        Ok(Box::new(FriSink::new(p, addr)))
+        let model = match &p.jacobian {
+            JacobianSource::Krc => None,
+            JacobianSource::Model { urdf, tool_link } => {
+                let path = ctx.resolve(urdf);
+                let robot = supple_robot::Robot::from_urdf(&path).map_err(|e| format!("fri: jacobian's urdf {}: {e}", path.display()))?;
+                if robot.dof() != JOINTS {
+                    return Err(format!("fri: jacobian's urdf {}: {} joints; the LWR has 7", path.display(), robot.dof()).into());
+                }
+                let frame = robot.frame_index(tool_link).map_err(|e| format!("fri: jacobian's tool_link {tool_link:?}: {e}"))?;
+                Some(Model { robot, frame, buf: vec![0.0; 6 * JOINTS] })
+            }
+        };
+        let mut sink = FriSink::new(p, addr);
+        sink.model = model;
+        Ok(Box::new(sink))
     }
 }
-
-type Jac = SMatrix<f64, 6, JOINTS>;
 
 /// A pose from FRI's 3×4 row-major matrix (rotation at 0, 1, 2, 4, 5, 6, 8, 9, 10; the
 /// position at 3, 7, 11).
@@ -147,7 +198,27 @@ pub struct SinkStats {
     pub command_cycles: u64,
     /// Measurements passed over for a newer one queued behind them (the tick came late).
     pub skipped: u64,
+    /// Command-mode cycles with the KRC in another control strategy than the sink's: held.
+    pub wrong_strategy: u64,
+    /// Cycles the model's tool was more than 1 cm from the KRC's (`jacobian: Model`).
+    pub model_mismatch: u64,
 }
+
+/// The model the Jacobian comes from (`jacobian: Model`), with its buffer.
+struct Model {
+    robot: supple_robot::Robot,
+    frame: usize,
+    buf: Vec<f64>,
+}
+
+/// Below this, N/m, an axis is too soft to carry the command's force as a spring's pull.
+const MIN_PULLING_STIFFNESS: f64 = 1.0;
+/// The farthest the commanded frame is put from the tool to pull with the force, m (the
+/// rest of the force goes in the TCP wrench).
+const MAX_OFFSET_M: f64 = 0.05;
+/// The rotational stiffness commanded with the eigenbasis as the frame, N·m/rad: KUKA's
+/// lowest (0.01).
+const ROTATIONAL_FLOOR: f64 = 0.01;
 
 /// The time from a measurement's arrival to its answer's sending, in microsecond bins
 /// (fixed: nothing allocated per cycle), with the largest seen.
@@ -211,6 +282,11 @@ struct FriSink {
     was_live: bool,
     /// The last joints measured whole (finite), once there were any.
     last_joints: Option<[f32; JOINTS]>,
+    /// The last tool pose measured whole.
+    last_pose: Option<[f32; 12]>,
+    /// The stamp of the command in use, and where the tool was when it came.
+    seen: Option<(Time, Vector3<f64>)>,
+    model: Option<Model>,
     stats: SinkStats,
     name: String,
 }
@@ -238,14 +314,17 @@ impl FriSink {
             stopping: false,
             was_live: false,
             last_joints: None,
+            last_pose: None,
+            seen: None,
+            model: None,
             stats: SinkStats::default(),
             name: String::new(),
         }
     }
 
-    /// The command for the present measurement (the paper's law, blended with the safe
-    /// spring); fills `self.cmd`.
-    fn law(&mut self, impedance: Option<&Impedance>, now: Time) {
+    /// The command for the present measurement (the paper's law, or its Cartesian
+    /// impedance form, blended with the safe spring); fills `self.cmd`.
+    fn law(&mut self, impedance: Option<&Impedance>, now: Time) -> Option<Jac> {
         let m = &self.m;
         let q = Vec7::from_iterator(m.msr_jnt_pos.iter().map(|&v| v as f64));
         let dt = (m.interface.desired_msr_sample_time as f64).clamp(0.001, 0.1);
@@ -255,13 +334,15 @@ impl FriSink {
         }
         self.q_prev = Some(q);
         let (x, rot) = pose_of(&m.msr_cart_pos);
-        // the KRC's Jacobian, in the model's row order
-        let mut j = Jac::zeros();
-        for (model_row, fri_row) in FRI_ORDER.iter().enumerate() {
-            for k in 0..JOINTS {
-                j[(model_row, k)] = m.jacobian[fri_row * JOINTS + k] as f64;
+        let j = match self.jacobian(&q, &x) {
+            Some(j) => j,
+            None => {
+                // the model could not say (joints outside it): nothing safe to add
+                self.stats.invalid += 1;
+                self.hold_answer();
+                return None;
             }
-        }
+        };
         let v = j * self.qd;
         let (xd, w) = (Vector3::new(v[0], v[1], v[2]), Vector3::new(v[3], v[4], v[5]));
         let (hold_x, hold_r) = *self.hold.get_or_insert((x, rot));
@@ -289,44 +370,169 @@ impl FriSink {
         // ramp towards the target
         let step = dt / self.p.ramp_s;
         self.blend = if target > self.blend { (self.blend + step).min(1.0) } else { (self.blend - step).max(0.0) };
-        let safe = self.p.safe_stiffness * (hold_x - x) - self.p.safe_damping * xd;
+        // the safe spring and the command, blended: K, D and F (the spring's pull in F)
+        let (ks, ds) = (self.p.safe_stiffness, self.p.safe_damping);
+        let safe = (Matrix3::identity() * ks, Matrix3::identity() * ds, (hold_x - x) * ks);
+        // the policy's mode (lwr-sim's `setpoint: Current`): its spring is in F, made at
+        // the tool's place when the command came, F = K (x̂ − x_then). Until the next one
+        // the spring is closed here, F + K (x_then − x) = K (x̂ − x), so K is rendered at the
+        // KRC's rate whatever the policy's
         let learned = match live {
             Some(i) => {
-                // the policy's mode (lwr-sim's `setpoint: Current`): the set-point where
-                // the tool is, so K (x_d − x) = 0 and the learned spring is in F
-                let d = Matrix3::from_row_slice(&i.damping);
-                Vector3::new(i.force.x, i.force.y, i.force.z) - d * xd
+                let stamp = i.header.stamp;
+                let x_then = match self.seen {
+                    Some((t, at)) if t == stamp => at,
+                    _ => {
+                        self.seen = Some((stamp, x));
+                        x
+                    }
+                };
+                let k = Matrix3::from_row_slice(&i.stiffness);
+                (k, Matrix3::from_row_slice(&i.damping), Vector3::new(i.force.x, i.force.y, i.force.z) + k * (x_then - x))
             }
             None => safe,
         };
-        let force = safe * (1.0 - self.blend) + learned * self.blend;
+        let b = self.blend;
+        let (k, d, f) = (safe.0 * (1.0 - b) + learned.0 * b, safe.1 * (1.0 - b) + learned.1 * b, safe.2 * (1.0 - b) + learned.2 * b);
         let e_r = (hold_r * rot.inverse()).scaled_axis();
         let moment = e_r * self.p.rotational_stiffness - w * self.p.rotational_damping;
-        let wrench = nalgebra::Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
-        let mut tau = j.transpose() * wrench;
-        for (i, t) in tau.iter_mut().enumerate() {
-            if t.abs() > TORQUE_LIMITS[i] {
-                *t = t.signum() * TORQUE_LIMITS[i];
-                self.stats.clamped += 1;
+        match self.p.strategy {
+            Strategy::JointImpedance => {
+                let force = f - d * xd;
+                let wrench = Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
+                let mut tau = j.transpose() * wrench;
+                for (i, t) in tau.iter_mut().enumerate() {
+                    if t.abs() > TORQUE_LIMITS[i] {
+                        *t = t.signum() * TORQUE_LIMITS[i];
+                        self.stats.clamped += 1;
+                    }
+                }
+                self.cmd.cmd_flags = Strategy::JointImpedance.flags();
+                for i in 0..JOINTS {
+                    self.cmd.jnt_pos[i] = self.m.msr_jnt_pos[i];
+                    self.cmd.jnt_stiffness[i] = 0.0;
+                    self.cmd.jnt_damping[i] = 0.0;
+                    self.cmd.add_jnt_trq[i] = tau[i] as f32;
+                }
+            }
+            Strategy::CartesianImpedance => self.cartesian(&j, (k, d, f), (x, rot), xd, moment),
+        }
+        Some(j)
+    }
+
+    /// FRI's Cartesian impedance for a blended (K, D, F): the commanded frame is K's
+    /// eigenbasis V, its diagonal stiffness the eigenvalues λ; F is the spring's pull, so
+    /// the frame's origin sits at x + V Λ⁺ Vᵀ F (the KRC's spring then pulls with F and
+    /// renders K about it at the KRC's own rate). What FRI's diagonals cannot carry goes
+    /// in the TCP wrench: the force along axes too soft to pull with (λ < 1 N/m) or beyond
+    /// the offset's bound, the damping's part off the axes or beyond d = 1. The frame's
+    /// orientation is also the KRC's orientation set-point, so its rotational spring is at
+    /// the floor (and cancelled), and the tool's orientation is held by the sink's moment.
+    fn cartesian(
+        &mut self,
+        j: &Jac,
+        (k, d, f): (Matrix3<f64>, Matrix3<f64>, Vector3<f64>),
+        (x, rot): (Vector3<f64>, UnitQuaternion<f64>),
+        xd: Vector3<f64>,
+        moment: Vector3<f64>,
+    ) {
+        let (v, lam) = cartesian::eigenbasis(&k);
+        let vm = *v.matrix();
+        let lam = lam.map(|l| l.min(MAX_TRANSLATIONAL_STIFFNESS));
+        let fv = vm.transpose() * f;
+        let mut offset = Vector3::zeros();
+        let mut rest = Vector3::zeros();
+        for i in 0..3 {
+            if lam[i] >= MIN_PULLING_STIFFNESS {
+                offset[i] = (fv[i] / lam[i]).clamp(-MAX_OFFSET_M, MAX_OFFSET_M);
+            }
+            rest[i] = fv[i] - lam[i] * offset[i];
+        }
+        // the damping: normalised along each axis, by the tool's inertia there
+        let mass = Mat7::from_iterator(self.m.mass_matrix.iter().map(|&v| v as f64)).transpose();
+        let lambda = cartesian::operational_inertia(j, &mass);
+        let along = cartesian::inertia_along(lambda.as_ref(), &vm);
+        let dv = vm.transpose() * d * vm;
+        let mut normalised = [0.0f64; 3];
+        let mut realised = Vector3::zeros();
+        for i in 0..3 {
+            let critical = cartesian::damping_of(1.0, lam[i], along[i]);
+            if critical > 0.0 {
+                normalised[i] = (dv[(i, i)] / critical).clamp(0.0, 1.0);
+                realised[i] = normalised[i] * critical;
             }
         }
-        self.cmd.cmd_flags = flags::JOINT_POSITION | flags::JOINT_TORQUE | flags::JOINT_STIFFNESS | flags::JOINT_DAMPING;
-        for i in 0..JOINTS {
-            self.cmd.jnt_pos[i] = m.msr_jnt_pos[i];
-            self.cmd.jnt_stiffness[i] = 0.0;
-            self.cmd.jnt_damping[i] = 0.0;
-            self.cmd.add_jnt_trq[i] = tau[i] as f32;
+        let d_rest = d - vm * Matrix3::from_diagonal(&realised) * vm.transpose();
+        let force = vm * rest - d_rest * xd;
+        // the KRC's rotational spring at the floor pulls towards V: cancelled here
+        let frame_r = UnitQuaternion::from_rotation_matrix(&v);
+        let moment = moment - (frame_r * rot.inverse()).scaled_axis() * ROTATIONAL_FLOOR;
+        let mut wrench = Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
+        // the wrench's joint torques within the LWR's: scaled down as a whole if not
+        let tau = j.transpose() * wrench;
+        let over = tau.iter().zip(TORQUE_LIMITS).map(|(t, l)| t.abs() / l).fold(0.0, f64::max);
+        if over > 1.0 {
+            wrench /= over * (1.0 + 1e-6);
+            self.stats.clamped += 1;
+        }
+        let frame = Isometry3::from_parts(Translation3::from(x + vm * offset), frame_r);
+        let stiffness = [lam[0], lam[1], lam[2], ROTATIONAL_FLOOR, ROTATIONAL_FLOOR, ROTATIONAL_FLOOR];
+        let damping = [normalised[0], normalised[1], normalised[2], 0.0, 0.0, 0.0];
+        self.cmd.cmd_flags = Strategy::CartesianImpedance.flags();
+        self.cmd.cart_pos = pose_to_fri(&frame);
+        self.cmd.cart_stiffness = FRI_ORDER.map(|i| stiffness[i] as f32);
+        self.cmd.cart_damping = FRI_ORDER.map(|i| damping[i] as f32);
+        self.cmd.add_tcp_ft = FRI_ORDER.map(|i| wrench[i] as f32);
+        self.cmd.jnt_pos = self.m.msr_jnt_pos;
+        self.cmd.add_jnt_trq = [0.0; JOINTS];
+        self.cmd.jnt_stiffness = [0.0; JOINTS];
+        self.cmd.jnt_damping = [0.0; JOINTS];
+    }
+
+    /// The Jacobian at the measured joints, model row order: the KRC's, or the model's
+    /// (whose tool, when it strays more than 1 cm from the KRC's, is counted and warned of
+    /// once: the URDF or the tool link is not the KRC's).
+    fn jacobian(&mut self, q: &Vec7, x: &Vector3<f64>) -> Option<Jac> {
+        match self.model.as_mut() {
+            None => {
+                let mut j = Jac::zeros();
+                for (model_row, fri_row) in FRI_ORDER.iter().enumerate() {
+                    for k in 0..JOINTS {
+                        j[(model_row, k)] = self.m.jacobian[fri_row * JOINTS + k] as f64;
+                    }
+                }
+                Some(j)
+            }
+            Some(model) => {
+                model.robot.update_kinematics(q.as_slice()).ok()?;
+                model.robot.frame_jacobian(model.frame, &mut model.buf);
+                let at = model.robot.frame_pose(model.frame).translation.vector;
+                if (at - x).norm() > 0.01 {
+                    if self.stats.model_mismatch == 0 {
+                        tracing::warn!(
+                            "{}: the model's tool is {:.1} mm from the KRC's measured pose: is the URDF or tool_link the KRC's tool?",
+                            self.name,
+                            (at - x).norm() * 1e3
+                        );
+                    }
+                    self.stats.model_mismatch += 1;
+                }
+                Some(Jac::from_row_slice(&model.buf))
+            }
         }
     }
 
     /// The answer when the KRC is not in command mode (it ignores the command then), or
-    /// when a measurement cannot be used: the KRC's own joint spring about the last joints
-    /// measured whole (1000 N·m/rad, damping 0.7), no torque added, so the payload is never
-    /// left without a spring. Before any joints were measured whole there is nothing to hold
-    /// to: no spring then (the KRC compensates the gravity).
+    /// when a measurement cannot be used, in the KRC's control strategy: joint impedance's
+    /// spring about the last joints measured whole (1000 N·m/rad, damping 0.7), or Cartesian
+    /// impedance's safe spring about the last pose measured whole; no torque or wrench
+    /// added, so the payload is never left without a spring. Before anything was measured
+    /// whole there is nothing to hold to: no spring then (the KRC compensates the gravity).
     fn hold_answer(&mut self) {
-        self.cmd.cmd_flags = flags::JOINT_POSITION | flags::JOINT_TORQUE | flags::JOINT_STIFFNESS | flags::JOINT_DAMPING;
+        let strategy = Strategy::from_wire(self.m.robot.control).unwrap_or(self.p.strategy);
+        self.cmd.cmd_flags = strategy.flags();
         self.cmd.add_jnt_trq = [0.0; JOINTS];
+        self.cmd.add_tcp_ft = [0.0; 6];
         match self.last_joints {
             Some(q) => {
                 self.cmd.jnt_pos = q;
@@ -339,6 +545,44 @@ impl FriSink {
                 self.cmd.jnt_damping = [0.0; JOINTS];
             }
         }
+        let (ks, kr) = (self.p.safe_stiffness as f32, self.p.rotational_stiffness as f32);
+        match self.last_pose {
+            Some(c) => {
+                self.cmd.cart_pos = c;
+                self.cmd.cart_stiffness = [ks, ks, ks, kr, kr, kr];
+                self.cmd.cart_damping = [0.7; 6];
+            }
+            None => {
+                self.cmd.cart_pos = pose_to_fri(&Isometry3::identity());
+                self.cmd.cart_stiffness = [0.0; 6];
+                self.cmd.cart_damping = [0.0; 6];
+            }
+        }
+    }
+
+    /// Whether a command is within the LWR's limits, whatever the strategy: joint
+    /// stiffness, damping and torques; Cartesian stiffness, damping, and the TCP wrench's
+    /// joint torques (by the Jacobian the command was made with).
+    fn within_limits(&self, j: Option<&Jac>) -> bool {
+        let c = &self.cmd;
+        let joint = (0..JOINTS).all(|i| {
+            (0.0..=MAX_JOINT_STIFFNESS as f32).contains(&c.jnt_stiffness[i])
+                && (0.0..=1.0).contains(&c.jnt_damping[i])
+                && (c.add_jnt_trq[i].abs() as f64) <= TORQUE_LIMITS[i]
+        });
+        let cart = (0..6).all(|i| {
+            // FRI's order: x y z, then Rz Ry Rx
+            let max = if i < 3 { MAX_TRANSLATIONAL_STIFFNESS } else { MAX_ROTATIONAL_STIFFNESS };
+            (0.0..=max as f32).contains(&c.cart_stiffness[i]) && (0.0..=1.0).contains(&c.cart_damping[i])
+        });
+        let wrench = match j {
+            Some(j) => {
+                let w = Vector6::from_iterator(FRI_ORDER.iter().map(|&i| c.add_tcp_ft[i] as f64));
+                (j.transpose() * w).iter().zip(TORQUE_LIMITS).all(|(t, l)| t.abs() <= l)
+            }
+            None => c.add_tcp_ft.iter().all(|v| *v == 0.0),
+        };
+        joint && cart && wrench
     }
 }
 
@@ -414,23 +658,44 @@ impl Node for FriSink {
             }
             self.state = state;
         }
-        let finite = self.m.msr_jnt_pos.iter().chain(&self.m.msr_cart_pos).chain(&self.m.jacobian).all(|v| v.is_finite());
+        // what the law reads must be whole: the joints, the pose, the Jacobian, and for
+        // Cartesian impedance's damping the mass matrix
+        let mass_ok = self.p.strategy == Strategy::JointImpedance || self.m.mass_matrix.iter().all(|v| v.is_finite());
+        let finite = self.m.msr_jnt_pos.iter().chain(&self.m.msr_cart_pos).chain(&self.m.jacobian).all(|v| v.is_finite()) && mass_ok;
         if self.m.msr_jnt_pos.iter().all(|v| v.is_finite()) {
             self.last_joints = Some(self.m.msr_jnt_pos);
         }
+        if crate::packet::pose_from_fri(&self.m.msr_cart_pos).is_some() {
+            self.last_pose = Some(self.m.msr_cart_pos);
+        }
+        let mut jac = None;
         if !finite {
             self.stats.invalid += 1;
             self.hold_answer();
+        } else if state == State::Command && Strategy::from_wire(self.m.robot.control) != Some(self.p.strategy) {
+            // KRL chose another strategy than this sink's: its commands would be refused
+            if self.stats.wrong_strategy == 0 {
+                tracing::warn!(
+                    "{}: the KRC is in control strategy {} but this sink commands {:?}: holding (set the strategy in KRL before friStart)",
+                    self.name,
+                    self.m.robot.control,
+                    self.p.strategy
+                );
+            }
+            self.stats.wrong_strategy += 1;
+            self.hold_answer();
+            self.blend = 0.0;
+            self.hold = None;
         } else if state == State::Command {
             self.stats.command_cycles += 1;
             let now = io.now;
-            self.law(io.input::<Impedance>(0), now);
+            jac = self.law(io.input::<Impedance>(0), now);
         } else {
             self.hold_answer();
             self.blend = 0.0;
             self.hold = None;
         }
-        if !self.cmd.all_finite() {
+        if !self.cmd.all_finite() || !self.within_limits(jac.as_ref()) {
             self.stats.invalid += 1;
             self.hold_answer();
         }
@@ -506,6 +771,8 @@ impl Node for FriSink {
             ("clamped".into(), s.clamped),
             ("stale_cycles".into(), s.stale_cycles),
             ("skipped".into(), s.skipped),
+            ("wrong_strategy".into(), s.wrong_strategy),
+            ("model_mismatch".into(), s.model_mismatch),
             // from a measurement's arrival to its answer sent, ns
             ("answer_p50_ns".into(), self.answer_times.quantile(0.5)),
             ("answer_p99_ns".into(), self.answer_times.quantile(0.99)),

@@ -1,6 +1,6 @@
 //! The fri sink allocates nothing per cycle: a second of command mode against the simulated
 //! KRC (whose own threads allocate as they like), waited for and stepped on this thread,
-//! makes no allocation on it.
+//! makes no allocation on it; in each strategy, and with the model's Jacobian.
 
 #[global_allocator]
 static A: supple_testing::Counting = supple_testing::Counting;
@@ -10,16 +10,40 @@ use std::net::UdpSocket;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use supple_fri::krc::{Krc, KrcConfig};
-use supple_fri::packet::State;
+use supple_fri::packet::{State, Strategy};
 use supple_msgs::{Impedance, Msg, Time};
 use supple_plugin_api::{NodeContext, Params, Plugin, StepIo};
 use supple_testing::Io;
 
 #[test]
 fn a_cycle_of_the_sink_allocates_nothing() {
+    let urdf = |n: &str| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf").join(n);
+    let model = format!(", jacobian: Model(urdf: \"{}\")", urdf("kuka_lwr4plus.urdf").display());
+    for (more, strategy) in [
+        ("", Strategy::JointImpedance),
+        (", strategy: CartesianImpedance", Strategy::CartesianImpedance),
+        (&model, Strategy::JointImpedance),
+    ] {
+        // a second the KRC left command mode in (this machine's scheduler) logs the mode
+        // change, and a log's first use registers its call site, once: run again
+        let mut made = 0;
+        for _ in 0..3 {
+            let (m, steady) = a_second_of_cycles(more, strategy);
+            made = m;
+            if steady {
+                break;
+            }
+        }
+        assert_eq!(made, 0, "{made} allocations in a second of cycles ({more:?})");
+    }
+}
+
+/// The allocations on this thread in a second of command mode, and whether it stayed in
+/// command mode throughout.
+fn a_second_of_cycles(more: &str, strategy: Strategy) -> (usize, bool) {
     let sink = UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
     let urdf = |n: &str| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf").join(n);
-    let params = Params::from_ron(format!("(listen: \"{sink}\")"));
+    let params = Params::from_ron(format!("(listen: \"{sink}\"{more})"));
     let plugin = supple_fri::FriPlugin;
     let ports = plugin.ports(&params).unwrap();
     let mut node = plugin.create_node(&params, &NodeContext::for_test("fri")).unwrap();
@@ -35,6 +59,7 @@ fn a_cycle_of_the_sink_allocates_nothing() {
     io.fresh = vec![true];
     let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), sink, urdf("kuka_lwr4plus.urdf"));
     cfg.payload = Some(urdf("table_payload.urdf"));
+    cfg.strategy = strategy;
     let krc = Krc::start(cfg).unwrap();
     let mut tick = 0;
     let mut run = |seconds: f64, io: &mut Io| {
@@ -57,5 +82,8 @@ fn a_cycle_of_the_sink_allocates_nothing() {
     let before = mine();
     run(1.0, &mut io);
     let made = mine() - before;
-    assert_eq!(made, 0, "{made} allocations in a second of cycles");
+    eprintln!("{more:?}: {made} allocations; KRC {:?}", krc.stats.counts());
+    assert_eq!(node.counters().into_iter().find(|(k, _)| k == "wrong_strategy").unwrap().1, 0);
+    let count = |k: &str| krc.stats.counts().into_iter().find(|(a, _)| *a == k).unwrap().1;
+    (made, count("left_command") == 0 && count("entered_command") == 1)
 }

@@ -214,3 +214,107 @@ fn a_measurement_that_cannot_be_used_is_answered_with_the_krcs_hold_never_a_torq
     assert_eq!(c.jnt_pos, [0.1, -0.4, 0.2, 1.2, 0.0, -0.6, 0.3]);
     assert_eq!(counter(&*node, "invalid"), 2);
 }
+
+/// The learned stiffness as the arm renders it: a policy holding the tool at x̂ with an
+/// anisotropic K (eigenvalues 2500, 300 and 1000 N/m, its axes turned away from the base's)
+/// sends one command only, F = 0 where the tool is then (and it stays live: its age allowed
+/// is 5 s), so the spring after it is the sink's and the KRC's alone; the person pushes
+/// with `push`. The tool's static deflection, m, the stiffness, and the counts.
+fn deflection(
+    more: &str,
+    strategy: supple_fri::packet::Strategy,
+    push: [f64; 3],
+) -> (nalgebra::Vector3<f64>, nalgebra::Matrix3<f64>, Vec<(String, u64)>) {
+    use nalgebra::{Matrix3, Rotation3, Vector3};
+    let (sink_addr, mut node, mut io) = sink(&format!(", max_command_age_s: 5.0, ramp_s: 0.3{more}"));
+    let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), sink_addr, urdf("kuka_lwr4plus.urdf"));
+    cfg.payload = Some(urdf("table_payload.urdf"));
+    cfg.sim.force_noise = 0.0;
+    cfg.sim.torque_noise = 0.0;
+    cfg.strategy = strategy;
+    let krc = Krc::start(cfg).unwrap();
+    let r = Rotation3::from_euler_angles(0.4, -0.6, 0.9);
+    let k = r.matrix() * Matrix3::from_diagonal(&Vector3::new(2500.0, 300.0, 1000.0)) * r.matrix().transpose();
+    let mut c = stiff(unix_now());
+    c.stiffness.copy_from_slice(k.transpose().as_slice());
+    c.damping = [60.0, 0.0, 0.0, 0.0, 60.0, 0.0, 0.0, 0.0, 60.0];
+    io.inputs[0] = Some(Msg::Impedance(c));
+    let run = |seconds: f64, io: &mut Io, node: &mut Box<dyn Node>| {
+        let t0 = Instant::now();
+        let mut ticks = 0;
+        while t0.elapsed().as_secs_f64() < seconds {
+            if node.wait_cycle(Duration::from_millis(20)).unwrap() {
+                io.fresh[0] = ticks == 0;
+                node.step(&mut StepIo::new(unix_now(), ticks, io)).unwrap();
+                ticks += 1;
+            }
+        }
+    };
+    // into command mode, ramped to the command, settled
+    run(1.0, &mut io, &mut node);
+    assert_eq!(krc.stats.state(), State::Command, "{:?}; sink {:?}", krc.stats.counts(), node.counters());
+    let x0 = Vector3::from(krc.arm().tool);
+    krc.set_external([push[0], push[1], push[2], 0.0, 0.0, 0.0]);
+    run(1.5, &mut io, &mut node);
+    let x1 = Vector3::from(krc.arm().tool);
+    let mut counts: Vec<(String, u64)> = krc.stats.counts().into_iter().map(|(a, b)| (format!("krc.{a}"), b)).collect();
+    counts.extend(node.counters());
+    (x1 - x0, k, counts)
+}
+
+fn count_of(counts: &[(String, u64)], k: &str) -> u64 {
+    counts.iter().find(|(a, _)| a == k).unwrap().1
+}
+
+#[test]
+fn the_learned_stiffness_is_rendered_alike_through_joint_torques_through_the_models_jacobian_and_through_cartesian_impedance() {
+    use supple_fri::packet::Strategy;
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let push = [8.0, -5.0, 6.0];
+    let model = format!(", jacobian: Model(urdf: \"{}\", tool_link: \"tool\")", urdf("kuka_lwr4plus.urdf").display());
+    for (name, more, strategy) in [
+        ("joint torques, the KRC's Jacobian", String::new(), Strategy::JointImpedance),
+        ("joint torques, the model's Jacobian", model, Strategy::JointImpedance),
+        ("Cartesian impedance in the eigenbasis", ", strategy: CartesianImpedance".to_string(), Strategy::CartesianImpedance),
+    ] {
+        // a run the KRC left command mode in (three answers missing of a hundred: this
+        // machine's scheduler, not the law) holds the arm on the KRC's spring a while and
+        // is not a static deflection: run again, at most three times
+        let mut attempts = 0;
+        let (delta, k, counts) = loop {
+            attempts += 1;
+            let r = deflection(&more, strategy, push);
+            if count_of(&r.2, "krc.left_command") == 0 || attempts == 3 {
+                break r;
+            }
+            eprintln!("{name}: the KRC left command mode during the push ({:?}): again", r.2);
+        };
+        assert_eq!(count_of(&counts, "krc.left_command"), 0, "{name}: three runs with command mode lost: {counts:?}");
+        let expected = k.try_inverse().unwrap() * nalgebra::Vector3::from(push);
+        let err = (delta - expected).norm();
+        eprintln!("{name}: deflection {delta:?} m against K⁻¹ f = {expected:?} ({:.2} mm off); {counts:?}", err * 1e3);
+        // the commands taken, none refused, the model's tool the KRC's
+        assert_eq!(count_of(&counts, "krc.rejected") + count_of(&counts, "krc.refused"), 0, "{name}: {counts:?}");
+        assert_eq!(count_of(&counts, "wrong_strategy") + count_of(&counts, "model_mismatch") + count_of(&counts, "invalid"), 0, "{name}");
+        // K⁻¹ f is 24 mm long here, mostly along the soft axis: within 2 % of it (the
+        // posture's spring in the null space; 0.3 % when written). A sink that did not close
+        // the spring between commands would let the push carry the tool away; a wrong
+        // eigenbasis would deflect it along the wrong axes
+        assert!(err < 0.02 * expected.norm(), "{name}: {:.2} mm off the static deflection {:.2} mm", err * 1e3, expected.norm() * 1e3);
+    }
+}
+
+#[test]
+fn a_sink_in_another_strategy_than_the_krcs_holds_and_says_so_and_a_model_that_is_not_the_krcs_tool_is_counted() {
+    use supple_fri::packet::Strategy;
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    // the KRC in Cartesian impedance, the sink commanding joint torques: never a torque
+    let (_, _, counts) = deflection("", Strategy::CartesianImpedance, [0.0; 3]);
+    assert!(count_of(&counts, "wrong_strategy") > 500, "{counts:?}");
+    assert_eq!(count_of(&counts, "command_cycles"), 0);
+    assert_eq!(count_of(&counts, "krc.rejected"), 0, "the hold answer is in the KRC's strategy: {counts:?}");
+    // the model's Jacobian at the flange, 10 cm short of the KRC's tool
+    let model = format!(", jacobian: Model(urdf: \"{}\", tool_link: \"flange\")", urdf("kuka_lwr4plus.urdf").display());
+    let (_, _, counts) = deflection(&model, Strategy::JointImpedance, [0.0; 3]);
+    assert!(count_of(&counts, "model_mismatch") > 500, "{counts:?}");
+}

@@ -28,11 +28,11 @@ mod node;
 mod sim;
 
 pub use node::LwrSimPlugin;
-pub use sim::{CartesianCommand, Compensation, JointCommand, Setpoint, Sim, SimConfig, SimState};
+pub use sim::{CartesianCommand, Compensation, FrameCommand, JointCommand, Setpoint, Sim, SimConfig, SimState};
 
 /// Everything a user of the simulation core needs, in one import.
 pub mod sim_api {
-    pub use crate::sim::{CartesianCommand, Compensation, JointCommand, Setpoint, Sim, SimConfig, SimState};
+    pub use crate::sim::{CartesianCommand, Compensation, FrameCommand, JointCommand, Setpoint, Sim, SimConfig, SimState};
 }
 
 /// Hands the plugin to a registry.

@@ -156,11 +156,44 @@ impl JointCommand {
     }
 }
 
+/// A Cartesian impedance command as the KRC's Cartesian impedance controller takes it over
+/// FRI: a spring and a damper diagonal in the commanded frame, a wrench added at the tool,
+/// and the KRC's gravity compensation (KUKA's FRI 1.x documentation: τ = Jᵀ (K_c (x_cmd −
+/// x) + F_cmd) + D(d_c) + g(q)). The orientation's spring acts about the commanded frame's
+/// orientation, so that frame is also the tool's orientation set-point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameCommand {
+    /// The commanded frame in the base frame: the spring's set-point, and the axes its
+    /// stiffness and damping are diagonal in.
+    pub frame: Isometry3<f64>,
+    /// Stiffness along and about the frame's x, y, z axes: N/m ×3, then N·m/rad ×3.
+    pub stiffness: [f64; 6],
+    /// Damping along and about the same axes: N·s/m ×3, then N·m·s/rad ×3.
+    pub damping: [f64; 6],
+    /// The wrench added at the tool (force, torque), base frame.
+    pub wrench: [f64; 6],
+}
+
+impl FrameCommand {
+    /// Checks a command: finite, stiffness and damping ≥ 0.
+    pub fn check(&self) -> Result<(), String> {
+        let f = self.frame.translation.vector.iter().chain(self.frame.rotation.coords.iter());
+        if !f.chain(&self.stiffness).chain(&self.damping).chain(&self.wrench).all(|v| v.is_finite()) {
+            return Err("the Cartesian command holds a NaN or an infinity".into());
+        }
+        if self.stiffness.iter().chain(&self.damping).any(|&v| v < 0.0) {
+            return Err("the Cartesian command's stiffness and damping must be ≥ 0".into());
+        }
+        Ok(())
+    }
+}
+
 /// Which controller drives a step.
 #[derive(Clone, Copy, Debug)]
 enum Drive<'a> {
     Cartesian(&'a CartesianCommand),
     Joint(&'a JointCommand),
+    Frame(&'a FrameCommand),
 }
 
 /// What the arm is doing after a step.
@@ -348,6 +381,17 @@ impl Sim {
         Ok(&self.state)
     }
 
+    /// Advances by `dt` seconds under the KRC's Cartesian impedance controller
+    /// ([`FrameCommand`]), with `external` applied at the tool in the base frame.
+    pub fn step_frame(&mut self, dt: f64, cmd: &FrameCommand, external: &[f64; 6]) -> Result<&SimState, RobotError> {
+        let h = dt / self.cfg.substeps.max(1) as f64;
+        for _ in 0..self.cfg.substeps.max(1) {
+            self.substep(h, Drive::Frame(cmd), external)?;
+        }
+        self.observe(external);
+        Ok(&self.state)
+    }
+
     /// The arm's Jacobian at the tool (6×7 row-major: linear rows, then angular; base
     /// frame), its mass matrix (7×7 row-major) and its gravity torques, at the present
     /// joints (what a KRC reports in each measurement).
@@ -393,6 +437,7 @@ impl Sim {
                 let d = Mat7::from_diagonal(&Vec7::from_row_slice(&cmd.damping)) + Mat7::identity() * self.cfg.joint_damping;
                 (tau, d)
             }
+            Drive::Frame(cmd) => self.frame_impedance(cmd, &q, &j, &x),
         };
         // damping implicit: (M + h D_q) q̇⁺ = M q̇ + h (τ − b + Jᵀ W_ext)
         let wext = Vector6::from_row_slice(ext);
@@ -492,6 +537,35 @@ impl Sim {
         dc.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * self.cfg.rotational_damping));
         let dq = j.transpose() * dc * j + Mat7::identity() * self.cfg.joint_damping;
         (tau_cmd, dq)
+    }
+
+    /// The KRC's Cartesian impedance controller ([`FrameCommand`]): torque and damping
+    /// matrix at q. The posture's null-space spring as in [`Sim::step`]'s controller.
+    fn frame_impedance(&mut self, cmd: &FrameCommand, q: &Vec7, j: &Jac, x: &Isometry3<f64>) -> (Vec7, Mat7) {
+        let r = cmd.frame.rotation.to_rotation_matrix().into_inner();
+        let diag = |v: &[f64]| r * Matrix3::from_diagonal(&Vector3::new(v[0], v[1], v[2])) * r.transpose();
+        let (kt, kr) = (diag(&cmd.stiffness[..3]), diag(&cmd.stiffness[3..]));
+        let (dt, dr) = (diag(&cmd.damping[..3]), diag(&cmd.damping[3..]));
+        let f = kt * (cmd.frame.translation.vector - x.translation.vector) + Vector3::new(cmd.wrench[0], cmd.wrench[1], cmd.wrench[2]);
+        let e_r = (cmd.frame.rotation * x.rotation.inverse()).scaled_axis();
+        let m = kr * e_r + Vector3::new(cmd.wrench[3], cmd.wrench[4], cmd.wrench[5]);
+        let w = Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+        let jjt = j * j.transpose();
+        let tau_null = match jjt.cholesky() {
+            Some(c) => {
+                let t0 = (Vec7::from_row_slice(&self.cfg.q0) - *q) * self.cfg.nullspace_stiffness;
+                t0 - j.transpose() * c.solve(&(j * t0))
+            }
+            None => Vec7::zeros(),
+        };
+        let mut g = std::mem::take(&mut self.bias);
+        self.robot.rnea_current(&[0.0; N], &[0.0; N], &mut g, true);
+        let gv = Vec7::from_row_slice(&g);
+        self.bias = g;
+        let mut dc = Matrix6::<f64>::zeros();
+        dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&dt);
+        dc.fixed_view_mut::<3, 3>(3, 3).copy_from(&dr);
+        (j.transpose() * w + tau_null + gv, j.transpose() * dc * j + Mat7::identity() * self.cfg.joint_damping)
     }
 
     fn observe(&mut self, ext: &[f64; 6]) {

@@ -607,9 +607,83 @@ pub(super) struct KrcFlags {
     /// ... this one, replayed in time and again from the start.
     #[arg(long, requires = "recording", default_value = "/scene/partner")]
     topic: String,
+    /// The wrench on the arm from a Zenoh key instead, live: a WrenchStamped in supple's
+    /// wire format (CDR), base frame, such as a scene's `supple/<pipeline>/scene/partner` on
+    /// another host or a script's; none for 0.5 s is no wrench.
+    #[arg(long, conflicts_with = "recording", value_name = "KEY")]
+    zenoh_key: Option<String>,
+    #[command(flatten)]
+    zenoh: super::args::ZenohFlags,
+    /// The control strategy KRL set before friStart: the commands the KRC takes.
+    #[arg(long, value_enum, default_value = "joint")]
+    strategy: KrcStrategy,
     /// Stop after this long, s (default: at Ctrl-C).
     #[arg(long)]
     duration: Option<f64>,
+}
+
+/// `supple sim krc --strategy`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub(super) enum KrcStrategy {
+    /// Joint impedance (the paper's law goes through it).
+    Joint,
+    /// Cartesian impedance.
+    Cartesian,
+}
+
+/// The latest wrench from a Zenoh key: decoded, refused when it does not decode or is not
+/// finite (counted), and none once the key is silent.
+struct ZenohWrench {
+    _tap: supple_zenoh::tap::Tap,
+    samples: std::sync::mpsc::Receiver<supple_zenoh::tap::TapSample>,
+    latest: Option<(Instant, [f64; 6])>,
+    taken: u64,
+    refused: u64,
+}
+
+impl ZenohWrench {
+    /// How long a wrench holds without a new sample, s.
+    const SILENT_S: f64 = 0.5;
+
+    fn open(key: &str, options: &supple_zenoh::ZenohOptions) -> Result<ZenohWrench, String> {
+        let mut tap = supple_zenoh::tap::Tap::open(options)?;
+        let samples = tap.subscribe(key)?;
+        Ok(ZenohWrench { _tap: tap, samples, latest: None, taken: 0, refused: 0 })
+    }
+
+    /// The wrench now (force, torque), base frame.
+    fn now(&mut self) -> [f64; 6] {
+        while let Ok(s) = self.samples.try_recv() {
+            match supple_msgs::MsgType::WrenchStamped.decode(&s.payload) {
+                Ok(supple_msgs::Msg::WrenchStamped(w)) => {
+                    let (f, t) = (&w.wrench.force, &w.wrench.torque);
+                    let v = [f.x, f.y, f.z, t.x, t.y, t.z];
+                    if v.iter().all(|x| x.is_finite()) {
+                        self.latest = Some((s.arrived, v));
+                        self.taken += 1;
+                        continue;
+                    }
+                    if self.refused == 0 {
+                        eprintln!("{}: a wrench with a NaN or an infinity: refused (and those after, counted)", s.key);
+                    }
+                }
+                Ok(_) | Err(_) => {
+                    if self.refused == 0 {
+                        eprintln!(
+                            "{}: {} bytes that are no WrenchStamped (CDR): refused (and those after, counted)",
+                            s.key,
+                            s.payload.len()
+                        );
+                    }
+                }
+            }
+            self.refused += 1;
+        }
+        match self.latest {
+            Some((at, w)) if at.elapsed().as_secs_f64() < Self::SILENT_S => w,
+            _ => [0.0; 6],
+        }
+    }
 }
 
 pub(super) fn cmd_sim_krc(f: KrcFlags) -> i32 {
@@ -627,10 +701,21 @@ pub(super) fn cmd_sim_krc(f: KrcFlags) -> i32 {
         },
         None => None,
     };
+    let mut live = match &f.zenoh_key {
+        Some(key) => match ZenohWrench::open(key, &f.zenoh.options_for(None, 5.0, true)) {
+            Ok(z) => Some(z),
+            Err(e) => return fail(e, EXIT_FAILURE),
+        },
+        None => None,
+    };
     let mut cfg = KrcConfig::new(bind, remote, f.urdf.clone());
     cfg.payload = f.payload.clone();
     cfg.cycle_s = f.cycle_ms / 1000.0;
     cfg.start = !f.no_start;
+    cfg.strategy = match f.strategy {
+        KrcStrategy::Joint => supple_fri::packet::Strategy::JointImpedance,
+        KrcStrategy::Cartesian => supple_fri::packet::Strategy::CartesianImpedance,
+    };
     let mut krc = match Krc::start(cfg) {
         Ok(k) => k,
         Err(e) => return fail(e, EXIT_FAILURE),
@@ -672,6 +757,9 @@ pub(super) fn cmd_sim_krc(f: KrcFlags) -> i32 {
         if let Some(w) = &wrenches {
             krc.set_external(supple_recording::looped_at(w, t0.elapsed().as_secs_f64()).map_or([0.0; 6], |x| x.1));
         }
+        if let Some(z) = live.as_mut() {
+            krc.set_external(z.now());
+        }
         while let Ok(start) = commands.try_recv() {
             krc.set_start(start);
             println!("{:.3} s: {}", t0.elapsed().as_secs_f64(), if start { "friStart" } else { "friStop" });
@@ -690,6 +778,9 @@ pub(super) fn cmd_sim_krc(f: KrcFlags) -> i32 {
         std::thread::sleep(Duration::from_millis(2));
     }
     println!("{:.3} s: stopped; {}", t0.elapsed().as_secs_f64(), at(&krc));
+    if let Some(z) = &live {
+        println!("wrenches from Zenoh: {} taken, {} refused", z.taken, z.refused);
+    }
     krc.stop();
     println!("{}", summary(&krc.stats.counts()));
     EXIT_OK
