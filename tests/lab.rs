@@ -209,3 +209,66 @@ fn the_sink_answers_every_cycle_of_a_minute_at_1_khz() {
     // answered within a millisecond (the cycle) at the 99th percentile, even loaded
     assert!(c("answer_p99_ns") < 1_000_000, "p99 {} ns", c("answer_p99_ns"));
 }
+
+#[test]
+fn the_simulated_krc_takes_the_persons_wrench_from_a_zenoh_key_and_refuses_what_is_no_wrench() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (krc, sink, zenoh) =
+        (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()), format!("tcp/127.0.0.1:{}", free_port()));
+    // no sink: the KRC stays in monitor mode, the arm on its joint spring, which the
+    // person's push deflects
+    let mut sim = start(&[
+        "sim",
+        "krc",
+        "--bind",
+        &krc,
+        "--remote",
+        &sink,
+        "--payload",
+        "urdf/table_payload.urdf",
+        "--zenoh-key",
+        "lab/scene/partner",
+        "--listen",
+        &zenoh,
+        "--duration",
+        "30",
+    ]);
+    let said = lines(&mut sim);
+    let before = tool_at(&wait_line(&said, "monitor mode", Duration::from_secs(10)));
+    let tap = supple_zenoh::tap::Tap::open(&supple_zenoh::ZenohOptions {
+        connect: vec![zenoh.clone()],
+        listen: vec![format!("tcp/127.0.0.1:{}", free_port())],
+        connect_timeout_s: Some(10.0),
+        ..Default::default()
+    })
+    .unwrap();
+    let mut push = supple_msgs::WrenchStamped::default();
+    push.wrench.force.z = -40.0;
+    let good = supple_msgs::Message::to_cdr(&push);
+    let mut nan = push.clone();
+    nan.wrench.force.x = f64::NAN;
+    let nan = supple_msgs::Message::to_cdr(&nan);
+    let ty = supple_msgs::MsgType::WrenchStamped;
+    // 1.5 s of pushing down at 200 Hz, with a cut payload and a NaN among them
+    for k in 0..300u64 {
+        tap.put("lab/scene/partner", ty, &good, k).unwrap();
+        if k == 100 {
+            tap.put("lab/scene/partner", ty, &good[..good.len() - 9], k).unwrap();
+            tap.put("lab/scene/partner", ty, &nan, k).unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    support::signal(&sim, "INT");
+    let after = tool_at(&wait_line(&said, "stopped", Duration::from_secs(10)));
+    let from_zenoh = wait_line(&said, "wrenches from Zenoh", Duration::from_secs(10));
+    let (o, _) = finish(sim, Duration::from_secs(10));
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    eprintln!("{before:?} → {after:?}; {from_zenoh}; {}", text(&o.stderr));
+    // pushed down: the 40 N on a 1000 N·m/rad joint spring moves the tool millimetres
+    assert!(before[2] - after[2] > 1e-3, "the tool went from {before:?} to {after:?} under a 40 N push");
+    assert!(from_zenoh.contains(" 2 refused"), "{from_zenoh}");
+    let taken: u64 = from_zenoh.split(": ").nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse().ok()).unwrap();
+    assert!(taken > 250, "{from_zenoh}");
+    let err = text(&o.stderr);
+    assert!(err.contains("no WrenchStamped") || err.contains("NaN"), "the first refusal said: {err}");
+}
