@@ -20,6 +20,7 @@ mod job;
 mod node;
 mod params;
 mod plugin;
+pub mod realtime;
 
 pub use estimator::{ComponentData, Estimator, EstimatorError};
 pub use job::{Estimators, Job, JobContext, JobInfo};

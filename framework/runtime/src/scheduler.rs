@@ -41,6 +41,10 @@ pub struct RunOptions<'a> {
     /// Outputs also published elsewhere (as ROS 2 topics): after each step that writes
     /// one, its CDR payload goes to the mirror's transport under its name.
     pub mirror: Option<MirrorRun<'a>>,
+    /// Run the ticks under SCHED_FIFO at this priority (1 to 99), set on the calling
+    /// thread once every node has started (the threads nodes start keep their own); a
+    /// priority that cannot be had fails the run before its first tick.
+    pub realtime_priority: Option<u8>,
 }
 
 /// Outputs published, besides the pipeline's own links, to a transport of their own
@@ -67,7 +71,16 @@ pub struct HostRun<'a> {
 impl RunOptions<'_> {
     /// Options writing into `out_dir`, with statistics and without progress.
     pub fn new(out_dir: impl Into<PathBuf>) -> Self {
-        RunOptions { out_dir: out_dir.into(), progress: None, write_stats: true, stop: None, stop_timeout_s: 5.0, host: None, mirror: None }
+        RunOptions {
+            out_dir: out_dir.into(),
+            progress: None,
+            write_stats: true,
+            stop: None,
+            stop_timeout_s: 5.0,
+            host: None,
+            mirror: None,
+            realtime_priority: None,
+        }
     }
 }
 
@@ -147,6 +160,8 @@ pub enum RunError {
     },
     /// Writing the run's outputs failed.
     Output(String),
+    /// The real-time priority asked for could not be had (before the first tick).
+    Realtime(String),
 }
 
 impl std::fmt::Display for RunError {
@@ -159,6 +174,7 @@ impl std::fmt::Display for RunError {
                 "node `{node}` wrote a NaN or infinite value on `{port}` at tick {tick}; it was not passed on and the run stopped"
             ),
             RunError::Output(m) => write!(f, "writing the run's outputs: {m}"),
+            RunError::Realtime(m) => write!(f, "the ticks cannot run in real time: {m}"),
         }
     }
 }
@@ -492,6 +508,15 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
             return Err(RunError::Node { node: plan.nodes[i].name.clone(), phase: "start", tick: 0, message: e.message });
         }
         started.push(i);
+    }
+    if let Some(priority) = opts.realtime_priority {
+        if let Err(e) = supple_plugin_api::realtime::fifo(priority) {
+            for &j in started.iter().rev() {
+                let _ = nodes[j].node.stop();
+            }
+            return Err(RunError::Realtime(e));
+        }
+        tracing::info!("the ticks run under SCHED_FIFO at priority {priority}");
     }
 
     let total_ticks = p.clock.duration_s().map(|d| (d * rate as f64).round() as u64);

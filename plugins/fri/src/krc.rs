@@ -42,6 +42,9 @@ pub struct KrcConfig {
     pub hold_stiffness: f64,
     /// The control strategy KRL set before `friStart`: the commands it takes.
     pub strategy: Strategy,
+    /// Run the cycle (and the thread receiving answers) under SCHED_FIFO at this
+    /// priority, as a KRC's real-time controller runs; `start` fails if it cannot be had.
+    pub realtime_priority: Option<u8>,
 }
 
 impl KrcConfig {
@@ -57,6 +60,7 @@ impl KrcConfig {
             start: true,
             hold_stiffness: 1000.0,
             strategy: Strategy::JointImpedance,
+            realtime_priority: None,
         }
     }
 }
@@ -152,11 +156,24 @@ impl Krc {
         let shared = Arc::new(Mutex::new(KrcShared { start: cfg.start, ..Default::default() }));
         let stats = Arc::new(KrcStats::default());
         let (st, sh, ss) = (stop.clone(), shared.clone(), stats.clone());
+        // the cycle's thread says whether it got its priority before it runs
+        let (ready_tx, ready) = std::sync::mpsc::channel::<Result<(), String>>();
         let thread = std::thread::Builder::new()
             .name("krc".into())
-            .spawn(move || Controller::new(cfg, sim, sh, ss).run(socket, st))
+            .spawn(move || {
+                let got = cfg.realtime_priority.map_or(Ok(()), supple_plugin_api::realtime::fifo);
+                let ok = got.is_ok();
+                let _ = ready_tx.send(got);
+                if ok {
+                    Controller::new(cfg, sim, sh, ss).run(socket, st)
+                }
+            })
             .map_err(|e| e.to_string())?;
-        Ok(Krc { stop, shared, thread: Some(thread), addr, stats })
+        match ready.recv() {
+            Ok(Ok(())) => Ok(Krc { stop, shared, thread: Some(thread), addr, stats }),
+            Ok(Err(e)) => Err(format!("the simulated KRC's cycle: {e}")),
+            Err(_) => Err("the simulated KRC's cycle ended before it began".into()),
+        }
     }
     /// The KRC's socket.
     pub fn local_addr(&self) -> SocketAddr {

@@ -28,6 +28,8 @@ struct KrcParams {
     torque_noise: f64,
     #[serde(default)]
     strategy: Strategy,
+    #[serde(default)]
+    realtime: Option<u8>,
 }
 fn d_bind() -> String {
     "127.0.0.1:49937".into()
@@ -85,6 +87,7 @@ impl Plugin for KrcSimPlugin {
                     "JointImpedance",
                     "the control strategy KRL set: the commands the KRC takes",
                 ),
+                ParamSpec::optional("realtime", "Option<u8>", "None", "run the KRC's cycle under SCHED_FIFO at this priority (1 to 99)"),
             ],
         }
     }
@@ -102,6 +105,7 @@ impl Plugin for KrcSimPlugin {
         cfg.cycle_s = p.cycle_ms / 1000.0;
         cfg.start = p.start;
         cfg.strategy = p.strategy;
+        cfg.realtime_priority = p.realtime;
         cfg.sim.force_noise = p.force_noise;
         cfg.sim.torque_noise = p.torque_noise;
         cfg.sim.seed = ctx.seed;

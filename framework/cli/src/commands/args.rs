@@ -42,6 +42,10 @@ pub(super) enum Command {
         /// `ros2:` section does (over the file's domain).
         #[arg(long, value_name = "N")]
         ros2_domain: Option<u32>,
+        /// Run the ticks under SCHED_FIFO at this priority, 1 to 99 (root, CAP_SYS_NICE or
+        /// an rtprio limit): the control loop before every ordinary thread.
+        #[arg(long, value_name = "PRIORITY")]
+        realtime: Option<u8>,
         #[command(flatten)]
         zenoh: ZenohFlags,
     },

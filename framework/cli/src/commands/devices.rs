@@ -617,6 +617,10 @@ pub(super) struct KrcFlags {
     /// The control strategy KRL set before friStart: the commands the KRC takes.
     #[arg(long, value_enum, default_value = "joint")]
     strategy: KrcStrategy,
+    /// Run the cycle under SCHED_FIFO at this priority, 1 to 99, as a KRC's real-time
+    /// controller runs (root, CAP_SYS_NICE or an rtprio limit).
+    #[arg(long, value_name = "PRIORITY")]
+    realtime: Option<u8>,
     /// Stop after this long, s (default: at Ctrl-C).
     #[arg(long)]
     duration: Option<f64>,
@@ -712,6 +716,7 @@ pub(super) fn cmd_sim_krc(f: KrcFlags) -> i32 {
     cfg.payload = f.payload.clone();
     cfg.cycle_s = f.cycle_ms / 1000.0;
     cfg.start = !f.no_start;
+    cfg.realtime_priority = f.realtime;
     cfg.strategy = match f.strategy {
         KrcStrategy::Joint => supple_fri::packet::Strategy::JointImpedance,
         KrcStrategy::Cartesian => supple_fri::packet::Strategy::CartesianImpedance,

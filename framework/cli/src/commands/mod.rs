@@ -50,7 +50,9 @@ pub fn main(args: Vec<OsString>) -> i32 {
     };
     init_logs(cli.verbose);
     match cli.command {
-        Command::Run { file, set, out, quiet, host, ros2_domain, zenoh } => run::cmd_run(&file, &set, out, quiet, host, ros2_domain, zenoh),
+        Command::Run { file, set, out, quiet, host, ros2_domain, realtime, zenoh } => {
+            run::cmd_run(&file, &set, run::RunFlags { out, quiet, host, ros2_domain, realtime, zenoh })
+        }
         Command::Router { listen, config } => topic::cmd_router(&listen, config.as_deref()),
         Command::Validate { file, set } => run::cmd_validate(&file, &set),
         Command::Plugins { load, json } => plugins::cmd_plugins(&load, json),

@@ -192,15 +192,18 @@ fn ros2_mirror(
     Ok((mirror, published))
 }
 
-pub(super) fn cmd_run(
-    file: &Path,
-    set: &[String],
-    out: Option<PathBuf>,
-    quiet: bool,
-    host: Option<String>,
-    ros2_domain: Option<u32>,
-    zenoh: ZenohFlags,
-) -> i32 {
+/// `supple run`'s flags beside the file and its overrides.
+pub(super) struct RunFlags {
+    pub(super) out: Option<PathBuf>,
+    pub(super) quiet: bool,
+    pub(super) host: Option<String>,
+    pub(super) ros2_domain: Option<u32>,
+    pub(super) realtime: Option<u8>,
+    pub(super) zenoh: ZenohFlags,
+}
+
+pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
+    let RunFlags { out, quiet, host, ros2_domain, realtime, zenoh } = flags;
     // the Zenoh source and sink nodes share the run's session: the host's, or one opened
     // from these flags
     let sessions = std::sync::Arc::new(supple_zenoh::nodes::Sessions::default());
@@ -328,6 +331,7 @@ pub(super) fn cmd_run(
     let mut opts = RunOptions::new(&out_dir);
     opts.progress = Some(&mut progress);
     opts.stop = Some(interrupts.flag());
+    opts.realtime_priority = realtime;
     if let (Some(name), Some(t)) = (&host, transport.as_mut()) {
         opts.host = Some(supple_runtime::scheduler::HostRun { name: name.clone(), transport: t });
     }
