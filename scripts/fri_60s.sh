@@ -6,7 +6,8 @@
 #   scripts/fri_60s.sh [path/to/supple] [seconds]
 #
 # STRATEGY=cartesian runs both sides in FRI's Cartesian impedance (the stiffness in its
-# eigenbasis) instead of the paper's joint torques.
+# eigenbasis) instead of the paper's joint torques. REALTIME=N runs the sink's ticks under
+# SCHED_FIFO at N and the KRC's cycle at N + 10 (root, CAP_SYS_NICE or an rtprio limit).
 set -euo pipefail
 SUPPLE=${1:-target/release/supple}
 SECONDS_=${2:-60}
@@ -18,12 +19,14 @@ case "${STRATEGY:-joint}" in
     cartesian) SINK_STRATEGY=CartesianImpedance ;;
     *) echo "STRATEGY=$STRATEGY: joint or cartesian" >&2; exit 2 ;;
 esac
-"$SUPPLE" sim krc --bind "$KRC" --remote "$SINK" --payload urdf/table_payload.urdf --strategy "${STRATEGY:-joint}" \
+RT_KRC=() RT_SINK=()
+if [ -n "${REALTIME:-}" ]; then RT_KRC=(--realtime $((REALTIME + 10))); RT_SINK=(--realtime "$REALTIME"); fi
+"$SUPPLE" sim krc --bind "$KRC" --remote "$SINK" --payload urdf/table_payload.urdf --strategy "${STRATEGY:-joint}" "${RT_KRC[@]}" \
     --duration $((SECONDS_ + 10)) > "$OUT/krc.txt" &
 SIM=$!
 trap 'kill $SIM 2>/dev/null || true' EXIT
 sleep 0.5
-"$SUPPLE" run pipelines/fri_hold.ron --quiet --out "$OUT/run" --set "lwr.listen=\"$SINK\"" --set "lwr.strategy=$SINK_STRATEGY" \
+"$SUPPLE" run pipelines/fri_hold.ron --quiet --out "$OUT/run" --set "lwr.listen=\"$SINK\"" --set "lwr.strategy=$SINK_STRATEGY" "${RT_SINK[@]}" \
     --set "clock=Wall(rate_hz: 1000, duration_s: Some($SECONDS_.0), driven_by: Some(\"lwr\"))"
 kill -INT $SIM; wait $SIM || true
 python3 - "$OUT" <<'PY'

@@ -272,3 +272,65 @@ fn the_simulated_krc_takes_the_persons_wrench_from_a_zenoh_key_and_refuses_what_
     let err = text(&o.stderr);
     assert!(err.contains("no WrenchStamped") || err.contains("NaN"), "the first refusal said: {err}");
 }
+
+#[test]
+fn real_time_priority_is_had_or_refused_before_the_first_tick_saying_what_it_needs() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (krc, sink) = (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()));
+    let out = tmp("realtime");
+    let run = |priority: &str| {
+        let args = [
+            "run",
+            "pipelines/fri_hold.ron",
+            "--set",
+            &format!("lwr.listen={sink:?}"),
+            "--set",
+            "clock=Wall(rate_hz: 1000, duration_s: Some(2.0), driven_by: Some(\"lwr\"))",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--realtime",
+            priority,
+        ];
+        finish(start(&args), Duration::from_secs(30)).0
+    };
+    // outside SCHED_FIFO's range: refused with the range, no tick run
+    let o = run("100");
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("expected 1 to 99"), "{}", text(&o.stderr));
+    // a KRC and the sink both at real-time priorities: run as root (CI), or each says what
+    // it needs
+    let mut sim = start(&[
+        "sim",
+        "krc",
+        "--bind",
+        &krc,
+        "--remote",
+        &sink,
+        "--payload",
+        "urdf/table_payload.urdf",
+        "--realtime",
+        "20",
+        "--duration",
+        "30",
+    ]);
+    let said = lines(&mut sim);
+    match said.recv_timeout(Duration::from_secs(10)) {
+        Ok(l) if l.contains("a simulated KRC") => {
+            let o = run("10");
+            support::signal(&sim, "INT");
+            let (so, _) = finish(sim, Duration::from_secs(10));
+            if o.status.success() {
+                let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
+                assert!(counter(&stats, "lwr", "answered") > 1500, "{}", stats["nodes"][0]["counters"]);
+                assert!(so.status.success());
+            } else {
+                assert!(text(&o.stderr).contains("CAP_SYS_NICE"), "{}", text(&o.stderr));
+            }
+        }
+        _ => {
+            let (so, _) = finish(sim, Duration::from_secs(10));
+            assert!(text(&so.stderr).contains("CAP_SYS_NICE"), "the KRC neither ran nor said why: {}", text(&so.stderr));
+        }
+    }
+}
