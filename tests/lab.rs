@@ -76,11 +76,12 @@ fn the_reproduction_in_the_lab_over_fri_meets_the_in_process_figures() {
         assert!((da - db).abs() < 1.5, "{how}: deflection {db} mm over FRI, {da} mm in process");
         assert!(f(&fb, "safe_mode_fraction") < 0.1, "{how}: {fb}");
         let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(lab.join("stats.json")).unwrap()).unwrap();
-        // the KRC went to command mode once and stayed; answers late or missed stay under
-        // 2 % with this test beside others on the machine (the 60 s figures are in
-        // BENCHMARKS.md)
-        assert_eq!(counter(&stats, "krc", "entered_command"), 1, "{how}");
-        assert_eq!(counter(&stats, "krc", "left_command"), 0, "{how}");
+        // the KRC went to command mode and, but for a stall of the machine's (3 answers
+        // missing of 100 drop it to monitor mode; BENCHMARKS.md counts 0 to 3 a minute on
+        // this two-vCPU machine), stayed; answers late or missed stay under 2 % with this
+        // test beside others on the machine
+        let (entered, left) = (counter(&stats, "krc", "entered_command"), counter(&stats, "krc", "left_command"));
+        assert!(entered >= 1 && left + 1 >= entered && left <= 2, "{how}: command mode entered {entered} times, left {left}");
         assert_eq!(counter(&stats, "krc", "refused") + counter(&stats, "krc", "rejected"), 0, "{how}");
         let (cycles, answered) = (counter(&stats, "krc", "cycles"), counter(&stats, "krc", "answered"));
         assert!(answered * 100 >= cycles * 98, "{how}: {answered} of {cycles} cycles answered in time");
