@@ -43,24 +43,33 @@ fn the_reproduction_in_the_lab_over_fri_meets_the_in_process_figures() {
     let model = format!("policy.model={:?}", model_path.display().to_string());
     let one = dir.join("one");
     let a = start(&["run", "pipelines/distributed/reproduce.ron", "--set", &model, "--out", one.to_str().unwrap(), "--quiet"]);
-    // the lab in the paper's strategy (joint torques Jᵀ F) beside the in-process run, then
-    // alone in FRI's Cartesian impedance (the stiffness in its eigenbasis, both sides set)
+    let oa = finish(a, Duration::from_secs(120)).0;
+    assert!(oa.status.success(), "in process: {}", text(&oa.stderr));
+    // the lab in the paper's strategy (joint torques Jᵀ F), then in FRI's Cartesian
+    // impedance (the stiffness in its eigenbasis, both sides set), each alone: beside
+    // another 1 kHz pipeline on two cores a stall makes the KRC leave command mode (3
+    // answers missing of 100), and the arm on the KRC's spring a while is not the task
     let lab_run = |name: &str, more: &[&str]| {
         let lab = dir.join(name);
-        let mut args: Vec<String> =
-            ["run", "pipelines/assembly-lab.ron", "--set", &model, "--out", lab.to_str().unwrap(), "--quiet"].map(String::from).to_vec();
-        args.extend(lab_ports());
-        args.extend(more.iter().map(|s| s.to_string()));
-        (lab, start(&args.iter().map(String::as_str).collect::<Vec<_>>()))
+        for attempt in 1..=2 {
+            let mut args: Vec<String> = ["run", "pipelines/assembly-lab.ron", "--set", &model, "--out", lab.to_str().unwrap(), "--quiet"]
+                .map(String::from)
+                .to_vec();
+            args.extend(lab_ports());
+            args.extend(more.iter().map(|s| s.to_string()));
+            let o = finish(start(&args.iter().map(String::as_str).collect::<Vec<_>>()), Duration::from_secs(120)).0;
+            assert!(o.status.success(), "the lab over FRI ({name}): {}", text(&o.stderr));
+            let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(lab.join("stats.json")).unwrap()).unwrap();
+            let left = counter(&stats, "krc", "left_command");
+            eprintln!("{name}, attempt {attempt}: the KRC left command mode {left} times; {}", stats["nodes"]);
+            if left == 0 {
+                break;
+            }
+        }
+        lab
     };
-    let (joint, b) = lab_run("lab", &[]);
-    let (oa, ob) = (finish(a, Duration::from_secs(120)).0, finish(b, Duration::from_secs(120)).0);
-    assert!(oa.status.success(), "in process: {}", text(&oa.stderr));
-    assert!(ob.status.success(), "the lab over FRI: {}", text(&ob.stderr));
-    let (cartesian, c) =
-        lab_run("lab-cartesian", &["--set", "lwr.strategy=CartesianImpedance", "--set", "krc.strategy=CartesianImpedance"]);
-    let oc = finish(c, Duration::from_secs(120)).0;
-    assert!(oc.status.success(), "the lab over FRI, Cartesian impedance: {}", text(&oc.stderr));
+    let joint = lab_run("lab", &[]);
+    let cartesian = lab_run("lab-cartesian", &["--set", "lwr.strategy=CartesianImpedance", "--set", "krc.strategy=CartesianImpedance"]);
     let fa = supple_assembly::report::reproduction_figures(&one.join("reproduction.mcap"), "Leg(0)").unwrap();
     for (how, lab) in [("joint torques", &joint), ("Cartesian impedance", &cartesian)] {
         let fb = supple_assembly::report::reproduction_figures(&lab.join("reproduction.mcap"), "Leg(0)").unwrap();
@@ -76,12 +85,10 @@ fn the_reproduction_in_the_lab_over_fri_meets_the_in_process_figures() {
         assert!((da - db).abs() < 1.5, "{how}: deflection {db} mm over FRI, {da} mm in process");
         assert!(f(&fb, "safe_mode_fraction") < 0.1, "{how}: {fb}");
         let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(lab.join("stats.json")).unwrap()).unwrap();
-        // the KRC went to command mode and, but for a stall of the machine's (3 answers
-        // missing of 100 drop it to monitor mode; BENCHMARKS.md counts 0 to 3 a minute on
-        // this two-vCPU machine), stayed; answers late or missed stay under 2 % with this
-        // test beside others on the machine
-        let (entered, left) = (counter(&stats, "krc", "entered_command"), counter(&stats, "krc", "left_command"));
-        assert!(entered >= 1 && left + 1 >= entered && left <= 2, "{how}: command mode entered {entered} times, left {left}");
+        // the KRC went to command mode once and stayed (in one of two runs); answers late
+        // or missed stay under 2 %
+        assert_eq!(counter(&stats, "krc", "entered_command"), 1, "{how}");
+        assert_eq!(counter(&stats, "krc", "left_command"), 0, "{how}");
         assert_eq!(counter(&stats, "krc", "refused") + counter(&stats, "krc", "rejected"), 0, "{how}");
         let (cycles, answered) = (counter(&stats, "krc", "cycles"), counter(&stats, "krc", "answered"));
         assert!(answered * 100 >= cycles * 98, "{how}: {answered} of {cycles} cycles answered in time");

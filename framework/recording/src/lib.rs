@@ -12,8 +12,8 @@ mod mcap_file;
 
 pub use csv_table::CsvRecorder;
 pub use mcap_file::{
-    read_recording, read_recording_partial, Backpressure, McapRecorder, Recording, Topic, Unfinished, WriterStats, CHUNK_AGE_NS,
-    CHUNK_BYTES, QUEUE_BATCHES,
+    read_recording, read_recording_partial, Backpressure, Compression, McapRecorder, Recording, Topic, Unfinished, WriterStats,
+    CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES,
 };
 
 use std::fs::File;

@@ -101,15 +101,63 @@ pub struct McapRecorder {
 
 type FileWriter = mcap::Writer<NoSeek<BufWriter<File>>>;
 
+/// How an MCAP recording's chunks are compressed: zstd by default, as Foxglove writes
+/// them (every MCAP reader reads all three).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+pub enum Compression {
+    /// Chunks as they are.
+    None,
+    /// LZ4 frames: faster to write, larger.
+    Lz4,
+    /// Zstandard, level 3.
+    #[default]
+    Zstd,
+}
+
+impl Compression {
+    /// Its name in a pipeline file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Compression::None => "None",
+            Compression::Lz4 => "Lz4",
+            Compression::Zstd => "Zstd",
+        }
+    }
+    /// From its name in a pipeline file.
+    pub fn from_name(s: &str) -> Option<Compression> {
+        [Compression::None, Compression::Lz4, Compression::Zstd].into_iter().find(|c| c.name() == s)
+    }
+    fn mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Compression::None => None,
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+        }
+    }
+}
+
 impl McapRecorder {
-    /// Starts a recording of these topics (name, type) at `path`.
+    /// Starts a recording of these topics (name, type) at `path`, its chunks compressed
+    /// with zstd.
     pub fn create(path: &Path, topics: &[(String, MsgType)], mode: Backpressure) -> Result<Self, RecordingError> {
+        Self::create_compressed(path, topics, mode, Compression::Zstd)
+    }
+
+    /// As [`McapRecorder::create`], the chunks compressed as asked.
+    pub fn create_compressed(
+        path: &Path,
+        topics: &[(String, MsgType)],
+        mode: Backpressure,
+        compression: Compression,
+    ) -> Result<Self, RecordingError> {
         let fail = |m: String| RecordingError { path: path.to_path_buf(), message: m };
         let (file, tmp) = create_partial(path, "mcap")?;
         // Without seeking the writer builds each chunk in memory and writes it whole; the
-        // size bound is this recorder's (its flush), not the library's.
+        // size bound is this recorder's (its flush), not the library's. Compression runs
+        // on the recorder's own thread (no zstd worker threads beside the control loop).
         let mut w: FileWriter = mcap::WriteOptions::new()
-            .compression(None)
+            .compression(compression.mcap())
+            .compression_threads(0)
             .profile("ros2")
             .library(concat!("supple ", env!("CARGO_PKG_VERSION")))
             .disable_seeking(true)
@@ -481,6 +529,39 @@ mod tests {
         }
         r.finish().unwrap();
         sent
+    }
+
+    #[test]
+    fn every_compression_reads_back_alike_and_zstd_is_the_smallest() {
+        let d = dir("compression");
+        let mut sizes = vec![];
+        for c in [Compression::None, Compression::Lz4, Compression::Zstd] {
+            let p = d.join(format!("{}.mcap", c.name()));
+            let mut r = McapRecorder::create_compressed(&p, &[("/w".into(), MsgType::WrenchStamped)], Backpressure::Block, c).unwrap();
+            let mut sent = vec![];
+            for k in 0..3000u64 {
+                let mut w = WrenchStamped::default();
+                w.wrench.force.x = (k as f64 * 0.01).sin();
+                w.header.frame_id = "sensor".into();
+                let m = Msg::WrenchStamped(w);
+                r.write(0, &m, k * 1_000_000).unwrap();
+                sent.push((0, k * 1_000_000, m));
+            }
+            r.finish().unwrap();
+            assert_eq!(read_recording(&p).unwrap().messages, sent, "{c:?}");
+            // the chunks say how they were written
+            let bytes = std::fs::read(&p).unwrap();
+            let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+            let want = match c {
+                Compression::None => "",
+                Compression::Lz4 => "lz4",
+                Compression::Zstd => "zstd",
+            };
+            assert!(summary.chunk_indexes.iter().all(|i| i.compression == want), "{c:?}");
+            sizes.push(bytes.len());
+        }
+        eprintln!("none, lz4, zstd: {sizes:?} bytes");
+        assert!(sizes[2] < sizes[1] && sizes[1] < sizes[0], "{sizes:?}");
     }
 
     fn chunks(path: &Path) -> usize {

@@ -449,7 +449,7 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
             continue;
         }
         let plugin = RecordPlugin;
-        let params = RecordPlugin::params_for(&rec.file, &topics);
+        let params = RecordPlugin::params_for(&rec.file, &topics, rec.compression);
         let ports = match plugin.ports(&params) {
             Ok(p) => p,
             Err(e) => {

@@ -249,3 +249,30 @@ fn wall_clock_keeps_its_period() {
     let p50 = report.nodes[0].period.p50_us;
     assert!((p50 - 5000.0).abs() < 1000.0, "period p50 {p50} µs");
 }
+
+#[test]
+fn each_compression_a_recording_asks_for_is_written_and_reads_back_alike() {
+    let mut recorded = vec![];
+    for c in ["None", "Lz4", "Zstd", ""] {
+        let with = if c.is_empty() { String::new() } else { format!(", compression: {c}") };
+        let text = NOISY.replace("SEED", "3").replace(
+            r#"(file: "rec.mcap", ports: ["gen.out", "slow.out"])"#,
+            &format!(r#"(file: "rec.mcap", ports: ["gen.out", "slow.out"]{with})"#),
+        );
+        let plan = plan_text("noisy.ron", &text).unwrap();
+        let out = tmpdir(&format!("compression-{c}"));
+        run(&plan, RunOptions::new(&out)).unwrap();
+        let bytes = std::fs::read(out.join("rec.mcap")).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let used: std::collections::BTreeSet<String> = summary.chunk_indexes.iter().map(|i| i.compression.clone()).collect();
+        // no compression named: zstd, as Foxglove writes
+        let want = match c {
+            "None" => "",
+            "Lz4" => "lz4",
+            _ => "zstd",
+        };
+        assert_eq!(used.into_iter().collect::<Vec<_>>(), vec![want.to_string()], "{c:?}");
+        recorded.push(read_recording(&out.join("rec.mcap")).unwrap().messages);
+    }
+    assert!(recorded.windows(2).all(|w| w[0] == w[1]), "the same messages whatever the compression");
+}

@@ -206,3 +206,11 @@ fn recording_that_is_neither_mcap_nor_csv() {
         "`.csv` (a table)",
     );
 }
+
+#[test]
+fn a_compression_that_is_none_of_the_three_and_a_compressed_csv_table() {
+    let (d, u) = one("recording_compression.ron");
+    check(&d, &u, 7, 70, "Gzip", "compression `Gzip`", "`None`, `Lz4` or `Zstd`");
+    let (d, u) = one("recording_csv_compressed.ron");
+    check(&d, &u, 7, 69, "Zstd", "a CSV table is not compressed", "compression is for .mcap files");
+}

@@ -5,7 +5,7 @@
 use serde::Deserialize;
 use supple_msgs::MsgType;
 use supple_plugin_api::*;
-use supple_recording::{Backpressure, CsvRecorder, McapRecorder, RecordingError};
+use supple_recording::{Backpressure, Compression, CsvRecorder, McapRecorder, RecordingError};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -21,6 +21,9 @@ struct RecordInput {
 struct RecordParams {
     file: String,
     inputs: Vec<RecordInput>,
+    /// An MCAP file's chunks; a CSV table is never compressed.
+    #[serde(default)]
+    compression: Option<Compression>,
 }
 
 /// The `record` plugin.
@@ -28,13 +31,14 @@ pub struct RecordPlugin;
 
 impl RecordPlugin {
     /// The parameters of a recorder of these topics (port `inN` records topic N).
-    pub fn params_for(file: &str, topics: &[(String, MsgType)]) -> Params {
+    pub fn params_for(file: &str, topics: &[(String, MsgType)], compression: Option<Compression>) -> Params {
         let inputs: Vec<String> = topics
             .iter()
             .enumerate()
             .map(|(k, (t, ty))| format!("(port: \"in{k}\", ty: {}, topic: Some({t:?}))", ty.short_name()))
             .collect();
-        Params::from_ron(format!("(file: {file:?}, inputs: [{}])", inputs.join(", ")))
+        let compression = compression.map(|c| format!(", compression: Some({})", c.name())).unwrap_or_default();
+        Params::from_ron(format!("(file: {file:?}, inputs: [{}]{compression})", inputs.join(", ")))
     }
 }
 
@@ -42,6 +46,9 @@ fn parse(params: &Params) -> Result<RecordParams, ParamError> {
     let p: RecordParams = params.parse()?;
     if !(p.file.ends_with(".mcap") || p.file.ends_with(".csv")) || p.file.len() < 5 {
         return Err(ParamError::new(format!("file `{}`: expected a file name ending in `.mcap` or `.csv`", p.file)));
+    }
+    if p.file.ends_with(".csv") && p.compression.is_some_and(|c| c != Compression::None) {
+        return Err(ParamError::new(format!("file `{}`: a CSV table is not compressed; compression is for .mcap files", p.file)));
     }
     for (k, i) in p.inputs.iter().enumerate() {
         if p.inputs[..k].iter().any(|j| j.port == i.port) {
@@ -64,6 +71,7 @@ impl Plugin for RecordPlugin {
                     "[(port: String, ty: MsgType, topic: Option<String>)]",
                     "one input port per recorded stream; topic defaults to /<node>/<port>",
                 ),
+                ParamSpec::optional("compression", "Option<None | Lz4 | Zstd>", "Zstd", "an MCAP file's chunks (CSV: none)"),
             ],
         }
     }
@@ -75,7 +83,13 @@ impl Plugin for RecordPlugin {
         let p = parse(params)?;
         let topics: Vec<(String, MsgType)> =
             p.inputs.iter().map(|i| (i.topic.clone().unwrap_or_else(|| format!("/{}/{}", ctx.name, i.port)), i.ty)).collect();
-        Ok(Box::new(Record { path: ctx.out_dir.join(&p.file), topics, rec: None, dropped: 0 }))
+        Ok(Box::new(Record {
+            path: ctx.out_dir.join(&p.file),
+            topics,
+            compression: p.compression.unwrap_or_default(),
+            rec: None,
+            dropped: 0,
+        }))
     }
 }
 
@@ -87,6 +101,7 @@ enum Recorder {
 
 struct Record {
     path: std::path::PathBuf,
+    compression: Compression,
     topics: Vec<(String, MsgType)>,
     rec: Option<Recorder>,
     dropped: u64,
@@ -105,7 +120,7 @@ impl Node for Record {
         self.rec = Some(if csv {
             Recorder::Csv(Box::new(CsvRecorder::create(&self.path, &self.topics, mode).map_err(e)?))
         } else {
-            Recorder::Mcap(Box::new(McapRecorder::create(&self.path, &self.topics, mode).map_err(e)?))
+            Recorder::Mcap(Box::new(McapRecorder::create_compressed(&self.path, &self.topics, mode, self.compression).map_err(e)?))
         });
         Ok(())
     }

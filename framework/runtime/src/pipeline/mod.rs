@@ -190,6 +190,8 @@ pub struct RecordingDecl {
     /// The host that records (a spread pipeline's), with where it stands; by default the
     /// host of the first port's node.
     pub host: Option<(String, Span)>,
+    /// An MCAP file's chunk compression (default zstd); a CSV table has none.
+    pub compression: Option<supple_recording::Compression>,
     /// Where the recording stands.
     pub span: Span,
 }

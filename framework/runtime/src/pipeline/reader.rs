@@ -214,7 +214,7 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
         match &v.kind {
             SKind::List(items) => {
                 for it in items {
-                    if r.fields(it, "a recording", &["file", "ports", "host"]).is_none() {
+                    if r.fields(it, "a recording", &["file", "ports", "host", "compression"]).is_none() {
                         continue;
                     }
                     let file = match it.field("file") {
@@ -242,8 +242,30 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
                         Some(h) => r.string(h, "`host`").map(|s| (s, h.span.clone())),
                         None => None,
                     };
+                    let compression = match it.field("compression").map(|f| &f.2) {
+                        Some(v @ SValue { kind: SKind::Ident(n), .. }) => match supple_recording::Compression::from_name(n) {
+                            Some(c) if c != supple_recording::Compression::None && file.as_deref().is_some_and(|f| f.ends_with(".csv")) => {
+                                r.err(
+                                    v.span.clone(),
+                                    "a CSV table is not compressed",
+                                    "no `compression`, or `None` (compression is for .mcap files)",
+                                );
+                                None
+                            }
+                            Some(c) => Some(c),
+                            None => {
+                                r.err(v.span.clone(), format!("compression `{n}`"), "`None`, `Lz4` or `Zstd`");
+                                None
+                            }
+                        },
+                        Some(other) => {
+                            r.err(other.span.clone(), format!("`compression` is {}", other.describe()), "`None`, `Lz4` or `Zstd`");
+                            None
+                        }
+                        None => None,
+                    };
                     if let Some(file) = file {
-                        recordings.push(RecordingDecl { file, ports, host, span: it.span.clone() });
+                        recordings.push(RecordingDecl { file, ports, host, compression, span: it.span.clone() });
                     }
                 }
             }
