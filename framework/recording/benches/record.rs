@@ -3,6 +3,8 @@
 //! that queues the step's batch to its writer thread, beside a writer that encodes and
 //! writes each message in the step itself (how supple recorded before: mcap's own 1 MiB
 //! chunks, written from the step when full).
+//! Then the writer thread's own work for each chunk compression: a second of those steps
+//! (11,000 messages) written and finished into a file, off the control step.
 //! `cargo bench -p supple-recording --bench record`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -11,7 +13,7 @@ use std::hint::black_box;
 use std::io::BufWriter;
 use std::time::{Duration, Instant};
 use supple_msgs::{Impedance, JointState, Msg, MsgType, PoseStamped, Time, WrenchStamped};
-use supple_recording::{Backpressure, McapRecorder};
+use supple_recording::{Backpressure, Compression, McapRecorder};
 
 /// The reproduction's recorded ports, one message each.
 fn step_messages() -> Vec<(String, Msg)> {
@@ -123,6 +125,26 @@ fn bench(c: &mut Criterion) {
             })
         });
         w.finish().unwrap();
+    }
+    g.finish();
+    let mut g = c.benchmark_group("a second of 11 ports at 1 kHz written by the writer thread");
+    g.sample_size(10);
+    for comp in [Compression::None, Compression::Lz4, Compression::Zstd] {
+        let path = dir.join(format!("second-{}.mcap", comp.name()));
+        g.bench_function(comp.name(), |b| {
+            b.iter(|| {
+                let mut r = McapRecorder::create_compressed(&path, &topics, Backpressure::Block, comp).unwrap();
+                for k in 0..1000u64 {
+                    advance(&mut msgs, k);
+                    for (i, (_, m)) in msgs.iter().enumerate() {
+                        r.write(i, black_box(m), k * 1_000_000).unwrap();
+                    }
+                    r.end_step().unwrap();
+                }
+                r.finish().unwrap();
+            })
+        });
+        eprintln!("{}: {} bytes for the second", comp.name(), std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0));
     }
     g.finish();
     let _ = std::fs::remove_dir_all(&dir);
