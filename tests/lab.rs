@@ -46,15 +46,28 @@ fn the_reproduction_in_the_lab_over_fri_meets_the_in_process_figures() {
     let oa = finish(a, Duration::from_secs(120)).0;
     assert!(oa.status.success(), "in process: {}", text(&oa.stderr));
     // the lab in the paper's strategy (joint torques Jᵀ F), then in FRI's Cartesian
-    // impedance (the stiffness in its eigenbasis, both sides set), each alone: beside
-    // another 1 kHz pipeline on two cores a stall makes the KRC leave command mode (3
-    // answers missing of 100), and the arm on the KRC's spring a while is not the task
+    // impedance (the stiffness in its eigenbasis, both sides set), each alone. On this
+    // shared two-vCPU machine a stall of a few milliseconds is 3 answers missing of 100,
+    // which makes a KRC leave command mode (0 to 8 times a run, as measured), and the arm
+    // held on the KRC's spring a while is not the task: the simulated KRC here leaves it
+    // below Bad (90 of 100; the KRC's own threshold is tested in plugins/fri and by the
+    // kill test), and a run it left anyway is run once more
     let lab_run = |name: &str, more: &[&str]| {
         let lab = dir.join(name);
         for attempt in 1..=2 {
-            let mut args: Vec<String> = ["run", "pipelines/assembly-lab.ron", "--set", &model, "--out", lab.to_str().unwrap(), "--quiet"]
-                .map(String::from)
-                .to_vec();
+            let mut args: Vec<String> = [
+                "run",
+                "pipelines/assembly-lab.ron",
+                "--set",
+                &model,
+                "--set",
+                "krc.leave_below=Bad",
+                "--out",
+                lab.to_str().unwrap(),
+                "--quiet",
+            ]
+            .map(String::from)
+            .to_vec();
             args.extend(lab_ports());
             args.extend(more.iter().map(|s| s.to_string()));
             let o = finish(start(&args.iter().map(String::as_str).collect::<Vec<_>>()), Duration::from_secs(120)).0;

@@ -121,6 +121,7 @@ impl RowWriter {
             let _ = back_tx.try_send(Vec::with_capacity(2 * CSV_BLOCK_BYTES));
         }
         let thread = std::thread::Builder::new().name("supple-csv".into()).spawn(move || {
+            crate::background();
             let mut file = file;
             for mut block in rx {
                 file.write_all(&block)?;

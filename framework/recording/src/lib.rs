@@ -16,6 +16,20 @@ pub use mcap_file::{
     CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES,
 };
 
+/// Puts a recorder's writing thread at the lowest ordinary priority (nice 19): its work
+/// (encoding a chunk, compressing it, writing it) comes in bursts of milliseconds, once a
+/// chunk is full, and on a machine of few cores the control loop's threads must come first.
+/// Where the thread was started by a SCHED_FIFO thread (`supple run --realtime`), it leaves
+/// real-time scheduling as well.
+fn background() {
+    use thread_priority::{NormalThreadSchedulePolicy, ThreadPriority, ThreadSchedulePolicy};
+    let _ = thread_priority::set_thread_priority_and_policy(
+        thread_priority::thread_native_id(),
+        ThreadPriority::Min,
+        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Other),
+    );
+}
+
 use std::fs::File;
 use std::path::{Path, PathBuf};
 

@@ -312,6 +312,7 @@ impl McapRecorder {
 /// The writer thread: batches into chunks, each chunk written out whole at its bound,
 /// then the summary. Every batch goes back to the recorder.
 fn write_chunks(mut w: FileWriter, rx: Receiver<Batch>, back: SyncSender<Batch>, idle_flush: bool) -> Result<WriterStats, String> {
+    crate::background();
     let mut stats = WriterStats::default();
     let mut chunk_bytes = 0usize;
     let mut chunk_start: Option<u64> = None;

@@ -45,6 +45,11 @@ pub struct KrcConfig {
     /// Run the cycle (and the thread receiving answers) under SCHED_FIFO at this
     /// priority, as a KRC's real-time controller runs; `start` fails if it cannot be had.
     pub realtime_priority: Option<u8>,
+    /// Command mode is left when the quality drops below this: `Ok` (98 answers of the
+    /// last 100), as a KRC does. `Bad` (90 of 100) rides out a stall of a few
+    /// milliseconds, for a simulation on a shared machine whose scheduler, not the remote
+    /// side, would otherwise end command mode.
+    pub leave_below: Quality,
 }
 
 impl KrcConfig {
@@ -61,6 +66,7 @@ impl KrcConfig {
             hold_stiffness: 1000.0,
             strategy: Strategy::JointImpedance,
             realtime_priority: None,
+            leave_below: Quality::Ok,
         }
     }
 }
@@ -148,6 +154,9 @@ impl Krc {
     pub fn start(cfg: KrcConfig) -> Result<Krc, String> {
         if !(cfg.cycle_s >= 0.001 && cfg.cycle_s <= 0.1) {
             return Err(format!("cycle {} s: the KRC's FRI cycle is 1 to 100 ms", cfg.cycle_s));
+        }
+        if !matches!(cfg.leave_below, Quality::Ok | Quality::Bad) {
+            return Err(format!("leave command mode below {:?}: expected Ok (the KRC's) or Bad", cfg.leave_below));
         }
         let sim = Sim::new(&cfg.urdf, cfg.payload.as_deref(), cfg.sim.clone()).map_err(|e| format!("the simulated LWR: {e}"))?;
         let socket = UdpSocket::bind(cfg.bind).map_err(|e| format!("the simulated KRC on {}: {e}", cfg.bind))?;
@@ -484,7 +493,7 @@ impl Controller {
             // the state machine: command needs perfect quality and friStart; below ok, or on
             // friStop, back to monitor, the arm held where it is
             match self.state {
-                State::Command if quality < Quality::Ok || !start => {
+                State::Command if quality < self.cfg.leave_below || !start => {
                     self.state = State::Monitor;
                     self.stats.left_command.fetch_add(1, Ordering::Relaxed);
                     self.hold();

@@ -3,7 +3,7 @@
 //! the lab's pipeline runs against it on one machine.
 
 use crate::krc::{Krc, KrcConfig};
-use crate::packet::Strategy;
+use crate::packet::{Quality, Strategy};
 use std::net::SocketAddr;
 use supple_msgs::{MsgType, WrenchStamped};
 use supple_plugin_api::{Node, NodeContext, NodeError, ParamError, ParamSpec, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
@@ -30,6 +30,11 @@ struct KrcParams {
     strategy: Strategy,
     #[serde(default)]
     realtime: Option<u8>,
+    #[serde(default = "d_leave")]
+    leave_below: Quality,
+}
+fn d_leave() -> Quality {
+    Quality::Ok
 }
 fn d_bind() -> String {
     "127.0.0.1:49937".into()
@@ -60,6 +65,9 @@ fn parse(params: &Params) -> Result<(KrcParams, SocketAddr, SocketAddr), ParamEr
     if !(p.force_noise >= 0.0 && p.torque_noise >= 0.0) {
         return Err(ParamError::new("krc-sim: the sensor's noise is ≥ 0"));
     }
+    if !matches!(p.leave_below, Quality::Ok | Quality::Bad) {
+        return Err(ParamError::new(format!("krc-sim: leave_below {:?}: expected Ok (the KRC's) or Bad", p.leave_below)));
+    }
     Ok((p, bind, remote))
 }
 
@@ -88,6 +96,12 @@ impl Plugin for KrcSimPlugin {
                     "the control strategy KRL set: the commands the KRC takes",
                 ),
                 ParamSpec::optional("realtime", "Option<u8>", "None", "run the KRC's cycle under SCHED_FIFO at this priority (1 to 99)"),
+                ParamSpec::optional(
+                    "leave_below",
+                    "Ok | Bad",
+                    "Ok",
+                    "command mode left below this quality: Ok (98 of 100 answers, the KRC's) or Bad (90: a shared machine's stalls ridden out)",
+                ),
             ],
         }
     }
@@ -106,6 +120,7 @@ impl Plugin for KrcSimPlugin {
         cfg.start = p.start;
         cfg.strategy = p.strategy;
         cfg.realtime_priority = p.realtime;
+        cfg.leave_below = p.leave_below;
         cfg.sim.force_noise = p.force_noise;
         cfg.sim.torque_noise = p.torque_noise;
         cfg.sim.seed = ctx.seed;

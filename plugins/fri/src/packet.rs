@@ -124,7 +124,7 @@ pub enum State {
 }
 
 /// The link quality the KRC measures from the answers.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Default, serde::Deserialize)]
 pub enum Quality {
     /// Unacceptable.
     #[default]

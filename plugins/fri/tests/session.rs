@@ -318,3 +318,14 @@ fn a_sink_in_another_strategy_than_the_krcs_holds_and_says_so_and_a_model_that_i
     let (_, _, counts) = deflection(&model, Strategy::JointImpedance, [0.0; 3]);
     assert!(count_of(&counts, "model_mismatch") > 500, "{counts:?}");
 }
+
+#[test]
+fn a_krc_that_would_leave_command_mode_only_below_perfect_or_never_is_refused() {
+    use supple_fri::packet::Quality;
+    for q in [Quality::Perfect, Quality::Unacceptable] {
+        let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), free(), urdf("kuka_lwr4plus.urdf"));
+        cfg.leave_below = q;
+        let e = Krc::start(cfg).err().expect("refused");
+        assert!(e.contains("expected Ok (the KRC's) or Bad"), "{e}");
+    }
+}

@@ -617,6 +617,10 @@ pub(super) struct KrcFlags {
     /// The control strategy KRL set before friStart: the commands the KRC takes.
     #[arg(long, value_enum, default_value = "joint")]
     strategy: KrcStrategy,
+    /// Leave command mode below this link quality: ok (98 answers of 100, the KRC's), or
+    /// bad (90 of 100: a shared machine's stalls of a few milliseconds ridden out).
+    #[arg(long, value_enum, default_value = "ok")]
+    leave_below: KrcQuality,
     /// Run the cycle under SCHED_FIFO at this priority, 1 to 99, as a KRC's real-time
     /// controller runs (root, CAP_SYS_NICE or an rtprio limit).
     #[arg(long, value_name = "PRIORITY")]
@@ -624,6 +628,15 @@ pub(super) struct KrcFlags {
     /// Stop after this long, s (default: at Ctrl-C).
     #[arg(long)]
     duration: Option<f64>,
+}
+
+/// `supple sim krc --leave-below`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub(super) enum KrcQuality {
+    /// Ok: 98 answers of the last 100.
+    Ok,
+    /// Bad: 90 of 100.
+    Bad,
 }
 
 /// `supple sim krc --strategy`.
@@ -717,6 +730,10 @@ pub(super) fn cmd_sim_krc(f: KrcFlags) -> i32 {
     cfg.cycle_s = f.cycle_ms / 1000.0;
     cfg.start = !f.no_start;
     cfg.realtime_priority = f.realtime;
+    cfg.leave_below = match f.leave_below {
+        KrcQuality::Ok => supple_fri::packet::Quality::Ok,
+        KrcQuality::Bad => supple_fri::packet::Quality::Bad,
+    };
     cfg.strategy = match f.strategy {
         KrcStrategy::Joint => supple_fri::packet::Strategy::JointImpedance,
         KrcStrategy::Cartesian => supple_fri::packet::Strategy::CartesianImpedance,
