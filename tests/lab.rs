@@ -136,6 +136,15 @@ fn wait_line(rx: &std::sync::mpsc::Receiver<String>, what: &str, bound: Duration
     panic!("no line with {what:?} within {bound:?}");
 }
 
+/// `supple sim krc` with the table, at `krc` sending to `sink`, with `more` flags; its lines.
+fn sim_krc(krc: &str, sink: &str, more: &[&str]) -> (std::process::Child, std::sync::mpsc::Receiver<String>) {
+    let mut args = vec!["sim", "krc", "--bind", krc, "--remote", sink, "--payload", "urdf/table_payload.urdf"];
+    args.extend_from_slice(more);
+    let mut sim = start(&args);
+    let said = lines(&mut sim);
+    (sim, said)
+}
+
 /// `[x, y, z]` after "tool at" in a line of `supple sim krc`.
 fn tool_at(line: &str) -> [f64; 3] {
     let s = line.split("tool at [").nth(1).and_then(|r| r.split(']').next()).unwrap_or_else(|| panic!("{line}"));
@@ -202,8 +211,7 @@ fn the_krc_drops_to_monitor_mode_and_holds_the_arm_when_the_sink_is_killed() {
 fn the_sink_answers_every_cycle_of_a_minute_at_1_khz() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (krc, sink) = (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()));
-    let mut sim = start(&["sim", "krc", "--bind", &krc, "--remote", &sink, "--payload", "urdf/table_payload.urdf", "--duration", "90"]);
-    let said = lines(&mut sim);
+    let (sim, said) = sim_krc(&krc, &sink, &["--duration", "90"]);
     wait_line(&said, "a simulated KRC", Duration::from_secs(10));
     let out = tmp("minute");
     let run =
@@ -238,23 +246,7 @@ fn the_simulated_krc_takes_the_persons_wrench_from_a_zenoh_key_and_refuses_what_
         (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()), format!("tcp/127.0.0.1:{}", free_port()));
     // no sink: the KRC stays in monitor mode, the arm on its joint spring, which the
     // person's push deflects
-    let mut sim = start(&[
-        "sim",
-        "krc",
-        "--bind",
-        &krc,
-        "--remote",
-        &sink,
-        "--payload",
-        "urdf/table_payload.urdf",
-        "--zenoh-key",
-        "lab/scene/partner",
-        "--listen",
-        &zenoh,
-        "--duration",
-        "30",
-    ]);
-    let said = lines(&mut sim);
+    let (sim, said) = sim_krc(&krc, &sink, &["--zenoh-key", "lab/scene/partner", "--listen", &zenoh, "--duration", "30"]);
     let before = tool_at(&wait_line(&said, "monitor mode", Duration::from_secs(10)));
     let tap = supple_zenoh::tap::Tap::open(&supple_zenoh::ZenohOptions {
         connect: vec![zenoh.clone()],
@@ -321,21 +313,7 @@ fn real_time_priority_is_had_or_refused_before_the_first_tick_saying_what_it_nee
     assert!(text(&o.stderr).contains("expected 1 to 99"), "{}", text(&o.stderr));
     // a KRC and the sink both at real-time priorities: run as root (CI), or each says what
     // it needs
-    let mut sim = start(&[
-        "sim",
-        "krc",
-        "--bind",
-        &krc,
-        "--remote",
-        &sink,
-        "--payload",
-        "urdf/table_payload.urdf",
-        "--realtime",
-        "20",
-        "--duration",
-        "30",
-    ]);
-    let said = lines(&mut sim);
+    let (sim, said) = sim_krc(&krc, &sink, &["--realtime", "20", "--duration", "30"]);
     match said.recv_timeout(Duration::from_secs(10)) {
         Ok(l) if l.contains("a simulated KRC") => {
             let o = run("10");

@@ -490,8 +490,8 @@ impl Controller {
             }
             let quality = self.quality();
             let (start, external) = self.shared.lock().map(|s| (s.start, s.external)).unwrap_or((false, [0.0; 6]));
-            // the state machine: command needs perfect quality and friStart; below ok, or on
-            // friStop, back to monitor, the arm held where it is
+            // the state machine: command needs perfect quality and friStart; below ok (or
+            // the threshold configured), or on friStop, back to monitor, the arm held
             match self.state {
                 State::Command if quality < self.cfg.leave_below || !start => {
                     self.state = State::Monitor;
@@ -544,5 +544,44 @@ impl Controller {
         if let Ok(t) = rx_thread {
             let _ = t.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn controller(leave_below: Quality) -> Controller {
+        let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf/kuka_lwr4plus.urdf");
+        let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), "127.0.0.1:9".parse().unwrap(), urdf);
+        cfg.leave_below = leave_below;
+        let sim = Sim::new(&cfg.urdf, None, cfg.sim.clone()).unwrap();
+        Controller::new(cfg, sim, Arc::new(Mutex::new(KrcShared::default())), Arc::new(KrcStats::default()))
+    }
+
+    /// The last 100 cycles with `missing` answers missing among them.
+    fn window(c: &mut Controller, missing: u32) {
+        c.window = (1u128 << 100) - 1;
+        for k in 0..missing {
+            c.window &= !(1u128 << (7 * k % 100));
+        }
+        c.filled = 100;
+    }
+
+    #[test]
+    fn the_quality_is_the_share_of_the_last_hundred_answers_and_the_threshold_is_the_krcs_unless_set() {
+        let mut c = controller(Quality::Ok);
+        for (missing, q) in
+            [(0, Quality::Perfect), (1, Quality::Ok), (2, Quality::Ok), (3, Quality::Bad), (10, Quality::Bad), (11, Quality::Unacceptable)]
+        {
+            window(&mut c, missing);
+            assert_eq!(c.quality(), q, "{missing} missing");
+        }
+        // three answers missing of a hundred leave command mode at the KRC's threshold, and
+        // not at Bad; eleven leave it at either
+        window(&mut c, 3);
+        assert!(c.quality() < Quality::Ok && c.quality() >= Quality::Bad);
+        window(&mut c, 11);
+        assert!(c.quality() < Quality::Bad);
     }
 }

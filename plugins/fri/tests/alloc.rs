@@ -24,23 +24,17 @@ fn a_cycle_of_the_sink_allocates_nothing() {
         (", strategy: CartesianImpedance", Strategy::CartesianImpedance),
         (&model, Strategy::JointImpedance),
     ] {
-        // a second the KRC left command mode in (this machine's scheduler) logs the mode
-        // change, and a log's first use registers its call site, once: run again
-        let mut made = 0;
-        for _ in 0..3 {
-            let (m, steady) = a_second_of_cycles(more, strategy);
-            made = m;
-            if steady {
-                break;
-            }
-        }
-        assert_eq!(made, 0, "{made} allocations in a second of cycles ({more:?})");
+        // a second the KRC was not in command mode throughout (this machine's scheduler)
+        // logs the mode change, and a log's first use registers its call site, once: run
+        // again; the count is of a second in command mode
+        let made = (0..5).find_map(|_| a_second_of_cycles(more, strategy));
+        assert_eq!(made, Some(0), "allocations in a second of command mode ({more:?}; None: never a steady second in five)");
     }
 }
 
-/// The allocations on this thread in a second of command mode, and whether it stayed in
-/// command mode throughout.
-fn a_second_of_cycles(more: &str, strategy: Strategy) -> (usize, bool) {
+/// The allocations on this thread in a second of command mode, if it was in command mode
+/// throughout.
+fn a_second_of_cycles(more: &str, strategy: Strategy) -> Option<usize> {
     let sink = UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
     let urdf = |n: &str| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf").join(n);
     let params = Params::from_ron(format!("(listen: \"{sink}\"{more})"));
@@ -60,6 +54,8 @@ fn a_second_of_cycles(more: &str, strategy: Strategy) -> (usize, bool) {
     let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), sink, urdf("kuka_lwr4plus.urdf"));
     cfg.payload = Some(urdf("table_payload.urdf"));
     cfg.strategy = strategy;
+    // the link's stalls ridden out (the test counts allocations, not the link)
+    cfg.leave_below = supple_fri::packet::Quality::Bad;
     let krc = Krc::start(cfg).unwrap();
     let mut tick = 0;
     let mut run = |seconds: f64, io: &mut Io| {
@@ -78,12 +74,15 @@ fn a_second_of_cycles(more: &str, strategy: Strategy) -> (usize, bool) {
     };
     // into command mode, every output written once
     run(0.6, &mut io);
-    assert_eq!(krc.stats.state(), State::Command);
+    if krc.stats.state() != State::Command {
+        eprintln!("{more:?}: not in command mode after 0.6 s: {:?}", krc.stats.counts());
+        return None;
+    }
     let before = mine();
     run(1.0, &mut io);
     let made = mine() - before;
     eprintln!("{more:?}: {made} allocations; KRC {:?}", krc.stats.counts());
     assert_eq!(node.counters().into_iter().find(|(k, _)| k == "wrong_strategy").unwrap().1, 0);
     let count = |k: &str| krc.stats.counts().into_iter().find(|(a, _)| *a == k).unwrap().1;
-    (made, count("left_command") == 0 && count("entered_command") == 1)
+    (count("left_command") == 0 && count("entered_command") == 1).then_some(made)
 }

@@ -373,20 +373,20 @@ impl Sim {
     /// Advances by `dt` seconds under a joint impedance command (the KRC's controller, as
     /// FRI commands it), with `external` applied at the tool in the base frame.
     pub fn step_joint(&mut self, dt: f64, cmd: &JointCommand, external: &[f64; 6]) -> Result<&SimState, RobotError> {
-        let h = dt / self.cfg.substeps.max(1) as f64;
-        for _ in 0..self.cfg.substeps.max(1) {
-            self.substep(h, Drive::Joint(cmd), external)?;
-        }
-        self.observe(external);
-        Ok(&self.state)
+        self.step_driven(dt, Drive::Joint(cmd), external)
     }
 
     /// Advances by `dt` seconds under the KRC's Cartesian impedance controller
     /// ([`FrameCommand`]), with `external` applied at the tool in the base frame.
     pub fn step_frame(&mut self, dt: f64, cmd: &FrameCommand, external: &[f64; 6]) -> Result<&SimState, RobotError> {
+        self.step_driven(dt, Drive::Frame(cmd), external)
+    }
+
+    /// `dt` seconds in substeps under one of the KRC's controllers, then the sensor.
+    fn step_driven(&mut self, dt: f64, drive: Drive<'_>, external: &[f64; 6]) -> Result<&SimState, RobotError> {
         let h = dt / self.cfg.substeps.max(1) as f64;
         for _ in 0..self.cfg.substeps.max(1) {
-            self.substep(h, Drive::Frame(cmd), external)?;
+            self.substep(h, drive, external)?;
         }
         self.observe(external);
         Ok(&self.state)
