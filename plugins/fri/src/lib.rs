@@ -6,7 +6,9 @@
 //!   aligned), decoded from and encoded into fixed buffers, allocation-free and panic-free
 //!   on any bytes.
 //! - [`krc`]: a KRC on the wire, running the LWR 4+ physics of `lwr-sim` under its joint
-//!   impedance controller, through monitor and command mode.
+//!   or Cartesian impedance controller, through monitor and command mode.
+//! - [`cartesian`]: a full stiffness through FRI's diagonal Cartesian impedance (its
+//!   eigenbasis as the commanded frame), and the normalised damping's convention.
 //!
 //! The layouts are `../shared/PROTOCOLS.md`'s (from KUKA's FRI 1.x documentation and the
 //! open `friComm.h` of the FRI SDK, whose structures they follow field for field).
