@@ -27,11 +27,22 @@ pub fn operational_inertia(j: &Jac, m: &Mat7) -> Option<Matrix6<f64>> {
 /// The translational inertia along each axis of the frame `r` (the diagonal of Rᵀ Λ_tt R),
 /// kg; 0 where Λ is unknown.
 pub fn inertia_along(lambda: Option<&Matrix6<f64>>, r: &Matrix3<f64>) -> Vector3<f64> {
+    axes_diagonal(lambda, r, 0)
+}
+
+/// The rotational inertia about each axis of the frame `r` (the diagonal of Rᵀ Λ_rr R),
+/// kg·m²; 0 where Λ is unknown.
+pub fn inertia_about(lambda: Option<&Matrix6<f64>>, r: &Matrix3<f64>) -> Vector3<f64> {
+    axes_diagonal(lambda, r, 3)
+}
+
+/// The diagonal of Rᵀ B R for the 3×3 block B of Λ at (`at`, `at`), each ≥ 0.
+fn axes_diagonal(lambda: Option<&Matrix6<f64>>, r: &Matrix3<f64>, at: usize) -> Vector3<f64> {
     match lambda {
         Some(l) => {
-            let lt: Matrix3<f64> = l.fixed_view::<3, 3>(0, 0).into_owned();
-            let along = r.transpose() * lt * r;
-            Vector3::new(along[(0, 0)], along[(1, 1)], along[(2, 2)]).map(|v| v.max(0.0))
+            let block: Matrix3<f64> = l.fixed_view::<3, 3>(at, at).into_owned();
+            let a = r.transpose() * block * r;
+            Vector3::new(a[(0, 0)], a[(1, 1)], a[(2, 2)]).map(|v| v.max(0.0))
         }
         None => Vector3::zeros(),
     }

@@ -7,7 +7,6 @@
 
 use crate::cartesian::{self, Jac, Mat7, MAX_ROTATIONAL_STIFFNESS, MAX_TRANSLATIONAL_STIFFNESS};
 use crate::packet::{Command, Measurement, Quality, State, Strategy, FRI_ORDER, JOINTS, MEASUREMENT_LEN};
-use nalgebra::{Matrix3, Matrix6, Vector3};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
@@ -237,8 +236,6 @@ struct Controller {
     filled: u32,
     seq: u16,
     cmd: Applied,
-    /// The tool's operational-space inertia now (for Cartesian damping), if not singular.
-    lambda: Option<Matrix6<f64>>,
     jac: [f64; 42],
     mass: [f64; 49],
     grav: [f64; JOINTS],
@@ -263,7 +260,6 @@ impl Controller {
             filled: 0,
             seq: 0,
             cmd,
-            lambda: None,
             jac: [0.0; 42],
             mass: [0.0; 49],
             grav: [0.0; JOINTS],
@@ -285,7 +281,6 @@ impl Controller {
     fn measurement(&mut self, m: &mut Measurement, t: f64) {
         let s = self.sim.state().clone();
         let _ = self.sim.dynamics(&mut self.jac, &mut self.mass, &mut self.grav);
-        self.lambda = cartesian::operational_inertia(&Jac::from_row_slice(&self.jac), &Mat7::from_row_slice(&self.mass));
         m.header.send_seq = self.seq;
         m.interface.timestamp = t as f32;
         m.interface.state = self.state;
@@ -384,15 +379,11 @@ impl Controller {
         // the damping: translational by the tool's inertia along each axis; rotational by
         // the inertia about each axis
         let r = frame.rotation.to_rotation_matrix().into_inner();
-        let along = cartesian::inertia_along(self.lambda.as_ref(), &r);
-        let about = match &self.lambda {
-            Some(l) => {
-                let lr: Matrix3<f64> = l.fixed_view::<3, 3>(3, 3).into_owned();
-                let a = r.transpose() * lr * r;
-                Vector3::new(a[(0, 0)], a[(1, 1)], a[(2, 2)])
-            }
-            None => Vector3::zeros(),
-        };
+        // the tool's operational-space inertia at this cycle's joints (only Cartesian
+        // commands need it)
+        let lambda = cartesian::operational_inertia(&jac, &Mat7::from_row_slice(&self.mass));
+        let along = cartesian::inertia_along(lambda.as_ref(), &r);
+        let about = cartesian::inertia_about(lambda.as_ref(), &r);
         let damping = std::array::from_fn(|i| {
             if i < 3 {
                 cartesian::damping_of(d[i], k[i], along[i])
