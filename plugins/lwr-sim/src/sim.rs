@@ -428,10 +428,7 @@ impl Sim {
             Drive::Joint(cmd) => {
                 // the KRC's joint impedance: the spring about q_cmd, the added torque, and
                 // the gravity it compensates; the damping implicit below
-                let mut g = std::mem::take(&mut self.bias);
-                self.robot.rnea_current(&[0.0; N], &[0.0; N], &mut g, true);
-                let gv = Vec7::from_row_slice(&g);
-                self.bias = g;
+                let gv = self.gravity_now();
                 let k = Vec7::from_row_slice(&cmd.stiffness);
                 let tau = k.component_mul(&(Vec7::from_row_slice(&cmd.position) - q)) + Vec7::from_row_slice(&cmd.torque) + gv;
                 let d = Mat7::from_diagonal(&Vec7::from_row_slice(&cmd.damping)) + Mat7::identity() * self.cfg.joint_damping;
@@ -510,25 +507,10 @@ impl Sim {
         let e_r = (self.r_d * x.rotation.inverse()).scaled_axis();
         let mrot = e_r * self.cfg.rotational_stiffness;
         let w = Vector6::new(f.x, f.y, f.z, mrot.x, mrot.y, mrot.z);
-        // posture in the null space: N = I − J⁺J with J⁺ = Jᵀ (J Jᵀ)⁻¹
-        let jjt = j * j.transpose();
-        let tau_null = match jjt.cholesky() {
-            Some(c) => {
-                let t0 = (Vec7::from_row_slice(&self.cfg.q0) - *q) * self.cfg.nullspace_stiffness;
-                // Nᵀ t0 = t0 − Jᵀ (J Jᵀ)⁻¹ J t0
-                t0 - j.transpose() * c.solve(&(j * t0))
-            }
-            None => Vec7::zeros(), // singular configuration: no posture term
-        };
+        let tau_null = self.posture(q, j);
         let comp = match self.cfg.compensation {
             Compensation::Full => *b,
-            Compensation::Gravity => {
-                let mut g = std::mem::take(&mut self.bias);
-                self.robot.rnea_current(&[0.0; N], &[0.0; N], &mut g, true);
-                let gv = Vec7::from_row_slice(&g);
-                self.bias = g;
-                gv
-            }
+            Compensation::Gravity => self.gravity_now(),
         };
         let tau_cmd = j.transpose() * w + tau_null + comp;
         // damping matrix (implicit)
@@ -550,22 +532,34 @@ impl Sim {
         let e_r = (cmd.frame.rotation * x.rotation.inverse()).scaled_axis();
         let m = kr * e_r + Vector3::new(cmd.wrench[3], cmd.wrench[4], cmd.wrench[5]);
         let w = Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
-        let jjt = j * j.transpose();
-        let tau_null = match jjt.cholesky() {
+        let tau_null = self.posture(q, j);
+        let gv = self.gravity_now();
+        let mut dc = Matrix6::<f64>::zeros();
+        dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&dt);
+        dc.fixed_view_mut::<3, 3>(3, 3).copy_from(&dr);
+        (j.transpose() * w + tau_null + gv, j.transpose() * dc * j + Mat7::identity() * self.cfg.joint_damping)
+    }
+
+    /// The posture's spring towards q0, projected into the null space of the tool's task:
+    /// Nᵀ t0 = t0 − Jᵀ (J Jᵀ)⁻¹ J t0 (N = I − J⁺J, J⁺ = Jᵀ (J Jᵀ)⁻¹); none at a singular
+    /// configuration.
+    fn posture(&self, q: &Vec7, j: &Jac) -> Vec7 {
+        match (j * j.transpose()).cholesky() {
             Some(c) => {
                 let t0 = (Vec7::from_row_slice(&self.cfg.q0) - *q) * self.cfg.nullspace_stiffness;
                 t0 - j.transpose() * c.solve(&(j * t0))
             }
             None => Vec7::zeros(),
-        };
+        }
+    }
+
+    /// g(q) at the kinematics last updated (in the buffer the bias terms use).
+    fn gravity_now(&mut self) -> Vec7 {
         let mut g = std::mem::take(&mut self.bias);
         self.robot.rnea_current(&[0.0; N], &[0.0; N], &mut g, true);
         let gv = Vec7::from_row_slice(&g);
         self.bias = g;
-        let mut dc = Matrix6::<f64>::zeros();
-        dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&dt);
-        dc.fixed_view_mut::<3, 3>(3, 3).copy_from(&dr);
-        (j.transpose() * w + tau_null + gv, j.transpose() * dc * j + Mat7::identity() * self.cfg.joint_damping)
+        gv
     }
 
     fn observe(&mut self, ext: &[f64; 6]) {
