@@ -68,6 +68,18 @@ impl<'a> CdrWriter<'a> {
         self.u32(v.len() as u32);
         self.f64_array(v);
     }
+    /// Writes a `u32` sequence: count, then the elements.
+    pub fn u32_seq(&mut self, v: &[u32]) {
+        self.u32(v.len() as u32);
+        for &x in v {
+            self.u32(x);
+        }
+    }
+    /// Writes a `u8` sequence (`uint8[]`): count, then the bytes.
+    pub fn bytes_seq(&mut self, v: &[u8]) {
+        self.u32(v.len() as u32);
+        self.buf.extend_from_slice(v);
+    }
     /// Writes a sequence of strings: count, then each string.
     pub fn string_seq(&mut self, v: &[String]) {
         self.u32(v.len() as u32);
@@ -252,12 +264,26 @@ impl<'a> CdrReader<'a> {
         Ok(a)
     }
     /// Reads a sequence count and checks that `count × min_elem_bytes` can still fit.
-    fn count(&mut self, min_elem_bytes: usize, what: &'static str) -> Result<usize, CdrError> {
+    pub(crate) fn count(&mut self, min_elem_bytes: usize, what: &'static str) -> Result<usize, CdrError> {
         let len = self.u32(what)?;
         if (len as usize).saturating_mul(min_elem_bytes) > self.remaining() {
             return Err(self.err(CdrErrorKind::LengthTooLarge { what, len, remaining: self.remaining() }));
         }
         Ok(len as usize)
+    }
+    /// Reads a `u32` sequence.
+    pub fn u32_seq(&mut self, what: &'static str) -> Result<Vec<u32>, CdrError> {
+        let n = self.count(4, what)?;
+        let mut v = Vec::with_capacity(n);
+        for _ in 0..n {
+            v.push(self.u32(what)?);
+        }
+        Ok(v)
+    }
+    /// Reads a `u8` sequence (`uint8[]`).
+    pub fn bytes_seq(&mut self, what: &'static str) -> Result<Vec<u8>, CdrError> {
+        let n = self.count(1, what)?;
+        Ok(self.take(n, what)?.to_vec())
     }
     /// Reads a `f64` sequence.
     pub fn f64_seq(&mut self, what: &'static str) -> Result<Vec<f64>, CdrError> {

@@ -16,11 +16,13 @@
 
 pub mod cdr;
 mod messages;
+pub mod scene;
 mod schema;
 pub mod type_hash;
 
 pub use cdr::{CdrError, CdrReader, CdrWriter};
 pub use messages::*;
+pub use scene::{FrameTransforms, SceneUpdate};
 pub use schema::ros2msg_schema;
 
 /// A message that travels between nodes: it has a header, a CDR encoding and a schema.
@@ -87,11 +89,22 @@ pub enum MsgType {
     JointState,
     /// `supple_msgs/msg/Impedance`
     Impedance,
+    /// `foxglove_msgs/msg/SceneUpdate`: a 3-D scene for Foxglove ([`scene`])
+    SceneUpdate,
+    /// `foxglove_msgs/msg/FrameTransforms`: coordinate frames for Foxglove ([`scene`])
+    FrameTransforms,
 }
 
 impl MsgType {
     /// Every message type, in a fixed order (its index is its ABI tag).
-    pub const ALL: [MsgType; 4] = [MsgType::PoseStamped, MsgType::WrenchStamped, MsgType::JointState, MsgType::Impedance];
+    pub const ALL: [MsgType; 6] = [
+        MsgType::PoseStamped,
+        MsgType::WrenchStamped,
+        MsgType::JointState,
+        MsgType::Impedance,
+        MsgType::SceneUpdate,
+        MsgType::FrameTransforms,
+    ];
 
     /// The short name used in pipeline files and port listings, e.g. `WrenchStamped`.
     pub fn short_name(self) -> &'static str {
@@ -100,6 +113,8 @@ impl MsgType {
             MsgType::WrenchStamped => "WrenchStamped",
             MsgType::JointState => "JointState",
             MsgType::Impedance => "Impedance",
+            MsgType::SceneUpdate => "SceneUpdate",
+            MsgType::FrameTransforms => "FrameTransforms",
         }
     }
 
@@ -110,6 +125,8 @@ impl MsgType {
             MsgType::WrenchStamped => "geometry_msgs/msg/WrenchStamped",
             MsgType::JointState => "sensor_msgs/msg/JointState",
             MsgType::Impedance => "supple_msgs/msg/Impedance",
+            MsgType::SceneUpdate => "foxglove_msgs/msg/SceneUpdate",
+            MsgType::FrameTransforms => "foxglove_msgs/msg/FrameTransforms",
         }
     }
 
@@ -135,6 +152,8 @@ impl MsgType {
             MsgType::WrenchStamped => Msg::WrenchStamped(Default::default()),
             MsgType::JointState => Msg::JointState(Default::default()),
             MsgType::Impedance => Msg::Impedance(Default::default()),
+            MsgType::SceneUpdate => Msg::SceneUpdate(Default::default()),
+            MsgType::FrameTransforms => Msg::FrameTransforms(Default::default()),
         }
     }
 
@@ -150,6 +169,8 @@ impl MsgType {
             Msg::WrenchStamped(m) => m.decode_into(bytes),
             Msg::JointState(m) => m.decode_into(bytes),
             Msg::Impedance(m) => m.decode_into(bytes),
+            Msg::SceneUpdate(m) => m.decode_into(bytes),
+            Msg::FrameTransforms(m) => m.decode_into(bytes),
         }
     }
 
@@ -160,6 +181,8 @@ impl MsgType {
             MsgType::WrenchStamped => Msg::WrenchStamped(WrenchStamped::from_cdr(bytes)?),
             MsgType::JointState => Msg::JointState(JointState::from_cdr(bytes)?),
             MsgType::Impedance => Msg::Impedance(Impedance::from_cdr(bytes)?),
+            MsgType::SceneUpdate => Msg::SceneUpdate(SceneUpdate::from_cdr(bytes)?),
+            MsgType::FrameTransforms => Msg::FrameTransforms(FrameTransforms::from_cdr(bytes)?),
         })
     }
 }
@@ -178,6 +201,8 @@ pub enum Msg {
     WrenchStamped(WrenchStamped),
     JointState(JointState),
     Impedance(Impedance),
+    SceneUpdate(SceneUpdate),
+    FrameTransforms(FrameTransforms),
 }
 
 macro_rules! msg_dispatch {
@@ -187,6 +212,8 @@ macro_rules! msg_dispatch {
             Msg::WrenchStamped($m) => $e,
             Msg::JointState($m) => $e,
             Msg::Impedance($m) => $e,
+            Msg::SceneUpdate($m) => $e,
+            Msg::FrameTransforms($m) => $e,
         }
     };
 }
@@ -199,6 +226,8 @@ impl Msg {
             Msg::WrenchStamped(_) => MsgType::WrenchStamped,
             Msg::JointState(_) => MsgType::JointState,
             Msg::Impedance(_) => MsgType::Impedance,
+            Msg::SceneUpdate(_) => MsgType::SceneUpdate,
+            Msg::FrameTransforms(_) => MsgType::FrameTransforms,
         }
     }
     /// The header of the message held.
@@ -224,6 +253,8 @@ impl Msg {
             (Msg::WrenchStamped(a), Msg::WrenchStamped(b)) => a.clone_from(b),
             (Msg::JointState(a), Msg::JointState(b)) => a.clone_from(b),
             (Msg::Impedance(a), Msg::Impedance(b)) => a.clone_from(b),
+            (Msg::SceneUpdate(a), Msg::SceneUpdate(b)) => a.clone_from(b),
+            (Msg::FrameTransforms(a), Msg::FrameTransforms(b)) => a.clone_from(b),
             (a, b) => *a = b.clone(),
         }
     }

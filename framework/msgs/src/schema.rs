@@ -40,6 +40,41 @@ pub(crate) const IMPEDANCE: &str = concat!(
     "bool safe_mode\n",
 );
 
+// foxglove_msgs 3.x (the ROS 2 package of the Foxglove SDK's schemas), field for field
+const COLOR: &str = "float64 r\nfloat64 g\nfloat64 b\nfloat64 a\n";
+const DURATION: &str = TIME;
+const KEY_VALUE_PAIR: &str = "string key\nstring value\n";
+const ARROW: &str = "geometry_msgs/Pose pose\nfloat64 shaft_length\nfloat64 shaft_diameter\nfloat64 head_length\nfloat64 head_diameter\nfoxglove_msgs/Color color\n";
+const CUBE: &str = "geometry_msgs/Pose pose\ngeometry_msgs/Vector3 size\nfoxglove_msgs/Color color\n";
+const SPHERE: &str = CUBE;
+const CYLINDER: &str =
+    "geometry_msgs/Pose pose\ngeometry_msgs/Vector3 size\nfloat64 bottom_scale\nfloat64 top_scale\nfoxglove_msgs/Color color\n";
+const LINE: &str = "uint8 LINE_STRIP=0\nuint8 LINE_LOOP=1\nuint8 LINE_LIST=2\nuint8 type\ngeometry_msgs/Pose pose\nfloat64 thickness\nbool scale_invariant\ngeometry_msgs/Point[] points\nfoxglove_msgs/Color color\nfoxglove_msgs/Color[] colors\nuint32[] indices\n";
+const TRIANGLES: &str =
+    "geometry_msgs/Pose pose\ngeometry_msgs/Point[] points\nfoxglove_msgs/Color color\nfoxglove_msgs/Color[] colors\nuint32[] indices\n";
+const TEXT: &str = "geometry_msgs/Pose pose\nbool billboard\nfloat64 font_size\nbool scale_invariant\nfoxglove_msgs/Color color\nstring text\n";
+const MODEL: &str = "geometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nfoxglove_msgs/Color color\nbool override_color\nstring url\nstring media_type\nuint8[] data\n";
+const SCENE_ENTITY: &str = concat!(
+    "builtin_interfaces/Time timestamp\n",
+    "string frame_id\n",
+    "string id\n",
+    "builtin_interfaces/Duration lifetime\n",
+    "bool frame_locked\n",
+    "foxglove_msgs/KeyValuePair[] metadata\n",
+    "foxglove_msgs/ArrowPrimitive[] arrows\n",
+    "foxglove_msgs/CubePrimitive[] cubes\n",
+    "foxglove_msgs/SpherePrimitive[] spheres\n",
+    "foxglove_msgs/CylinderPrimitive[] cylinders\n",
+    "foxglove_msgs/LinePrimitive[] lines\n",
+    "foxglove_msgs/TriangleListPrimitive[] triangles\n",
+    "foxglove_msgs/TextPrimitive[] texts\n",
+    "foxglove_msgs/ModelPrimitive[] models\n",
+);
+const SCENE_ENTITY_DELETION: &str = "builtin_interfaces/Time timestamp\nuint8 MATCHING_ID=0\nuint8 ALL=1\nuint8 type\nstring id\n";
+const SCENE_UPDATE: &str = "foxglove_msgs/SceneEntityDeletion[] deletions\nfoxglove_msgs/SceneEntity[] entities\n";
+const FRAME_TRANSFORM: &str = "builtin_interfaces/Time timestamp\nstring parent_frame_id\nstring child_frame_id\ngeometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n";
+const FRAME_TRANSFORMS: &str = "foxglove_msgs/FrameTransform[] transforms\n";
+
 /// The `.msg` text of each type supple's messages are made of, by `pkg/msg/Type`.
 pub(crate) fn msg_text(type_name: &str) -> Option<&'static str> {
     Some(match type_name {
@@ -54,6 +89,22 @@ pub(crate) fn msg_text(type_name: &str) -> Option<&'static str> {
         "geometry_msgs/msg/WrenchStamped" => WRENCH_STAMPED,
         "sensor_msgs/msg/JointState" => JOINT_STATE,
         "supple_msgs/msg/Impedance" => IMPEDANCE,
+        "builtin_interfaces/msg/Duration" => DURATION,
+        "foxglove_msgs/msg/Color" => COLOR,
+        "foxglove_msgs/msg/KeyValuePair" => KEY_VALUE_PAIR,
+        "foxglove_msgs/msg/ArrowPrimitive" => ARROW,
+        "foxglove_msgs/msg/CubePrimitive" => CUBE,
+        "foxglove_msgs/msg/SpherePrimitive" => SPHERE,
+        "foxglove_msgs/msg/CylinderPrimitive" => CYLINDER,
+        "foxglove_msgs/msg/LinePrimitive" => LINE,
+        "foxglove_msgs/msg/TriangleListPrimitive" => TRIANGLES,
+        "foxglove_msgs/msg/TextPrimitive" => TEXT,
+        "foxglove_msgs/msg/ModelPrimitive" => MODEL,
+        "foxglove_msgs/msg/SceneEntity" => SCENE_ENTITY,
+        "foxglove_msgs/msg/SceneEntityDeletion" => SCENE_ENTITY_DELETION,
+        "foxglove_msgs/msg/SceneUpdate" => SCENE_UPDATE,
+        "foxglove_msgs/msg/FrameTransform" => FRAME_TRANSFORM,
+        "foxglove_msgs/msg/FrameTransforms" => FRAME_TRANSFORMS,
         _ => return None,
     })
 }
@@ -87,6 +138,38 @@ pub fn ros2msg_schema(ty: MsgType) -> String {
             dep(&mut s, "std_msgs/Header", HEADER);
             dep(&mut s, "builtin_interfaces/Time", TIME);
             dep(&mut s, "geometry_msgs/Vector3", VECTOR3);
+        }
+        MsgType::SceneUpdate => {
+            s.push_str(SCENE_UPDATE);
+            for (name, text) in [
+                ("foxglove_msgs/SceneEntityDeletion", SCENE_ENTITY_DELETION),
+                ("foxglove_msgs/SceneEntity", SCENE_ENTITY),
+                ("foxglove_msgs/KeyValuePair", KEY_VALUE_PAIR),
+                ("foxglove_msgs/ArrowPrimitive", ARROW),
+                ("foxglove_msgs/CubePrimitive", CUBE),
+                ("foxglove_msgs/SpherePrimitive", SPHERE),
+                ("foxglove_msgs/CylinderPrimitive", CYLINDER),
+                ("foxglove_msgs/LinePrimitive", LINE),
+                ("foxglove_msgs/TriangleListPrimitive", TRIANGLES),
+                ("foxglove_msgs/TextPrimitive", TEXT),
+                ("foxglove_msgs/ModelPrimitive", MODEL),
+                ("foxglove_msgs/Color", COLOR),
+                ("builtin_interfaces/Time", TIME),
+                ("builtin_interfaces/Duration", DURATION),
+                ("geometry_msgs/Pose", POSE),
+                ("geometry_msgs/Point", POINT),
+                ("geometry_msgs/Quaternion", QUATERNION),
+                ("geometry_msgs/Vector3", VECTOR3),
+            ] {
+                dep(&mut s, name, text);
+            }
+        }
+        MsgType::FrameTransforms => {
+            s.push_str(FRAME_TRANSFORMS);
+            dep(&mut s, "foxglove_msgs/FrameTransform", FRAME_TRANSFORM);
+            dep(&mut s, "builtin_interfaces/Time", TIME);
+            dep(&mut s, "geometry_msgs/Vector3", VECTOR3);
+            dep(&mut s, "geometry_msgs/Quaternion", QUATERNION);
         }
     }
     s

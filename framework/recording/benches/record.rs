@@ -42,12 +42,7 @@ fn step_messages() -> Vec<(String, Msg)> {
 fn advance(msgs: &mut [(String, Msg)], k: u64) {
     for (_, m) in msgs.iter_mut() {
         let stamp = Time::from_nanos(k as i64 * 1_000_000);
-        match m {
-            Msg::JointState(j) => j.header.stamp = stamp,
-            Msg::PoseStamped(p) => p.header.stamp = stamp,
-            Msg::WrenchStamped(w) => w.header.stamp = stamp,
-            Msg::Impedance(i) => i.header.stamp = stamp,
-        }
+        m.header_mut().stamp = stamp;
     }
 }
 

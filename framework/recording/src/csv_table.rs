@@ -64,6 +64,8 @@ fn columns(prefix: &str, msg: &Msg, out: &mut Vec<String>) {
             }
             out.push(format!("{prefix}.safe_mode"));
         }
+        // not tabular: refused by `CsvRecorder::create`
+        Msg::SceneUpdate(_) | Msg::FrameTransforms(_) => {}
     }
 }
 
@@ -91,7 +93,13 @@ fn values(msg: &Msg, out: &mut Vec<f64>) {
             out.extend_from_slice(&m.activations);
             out.push(if m.safe_mode { 1.0 } else { 0.0 });
         }
+        Msg::SceneUpdate(_) | Msg::FrameTransforms(_) => {}
     }
+}
+
+/// Whether a table can hold a message type: a scene is no row of numbers.
+pub fn tabular(ty: MsgType) -> bool {
+    !matches!(ty, MsgType::SceneUpdate | MsgType::FrameTransforms)
 }
 
 /// Whole rows handed to a thread that writes them, so that a step makes no system call
@@ -206,6 +214,12 @@ pub struct CsvRecorder {
 impl CsvRecorder {
     /// Starts a table of these topics (name, type) at `path`.
     pub fn create(path: &Path, topics: &[(String, MsgType)], mode: Backpressure) -> Result<Self, RecordingError> {
+        if let Some((t, ty)) = topics.iter().find(|(_, ty)| !tabular(*ty)) {
+            return Err(RecordingError {
+                path: path.to_path_buf(),
+                message: format!("topic `{t}` carries {}, which is no row of numbers; record it to an .mcap file", ty.ros_name()),
+            });
+        }
         let (file, tmp) = create_partial(path, "csv")?;
         let out = RowWriter::new(file, mode)
             .map_err(|e| RecordingError { path: path.to_path_buf(), message: format!("cannot start the writer thread: {e}") })?;

@@ -10,7 +10,7 @@
 mod csv_table;
 mod mcap_file;
 
-pub use csv_table::CsvRecorder;
+pub use csv_table::{tabular, CsvRecorder};
 pub use mcap_file::{
     read_recording, read_recording_partial, Backpressure, Compression, McapRecorder, Recording, Topic, Unfinished, WriterStats,
     CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES,

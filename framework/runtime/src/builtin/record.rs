@@ -50,6 +50,16 @@ fn parse(params: &Params) -> Result<RecordParams, ParamError> {
     if p.file.ends_with(".csv") && p.compression.is_some_and(|c| c != Compression::None) {
         return Err(ParamError::new(format!("file `{}`: a CSV table is not compressed; compression is for .mcap files", p.file)));
     }
+    if p.file.ends_with(".csv") {
+        if let Some(i) = p.inputs.iter().find(|i| !supple_recording::tabular(i.ty)) {
+            return Err(ParamError::new(format!(
+                "file `{}`: {} carries {}, which is no row of numbers; record it to an .mcap file",
+                p.file,
+                i.topic.as_deref().unwrap_or(&i.port),
+                i.ty.ros_name()
+            )));
+        }
+    }
     for (k, i) in p.inputs.iter().enumerate() {
         if p.inputs[..k].iter().any(|j| j.port == i.port) {
             return Err(ParamError::new(format!("input port `{}` is declared twice", i.port)));
