@@ -26,6 +26,7 @@ pub fn builtin_registry_with(sessions: std::sync::Arc<supple_zenoh::nodes::Sessi
     supple_assembly::register(|p| r.register_boxed(p));
     supple_assembly::register_jobs(|j| r.register_job(j));
     supple_optitrack::register(|p| r.register_boxed(p));
+    supple_scene_view::register(|p| r.register_boxed(p));
     supple_netft::register(|p| r.register_boxed(p));
     supple_fri::register(|p| r.register_boxed(p));
     r
