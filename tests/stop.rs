@@ -294,6 +294,7 @@ fn sigint_while_screwing_ramps_the_stiffness_to_the_safe_value_before_exiting() 
     let model = learnt.join("fit/model-wls-higham.ron");
     let out = dir.join("out");
     let set_model = format!("policy.model={:?}", model.display().to_string());
+    let set_view = format!("view.model=Some({:?})", model.display().to_string());
     let child = start(&[
         "run",
         "pipelines/assembly/reproduce.ron",
@@ -301,6 +302,8 @@ fn sigint_while_screwing_ramps_the_stiffness_to_the_safe_value_before_exiting() 
         "clock=Wall(rate_hz: 1000, duration_s: None)",
         "--set",
         &set_model,
+        "--set",
+        &set_view,
         "--set",
         "scene.situation=Leg(2)",
         "--out",

@@ -328,7 +328,9 @@ fn r_entity(r: &mut CdrReader<'_>) -> Result<SceneEntity, CdrError> {
         id: r.string("entities.id")?,
         lifetime: r_time(r, "entities.lifetime")?,
         frame_locked: r.bool("entities.frame_locked")?,
-        metadata: r_seq(r, 10, "entities.metadata", |r| Ok(KeyValuePair { key: r.string("metadata.key")?, value: r.string("metadata.value")? }))?,
+        metadata: r_seq(r, 10, "entities.metadata", |r| {
+            Ok(KeyValuePair { key: r.string("metadata.key")?, value: r.string("metadata.value")? })
+        })?,
         arrows: r_seq(r, 120, "entities.arrows", |r| {
             let pose = r_pose(r)?;
             let [shaft_length, shaft_diameter, head_length, head_diameter] = r.f64_array::<4>("arrows")?;
@@ -412,7 +414,11 @@ impl SceneEntity {
                 && [a.shaft_length, a.shaft_diameter, a.head_length, a.head_diameter].iter().all(|v| v.is_finite())
         }) && self.cubes.iter().chain(&self.spheres).all(|s| pose_finite(&s.pose) && v3_finite(&s.size) && color_finite(&s.color))
             && self.cylinders.iter().all(|c| {
-                pose_finite(&c.pose) && v3_finite(&c.size) && c.bottom_scale.is_finite() && c.top_scale.is_finite() && color_finite(&c.color)
+                pose_finite(&c.pose)
+                    && v3_finite(&c.size)
+                    && c.bottom_scale.is_finite()
+                    && c.top_scale.is_finite()
+                    && color_finite(&c.color)
             })
             && self.lines.iter().all(|l| {
                 pose_finite(&l.pose)
@@ -448,7 +454,11 @@ impl Message for SceneUpdate {
     }
     fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
         let deletions = r_seq(r, 13, "deletions", |r| {
-            Ok(SceneEntityDeletion { timestamp: r_time(r, "deletions.timestamp")?, kind: r.u8("deletions.type")?, id: r.string("deletions.id")? })
+            Ok(SceneEntityDeletion {
+                timestamp: r_time(r, "deletions.timestamp")?,
+                kind: r.u8("deletions.type")?,
+                id: r.string("deletions.id")?,
+            })
         })?;
         // an entity is at least its stamp, two strings, its lifetime, a bool and 9 counts
         let entities = r_seq(r, 61, "entities", r_entity)?;
@@ -545,10 +555,23 @@ mod tests {
             lifetime: Time { sec: 0, nanosec: 7 },
             frame_locked: true,
             metadata: vec![KeyValuePair { key: "k".into(), value: "v".into() }],
-            arrows: vec![ArrowPrimitive { pose: pose(1.0), shaft_length: 0.1, shaft_diameter: 0.01, head_length: 0.02, head_diameter: 0.03, color: c }],
+            arrows: vec![ArrowPrimitive {
+                pose: pose(1.0),
+                shaft_length: 0.1,
+                shaft_diameter: 0.01,
+                head_length: 0.02,
+                head_diameter: 0.03,
+                color: c,
+            }],
             cubes: vec![ShapePrimitive { pose: pose(2.0), size: Vector3 { x: 1.0, y: 2.0, z: 3.0 }, color: c }],
             spheres: vec![ShapePrimitive { pose: pose(3.0), size: Vector3 { x: 0.5, y: 0.25, z: 0.125 }, color: c }],
-            cylinders: vec![CylinderPrimitive { pose: pose(4.0), size: Vector3 { x: 0.1, y: 0.1, z: 0.4 }, bottom_scale: 1.0, top_scale: 0.5, color: c }],
+            cylinders: vec![CylinderPrimitive {
+                pose: pose(4.0),
+                size: Vector3 { x: 0.1, y: 0.1, z: 0.4 },
+                bottom_scale: 1.0,
+                top_scale: 0.5,
+                color: c,
+            }],
             lines: vec![LinePrimitive {
                 kind: 2,
                 pose: pose(5.0),
@@ -566,7 +589,14 @@ mod tests {
                 colors: vec![],
                 indices: vec![0, 1, 2],
             }],
-            texts: vec![TextPrimitive { pose: pose(7.0), billboard: true, font_size: 12.0, scale_invariant: true, color: c, text: "K = 500 N/m".into() }],
+            texts: vec![TextPrimitive {
+                pose: pose(7.0),
+                billboard: true,
+                font_size: 12.0,
+                scale_invariant: true,
+                color: c,
+                text: "K = 500 N/m".into(),
+            }],
             models: vec![ModelPrimitive {
                 pose: pose(8.0),
                 scale: Vector3 { x: 1.0, y: 1.0, z: 1.0 },

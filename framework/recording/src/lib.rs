@@ -21,7 +21,7 @@ pub use mcap_file::{
 /// chunk is full, and on a machine of few cores the control loop's threads must come first.
 /// Where the thread was started by a SCHED_FIFO thread (`supple run --realtime`), it leaves
 /// real-time scheduling as well.
-fn background() {
+pub fn background() {
     use thread_priority::{NormalThreadSchedulePolicy, ThreadPriority, ThreadSchedulePolicy};
     let _ = thread_priority::set_thread_priority_and_policy(
         thread_priority::thread_native_id(),

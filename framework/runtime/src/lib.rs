@@ -18,6 +18,7 @@ pub mod scheduler;
 pub mod sron;
 pub mod stages;
 pub mod stats;
+pub mod tap;
 pub mod transport;
 
 pub use diag::{Diagnostic, Diagnostics};

@@ -45,6 +45,12 @@ pub struct RunOptions<'a> {
     /// thread once every node has started (the threads nodes start keep their own); a
     /// priority that cannot be had fails the run before its first tick.
     pub realtime_priority: Option<u8>,
+    /// A watcher handed every output written (a live view, [`crate::tap`]).
+    pub tap: Option<&'a mut dyn crate::tap::Tap>,
+    /// On the sim clock, pace the ticks to this multiple of real time (1: real time), so
+    /// that a viewer has something to watch; `None` runs as fast as it can. The wall
+    /// clock ignores it.
+    pub pace: Option<f64>,
 }
 
 /// Outputs published, besides the pipeline's own links, to a transport of their own
@@ -80,6 +86,8 @@ impl RunOptions<'_> {
             host: None,
             mirror: None,
             realtime_priority: None,
+            tap: None,
+            pace: None,
         }
     }
 }
@@ -113,6 +121,13 @@ pub struct RunReport {
     pub not_ready_to_stop: Vec<String>,
     /// The links from other hosts this host read (a spread pipeline's), per key.
     pub remote_inputs: Vec<RemoteInput>,
+    /// What the tap (a live view) counted, when there was one.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub tap: std::collections::BTreeMap<String, u64>,
+    /// With a tap: the time per tick spent handing the outputs on (to other hosts, to
+    /// ROS 2, to the tap), on the ticks' thread and not charged to any node.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub handing: Option<Summary>,
 }
 
 /// What arrived on one link from another host.
@@ -497,6 +512,23 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         }
     }
     let mut mirror_failures = 0u64;
+    // what a tap sees: every output of this process's nodes, and each link received from
+    // another host, by the index of its place in `watched`
+    let mut tap = opts.tap.take();
+    let mut tapped: Vec<Vec<Option<usize>>> = plan.nodes.iter().map(|n| vec![None; n.ports.outputs.len()]).collect();
+    if let Some(t) = tap.as_mut() {
+        let mut watched = vec![];
+        for (i, n) in plan.nodes.iter().enumerate() {
+            for (k, o) in n.ports.outputs.iter().enumerate() {
+                let received = feeds.iter().any(|f| f.node == i && f.port == k);
+                if local[i] || received {
+                    tapped[i][k] = Some(watched.len());
+                    watched.push(crate::tap::TapOutput { topic: format!("/{}/{}", n.name, o.name), ty: o.ty, host: n.host.clone() });
+                }
+            }
+        }
+        t.start(&watched).map_err(|e| RunError::Output(format!("the live view cannot start: {e}")))?;
+    }
 
     // Start in step order; on failure stop those already started.
     let mut started: Vec<usize> = vec![];
@@ -541,6 +573,10 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
     let stop_bound = (opts.stop_timeout_s.max(0.0) * rate as f64).ceil() as u64;
     let mut not_ready: Vec<String> = vec![];
 
+    // per tick, the time spent handing outputs to other hosts, ROS 2 and the tap
+    let mut handing = crate::stats::Histogram::default();
+    let mut tick_handing_ns = 0u64;
+
     'run: loop {
         if stopping_since.is_none() && opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
             stopping_since = Some(tick);
@@ -559,6 +595,16 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         } else if let Some(t) = total_ticks {
             if tick >= t {
                 break;
+            }
+        }
+        // pace the sim clock for a viewer: tick n starts no earlier than n / (rate × pace)
+        // seconds after the start (late ticks are not caught up in a burst: the sim
+        // clock's time does not depend on it)
+        if let (ClockKind::Sim, Some(pace)) = (clock_kind, opts.pace) {
+            let due = base + Duration::from_secs_f64(tick as f64 / (rate as f64 * pace));
+            let now = Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
             }
         }
         // pace the wall clock
@@ -624,7 +670,12 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                 match sub.take_latest(buf) {
                     Ok(true) => {
                         match deliver(ty, buf, scratch, &mut nodes[*from].outputs[*port], &mut seq) {
-                            Ok(()) => *delivered += 1,
+                            Ok(()) => {
+                                *delivered += 1;
+                                if let (Some(t), Some(ix)) = (tap.as_mut(), tapped[*from][*port]) {
+                                    t.message(ix, now, &nodes[*from].outputs[*port].msg);
+                                }
+                            }
                             Err(e) => {
                                 *refused += 1;
                                 why.get_or_insert(e);
@@ -652,6 +703,9 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                         Ok(()) => {
                             pending = true;
                             *delivered += 1;
+                            if let (Some(t), Some(ix)) = (tap.as_mut(), tapped[*from][*port]) {
+                                t.message(ix, now, &nodes[*from].outputs[*port].msg);
+                            }
                         }
                         Err(e) => {
                             *refused += 1;
@@ -696,7 +750,9 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                 failure = Some(RunError::Node { node: plan.nodes[i].name.clone(), phase: "step", tick, message: e.message });
                 break 'run;
             }
+            // the outputs' publication and tap, timed apart from the next node's step
             let mut sent = false;
+            let handed_from = t_last;
             for k in 0..outputs.len() {
                 if written[k] {
                     if !outputs[k].msg.all_finite() {
@@ -709,6 +765,10 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
                     }
                     seq += 1;
                     outputs[k].seq = seq;
+                    if let (Some(t), Some(ix)) = (tap.as_mut(), tapped[i][k]) {
+                        t.message(ix, now, &outputs[k].msg);
+                        sent = true;
+                    }
                     let to_host = publish[i][k].as_ref().zip(host.as_mut());
                     let to_mirror = mirrored[i][k].as_ref().zip(mirror.as_mut());
                     if to_host.is_some() || to_mirror.is_some() {
@@ -738,8 +798,14 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
             if sent {
                 // the next node's time starts after the publication, not charged to it
                 t_last = base.elapsed().as_nanos() as u64;
+                tick_handing_ns += t_last - handed_from;
             }
         }
+        if let Some(t) = tap.as_mut() {
+            t.end_tick(now);
+            handing.record(tick_handing_ns + (base.elapsed().as_nanos() as u64 - t_last));
+        }
+        tick_handing_ns = 0;
         for d in delays.iter_mut() {
             let s = &nodes[d.node].outputs[d.port];
             if s.seq != d.slot.seq {
@@ -758,6 +824,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         }
     }
     let wall = base.elapsed().as_secs_f64();
+    let tap_counts: std::collections::BTreeMap<String, u64> = tap.as_mut().map(|t| t.stop().into_iter().collect()).unwrap_or_default();
 
     for &i in plan.order.iter().filter(|&&i| local[i]) {
         if let Err(e) = nodes[i].node.stop() {
@@ -802,6 +869,8 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
             .iter()
             .map(|f| RemoteInput { key: f.key.clone(), delivered: f.delivered, refused: f.refused, overflowed: f.sub.overflowed() })
             .collect(),
+        tap: tap_counts,
+        handing: if handing.count() > 0 { Some(Summary::from(&handing)) } else { None },
     };
     if opts.write_stats {
         write_json_atomic(&opts.out_dir.join("stats.json"), &report).map_err(RunError::Output)?;

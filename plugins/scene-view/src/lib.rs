@@ -30,7 +30,9 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use supple_msgs::scene::{ArrowPrimitive, Color, CylinderPrimitive, ShapePrimitive};
-use supple_msgs::{FrameTransforms, Impedance, JointState, MsgType, Point, Pose, PoseStamped, Quaternion, SceneUpdate, Time, WrenchStamped};
+use supple_msgs::{
+    FrameTransforms, Impedance, JointState, MsgType, Point, Pose, PoseStamped, Quaternion, SceneUpdate, Time, WrenchStamped,
+};
 use supple_plugin_api::*;
 use supple_robot::Robot;
 use supple_tpgmm::gauss::{kernel_for, StepKernel};
@@ -223,7 +225,13 @@ impl Plugin for SceneViewPlugin {
         }
         let model = match &p.model {
             Some(m) => {
-                let model = TpGmm::load(&ctx.resolve(m)).map_err(|e| NodeError::new(e.to_string()))?;
+                // the same model as the policy's: say how to set both, or to draw none
+                let model = TpGmm::load(&ctx.resolve(m)).map_err(|e| {
+                    NodeError::new(format!(
+                        "{e} (scene-view draws the model's Gaussians: give it the policy's model, `--set '{}.model=Some(\"…\")'`, or `{}.model=None`)",
+                        ctx.name, ctx.name
+                    ))
+                })?;
                 check_model(&model, &p.frames)?;
                 Some(model)
             }
@@ -372,11 +380,7 @@ pub fn ellipsoid(m: &Matrix3<f64>, at: Vector3<f64>, radius: impl Fn(f64) -> f64
             0.0
         }
     };
-    ShapePrimitive {
-        pose: pose_of(&Isometry3::from_parts(at.into(), q)),
-        size: supple_msgs::Vector3 { x: d(0), y: d(1), z: d(2) },
-        color,
-    }
+    ShapePrimitive { pose: pose_of(&Isometry3::from_parts(at.into(), q)), size: supple_msgs::Vector3 { x: d(0), y: d(1), z: d(2) }, color }
 }
 
 /// An arrow from `from` along `v`, `scale` m per unit of `v` (none below 1 mm).
@@ -385,7 +389,8 @@ fn arrow(from: Vector3<f64>, v: Vector3<f64>, scale: f64, color: Color, out: &mu
     if !(len > 1e-3) {
         return false;
     }
-    let rot = UnitQuaternion::rotation_between(&Vector3::x(), &v).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI));
+    let rot = UnitQuaternion::rotation_between(&Vector3::x(), &v)
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI));
     let head = (0.25 * len).min(0.05);
     *out = ArrowPrimitive {
         pose: pose_of(&Isometry3::from_parts(from.into(), rot)),
@@ -401,7 +406,8 @@ fn arrow(from: Vector3<f64>, v: Vector3<f64>, scale: f64, color: Color, out: &mu
 /// A cylinder whose axis joins `a` and `b`.
 fn cylinder_between(a: Vector3<f64>, b: Vector3<f64>, diameter: f64, color: Color) -> CylinderPrimitive {
     let d = b - a;
-    let rot = UnitQuaternion::rotation_between(&Vector3::z(), &d).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+    let rot = UnitQuaternion::rotation_between(&Vector3::z(), &d)
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
     CylinderPrimitive {
         pose: pose_of(&Isometry3::from_parts(((a + b) * 0.5).into(), rot)),
         size: supple_msgs::Vector3 { x: diameter, y: diameter, z: d.norm() },
@@ -426,7 +432,13 @@ fn set_str(s: &mut String, v: &str) {
 impl SceneView {
     /// Draws one scene and its transforms from these inputs (the step, outside a
     /// pipeline), into `scene` and `tf` in place.
-    pub fn draw(&mut self, now: Time, inputs: &SceneInputs<'_>, scene: &mut SceneUpdate, tf: &mut FrameTransforms) -> Result<(), NodeError> {
+    pub fn draw(
+        &mut self,
+        now: Time,
+        inputs: &SceneInputs<'_>,
+        scene: &mut SceneUpdate,
+        tf: &mut FrameTransforms,
+    ) -> Result<(), NodeError> {
         let SceneInputs { joints, cmd, person, leg, frames } = *inputs;
         let n = self.robot.dof();
         if joints.position.len() != n {
@@ -464,9 +476,10 @@ impl SceneView {
         }
         let grey = Color::rgba(0.85, 0.55, 0.1, 1.0);
         let arm = &mut scene.entities[E_ARM];
-        let segs = self.segments.iter().filter(|(a, b)| {
-            (self.robot.frame_pose(*a).translation.vector - self.robot.frame_pose(*b).translation.vector).norm() > 1e-4
-        });
+        let segs = self
+            .segments
+            .iter()
+            .filter(|(a, b)| (self.robot.frame_pose(*a).translation.vector - self.robot.frame_pose(*b).translation.vector).norm() > 1e-4);
         let count = segs.clone().count();
         fit(&mut arm.cylinders, count);
         for (c, (a, b)) in arm.cylinders.iter_mut().zip(segs) {

@@ -65,7 +65,10 @@ fn check_ellipsoid(s: &ShapePrimitive, m: &Matrix3<f64>, radius_to_eigenvalue: i
         let axis = r.matrix().column(i).into_owned();
         let lambda = radius_to_eigenvalue(sizes[i] / 2.0);
         let mv = m * axis;
-        assert!((mv - axis * lambda).norm() < 1e-6 * m.norm(), "axis {i} is no eigenvector of eigenvalue {lambda}: M v = {mv:?}, v = {axis:?}");
+        assert!(
+            (mv - axis * lambda).norm() < 1e-6 * m.norm(),
+            "axis {i} is no eigenvector of eigenvalue {lambda}: M v = {mv:?}, v = {axis:?}"
+        );
         found.push(lambda);
     }
     found.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -79,7 +82,8 @@ fn the_links_are_posed_by_the_forward_kinematics() {
     let mut view = SceneView::from_parts(robot, None, &Params::from_ron(format!("(urdf: {:?})", urdf().display().to_string()))).unwrap();
     let (mut scene, mut tf) = (SceneUpdate::default(), FrameTransforms::default());
     let js = joints();
-    view.draw(Time::from_nanos(5), &SceneInputs { joints: &js, cmd: None, person: None, leg: None, frames: &[] }, &mut scene, &mut tf).unwrap();
+    view.draw(Time::from_nanos(5), &SceneInputs { joints: &js, cmd: None, person: None, leg: None, frames: &[] }, &mut scene, &mut tf)
+        .unwrap();
     let names: Vec<String> = fk.frames().iter().map(|f| f.name.clone()).collect();
     assert_eq!(tf.transforms.len(), names.len() - 1, "a transform per link but the base");
     for t in &tf.transforms {
@@ -109,7 +113,9 @@ fn the_links_are_posed_by_the_forward_kinematics() {
     assert!(arm.cylinders.len() >= 4, "the LWR's links are drawn: {} cylinders", arm.cylinders.len());
     // a wrong number of joints is refused, saying both
     let short = JointState { position: vec![0.0; 6], ..Default::default() };
-    let e = view.draw(Time::default(), &SceneInputs { joints: &short, cmd: None, person: None, leg: None, frames: &[] }, &mut scene, &mut tf).unwrap_err();
+    let e = view
+        .draw(Time::default(), &SceneInputs { joints: &short, cmd: None, person: None, leg: None, frames: &[] }, &mut scene, &mut tf)
+        .unwrap_err();
     assert!(e.message.contains("6 positions") && e.message.contains("7 joints"), "{}", e.message);
 }
 
@@ -143,7 +149,10 @@ fn the_stiffness_ellipsoid_has_k_s_eigenvectors_and_radii_on_the_stated_scale() 
             assert!((f - w).abs() < 1e-6 * w, "radius gives {f} N/m, K has {w}");
         }
         // coloured by the dominant component (1)
-        assert_eq!((e.color.r, e.color.g, e.color.b), (supple_scene_view::PALETTE[1][0], supple_scene_view::PALETTE[1][1], supple_scene_view::PALETTE[1][2]));
+        assert_eq!(
+            (e.color.r, e.color.g, e.color.b),
+            (supple_scene_view::PALETTE[1][0], supple_scene_view::PALETTE[1][1], supple_scene_view::PALETTE[1][2])
+        );
         // the arrows: the command's force and the person's, from the tool, 5 mm per N
         let f = scene.entities.iter().find(|e| e.id == "forces").unwrap();
         assert_eq!(f.arrows.len(), 2);
@@ -226,10 +235,8 @@ fn the_gaussians_are_the_product_of_eq_1_for_the_current_frames() {
         assert!((s.color.a - (0.12 + 0.5 * [0.9, 0.1][i])).abs() < 1e-12);
     }
     // the frame moved by d moves the component it dominates by about d
-    let moved = PoseStamped {
-        pose: supple_msgs::Pose { position: supple_msgs::Point { x: 0.7, y: -0.2, z: 0.3 }, ..fp.pose },
-        ..fp.clone()
-    };
+    let moved =
+        PoseStamped { pose: supple_msgs::Pose { position: supple_msgs::Point { x: 0.7, y: -0.2, z: 0.3 }, ..fp.pose }, ..fp.clone() };
     let frames2 = [Some(&moved)];
     let mut scene2 = SceneUpdate::default();
     view.draw(Time::default(), &SceneInputs { frames: &frames2, ..inputs }, &mut scene2, &mut tf).unwrap();
@@ -248,14 +255,29 @@ fn a_scene_after_the_first_allocates_nothing() {
     let mut view = SceneView::from_parts(robot, None, &params).unwrap();
     let (k, _, _) = known_k();
     let cmd = impedance(&k, [3.0, 2.0, 1.0], vec![0.2, 0.8]);
-    let leg = PoseStamped { pose: supple_msgs::Pose { position: supple_msgs::Point { x: 0.5, y: 0.0, z: 0.2 }, ..Default::default() }, ..Default::default() };
+    let leg = PoseStamped {
+        pose: supple_msgs::Pose { position: supple_msgs::Point { x: 0.5, y: 0.0, z: 0.2 }, ..Default::default() },
+        ..Default::default()
+    };
     let (mut scene, mut tf) = (SceneUpdate::default(), FrameTransforms::default());
     let mut js = joints();
-    view.draw(Time::default(), &SceneInputs { joints: &js, cmd: Some(&cmd), person: None, leg: Some(&leg), frames: &[] }, &mut scene, &mut tf).unwrap();
+    view.draw(
+        Time::default(),
+        &SceneInputs { joints: &js, cmd: Some(&cmd), person: None, leg: Some(&leg), frames: &[] },
+        &mut scene,
+        &mut tf,
+    )
+    .unwrap();
     let before = supple_testing::allocations_on_this_thread();
     for n in 0..100 {
         js.position[0] = 0.01 * n as f64;
-        view.draw(Time::from_nanos(n), &SceneInputs { joints: &js, cmd: Some(&cmd), person: None, leg: Some(&leg), frames: &[] }, &mut scene, &mut tf).unwrap();
+        view.draw(
+            Time::from_nanos(n),
+            &SceneInputs { joints: &js, cmd: Some(&cmd), person: None, leg: Some(&leg), frames: &[] },
+            &mut scene,
+            &mut tf,
+        )
+        .unwrap();
     }
     assert_eq!(supple_testing::allocations_on_this_thread() - before, 0, "100 scenes allocated");
     let task = scene.entities.iter().find(|e| e.id == "task").unwrap();

@@ -50,14 +50,15 @@ pub fn main(args: Vec<OsString>) -> i32 {
     };
     init_logs(cli.verbose);
     match cli.command {
-        Command::Run { file, set, out, quiet, host, ros2_domain, realtime, zenoh } => {
-            run::cmd_run(&file, &set, run::RunFlags { out, quiet, host, ros2_domain, realtime, zenoh })
+        Command::Run { file, set, out, quiet, host, ros2_domain, realtime, live, live_speed, zenoh } => {
+            run::cmd_run(&file, &set, run::RunFlags { out, quiet, host, ros2_domain, realtime, live, live_speed, zenoh })
         }
         Command::Router { listen, config } => topic::cmd_router(&listen, config.as_deref()),
         Command::Validate { file, set } => run::cmd_validate(&file, &set),
         Command::Plugins { load, json } => plugins::cmd_plugins(&load, json),
         Command::Graph { file, format } => graph::cmd_graph(&file, format),
-        Command::Replay { file, topic, summary } => replay::cmd_replay(&file, topic.as_deref(), summary),
+        Command::Replay { file, live: Some(addr), speed, .. } => replay::cmd_replay_live(&file, &addr, speed),
+        Command::Replay { file, topic, summary, .. } => replay::cmd_replay(&file, topic.as_deref(), summary),
         Command::Fit(flags) => fit::cmd_fit(*flags),
         Command::Topic { command } => match command {
             TopicCommand::List { ros2, json, wait, zenoh } => topic::cmd_list(&zenoh.options_for(None, 5.0, true), &ros2, json, wait),

@@ -199,16 +199,31 @@ pub(super) struct RunFlags {
     pub(super) host: Option<String>,
     pub(super) ros2_domain: Option<u32>,
     pub(super) realtime: Option<u8>,
+    pub(super) live: Option<String>,
+    pub(super) live_speed: Option<f64>,
     pub(super) zenoh: ZenohFlags,
 }
 
 pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
-    let RunFlags { out, quiet, host, ros2_domain, realtime, zenoh } = flags;
+    let RunFlags { out, quiet, host, ros2_domain, realtime, live, live_speed, zenoh } = flags;
+    if let Some(x) = live_speed {
+        if !(x.is_finite() && x > 0.0) {
+            eprintln!("error: --live-speed {x}: expected a finite multiple of real time above 0, such as 1 or 0.25");
+            return EXIT_INVALID;
+        }
+    }
     // the Zenoh source and sink nodes share the run's session: the host's, or one opened
     // from these flags
     let sessions = std::sync::Arc::new(supple_zenoh::nodes::Sessions::default());
     sessions.set_options(zenoh.options_for(None, 30.0, false));
     let mut r = crate::builtin_registry_with(sessions.clone());
+    if live.is_some() && matches!(supple_runtime::pipeline::load_any(file, &[]), Ok(PipelineFile::Stages(_))) {
+        eprintln!(
+            "error: --live: {} is a staged file (several runs and jobs); --live serves one pipeline: run one of its stages' pipelines with --live",
+            file.display()
+        );
+        return EXIT_INVALID;
+    }
     if let Some(code) = run_if_staged(file, set, &out, quiet, &mut r) {
         return code;
     }
@@ -304,6 +319,27 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
             }
         },
     };
+    let sim = matches!(plan.pipeline.clock, supple_runtime::pipeline::ClockSpec::Sim { .. });
+    let mut live_tap = match &live {
+        None => None,
+        Some(addr) => match supple_live::LiveServer::start(addr, &format!("supple: {}", plan.pipeline.name), 1024) {
+            Ok(server) => {
+                let tap = supple_live::LiveTap::new(server, supple_live::LiveOptions::default());
+                eprintln!("live view on {} (Foxglove: Open connection → Foxglove WebSocket → this address)", tap.url());
+                if sim {
+                    eprintln!(
+                        "the Sim clock is paced to {} for the live view (--live-speed X to change it)",
+                        live_speed.map_or("real time".to_string(), |x| format!("{x}× real time"))
+                    );
+                }
+                Some(tap)
+            }
+            Err(e) => {
+                eprintln!("error: --live: {e}");
+                return EXIT_FAILURE;
+            }
+        },
+    };
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&plan.pipeline.name));
     let bar = if !quiet && std::io::stderr().is_terminal() {
         let b = indicatif::ProgressBar::new(1000);
@@ -338,6 +374,12 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
     if let Some((m, outputs)) = mirror.as_mut() {
         opts.mirror = Some(supple_runtime::scheduler::MirrorRun { outputs: std::mem::take(outputs), transport: m });
     }
+    if let Some(t) = live_tap.as_mut() {
+        opts.tap = Some(t);
+        if sim {
+            opts.pace = Some(live_speed.unwrap_or(1.0));
+        }
+    }
     let result = supple_runtime::run(&plan, opts);
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -346,6 +388,14 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
         Ok(report) => {
             if !quiet {
                 eprint!("{}", supple_runtime::stats::table(&report.nodes));
+                if !report.tap.is_empty() {
+                    let n = |k: &str| report.tap.get(k).copied().unwrap_or(0);
+                    eprintln!(
+                        "live view: {} messages served, {} dropped (the live thread was behind)",
+                        n("live.logged"),
+                        n("live.dropped")
+                    );
+                }
                 eprintln!(
                     "{} ticks, {:.3} s of {} time in {:.3} s ({:.0}× real time)",
                     report.ticks, report.clock_seconds, report.clock, report.wall_seconds, report.real_time_factor

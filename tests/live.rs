@@ -1,0 +1,309 @@
+//! `supple run --live` and `supple replay --live` against a Foxglove WebSocket client
+//! written here from the protocol's specification (ws-protocol, `foxglove.sdk.v1`):
+//! the server's info and channel advertisements, a subscription, the binary message
+//! frames (opcode 1: subscription id, log time, payload) and time frames (opcode 2), the
+//! payloads' CDR decoded. Every connection is to 127.0.0.1, every wait is bounded, every
+//! process started is killed by its id if it outlives its bound.
+
+mod support;
+
+use std::collections::BTreeMap;
+use std::net::TcpStream;
+use std::time::{Duration, Instant};
+use supple_msgs::{Impedance, Message, SceneUpdate};
+use support::*;
+use tungstenite::handshake::client::generate_key;
+use tungstenite::http::Request;
+use tungstenite::{Message as Ws, WebSocket};
+
+type Socket = WebSocket<TcpStream>;
+
+/// The tests here measure a run's timing: one at a time, so that they do not load the
+/// machine for each other.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Connects to the live view at `port`, retrying while the server starts (at most
+/// `bound`), offering the SDK's subprotocol.
+fn connect(port: u16, bound: Duration) -> Socket {
+    let t0 = Instant::now();
+    loop {
+        if let Ok(stream) = TcpStream::connect(("127.0.0.1", port)) {
+            stream.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+            let req = Request::builder()
+                .uri(format!("ws://127.0.0.1:{port}/"))
+                .header("Host", format!("127.0.0.1:{port}"))
+                .header("Connection", "Upgrade")
+                .header("Upgrade", "websocket")
+                .header("Sec-WebSocket-Version", "13")
+                .header("Sec-WebSocket-Key", generate_key())
+                .header("Sec-WebSocket-Protocol", "foxglove.sdk.v1")
+                .body(())
+                .unwrap();
+            match tungstenite::client(req, stream) {
+                Ok((ws, resp)) => {
+                    let proto = resp.headers().get("Sec-WebSocket-Protocol").map(|v| v.to_str().unwrap().to_string());
+                    assert_eq!(proto.as_deref(), Some("foxglove.sdk.v1"), "the server takes the SDK's subprotocol");
+                    return ws;
+                }
+                Err(e) => eprintln!("handshake: {e}"),
+            }
+        }
+        assert!(t0.elapsed() < bound, "no live view on 127.0.0.1:{port} within {bound:?}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// One frame, or `None` when none came within the socket's read timeout.
+fn read(ws: &mut Socket) -> Option<Ws> {
+    match ws.read() {
+        Ok(m) => Some(m),
+        Err(tungstenite::Error::Io(e)) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => None,
+        Err(e) => panic!("the live view's connection: {e}"),
+    }
+}
+
+/// A channel as advertised: id, topic, encoding, schema name, schema text.
+#[derive(Clone, Debug)]
+struct Channel {
+    id: u64,
+    encoding: String,
+    schema_name: String,
+    schema: String,
+}
+
+/// Reads until the server's info and the advertisement of every topic in `want` came
+/// (at most `bound`): the channels by topic, and the server's capabilities.
+fn handshake(ws: &mut Socket, want: &[&str], bound: Duration) -> (BTreeMap<String, Channel>, Vec<String>) {
+    let t0 = Instant::now();
+    let mut channels = BTreeMap::new();
+    let mut caps = None;
+    while caps.is_none() || !want.iter().all(|t| channels.contains_key(*t)) {
+        assert!(t0.elapsed() < bound, "within {bound:?}: server info {caps:?}, channels {:?}", channels.keys().collect::<Vec<_>>());
+        let Some(Ws::Text(t)) = read(ws) else { continue };
+        let v: serde_json::Value = serde_json::from_str(&t).unwrap();
+        match v["op"].as_str() {
+            Some("serverInfo") => {
+                caps = Some(v["capabilities"].as_array().unwrap().iter().map(|c| c.as_str().unwrap().to_string()).collect::<Vec<_>>());
+            }
+            Some("advertise") => {
+                for c in v["channels"].as_array().unwrap() {
+                    let ch = Channel {
+                        id: c["id"].as_u64().unwrap(),
+                        encoding: c["encoding"].as_str().unwrap().into(),
+                        schema_name: c["schemaName"].as_str().unwrap().into(),
+                        schema: c["schema"].as_str().unwrap_or("").into(),
+                    };
+                    channels.insert(c["topic"].as_str().unwrap().to_string(), ch);
+                }
+            }
+            _ => {}
+        }
+    }
+    (channels, caps.unwrap())
+}
+
+fn subscribe(ws: &mut Socket, ids: &[(u32, u64)]) {
+    let subs: Vec<serde_json::Value> = ids.iter().map(|(s, c)| serde_json::json!({"id": s, "channelId": c})).collect();
+    ws.send(Ws::Text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string().into())).unwrap();
+}
+
+/// A message frame: (subscription id, log time, payload).
+fn message_frame(b: &[u8]) -> Option<(u32, u64, &[u8])> {
+    if b.len() < 13 || b[0] != 1 {
+        return None;
+    }
+    Some((u32::from_le_bytes(b[1..5].try_into().unwrap()), u64::from_le_bytes(b[5..13].try_into().unwrap()), &b[13..]))
+}
+
+fn reproduce_args<'a>(model: &'a str, out: &'a str) -> Vec<String> {
+    let m = format!("policy.model={model:?}");
+    let v = format!("view.model=Some({model:?})");
+    ["run", "pipelines/assembly/reproduce.ron", "--set", &m, "--set", &v, "--out", out, "--quiet"].map(String::from).to_vec()
+}
+
+#[test]
+fn a_foxglove_client_sees_the_reproduction_and_its_scene_live() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let model = main_job_model("live").display().to_string();
+    let dir = tmp("live", "client");
+    let port = free_port();
+    let mut args = reproduce_args(&model, dir.to_str().unwrap());
+    args.extend(["--live".into(), format!("127.0.0.1:{port}")]);
+    let child = start(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let t0 = Instant::now();
+    let mut ws = connect(port, Duration::from_secs(20));
+    let (channels, caps) = handshake(&mut ws, &["/policy/cmd", "/view/scene", "/view/tf", "/lwr/joints"], Duration::from_secs(10));
+    assert!(caps.iter().any(|c| c == "time"), "the server tells the pipeline's time: {caps:?}");
+    // every output port, with its ros2msg schema and CDR: as the MCAP recorder
+    for (topic, ty) in [
+        ("/policy/cmd", "supple_msgs/msg/Impedance"),
+        ("/view/scene", "foxglove_msgs/msg/SceneUpdate"),
+        ("/view/tf", "foxglove_msgs/msg/FrameTransforms"),
+        ("/lwr/tool", "geometry_msgs/msg/PoseStamped"),
+        ("/scene/partner", "geometry_msgs/msg/WrenchStamped"),
+    ] {
+        let c = &channels[topic];
+        assert_eq!((c.encoding.as_str(), c.schema_name.as_str()), ("cdr", ty), "{topic}");
+    }
+    assert!(channels["/view/scene"].schema.contains("MSG: foxglove_msgs/SceneEntity"), "the schema text travels with its dependencies");
+    subscribe(&mut ws, &[(1, channels["/policy/cmd"].id), (2, channels["/view/scene"].id)]);
+    let (mut cmds, mut scenes, mut times, mut last_log) = (0usize, 0usize, 0usize, 0u64);
+    while (cmds < 200 || scenes < 10) && t0.elapsed() < Duration::from_secs(60) {
+        let Some(Ws::Binary(b)) = read(&mut ws) else { continue };
+        if b.first() == Some(&2) {
+            times += 1;
+            continue;
+        }
+        let Some((sub, log_time, payload)) = message_frame(&b) else { panic!("an unknown binary frame, opcode {:?}", b.first()) };
+        match sub {
+            1 => {
+                let c = Impedance::from_cdr(payload).expect("an Impedance in CDR");
+                assert!((c.stiffness[1] - c.stiffness[3]).abs() < 1e-9 && c.all_finite(), "a symmetric, finite stiffness");
+                let h: f64 = c.activations.iter().sum();
+                assert!(c.safe_mode || (h - 1.0).abs() < 1e-6, "activations sum to {h}");
+                assert_eq!(log_time, c.header.stamp.as_nanos() as u64, "log time is the pipeline's time");
+                assert!(log_time >= last_log, "in time order");
+                last_log = log_time;
+                cmds += 1;
+            }
+            2 => {
+                let s = SceneUpdate::from_cdr(payload).expect("a SceneUpdate in CDR");
+                let ids: Vec<&str> = s.entities.iter().map(|e| e.id.as_str()).collect();
+                assert_eq!(ids, ["arm", "stiffness", "forces", "gaussians", "task"]);
+                assert!(s.entities[0].cylinders.len() >= 4 && s.entities[3].spheres.len() == 5, "the arm and the model's 5 Gaussians");
+                scenes += 1;
+            }
+            s => panic!("a message for subscription {s}, which this client never made"),
+        }
+    }
+    assert!(cmds >= 200 && scenes >= 10, "in 60 s: {cmds} commands and {scenes} scenes decoded");
+    assert!(times > 0, "time frames came");
+    // disconnect: the close handshake, or the server's reset, within a second
+    ws.close(None).unwrap();
+    let t_close = Instant::now();
+    while t_close.elapsed() < Duration::from_secs(1) && ws.read().is_ok() {}
+    drop(ws);
+    let (o, _) = finish(child, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains(&format!("live view on ws://127.0.0.1:{port}")), "{}", text(&o.stderr));
+    // paced to real time on the sim clock: 8 s of the scene took about 8 s
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap();
+    let rtf = stats["real_time_factor"].as_f64().unwrap();
+    assert!((0.8..=1.05).contains(&rtf), "the sim clock paced to real time: ×{rtf}");
+    // what the client took was served; the channels nobody subscribed to were not encoded
+    assert!(stats["tap"]["live.logged"].as_u64().unwrap() >= (cmds + scenes) as u64, "{}", stats["tap"]);
+    assert!(stats["tap"]["live.unwatched"].as_u64().unwrap() > 0, "{}", stats["tap"]);
+    // the same recording as without a live view
+    assert!(dir.join("reproduction.mcap").exists());
+}
+
+/// The control nodes' step p99 (µs), summed, and the run's overruns and late ticks.
+fn control(stats: &serde_json::Value) -> (f64, u64, u64) {
+    let mut p99 = 0.0;
+    let mut overruns = 0;
+    for n in stats["nodes"].as_array().unwrap() {
+        if ["scene", "lwr", "load", "policy"].contains(&n["node"].as_str().unwrap()) {
+            p99 += n["exec"]["p99_us"].as_f64().unwrap();
+            overruns += n["overruns"].as_u64().unwrap();
+        }
+    }
+    (p99, overruns, stats["late_ticks"].as_u64().unwrap())
+}
+
+#[test]
+fn a_client_that_does_not_read_does_not_slow_the_control_loop() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    // the reproduction on the 1 kHz wall clock, without a live view, then with one and a
+    // client that subscribes to every channel and never reads a byte (its socket fills,
+    // then the SDK's queue for it): the control steps' p99 and the late ticks stay within
+    // a stated bound of the run without
+    let model = main_job_model("live").display().to_string();
+    let dir = tmp("live", "slow");
+    let wall = "clock=Wall(rate_hz: 1000, duration_s: Some(6.0))";
+    let run = |name: &str, live: Option<u16>| -> serde_json::Value {
+        let out = dir.join(name);
+        let mut args = reproduce_args(&model, out.to_str().unwrap());
+        args.extend(["--set".into(), wall.into()]);
+        if let Some(port) = live {
+            args.extend(["--live".into(), format!("127.0.0.1:{port}")]);
+        }
+        let child = start(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        let slow = live.map(|port| {
+            let mut ws = connect(port, Duration::from_secs(20));
+            let (channels, _) = handshake(&mut ws, &["/policy/cmd", "/view/scene", "/lwr/joints"], Duration::from_secs(10));
+            let ids: Vec<(u32, u64)> = channels.values().enumerate().map(|(k, c)| (k as u32 + 1, c.id)).collect();
+            subscribe(&mut ws, &ids);
+            ws // held, never read, until the run ends
+        });
+        let (o, _) = finish(child, Duration::from_secs(120));
+        drop(slow);
+        assert!(o.status.success(), "{name}: {}", text(&o.stderr));
+        serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap()
+    };
+    let without = run("without", None);
+    let with = run("with", Some(free_port()));
+    let ((p_without, o_without, l_without), (p_with, o_with, l_with)) = (control(&without), control(&with));
+    let ticks = with["ticks"].as_u64().unwrap();
+    eprintln!(
+        "without a viewer: p99 sum {p_without:.1} µs, {o_without} overruns, {l_without} late; with a client that does not read: {p_with:.1} µs, {o_with} overruns, {l_with} late; live {}; handing the outputs on, per tick: {}",
+        with["tap"], with["handing"]
+    );
+    // the bound: the four control steps' p99, summed, within 1.5× + 30 µs of the run
+    // without (this shared machine's noise between two runs is of that order); late ticks
+    // within 0.5 % of the ticks more
+    assert!(p_with <= 1.5 * p_without + 30.0, "p99 {p_with:.1} µs with the slow client, {p_without:.1} µs without");
+    assert!(l_with + o_with <= l_without + o_without + ticks / 200, "late {l_with} + overruns {o_with} against {l_without} + {o_without}");
+    assert!(with["tap"]["live.sent"].as_u64().unwrap() > 10_000);
+    // what the live view costs the ticks' thread (handing every output on), not charged
+    // to a node: the bound is a quarter of the 1 ms tick at p99 in this debug build
+    let handing = with["handing"]["p99_us"].as_f64().unwrap();
+    assert!(handing < 250.0, "handing the outputs to the live view: p99 {handing} µs a tick");
+}
+
+#[test]
+fn a_recording_replays_live_at_its_speed() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    // a recording of the reproduction (with its scene) served by `replay --live` at 4×:
+    // the channels are the recording's, with its schemas; a client decodes the scene
+    let model = main_job_model("live").display().to_string();
+    let dir = tmp("live", "replay");
+    let o = finish(
+        start(&reproduce_args(&model, dir.to_str().unwrap()).iter().map(String::as_str).collect::<Vec<_>>()),
+        Duration::from_secs(120),
+    )
+    .0;
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let rec = dir.join("reproduction.mcap");
+    let port = free_port();
+    let t0 = Instant::now();
+    let child = start(&["replay", rec.to_str().unwrap(), "--live", &format!("127.0.0.1:{port}"), "--speed", "4"]);
+    let mut ws = connect(port, Duration::from_secs(20));
+    let (channels, _) = handshake(&mut ws, &["/policy/cmd", "/view/scene"], Duration::from_secs(10));
+    assert_eq!(channels["/view/scene"].schema_name, "foxglove_msgs/msg/SceneUpdate");
+    subscribe(&mut ws, &[(7, channels["/view/scene"].id)]);
+    let mut scenes = 0;
+    while scenes < 20 && t0.elapsed() < Duration::from_secs(30) {
+        if let Some(Ws::Binary(b)) = read(&mut ws) {
+            if let Some((7, _, payload)) = message_frame(&b) {
+                SceneUpdate::from_cdr(payload).expect("a SceneUpdate");
+                scenes += 1;
+            }
+        }
+    }
+    assert!(scenes >= 20, "{scenes} scenes in 30 s");
+    drop(ws);
+    let (o, took) = finish(child, Duration::from_secs(60));
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let out = text(&o.stdout);
+    assert!(out.contains("served") && out.contains("channels"), "{out}");
+    // about 8 s of recording at 4×: 2 s, give or take the start
+    assert!(took < Duration::from_secs(8), "replay at 4× took {took:?}");
+    // a bad speed and a missing file are refused, saying what was expected
+    let o = finish(start(&["replay", rec.to_str().unwrap(), "--live", "127.0.0.1:0", "--speed", "0"]), Duration::from_secs(20)).0;
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("expected a finite multiple"), "{}", text(&o.stderr));
+    let o = finish(start(&["run", "pipelines/assembly.ron", "--live"]), Duration::from_secs(20)).0;
+    assert!(text(&o.stderr).contains("staged file"), "{}", text(&o.stderr));
+    let o = finish(start(&["replay", rec.to_str().unwrap(), "--live", "nowhere"]), Duration::from_secs(20)).0;
+    assert!(text(&o.stderr).contains("expected HOST:PORT"), "{}", text(&o.stderr));
+}
