@@ -153,6 +153,9 @@ impl LiveServer {
     }
 }
 
+/// How often the live thread looks for messages when it has none (the view's latency).
+const POLL: Duration = Duration::from_millis(2);
+
 /// How long stopping a live view waits for its clients' connections to close.
 pub const SHUTDOWN_BOUND: Duration = Duration::from_secs(2);
 
@@ -169,6 +172,11 @@ pub struct LiveOptions {
     pub queue: usize,
     /// The bytes each buffer is made with (a larger message grows it once).
     pub buffer_bytes: usize,
+    /// Buffers for the scene's messages (SceneUpdate, FrameTransforms), made with
+    /// `scene_bytes` each: a scene is kilobytes, at a viewer's rate.
+    pub scene_queue: usize,
+    /// The bytes each scene buffer is made with.
+    pub scene_bytes: usize,
     /// Each client's queue in the SDK, in messages.
     pub client_backlog: usize,
     /// How often the clients are told the pipeline's time, in pipeline seconds.
@@ -177,7 +185,7 @@ pub struct LiveOptions {
 
 impl Default for LiveOptions {
     fn default() -> Self {
-        LiveOptions { queue: 4096, buffer_bytes: 2048, client_backlog: 1024, time_every_s: 0.02 }
+        LiveOptions { queue: 4096, buffer_bytes: 1024, scene_queue: 64, scene_bytes: 64 * 1024, client_backlog: 1024, time_every_s: 0.02 }
     }
 }
 
@@ -195,6 +203,9 @@ pub struct LiveTap {
     unwatched: u64,
     opts: LiveOptions,
     free: Option<Receiver<Vec<u8>>>,
+    free_scene: Option<Receiver<Vec<u8>>>,
+    /// Which outputs are scenes (their buffers are the large ones).
+    scene: Vec<bool>,
     tx: Option<SyncSender<Item>>,
     thread: Option<JoinHandle<u64>>,
     sent: u64,
@@ -211,6 +222,8 @@ impl LiveTap {
             unwatched: 0,
             opts,
             free: None,
+            free_scene: None,
+            scene: vec![],
             tx: None,
             thread: None,
             sent: 0,
@@ -245,24 +258,36 @@ impl Tap for LiveTap {
         self.channels = channels.clone();
         let n = self.opts.queue.max(1);
         let (tx, rx) = sync_channel::<Item>(n);
+        // every buffer is made here: after the start, the ticks' thread never allocates
         let (back_tx, free) = sync_channel::<Vec<u8>>(n);
         for _ in 0..n {
             back_tx.send(Vec::with_capacity(self.opts.buffer_bytes)).map_err(|_| "the live queue closed")?;
         }
+        let ns = self.opts.scene_queue.max(1);
+        let (back_scene, free_scene) = sync_channel::<Vec<u8>>(ns);
+        for _ in 0..ns {
+            back_scene.send(Vec::with_capacity(self.opts.scene_bytes)).map_err(|_| "the live queue closed")?;
+        }
+        self.scene = outputs.iter().map(|o| matches!(o.ty, supple_msgs::MsgType::SceneUpdate | supple_msgs::MsgType::FrameTransforms)).collect();
+        let scene_bytes = self.opts.scene_bytes;
         let thread = std::thread::Builder::new()
             .name("supple-live".into())
             .spawn(move || {
                 // below the control loop: a viewer is the first thing to wait
                 supple_recording::background();
                 let mut logged = 0u64;
-                while let Ok(item) = rx.recv() {
-                    match item {
-                        Item::Message { channel, log_time, buf } => {
+                // polled, not parked on the queue: a send to a parked receiver is a wake-up
+                // (a system call) on the ticks' thread for every message
+                loop {
+                    match rx.try_recv() {
+                        Ok(Item::Message { channel, log_time, buf }) => {
                             channels[channel].log_with_meta(&buf, PartialMetadata { log_time: Some(log_time) });
                             logged += 1;
-                            let _ = back_tx.try_send(buf);
+                            let _ = if buf.capacity() >= scene_bytes { back_scene.try_send(buf) } else { back_tx.try_send(buf) };
                         }
-                        Item::Time(ns) => server.broadcast_time(ns),
+                        Ok(Item::Time(ns)) => server.broadcast_time(ns),
+                        Err(std::sync::mpsc::TryRecvError::Empty) => std::thread::sleep(POLL),
+                        Err(std::sync::mpsc::TryRecvError::Disconnected) => break,
                     }
                 }
                 for c in &channels {
@@ -272,6 +297,7 @@ impl Tap for LiveTap {
             })
             .map_err(|e| format!("cannot start the live thread: {e}"))?;
         self.free = Some(free);
+        self.free_scene = Some(free_scene);
         self.tx = Some(tx);
         self.thread = Some(thread);
         tracing::info!("live view on {}: {} channels", self.url(), outputs.len());
@@ -279,7 +305,8 @@ impl Tap for LiveTap {
     }
 
     fn message(&mut self, index: usize, now: Time, msg: &Msg) {
-        let (Some(free), Some(tx)) = (&self.free, &self.tx) else { return };
+        let (Some(free), Some(free_scene), Some(tx)) = (&self.free, &self.free_scene, &self.tx) else { return };
+        let free = if self.scene.get(index).copied().unwrap_or(false) { free_scene } else { free };
         // a channel no client subscribed to costs an atomic load, not an encoding
         if !self.channels.get(index).is_some_and(|c| c.has_sinks()) {
             self.unwatched += 1;
@@ -359,6 +386,9 @@ pub fn replay(server: &LiveServer, bytes: &[u8], speed: f64, stop: &AtomicBool) 
     }
     let mut channels: std::collections::BTreeMap<u16, Arc<RawChannel>> = Default::default();
     let mut report = ReplayReport::default();
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(LiveError("not an MCAP file: it does not begin with MCAP's magic bytes".into()));
+    }
     let stream = mcap::MessageStream::new(bytes).map_err(|e| LiveError(format!("not an MCAP file: {e}")))?;
     let (mut first, mut last) = (None::<u64>, 0u64);
     let start = Instant::now();
