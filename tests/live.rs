@@ -146,6 +146,29 @@ fn a_foxglove_client_sees_the_reproduction_and_its_scene_live() {
         assert_eq!((c.encoding.as_str(), c.schema_name.as_str()), ("cdr", ty), "{topic}");
     }
     assert!(channels["/view/scene"].schema.contains("MSG: foxglove_msgs/SceneEntity"), "the schema text travels with its dependencies");
+    // the layout to import (foxglove/supple.json) names only topics the run serves
+    let layout: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(root().join("foxglove/supple.json")).unwrap()).unwrap();
+    let mut named = vec![];
+    for (id, panel) in layout["configById"].as_object().unwrap() {
+        if let Some(t) = panel["topics"].as_object() {
+            named.extend(t.keys().cloned());
+        }
+        for p in panel["paths"].as_array().into_iter().flatten() {
+            named.push(p["value"].as_str().unwrap().split('.').next().unwrap().to_string());
+        }
+        if let Some(t) = panel["topicPath"].as_str() {
+            named.push(t.to_string());
+        }
+        assert!(layout["layout"].to_string().contains(id.as_str()), "panel {id} is placed in the layout");
+    }
+    assert!(named.len() >= 10, "{named:?}");
+    for t in &named {
+        assert!(
+            channels.contains_key(t),
+            "the layout names {t}, which the run does not serve; it serves {:?}",
+            channels.keys().collect::<Vec<_>>()
+        );
+    }
     subscribe(&mut ws, &[(1, channels["/policy/cmd"].id), (2, channels["/view/scene"].id)]);
     let (mut cmds, mut scenes, mut times, mut last_log) = (0usize, 0usize, 0usize, 0u64);
     while (cmds < 200 || scenes < 10) && t0.elapsed() < Duration::from_secs(60) {

@@ -18,7 +18,13 @@ use tungstenite::handshake::client::generate_key;
 use tungstenite::http::Request;
 
 fn tick() -> Vec<Msg> {
-    let js = JointState { name: (1..=7).map(|i| format!("a{i}")).collect(), position: vec![0.1; 7], velocity: vec![0.0; 7], effort: vec![1.0; 7], ..Default::default() };
+    let js = JointState {
+        name: (1..=7).map(|i| format!("a{i}")).collect(),
+        position: vec![0.1; 7],
+        velocity: vec![0.0; 7],
+        effort: vec![1.0; 7],
+        ..Default::default()
+    };
     let imp = Impedance { stiffness: [500.0; 9], damping: [20.0; 9], activations: vec![0.2; 5], ..Default::default() };
     vec![
         Msg::JointState(js),
@@ -66,7 +72,8 @@ fn client(port: u16) -> std::thread::JoinHandle<u64> {
                         .iter()
                         .map(|c| serde_json::json!({"id": c["id"], "channelId": c["id"]}))
                         .collect();
-                    ws.send(tungstenite::Message::Text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string().into())).unwrap();
+                    ws.send(tungstenite::Message::Text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string().into()))
+                        .unwrap();
                 }
                 tungstenite::Message::Binary(_) => n += 1,
                 _ => {}
@@ -78,7 +85,8 @@ fn client(port: u16) -> std::thread::JoinHandle<u64> {
 
 fn bench(c: &mut Criterion) {
     let msgs = tick();
-    let mut outputs: Vec<TapOutput> = msgs.iter().enumerate().map(|(k, m)| TapOutput { topic: format!("/n/p{k}"), ty: m.msg_type(), host: None }).collect();
+    let mut outputs: Vec<TapOutput> =
+        msgs.iter().enumerate().map(|(k, m)| TapOutput { topic: format!("/n/p{k}"), ty: m.msg_type(), host: None }).collect();
     outputs.push(TapOutput { topic: "/view/scene".into(), ty: MsgType::SceneUpdate, host: None });
     let server = LiveServer::start("127.0.0.1:0", "bench", 1024).unwrap();
     let port = server.port();

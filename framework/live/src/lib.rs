@@ -268,7 +268,8 @@ impl Tap for LiveTap {
         for _ in 0..ns {
             back_scene.send(Vec::with_capacity(self.opts.scene_bytes)).map_err(|_| "the live queue closed")?;
         }
-        self.scene = outputs.iter().map(|o| matches!(o.ty, supple_msgs::MsgType::SceneUpdate | supple_msgs::MsgType::FrameTransforms)).collect();
+        self.scene =
+            outputs.iter().map(|o| matches!(o.ty, supple_msgs::MsgType::SceneUpdate | supple_msgs::MsgType::FrameTransforms)).collect();
         let scene_bytes = self.opts.scene_bytes;
         let thread = std::thread::Builder::new()
             .name("supple-live".into())

@@ -37,9 +37,14 @@ fn client(port: u16) -> std::thread::JoinHandle<u64> {
             match m {
                 tungstenite::Message::Text(t) if t.contains("\"advertise\"") => {
                     let v: serde_json::Value = serde_json::from_str(&t).unwrap();
-                    let subs: Vec<serde_json::Value> =
-                        v["channels"].as_array().unwrap().iter().map(|c| serde_json::json!({"id": c["id"], "channelId": c["id"]})).collect();
-                    ws.send(tungstenite::Message::Text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string().into())).unwrap();
+                    let subs: Vec<serde_json::Value> = v["channels"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|c| serde_json::json!({"id": c["id"], "channelId": c["id"]}))
+                        .collect();
+                    ws.send(tungstenite::Message::Text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string().into()))
+                        .unwrap();
                 }
                 tungstenite::Message::Binary(_) => n += 1,
                 _ => {}

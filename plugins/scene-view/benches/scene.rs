@@ -35,7 +35,8 @@ fn model() -> TpGmm {
     }
     let kp = |i: usize| {
         let r = Rotation3::from_euler_angles(0.3 * i as f64, 0.2, -0.1);
-        let m = r.matrix() * nalgebra::Matrix3::from_diagonal(&Vector3::new(300.0 + 500.0 * i as f64, 800.0, 1500.0)) * r.matrix().transpose();
+        let m =
+            r.matrix() * nalgebra::Matrix3::from_diagonal(&Vector3::new(300.0 + 500.0 * i as f64, 800.0, 1500.0)) * r.matrix().transpose();
         let mut out = [0.0; 9];
         for rr in 0..3 {
             for cc in 0..3 {
@@ -75,7 +76,10 @@ fn bench(c: &mut Criterion) {
         activations: vec![0.05, 0.6, 0.2, 0.1, 0.05],
         ..Default::default()
     };
-    let person = WrenchStamped { wrench: Wrench { force: supple_msgs::Vector3 { x: 0.0, y: 5.0, z: -20.0 }, ..Default::default() }, ..Default::default() };
+    let person = WrenchStamped {
+        wrench: Wrench { force: supple_msgs::Vector3 { x: 0.0, y: 5.0, z: -20.0 }, ..Default::default() },
+        ..Default::default()
+    };
     let leg = PoseStamped {
         pose: Pose { position: Point { x: 0.5, y: 0.1, z: 0.3 }, orientation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 } },
         ..Default::default()

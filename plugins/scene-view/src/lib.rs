@@ -27,6 +27,8 @@
 //! than the control rate.
 #![deny(missing_docs)]
 
+pub mod snapshot;
+
 use nalgebra::{Isometry3, Matrix3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use supple_msgs::scene::{ArrowPrimitive, Color, CylinderPrimitive, ShapePrimitive};
