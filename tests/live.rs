@@ -297,6 +297,34 @@ fn a_recording_replays_live_at_its_speed() {
     .0;
     assert!(o.status.success(), "{}", text(&o.stderr));
     let rec = dir.join("reproduction.mcap");
+    // Python's readers (mcap, mcap-ros2-support) decode the scene from its schema text
+    match python_imports("mcap, mcap_ros2", "mcap mcap-ros2-support") {
+        Err(why) => eprintln!("skipping the Python check of the scene: {why}"),
+        Ok(()) => {
+            let py = r#"
+import sys
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+n, t, ids, frames = 0, 0, None, None
+with open(sys.argv[1], "rb") as f:
+    for _, ch, _, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/view/scene", "/view/tf"]):
+        if ch.topic == "/view/scene":
+            n += 1
+            ids = [e.id for e in d.entities]
+            g = len(d.entities[3].spheres)
+        else:
+            t += 1
+            frames = len(d.transforms)
+print(n, t, ",".join(ids), g, frames)
+"#;
+            let o = std::process::Command::new("python3").args(["-c", py, rec.to_str().unwrap()]).output().unwrap();
+            assert!(o.status.success(), "python: {}", text(&o.stderr));
+            let out = text(&o.stdout);
+            let f: Vec<&str> = out.split_whitespace().collect();
+            assert!(f[0].parse::<u32>().unwrap() > 100 && f[0] == f[1], "{out}");
+            assert_eq!(&f[2..], ["arm,stiffness,forces,gaussians,task", "5", "10"], "{out}");
+        }
+    }
     let port = free_port();
     let t0 = Instant::now();
     let child = start(&["replay", rec.to_str().unwrap(), "--live", &format!("127.0.0.1:{port}"), "--speed", "4"]);

@@ -38,6 +38,53 @@ fn run_host(
     (run(&plan, opts), out)
 }
 
+/// A tap that counts what it is handed, per output.
+#[derive(Default)]
+struct CountingTap {
+    outputs: Vec<supple_runtime::tap::TapOutput>,
+    seen: Vec<u64>,
+    ticks: u64,
+}
+
+impl supple_runtime::tap::Tap for CountingTap {
+    fn start(&mut self, outputs: &[supple_runtime::tap::TapOutput]) -> Result<(), String> {
+        self.outputs = outputs.to_vec();
+        self.seen = vec![0; outputs.len()];
+        Ok(())
+    }
+    fn message(&mut self, index: usize, _now: supple_plugin_api::msgs::Time, msg: &supple_plugin_api::msgs::Msg) {
+        assert_eq!(msg.msg_type(), self.outputs[index].ty);
+        self.seen[index] += 1;
+    }
+    fn end_tick(&mut self, _now: supple_plugin_api::msgs::Time) {
+        self.ticks += 1;
+    }
+    fn stop(&mut self) -> Vec<(String, u64)> {
+        vec![("ticks".into(), self.ticks)]
+    }
+}
+
+#[test]
+fn a_host_s_tap_sees_its_own_outputs_and_the_links_it_receives_with_their_hosts() {
+    let board = LoopbackTransport::default();
+    let (mut a, mut b) = (board.clone(), board.clone());
+    let sensing = std::thread::spawn(move || run_host(SPREAD, "sensing", &mut a, "tap-sensing"));
+    let plan = plan_text("spread.ron", SPREAD).unwrap();
+    let out = tmpdir("tap-control");
+    let mut tap = CountingTap::default();
+    let mut opts = RunOptions::new(&out);
+    opts.host = Some(HostRun { name: "control".into(), transport: &mut b });
+    opts.tap = Some(&mut tap);
+    let report = run(&plan, opts).unwrap();
+    sensing.join().unwrap().0.unwrap();
+    let seen: Vec<(String, Option<String>)> = tap.outputs.iter().map(|o| (o.topic.clone(), o.host.clone())).collect();
+    assert_eq!(seen, [("/gen/out".to_string(), Some("sensing".to_string())), ("/x/out".to_string(), Some("control".to_string()))]);
+    assert!(tap.seen.iter().all(|&n| n > 100), "messages per output: {:?}", tap.seen);
+    assert_eq!(report.tap["ticks"], report.ticks);
+    let handing = report.handing.expect("a run with a tap times the handing");
+    assert_eq!(handing.count, report.ticks);
+}
+
 #[test]
 fn two_hosts_run_one_pipeline_through_a_transport() {
     let board = LoopbackTransport::default();

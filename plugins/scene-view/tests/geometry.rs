@@ -61,9 +61,9 @@ fn check_ellipsoid(s: &ShapePrimitive, m: &Matrix3<f64>, radius_to_eigenvalue: i
     assert!((r.matrix().determinant() - 1.0).abs() < 1e-9, "the axes are a proper rotation");
     let sizes = [s.size.x, s.size.y, s.size.z];
     let mut found = vec![];
-    for i in 0..3 {
+    for (i, size) in sizes.iter().enumerate() {
         let axis = r.matrix().column(i).into_owned();
-        let lambda = radius_to_eigenvalue(sizes[i] / 2.0);
+        let lambda = radius_to_eigenvalue(size / 2.0);
         let mv = m * axis;
         assert!(
             (mv - axis * lambda).norm() < 1e-6 * m.norm(),
