@@ -5,6 +5,8 @@
 //! payloads' CDR decoded. Every connection is to 127.0.0.1, every wait is bounded, every
 //! process started is killed by its id if it outlives its bound.
 
+#[path = "../framework/live/tests/common/mod.rs"]
+mod foxglove;
 mod support;
 
 use std::collections::BTreeMap;
@@ -12,8 +14,6 @@ use std::net::TcpStream;
 use std::time::{Duration, Instant};
 use supple_msgs::{Impedance, Message, SceneUpdate};
 use support::*;
-use tungstenite::handshake::client::generate_key;
-use tungstenite::http::Request;
 use tungstenite::{Message as Ws, WebSocket};
 
 type Socket = WebSocket<TcpStream>;
@@ -29,17 +29,7 @@ fn connect(port: u16, bound: Duration) -> Socket {
     loop {
         if let Ok(stream) = TcpStream::connect(("127.0.0.1", port)) {
             stream.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
-            let req = Request::builder()
-                .uri(format!("ws://127.0.0.1:{port}/"))
-                .header("Host", format!("127.0.0.1:{port}"))
-                .header("Connection", "Upgrade")
-                .header("Upgrade", "websocket")
-                .header("Sec-WebSocket-Version", "13")
-                .header("Sec-WebSocket-Key", generate_key())
-                .header("Sec-WebSocket-Protocol", "foxglove.sdk.v1")
-                .body(())
-                .unwrap();
-            match tungstenite::client(req, stream) {
+            match tungstenite::client(foxglove::request(port), stream) {
                 Ok((ws, resp)) => {
                     let proto = resp.headers().get("Sec-WebSocket-Protocol").map(|v| v.to_str().unwrap().to_string());
                     assert_eq!(proto.as_deref(), Some("foxglove.sdk.v1"), "the server takes the SDK's subprotocol");
@@ -103,8 +93,7 @@ fn handshake(ws: &mut Socket, want: &[&str], bound: Duration) -> (BTreeMap<Strin
 }
 
 fn subscribe(ws: &mut Socket, ids: &[(u32, u64)]) {
-    let subs: Vec<serde_json::Value> = ids.iter().map(|(s, c)| serde_json::json!({"id": s, "channelId": c})).collect();
-    ws.send(Ws::Text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string().into())).unwrap();
+    ws.send(Ws::Text(foxglove::subscribe_op(ids).into())).unwrap();
 }
 
 /// A message frame: (subscription id, log time, payload).

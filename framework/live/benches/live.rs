@@ -8,14 +8,14 @@
 //! cargo bench -p supple-live --bench live
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use std::net::TcpStream;
 use std::time::{Duration, Instant};
 use supple_live::{LiveOptions, LiveServer, LiveTap};
 use supple_msgs::scene::{SceneEntity, ShapePrimitive};
 use supple_msgs::{Impedance, JointState, Msg, MsgType, PoseStamped, SceneUpdate, Time, WrenchStamped};
 use supple_runtime::tap::{Tap, TapOutput};
-use tungstenite::handshake::client::generate_key;
-use tungstenite::http::Request;
+
+#[path = "../tests/common/mod.rs"]
+mod common;
 
 fn tick() -> Vec<Msg> {
     let js = JointState {
@@ -43,44 +43,6 @@ fn tick() -> Vec<Msg> {
 fn scene() -> Msg {
     let e = SceneEntity { id: "arm".into(), frame_id: "base".into(), spheres: vec![ShapePrimitive::default(); 10], ..Default::default() };
     Msg::SceneUpdate(SceneUpdate { entities: vec![e; 5], ..Default::default() })
-}
-
-/// A client that subscribes to every channel and reads until the server goes.
-fn client(port: u16) -> std::thread::JoinHandle<u64> {
-    std::thread::spawn(move || {
-        let stream = TcpStream::connect(("127.0.0.1", port)).unwrap();
-        stream.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
-        let req = Request::builder()
-            .uri(format!("ws://127.0.0.1:{port}/"))
-            .header("Host", format!("127.0.0.1:{port}"))
-            .header("Connection", "Upgrade")
-            .header("Upgrade", "websocket")
-            .header("Sec-WebSocket-Version", "13")
-            .header("Sec-WebSocket-Key", generate_key())
-            .header("Sec-WebSocket-Protocol", "foxglove.sdk.v1")
-            .body(())
-            .unwrap();
-        let (mut ws, _) = tungstenite::client(req, stream).unwrap();
-        let mut n = 0u64;
-        while let Ok(m) = ws.read() {
-            match m {
-                tungstenite::Message::Text(t) if t.contains("\"advertise\"") => {
-                    let v: serde_json::Value = serde_json::from_str(&t).unwrap();
-                    let subs: Vec<serde_json::Value> = v["channels"]
-                        .as_array()
-                        .unwrap()
-                        .iter()
-                        .map(|c| serde_json::json!({"id": c["id"], "channelId": c["id"]}))
-                        .collect();
-                    ws.send(tungstenite::Message::Text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string().into()))
-                        .unwrap();
-                }
-                tungstenite::Message::Binary(_) => n += 1,
-                _ => {}
-            }
-        }
-        n
-    })
 }
 
 fn bench(c: &mut Criterion) {
@@ -116,7 +78,7 @@ fn bench(c: &mut Criterion) {
         spent
     };
     g.bench_function("a tick of 10 outputs, nobody subscribed", |b| b.iter_custom(|n| one_tick(&mut tap, n, false)));
-    let reader = client(port);
+    let reader = common::subscribing_reader(port, Duration::from_secs(600));
     // until the client's subscriptions are in
     let t0 = Instant::now();
     while tap.sent() == 0 && t0.elapsed() < Duration::from_secs(5) {

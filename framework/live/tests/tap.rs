@@ -3,59 +3,17 @@
 //! empty drops and counts, never blocks; a recording's replay is served whole, and an
 //! unfinished one up to where it ends, saying so. Clients connect to 127.0.0.1 only.
 
-use std::net::TcpStream;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 use supple_live::{LiveOptions, LiveServer, LiveTap};
 use supple_msgs::scene::{SceneEntity, ShapePrimitive};
 use supple_msgs::{Impedance, JointState, Msg, MsgType, SceneUpdate, Time};
 use supple_runtime::tap::{Tap, TapOutput};
-use tungstenite::handshake::client::generate_key;
-use tungstenite::http::Request;
+
+mod common;
 
 #[global_allocator]
 static A: supple_testing::Counting = supple_testing::Counting;
-
-/// A client that subscribes to every channel and reads until the server goes (or 30 s).
-fn client(port: u16) -> std::thread::JoinHandle<u64> {
-    std::thread::spawn(move || {
-        let stream = TcpStream::connect(("127.0.0.1", port)).unwrap();
-        stream.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
-        let req = Request::builder()
-            .uri(format!("ws://127.0.0.1:{port}/"))
-            .header("Host", format!("127.0.0.1:{port}"))
-            .header("Connection", "Upgrade")
-            .header("Upgrade", "websocket")
-            .header("Sec-WebSocket-Version", "13")
-            .header("Sec-WebSocket-Key", generate_key())
-            .header("Sec-WebSocket-Protocol", "foxglove.sdk.v1")
-            .body(())
-            .unwrap();
-        let (mut ws, _) = tungstenite::client(req, stream).unwrap();
-        let (mut n, t0) = (0u64, Instant::now());
-        while let Ok(m) = ws.read() {
-            match m {
-                tungstenite::Message::Text(t) if t.contains("\"advertise\"") => {
-                    let v: serde_json::Value = serde_json::from_str(&t).unwrap();
-                    let subs: Vec<serde_json::Value> = v["channels"]
-                        .as_array()
-                        .unwrap()
-                        .iter()
-                        .map(|c| serde_json::json!({"id": c["id"], "channelId": c["id"]}))
-                        .collect();
-                    ws.send(tungstenite::Message::Text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string().into()))
-                        .unwrap();
-                }
-                tungstenite::Message::Binary(_) => n += 1,
-                _ => {}
-            }
-            if t0.elapsed() > Duration::from_secs(30) {
-                break;
-            }
-        }
-        n
-    })
-}
 
 fn messages() -> Vec<Msg> {
     let e = SceneEntity { id: "arm".into(), frame_id: "base".into(), spheres: vec![ShapePrimitive::default(); 10], ..Default::default() };
@@ -77,7 +35,7 @@ fn the_tap_allocates_nothing_after_its_start_with_a_client_subscribed() {
     let port = server.port();
     let mut tap = LiveTap::new(server, LiveOptions::default());
     tap.start(&outputs(&msgs)).unwrap();
-    let reader = client(port);
+    let reader = common::subscribing_reader(port, Duration::from_secs(30));
     let mut t = 0i64;
     let t0 = Instant::now();
     while tap.sent() == 0 {
@@ -111,7 +69,7 @@ fn a_queue_the_live_thread_cannot_empty_drops_and_counts() {
     let port = server.port();
     let mut tap = LiveTap::new(server, LiveOptions { queue: 4, scene_queue: 1, ..Default::default() });
     tap.start(&outputs(&msgs)).unwrap();
-    let reader = client(port);
+    let reader = common::subscribing_reader(port, Duration::from_secs(30));
     let t0 = Instant::now();
     while tap.sent() == 0 {
         assert!(t0.elapsed() < Duration::from_secs(10), "the client did not subscribe within 10 s");

@@ -208,6 +208,7 @@ macro_rules! variant_of_msg {
         }
     };
 }
+pub(crate) use variant_of_msg;
 
 fn write_vec3(w: &mut CdrWriter<'_>, v: &Vector3) {
     w.f64(v.x);

@@ -11,6 +11,7 @@
 //! timestamp.
 
 use crate::cdr::{CdrError, CdrReader, CdrWriter};
+use crate::messages::variant_of_msg;
 use crate::{Header, Message, Msg, MsgType, Point, Pose, Quaternion, Time, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -468,21 +469,7 @@ impl Message for SceneUpdate {
     fn all_finite(&self) -> bool {
         self.entities.iter().all(SceneEntity::all_finite)
     }
-    fn from_msg(msg: &Msg) -> Option<&Self> {
-        match msg {
-            Msg::SceneUpdate(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn from_msg_mut(msg: &mut Msg) -> Option<&mut Self> {
-        match msg {
-            Msg::SceneUpdate(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn into_msg(self) -> Msg {
-        Msg::SceneUpdate(self)
-    }
+    variant_of_msg!(SceneUpdate);
 }
 
 impl Message for FrameTransforms {
@@ -521,21 +508,7 @@ impl Message for FrameTransforms {
             v3_finite(&t.translation) && [q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite())
         })
     }
-    fn from_msg(msg: &Msg) -> Option<&Self> {
-        match msg {
-            Msg::FrameTransforms(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn from_msg_mut(msg: &mut Msg) -> Option<&mut Self> {
-        match msg {
-            Msg::FrameTransforms(m) => Some(m),
-            _ => None,
-        }
-    }
-    fn into_msg(self) -> Msg {
-        Msg::FrameTransforms(self)
-    }
+    variant_of_msg!(FrameTransforms);
 }
 
 #[cfg(test)]
