@@ -818,3 +818,161 @@ fn the_assembly_learns_when_to_be_stiff() {
         }
     }
 }
+
+/// The PbDlib demonstrations written as supple's CSV demonstrations (t, xi_0..2 with
+/// xi_0 the time, A{j}_{r}_{c}, b{j}_{r}); None where the shared data is absent.
+fn pbdlib_csv(dir: &Path) -> Option<Vec<PathBuf>> {
+    let src = root().join("../shared/data/pbdlib-tpgmm");
+    if !src.exists() {
+        eprintln!("skipping: {} is absent", src.display());
+        return None;
+    }
+    std::fs::create_dir_all(dir).unwrap();
+    let nums =
+        |f: &str| -> Vec<f64> { std::fs::read_to_string(src.join(f)).unwrap().split_whitespace().map(|v| v.parse().unwrap()).collect() };
+    let mut files = vec![];
+    for m in 1..=4 {
+        let v = nums(&format!("Data0{m}.txt"));
+        let par = nums(&format!("Param0{m}.txt"));
+        let mut head = vec!["t".to_string(), "xi_0".into(), "xi_1".into(), "xi_2".into()];
+        for j in 0..2 {
+            for r in 0..3 {
+                for c in 0..3 {
+                    head.push(format!("A{j}_{r}_{c}"));
+                }
+            }
+            for r in 0..3 {
+                head.push(format!("b{j}_{r}"));
+            }
+        }
+        let mut s = head.join(",") + "\n";
+        for row in v.chunks(3) {
+            let mut vals: Vec<String> = vec![row[0].to_string(), row[0].to_string(), row[1].to_string(), row[2].to_string()];
+            for j in 0..2 {
+                let f = &par[j * 12..(j + 1) * 12];
+                vals.extend(f[3..12].iter().map(|x| x.to_string()));
+                vals.extend(f[0..3].iter().map(|x| x.to_string()));
+            }
+            s += &(vals.join(",") + "\n");
+        }
+        let path = dir.join(format!("demo{m}.csv"));
+        std::fs::write(&path, s).unwrap();
+        files.push(path);
+    }
+    Some(files)
+}
+
+#[test]
+fn retrieve_gives_the_trajectory_for_new_frames_or_refuses_saying_why() {
+    let dir = tmp("retrieve");
+    let Some(demos) = pbdlib_csv(&dir.join("demos")) else { return };
+    let model = dir.join("model.ron");
+    let o = supple(&[
+        "fit",
+        "--demos",
+        dir.join("demos").to_str().unwrap(),
+        "--components",
+        "3",
+        "--frames",
+        "2",
+        "--init",
+        "time",
+        "--reg",
+        "1e-4",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "fit: {}", text(&o.stderr));
+    let out = dir.join("traj.csv");
+    let o = supple(&[
+        "retrieve",
+        "--model",
+        model.to_str().unwrap(),
+        "--frames",
+        demos[1].to_str().unwrap(),
+        "--input",
+        "xi_0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "retrieve: {}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("retrieved 200 steps of xi_1, xi_2 from xi_0"), "{}", text(&o.stdout));
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next().unwrap(), "t,mean_xi_1,mean_xi_2,cov_xi_1_xi_1,cov_xi_1_xi_2,cov_xi_2_xi_2");
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 200);
+    // the same as the library's retrieval, number for number
+    let m = supple_tpgmm::TpGmm::load(&model).unwrap();
+    let mut data = supple_tpgmm::TaskData::new(0, 2);
+    supple_tpgmm::read_csv(&demos[1], &mut data).unwrap();
+    let r = supple_tpgmm::gmr::retrieve(&m, &[0], &data).unwrap();
+    for (n, row) in rows.iter().enumerate() {
+        assert_eq!((row[1], row[2]), (r.mean[n * 2], r.mean[n * 2 + 1]));
+        assert!(row[3] > 0.0 && row[5] > 0.0 && row[4].powi(2) < row[3] * row[5], "a covariance at row {n}: {row:?}");
+    }
+    // refused, saying why, and nothing written
+    let bad_out = dir.join("bad.csv");
+    let o = supple(&[
+        "retrieve",
+        "--model",
+        model.to_str().unwrap(),
+        "--frames",
+        demos[1].to_str().unwrap(),
+        "--input",
+        "xi_7",
+        "--out",
+        bad_out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("no variable `xi_7`") && text(&o.stderr).contains("xi_0, xi_1, xi_2"), "{}", text(&o.stderr));
+    let o = supple(&[
+        "retrieve",
+        "--model",
+        model.to_str().unwrap(),
+        "--frames",
+        demos[1].to_str().unwrap(),
+        "--input",
+        "t",
+        "--out",
+        bad_out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "the CSV model's variables are xi_*: `t` is none of them");
+    let cut = dir.join("cut.csv");
+    let first_line = std::fs::read_to_string(&demos[1]).unwrap().lines().next().unwrap().replace(",b1_2", "");
+    std::fs::write(&cut, first_line + "\n").unwrap();
+    let o = supple(&[
+        "retrieve",
+        "--model",
+        model.to_str().unwrap(),
+        "--frames",
+        cut.to_str().unwrap(),
+        "--input",
+        "xi_0",
+        "--out",
+        bad_out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("column `b1_2`: missing"), "{}", text(&o.stderr));
+    let nan = dir.join("nan.csv");
+    let orig = std::fs::read_to_string(&demos[1]).unwrap();
+    let mut ls: Vec<String> = orig.lines().map(String::from).collect();
+    let mut fields: Vec<String> = ls[5].split(',').map(String::from).collect();
+    fields[4] = "NaN".into();
+    ls[5] = fields.join(",");
+    std::fs::write(&nan, ls.join("\n") + "\n").unwrap();
+    let o = supple(&[
+        "retrieve",
+        "--model",
+        model.to_str().unwrap(),
+        "--frames",
+        nan.to_str().unwrap(),
+        "--input",
+        "xi_0",
+        "--out",
+        bad_out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("row 6") && text(&o.stderr).contains("not finite"), "{}", text(&o.stderr));
+    assert!(!bad_out.exists() && !dir.join("bad.csv.tmp").exists(), "nothing written for a refused retrieval");
+}

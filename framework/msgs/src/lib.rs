@@ -93,17 +93,20 @@ pub enum MsgType {
     SceneUpdate,
     /// `foxglove_msgs/msg/FrameTransforms`: coordinate frames for Foxglove ([`scene`])
     FrameTransforms,
+    /// `geometry_msgs/msg/PoseWithCovarianceStamped`
+    PoseWithCovarianceStamped,
 }
 
 impl MsgType {
     /// Every message type, in a fixed order (its index is its ABI tag).
-    pub const ALL: [MsgType; 6] = [
+    pub const ALL: [MsgType; 7] = [
         MsgType::PoseStamped,
         MsgType::WrenchStamped,
         MsgType::JointState,
         MsgType::Impedance,
         MsgType::SceneUpdate,
         MsgType::FrameTransforms,
+        MsgType::PoseWithCovarianceStamped,
     ];
 
     /// The short name used in pipeline files and port listings, e.g. `WrenchStamped`.
@@ -115,6 +118,7 @@ impl MsgType {
             MsgType::Impedance => "Impedance",
             MsgType::SceneUpdate => "SceneUpdate",
             MsgType::FrameTransforms => "FrameTransforms",
+            MsgType::PoseWithCovarianceStamped => "PoseWithCovarianceStamped",
         }
     }
 
@@ -127,6 +131,7 @@ impl MsgType {
             MsgType::Impedance => "supple_msgs/msg/Impedance",
             MsgType::SceneUpdate => "foxglove_msgs/msg/SceneUpdate",
             MsgType::FrameTransforms => "foxglove_msgs/msg/FrameTransforms",
+            MsgType::PoseWithCovarianceStamped => "geometry_msgs/msg/PoseWithCovarianceStamped",
         }
     }
 
@@ -154,6 +159,7 @@ impl MsgType {
             MsgType::Impedance => Msg::Impedance(Default::default()),
             MsgType::SceneUpdate => Msg::SceneUpdate(Default::default()),
             MsgType::FrameTransforms => Msg::FrameTransforms(Default::default()),
+            MsgType::PoseWithCovarianceStamped => Msg::PoseWithCovarianceStamped(Default::default()),
         }
     }
 
@@ -171,6 +177,7 @@ impl MsgType {
             Msg::Impedance(m) => m.decode_into(bytes),
             Msg::SceneUpdate(m) => m.decode_into(bytes),
             Msg::FrameTransforms(m) => m.decode_into(bytes),
+            Msg::PoseWithCovarianceStamped(m) => m.decode_into(bytes),
         }
     }
 
@@ -183,6 +190,7 @@ impl MsgType {
             MsgType::Impedance => Msg::Impedance(Impedance::from_cdr(bytes)?),
             MsgType::SceneUpdate => Msg::SceneUpdate(SceneUpdate::from_cdr(bytes)?),
             MsgType::FrameTransforms => Msg::FrameTransforms(FrameTransforms::from_cdr(bytes)?),
+            MsgType::PoseWithCovarianceStamped => Msg::PoseWithCovarianceStamped(PoseWithCovarianceStamped::from_cdr(bytes)?),
         })
     }
 }
@@ -203,6 +211,7 @@ pub enum Msg {
     Impedance(Impedance),
     SceneUpdate(SceneUpdate),
     FrameTransforms(FrameTransforms),
+    PoseWithCovarianceStamped(PoseWithCovarianceStamped),
 }
 
 macro_rules! msg_dispatch {
@@ -214,6 +223,7 @@ macro_rules! msg_dispatch {
             Msg::Impedance($m) => $e,
             Msg::SceneUpdate($m) => $e,
             Msg::FrameTransforms($m) => $e,
+            Msg::PoseWithCovarianceStamped($m) => $e,
         }
     };
 }
@@ -228,6 +238,7 @@ impl Msg {
             Msg::Impedance(_) => MsgType::Impedance,
             Msg::SceneUpdate(_) => MsgType::SceneUpdate,
             Msg::FrameTransforms(_) => MsgType::FrameTransforms,
+            Msg::PoseWithCovarianceStamped(_) => MsgType::PoseWithCovarianceStamped,
         }
     }
     /// The header of the message held.
@@ -255,6 +266,7 @@ impl Msg {
             (Msg::Impedance(a), Msg::Impedance(b)) => a.clone_from(b),
             (Msg::SceneUpdate(a), Msg::SceneUpdate(b)) => a.clone_from(b),
             (Msg::FrameTransforms(a), Msg::FrameTransforms(b)) => a.clone_from(b),
+            (Msg::PoseWithCovarianceStamped(a), Msg::PoseWithCovarianceStamped(b)) => a.clone_from(b),
             (a, b) => *a = b.clone(),
         }
     }

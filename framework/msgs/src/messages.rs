@@ -147,6 +147,38 @@ pub struct PoseStamped {
     pub pose: Pose,
 }
 
+/// `geometry_msgs/msg/PoseWithCovarianceStamped`: a pose and the 6×6 covariance of
+/// (x, y, z, rotation about x, y, z), row-major.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovarianceStamped {
+    /// Stamp and frame.
+    pub header: Header,
+    /// The pose.
+    pub pose: Pose,
+    /// The covariance, 6×6 row-major (ROS's `float64[36]`).
+    #[serde(with = "array36")]
+    pub covariance: [f64; 36],
+}
+
+impl Default for PoseWithCovarianceStamped {
+    fn default() -> Self {
+        PoseWithCovarianceStamped { header: Header::default(), pose: Pose::default(), covariance: [0.0; 36] }
+    }
+}
+
+/// serde for `[f64; 36]` (serde's own arrays stop at 32): a sequence of 36 numbers.
+mod array36 {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    pub fn serialize<S: Serializer>(v: &[f64; 36], s: S) -> Result<S::Ok, S::Error> {
+        v[..].serialize(s)
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 36], D::Error> {
+        let v = Vec::<f64>::deserialize(d)?;
+        let n = v.len();
+        v.try_into().map_err(|_| serde::de::Error::invalid_length(n, &"36 numbers (a 6×6 covariance)"))
+    }
+}
+
 /// `geometry_msgs/msg/WrenchStamped`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[allow(missing_docs)]
@@ -253,6 +285,42 @@ impl Message for PoseStamped {
             .all(|v| v.is_finite())
     }
     variant_of_msg!(PoseStamped);
+}
+
+impl Message for PoseWithCovarianceStamped {
+    const TYPE: MsgType = MsgType::PoseWithCovarianceStamped;
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+    fn write_cdr(&self, w: &mut CdrWriter<'_>) {
+        self.header.write(w);
+        let p = &self.pose;
+        w.f64_array(&[p.position.x, p.position.y, p.position.z]);
+        w.f64_array(&[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]);
+        w.f64_array(&self.covariance);
+    }
+    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let header = Header::read(r)?;
+        let [x, y, z] = r.f64_array::<3>("pose.pose.position")?;
+        let [qx, qy, qz, qw] = r.f64_array::<4>("pose.pose.orientation")?;
+        let covariance = r.f64_array::<36>("pose.covariance")?;
+        Ok(PoseWithCovarianceStamped {
+            header,
+            pose: Pose { position: Point { x, y, z }, orientation: Quaternion { x: qx, y: qy, z: qz, w: qw } },
+            covariance,
+        })
+    }
+    fn all_finite(&self) -> bool {
+        let p = &self.pose;
+        [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+            .iter()
+            .chain(&self.covariance)
+            .all(|v| v.is_finite())
+    }
+    variant_of_msg!(PoseWithCovarianceStamped);
 }
 
 impl Message for WrenchStamped {

@@ -22,6 +22,8 @@ fn dep(out: &mut String, name: &str, text: &str) {
 }
 
 const POSE_STAMPED: &str = "std_msgs/Header header\ngeometry_msgs/Pose pose\n";
+const POSE_WITH_COVARIANCE_STAMPED: &str = "std_msgs/Header header\ngeometry_msgs/PoseWithCovariance pose\n";
+const POSE_WITH_COVARIANCE: &str = "Pose pose\nfloat64[36] covariance\n";
 const WRENCH_STAMPED: &str = "std_msgs/Header header\ngeometry_msgs/Wrench wrench\n";
 const JOINT_STATE: &str = "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n";
 /// `supple_msgs/msg/Impedance`; `ros2/supple_msgs/msg/Impedance.msg` is this text.
@@ -87,6 +89,8 @@ pub(crate) fn msg_text(type_name: &str) -> Option<&'static str> {
         "geometry_msgs/msg/Pose" => POSE,
         "geometry_msgs/msg/Wrench" => WRENCH,
         "geometry_msgs/msg/PoseStamped" => POSE_STAMPED,
+        "geometry_msgs/msg/PoseWithCovarianceStamped" => POSE_WITH_COVARIANCE_STAMPED,
+        "geometry_msgs/msg/PoseWithCovariance" => POSE_WITH_COVARIANCE,
         "geometry_msgs/msg/WrenchStamped" => WRENCH_STAMPED,
         "sensor_msgs/msg/JointState" => JOINT_STATE,
         "supple_msgs/msg/Impedance" => IMPEDANCE,
@@ -139,6 +143,15 @@ pub fn ros2msg_schema(ty: MsgType) -> String {
             dep(&mut s, "std_msgs/Header", HEADER);
             dep(&mut s, "builtin_interfaces/Time", TIME);
             dep(&mut s, "geometry_msgs/Vector3", VECTOR3);
+        }
+        MsgType::PoseWithCovarianceStamped => {
+            s.push_str(POSE_WITH_COVARIANCE_STAMPED);
+            dep(&mut s, "std_msgs/Header", HEADER);
+            dep(&mut s, "builtin_interfaces/Time", TIME);
+            dep(&mut s, "geometry_msgs/PoseWithCovariance", POSE_WITH_COVARIANCE);
+            dep(&mut s, "geometry_msgs/Pose", POSE);
+            dep(&mut s, "geometry_msgs/Point", POINT);
+            dep(&mut s, "geometry_msgs/Quaternion", QUATERNION);
         }
         MsgType::SceneUpdate => {
             s.push_str(SCENE_UPDATE);

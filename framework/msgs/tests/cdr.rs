@@ -140,6 +140,35 @@ fn precise_errors() {
 }
 
 #[test]
+fn pose_with_covariance_stamped_bytes() {
+    let mut covariance = [0.0; 36];
+    for (n, c) in covariance.iter_mut().enumerate() {
+        *c = n as f64 * 0.5;
+    }
+    let m = PoseWithCovarianceStamped {
+        header: hdr(7, 8, "base"),
+        pose: Pose { position: Point { x: 0.5, y: -0.25, z: 1.0 }, orientation: Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 } },
+        covariance,
+    };
+    // the PoseStamped layout, then the 36 covariance values (a fixed array: no count)
+    let mut want = vec![0, 1, 0, 0];
+    want.extend_from_slice(&7i32.to_le_bytes());
+    want.extend_from_slice(&8u32.to_le_bytes());
+    want.extend_from_slice(&[5, 0, 0, 0, b'b', b'a', b's', b'e', 0, 0, 0, 0, 0, 0, 0, 0]);
+    f64s(&mut want, &[0.5, -0.25, 1.0, 0.0, 0.0, 0.6, 0.8]);
+    f64s(&mut want, &covariance);
+    assert_eq!(want.len(), 4 + 24 + 56 + 288);
+    assert_eq!(m.to_cdr(), want);
+    assert_eq!(PoseWithCovarianceStamped::from_cdr(&want).unwrap(), m);
+    assert!(PoseWithCovarianceStamped::from_cdr(&want[..want.len() - 1]).unwrap_err().to_string().contains("covariance"));
+    let s = ros2msg_schema(MsgType::PoseWithCovarianceStamped);
+    assert!(s.starts_with("std_msgs/Header header\ngeometry_msgs/PoseWithCovariance pose\n") && s.contains("float64[36] covariance"));
+    // JSON (replay's output) keeps all 36
+    let back: PoseWithCovarianceStamped = serde_json::from_str(&serde_json::to_string(&m).unwrap()).unwrap();
+    assert_eq!(back, m);
+}
+
+#[test]
 fn schemas_name_their_dependencies() {
     let s = ros2msg_schema(MsgType::WrenchStamped);
     assert!(s.starts_with("std_msgs/Header header\ngeometry_msgs/Wrench wrench\n"));

@@ -64,6 +64,15 @@ fn columns(prefix: &str, msg: &Msg, out: &mut Vec<String>) {
             }
             out.push(format!("{prefix}.safe_mode"));
         }
+        Msg::PoseWithCovarianceStamped(_) => {
+            xyz(out, "position");
+            for a in ["x", "y", "z", "w"] {
+                out.push(format!("{prefix}.orientation.{a}"));
+            }
+            for i in 0..36 {
+                out.push(format!("{prefix}.covariance.{i}"));
+            }
+        }
         // not tabular: refused by `CsvRecorder::create`
         Msg::SceneUpdate(_) | Msg::FrameTransforms(_) => {}
     }
@@ -92,6 +101,11 @@ fn values(msg: &Msg, out: &mut Vec<f64>) {
             out.extend_from_slice(&[m.force.x, m.force.y, m.force.z]);
             out.extend_from_slice(&m.activations);
             out.push(if m.safe_mode { 1.0 } else { 0.0 });
+        }
+        Msg::PoseWithCovarianceStamped(p) => {
+            let (x, q) = (p.pose.position, p.pose.orientation);
+            out.extend_from_slice(&[x.x, x.y, x.z, q.x, q.y, q.z, q.w]);
+            out.extend_from_slice(&p.covariance);
         }
         Msg::SceneUpdate(_) | Msg::FrameTransforms(_) => {}
     }

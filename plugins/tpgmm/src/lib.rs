@@ -19,6 +19,8 @@ pub mod data;
 pub mod em;
 pub mod fit_job;
 pub mod gauss;
+pub mod gmr;
+mod gmr_node;
 mod init;
 mod kernels;
 pub mod linalg;
@@ -37,6 +39,7 @@ use supple_plugin_api::{Job, Plugin};
 /// Hands this crate's plugins (the policy node) to a registry.
 pub fn register(mut add: impl FnMut(Box<dyn Plugin>)) {
     add(Box::new(node::PolicyPlugin));
+    add(Box::new(gmr_node::GmrPlugin));
 }
 
 /// Hands this crate's jobs (`tpgmm-fit`) to a registry.

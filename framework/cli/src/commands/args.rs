@@ -94,6 +94,22 @@ pub(super) enum Command {
     },
     /// Fit a TP-GMM to demonstrations (CSV or MCAP), optionally estimating stiffness.
     Fit(Box<FitFlags>),
+    /// TP-GMR: the outputs' mean and covariance for the frames of a new situation.
+    Retrieve {
+        /// The model (RON).
+        #[arg(long)]
+        model: PathBuf,
+        /// The frames, a CSV file laid out as a demonstration's (t, A{j}_{r}_{c},
+        /// b{j}_{r}, and xi_C for the input variables other than t).
+        #[arg(long)]
+        frames: PathBuf,
+        /// The input variables, comma-separated: names in the model, xi_C or indices.
+        #[arg(long, default_value = "t")]
+        input: String,
+        /// The trajectory (CSV: t, mean_<var>..., cov_<a>_<b>...).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Robot descriptions.
     Robot {
         #[command(subcommand)]

@@ -11,6 +11,7 @@ mod interrupt;
 mod plugins;
 mod recover;
 mod replay;
+mod retrieve;
 mod run;
 mod topic;
 
@@ -60,6 +61,7 @@ pub fn main(args: Vec<OsString>) -> i32 {
         Command::Replay { file, live: Some(addr), speed, .. } => replay::cmd_replay_live(&file, &addr, speed),
         Command::Replay { file, topic, summary, .. } => replay::cmd_replay(&file, topic.as_deref(), summary),
         Command::Fit(flags) => fit::cmd_fit(*flags),
+        Command::Retrieve { model, frames, input, out } => retrieve::cmd_retrieve(&model, &frames, &input, &out),
         Command::Topic { command } => match command {
             TopicCommand::List { ros2, json, wait, zenoh } => topic::cmd_list(&zenoh.options_for(None, 5.0, true), &ros2, json, wait),
             TopicCommand::Echo { key_expr, ros2, count, duration, json, zenoh } => {

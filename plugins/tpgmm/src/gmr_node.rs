@@ -1,0 +1,254 @@
+//! `tpgmr`: TP-GMR as a pipeline node ([`crate::gmr`]). Every step, the model under the
+//! current frames (Eq. 1), conditioned on time since the run started (the model's time
+//! variable, `t` by default), gives the position it retrieves and its covariance, on
+//! output `pose` (PoseWithCovarianceStamped: the position block of the 6×6 covariance;
+//! the orientation is not modelled, identity, with zero rotational covariance).
+//!
+//! A moving frame's pose (R, p) gives A = I with R on the model's position variables and
+//! the 3-D blocks after them (as the policy's frames), b = p on the position, time left
+//! untransformed. The frames are set again only when a pose changes. An input that does
+//! not arrive, or a frame whose rotation is no rotation, leaves the output unwritten
+//! (counted: `no_frames`); the node never writes a NaN.
+
+use crate::gmr::Gmr;
+use crate::model::TpGmm;
+use crate::node::{rotation, FrameSource};
+use serde::Deserialize;
+use supple_msgs::{MsgType, PoseStamped, PoseWithCovarianceStamped, Quaternion};
+use supple_plugin_api::*;
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GmrParams {
+    model: String,
+    frames: Vec<(String, FrameSource)>,
+    #[serde(default = "d_time")]
+    time_variable: String,
+    #[serde(default)]
+    start_s: f64,
+    #[serde(default = "d_frame")]
+    frame_id: String,
+}
+fn d_time() -> String {
+    "t".into()
+}
+fn d_frame() -> String {
+    "base".into()
+}
+
+fn parse(params: &Params) -> Result<GmrParams, ParamError> {
+    let p: GmrParams = params.parse()?;
+    if p.frames.is_empty() {
+        return Err(ParamError::new("frames is empty; expected one (name, Fixed | Pose) per model frame"));
+    }
+    if !p.start_s.is_finite() {
+        return Err(ParamError::new(format!("start_s is {}; expected a finite number of seconds", p.start_s)));
+    }
+    Ok(p)
+}
+
+/// The `tpgmr` plugin.
+pub struct GmrPlugin;
+
+impl Plugin for GmrPlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "tpgmr".into(),
+            role: Role::Processor,
+            doc: "TP-GMR: the position a TP-GMM retrieves for the current frames, and its covariance, from time since the start".into(),
+            params: vec![
+                ParamSpec::required("model", "String", "a TP-GMM model file with a time variable"),
+                ParamSpec::required(
+                    "frames",
+                    "[(String, Fixed | Pose)]",
+                    "the model's frames in order; Pose frames get an input `frame_<name>`",
+                ),
+                ParamSpec::optional("time_variable", "String", "\"t\"", "the model's variable conditioned on"),
+                ParamSpec::optional("start_s", "f64", "0.0", "the model's time at the run's start, s"),
+                ParamSpec::optional("frame_id", "String", "\"base\"", "frame id of the output"),
+            ],
+        }
+    }
+    fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
+        let p = parse(params)?;
+        let inputs = p
+            .frames
+            .iter()
+            .filter(|f| f.1 == FrameSource::Pose)
+            .map(|(name, _)| Port::optional(&format!("frame_{name}"), MsgType::PoseStamped, "pose of a moving frame"))
+            .collect();
+        Ok(Ports {
+            inputs,
+            outputs: vec![Port::new("pose", MsgType::PoseWithCovarianceStamped, "the retrieved position and its covariance")],
+        })
+    }
+    fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        let p = parse(params)?;
+        let model = TpGmm::load(&ctx.resolve(&p.model)).map_err(|e| NodeError::new(e.to_string()))?;
+        GmrNode::new(model, p, ctx.epoch.as_nanos()).map(|n| Box::new(n) as Box<dyn Node>)
+    }
+}
+
+struct GmrNode {
+    p: GmrParams,
+    gmr: Gmr,
+    d: usize,
+    /// where the model's position variables are among the outputs
+    position_out: [usize; 3],
+    /// the 3-D blocks of ξ a moving frame rotates (the position first)
+    blocks: Vec<[usize; 3]>,
+    moving: Vec<bool>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    /// the poses the frames were last set from
+    last: Vec<Option<supple_msgs::Pose>>,
+    frames_set: bool,
+    no_frames: u64,
+    /// the clock's origin (0 on the sim clock), ns
+    epoch_ns: i64,
+}
+
+impl GmrNode {
+    fn new(model: TpGmm, p: GmrParams, epoch_ns: i64) -> Result<Self, NodeError> {
+        if model.frames != p.frames.len() {
+            return Err(NodeError::new(format!(
+                "the model has {} frames ({}), the parameters name {}",
+                model.frames,
+                model.frame_names.join(", "),
+                p.frames.len()
+            )));
+        }
+        for (j, (name, _)) in p.frames.iter().enumerate() {
+            if &model.frame_names[j] != name {
+                return Err(NodeError::new(format!(
+                    "frame {j} of the model is `{}`, the parameters call it `{name}`",
+                    model.frame_names[j]
+                )));
+            }
+        }
+        let ti = model.variables.iter().position(|v| *v == p.time_variable).ok_or_else(|| {
+            NodeError::new(format!(
+                "the model has no variable `{}` (its variables: {}); expected a model of time and position, or `time_variable`",
+                p.time_variable,
+                model.variables.join(", ")
+            ))
+        })?;
+        if model.position.len() != 3 || model.position.contains(&ti) {
+            return Err(NodeError::new("the model does not say which three variables, other than time, are the position"));
+        }
+        let (d, pp) = (model.dim, model.frames);
+        // the 3-D blocks a moving frame rotates: every three variables after the time
+        // variable is taken out (as the policy's [x; F; T]), the position first
+        let rest: Vec<usize> = (0..d).filter(|&c| c != ti).collect();
+        let blocks: Vec<[usize; 3]> = rest.chunks(3).filter(|c| c.len() == 3).map(|c| [c[0], c[1], c[2]]).collect();
+        if blocks.first() != Some(&[model.position[0], model.position[1], model.position[2]]) {
+            return Err(NodeError::new(format!(
+                "the model's position ({:?}) must be the first three variables after time, for its frames to be poses",
+                model.position
+            )));
+        }
+        let gmr = Gmr::new(&model, &[ti]).map_err(|e| NodeError::new(e.0))?;
+        let at = |c: usize| gmr.outputs().iter().position(|&o| o == c).expect("every variable but time is an output");
+        let position_out = [at(model.position[0]), at(model.position[1]), at(model.position[2])];
+        let mut a = vec![0.0; pp * d * d];
+        for j in 0..pp {
+            for r in 0..d {
+                a[j * d * d + r * d + r] = 1.0;
+            }
+        }
+        let moving: Vec<bool> = p.frames.iter().map(|f| f.1 == FrameSource::Pose).collect();
+        let n_moving = moving.iter().filter(|m| **m).count();
+        Ok(GmrNode {
+            p,
+            gmr,
+            d,
+            position_out,
+            blocks,
+            moving,
+            a,
+            b: vec![0.0; pp * d],
+            last: vec![None; n_moving],
+            frames_set: false,
+            no_frames: 0,
+            epoch_ns,
+        })
+    }
+
+    /// Takes the moving frames' poses; false if one is missing or is no rotation.
+    fn gather(&mut self, io: &StepIo<'_>) -> Result<bool, NodeError> {
+        let d = self.d;
+        let mut port = 0;
+        let mut changed = !self.frames_set;
+        for j in 0..self.moving.len() {
+            if !self.moving[j] {
+                continue;
+            }
+            let Some(fp) = io.input::<PoseStamped>(port) else { return Ok(false) };
+            if self.last[port].as_ref() != Some(&fp.pose) {
+                let Some(r) = rotation(&fp.pose.orientation) else { return Ok(false) };
+                let a = &mut self.a[j * d * d..(j + 1) * d * d];
+                let b = &mut self.b[j * d..(j + 1) * d];
+                a.iter_mut().enumerate().for_each(|(n, v)| *v = if n % (d + 1) == 0 { 1.0 } else { 0.0 });
+                b.iter_mut().for_each(|v| *v = 0.0);
+                for blk in &self.blocks {
+                    for (rr, &row) in blk.iter().enumerate() {
+                        for (cc, &col) in blk.iter().enumerate() {
+                            a[row * d + col] = r[rr][cc];
+                        }
+                    }
+                }
+                let pos = self.blocks[0];
+                let pp = fp.pose.position;
+                for (k, v) in [pp.x, pp.y, pp.z].into_iter().enumerate() {
+                    b[pos[k]] = v;
+                }
+                self.last[port] = Some(fp.pose);
+                changed = true;
+            }
+            port += 1;
+        }
+        if changed {
+            match self.gmr.set_frames(&self.a, &self.b) {
+                Ok(()) => self.frames_set = true,
+                Err(_) => {
+                    self.frames_set = false;
+                    return Ok(false);
+                }
+            }
+        }
+        Ok(self.frames_set)
+    }
+}
+
+impl Node for GmrNode {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        if !self.gather(io)? {
+            self.no_frames += 1;
+            return Ok(());
+        }
+        let t = (io.now.as_nanos() - self.epoch_ns) as f64 * 1e-9 + self.p.start_s;
+        if self.gmr.step(&[t]).is_err() {
+            self.no_frames += 1;
+            return Ok(());
+        }
+        let (mean, cov, no, po) = (self.gmr.mean(), self.gmr.cov(), self.gmr.outputs().len(), self.position_out);
+        let now = io.now;
+        let out = io.output::<PoseWithCovarianceStamped>(0)?;
+        out.header.stamp = now;
+        if out.header.frame_id != self.p.frame_id {
+            out.header.frame_id.clone_from(&self.p.frame_id);
+        }
+        out.pose.position = supple_msgs::Point { x: mean[po[0]], y: mean[po[1]], z: mean[po[2]] };
+        out.pose.orientation = Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 };
+        out.covariance = [0.0; 36];
+        for r in 0..3 {
+            for c in 0..3 {
+                out.covariance[r * 6 + c] = cov[po[r] * no + po[c]];
+            }
+        }
+        Ok(())
+    }
+    fn counters(&self) -> Vec<(String, u64)> {
+        vec![("no_frames".into(), self.no_frames)]
+    }
+}
