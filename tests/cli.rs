@@ -976,3 +976,51 @@ fn retrieve_gives_the_trajectory_for_new_frames_or_refuses_saying_why() {
     assert!(text(&o.stderr).contains("row 6") && text(&o.stderr).contains("not finite"), "{}", text(&o.stderr));
     assert!(!bad_out.exists() && !dir.join("bad.csv.tmp").exists(), "nothing written for a refused retrieval");
 }
+
+#[test]
+fn fit_chooses_k_by_cross_validation_and_reports_the_curve() {
+    let dir = tmp("select");
+    let Some(_) = pbdlib_csv(&dir.join("demos")) else { return };
+    let model = dir.join("model.ron");
+    let args = |select: &str| -> Vec<String> {
+        [
+            "fit",
+            "--demos",
+            dir.join("demos").to_str().unwrap(),
+            "--components",
+            "2..4",
+            "--frames",
+            "2",
+            "--init",
+            "time",
+            "--reg",
+            "1e-4",
+            "--select",
+            select,
+            "--out",
+            model.to_str().unwrap(),
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let o = supple(&args("cv").iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_str(text(&o.stdout).lines().last().unwrap()).unwrap();
+    assert_eq!(summary["selected_by"], "cv");
+    let curve = summary["cv_by_components"].as_array().unwrap();
+    assert_eq!(curve.iter().map(|c| c["components"].as_u64().unwrap()).collect::<Vec<_>>(), [2, 3, 4]);
+    for c in curve {
+        assert_eq!(c["per_demo"].as_array().unwrap().len(), 4, "one score per left-out demonstration");
+    }
+    let best = curve
+        .iter()
+        .max_by(|a, b| a["mean_heldout_log_likelihood"].as_f64().unwrap().total_cmp(&b["mean_heldout_log_likelihood"].as_f64().unwrap()))
+        .unwrap();
+    assert_eq!(summary["components"], best["components"], "the K of the highest held-out mean is the one fitted");
+    assert_eq!(supple_tpgmm::TpGmm::load(&model).unwrap().components as u64, best["components"].as_u64().unwrap());
+    eprintln!("PbDlib, K = 2..4: cross-validation {curve:?}; BIC {}", summary["bic_by_components"]);
+    // a selection that is neither, refused saying what is
+    let o = supple(&args("aic").iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("expected bic or cv"), "{}", text(&o.stderr));
+}

@@ -429,3 +429,140 @@ pub fn select_by_bic(
     }
     best.map(|b| (b, all)).ok_or_else(|| FitError("the range of K is empty".into()))
 }
+
+/// One candidate K of [`select_by_cv`]: the held-out mean log-likelihood per point of
+/// each left-out demonstration, and their mean.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CvScore {
+    /// K.
+    pub components: usize,
+    /// The mean over the left-out demonstrations of their mean log-likelihood per point.
+    pub mean: f64,
+    /// Each left-out demonstration's, in the data's order.
+    pub per_demo: Vec<f64>,
+}
+
+/// What [`select_by_cv`] chose, and why.
+#[derive(Clone, Debug)]
+pub struct CvSelection {
+    /// The chosen K, fitted on all the data.
+    pub fit: Fit,
+    /// Each candidate's held-out scores.
+    pub scores: Vec<CvScore>,
+    /// Each candidate's BIC on all the data.
+    pub bics: Vec<(usize, f64)>,
+}
+
+/// The data of demonstration `m` alone and the data without it.
+fn split_out(data: &TaskData, m: usize) -> (TaskData, TaskData) {
+    let (d, p) = (data.dim, data.frames);
+    let mut held = TaskData::new(d, p);
+    let mut rest = TaskData::new(d, p);
+    for (k, demo) in data.demos.iter().enumerate() {
+        let (s, n) = (demo.start, demo.len);
+        let into = if k == m { &mut held } else { &mut rest };
+        into.push_demo(
+            &demo.name,
+            &data.t[s..s + n],
+            &data.xi[s * d..(s + n) * d],
+            &data.a[s * p * d * d..(s + n) * p * d * d],
+            &data.b[s * p * d..(s + n) * p * d],
+            None,
+        )
+        .expect("a demonstration of valid data stays valid");
+    }
+    (held, rest)
+}
+
+/// Chooses K by leave-one-demonstration-out cross-validation: each candidate K is fitted
+/// once per left-out demonstration on the others (with `opts`' restarts), and scored by
+/// the left-out demonstration's mean log-likelihood per point; the K of the highest mean
+/// over the demonstrations is fitted on all the data and returned, with every score and
+/// every candidate's BIC (on all the data, for the comparison). Unlike the BIC, whose
+/// penalty assumes the P frames' views of a point are independent evidence, the held-out
+/// likelihood does not reward a component that only fits the data it was fitted on.
+pub fn select_by_cv(
+    data: &TaskData,
+    range: std::ops::RangeInclusive<usize>,
+    opts: &FitOptions,
+    mut progress: impl FnMut(usize, usize, f64),
+) -> Result<CvSelection, FitError> {
+    let m = data.demos.len();
+    if m < 2 {
+        return Err(FitError(format!("cross-validation leaves one demonstration out: expected at least 2 demonstrations, got {m}")));
+    }
+    let mut scores = vec![];
+    let mut bics = vec![];
+    let mut best: Option<(usize, f64, Fit)> = None;
+    for k in range {
+        let o = FitOptions { components: k, ..opts.clone() };
+        let mut per_demo = Vec::with_capacity(m);
+        for fold in 0..m {
+            // made again for each K: holding every fold at once took the data M times over
+            let (held, rest) = split_out(data, fold);
+            let (held, rest) = (&held, &rest);
+            let f = fit(rest, &o, |it, ll| progress(k, it, ll))
+                .map_err(|e| FitError(format!("K = {k}, without demonstration {} ({}): {e}", fold + 1, data.demos[fold].name)))?;
+            let ll = heldout_log_likelihood(&f.model, held)
+                .map_err(|e| FitError(format!("K = {k}, demonstration {} ({}) held out: {e}", fold + 1, data.demos[fold].name)))?;
+            per_demo.push(ll);
+        }
+        let mean = per_demo.iter().sum::<f64>() / m as f64;
+        let all = fit(data, &o, |it, ll| progress(k, it, ll))?;
+        bics.push((k, all.bic));
+        if best.as_ref().is_none_or(|(_, b, _)| mean > *b) {
+            best = Some((k, mean, all));
+        }
+        scores.push(CvScore { components: k, mean, per_demo });
+    }
+    let (_, _, fit) = best.ok_or_else(|| FitError("the range of K is empty".into()))?;
+    Ok(CvSelection { fit, scores, bics })
+}
+
+/// The mean log-likelihood per point of `data` under the model's density in ξ for each
+/// step's frames: the mixture Σ_i π_i N(ξ | µ̂_i, Σ̂_i) of the products of Eq. (1) (what
+/// the model predicts for those frames, a proper density in ξ). The frames are set again
+/// only where they change.
+pub fn heldout_log_likelihood(model: &TpGmm, data: &TaskData) -> Result<f64, FitError> {
+    let (k, d, p) = (model.components, model.dim, model.frames);
+    if data.dim != d || data.frames != p {
+        return Err(FitError(format!("the data has D = {} and P = {}; the model D = {d} and P = {p}", data.dim, data.frames)));
+    }
+    let mut g = crate::gmr::Gmr::new(model, &[0]).map_err(|e| FitError(e.0))?;
+    let mut chol = vec![0.0; k * d * d];
+    let mut logdet = vec![0.0; k];
+    let log_priors: Vec<f64> = model.priors.iter().map(|&v| if v > 0.0 { v.ln() } else { f64::NEG_INFINITY }).collect();
+    let mut z = vec![0.0; d];
+    let mut lp = vec![0.0; k];
+    let mut total = 0.0;
+    let frames_of = |n: usize| (&data.a[n * p * d * d..(n + 1) * p * d * d], &data.b[n * p * d..(n + 1) * p * d]);
+    for n in 0..data.len() {
+        let (a, b) = frames_of(n);
+        if n == 0 || frames_of(n - 1) != (a, b) {
+            g.set_frames(a, b).map_err(|e| FitError(format!("step {n}: {e}")))?;
+            for i in 0..k {
+                let l = &mut chol[i * d * d..(i + 1) * d * d];
+                cholesky(g.sigma_hat(i), d, l)
+                    .map_err(|_| FitError(format!("step {n}: component {i}'s product is not positive definite")))?;
+                logdet[i] = crate::linalg::chol_logdet(l, d);
+            }
+        }
+        let xi = data.xi_at(n);
+        let mut best = f64::NEG_INFINITY;
+        for i in 0..k {
+            let mu = g.mu_hat(i);
+            for c in 0..d {
+                z[c] = xi[c] - mu[c];
+            }
+            crate::linalg::forward_solve(&chol[i * d * d..(i + 1) * d * d], d, &mut z);
+            let q: f64 = z.iter().map(|v| v * v).sum();
+            lp[i] = log_priors[i] - 0.5 * (q + logdet[i] + d as f64 * 1.8378770664093453);
+            best = best.max(lp[i]);
+        }
+        if !best.is_finite() {
+            return Err(FitError(format!("step {n}: no component has weight")));
+        }
+        total += best + lp.iter().map(|v| (v - best).exp()).sum::<f64>().ln();
+    }
+    Ok(total / data.len() as f64)
+}

@@ -19,6 +19,8 @@ pub struct FitArgs {
     pub demos: Vec<PathBuf>,
     /// `K` or `A..B`.
     pub components: String,
+    /// How K is chosen from a range.
+    pub select: Select,
     /// P.
     pub frames: usize,
     /// EM settings.
@@ -45,6 +47,26 @@ pub struct FitArgs {
     /// this, s (a motion-capture dropout freezes the frame where it was last seen; a
     /// model learnt from those steps places the frame wrongly). None keeps them.
     pub max_frame_age_s: Option<f64>,
+}
+
+/// How `fit` chooses K from a range `A..B`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Select {
+    /// The lowest BIC on all the data ([`crate::select_by_bic`]).
+    #[default]
+    Bic,
+    /// The highest mean held-out log-likelihood, leaving one demonstration out at a time
+    /// ([`crate::select_by_cv`]).
+    Cv,
+}
+
+/// `bic` or `cv`, for `--select`.
+pub fn parse_select(s: &str) -> Result<Select, String> {
+    match s {
+        "bic" => Ok(Select::Bic),
+        "cv" => Ok(Select::Cv),
+        _ => Err(format!("`{s}`: expected bic or cv")),
+    }
 }
 
 /// Input problems (exit 2) and failures (exit 1).
@@ -220,7 +242,16 @@ pub fn run(args: &FitArgs, estimators: &Estimators, progress: &mut dyn FnMut(usi
             _ => crate::read_csv(f, &mut data).map_err(|e| FitFailure::Invalid(e.to_string()))?,
         }
     }
-    let (fit, bics) = crate::select_by_bic(&data, range, &args.opts, progress).map_err(|e| FitFailure::Invalid(e.to_string()))?;
+    let (fit, bics, cv) = match args.select {
+        Select::Bic => {
+            let (f, b) = crate::select_by_bic(&data, range, &args.opts, progress).map_err(|e| FitFailure::Invalid(e.to_string()))?;
+            (f, b, None)
+        }
+        Select::Cv => {
+            let s = crate::select_by_cv(&data, range, &args.opts, progress).map_err(|e| FitFailure::Invalid(e.to_string()))?;
+            (s.fit, s.bics, Some(s.scores))
+        }
+    };
     let mut model = fit.model;
     let mut summary = serde_json::json!({
         "components": model.components,
@@ -235,7 +266,14 @@ pub fn run(args: &FitArgs, estimators: &Estimators, progress: &mut dyn FnMut(usi
         "bic_by_components": bics.iter().map(|(k, b)| serde_json::json!({"components": k, "bic": b})).collect::<Vec<_>>(),
         "em_seconds": fit.em_seconds,
         "init": args.opts.init.name(),
+        "selected_by": if cv.is_some() { "cv" } else { "bic" },
     });
+    if let Some(scores) = &cv {
+        summary["cv_by_components"] = serde_json::json!(scores
+            .iter()
+            .map(|s| serde_json::json!({"components": s.components, "mean_heldout_log_likelihood": s.mean, "per_demo": s.per_demo}))
+            .collect::<Vec<_>>());
+    }
     if let Some((name, est)) = &estimator {
         let series = crate::stiffness::component_series(&model, &data, args.force_vars).map_err(FitFailure::Failed)?;
         let set = crate::stiffness::estimate(&series, est.as_ref(), name).map_err(FitFailure::Failed)?;
@@ -438,6 +476,7 @@ impl supple_plugin_api::Job for FitJob {
         let args = FitArgs {
             demos: runs.clone(),
             components: p.components.to_string(),
+            select: Select::Bic,
             frames: p.frames,
             opts: FitOptions {
                 components: p.components,

@@ -13,9 +13,13 @@ pub(super) struct FitFlags {
     /// Demonstration files or folders (.csv, .mcap).
     #[arg(long, num_args = 1.., required = true)]
     demos: Vec<PathBuf>,
-    /// K, or a range A..B chosen by BIC.
+    /// K, or a range A..B chosen by --select.
     #[arg(long)]
     components: String,
+    /// How K is chosen from a range: bic (the lowest BIC) or cv (the highest held-out
+    /// log-likelihood, leaving one demonstration out at a time).
+    #[arg(long, default_value = "bic", value_parser = supple_tpgmm::fit_job::parse_select)]
+    select: supple_tpgmm::fit_job::Select,
     /// P, the number of frames.
     #[arg(long)]
     frames: usize,
@@ -105,6 +109,7 @@ pub(super) fn cmd_fit(f: FitFlags) -> i32 {
     let args = FitArgs {
         demos: f.demos,
         components: f.components,
+        select: f.select,
         frames: f.frames,
         opts: supple_tpgmm::FitOptions {
             components: 1,
