@@ -247,19 +247,7 @@ fn check_model(model: &TpGmm, frames: &[(String, FrameSource)]) -> Result<(), No
     if model.position.len() != 3 {
         return Err(NodeError::new(format!("the model's position variables are {:?}; expected three (x, y, z)", model.position)));
     }
-    if model.frames != frames.len() {
-        return Err(NodeError::new(format!(
-            "the model has {} frames ({}), the parameters name {}",
-            model.frames,
-            model.frame_names.join(", "),
-            frames.len()
-        )));
-    }
-    for (j, (name, _)) in frames.iter().enumerate() {
-        if &model.frame_names[j] != name {
-            return Err(NodeError::new(format!("frame {j} of the model is `{}`, the parameters call it `{name}`", model.frame_names[j])));
-        }
-    }
+    model.check_frame_names(frames.iter().map(|f| f.0.as_str())).map_err(NodeError::new)?;
     Ok(())
 }
 

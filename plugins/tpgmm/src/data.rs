@@ -219,16 +219,7 @@ pub fn read_csv(path: &Path, data: &mut TaskData) -> Result<(), DataError> {
     let (mut t, mut xi, mut a, mut b, mut rows) = (vec![], vec![], vec![], vec![], vec![]);
     for (k, rec) in rdr.records().enumerate() {
         let line = k + 2;
-        let rec = rec.map_err(|e| err(Some(line), None, format!("not a valid CSV row: {e}")))?;
-        let mut vals = Vec::with_capacity(cols.len());
-        for (w, &ci) in wanted.iter().zip(&cols) {
-            let s = rec.get(ci).unwrap_or("");
-            let v: f64 = s.parse().map_err(|_| err(Some(line), Some(w.clone()), format!("`{s}` is not a number")))?;
-            if !v.is_finite() {
-                return Err(err(Some(line), Some(w.clone()), format!("`{s}` is not finite; expected a finite number")));
-            }
-            vals.push(v);
-        }
+        let vals = row_values(rec, &wanted, &cols, line, &name)?;
         t.push(vals[0]);
         xi.extend_from_slice(&vals[1..1 + d]);
         let mut o = 1 + d;
@@ -244,6 +235,29 @@ pub fn read_csv(path: &Path, data: &mut TaskData) -> Result<(), DataError> {
         return Err(err(Some(2), None, "no data rows after the header".into()));
     }
     data.push_demo(&name, &t, &xi, &a, &b, Some(&rows))
+}
+
+/// One CSV row's `wanted` columns (at `cols`) as finite numbers, or the error naming the
+/// file, line and column (what demonstration and frames files share).
+pub(crate) fn row_values(
+    rec: Result<csv::StringRecord, csv::Error>,
+    wanted: &[String],
+    cols: &[usize],
+    line: usize,
+    file: &str,
+) -> Result<Vec<f64>, DataError> {
+    let err = |column: Option<String>, message: String| DataError { file: file.into(), row: Some(line), column, message };
+    let rec = rec.map_err(|e| err(None, format!("not a valid CSV row: {e}")))?;
+    let mut vals = Vec::with_capacity(cols.len());
+    for (w, &ci) in wanted.iter().zip(cols) {
+        let s = rec.get(ci).unwrap_or("");
+        let v: f64 = s.parse().map_err(|_| err(Some(w.clone()), format!("`{s}` is not a number")))?;
+        if !v.is_finite() {
+            return Err(err(Some(w.clone()), format!("`{s}` is not finite; expected a finite number")));
+        }
+        vals.push(v);
+    }
+    Ok(vals)
 }
 
 /// The frame of a pose for a ξ laid out as 3-D blocks (`[x]`, `[x; F]`, `[x; F; T]`):

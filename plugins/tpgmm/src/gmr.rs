@@ -475,16 +475,7 @@ pub fn read_frames_csv(path: &std::path::Path, model: &TpGmm, inputs: &[usize]) 
     let (mut t, mut xi, mut a, mut b, mut rows) = (vec![], vec![], vec![], vec![], vec![]);
     for (k, rec) in rdr.records().enumerate() {
         let line = k + 2;
-        let rec = rec.map_err(|e| err(Some(line), None, format!("not a valid CSV row: {e}")))?;
-        let mut vals = Vec::with_capacity(cols.len());
-        for (w, &ci) in wanted.iter().zip(&cols) {
-            let s = rec.get(ci).unwrap_or("");
-            let v: f64 = s.parse().map_err(|_| err(Some(line), Some(w.clone()), format!("`{s}` is not a number")))?;
-            if !v.is_finite() {
-                return Err(err(Some(line), Some(w.clone()), format!("`{s}` is not finite; expected a finite number")));
-            }
-            vals.push(v);
-        }
+        let vals = crate::data::row_values(rec, &wanted, &cols, line, &name)?;
         t.push(vals[0]);
         let mut o = 1;
         for _ in 0..p {

@@ -110,22 +110,7 @@ struct GmrNode {
 
 impl GmrNode {
     fn new(model: TpGmm, p: GmrParams, epoch_ns: i64) -> Result<Self, NodeError> {
-        if model.frames != p.frames.len() {
-            return Err(NodeError::new(format!(
-                "the model has {} frames ({}), the parameters name {}",
-                model.frames,
-                model.frame_names.join(", "),
-                p.frames.len()
-            )));
-        }
-        for (j, (name, _)) in p.frames.iter().enumerate() {
-            if &model.frame_names[j] != name {
-                return Err(NodeError::new(format!(
-                    "frame {j} of the model is `{}`, the parameters call it `{name}`",
-                    model.frame_names[j]
-                )));
-            }
-        }
+        model.check_frame_names(p.frames.iter().map(|f| f.0.as_str())).map_err(NodeError::new)?;
         let ti = model.variables.iter().position(|v| *v == p.time_variable).ok_or_else(|| {
             NodeError::new(format!(
                 "the model has no variable `{}` (its variables: {}); expected a model of time and position, or `time_variable`",

@@ -136,6 +136,25 @@ impl TpGmm {
         (vars, fr, pos)
     }
 
+    /// Checks that `names` are the model's frames, in its order (a node's `frames`
+    /// parameter), saying which differs.
+    pub fn check_frame_names<'a>(&self, names: impl ExactSizeIterator<Item = &'a str>) -> Result<(), String> {
+        if self.frames != names.len() {
+            return Err(format!(
+                "the model has {} frames ({}), the parameters name {}",
+                self.frames,
+                self.frame_names.join(", "),
+                names.len()
+            ));
+        }
+        for (j, name) in names.enumerate() {
+            if self.frame_names[j] != name {
+                return Err(format!("frame {j} of the model is `{}`, the parameters call it `{name}`", self.frame_names[j]));
+            }
+        }
+        Ok(())
+    }
+
     /// Checks that every size agrees, values are finite, priors are a distribution and
     /// every covariance is symmetric positive definite.
     pub fn check(&self) -> Result<(), String> {

@@ -176,22 +176,7 @@ impl Plugin for PolicyPlugin {
                 model.dim
             )));
         }
-        if model.frames != p.frames.len() {
-            return Err(NodeError::new(format!(
-                "the model has {} frames ({}), the parameters name {}",
-                model.frames,
-                model.frame_names.join(", "),
-                p.frames.len()
-            )));
-        }
-        for (j, (name, _)) in p.frames.iter().enumerate() {
-            if &model.frame_names[j] != name {
-                return Err(NodeError::new(format!(
-                    "frame {j} of the model is `{}`, the parameters call it `{name}`",
-                    model.frame_names[j]
-                )));
-            }
-        }
+        model.check_frame_names(p.frames.iter().map(|f| f.0.as_str())).map_err(NodeError::new)?;
         let policy = Policy::new(&model, p.config(1.0 / ctx.rate_hz)).map_err(NodeError::new)?;
         let (d, pp) = (model.dim, model.frames);
         let mut a = vec![0.0; pp * d * d];

@@ -75,3 +75,45 @@ pub fn sample(d: usize, p: usize, k: usize, demos: usize, len: usize, seed: u64)
     }
     (data, truth)
 }
+
+/// The four PbDlib demonstrations (D = 3: t, x1, x2; P = 2 frames, constant within a
+/// demonstration), one TaskData each; None, saying so, where the shared data is absent.
+pub fn pbdlib_demos() -> Option<Vec<TaskData>> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/pbdlib-tpgmm");
+    if !dir.exists() {
+        eprintln!("skipping: {} is absent", dir.display());
+        return None;
+    }
+    let nums =
+        |f: &str| -> Vec<f64> { std::fs::read_to_string(dir.join(f)).unwrap().split_whitespace().map(|v| v.parse().unwrap()).collect() };
+    let mut demos = vec![];
+    for m in 1..=4 {
+        let v = nums(&format!("Data0{m}.txt"));
+        assert_eq!(v.len() % 3, 0);
+        let n = v.len() / 3;
+        let par = nums(&format!("Param0{m}.txt"));
+        assert_eq!(par.len(), 2 * 4 * 3);
+        let (mut a, mut b) = (vec![], vec![]);
+        for _ in 0..n {
+            for j in 0..2 {
+                let f = &par[j * 12..(j + 1) * 12];
+                a.extend_from_slice(&f[3..12]);
+                b.extend_from_slice(&f[0..3]);
+            }
+        }
+        let t: Vec<f64> = (0..n).map(|i| v[i * 3]).collect();
+        let mut one = TaskData::new(3, 2);
+        one.push_demo(&format!("Data0{m}"), &t, &v, &a, &b, None).unwrap();
+        demos.push(one);
+    }
+    Some(demos)
+}
+
+/// Demonstrations joined into one TaskData, in order.
+pub fn joined(demos: &[&TaskData]) -> TaskData {
+    let mut all = TaskData::new(demos[0].dim, demos[0].frames);
+    for d in demos {
+        all.push_demo(&d.demos[0].name, &d.t, &d.xi, &d.a, &d.b, None).unwrap();
+    }
+    all
+}

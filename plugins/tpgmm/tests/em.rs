@@ -196,32 +196,8 @@ fn bad_fits_are_errors() {
 /// PbDlib's demonstrations: Data0m.txt (t, x1, x2 per row) and Param0m.txt (per frame:
 /// b, then the three rows of A).
 fn pbdlib() -> Option<TaskData> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/pbdlib-tpgmm");
-    if !dir.exists() {
-        eprintln!("skipping: {} is absent", dir.display());
-        return None;
-    }
-    let nums =
-        |f: &str| -> Vec<f64> { std::fs::read_to_string(dir.join(f)).unwrap().split_whitespace().map(|v| v.parse().unwrap()).collect() };
-    let mut data = TaskData::new(3, 2);
-    for m in 1..=4 {
-        let v = nums(&format!("Data0{m}.txt"));
-        assert_eq!(v.len() % 3, 0);
-        let n = v.len() / 3;
-        let par = nums(&format!("Param0{m}.txt"));
-        assert_eq!(par.len(), 2 * 4 * 3);
-        let (mut a, mut b) = (vec![], vec![]);
-        for _ in 0..n {
-            for j in 0..2 {
-                let f = &par[j * 12..(j + 1) * 12];
-                a.extend_from_slice(&f[3..12]);
-                b.extend_from_slice(&f[0..3]);
-            }
-        }
-        let t: Vec<f64> = (0..n).map(|i| v[i * 3]).collect();
-        data.push_demo(&format!("Data0{m}"), &t, &v, &a, &b, None).unwrap();
-    }
-    Some(data)
+    let demos = common::pbdlib_demos()?;
+    Some(common::joined(&demos.iter().collect::<Vec<_>>()))
 }
 
 #[test]

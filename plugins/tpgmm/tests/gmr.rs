@@ -4,6 +4,7 @@
 //! model learnt on the other three, and a frame moved by d moving the retrieved
 //! trajectory near that frame by d. A step allocates nothing; bad input is refused.
 
+mod common;
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -156,43 +157,7 @@ fn a_step_allocates_nothing_and_bad_input_is_refused() {
     assert!(retrieve(&model, &[0], &small).unwrap_err().0.contains("D = 3 and P = 2; the model has D = 9"));
 }
 
-/// The PbDlib demonstrations (D = 3: t, x1, x2; P = 2 constant frames), or None.
-fn pbdlib() -> Option<Vec<TaskData>> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/pbdlib-tpgmm");
-    if !dir.exists() {
-        eprintln!("skipping: {} is absent", dir.display());
-        return None;
-    }
-    let nums =
-        |f: &str| -> Vec<f64> { std::fs::read_to_string(dir.join(f)).unwrap().split_whitespace().map(|v| v.parse().unwrap()).collect() };
-    let mut demos = vec![];
-    for m in 1..=4 {
-        let v = nums(&format!("Data0{m}.txt"));
-        let n = v.len() / 3;
-        let par = nums(&format!("Param0{m}.txt"));
-        let (mut a, mut b) = (vec![], vec![]);
-        for _ in 0..n {
-            for j in 0..2 {
-                let f = &par[j * 12..(j + 1) * 12];
-                a.extend_from_slice(&f[3..12]);
-                b.extend_from_slice(&f[0..3]);
-            }
-        }
-        let t: Vec<f64> = (0..n).map(|i| v[i * 3]).collect();
-        let mut one = TaskData::new(3, 2);
-        one.push_demo(&format!("Data0{m}"), &t, &v, &a, &b, None).unwrap();
-        demos.push(one);
-    }
-    Some(demos)
-}
-
-fn joined(demos: &[&TaskData]) -> TaskData {
-    let mut all = TaskData::new(3, 2);
-    for d in demos {
-        all.push_demo(&d.demos[0].name, &d.t, &d.xi, &d.a, &d.b, None).unwrap();
-    }
-    all
-}
+use common::{joined, pbdlib_demos as pbdlib};
 
 #[test]
 fn each_pbdlib_demonstration_is_retrieved_from_the_model_of_the_others() {
