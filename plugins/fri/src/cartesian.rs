@@ -5,7 +5,7 @@
 //! there, Λ the tool's inertia along it (the damping ratio's convention; KUKA does not
 //! publish its exact formula, and the simulated KRC and the sink use this one both).
 
-use nalgebra::{Matrix3, Matrix6, Rotation3, SMatrix, Vector3};
+use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3};
 
 /// The KRC's Jacobian or the model's, 6×7, model row order (linear rows, then angular).
 pub type Jac = SMatrix<f64, 6, 7>;
@@ -53,25 +53,14 @@ pub fn damping_of(d: f64, k: f64, mass: f64) -> f64 {
     d * 2.0 * (k.max(0.0) * mass.max(0.0)).sqrt()
 }
 
-/// The eigenbasis of a symmetric 3×3 stiffness: V (a proper rotation, its columns the
-/// eigenvectors) and the eigenvalues, K = V diag(λ) Vᵀ. Negative eigenvalues (rounding of
-/// a PSD matrix) come back as 0.
-pub fn eigenbasis(k: &Matrix3<f64>) -> (Rotation3<f64>, Vector3<f64>) {
-    let sym = (k + k.transpose()) * 0.5;
-    let e = sym.symmetric_eigen();
-    let mut v = e.eigenvectors;
-    if v.determinant() < 0.0 {
-        // a reflection: flip one axis (an eigenvector's sign is free)
-        v.column_mut(2).neg_mut();
-    }
-    // re-orthonormalise (the solver's vectors are orthonormal to rounding only)
-    let r = Rotation3::from_matrix_eps(&v, 1e-12, 20, Rotation3::identity());
-    (r, e.eigenvalues.map(|l| l.max(0.0)))
-}
+/// The eigenbasis of a symmetric 3×3 stiffness (supple-stiffness's, where the scene's
+/// ellipsoid takes it too).
+pub use supple_stiffness::eigenbasis;
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Rotation3;
 
     #[test]
     fn eigenbasis_rebuilds_the_stiffness_with_a_proper_rotation() {

@@ -29,7 +29,7 @@
 
 pub mod snapshot;
 
-use nalgebra::{Isometry3, Matrix3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use supple_msgs::scene::{ArrowPrimitive, Color, CylinderPrimitive, ShapePrimitive};
 use supple_msgs::{
@@ -45,14 +45,8 @@ pub fn register(mut add: impl FnMut(Box<dyn Plugin>)) {
     add(Box::new(SceneViewPlugin));
 }
 
-/// Where a model's frame comes from (as `tpgmm-policy`'s `frames`).
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
-pub enum FrameSource {
-    /// The identity (the robot's base).
-    Fixed,
-    /// An input `frame_<name>` (a pose).
-    Pose,
-}
+/// Where a model's frame comes from: `tpgmm-policy`'s `frames`, read alike.
+pub use supple_tpgmm::node::FrameSource;
 
 /// The table top, in the tool frame (the arm holds it there).
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -267,8 +261,6 @@ pub struct SceneView {
     robot: Robot,
     p: Params,
     tool: usize,
-    /// (frame, next frame) whose origins a link's cylinder joins
-    segments: Vec<(usize, usize)>,
     gaussians: Option<Gaussians>,
     q: Vec<f64>,
 }
@@ -287,12 +279,6 @@ impl SceneView {
             Some(l) => robot.frame_index(l).map_err(|e| NodeError::new(e.to_string()))?,
             None => robot.frames().len() - 1,
         };
-        // a cylinder between consecutive frames along the chain, where they are apart
-        let mut segments = vec![];
-        let frames = robot.frames();
-        for k in 1..frames.len() {
-            segments.push((k - 1, k));
-        }
         let gaussians = match model {
             Some(m) => {
                 let kernel = kernel_for(&m).map_err(NodeError::new)?;
@@ -316,7 +302,7 @@ impl SceneView {
             None => None,
         };
         let q = vec![0.0; robot.dof()];
-        Ok(SceneView { robot, p, tool, segments, gaussians, q })
+        Ok(SceneView { robot, p, tool, gaussians, q })
     }
 
     /// A view of `robot` (and `model`) from the same parameters a pipeline gives, for
@@ -354,23 +340,20 @@ fn pose_of(iso: &Isometry3<f64>) -> Pose {
 /// An ellipsoid for a symmetric 3×3 matrix `m` centred at `at`: its axes are `m`'s
 /// eigenvectors (a proper rotation), its radius along eigenvector i is `radius(λ_i)`.
 pub fn ellipsoid(m: &Matrix3<f64>, at: Vector3<f64>, radius: impl Fn(f64) -> f64, color: Color) -> ShapePrimitive {
-    let sym = (m + m.transpose()) * 0.5;
-    let e = SymmetricEigen::new(sym);
-    let mut v = e.eigenvectors;
-    if v.determinant() < 0.0 {
-        let c = -v.column(2);
-        v.set_column(2, &c);
-    }
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(v));
+    let (v, lambda) = supple_stiffness::eigenbasis(m);
     let d = |i: usize| {
-        let r = radius(e.eigenvalues[i].max(0.0));
+        let r = radius(lambda[i]);
         if r.is_finite() {
             2.0 * r
         } else {
             0.0
         }
     };
-    ShapePrimitive { pose: pose_of(&Isometry3::from_parts(at.into(), q)), size: supple_msgs::Vector3 { x: d(0), y: d(1), z: d(2) }, color }
+    ShapePrimitive {
+        pose: pose_of(&Isometry3::from_parts(at.into(), UnitQuaternion::from_rotation_matrix(&v))),
+        size: supple_msgs::Vector3 { x: d(0), y: d(1), z: d(2) },
+        color,
+    }
 }
 
 /// An arrow from `from` along `v`, `scale` m per unit of `v` (none below 1 mm).
@@ -466,16 +449,17 @@ impl SceneView {
         }
         let grey = Color::rgba(0.85, 0.55, 0.1, 1.0);
         let arm = &mut scene.entities[E_ARM];
-        let segs = self
-            .segments
-            .iter()
-            .filter(|(a, b)| (self.robot.frame_pose(*a).translation.vector - self.robot.frame_pose(*b).translation.vector).norm() > 1e-4);
-        let count = segs.clone().count();
-        fit(&mut arm.cylinders, count);
-        for (c, (a, b)) in arm.cylinders.iter_mut().zip(segs) {
-            let (pa, pb) = (self.robot.frame_pose(*a).translation.vector, self.robot.frame_pose(*b).translation.vector);
-            *c = cylinder_between(pa, pb, self.p.link_diameter, grey);
+        // a cylinder between consecutive frames along the chain, where they are apart
+        fit(&mut arm.cylinders, nf - 1);
+        let mut used = 0;
+        for k in 1..nf {
+            let (pa, pb) = (self.robot.frame_pose(k - 1).translation.vector, self.robot.frame_pose(k).translation.vector);
+            if (pb - pa).norm() > 1e-4 {
+                arm.cylinders[used] = cylinder_between(pa, pb, self.p.link_diameter, grey);
+                used += 1;
+            }
         }
+        arm.cylinders.truncate(used);
         fit(&mut arm.spheres, nf);
         for (k, s) in arm.spheres.iter_mut().enumerate() {
             let d = self.p.link_diameter * 1.1;

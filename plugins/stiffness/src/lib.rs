@@ -11,7 +11,7 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Rotation3, SymmetricEigen, Vector3};
 use serde::Deserialize;
 use supple_plugin_api::{ComponentData, Estimator, EstimatorError, NodeError, ParamError, ParamSpec, Params, Plugin, PluginInfo, Role};
 
@@ -53,6 +53,22 @@ pub fn nearest_spsd(k: &Matrix3<f64>) -> Matrix3<f64> {
     let x = (b + h) * 0.5;
     // exact symmetry, so later eigensolvers see a symmetric matrix
     (x + x.transpose()) * 0.5
+}
+
+/// The eigenbasis of a symmetric 3×3 matrix (a stiffness, a covariance): V (a proper rotation, its columns the
+/// eigenvectors) and the eigenvalues, K = V diag(λ) Vᵀ. Negative eigenvalues (rounding of
+/// a PSD matrix) come back as 0.
+pub fn eigenbasis(k: &Matrix3<f64>) -> (Rotation3<f64>, Vector3<f64>) {
+    let sym = (k + k.transpose()) * 0.5;
+    let e = sym.symmetric_eigen();
+    let mut v = e.eigenvectors;
+    if v.determinant() < 0.0 {
+        // a reflection: flip one axis (an eigenvector's sign is free)
+        v.column_mut(2).neg_mut();
+    }
+    // re-orthonormalise (the solver's vectors are orthonormal to rounding only)
+    let r = Rotation3::from_matrix_eps(&v, 1e-12, 20, Rotation3::identity());
+    (r, e.eigenvalues.map(|l| l.max(0.0)))
 }
 
 /// Eq. (5) by weighted least squares: KP minimising Σ h_n ‖F_n − KP d_n‖², with
