@@ -130,6 +130,26 @@ pub struct Pose {
     pub orientation: Quaternion,
 }
 
+impl Pose {
+    /// Its CDR: the position, then the orientation (x, y, z, w).
+    pub(crate) fn write(&self, w: &mut CdrWriter<'_>) {
+        w.f64_array(&[self.position.x, self.position.y, self.position.z]);
+        let q = &self.orientation;
+        w.f64_array(&[q.x, q.y, q.z, q.w]);
+    }
+    /// Reads what [`Pose::write`] writes; the field names are for errors.
+    pub(crate) fn read(r: &mut CdrReader<'_>, position: &'static str, orientation: &'static str) -> Result<Pose, CdrError> {
+        let [x, y, z] = r.f64_array::<3>(position)?;
+        let [qx, qy, qz, qw] = r.f64_array::<4>(orientation)?;
+        Ok(Pose { position: Point { x, y, z }, orientation: Quaternion { x: qx, y: qy, z: qz, w: qw } })
+    }
+    /// True when every value is finite.
+    pub fn finite(&self) -> bool {
+        let (p, q) = (&self.position, &self.orientation);
+        [p.x, p.y, p.z, q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite())
+    }
+}
+
 /// `geometry_msgs/msg/Wrench`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Wrench {
@@ -261,28 +281,19 @@ impl Message for PoseStamped {
     }
     fn write_cdr(&self, w: &mut CdrWriter<'_>) {
         self.header.write(w);
-        let p = &self.pose;
-        w.f64_array(&[p.position.x, p.position.y, p.position.z]);
-        w.f64_array(&[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]);
+        self.pose.write(w);
     }
     fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
         let header = Header::read(r)?;
-        let [x, y, z] = r.f64_array::<3>("pose.position")?;
-        let [qx, qy, qz, qw] = r.f64_array::<4>("pose.orientation")?;
-        Ok(PoseStamped { header, pose: Pose { position: Point { x, y, z }, orientation: Quaternion { x: qx, y: qy, z: qz, w: qw } } })
+        Ok(PoseStamped { header, pose: Pose::read(r, "pose.position", "pose.orientation")? })
     }
     fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
         self.header.read_into(r)?;
-        let [x, y, z] = r.f64_array::<3>("pose.position")?;
-        let [qx, qy, qz, qw] = r.f64_array::<4>("pose.orientation")?;
-        self.pose = Pose { position: Point { x, y, z }, orientation: Quaternion { x: qx, y: qy, z: qz, w: qw } };
+        self.pose = Pose::read(r, "pose.position", "pose.orientation")?;
         Ok(())
     }
     fn all_finite(&self) -> bool {
-        let p = &self.pose;
-        [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
-            .iter()
-            .all(|v| v.is_finite())
+        self.pose.finite()
     }
     variant_of_msg!(PoseStamped);
 }
@@ -297,28 +308,17 @@ impl Message for PoseWithCovarianceStamped {
     }
     fn write_cdr(&self, w: &mut CdrWriter<'_>) {
         self.header.write(w);
-        let p = &self.pose;
-        w.f64_array(&[p.position.x, p.position.y, p.position.z]);
-        w.f64_array(&[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]);
+        self.pose.write(w);
         w.f64_array(&self.covariance);
     }
     fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
         let header = Header::read(r)?;
-        let [x, y, z] = r.f64_array::<3>("pose.pose.position")?;
-        let [qx, qy, qz, qw] = r.f64_array::<4>("pose.pose.orientation")?;
+        let pose = Pose::read(r, "pose.pose.position", "pose.pose.orientation")?;
         let covariance = r.f64_array::<36>("pose.covariance")?;
-        Ok(PoseWithCovarianceStamped {
-            header,
-            pose: Pose { position: Point { x, y, z }, orientation: Quaternion { x: qx, y: qy, z: qz, w: qw } },
-            covariance,
-        })
+        Ok(PoseWithCovarianceStamped { header, pose, covariance })
     }
     fn all_finite(&self) -> bool {
-        let p = &self.pose;
-        [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
-            .iter()
-            .chain(&self.covariance)
-            .all(|v| v.is_finite())
+        self.pose.finite() && self.covariance.iter().all(|v| v.is_finite())
     }
     variant_of_msg!(PoseWithCovarianceStamped);
 }

@@ -202,16 +202,6 @@ fn w_xyz(w: &mut CdrWriter<'_>, v: [f64; 3]) {
 fn r_xyz(r: &mut CdrReader<'_>, what: &'static str) -> Result<[f64; 3], CdrError> {
     r.f64_array::<3>(what)
 }
-fn w_pose(w: &mut CdrWriter<'_>, p: &Pose) {
-    w_xyz(w, p.position.to_array());
-    let q = &p.orientation;
-    w.f64_array(&[q.x, q.y, q.z, q.w]);
-}
-fn r_pose(r: &mut CdrReader<'_>) -> Result<Pose, CdrError> {
-    let p = r_xyz(r, "pose.position")?;
-    let [x, y, z, w] = r.f64_array::<4>("pose.orientation")?;
-    Ok(Pose { position: Point::from_array(p), orientation: Quaternion { x, y, z, w } })
-}
 fn w_color(w: &mut CdrWriter<'_>, c: &Color) {
     w.f64_array(&[c.r, c.g, c.b, c.a]);
 }
@@ -254,12 +244,16 @@ fn r_colors(r: &mut CdrReader<'_>) -> Result<Vec<Color>, CdrError> {
 }
 
 fn w_shape(w: &mut CdrWriter<'_>, s: &ShapePrimitive) {
-    w_pose(w, &s.pose);
+    s.pose.write(w);
     w_xyz(w, s.size.to_array());
     w_color(w, &s.color);
 }
 fn r_shape(r: &mut CdrReader<'_>) -> Result<ShapePrimitive, CdrError> {
-    Ok(ShapePrimitive { pose: r_pose(r)?, size: Vector3::from_array(r_xyz(r, "size")?), color: r_color(r)? })
+    Ok(ShapePrimitive {
+        pose: Pose::read(r, "pose.position", "pose.orientation")?,
+        size: Vector3::from_array(r_xyz(r, "size")?),
+        color: r_color(r)?,
+    })
 }
 
 fn w_entity(w: &mut CdrWriter<'_>, e: &SceneEntity) {
@@ -273,14 +267,14 @@ fn w_entity(w: &mut CdrWriter<'_>, e: &SceneEntity) {
         w.string(&kv.value);
     });
     w_seq(w, &e.arrows, |w, a| {
-        w_pose(w, &a.pose);
+        a.pose.write(w);
         w.f64_array(&[a.shaft_length, a.shaft_diameter, a.head_length, a.head_diameter]);
         w_color(w, &a.color);
     });
     w_seq(w, &e.cubes, w_shape);
     w_seq(w, &e.spheres, w_shape);
     w_seq(w, &e.cylinders, |w, c| {
-        w_pose(w, &c.pose);
+        c.pose.write(w);
         w_xyz(w, c.size.to_array());
         w.f64(c.bottom_scale);
         w.f64(c.top_scale);
@@ -288,7 +282,7 @@ fn w_entity(w: &mut CdrWriter<'_>, e: &SceneEntity) {
     });
     w_seq(w, &e.lines, |w, l| {
         w.u8(l.kind);
-        w_pose(w, &l.pose);
+        l.pose.write(w);
         w.f64(l.thickness);
         w.bool(l.scale_invariant);
         w_points(w, &l.points);
@@ -297,14 +291,14 @@ fn w_entity(w: &mut CdrWriter<'_>, e: &SceneEntity) {
         w.u32_seq(&l.indices);
     });
     w_seq(w, &e.triangles, |w, t| {
-        w_pose(w, &t.pose);
+        t.pose.write(w);
         w_points(w, &t.points);
         w_color(w, &t.color);
         w_colors(w, &t.colors);
         w.u32_seq(&t.indices);
     });
     w_seq(w, &e.texts, |w, t| {
-        w_pose(w, &t.pose);
+        t.pose.write(w);
         w.bool(t.billboard);
         w.f64(t.font_size);
         w.bool(t.scale_invariant);
@@ -312,7 +306,7 @@ fn w_entity(w: &mut CdrWriter<'_>, e: &SceneEntity) {
         w.string(&t.text);
     });
     w_seq(w, &e.models, |w, m| {
-        w_pose(w, &m.pose);
+        m.pose.write(w);
         w_xyz(w, m.scale.to_array());
         w_color(w, &m.color);
         w.bool(m.override_color);
@@ -333,7 +327,7 @@ fn r_entity(r: &mut CdrReader<'_>) -> Result<SceneEntity, CdrError> {
             Ok(KeyValuePair { key: r.string("metadata.key")?, value: r.string("metadata.value")? })
         })?,
         arrows: r_seq(r, 120, "entities.arrows", |r| {
-            let pose = r_pose(r)?;
+            let pose = Pose::read(r, "pose.position", "pose.orientation")?;
             let [shaft_length, shaft_diameter, head_length, head_diameter] = r.f64_array::<4>("arrows")?;
             Ok(ArrowPrimitive { pose, shaft_length, shaft_diameter, head_length, head_diameter, color: r_color(r)? })
         })?,
@@ -341,7 +335,7 @@ fn r_entity(r: &mut CdrReader<'_>) -> Result<SceneEntity, CdrError> {
         spheres: r_seq(r, 112, "entities.spheres", r_shape)?,
         cylinders: r_seq(r, 128, "entities.cylinders", |r| {
             Ok(CylinderPrimitive {
-                pose: r_pose(r)?,
+                pose: Pose::read(r, "pose.position", "pose.orientation")?,
                 size: Vector3::from_array(r_xyz(r, "cylinders.size")?),
                 bottom_scale: r.f64("cylinders.bottom_scale")?,
                 top_scale: r.f64("cylinders.top_scale")?,
@@ -351,7 +345,7 @@ fn r_entity(r: &mut CdrReader<'_>) -> Result<SceneEntity, CdrError> {
         lines: r_seq(r, 110, "entities.lines", |r| {
             Ok(LinePrimitive {
                 kind: r.u8("lines.type")?,
-                pose: r_pose(r)?,
+                pose: Pose::read(r, "pose.position", "pose.orientation")?,
                 thickness: r.f64("lines.thickness")?,
                 scale_invariant: r.bool("lines.scale_invariant")?,
                 points: r_points(r)?,
@@ -362,7 +356,7 @@ fn r_entity(r: &mut CdrReader<'_>) -> Result<SceneEntity, CdrError> {
         })?,
         triangles: r_seq(r, 100, "entities.triangles", |r| {
             Ok(TriangleListPrimitive {
-                pose: r_pose(r)?,
+                pose: Pose::read(r, "pose.position", "pose.orientation")?,
                 points: r_points(r)?,
                 color: r_color(r)?,
                 colors: r_colors(r)?,
@@ -371,7 +365,7 @@ fn r_entity(r: &mut CdrReader<'_>) -> Result<SceneEntity, CdrError> {
         })?,
         texts: r_seq(r, 100, "entities.texts", |r| {
             Ok(TextPrimitive {
-                pose: r_pose(r)?,
+                pose: Pose::read(r, "pose.position", "pose.orientation")?,
                 billboard: r.bool("texts.billboard")?,
                 font_size: r.f64("texts.font_size")?,
                 scale_invariant: r.bool("texts.scale_invariant")?,
@@ -381,7 +375,7 @@ fn r_entity(r: &mut CdrReader<'_>) -> Result<SceneEntity, CdrError> {
         })?,
         models: r_seq(r, 100, "entities.models", |r| {
             Ok(ModelPrimitive {
-                pose: r_pose(r)?,
+                pose: Pose::read(r, "pose.position", "pose.orientation")?,
                 scale: Vector3::from_array(r_xyz(r, "models.scale")?),
                 color: r_color(r)?,
                 override_color: r.bool("models.override_color")?,
@@ -393,10 +387,6 @@ fn r_entity(r: &mut CdrReader<'_>) -> Result<SceneEntity, CdrError> {
     })
 }
 
-fn pose_finite(p: &Pose) -> bool {
-    let (x, q) = (p.position, p.orientation);
-    [x.x, x.y, x.z, q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite())
-}
 fn color_finite(c: &Color) -> bool {
     [c.r, c.g, c.b, c.a].iter().all(|v| v.is_finite())
 }
@@ -410,19 +400,15 @@ fn points_finite(v: &[Point]) -> bool {
 impl SceneEntity {
     fn all_finite(&self) -> bool {
         self.arrows.iter().all(|a| {
-            pose_finite(&a.pose)
+            a.pose.finite()
                 && color_finite(&a.color)
                 && [a.shaft_length, a.shaft_diameter, a.head_length, a.head_diameter].iter().all(|v| v.is_finite())
-        }) && self.cubes.iter().chain(&self.spheres).all(|s| pose_finite(&s.pose) && v3_finite(&s.size) && color_finite(&s.color))
+        }) && self.cubes.iter().chain(&self.spheres).all(|s| s.pose.finite() && v3_finite(&s.size) && color_finite(&s.color))
             && self.cylinders.iter().all(|c| {
-                pose_finite(&c.pose)
-                    && v3_finite(&c.size)
-                    && c.bottom_scale.is_finite()
-                    && c.top_scale.is_finite()
-                    && color_finite(&c.color)
+                c.pose.finite() && v3_finite(&c.size) && c.bottom_scale.is_finite() && c.top_scale.is_finite() && color_finite(&c.color)
             })
             && self.lines.iter().all(|l| {
-                pose_finite(&l.pose)
+                l.pose.finite()
                     && l.thickness.is_finite()
                     && points_finite(&l.points)
                     && color_finite(&l.color)
@@ -431,9 +417,9 @@ impl SceneEntity {
             && self
                 .triangles
                 .iter()
-                .all(|t| pose_finite(&t.pose) && points_finite(&t.points) && color_finite(&t.color) && t.colors.iter().all(color_finite))
-            && self.texts.iter().all(|t| pose_finite(&t.pose) && t.font_size.is_finite() && color_finite(&t.color))
-            && self.models.iter().all(|m| pose_finite(&m.pose) && v3_finite(&m.scale) && color_finite(&m.color))
+                .all(|t| t.pose.finite() && points_finite(&t.points) && color_finite(&t.color) && t.colors.iter().all(color_finite))
+            && self.texts.iter().all(|t| t.pose.finite() && t.font_size.is_finite() && color_finite(&t.color))
+            && self.models.iter().all(|m| m.pose.finite() && v3_finite(&m.scale) && color_finite(&m.color))
     }
 }
 
