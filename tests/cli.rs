@@ -883,18 +883,21 @@ fn retrieve_gives_the_trajectory_for_new_frames_or_refuses_saying_why() {
         model.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "fit: {}", text(&o.stderr));
+    let retrieve = |frames: &Path, input: &str, out: &Path| {
+        supple(&[
+            "retrieve",
+            "--model",
+            model.to_str().unwrap(),
+            "--frames",
+            frames.to_str().unwrap(),
+            "--input",
+            input,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
     let out = dir.join("traj.csv");
-    let o = supple(&[
-        "retrieve",
-        "--model",
-        model.to_str().unwrap(),
-        "--frames",
-        demos[1].to_str().unwrap(),
-        "--input",
-        "xi_0",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = retrieve(&demos[1], "xi_0", &out);
     assert!(o.status.success(), "retrieve: {}", text(&o.stderr));
     assert!(text(&o.stdout).contains("retrieved 200 steps of xi_1, xi_2 from xi_0"), "{}", text(&o.stdout));
     let csv = std::fs::read_to_string(&out).unwrap();
@@ -913,45 +916,15 @@ fn retrieve_gives_the_trajectory_for_new_frames_or_refuses_saying_why() {
     }
     // refused, saying why, and nothing written
     let bad_out = dir.join("bad.csv");
-    let o = supple(&[
-        "retrieve",
-        "--model",
-        model.to_str().unwrap(),
-        "--frames",
-        demos[1].to_str().unwrap(),
-        "--input",
-        "xi_7",
-        "--out",
-        bad_out.to_str().unwrap(),
-    ]);
+    let o = retrieve(&demos[1], "xi_7", &bad_out);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("no variable `xi_7`") && text(&o.stderr).contains("xi_0, xi_1, xi_2"), "{}", text(&o.stderr));
-    let o = supple(&[
-        "retrieve",
-        "--model",
-        model.to_str().unwrap(),
-        "--frames",
-        demos[1].to_str().unwrap(),
-        "--input",
-        "t",
-        "--out",
-        bad_out.to_str().unwrap(),
-    ]);
+    let o = retrieve(&demos[1], "t", &bad_out);
     assert_eq!(o.status.code(), Some(2), "the CSV model's variables are xi_*: `t` is none of them");
     let cut = dir.join("cut.csv");
     let first_line = std::fs::read_to_string(&demos[1]).unwrap().lines().next().unwrap().replace(",b1_2", "");
     std::fs::write(&cut, first_line + "\n").unwrap();
-    let o = supple(&[
-        "retrieve",
-        "--model",
-        model.to_str().unwrap(),
-        "--frames",
-        cut.to_str().unwrap(),
-        "--input",
-        "xi_0",
-        "--out",
-        bad_out.to_str().unwrap(),
-    ]);
+    let o = retrieve(&cut, "xi_0", &bad_out);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("column `b1_2`: missing"), "{}", text(&o.stderr));
     let nan = dir.join("nan.csv");
@@ -961,17 +934,7 @@ fn retrieve_gives_the_trajectory_for_new_frames_or_refuses_saying_why() {
     fields[4] = "NaN".into();
     ls[5] = fields.join(",");
     std::fs::write(&nan, ls.join("\n") + "\n").unwrap();
-    let o = supple(&[
-        "retrieve",
-        "--model",
-        model.to_str().unwrap(),
-        "--frames",
-        nan.to_str().unwrap(),
-        "--input",
-        "xi_0",
-        "--out",
-        bad_out.to_str().unwrap(),
-    ]);
+    let o = retrieve(&nan, "xi_0", &bad_out);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("row 6") && text(&o.stderr).contains("not finite"), "{}", text(&o.stderr));
     assert!(!bad_out.exists() && !dir.join("bad.csv.tmp").exists(), "nothing written for a refused retrieval");
