@@ -528,7 +528,7 @@ pub fn heldout_log_likelihood(model: &TpGmm, data: &TaskData) -> Result<f64, Fit
     if data.dim != d || data.frames != p {
         return Err(FitError(format!("the data has D = {} and P = {}; the model D = {d} and P = {p}", data.dim, data.frames)));
     }
-    let mut g = crate::gmr::Gmr::new(model, &[0]).map_err(|e| FitError(e.0))?;
+    let mut g = crate::gmr::Product::new(model).map_err(|e| FitError(e.0))?;
     let mut chol = vec![0.0; k * d * d];
     let mut logdet = vec![0.0; k];
     let log_priors: Vec<f64> = model.priors.iter().map(|&v| if v > 0.0 { v.ln() } else { f64::NEG_INFINITY }).collect();

@@ -31,28 +31,20 @@ impl std::error::Error for GmrError {}
 
 const LOG_2PI: f64 = 1.8378770664093453;
 
-/// Gaussian mixture regression of a TP-GMM for the frames of one situation.
-pub struct Gmr {
+/// The product of Eq. (1) with full covariances: one N(µ̂_i, Σ̂_i) per component in the
+/// base frame, for a step's frames. What TP-GMR conditions, and the model's density in ξ
+/// for those frames (the held-out score of [`crate::select_by_cv`]). Allocates nothing
+/// after [`Product::new`].
+pub struct Product {
     k: usize,
     d: usize,
     p: usize,
-    inputs: Vec<usize>,
-    outputs: Vec<usize>,
-    log_priors: Vec<f64>,
     /// Σ_i,j and µ_i,j of the model.
     sigma: Vec<f64>,
     mu: Vec<f64>,
-    // the product of Eq. (1) for the frames set: µ̂_i (K×D), Σ̂_i (K×D×D)
+    // µ̂_i (K×D), Σ̂_i (K×D×D)
     mu_hat: Vec<f64>,
     sigma_hat: Vec<f64>,
-    // what the conditioning needs of each component: µ̂_I, µ̂_O, the Cholesky factor of
-    // Σ̂_II and its log-determinant, G = Σ̂_OI Σ̂_II⁻¹ (O×I), Σ_O|I (O×O)
-    mu_in: Vec<f64>,
-    mu_out: Vec<f64>,
-    chol_in: Vec<f64>,
-    logdet_in: Vec<f64>,
-    gain: Vec<f64>,
-    cond_cov: Vec<f64>,
     // scratch
     s: Vec<f64>,
     l: Vec<f64>,
@@ -62,6 +54,24 @@ pub struct Gmr {
     eta: Vec<f64>,
     m: Vec<f64>,
     pm: Vec<f64>,
+}
+
+/// Gaussian mixture regression of a TP-GMM for the frames of one situation.
+pub struct Gmr {
+    k: usize,
+    inputs: Vec<usize>,
+    outputs: Vec<usize>,
+    log_priors: Vec<f64>,
+    product: Product,
+    // what the conditioning needs of each component: µ̂_I, µ̂_O, the Cholesky factor of
+    // Σ̂_II and its log-determinant, G = Σ̂_OI Σ̂_II⁻¹ (O×I), Σ_O|I (O×O)
+    mu_in: Vec<f64>,
+    mu_out: Vec<f64>,
+    chol_in: Vec<f64>,
+    logdet_in: Vec<f64>,
+    gain: Vec<f64>,
+    cond_cov: Vec<f64>,
+    // scratch
     sii: Vec<f64>,
     linv_in: Vec<f64>,
     z: Vec<f64>,
@@ -73,43 +83,19 @@ pub struct Gmr {
     frames_set: bool,
 }
 
-impl Gmr {
-    /// A regression of `model` on the variables `inputs` (indices into ξ, at least one,
-    /// each once); the outputs are the other variables, in order.
-    pub fn new(model: &TpGmm, inputs: &[usize]) -> Result<Gmr, GmrError> {
+impl Product {
+    /// The product of `model`'s components (checked).
+    pub fn new(model: &TpGmm) -> Result<Product, GmrError> {
         model.check().map_err(GmrError)?;
         let (k, d, p) = (model.components, model.dim, model.frames);
-        if inputs.is_empty() {
-            return Err(GmrError("no input variable; expected at least one (time, by default)".into()));
-        }
-        for (n, &i) in inputs.iter().enumerate() {
-            if i >= d {
-                return Err(GmrError(format!("input variable {i} is out of range: the model has D = {d} (variables 0 … {})", d - 1)));
-            }
-            if inputs[..n].contains(&i) {
-                return Err(GmrError(format!("input variable {i} ({}) is named twice", model.variables[i])));
-            }
-        }
-        if inputs.len() >= d {
-            return Err(GmrError(format!("every variable of the model is an input (D = {d}); expected at least one output")));
-        }
-        let outputs: Vec<usize> = (0..d).filter(|c| !inputs.contains(c)).collect();
-        let (ni, no) = (inputs.len(), outputs.len());
-        Ok(Gmr {
+        Ok(Product {
             k,
             d,
             p,
-            log_priors: model.priors.iter().map(|&v| if v > 0.0 { v.ln() } else { f64::NEG_INFINITY }).collect(),
             sigma: model.sigma.clone(),
             mu: model.mu.clone(),
             mu_hat: vec![0.0; k * d],
             sigma_hat: vec![0.0; k * d * d],
-            mu_in: vec![0.0; k * ni],
-            mu_out: vec![0.0; k * no],
-            chol_in: vec![0.0; k * ni * ni],
-            logdet_in: vec![0.0; k],
-            gain: vec![0.0; k * no * ni],
-            cond_cov: vec![0.0; k * no * no],
             s: vec![0.0; d * d],
             l: vec![0.0; d * d],
             li: vec![0.0; d * d],
@@ -118,31 +104,11 @@ impl Gmr {
             eta: vec![0.0; d],
             m: vec![0.0; d],
             pm: vec![0.0; d],
-            sii: vec![0.0; ni * ni],
-            linv_in: vec![0.0; ni * ni],
-            z: vec![0.0; ni.max(no)],
-            h: vec![0.0; k],
-            mean_i: vec![0.0; k * no],
-            mean: vec![0.0; no],
-            cov: vec![0.0; no * no],
-            frames_set: false,
-            inputs: inputs.to_vec(),
-            outputs,
         })
     }
 
-    /// The input variables' indices.
-    pub fn inputs(&self) -> &[usize] {
-        &self.inputs
-    }
-    /// The output variables' indices, in order.
-    pub fn outputs(&self) -> &[usize] {
-        &self.outputs
-    }
-
-    /// The frames of the situation: `a` P×D×D and `b` P×D, row-major (as
-    /// [`crate::TaskData`] holds them). Computes Eq. (1)'s product and the conditioning's
-    /// constant parts.
+    /// The frames of the step: `a` P×D×D and `b` P×D, row-major (as [`crate::TaskData`]
+    /// holds them).
     pub fn set_frames(&mut self, a: &[f64], b: &[f64]) -> Result<(), GmrError> {
         let (k, d, p) = (self.k, self.d, self.p);
         if a.len() != p * d * d || b.len() != p * d {
@@ -155,10 +121,8 @@ impl Gmr {
             )));
         }
         if !a.iter().chain(b).all(|v| v.is_finite()) {
-            self.frames_set = false;
             return Err(GmrError("a frame holds a NaN or an infinity".into()));
         }
-        self.frames_set = false;
         let dd = d * d;
         for i in 0..k {
             self.lam.iter_mut().for_each(|v| *v = 0.0);
@@ -210,6 +174,81 @@ impl Gmr {
             for r in 0..d {
                 self.mu_hat[i * d + r] = (0..d).map(|c| sh[r * d + c] * self.eta[c]).sum();
             }
+        }
+        Ok(())
+    }
+
+    /// µ̂_i for the frames set (D values).
+    pub fn mu_hat(&self, i: usize) -> &[f64] {
+        &self.mu_hat[i * self.d..(i + 1) * self.d]
+    }
+    /// Σ̂_i for the frames set (D×D, row-major).
+    pub fn sigma_hat(&self, i: usize) -> &[f64] {
+        &self.sigma_hat[i * self.d * self.d..(i + 1) * self.d * self.d]
+    }
+}
+
+impl Gmr {
+    /// A regression of `model` on the variables `inputs` (indices into ξ, at least one,
+    /// each once); the outputs are the other variables, in order.
+    pub fn new(model: &TpGmm, inputs: &[usize]) -> Result<Gmr, GmrError> {
+        model.check().map_err(GmrError)?;
+        let (k, d) = (model.components, model.dim);
+        if inputs.is_empty() {
+            return Err(GmrError("no input variable; expected at least one (time, by default)".into()));
+        }
+        for (n, &i) in inputs.iter().enumerate() {
+            if i >= d {
+                return Err(GmrError(format!("input variable {i} is out of range: the model has D = {d} (variables 0 … {})", d - 1)));
+            }
+            if inputs[..n].contains(&i) {
+                return Err(GmrError(format!("input variable {i} ({}) is named twice", model.variables[i])));
+            }
+        }
+        if inputs.len() >= d {
+            return Err(GmrError(format!("every variable of the model is an input (D = {d}); expected at least one output")));
+        }
+        let outputs: Vec<usize> = (0..d).filter(|c| !inputs.contains(c)).collect();
+        let (ni, no) = (inputs.len(), outputs.len());
+        Ok(Gmr {
+            k,
+            log_priors: model.priors.iter().map(|&v| if v > 0.0 { v.ln() } else { f64::NEG_INFINITY }).collect(),
+            product: Product::new(model)?,
+            mu_in: vec![0.0; k * ni],
+            mu_out: vec![0.0; k * no],
+            chol_in: vec![0.0; k * ni * ni],
+            logdet_in: vec![0.0; k],
+            gain: vec![0.0; k * no * ni],
+            cond_cov: vec![0.0; k * no * no],
+            sii: vec![0.0; ni * ni],
+            linv_in: vec![0.0; ni * ni],
+            z: vec![0.0; ni.max(no)],
+            h: vec![0.0; k],
+            mean_i: vec![0.0; k * no],
+            mean: vec![0.0; no],
+            cov: vec![0.0; no * no],
+            frames_set: false,
+            inputs: inputs.to_vec(),
+            outputs,
+        })
+    }
+
+    /// The input variables' indices.
+    pub fn inputs(&self) -> &[usize] {
+        &self.inputs
+    }
+    /// The output variables' indices, in order.
+    pub fn outputs(&self) -> &[usize] {
+        &self.outputs
+    }
+
+    /// The frames of the situation: `a` P×D×D and `b` P×D, row-major (as
+    /// [`crate::TaskData`] holds them). Computes Eq. (1)'s product and the conditioning's
+    /// constant parts.
+    pub fn set_frames(&mut self, a: &[f64], b: &[f64]) -> Result<(), GmrError> {
+        self.frames_set = false;
+        self.product.set_frames(a, b)?;
+        for i in 0..self.k {
             self.condition_parts(i)?;
         }
         self.frames_set = true;
@@ -218,16 +257,17 @@ impl Gmr {
 
     /// µ̂_I, µ̂_O, chol(Σ̂_II), G and Σ_O|I of component i.
     fn condition_parts(&mut self, i: usize) -> Result<(), GmrError> {
-        let (d, ni, no) = (self.d, self.inputs.len(), self.outputs.len());
-        let sh = &self.sigma_hat[i * d * d..(i + 1) * d * d];
+        let (d, ni, no) = (self.product.d, self.inputs.len(), self.outputs.len());
+        let sh = self.product.sigma_hat(i);
+        let mh = self.product.mu_hat(i);
         for (a, &r) in self.inputs.iter().enumerate() {
-            self.mu_in[i * ni + a] = self.mu_hat[i * d + r];
+            self.mu_in[i * ni + a] = mh[r];
             for (b, &c) in self.inputs.iter().enumerate() {
                 self.sii[a * ni + b] = sh[r * d + c];
             }
         }
         for (a, &r) in self.outputs.iter().enumerate() {
-            self.mu_out[i * no + a] = self.mu_hat[i * d + r];
+            self.mu_out[i * no + a] = mh[r];
         }
         let l = &mut self.chol_in[i * ni * ni..(i + 1) * ni * ni];
         cholesky(&self.sii, ni, l).map_err(|_| GmrError(format!("component {i}'s input covariance is not positive definite")))?;
@@ -337,13 +377,9 @@ impl Gmr {
     pub fn activations(&self) -> &[f64] {
         &self.h
     }
-    /// µ̂_i of the product for the frames set (D values).
-    pub fn mu_hat(&self, i: usize) -> &[f64] {
-        &self.mu_hat[i * self.d..(i + 1) * self.d]
-    }
-    /// Σ̂_i of the product for the frames set (D×D, row-major).
-    pub fn sigma_hat(&self, i: usize) -> &[f64] {
-        &self.sigma_hat[i * self.d * self.d..(i + 1) * self.d * self.d]
+    /// The product of Eq. (1) for the frames set.
+    pub fn product(&self) -> &Product {
+        &self.product
     }
 }
 
