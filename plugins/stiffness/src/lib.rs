@@ -3,13 +3,18 @@
 //! - [`wls_higham`]: Rozo et al. 2013, Eq. (5) solved by weighted least squares per
 //!   component, F_n ≈ KP_i (µx_n,i − x_n) with weights h_n,i, then Eq. (6): the nearest
 //!   symmetric positive semi-definite matrix in the Frobenius norm (Higham 1988).
+//! - [`sdp::sdp`]: Rozo et al. 2016 (IEEE T-RO): Eq. (5)'s residual minimised over
+//!   symmetric K with k_min·I ⪯ K (⪯ k_max·I), in the Frobenius or the spectral norm, by
+//!   the convex solver clarabel.
 //! - [`inverse_covariance`]: the baseline of Calinon, Sardellitti and Caldwell (IROS 2010):
 //!   stiffness proportional to the inverse of the positional covariance Σx_n,i,
 //!   averaged over the time steps with weights h_n,i and scaled by a gain.
 //!
-//! Both are [`Estimator`]s of supple-plugin-api and plugins selectable by name.
+//! All three are [`Estimator`]s of supple-plugin-api and plugins selectable by name.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+
+pub mod sdp;
 
 use nalgebra::{Matrix3, Rotation3, SymmetricEigen, Vector3};
 use serde::Deserialize;
@@ -211,9 +216,61 @@ impl Plugin for InverseCovariancePlugin {
     }
 }
 
+/// The `sdp` estimator with its options.
+pub struct Sdp(pub sdp::SdpOptions);
+
+impl Estimator for Sdp {
+    fn estimate(&self, data: &ComponentData<'_>) -> Result<[f64; 9], EstimatorError> {
+        sdp::sdp(data, &self.0).map(|s| arr9(&s.stiffness))
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SdpParams {
+    #[serde(default = "default_k_min")]
+    k_min: f64,
+    #[serde(default)]
+    k_max: Option<f64>,
+    #[serde(default = "default_objective")]
+    objective: sdp::Objective,
+}
+
+fn default_k_min() -> f64 {
+    sdp::DEFAULT_K_MIN
+}
+
+fn default_objective() -> sdp::Objective {
+    sdp::Objective::Frobenius
+}
+
+struct SdpPlugin;
+
+impl Plugin for SdpPlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "sdp".into(),
+            role: Role::Estimator,
+            doc: "Eq. (5)'s weighted residual minimised over symmetric K with k_min·I ⪯ K ⪯ k_max·I, by clarabel (Rozo et al. 2016)".into(),
+            params: vec![
+                ParamSpec::optional("k_min", "f64", "1.0", "N/m; the least eigenvalue of K"),
+                ParamSpec::optional("k_max", "Option<f64>", "None", "N/m; the largest, if bounded"),
+                ParamSpec::optional("objective", "Frobenius | Spectral", "Frobenius", "the norm of the residual minimised"),
+            ],
+        }
+    }
+    fn create_estimator(&self, params: &Params) -> Result<Box<dyn Estimator>, NodeError> {
+        let p: SdpParams = params.parse()?;
+        let options = sdp::SdpOptions { k_min: p.k_min, k_max: p.k_max, objective: p.objective, ..sdp::SdpOptions::default() };
+        options.check().map_err(ParamError::new)?;
+        Ok(Box::new(Sdp(options)))
+    }
+}
+
 /// Hands the estimator plugins to a registry.
 pub fn register(mut add: impl FnMut(Box<dyn Plugin>)) {
     add(Box::new(WlsHighamPlugin));
+    add(Box::new(SdpPlugin));
     add(Box::new(InverseCovariancePlugin));
 }
 
