@@ -244,6 +244,58 @@ fn fit_csv_demonstrations_with_an_estimator() {
     supple_tpgmm::TpGmm::load(&model).unwrap();
 }
 
+#[test]
+fn fit_with_the_convex_estimator_and_its_bounds() {
+    let dir = tmp("fit-sdp");
+    std::fs::create_dir_all(dir.join("demos")).unwrap();
+    for m in 0..3 {
+        write_demo(&dir.join(format!("demos/demo{m}.csv")), m + 11, 150, 800.0);
+    }
+    let fit = |params: &str, out: &str| {
+        let model = dir.join(out);
+        let o = supple(&[
+            "fit",
+            "--demos",
+            dir.join("demos").to_str().unwrap(),
+            "--components",
+            "1",
+            "--frames",
+            "2",
+            "--estimator",
+            "sdp",
+            "--estimator-params",
+            params,
+            "--out",
+            model.to_str().unwrap(),
+        ]);
+        (o, model)
+    };
+    // one spring of 800 N/m: the trace is near 2400 N/m; an upper bound of 500 N/m holds
+    for (params, lo, hi) in
+        [("()", 2160.0, 2640.0), ("(k_max: Some(500.0))", 1499.0, 1500.0 + 1e-6), ("(objective: Spectral)", 2160.0, 2640.0)]
+    {
+        let (o, model) = fit(params, "model.ron");
+        assert_eq!(o.status.code(), Some(0), "{params}: {}", text(&o.stderr));
+        let v: serde_json::Value = serde_json::from_str(text(&o.stdout).lines().last().unwrap()).unwrap();
+        let tr = v["stiffness_trace"][0].as_f64().unwrap();
+        assert!(tr > lo && tr < hi, "{params}: trace {tr}");
+        assert_eq!(v["estimator"], "sdp");
+        let m = supple_tpgmm::TpGmm::load(&model).unwrap();
+        assert_eq!(m.stiffness.unwrap().estimator, "sdp");
+    }
+    // an infeasible bound pair and an unknown objective are refused before any work, and
+    // nothing is written
+    for (params, expect) in
+        [("(k_min: 100.0, k_max: Some(50.0))", "below k_min"), ("(objective: Nuclear)", "Nuclear"), ("(k_min: -3.0)", "k_min is -3")]
+    {
+        let (o, model) = fit(params, "refused.ron");
+        assert_eq!(o.status.code(), Some(2), "{params}");
+        let e = text(&o.stderr);
+        assert!(e.contains("--estimator sdp") && e.contains(expect), "{params}: {e}");
+        assert!(!model.exists(), "{params}: no model is written");
+    }
+}
+
 fn bad_fit(case: &str, edit: impl Fn(&str) -> String, k: &str, expect: &[&str]) {
     let dir = tmp(&format!("badfit-{case}"));
     std::fs::create_dir_all(&dir).unwrap();
@@ -320,7 +372,7 @@ fn bad_demonstrations_are_clear_errors() {
         dir.join("m.ron").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o.stderr).contains("expected one of inverse-covariance, wls-higham"), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("expected one of inverse-covariance, sdp, wls-higham"), "{}", text(&o.stderr));
 }
 
 #[test]
@@ -637,7 +689,7 @@ fn a_staged_file_records_then_fits() {
     assert!(out.join("demos/00/demo.mcap").exists() && out.join("demos/01/demo.mcap").exists());
     let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit/fit.json")).unwrap()).unwrap();
     assert_eq!(fit["demos"], 2);
-    for e in ["wls-higham", "inverse-covariance"] {
+    for e in ["wls-higham", "inverse-covariance", "sdp"] {
         assert_eq!(fit["estimators"][e]["stiffness_trace"].as_array().unwrap().len(), 3);
         supple_tpgmm::TpGmm::load(&out.join(format!("fit/model-{e}.ron"))).unwrap();
     }
@@ -775,10 +827,22 @@ fn the_assembly_learns_when_to_be_stiff() {
     comps.sort();
     comps.dedup();
     assert_eq!(comps.len(), 4, "four stiff components, one per leg: {of_leg:?}");
-    for e in ["wls-higham", "inverse-covariance"] {
+    for e in ["wls-higham", "inverse-covariance", "sdp"] {
         for x in report["estimators"][e]["relative_error"].as_array().unwrap() {
             assert!(x.as_f64().unwrap().is_finite(), "{e}: {x}");
         }
+    }
+    // the convex estimate: the paper gave no ratio for it; where the truth is far above
+    // k_min (every component here) it fits as WLS + Higham does, under K's symmetry
+    let sdp = &report["estimators"]["sdp"];
+    assert!(sdp["paper_stiff_to_compliant_ratio"].is_null(), "{sdp}");
+    let traces =
+        |e: &serde_json::Value| -> Vec<f64> { e["stiffness_trace"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
+    for (a, b) in traces(sdp).iter().zip(traces(wls)) {
+        assert!((a / b - 1.0).abs() < 0.05, "sdp {a} against wls-higham {b}: {sdp}");
+    }
+    for (a, b) in sdp["relative_error"].as_array().unwrap().iter().zip(wls["relative_error"].as_array().unwrap()) {
+        assert!(a.as_f64().unwrap() < b.as_f64().unwrap() + 0.03, "sdp against the truth: {sdp}");
     }
     let ic = &report["estimators"]["inverse-covariance"];
     assert!(ic["scale_to_wls"].as_f64().is_some_and(|s| s.is_finite() && s > 0.0), "{ic}");

@@ -221,7 +221,10 @@ pub struct Sdp(pub sdp::SdpOptions);
 
 impl Estimator for Sdp {
     fn estimate(&self, data: &ComponentData<'_>) -> Result<[f64; 9], EstimatorError> {
-        sdp::sdp(data, &self.0).map(|s| arr9(&s.stiffness))
+        let s = sdp::sdp(data, &self.0)?;
+        // the solver's status of an estimate it made (a refusal carries its own)
+        tracing::debug!(status = ?s.status, rounds = s.rounds, cuts = s.cuts, iterations = s.iterations, objective = s.objective, "sdp estimate");
+        Ok(arr9(&s.stiffness))
     }
 }
 

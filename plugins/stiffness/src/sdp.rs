@@ -71,7 +71,14 @@ pub const DEFAULT_K_MIN: f64 = 1.0;
 
 impl Default for SdpOptions {
     fn default() -> Self {
-        SdpOptions { k_min: DEFAULT_K_MIN, k_max: None, objective: Objective::Frobenius, tolerance: 1e-10, max_rounds: 100, solver_max_iter: 200 }
+        SdpOptions {
+            k_min: DEFAULT_K_MIN,
+            k_max: None,
+            objective: Objective::Frobenius,
+            tolerance: 1e-10,
+            max_rounds: 100,
+            solver_max_iter: 200,
+        }
     }
 }
 

@@ -116,7 +116,13 @@ fn an_unexcited_direction_gets_k_min() {
         for k_min in [1.0, 50.0] {
             let c = sdp(&s.data(), &SdpOptions { k_min, ..SdpOptions::default() }).unwrap();
             let k = c.stiffness;
-            eprintln!("noise {noise}, k_min {k_min}: K_zz {:.6}, K_xz {:.2e}, K_yz {:.2e}, {} rounds", k[(2, 2)], k[(0, 2)], k[(1, 2)], c.rounds);
+            eprintln!(
+                "noise {noise}, k_min {k_min}: K_zz {:.6}, K_xz {:.2e}, K_yz {:.2e}, {} rounds",
+                k[(2, 2)],
+                k[(0, 2)],
+                k[(1, 2)],
+                c.rounds
+            );
             let l = eigenvalues(&k);
             assert!((l[0] / k_min - 1.0).abs() < 1e-7, "{l:?}");
             if noise == 0.0 {
@@ -258,7 +264,9 @@ fn the_plugin_takes_its_parameters_and_refuses_bad_ones() {
     let k = |ron: &str| mat3(&p.create_estimator(&Params::from_ron(ron)).unwrap().estimate(&s.data()).unwrap());
     assert!((k("()") - truth).norm() / truth.norm() < 0.01);
     assert!(eigenvalues(&k("(k_max: Some(1000.0))"))[2] <= 1000.0 * (1.0 + 1e-9));
-    for spectral in ["(objective: Spectral)", "(k_min: 500.0, objective: Spectral)", "(k_min: 500.0, k_max: Some(1500.0), objective: Spectral)"] {
+    for spectral in
+        ["(objective: Spectral)", "(k_min: 500.0, objective: Spectral)", "(k_min: 500.0, k_max: Some(1500.0), objective: Spectral)"]
+    {
         let l = eigenvalues(&k(spectral));
         eprintln!("{spectral}: eigenvalues {l:.3?}");
         assert!(l[0] >= 1.0_f64.max(if spectral.contains("500") { 500.0 } else { 0.0 }) * (1.0 - 1e-9));

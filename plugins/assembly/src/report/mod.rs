@@ -47,8 +47,10 @@ fn d_file() -> String {
     "reproduction.mcap".into()
 }
 
-/// The paper's ratios of stiff to compliant stiffness traces (Rozo et al. 2013).
-const PAPER_RATIO: [(&str, f64); 2] = [("wls-higham", 10.12), ("inverse-covariance", 5.19)];
+/// The estimators the report shows, in its order, with the paper's ratio of stiff to
+/// compliant stiffness traces (Rozo et al. 2013) where it gave one: the convex estimate
+/// (`sdp`, Rozo et al. 2016) came after it.
+const PAPER_RATIO: [(&str, Option<f64>); 3] = [("wls-higham", Some(10.12)), ("inverse-covariance", Some(5.19)), ("sdp", None)];
 
 impl Job for ReportJob {
     fn info(&self) -> JobInfo {
@@ -162,7 +164,11 @@ impl Job for ReportJob {
         for (name, e) in &estimators {
             html.push_str(&format!(
                 "<tr><td>{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-                e["paper_stiff_to_compliant_ratio"],
+                if e["paper_stiff_to_compliant_ratio"].is_null() {
+                    "—".to_string()
+                } else {
+                    e["paper_stiff_to_compliant_ratio"].to_string()
+                },
                 e["stiff_to_compliant_ratio"],
                 pct(&e["relative_error"]),
                 pct(&e["scaled_relative_error"])

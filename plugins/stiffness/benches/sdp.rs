@@ -1,2 +1,0 @@
-//! placeholder, written below
-fn main() {}
