@@ -147,8 +147,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 let n = steps[k % 100];
                 k += 1;
-                let a = &data.a[n * P * D * D..(n + 1) * P * D * D];
-                let bb = &data.b[n * P * D..(n + 1) * P * D];
+                let (a, bb) = data.frames_at(n);
                 black_box(p.step(data.xi_at(n), a, bb).unwrap().force[0])
             })
         });
@@ -158,14 +157,13 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let n = steps[k % 100];
             k += 1;
-            let a = &data.a[n * P * D * D..(n + 1) * P * D * D];
-            let bb = &data.b[n * P * D..(n + 1) * P * D];
+            let (a, bb) = data.frames_at(n);
             ker.step(data.xi_at(n), a, bb, false).unwrap();
             black_box(ker.activations()[0])
         })
     });
     // worst case: both frames move (no identity frame to take the fast path)
-    let mut moved_a = data.a[..100 * P * D * D].to_vec();
+    let mut moved_a: Vec<f64> = (0..100).flat_map(|n| data.frames_at(n).0.to_vec()).collect();
     for n in 0..100 {
         let o = n * P * D * D;
         let second: Vec<f64> = moved_a[o + D * D..o + 2 * D * D].to_vec();
@@ -176,7 +174,7 @@ fn bench(c: &mut Criterion) {
             let n = steps[k % 100];
             k += 1;
             let a = &moved_a[n * P * D * D..(n + 1) * P * D * D];
-            let bb = &data.b[n * P * D..(n + 1) * P * D];
+            let bb = data.frames_at(n).1;
             black_box(pol.step(data.xi_at(n), a, bb).unwrap().force[0])
         })
     });

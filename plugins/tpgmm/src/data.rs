@@ -50,6 +50,13 @@ impl fmt::Display for DataError {
 impl std::error::Error for DataError {}
 
 /// Demonstrations of a task: every time step of every demonstration, in order.
+///
+/// The frames are stored once for each run of consecutive steps that share them: a
+/// table of distinct frame sets (`frame_a`, `frame_b`, all P frames of a set together)
+/// and, per step, the index of its set (`frame_of`). Frames constant within a
+/// demonstration (a table's place, the PbDlib data) take one entry per demonstration;
+/// frames that move take one per step, as a per-step layout would. Nothing has to be
+/// marked: [`DemoBuilder::push`] compares each step's frames with the last set stored.
 #[derive(Clone, Debug, Default)]
 pub struct TaskData {
     /// D, the dimension of ξ.
@@ -58,12 +65,14 @@ pub struct TaskData {
     pub frames: usize,
     /// ξ, n × D row-major.
     pub xi: Vec<f64>,
-    /// A, n × P × D × D row-major.
-    pub a: Vec<f64>,
-    /// b, n × P × D.
-    pub b: Vec<f64>,
     /// Time of each step, s.
     pub t: Vec<f64>,
+    /// The distinct frame sets' A, m × P × D × D row-major.
+    pub frame_a: Vec<f64>,
+    /// The distinct frame sets' b, m × P × D.
+    pub frame_b: Vec<f64>,
+    /// Each step's frame set, an index into `frame_a` and `frame_b`.
+    pub frame_of: Vec<u32>,
     /// The demonstrations.
     pub demos: Vec<Demo>,
 }
@@ -85,77 +94,243 @@ impl TaskData {
     pub fn xi_at(&self, n: usize) -> &[f64] {
         &self.xi[n * self.dim..(n + 1) * self.dim]
     }
+    /// The distinct frame sets stored.
+    pub fn frame_sets(&self) -> usize {
+        self.frame_b.len().checked_div(self.frames * self.dim).unwrap_or(0)
+    }
+    /// All P frames of step n: A (P × D × D) and b (P × D), as the kernels take them.
+    pub fn frames_at(&self, n: usize) -> (&[f64], &[f64]) {
+        self.frame_set(self.frame_of[n] as usize)
+    }
+    /// Frame set m: A (P × D × D) and b (P × D).
+    pub fn frame_set(&self, m: usize) -> (&[f64], &[f64]) {
+        let (pdd, pd) = (self.frames * self.dim * self.dim, self.frames * self.dim);
+        (&self.frame_a[m * pdd..(m + 1) * pdd], &self.frame_b[m * pd..(m + 1) * pd])
+    }
     /// A of frame j at step n.
     pub fn a_at(&self, n: usize, j: usize) -> &[f64] {
         let dd = self.dim * self.dim;
-        let o = (n * self.frames + j) * dd;
-        &self.a[o..o + dd]
+        &self.frames_at(n).0[j * dd..(j + 1) * dd]
     }
     /// b of frame j at step n.
     pub fn b_at(&self, n: usize, j: usize) -> &[f64] {
-        let o = (n * self.frames + j) * self.dim;
-        &self.b[o..o + self.dim]
+        &self.frames_at(n).1[j * self.dim..(j + 1) * self.dim]
+    }
+    /// The bytes the data holds: ξ, t, the frame index and the frame table.
+    pub fn bytes(&self) -> usize {
+        8 * (self.xi.len() + self.t.len() + self.frame_a.len() + self.frame_b.len()) + 4 * self.frame_of.len()
     }
 
-    /// Appends a demonstration; `rows` gives each step's 1-based file line for errors.
-    /// Checks sizes, finiteness and that every A is invertible.
+    /// Starts a demonstration; its steps are added with [`DemoBuilder::push`], and it
+    /// is kept by [`DemoBuilder::finish`] (dropped unfinished, it leaves no trace).
+    pub fn begin_demo(&mut self, name: &str) -> DemoBuilder<'_> {
+        let mark = (self.t.len(), self.frame_b.len(), self.frame_a.len());
+        DemoBuilder { data: self, name: name.into(), mark, lu: vec![], perm: vec![], finished: false }
+    }
+
+    /// Appends a demonstration given per step (A: n × P × D × D, b: n × P × D); `rows`
+    /// gives each step's 1-based file line for errors. Checks sizes, finiteness and that
+    /// every A is invertible; consecutive steps with the same frames share one entry.
     pub fn push_demo(&mut self, name: &str, t: &[f64], xi: &[f64], a: &[f64], b: &[f64], rows: Option<&[usize]>) -> Result<(), DataError> {
         let (d, p, n) = (self.dim, self.frames, t.len());
-        let err = |row: Option<usize>, column: Option<String>, message: String| DataError { file: name.into(), row, column, message };
         if xi.len() != n * d || a.len() != n * p * d * d || b.len() != n * p * d {
-            return Err(err(None, None, format!("sizes do not agree with D = {d}, P = {p} and {n} time steps")));
+            return Err(DataError {
+                file: name.into(),
+                row: None,
+                column: None,
+                message: format!("sizes do not agree with D = {d}, P = {p} and {n} time steps"),
+            });
         }
-        if n == 0 {
-            return Err(err(None, None, "the demonstration has no time steps".into()));
-        }
-        let row_of = |k: usize| rows.map(|r| r[k]);
-        let mut lu_buf = vec![0.0; d * d];
-        let mut perm = vec![0; d];
+        let mut demo = self.begin_demo(name);
         for k in 0..n {
-            for j in 0..p {
-                lu_buf.copy_from_slice(&a[(k * p + j) * d * d..(k * p + j + 1) * d * d]);
-                if lu(&mut lu_buf, d, &mut perm).is_err() {
-                    return Err(err(
-                        row_of(k),
-                        Some(format!("A{j}_*")),
-                        format!("the A of frame {j} is singular; expected an invertible D×D matrix (the data is mapped into the frame by A⁻¹(ξ − b))"),
-                    ));
-                }
-            }
+            demo.push(
+                t[k],
+                &xi[k * d..(k + 1) * d],
+                &a[k * p * d * d..(k + 1) * p * d * d],
+                &b[k * p * d..(k + 1) * p * d],
+                rows.map(|r| r[k]),
+            )?;
         }
-        self.demos.push(Demo { name: name.into(), start: self.t.len(), len: n });
-        self.t.extend_from_slice(t);
-        self.xi.extend_from_slice(xi);
-        self.a.extend_from_slice(a);
-        self.b.extend_from_slice(b);
+        demo.finish()
+    }
+
+    /// Appends all of `other` (of the same D and P) after this data's demonstrations.
+    pub fn append(&mut self, other: TaskData) -> Result<(), DataError> {
+        if self.dim == 0 && self.is_empty() {
+            self.dim = other.dim;
+        }
+        if other.dim != self.dim || other.frames != self.frames {
+            let file = other.demos.first().map_or(String::new(), |d| d.name.clone());
+            return Err(DataError {
+                file,
+                row: None,
+                column: None,
+                message: format!(
+                    "D = {}, P = {}; other demonstrations have D = {}, P = {}",
+                    other.dim, other.frames, self.dim, self.frames
+                ),
+            });
+        }
+        let (offset, sets) = (self.t.len(), self.frame_sets() as u32);
+        self.demos.extend(other.demos.into_iter().map(|d| Demo { start: d.start + offset, ..d }));
+        self.t.extend_from_slice(&other.t);
+        self.xi.extend_from_slice(&other.xi);
+        self.frame_of.extend(other.frame_of.iter().map(|m| m + sets));
+        self.frame_a.extend_from_slice(&other.frame_a);
+        self.frame_b.extend_from_slice(&other.frame_b);
         Ok(())
     }
 
     /// The data seen from each frame, X_n,j = A_n,j⁻¹ (ξ_n − b_n,j) (a general solve: A
     /// need not be orthonormal), laid out per frame and per dimension: `out[j][c * n + i]`.
+    /// Each frame set is factorised once.
     pub fn local(&self) -> Vec<Vec<f64>> {
         let (d, p, n) = (self.dim, self.frames, self.len());
         let mut out = vec![vec![0.0; d * n]; p];
-        let mut lu_buf = vec![0.0; d * d];
-        let mut perm = vec![0; d];
+        let mut lu_buf = vec![0.0; p * d * d];
+        let mut perm = vec![0; p * d];
         let mut rhs = vec![0.0; d];
         let mut x = vec![0.0; d];
+        let mut factored = u32::MAX;
         for i in 0..n {
-            for (j, frame) in out.iter_mut().enumerate() {
-                lu_buf.copy_from_slice(self.a_at(i, j));
-                lu(&mut lu_buf, d, &mut perm).expect("A checked invertible when the demonstration was added");
-                let xi = self.xi_at(i);
-                let b = self.b_at(i, j);
-                for c in 0..d {
-                    rhs[c] = xi[c] - b[c];
+            let (a, b) = self.frames_at(i);
+            if self.frame_of[i] != factored {
+                lu_buf.copy_from_slice(a);
+                for j in 0..p {
+                    lu(&mut lu_buf[j * d * d..(j + 1) * d * d], d, &mut perm[j * d..(j + 1) * d])
+                        .expect("A checked invertible when the demonstration was added");
                 }
-                lu_solve(&lu_buf, d, &perm, &rhs, &mut x);
+                factored = self.frame_of[i];
+            }
+            let xi = self.xi_at(i);
+            for (j, frame) in out.iter_mut().enumerate() {
+                for c in 0..d {
+                    rhs[c] = xi[c] - b[j * d + c];
+                }
+                lu_solve(&lu_buf[j * d * d..(j + 1) * d * d], d, &perm[j * d..(j + 1) * d], &rhs, &mut x);
                 for c in 0..d {
                     frame[c * n + i] = x[c];
                 }
             }
         }
         out
+    }
+}
+
+/// A demonstration being added to a [`TaskData`], step by step.
+pub struct DemoBuilder<'a> {
+    data: &'a mut TaskData,
+    name: String,
+    /// The data's lengths (steps, b, A) before this demonstration.
+    mark: (usize, usize, usize),
+    lu: Vec<f64>,
+    perm: Vec<usize>,
+    finished: bool,
+}
+
+impl DemoBuilder<'_> {
+    fn err(&self, row: Option<usize>, column: Option<String>, message: String) -> DataError {
+        DataError { file: self.name.clone(), row, column, message }
+    }
+
+    /// The steps added so far.
+    pub fn len(&self) -> usize {
+        self.data.t.len() - self.mark.0
+    }
+
+    /// True before the first step.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Adds a step: t, ξ (D), and its P frames (A: P × D × D, b: P × D); `row` is its
+    /// 1-based file line, for errors. Refuses a value that is not finite and a singular A.
+    pub fn push(&mut self, t: f64, xi: &[f64], a: &[f64], b: &[f64], row: Option<usize>) -> Result<(), DataError> {
+        let (d, p) = (self.data.dim, self.data.frames);
+        if d == 0 || p == 0 {
+            return Err(self.err(row, None, format!("D = {d} and P = {p}; expected at least one variable and one frame")));
+        }
+        if xi.len() != d || a.len() != p * d * d || b.len() != p * d {
+            return Err(self.err(row, None, format!("sizes do not agree with D = {d} and P = {p}")));
+        }
+        if !t.is_finite() || !xi.iter().all(|v| v.is_finite()) {
+            return Err(self.err(row, None, "a value of t or ξ is not finite; expected finite numbers".into()));
+        }
+        let same = self.data.frame_sets() > 0 && {
+            let (la, lb) = self.data.frame_set(self.data.frame_sets() - 1);
+            la == a && lb == b
+        };
+        if !same {
+            if !a.iter().chain(b).all(|v| v.is_finite()) {
+                return Err(self.err(row, None, "a frame value is not finite; expected finite numbers".into()));
+            }
+            self.lu.resize(d * d, 0.0);
+            self.perm.resize(d, 0);
+            for j in 0..p {
+                self.lu.copy_from_slice(&a[j * d * d..(j + 1) * d * d]);
+                if lu(&mut self.lu, d, &mut self.perm).is_err() {
+                    return Err(self.err(
+                        row,
+                        Some(format!("A{j}_*")),
+                        format!("the A of frame {j} is singular; expected an invertible D×D matrix (the data is mapped into the frame by A⁻¹(ξ − b))"),
+                    ));
+                }
+            }
+            self.data.frame_a.extend_from_slice(a);
+            self.data.frame_b.extend_from_slice(b);
+        }
+        // the step's set is the last one stored: the one it equals, or the one just added
+        let set = self.data.frame_sets() - 1;
+        self.data.frame_of.push(u32::try_from(set).map_err(|_| self.err(row, None, "more than 2³² distinct frame sets".into()))?);
+        self.data.t.push(t);
+        self.data.xi.extend_from_slice(xi);
+        Ok(())
+    }
+
+    /// Adds a step whose frames are the last step's (the caller knows they did not
+    /// change: a CSV row whose frame fields are the previous row's bytes).
+    pub fn push_same_frames(&mut self, t: f64, xi: &[f64], row: Option<usize>) -> Result<(), DataError> {
+        if self.is_empty() {
+            return Err(self.err(row, None, "the first step of a demonstration needs its frames".into()));
+        }
+        if xi.len() != self.data.dim {
+            return Err(self.err(row, None, format!("ξ has {} values; expected D = {}", xi.len(), self.data.dim)));
+        }
+        if !t.is_finite() || !xi.iter().all(|v| v.is_finite()) {
+            return Err(self.err(row, None, "a value of t or ξ is not finite; expected finite numbers".into()));
+        }
+        let last = *self.data.frame_of.last().expect("a step was added");
+        self.data.frame_of.push(last);
+        self.data.t.push(t);
+        self.data.xi.extend_from_slice(xi);
+        Ok(())
+    }
+
+    /// Keeps the demonstration; one without steps is refused.
+    pub fn finish(mut self) -> Result<(), DataError> {
+        if self.is_empty() {
+            return Err(self.err(None, None, "the demonstration has no time steps".into()));
+        }
+        self.finished = true;
+        let (start, len) = (self.mark.0, self.len());
+        let name = std::mem::take(&mut self.name);
+        self.data.demos.push(Demo { name, start, len });
+        Ok(())
+    }
+}
+
+impl Drop for DemoBuilder<'_> {
+    fn drop(&mut self) {
+        if !self.finished {
+            // an unfinished demonstration (an error on the way) leaves the data as it was
+            let (steps, b, a) = self.mark;
+            let d = self.data.dim;
+            self.data.t.truncate(steps);
+            self.data.xi.truncate(steps * d);
+            self.data.frame_of.truncate(steps);
+            self.data.frame_b.truncate(b);
+            self.data.frame_a.truncate(a);
+        }
     }
 }
 

@@ -459,17 +459,13 @@ fn split_out(data: &TaskData, m: usize) -> (TaskData, TaskData) {
     let mut held = TaskData::new(d, p);
     let mut rest = TaskData::new(d, p);
     for (k, demo) in data.demos.iter().enumerate() {
-        let (s, n) = (demo.start, demo.len);
         let into = if k == m { &mut held } else { &mut rest };
-        into.push_demo(
-            &demo.name,
-            &data.t[s..s + n],
-            &data.xi[s * d..(s + n) * d],
-            &data.a[s * p * d * d..(s + n) * p * d * d],
-            &data.b[s * p * d..(s + n) * p * d],
-            None,
-        )
-        .expect("a demonstration of valid data stays valid");
+        let mut b = into.begin_demo(&demo.name);
+        for n in demo.start..demo.start + demo.len {
+            let (fa, fb) = data.frames_at(n);
+            b.push(data.t[n], data.xi_at(n), fa, fb, None).expect("a demonstration of valid data stays valid");
+        }
+        b.finish().expect("a demonstration of valid data stays valid");
     }
     (held, rest)
 }
@@ -535,10 +531,10 @@ pub fn heldout_log_likelihood(model: &TpGmm, data: &TaskData) -> Result<f64, Fit
     let mut z = vec![0.0; d];
     let mut lp = vec![0.0; k];
     let mut total = 0.0;
-    let frames_of = |n: usize| (&data.a[n * p * d * d..(n + 1) * p * d * d], &data.b[n * p * d..(n + 1) * p * d]);
     for n in 0..data.len() {
-        let (a, b) = frames_of(n);
-        if n == 0 || frames_of(n - 1) != (a, b) {
+        let (a, b) = data.frames_at(n);
+        // consecutive steps that share frames share their entry
+        if n == 0 || data.frame_of[n - 1] != data.frame_of[n] {
             g.set_frames(a, b).map_err(|e| FitError(format!("step {n}: {e}")))?;
             for i in 0..k {
                 let l = &mut chol[i * d * d..(i + 1) * d * d];

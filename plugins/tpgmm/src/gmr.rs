@@ -404,7 +404,6 @@ pub fn retrieve(model: &TpGmm, inputs: &[usize], data: &crate::TaskData) -> Resu
         )));
     }
     let mut g = Gmr::new(model, inputs)?;
-    let (d, p) = (data.dim, data.frames);
     let no = g.outputs().len();
     let mut out = Retrieved {
         outputs: g.outputs().to_vec(),
@@ -412,14 +411,10 @@ pub fn retrieve(model: &TpGmm, inputs: &[usize], data: &crate::TaskData) -> Resu
         cov: Vec::with_capacity(data.len() * no * no),
     };
     let mut x_in = vec![0.0; inputs.len()];
-    let frames_of = |n: usize| (&data.a[n * p * d * d..(n + 1) * p * d * d], &data.b[n * p * d..(n + 1) * p * d]);
     for n in 0..data.len() {
-        let (a, b) = frames_of(n);
-        let changed = n == 0 || {
-            let (pa, pb) = frames_of(n - 1);
-            a != pa || b != pb
-        };
-        if changed {
+        let (a, b) = data.frames_at(n);
+        // consecutive steps that share frames share their entry
+        if n == 0 || data.frame_of[n - 1] != data.frame_of[n] {
             g.set_frames(a, b).map_err(|e| GmrError(format!("step {n}: {e}")))?;
         }
         let xi = data.xi_at(n);

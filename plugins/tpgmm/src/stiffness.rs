@@ -43,12 +43,11 @@ pub fn component_series(model: &TpGmm, data: &TaskData, force: [usize; 3]) -> Re
             covariances: Vec::with_capacity(n),
         })
         .collect();
-    let (d, p) = (data.dim, data.frames);
+    let d = data.dim;
     let pos = [model.position[0], model.position[1], model.position[2]];
     for t in 0..n {
         let xi = data.xi_at(t);
-        let a = &data.a[t * p * d * d..(t + 1) * p * d * d];
-        let b = &data.b[t * p * d..(t + 1) * p * d];
+        let (a, b) = data.frames_at(t);
         kernel.step(xi, a, b, true).map_err(|e| format!("time step {t}: {e}"))?;
         let (mu, h, cov) = (kernel.mu_hat(), kernel.activations(), kernel.position_cov());
         for (i, s) in out.iter_mut().enumerate() {

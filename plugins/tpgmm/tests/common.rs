@@ -113,7 +113,7 @@ pub fn pbdlib_demos() -> Option<Vec<TaskData>> {
 pub fn joined(demos: &[&TaskData]) -> TaskData {
     let mut all = TaskData::new(demos[0].dim, demos[0].frames);
     for d in demos {
-        all.push_demo(&d.demos[0].name, &d.t, &d.xi, &d.a, &d.b, None).unwrap();
+        all.append((*d).clone()).unwrap();
     }
     all
 }

@@ -176,7 +176,8 @@ fn each_pbdlib_demonstration_is_retrieved_from_the_model_of_the_others() {
         assert_eq!(got.outputs, [1, 2]);
         // against the reference at every tenth step
         for n in (0..target.len()).step_by(10) {
-            let (mean, _) = reference(&f.model, &target.a[n * 18..(n + 1) * 18], &target.b[n * 6..(n + 1) * 6], &[0], &[target.t[n]]);
+            let (ta, tb) = target.frames_at(n);
+            let (mean, _) = reference(&f.model, ta, tb, &[0], &[target.t[n]]);
             assert!((got.mean[n * 2] - mean[0]).abs() < 1e-8 && (got.mean[n * 2 + 1] - mean[1]).abs() < 1e-8);
         }
         // the error of the retrieval against the demonstration it never saw
@@ -242,10 +243,10 @@ fn a_frame_moved_by_d_moves_the_retrieval_near_it_by_d() {
     let base = &demos[0];
     let moved = {
         let mut m = base.clone();
-        // frame 2 (the end's) moved by d in (x1, x2); time stays
-        for s in 0..m.len() {
-            m.b[s * 6 + 4] += 1.5;
-            m.b[s * 6 + 5] -= 2.0;
+        // frame 2 (the end's) moved by d in (x1, x2); time stays (every stored frame set)
+        for s in 0..m.frame_sets() {
+            m.frame_b[s * 6 + 4] += 1.5;
+            m.frame_b[s * 6 + 5] -= 2.0;
         }
         m
     };
