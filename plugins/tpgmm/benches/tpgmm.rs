@@ -69,15 +69,16 @@ fn data() -> TaskData {
 }
 
 /// The NumPy benchmark's start: priors 1/K, centres at K data points, identity covariances.
-fn start_model(data: &TaskData, em: &Em) -> TpGmm {
+fn start_model(data: &TaskData) -> TpGmm {
     let (vars, frames, pos) = TpGmm::default_names(D, P);
     let n = data.len();
+    let local = data.local();
     let mut mu = vec![];
     for i in 0..K {
         let pick = (i * 7919 + 13) % n;
         for j in 0..P {
             for c in 0..D {
-                mu.push(em.local()[j][c * n + pick]);
+                mu.push(local[j][c * n + pick]);
             }
         }
     }
@@ -107,7 +108,7 @@ fn start_model(data: &TaskData, em: &Em) -> TpGmm {
 fn bench(c: &mut Criterion) {
     let data = data();
     let mut em = Em::new(&data, K, 0);
-    let mut model = start_model(&data, &em);
+    let mut model = start_model(&data);
     let mut g = c.benchmark_group("tpgmm");
     g.sample_size(40);
     g.bench_function("em_iteration_n27000_d9_p2_k5", |b| {

@@ -337,15 +337,39 @@ impl Drop for DemoBuilder<'_> {
 /// Reads one CSV demonstration into `data` (whose D and P it must match; a `data` with
 /// D = 0 takes D from the file's `xi_*` columns).
 pub fn read_csv(path: &Path, data: &mut TaskData) -> Result<(), DataError> {
+    read_csv_with_progress(path, data, &mut |_| {})
+}
+
+/// [`read_csv`], calling `progress` with the bytes read since its last call (about every
+/// mebibyte, and at the end).
+///
+/// The file is read in one pass through a buffer, without a string per field: each row
+/// is split at its commas in place, and a frame field whose bytes are the previous row's
+/// is not parsed again (a demonstration's constant frames cost a comparison per row).
+pub fn read_csv_with_progress(path: &Path, data: &mut TaskData, progress: &mut dyn FnMut(u64)) -> Result<(), DataError> {
+    use std::io::BufRead;
     let name = path.display().to_string();
     let err = |row: Option<usize>, column: Option<String>, message: String| DataError { file: name.clone(), row, column, message };
-    let text = std::fs::read_to_string(path).map_err(|e| err(None, None, format!("cannot read: {e}")))?;
-    let mut rdr = csv::ReaderBuilder::new().has_headers(true).flexible(false).trim(csv::Trim::All).from_reader(text.as_bytes());
-    let headers = rdr.headers().map_err(|e| err(Some(1), None, format!("cannot read the header row: {e}")))?.clone();
-    let mut index: HashMap<String, usize> = HashMap::new();
+    let file = std::fs::File::open(path).map_err(|e| err(None, None, format!("cannot read: {e}")))?;
+    let mut input = std::io::BufReader::with_capacity(1 << 20, file);
+    let mut line: Vec<u8> = Vec::with_capacity(4096);
+    let mut read_line = |buf: &mut Vec<u8>| -> Result<usize, DataError> {
+        buf.clear();
+        input.read_until(b'\n', buf).map_err(|e| err(None, None, format!("cannot read: {e}")))
+    };
+    let mut unreported = read_line(&mut line)? as u64;
+    let headers: Vec<String> = {
+        let mut rdr = csv::ReaderBuilder::new().has_headers(false).trim(csv::Trim::All).from_reader(line.as_slice());
+        match rdr.records().next() {
+            Some(Ok(r)) => r.iter().map(str::to_string).collect(),
+            Some(Err(e)) => return Err(err(Some(1), None, format!("cannot read the header row: {e}"))),
+            None => return Err(err(Some(1), None, "the file is empty; expected a header row".into())),
+        }
+    };
+    let mut index: HashMap<&str, usize> = HashMap::new();
     for (i, h) in headers.iter().enumerate() {
-        if let Some(first) = index.insert(h.to_string(), i) {
-            return Err(err(Some(1), Some(h.into()), format!("the column appears twice (fields {} and {})", first + 1, i + 1)));
+        if let Some(first) = index.insert(h, i) {
+            return Err(err(Some(1), Some(h.clone()), format!("the column appears twice (fields {} and {})", first + 1, i + 1)));
         }
     }
     // D from the highest xi_ column; gaps are reported as missing columns below
@@ -353,25 +377,14 @@ pub fn read_csv(path: &Path, data: &mut TaskData) -> Result<(), DataError> {
     if d == 0 {
         return Err(err(Some(1), Some("xi_0".into()), "missing; expected columns xi_0 … xi_{D-1}".into()));
     }
-    if data.dim == 0 {
+    if data.dim == 0 && data.is_empty() {
         data.dim = d;
     } else if data.dim != d {
         return Err(err(Some(1), None, format!("the file has D = {d} (xi_0 … xi_{}), other demonstrations have D = {}", d - 1, data.dim)));
     }
     let p = data.frames;
-    let mut wanted: Vec<String> = vec!["t".into()];
-    wanted.extend((0..d).map(|c| format!("xi_{c}")));
-    for j in 0..p {
-        for r in 0..d {
-            for c in 0..d {
-                wanted.push(format!("A{j}_{r}_{c}"));
-            }
-        }
-        for r in 0..d {
-            wanted.push(format!("b{j}_{r}"));
-        }
-    }
-    let missing: Vec<&String> = wanted.iter().filter(|w| !index.contains_key(*w)).collect();
+    let wanted = demo_columns(d, p);
+    let missing: Vec<&String> = wanted.iter().filter(|w| !index.contains_key(w.as_str())).collect();
     if let Some(first) = missing.first() {
         return Err(err(
             Some(1),
@@ -385,31 +398,135 @@ pub fn read_csv(path: &Path, data: &mut TaskData) -> Result<(), DataError> {
             ),
         ));
     }
-    for h in headers.iter() {
+    for h in &headers {
         if !wanted.iter().any(|w| w == h) {
-            return Err(err(Some(1), Some(h.into()), format!("unexpected column for D = {d} and P = {p} frames (see --frames)")));
+            return Err(err(Some(1), Some(h.clone()), format!("unexpected column for D = {d} and P = {p} frames (see --frames)")));
         }
     }
-    let cols: Vec<usize> = wanted.iter().map(|w| index[w]).collect();
-    let (mut t, mut xi, mut a, mut b, mut rows) = (vec![], vec![], vec![], vec![], vec![]);
-    for (k, rec) in rdr.records().enumerate() {
-        let line = k + 2;
-        let vals = row_values(rec, &wanted, &cols, line, &name)?;
-        t.push(vals[0]);
-        xi.extend_from_slice(&vals[1..1 + d]);
-        let mut o = 1 + d;
-        for _ in 0..p {
-            a.extend_from_slice(&vals[o..o + d * d]);
-            o += d * d;
-            b.extend_from_slice(&vals[o..o + d]);
-            o += d;
+    let cols: Vec<usize> = wanted.iter().map(|w| index[w.as_str()]).collect();
+    let nf = headers.len();
+    // this row's and the last row's field ranges, and the last row's bytes
+    let mut ranges: Vec<(usize, usize)> = Vec::with_capacity(nf);
+    let mut last_line: Vec<u8> = Vec::with_capacity(4096);
+    let mut last_ranges: Vec<(usize, usize)> = Vec::with_capacity(nf);
+    let mut vals = vec![0.0; wanted.len()];
+    let (mut frame_a, mut frame_b) = (Vec::with_capacity(p * d * d), Vec::with_capacity(p * d));
+    let mut demo = data.begin_demo(&name);
+    let mut lineno = 1;
+    let mut have_frames = false;
+    loop {
+        let got = read_line(&mut line)?;
+        if got == 0 {
+            break;
         }
-        rows.push(line);
+        lineno += 1;
+        unreported += got as u64;
+        if unreported >= 1 << 20 {
+            progress(unreported);
+            unreported = 0;
+        }
+        let body = trim_eol(&line);
+        if body.iter().all(|c| c.is_ascii_whitespace()) {
+            continue;
+        }
+        ranges.clear();
+        let mut from = 0;
+        for comma in memchr::memchr_iter(b',', body) {
+            ranges.push((from, comma));
+            from = comma + 1;
+        }
+        ranges.push((from, body.len()));
+        if ranges.len() != nf {
+            return Err(err(
+                Some(lineno),
+                None,
+                format!("not a valid CSV row: found {} fields, expected {nf} as in the header", ranges.len()),
+            ));
+        }
+        let field = |i: usize| -> &[u8] { trim_field(&body[ranges[i].0..ranges[i].1]) };
+        let parse = |w: usize| -> Result<f64, DataError> { parse_field(field(cols[w]), &wanted[w], lineno, &name) };
+        for (w, v) in vals.iter_mut().enumerate().take(1 + d) {
+            *v = parse(w)?;
+        }
+        // the frame fields: parsed only where their bytes differ from the last row's
+        let same = have_frames && {
+            let last_body = trim_eol(&last_line);
+            (1 + d..wanted.len()).all(|w| {
+                let (a, b) = last_ranges[cols[w]];
+                field(cols[w]) == trim_field(&last_body[a..b])
+            })
+        };
+        if same {
+            demo.push_same_frames(vals[0], &vals[1..1 + d], Some(lineno))?;
+        } else {
+            for (w, v) in vals.iter_mut().enumerate().skip(1 + d) {
+                *v = parse(w)?;
+            }
+            // per frame: A, then b
+            frame_a.clear();
+            frame_b.clear();
+            for j in 0..p {
+                let o = 1 + d + j * (d * d + d);
+                frame_a.extend_from_slice(&vals[o..o + d * d]);
+                frame_b.extend_from_slice(&vals[o + d * d..o + d * d + d]);
+            }
+            demo.push(vals[0], &vals[1..1 + d], &frame_a, &frame_b, Some(lineno))?;
+            have_frames = true;
+        }
+        std::mem::swap(&mut line, &mut last_line);
+        std::mem::swap(&mut ranges, &mut last_ranges);
     }
-    if t.is_empty() {
+    progress(unreported);
+    if demo.is_empty() {
         return Err(err(Some(2), None, "no data rows after the header".into()));
     }
-    data.push_demo(&name, &t, &xi, &a, &b, Some(&rows))
+    demo.finish()
+}
+
+/// The columns of a demonstration file, in the order its values are taken: t, ξ, then
+/// each frame's A (row-major) and b.
+pub(crate) fn demo_columns(d: usize, p: usize) -> Vec<String> {
+    let mut wanted: Vec<String> = vec!["t".into()];
+    wanted.extend((0..d).map(|c| format!("xi_{c}")));
+    for j in 0..p {
+        for r in 0..d {
+            for c in 0..d {
+                wanted.push(format!("A{j}_{r}_{c}"));
+            }
+        }
+        for r in 0..d {
+            wanted.push(format!("b{j}_{r}"));
+        }
+    }
+    wanted
+}
+
+fn trim_eol(line: &[u8]) -> &[u8] {
+    let mut end = line.len();
+    while end > 0 && (line[end - 1] == b'\n' || line[end - 1] == b'\r') {
+        end -= 1;
+    }
+    &line[..end]
+}
+
+/// A field without the blanks around it and the quotes, if it is quoted.
+fn trim_field(f: &[u8]) -> &[u8] {
+    let f = f.trim_ascii();
+    match f {
+        [b'"', inner @ .., b'"'] => inner.trim_ascii(),
+        _ => f,
+    }
+}
+
+/// A field as a finite number, or the error naming the file, line and column.
+fn parse_field(f: &[u8], column: &str, line: usize, file: &str) -> Result<f64, DataError> {
+    let err = |message: String| DataError { file: file.into(), row: Some(line), column: Some(column.into()), message };
+    let text = || String::from_utf8_lossy(f);
+    let v: f64 = std::str::from_utf8(f).ok().and_then(|s| s.parse().ok()).ok_or_else(|| err(format!("`{}` is not a number", text())))?;
+    if !v.is_finite() {
+        return Err(err(format!("`{}` is not finite; expected a finite number", text())));
+    }
+    Ok(v)
 }
 
 /// One CSV row's `wanted` columns (at `cols`) as finite numbers, or the error naming the

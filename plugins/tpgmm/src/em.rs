@@ -22,6 +22,7 @@ use crate::data::TaskData;
 use crate::init::{kmeans_labels, model_from_labels, time_labels};
 use crate::kernels::{estep_chunk, mstep_chunk, partial_len, EModel, CHUNK};
 use crate::linalg::{chol_logdet, cholesky};
+use crate::local::LocalSource;
 use crate::model::{TpGmm, TrainingSummary};
 use std::time::Instant;
 
@@ -120,14 +121,15 @@ const LN_2PI: f64 = 1.8378770664093453;
 /// row of h, and its slice of the log-likelihoods.
 type ChunkRows<'a> = (usize, Vec<&'a mut [f64]>, &'a mut [f64]);
 
-/// The EM state over one data set: frame-local data and reusable buffers.
-pub struct Em {
+/// The EM state over one data set: where its frame-local data come from, and reusable
+/// buffers. The frame-local data are made chunk by chunk in each step
+/// ([`crate::local`]), so EM holds the responsibilities and little else.
+pub struct Em<'a> {
     pub(crate) d: usize,
     pub(crate) p: usize,
     k: usize,
     pub(crate) n: usize,
-    /// `local[j][c * n + i]`
-    pub(crate) local: Vec<Vec<f64>>,
+    pub(crate) src: LocalSource<'a>,
     /// log π_i + Σ_j log N(...), `[i * n + idx]`; then h (the initialisation writes its
     /// hard labels here before the first M-step).
     pub(crate) h: Vec<f64>,
@@ -138,9 +140,9 @@ pub struct Em {
     threads: usize,
 }
 
-impl Em {
-    /// Prepares EM over `data` (frame-local data computed once).
-    pub fn new(data: &TaskData, k: usize, threads: usize) -> Self {
+impl<'a> Em<'a> {
+    /// Prepares EM over `data` (each frame set factorised once).
+    pub fn new(data: &'a TaskData, k: usize, threads: usize) -> Self {
         let (d, p, n) = (data.dim, data.frames, data.len());
         let threads = if threads == 0 { std::thread::available_parallelism().map(|t| t.get()).unwrap_or(1) } else { threads };
         Em {
@@ -148,7 +150,7 @@ impl Em {
             p,
             k,
             n,
-            local: data.local(),
+            src: LocalSource::new(data),
             h: vec![0.0; k * n],
             ll: vec![0.0; n],
             chol: vec![0.0; k * p * d * d],
@@ -158,9 +160,10 @@ impl Em {
         }
     }
 
-    /// The frame-local data, `[j][c * N + n]`.
-    pub fn local(&self) -> &[Vec<f64>] {
-        &self.local
+    /// The frame-local data of points `start .. start + len`, `out[(j * D + c) * len + t]`
+    /// (P·D·len values).
+    pub fn local_range(&self, start: usize, len: usize, out: &mut [f64]) {
+        self.src.fill(start, len, out)
     }
 
     /// E-step: responsibilities into the internal buffer; returns the mean log-likelihood.
@@ -179,18 +182,8 @@ impl Em {
             }
         }
         let log_priors: Vec<f64> = m.priors.iter().map(|&v| if v > 0.0 { v.ln() } else { f64::NEG_INFINITY }).collect();
-        let model = EModel {
-            d,
-            p,
-            k,
-            n,
-            local: &self.local,
-            mu: &m.mu,
-            chol: &self.chol,
-            inv_diag: &self.inv_diag,
-            consts: &self.consts,
-            log_priors: &log_priors,
-        };
+        let model =
+            EModel { d, p, k, mu: &m.mu, chol: &self.chol, inv_diag: &self.inv_diag, consts: &self.consts, log_priors: &log_priors };
         // Per chunk: its slice of every component's row of h, and of ll.
         let nc = n.div_ceil(CHUNK);
         let mut parts: Vec<ChunkRows<'_>> = Vec::with_capacity(nc);
@@ -200,10 +193,17 @@ impl Em {
             parts.push((c * CHUNK, hs, llc));
         }
         let t = self.threads.min(nc).max(1);
-        if t == 1 {
-            for (start, mut hs, llc) in parts {
-                estep_chunk(&model, start, &mut hs, llc);
+        let src = &self.src;
+        // each thread's chunk of frame-local data, made once per chunk
+        let run = |g: Vec<ChunkRows<'_>>| {
+            let mut x = vec![0.0; p * d * CHUNK];
+            for (start, mut hs, llc) in g {
+                src.fill(start, llc.len(), &mut x);
+                estep_chunk(&model, &x[..p * d * llc.len()], &mut hs, llc);
             }
+        };
+        if t == 1 {
+            run(parts);
         } else {
             let per = nc.div_ceil(t);
             let mut groups: Vec<Vec<ChunkRows<'_>>> = Vec::new();
@@ -217,12 +217,8 @@ impl Em {
             }
             std::thread::scope(|s| {
                 for g in groups {
-                    let mdl = &model;
-                    s.spawn(move || {
-                        for (start, mut hs, llc) in g {
-                            estep_chunk(mdl, start, &mut hs, llc);
-                        }
-                    });
+                    let run = &run;
+                    s.spawn(move || run(g));
                 }
             });
         }
@@ -242,25 +238,24 @@ impl Em {
         let shift = m.mu.clone();
         let mut partials = vec![0.0f64; nc * k * p * pl];
         let t = self.threads.min(nc).max(1);
-        let work = |c: usize, out: &mut [f64]| {
-            let start = c * CHUNK;
-            let len = CHUNK.min(n - start);
-            mstep_chunk(&self.local, &self.h, &shift, d, p, k, n, start, len, out);
+        // chunks first .. of the partial sums `outs`, with one buffer of frame-local data
+        let work = |first: usize, outs: &mut [f64]| {
+            let mut x = vec![0.0; p * d * CHUNK];
+            for (c, out) in outs.chunks_mut(k * p * pl).enumerate() {
+                let start = (first + c) * CHUNK;
+                let len = CHUNK.min(n - start);
+                self.src.fill(start, len, &mut x);
+                mstep_chunk(&x[..p * d * len], &self.h, &shift, d, p, k, n, start, len, out);
+            }
         };
         if t == 1 {
-            for (c, out) in partials.chunks_mut(k * p * pl).enumerate() {
-                work(c, out);
-            }
+            work(0, &mut partials);
         } else {
             let per = nc.div_ceil(t);
             std::thread::scope(|s| {
                 for (g, outs) in partials.chunks_mut(per * k * p * pl).enumerate() {
                     let w = &work;
-                    s.spawn(move || {
-                        for (c, out) in outs.chunks_mut(k * p * pl).enumerate() {
-                            w(g * per + c, out);
-                        }
-                    });
+                    s.spawn(move || w(g * per, outs));
                 }
             });
         }
@@ -327,21 +322,32 @@ fn check_data(data: &TaskData, k: usize) -> Result<(), FitError> {
 /// With `restarts > 1` (k-means only), EM runs from each initialisation and the fit of
 /// highest log-likelihood is returned (ties go to the earliest seed).
 pub fn fit(data: &TaskData, opts: &FitOptions, mut progress: impl FnMut(usize, f64)) -> Result<Fit, FitError> {
-    if opts.restarts > 1 && opts.init == Init::KMeans {
-        let mut best: Option<Fit> = None;
-        for r in 0..opts.restarts as u64 {
-            let o = FitOptions { seed: opts.seed.wrapping_add(r), restarts: 1, ..opts.clone() };
-            let f = fit_once(data, &o, &mut progress)?;
-            if best.as_ref().is_none_or(|b| f.avg_log_likelihood > b.avg_log_likelihood) {
-                best = Some(f);
-            }
+    check_data(data, opts.components)?;
+    // one EM state for every restart: the responsibilities are held once, not per fit
+    let mut em = Em::new(data, opts.components, opts.threads);
+    let restarts = if opts.init == Init::KMeans { opts.restarts.max(1) } else { 1 };
+    let mut best: Option<Fit> = None;
+    let mut best_is_last = false;
+    for r in 0..restarts as u64 {
+        let o = FitOptions { seed: opts.seed.wrapping_add(r), restarts: 1, ..opts.clone() };
+        let f = fit_once(data, &o, &mut progress, &mut em)?;
+        best_is_last = best.as_ref().is_none_or(|b| f.avg_log_likelihood > b.avg_log_likelihood);
+        if best_is_last {
+            best = Some(f);
         }
-        return Ok(best.expect("at least one restart"));
     }
-    fit_once(data, opts, &mut progress)
+    let mut best = best.expect("at least one restart");
+    if !best_is_last {
+        // the E-step that ended the best fit, once more: the same responsibilities
+        em.e_step(&best.model)?;
+    }
+    best.responsibilities = std::mem::take(&mut em.h);
+    Ok(best)
 }
 
-fn fit_once(data: &TaskData, opts: &FitOptions, progress: &mut dyn FnMut(usize, f64)) -> Result<Fit, FitError> {
+/// One EM run from one initialisation, on `em` (of this data and K); the responsibilities
+/// stay in `em`.
+fn fit_once(data: &TaskData, opts: &FitOptions, progress: &mut dyn FnMut(usize, f64), em: &mut Em<'_>) -> Result<Fit, FitError> {
     let k = opts.components;
     check_data(data, k)?;
     if !(opts.reg >= 0.0 && opts.reg.is_finite() && opts.tol >= 0.0) || opts.max_iter == 0 || opts.min_iter > opts.max_iter {
@@ -356,12 +362,12 @@ fn fit_once(data: &TaskData, opts: &FitOptions, progress: &mut dyn FnMut(usize, 
             return Err(FitError("time-based initialisation needs t to vary; every t is the same".into()));
         }
     }
-    let mut em = Em::new(data, k, opts.threads);
     let labels = match opts.init {
-        Init::KMeans => kmeans_labels(&em, k, opts.seed),
+        Init::KMeans => kmeans_labels(em, k, opts.seed),
         Init::Time => time_labels(data, k),
     };
-    let mut model = model_from_labels(&mut em, data, &labels, k, opts.reg);
+    let mut model = model_from_labels(em, data, &labels, k, opts.reg);
+    drop(labels);
     let t0 = Instant::now();
     let mut history = vec![];
     let mut prev = f64::NEG_INFINITY;
@@ -398,16 +404,7 @@ fn fit_once(data: &TaskData, opts: &FitOptions, progress: &mut dyn FnMut(usize, 
         tol: opts.tol,
         seed: opts.seed,
     });
-    Ok(Fit {
-        model,
-        history,
-        avg_log_likelihood: avg,
-        bic,
-        iterations,
-        converged,
-        em_seconds,
-        responsibilities: em.responsibilities().to_vec(),
-    })
+    Ok(Fit { model, history, avg_log_likelihood: avg, bic, iterations, converged, em_seconds, responsibilities: vec![] })
 }
 
 /// Fits every K in `range` and returns the fit with the lowest BIC, with all BICs.

@@ -121,6 +121,56 @@ fn demo_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     Ok(out)
 }
 
+/// Reads demonstration files (CSV or MCAP, by extension) on up to `threads` threads (0:
+/// as many as the machine has, at most one per file) and joins them in the files' order.
+/// `progress` is called on this thread with (bytes read, bytes in all) about every 50 ms.
+/// The first file's error in the files' order is the one returned.
+pub fn load_demos(files: &[PathBuf], args: &FitArgs, threads: usize, progress: &mut dyn FnMut(u64, u64)) -> Result<TaskData, String> {
+    use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let total: u64 = files.iter().filter_map(|f| std::fs::metadata(f).ok()).map(|m| m.len()).sum();
+    let threads = if threads == 0 { std::thread::available_parallelism().map(|t| t.get()).unwrap_or(1) } else { threads };
+    let threads = threads.min(files.len()).max(1);
+    let next = AtomicUsize::new(0);
+    let done = AtomicU64::new(0);
+    let parts: Mutex<Vec<Option<Result<TaskData, String>>>> = Mutex::new((0..files.len()).map(|_| None).collect());
+    let work = || loop {
+        let i = next.fetch_add(1, Ordering::Relaxed);
+        let Some(f) = files.get(i) else { break };
+        let mut part = TaskData::new(0, args.frames);
+        let r = match f.extension().and_then(|e| e.to_str()) {
+            Some("mcap") => {
+                let r = read_mcap_demo(f, args, &mut part);
+                done.fetch_add(std::fs::metadata(f).map(|m| m.len()).unwrap_or(0), Ordering::Relaxed);
+                r
+            }
+            _ => crate::data::read_csv_with_progress(f, &mut part, &mut |b| {
+                done.fetch_add(b, Ordering::Relaxed);
+            })
+            .map_err(|e| e.to_string()),
+        };
+        parts.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(r.map(|()| part));
+    };
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads).map(|_| s.spawn(work)).collect();
+        while !handles.iter().all(|h| h.is_finished()) {
+            progress(done.load(Ordering::Relaxed), total);
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    });
+    progress(done.load(Ordering::Relaxed), total);
+    // joined in order; each part is dropped once appended, so the peak is the data and one part
+    let mut data: Option<TaskData> = None;
+    for r in parts.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        let part = r.unwrap_or_else(|| Err("a loading thread stopped before its file".into()))?;
+        match &mut data {
+            None => data = Some(part),
+            Some(all) => all.append(part).map_err(|e| e.to_string())?,
+        }
+    }
+    data.ok_or_else(|| "no demonstrations given (--demos)".into())
+}
+
 /// A frame's pose as the data take it: rotation (rows) and origin.
 type FramePose = ([[f64; 3]; 3], [f64; 3]);
 
@@ -209,10 +259,16 @@ pub fn read_mcap_demo(path: &Path, args: &FitArgs, data: &mut TaskData) -> Resul
     data.push_demo(&name, &t, &xi, &a, &b, None).map_err(|e| e.to_string())
 }
 
-/// Runs `supple fit` with the estimators the command's registry knows; `progress` is
-/// called after each E-step with (K, iteration, mean log-likelihood). Returns the JSON
-/// summary (the command prints it as the last line of stdout).
-pub fn run(args: &FitArgs, estimators: &Estimators, progress: &mut dyn FnMut(usize, usize, f64)) -> Result<serde_json::Value, FitFailure> {
+/// Runs `supple fit` with the estimators the command's registry knows; `load_progress`
+/// is called while the demonstrations load with (bytes read, bytes in all), and
+/// `progress` after each E-step with (K, iteration, mean log-likelihood). Returns the
+/// JSON summary (the command prints it as the last line of stdout).
+pub fn run(
+    args: &FitArgs,
+    estimators: &Estimators,
+    load_progress: &mut dyn FnMut(u64, u64),
+    progress: &mut dyn FnMut(usize, usize, f64),
+) -> Result<serde_json::Value, FitFailure> {
     let range = components_range(&args.components).map_err(FitFailure::Invalid)?;
     if args.frames == 0 {
         return Err(FitFailure::Invalid("--frames must be at least 1".into()));
@@ -235,13 +291,10 @@ pub fn run(args: &FitArgs, estimators: &Estimators, progress: &mut dyn FnMut(usi
         None => None,
     };
     let files = demo_files(&args.demos).map_err(FitFailure::Invalid)?;
-    let mut data = TaskData::new(0, args.frames);
-    for f in &files {
-        match f.extension().and_then(|e| e.to_str()) {
-            Some("mcap") => read_mcap_demo(f, args, &mut data).map_err(FitFailure::Invalid)?,
-            _ => crate::read_csv(f, &mut data).map_err(|e| FitFailure::Invalid(e.to_string()))?,
-        }
-    }
+    let t_load = std::time::Instant::now();
+    let data = load_demos(&files, args, 0, load_progress).map_err(FitFailure::Invalid)?;
+    let load_seconds = t_load.elapsed().as_secs_f64();
+    let load_bytes: u64 = files.iter().filter_map(|f| std::fs::metadata(f).ok()).map(|m| m.len()).sum();
     let (fit, bics, cv) = match args.select {
         Select::Bic => {
             let (f, b) = crate::select_by_bic(&data, range, &args.opts, progress).map_err(|e| FitFailure::Invalid(e.to_string()))?;
@@ -265,6 +318,10 @@ pub fn run(args: &FitArgs, estimators: &Estimators, progress: &mut dyn FnMut(usi
         "bic": fit.bic,
         "bic_by_components": bics.iter().map(|(k, b)| serde_json::json!({"components": k, "bic": b})).collect::<Vec<_>>(),
         "em_seconds": fit.em_seconds,
+        "load_seconds": load_seconds,
+        "load_bytes": load_bytes,
+        "data_bytes": data.bytes(),
+        "frame_sets": data.frame_sets(),
         "init": args.opts.init.name(),
         "selected_by": if cv.is_some() { "cv" } else { "bic" },
     });

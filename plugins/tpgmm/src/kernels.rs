@@ -1,4 +1,5 @@
-//! The EM kernels over the frame-local data (laid out per dimension: `x[j][c * N + n]`).
+//! The EM kernels over one chunk's frame-local data (laid out per frame and dimension:
+//! `x[(j * D + c) * len + t]` for the chunk's point t, made by `LocalSource::fill`).
 //!
 //! Both work on chunks of [`CHUNK`] points, so each thread's data stays in its L2 and a
 //! result never depends on the thread count (partial sums are reduced in chunk order).
@@ -84,8 +85,6 @@ pub(crate) struct EModel<'a> {
     pub d: usize,
     pub p: usize,
     pub k: usize,
-    pub n: usize,
-    pub local: &'a [Vec<f64>],
     pub mu: &'a [f64],
     pub chol: &'a [f64],
     pub inv_diag: &'a [f64],
@@ -93,29 +92,30 @@ pub(crate) struct EModel<'a> {
     pub log_priors: &'a [f64],
 }
 
-/// E-step for points `start .. start + ll.len()`: `h[i]` (one slice per component, of the
-/// chunk's length) gets the responsibilities, `ll` each point's log-likelihood.
-pub(crate) fn estep_chunk(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
+/// E-step for one chunk of `ll.len()` points whose frame-local data are `x`: `h[i]` (one
+/// slice per component, of the chunk's length) gets the responsibilities, `ll` each
+/// point's log-likelihood.
+pub(crate) fn estep_chunk(s: &EModel<'_>, x: &[f64], h: &mut [&mut [f64]], ll: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
         if fast_path() {
             // SAFETY: AVX2 and FMA are present, checked just above.
-            unsafe { estep_chunk_avx2(s, start, h, ll) };
+            unsafe { estep_chunk_avx2(s, x, h, ll) };
             return;
         }
     }
-    estep_chunk_body::<Plain>(s, start, h, ll)
+    estep_chunk_body::<Plain>(s, x, h, ll)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn estep_chunk_avx2(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
-    estep_chunk_body::<Fused>(s, start, h, ll)
+unsafe fn estep_chunk_avx2(s: &EModel<'_>, x: &[f64], h: &mut [&mut [f64]], ll: &mut [f64]) {
+    estep_chunk_body::<Fused>(s, x, h, ll)
 }
 
 #[inline(always)]
-fn estep_chunk_body<A: Arith>(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
-    let (d, p, k, n) = (s.d, s.p, s.k, s.n);
+fn estep_chunk_body<A: Arith>(s: &EModel<'_>, xs: &[f64], h: &mut [&mut [f64]], ll: &mut [f64]) {
+    let (d, p, k) = (s.d, s.p, s.k);
     let len = ll.len();
     let mut z = [0.0f64; 16 * EB];
     let mut zbig;
@@ -133,19 +133,19 @@ fn estep_chunk_body<A: Arith>(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]]
             h[i][b0..b0 + m].fill(s.log_priors[i]);
         }
         for j in 0..p {
-            let x = &s.local[j];
+            let x = &xs[j * d * len..(j + 1) * d * len];
             for i in 0..k {
                 let pair = i * p + j;
                 let l = &s.chol[pair * d * d..(pair + 1) * d * d];
                 let inv = &s.inv_diag[pair * d..(pair + 1) * d];
                 let mu = &s.mu[pair * d..(pair + 1) * d];
                 let cst = s.consts[pair];
-                let base = start + b0;
+                let base = b0;
                 macro_rules! fixed {
                     ($($dd:literal)*) => {
                         match d {
                             $($dd => {
-                                epair_fixed::<A, $dd>(x, n, base, l, inv, mu, cst, &mut h[i][b0..b0 + m]);
+                                epair_fixed::<A, $dd>(x, len, base, l, inv, mu, cst, &mut h[i][b0..b0 + m]);
                                 continue;
                             })*
                             _ => {}
@@ -158,7 +158,7 @@ fn estep_chunk_body<A: Arith>(s: &EModel<'_>, start: usize, h: &mut [&mut [f64]]
                 for r in 0..d {
                     let (done, cur) = z.split_at_mut(r * EB);
                     let zr = &mut cur[..m];
-                    let xr = &x[r * n + start + b0..r * n + start + b0 + m];
+                    let xr = &x[r * len + b0..r * len + b0 + m];
                     let mr = mu[r];
                     for t in 0..m {
                         zr[t] = xr[t] - mr;
@@ -273,7 +273,7 @@ fn epair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, base: usize, l: &[
 /// accumulated with its D − r sums in registers.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, hr: &[f64], c0: &[f64], start: usize, len: usize, o: &mut [f64]) {
+fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], hr: &[f64], c0: &[f64], start: usize, len: usize, o: &mut [f64]) {
     const SB: usize = 64;
     let mut sh = [0.0f64; D];
     sh.copy_from_slice(&c0[..D]);
@@ -289,7 +289,7 @@ fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, hr: &[f64], c0: &[
         let mut wv = [0.0f64; SB];
         wv[..m].copy_from_slice(w);
         for c in 0..D {
-            let xc = &x[c * n + start + b0..c * n + start + b0 + m];
+            let xc = &x[c * len + b0..c * len + b0 + m];
             let (ce, wc) = (&mut cen[c], &mut wcen[c]);
             for t in 0..m {
                 ce[t] = xc[t] - sh[c];
@@ -350,12 +350,13 @@ pub(crate) fn partial_len(d: usize) -> usize {
     1 + d + d * (d + 1) / 2
 }
 
-/// M-step sums for points `start .. start + len`: for each (component i, frame j), with
+/// M-step sums for points `start .. start + len`, whose frame-local data are `x` (the
+/// chunk's, see the module): for each (component i, frame j), with
 /// the shift c = `shift[i][j]` (the previous centre, so the one-pass covariance does not
 /// cancel digits), into `out[(i * p + j) * partial_len(d) ..]`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn mstep_chunk(
-    local: &[Vec<f64>],
+    x: &[f64],
     h: &[f64],
     shift: &[f64],
     d: usize,
@@ -370,18 +371,18 @@ pub(crate) fn mstep_chunk(
     {
         if fast_path() {
             // SAFETY: AVX2 and FMA are present, checked just above.
-            unsafe { mstep_chunk_avx2(local, h, shift, d, p, k, n, start, len, out) };
+            unsafe { mstep_chunk_avx2(x, h, shift, d, p, k, n, start, len, out) };
             return;
         }
     }
-    mstep_chunk_body::<Plain>(local, h, shift, d, p, k, n, start, len, out)
+    mstep_chunk_body::<Plain>(x, h, shift, d, p, k, n, start, len, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
 unsafe fn mstep_chunk_avx2(
-    local: &[Vec<f64>],
+    x: &[f64],
     h: &[f64],
     shift: &[f64],
     d: usize,
@@ -392,13 +393,13 @@ unsafe fn mstep_chunk_avx2(
     len: usize,
     out: &mut [f64],
 ) {
-    mstep_chunk_body::<Fused>(local, h, shift, d, p, k, n, start, len, out)
+    mstep_chunk_body::<Fused>(x, h, shift, d, p, k, n, start, len, out)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn mstep_chunk_body<A: Arith>(
-    local: &[Vec<f64>],
+    xs: &[f64],
     h: &[f64],
     shift: &[f64],
     d: usize,
@@ -414,7 +415,7 @@ fn mstep_chunk_body<A: Arith>(
     let mut cen = vec![0.0f64; d * MB];
     let mut wcen = vec![0.0f64; d * MB];
     for j in 0..p {
-        let x = &local[j];
+        let x = &xs[j * d * len..(j + 1) * d * len];
         for i in 0..k {
             let c0 = &shift[(i * p + j) * d..(i * p + j + 1) * d];
             let hr = &h[i * n..(i + 1) * n];
@@ -422,7 +423,7 @@ fn mstep_chunk_body<A: Arith>(
                 ($($dd:literal)*) => {
                     match d {
                         $($dd => {
-                            mpair_fixed::<A, $dd>(x, n, hr, c0, start, len, &mut out[(i * p + j) * pl..(i * p + j + 1) * pl]);
+                            mpair_fixed::<A, $dd>(x, hr, c0, start, len, &mut out[(i * p + j) * pl..(i * p + j + 1) * pl]);
                             continue;
                         })*
                         _ => {}
@@ -442,7 +443,7 @@ fn mstep_chunk_body<A: Arith>(
                     }
                 }
                 for c in 0..d {
-                    let xc = &x[c * n + start + b0..c * n + start + b0 + m];
+                    let xc = &x[c * len + b0..c * len + b0 + m];
                     let ce = &mut cen[c * MB..c * MB + m];
                     let wc = &mut wcen[c * MB..c * MB + m];
                     let a = &mut acc[(1 + c) * MB..(1 + c) * MB + m];

@@ -24,6 +24,7 @@ mod gmr_node;
 mod init;
 mod kernels;
 pub mod linalg;
+mod local;
 pub mod model;
 pub mod node;
 pub mod policy;

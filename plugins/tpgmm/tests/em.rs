@@ -220,8 +220,8 @@ fn pbdlib_demonstrations_fit_with_both_initialisations() {
         assert!(f.converged);
         // the scaled reflection frame is solved, not transposed: the data seen from each
         // frame must line up across demonstrations at the start (frame 1) and end (frame 2)
-        let local = supple_tpgmm::em::Em::new(&data, 3, 1);
-        let x = &local.local()[0];
+        let local = data.local();
+        let x = &local[0];
         let n = data.len();
         let starts: Vec<f64> = (0..4).map(|m| x[n + m * 200]).collect();
         let spread = starts.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b)) - starts.iter().fold(f64::INFINITY, |a, &b| a.min(b));

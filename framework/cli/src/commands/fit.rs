@@ -133,7 +133,23 @@ pub(super) fn cmd_fit(f: FitFlags) -> i32 {
         sample_hz: f.sample_hz,
         max_frame_age_s: f.max_frame_age,
     };
-    let bar = if std::io::stderr().is_terminal() {
+    let terminal = std::io::stderr().is_terminal();
+    let load_bar = terminal.then(|| {
+        let b = indicatif::ProgressBar::new(0);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("loading [{bar:30}] {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        b
+    });
+    let mut load_progress = |done: u64, total: u64| {
+        if let Some(b) = &load_bar {
+            b.set_length(total);
+            b.set_position(done);
+        }
+    };
+    let bar = if terminal {
         let b = indicatif::ProgressBar::new(args.opts.max_iter as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template("EM {msg} [{bar:30}] {pos}/{len} iterations")
@@ -145,12 +161,20 @@ pub(super) fn cmd_fit(f: FitFlags) -> i32 {
         None
     };
     let mut progress = |k: usize, it: usize, ll: f64| {
+        if let Some(b) = &load_bar {
+            if !b.is_finished() {
+                b.finish_and_clear();
+            }
+        }
         if let Some(b) = &bar {
             b.set_message(format!("K = {k}, mean log-likelihood {ll:.4}"));
             b.set_position(it as u64);
         }
     };
-    let result = supple_tpgmm::fit_job::run(&args, &registry.estimators(), &mut progress);
+    let result = supple_tpgmm::fit_job::run(&args, &registry.estimators(), &mut load_progress, &mut progress);
+    if let Some(b) = &load_bar {
+        b.finish_and_clear();
+    }
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
