@@ -64,7 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 mu[c] + z * if c < 3 { 0.005 } else { 0.5 }
             });
             // even phases are seen in frame 1 (ξ = A x + b), odd ones in the base
-            let xi: [f64; 9] = if phase % 2 == 0 {
+            let xi: [f64; 9] = if phase.is_multiple_of(2) {
                 std::array::from_fn(|c| {
                     let blk = c / 3;
                     let v = r * Vector3::new(local[blk * 3], local[blk * 3 + 1], local[blk * 3 + 2]);
