@@ -20,6 +20,12 @@ pub(crate) struct LocalSource<'a> {
     /// Per frame set and frame: the LU factors of A (D × D) and the row order (D).
     lu: Vec<f64>,
     perm: Vec<usize>,
+    /// Per frame set and frame: A is the identity (X = ξ − b, no solve).
+    identity: Vec<bool>,
+    /// Where the frames move at (nearly) every step, the data already hold P·D·D numbers
+    /// a step for them, and the frame-local data are a small share more: then they are
+    /// made once, `[(j * D + c) * N + n]`, and copied out.
+    stored: Option<Vec<f64>>,
 }
 
 impl<'a> LocalSource<'a> {
@@ -33,7 +39,26 @@ impl<'a> LocalSource<'a> {
             lu(&mut lu_all[f * d * d..(f + 1) * d * d], d, &mut perm[f * d..(f + 1) * d])
                 .expect("A checked invertible when the demonstration was added");
         }
-        LocalSource { d, p, xi: &data.xi, frame_of: &data.frame_of, frame_b: &data.frame_b, lu: lu_all, perm }
+        let identity = (0..sets * p)
+            .map(|f| data.frame_a[f * d * d..(f + 1) * d * d].iter().enumerate().all(|(e, &v)| v == if e / d == e % d { 1.0 } else { 0.0 }))
+            .collect();
+        let mut src =
+            LocalSource { d, p, xi: &data.xi, frame_of: &data.frame_of, frame_b: &data.frame_b, lu: lu_all, perm, identity, stored: None };
+        // held when it adds at most half of what the data take (the fit's peak stays
+        // within 1.5× its data): frames that move at most steps
+        let n = data.len();
+        if 2 * 8 * p * d * n <= data.bytes() {
+            let mut all = vec![0.0; p * d * n];
+            src.fill(0, n, &mut all);
+            src.stored = Some(all);
+        }
+        src
+    }
+
+    /// True when the frame-local data are held, not made per chunk.
+    #[cfg(test)]
+    pub fn is_stored(&self) -> bool {
+        self.stored.is_some()
     }
 
     /// The frame-local data of points `start .. start + len` into `out`, laid out
@@ -41,6 +66,13 @@ impl<'a> LocalSource<'a> {
     pub fn fill(&self, start: usize, len: usize, out: &mut [f64]) {
         let (d, p) = (self.d, self.p);
         let out = &mut out[..p * d * len];
+        if let Some(all) = &self.stored {
+            let n = self.frame_of.len();
+            for (row, o) in out.chunks_mut(len).enumerate() {
+                o.copy_from_slice(&all[row * n + start..row * n + start + len]);
+            }
+            return;
+        }
         let mut r0 = start;
         while r0 < start + len {
             // a run of points that share their frames
@@ -56,6 +88,17 @@ impl<'a> LocalSource<'a> {
                 let perm = &self.perm[f * d..(f + 1) * d];
                 let b = &self.frame_b[f * d..(f + 1) * d];
                 let x = &mut out[j * d * len..(j + 1) * d * len];
+                if self.identity[f] {
+                    // X = ξ − b: what the solve gives with L = U = I (its subtractions of
+                    // 0·y leave every value as it is, up to the sign of a zero)
+                    for c in 0..d {
+                        let row = &mut x[c * len + t0..c * len + t0 + m];
+                        for (t, v) in row.iter_mut().enumerate() {
+                            *v = self.xi[(r0 + t) * d + c] - b[c];
+                        }
+                    }
+                    continue;
+                }
                 // forward: y_i = (ξ − b)_perm(i) − Σ_{k<i} L_ik y_k
                 for i in 0..d {
                     let (done, cur) = x.split_at_mut(i * len);
@@ -98,8 +141,10 @@ impl<'a> LocalSource<'a> {
 mod tests {
     use super::*;
 
-    /// Runs of shared frames and moving ones, with a frame that is not orthonormal.
-    fn data() -> TaskData {
+    /// Runs of shared frames (an identity frame among them) and, with `moving`, a
+    /// demonstration whose frames move at every step; no frame is orthonormal but the
+    /// identity.
+    fn data(moving: bool) -> TaskData {
         let (d, p) = (4, 2);
         let mut data = TaskData::new(d, p);
         let mut x: u64 = 0x2545F4914F6CDD1D;
@@ -115,10 +160,21 @@ mod tests {
             let mut off = vec![0.0; p * d];
             for step in 0..1500 {
                 // demo 0: constant frames; demo 1: frame 1 changes every 7 steps; demo 2: every step
-                if step == 0 || (demo == 1 && step % 7 == 0) || demo == 2 {
+                if step == 0 || (demo == 1 && step % 7 == 0) || (demo == 2 && moving) {
                     for (i, v) in a.iter_mut().enumerate() {
                         let (r, c) = ((i % (d * d)) / d, i % d);
-                        *v = if r == c { 2.0 + rnd() } else { rnd() };
+                        // demo 0's frame 0 is the identity, at an offset
+                        *v = if demo == 0 && i < d * d {
+                            if r == c {
+                                1.0
+                            } else {
+                                0.0
+                            }
+                        } else if r == c {
+                            2.0 + rnd()
+                        } else {
+                            rnd()
+                        };
                     }
                     off.iter_mut().for_each(|v| *v = rnd());
                 }
@@ -132,20 +188,28 @@ mod tests {
 
     #[test]
     fn the_chunks_are_the_per_point_solves_to_the_bit() {
-        let data = data();
-        let (d, p, n) = (data.dim, data.frames, data.len());
-        assert!(data.frame_sets() < n / 2, "runs share their frames: {} sets for {n} steps", data.frame_sets());
-        let whole = data.local();
-        let src = LocalSource::new(&data);
-        // ranges across demonstrations and runs, of odd lengths
-        for (start, len) in [(0, n), (0, 1), (1499, 3), (1700, 1024), (n - 5, 5), (3000, 777)] {
-            let mut out = vec![f64::NAN; p * d * len];
-            src.fill(start, len, &mut out);
-            for j in 0..p {
-                for c in 0..d {
-                    for t in 0..len {
-                        let (got, want) = (out[(j * d + c) * len + t], whole[j][c * n + start + t]);
-                        assert_eq!(got.to_bits(), want.to_bits(), "frame {j}, variable {c}, point {}", start + t);
+        for moving in [false, true] {
+            let data = data(moving);
+            let (d, p, n) = (data.dim, data.frames, data.len());
+            let whole = data.local();
+            let src = LocalSource::new(&data);
+            // shared frames are solved per chunk; frames moving at most steps are held
+            assert_eq!(src.is_stored(), moving, "{} frame sets for {n} steps", data.frame_sets());
+            // ranges across demonstrations and runs, of odd lengths
+            for (start, len) in [(0, n), (0, 1), (1499, 3), (1700, 1024), (n - 5, 5), (3000, 777)] {
+                let mut out = vec![f64::NAN; p * d * len];
+                src.fill(start, len, &mut out);
+                for j in 0..p {
+                    for c in 0..d {
+                        for t in 0..len {
+                            let (got, want) = (out[(j * d + c) * len + t], whole[j][c * n + start + t]);
+                            // bit for bit (an identity frame's zeros may differ in sign only)
+                            assert!(
+                                got.to_bits() == want.to_bits() || (got == 0.0 && want == 0.0),
+                                "frame {j}, variable {c}, point {}: {got} against {want}",
+                                start + t
+                            );
+                        }
                     }
                 }
             }
