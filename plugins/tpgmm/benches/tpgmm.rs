@@ -76,9 +76,9 @@ fn start_model(data: &TaskData) -> TpGmm {
     let mut mu = vec![];
     for i in 0..K {
         let pick = (i * 7919 + 13) % n;
-        for j in 0..P {
+        for frame in &local {
             for c in 0..D {
-                mu.push(local[j][c * n + pick]);
+                mu.push(frame[c * n + pick]);
             }
         }
     }
