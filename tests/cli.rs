@@ -680,6 +680,58 @@ fn an_assembly_demonstration_records_and_fits() {
     }
 }
 
+/// staged_small.ron with the fit's `components` and `select` set, its pipelines by
+/// absolute path, in a folder of its own.
+fn staged_with(name: &str, components: &str) -> PathBuf {
+    let dir = tmp(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = root().join("pipelines");
+    let text = std::fs::read_to_string(p.join("assembly/staged_small.ron"))
+        .unwrap()
+        .replace("\"../assembly_demo.ron\"", &format!("{:?}", p.join("assembly_demo.ron")))
+        .replace("\"reproduce.ron\"", &format!("{:?}", p.join("assembly/reproduce.ron")))
+        .replace("components: 3,", components);
+    let file = dir.join("staged.ron");
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+#[test]
+fn a_fit_stage_sweeps_k_and_the_report_charts_it() {
+    let file = staged_with("sweep", "components: (2, 3), select: \"cv\",");
+    let out = file.parent().unwrap().join("out");
+    let o = supple(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit/fit.json")).unwrap()).unwrap();
+    assert_eq!(fit["selected_by"], "cv");
+    let cv = fit["cv_by_components"].as_array().unwrap();
+    assert_eq!(cv.iter().map(|c| c["components"].as_u64().unwrap()).collect::<Vec<_>>(), [2, 3]);
+    // the chosen K is the one of the highest mean held-out log-likelihood, and the models have it
+    let best = cv
+        .iter()
+        .max_by(|a, b| a["mean_heldout_log_likelihood"].as_f64().unwrap().total_cmp(&b["mean_heldout_log_likelihood"].as_f64().unwrap()))
+        .unwrap();
+    assert_eq!(fit["components"], best["components"]);
+    assert_eq!(fit["estimators"]["sdp"]["stiffness_trace"].as_array().unwrap().len() as u64, best["components"].as_u64().unwrap());
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["fit"]["bic_by_components"].as_array().map(|a| a.len()), Some(2));
+    assert_eq!(report["fit"]["cv_by_components"], fit["cv_by_components"]);
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        html.contains("<h2>Choosing K</h2>") && html.contains("BIC over K") && html.contains("Held-out log-likelihood"),
+        "no chart of K"
+    );
+    // refused before anything runs: a range the wrong way round, a criterion not known
+    for (components, expect) in [("components: (3, 2),", "expected a range A ≤ B"), ("components: (2, 3), select: \"aic\",", "select")] {
+        let file = staged_with("sweep-bad", components);
+        let out = file.parent().unwrap().join("out");
+        let o = supple(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+        assert_eq!(o.status.code(), Some(2), "{components}: {}", text(&o.stderr));
+        assert!(text(&o.stderr).contains(expect), "{components}: {}", text(&o.stderr));
+        assert!(!out.join("demos").exists(), "{components}: nothing ran");
+    }
+}
+
 #[test]
 fn a_staged_file_records_then_fits() {
     let out = tmp("staged");

@@ -406,7 +406,10 @@ struct DemoSource {
 #[serde(deny_unknown_fields)]
 struct FitJobParams {
     demos: DemoSource,
-    components: usize,
+    components: ComponentsParam,
+    /// How K is chosen when `components` is a range: "bic" or "cv".
+    #[serde(default = "d_select")]
+    select: String,
     frames: usize,
     #[serde(default = "d_init")]
     init: String,
@@ -442,6 +445,27 @@ fn d_restarts() -> usize {
     1
 }
 
+/// K, or the range (A, B) it is chosen from.
+#[derive(serde::Deserialize, Clone, Copy)]
+#[serde(untagged)]
+enum ComponentsParam {
+    One(usize),
+    Range(usize, usize),
+}
+
+impl ComponentsParam {
+    fn range(self) -> std::ops::RangeInclusive<usize> {
+        match self {
+            ComponentsParam::One(k) => k..=k,
+            ComponentsParam::Range(a, b) => a..=b,
+        }
+    }
+}
+
+fn d_select() -> String {
+    "bic".into()
+}
+
 fn d_init() -> String {
     "kmeans".into()
 }
@@ -472,7 +496,8 @@ impl supple_plugin_api::Job for FitJob {
             doc: "fit a TP-GMM to a stage's MCAP demonstrations and estimate its stiffness".into(),
             params: vec![
                 ParamSpec::required("demos", "(stage: String, file: String)", "the recordings: <stage>/*/<file>"),
-                ParamSpec::required("components", "usize", "K"),
+                ParamSpec::required("components", "usize | (usize, usize)", "K, or the range (A, B) it is chosen from by `select`"),
+                ParamSpec::optional("select", "String", "\"bic\"", "with a range of K: bic, or cv (leave-one-demonstration-out)"),
                 ParamSpec::required("frames", "usize", "P (frame 0 is the base; the others come from frame_topics)"),
                 ParamSpec::optional("init", "String", "\"kmeans\"", "kmeans or time"),
                 ParamSpec::optional("estimators", "[(String, String)]", "[]", "(estimator, its parameters as RON)"),
@@ -499,7 +524,16 @@ impl supple_plugin_api::Job for FitJob {
                 return Err(supple_plugin_api::ParamError::new(format!("sample_hz is {hz}; expected a positive rate, Hz")));
             }
         }
-        if p.components == 0 || p.frames != 1 + p.frame_topics.len() {
+        let range = p.components.range();
+        if range.is_empty() {
+            return Err(supple_plugin_api::ParamError::new(format!(
+                "components is ({}, {}); expected a range A ≤ B",
+                range.start(),
+                range.end()
+            )));
+        }
+        parse_select(&p.select).map_err(|e| supple_plugin_api::ParamError::new(format!("select: {e}")))?;
+        if *range.start() == 0 || p.frames != 1 + p.frame_topics.len() {
             return Err(supple_plugin_api::ParamError::new(format!(
                 "components must be ≥ 1 and frames (= {}) one more than the frame topics ({})",
                 p.frames,
@@ -530,13 +564,15 @@ impl supple_plugin_api::Job for FitJob {
         if runs.is_empty() {
             return Err(format!("no {} under {}", p.demos.file, stage_dir.display()));
         }
+        let range = p.components.range();
+        let select = parse_select(&p.select)?;
         let args = FitArgs {
             demos: runs.clone(),
-            components: p.components.to_string(),
-            select: Select::Bic,
+            components: format!("{}..{}", range.start(), range.end()),
+            select,
             frames: p.frames,
             opts: FitOptions {
-                components: p.components,
+                components: *range.start(),
                 reg: p.reg,
                 tol: p.tol,
                 min_iter: p.min_iter,
@@ -567,13 +603,46 @@ impl supple_plugin_api::Job for FitJob {
                 truth.extend(truth_at(f, tt, &stamps)?);
             }
         }
-        progress(&format!("{} demonstrations, {} points; EM with K = {}", data.demos.len(), data.len(), p.components));
-        let fit = crate::fit(&data, &args.opts, |_, _| {}).map_err(|e| e.to_string())?;
+        let swept = range.start() != range.end();
+        progress(&format!(
+            "{} demonstrations, {} points; EM with K = {}",
+            data.demos.len(),
+            data.len(),
+            if swept { format!("{}..{} by {}", range.start(), range.end(), p.select) } else { range.start().to_string() }
+        ));
+        let (fit, sweep) = if !swept {
+            (crate::fit(&data, &args.opts, |_, _| {}).map_err(|e| e.to_string())?, None)
+        } else {
+            // the curve each criterion gives over K, for fit.json and the report's chart
+            match select {
+                Select::Bic => {
+                    let (f, bics) = crate::select_by_bic(&data, range.clone(), &args.opts, |_, _, _| {}).map_err(|e| e.to_string())?;
+                    let b: Vec<_> = bics.iter().map(|(k, b)| serde_json::json!({"components": k, "bic": b})).collect();
+                    (f, Some(serde_json::json!({ "selected_by": "bic", "bic_by_components": b })))
+                }
+                Select::Cv => {
+                    let sel = crate::select_by_cv(&data, range.clone(), &args.opts, |_, _, _| {}).map_err(|e| e.to_string())?;
+                    let b: Vec<_> = sel.bics.iter().map(|(k, b)| serde_json::json!({"components": k, "bic": b})).collect();
+                    let c: Vec<_> = sel
+                        .scores
+                        .iter()
+                        .map(|s| serde_json::json!({"components": s.components, "mean_heldout_log_likelihood": s.mean, "per_demo": s.per_demo}))
+                        .collect();
+                    (sel.fit, Some(serde_json::json!({ "selected_by": "cv", "bic_by_components": b, "cv_by_components": c })))
+                }
+            }
+        };
+        let k = fit.model.components;
         let mut summary = serde_json::json!({
-            "demos": data.demos.len(), "points": data.len(), "components": p.components, "frames": p.frames,
+            "demos": data.demos.len(), "points": data.len(), "components": k, "frames": p.frames,
             "iterations": fit.iterations, "converged": fit.converged, "avg_log_likelihood": fit.avg_log_likelihood,
             "bic": fit.bic, "em_seconds": fit.em_seconds, "estimators": {},
         });
+        if let Some(serde_json::Value::Object(sw)) = sweep {
+            for (key, v) in sw {
+                summary[key] = v;
+            }
+        }
         if !truth.is_empty() {
             // which component carries each demonstration's stiff phase
             let n = data.len();
@@ -583,9 +652,8 @@ impl supple_plugin_api::Job for FitJob {
                 let label = run.and_then(|f| std::fs::read_to_string(f).ok()).unwrap_or_default();
                 let situation = label.lines().find_map(|l| l.strip_prefix("scene.situation=")).unwrap_or("?").to_string();
                 let pts: Vec<usize> = (d.start..d.start + d.len).filter(|&t| truth[t].1 > 0.99).collect();
-                let mean_h: Vec<f64> = (0..p.components)
-                    .map(|i| pts.iter().map(|&t| fit.responsibilities[i * n + t]).sum::<f64>() / pts.len().max(1) as f64)
-                    .collect();
+                let mean_h: Vec<f64> =
+                    (0..k).map(|i| pts.iter().map(|&t| fit.responsibilities[i * n + t]).sum::<f64>() / pts.len().max(1) as f64).collect();
                 let (best, h) = mean_h.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(i, h)| (i, *h)).unwrap_or((0, 0.0));
                 demos.push(serde_json::json!({ "situation": situation, "stiff_component": best, "activation": h }));
             }
@@ -626,6 +694,6 @@ impl supple_plugin_api::Job for FitJob {
         }
         let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
         supple_plugin_api::fs::write_atomic(&ctx.out_dir.join("fit.json"), text.as_bytes())?;
-        Ok(format!("fitted {} components to {} points of {} demonstrations", p.components, data.len(), data.demos.len()))
+        Ok(format!("fitted {k} components to {} points of {} demonstrations", data.len(), data.demos.len()))
     }
 }

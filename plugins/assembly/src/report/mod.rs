@@ -47,6 +47,39 @@ fn d_file() -> String {
     "reproduction.mcap".into()
 }
 
+/// "Choosing K", where the fit stage swept it: the BIC over K and, by cross-validation,
+/// the mean held-out log-likelihood per point, the chosen K marked.
+fn components_chart(fit: &Value) -> Option<String> {
+    let curve = |key: &str, field: &str| -> Vec<(f64, f64)> {
+        fit[key]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|e| Some((e["components"].as_f64()?, e[field].as_f64().unwrap_or(f64::NAN))))
+            .collect()
+    };
+    let bic = curve("bic_by_components", "bic");
+    if bic.len() < 2 {
+        return None;
+    }
+    let chosen = fit["components"].as_f64();
+    let by = fit["selected_by"].as_str().unwrap_or("bic");
+    let mut s =
+        format!("<h2>Choosing K</h2><p>K = {} chosen by {by}, from {} candidates (the dashed line).</p>", fit["components"], bic.len());
+    s.push_str(&svg::curves("BIC over K (lower is better)", "K", "BIC", &[("BIC".to_string(), bic)], chosen));
+    let cv = curve("cv_by_components", "mean_heldout_log_likelihood");
+    if cv.len() >= 2 {
+        s.push_str(&svg::curves(
+            "Held-out log-likelihood per point, leave one demonstration out (higher is better)",
+            "K",
+            "mean log-likelihood",
+            &[("cross-validation".to_string(), cv)],
+            chosen,
+        ));
+    }
+    Some(s)
+}
+
 /// The estimators the report shows, in its order, with the paper's ratio of stiff to
 /// compliant stiffness traces (Rozo et al. 2013) where it gave one: the convex estimate
 /// (`sdp`, Rozo et al. 2016) came after it.
@@ -139,10 +172,17 @@ impl Job for ReportJob {
         }
         let tasks: Vec<Value> = reproductions.iter().map(task_figures).collect();
         let comparison = paper_comparison(&estimators, &fit["demonstrations"], &tasks);
+        let mut fit_block = json!({ "demos": fit["demos"], "points": fit["points"], "components": fit["components"], "iterations": fit["iterations"], "avg_log_likelihood": fit["avg_log_likelihood"], "bic": fit["bic"] });
+        // where the fit stage swept K: each criterion's curve
+        for key in ["selected_by", "bic_by_components", "cv_by_components"] {
+            if !fit[key].is_null() {
+                fit_block[key] = fit[key].clone();
+            }
+        }
         let report = json!({
             "paper_comparison": comparison,
             "format_version": 1,
-            "fit": { "demos": fit["demos"], "points": fit["points"], "components": fit["components"], "iterations": fit["iterations"], "avg_log_likelihood": fit["avg_log_likelihood"], "bic": fit["bic"] },
+            "fit": fit_block,
             "demonstrations": fit["demonstrations"],
             "estimators": estimators,
             "reproductions": tasks,
@@ -155,6 +195,9 @@ impl Job for ReportJob {
         html.push_str("<h1>Collaborative table assembly</h1><p>Rozo, Calinon, Caldwell, Jiménez, Torras, AAAI 2013, reproduced in simulation by supple.</p>");
         html.push_str("<h2>Stiffness of each component (paper Fig. 5)</h2>");
         html.push_str(&svg::bars("Stiffness trace per component", "trace, N/m", &labels, &bars_series));
+        if let Some(chart) = components_chart(&fit) {
+            html.push_str(&chart);
+        }
         html.push_str("<h2>Paper beside supple</h2><table><tr><th>estimator</th><th>stiff / compliant, paper</th><th>stiff / compliant, supple</th><th>relative error per component</th><th>scaled to WLS + Higham's range</th></tr>");
         let pct = |v: &Value| {
             v.as_array()

@@ -126,6 +126,52 @@ pub fn lines(title: &str, xlabel: &str, ylabel: &str, series: &[Line], spans: &[
     s
 }
 
+/// Lines over x from the smallest to the largest x, with y anywhere (a criterion over K:
+/// a BIC, a log-likelihood), points marked, and a dashed vertical line at `mark` (the
+/// chosen x).
+pub fn curves(title: &str, xlabel: &str, ylabel: &str, series: &[Line], mark: Option<f64>) -> String {
+    let xs = series.iter().flat_map(|s| s.1.iter().map(|p| p.0));
+    let (x0, x1) = xs.clone().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let ys = series.iter().flat_map(|s| s.1.iter().map(|p| p.1)).filter(|y| y.is_finite());
+    let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+    if !(x1 > x0) || !(y1 >= y0) {
+        return open(title) + "</svg>";
+    }
+    let pad = ((y1 - y0) * 0.08).max(1e-9 * y1.abs().max(1.0));
+    y0 -= pad;
+    y1 += pad;
+    let px = |x: f64| L + (W - L - R) * (x - x0) / (x1 - x0);
+    let py = |y: f64| H - B - (H - T - B) * ((y - y0) / (y1 - y0)).clamp(0.0, 1.0);
+    let mut s = open(title);
+    y_grid(&mut s, y0, y1, &py);
+    let mut x = x0.ceil();
+    while x <= x1 {
+        s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, px(x), H - B + 14.0, format_tick(x)));
+        x += 1.0;
+    }
+    s.push_str(&format!(r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#, (L + W - R) / 2.0, H - 4.0, esc(xlabel)));
+    y_label(&mut s, ylabel);
+    if let Some(m) = mark {
+        s.push_str(&format!(
+            r##"<line x1="{0:.1}" x2="{0:.1}" y1="{T}" y2="{1:.1}" stroke="#666" stroke-dasharray="4 3"/>"##,
+            px(m),
+            H - B
+        ));
+    }
+    for (k, (label, pts)) in series.iter().enumerate() {
+        let c = COLOURS[k % COLOURS.len()];
+        let fin: Vec<&(f64, f64)> = pts.iter().filter(|p| p.1.is_finite()).collect();
+        let path: Vec<String> = fin.iter().map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(*y))).collect();
+        s.push_str(&format!(r#"<polyline fill="none" stroke="{c}" stroke-width="1.4" points="{}"/>"#, path.join(" ")));
+        for (x, y) in fin {
+            s.push_str(&format!(r#"<circle cx="{:.1}" cy="{:.1}" r="2.5" fill="{c}"/>"#, px(*x), py(*y)));
+        }
+        line_legend(&mut s, k, c, label);
+    }
+    s.push_str("</svg>");
+    s
+}
+
 /// Grouped bars: one group per label, one bar per series.
 pub fn bars(title: &str, ylabel: &str, labels: &[String], series: &[(String, Vec<f64>)]) -> String {
     let ymax = nice_max(series.iter().flat_map(|s| s.1.iter().copied()).fold(0.0f64, f64::max));
