@@ -5,7 +5,9 @@
 //!
 //! The solve runs on all points of a run of equal frames at once, with the operations of
 //! [`crate::linalg::lu_solve`] in its order, so every value is the one a per-point solve
-//! gives, to the bit.
+//! gives, to the bit. It skips the factors that are exactly zero (and an identity frame's
+//! solve altogether): subtracting 0·v changes no value, only, at most, the sign of a zero,
+//! which no later step of EM can tell.
 
 use crate::data::TaskData;
 use crate::linalg::lu;
@@ -73,6 +75,14 @@ impl<'a> LocalSource<'a> {
             }
             return;
         }
+        // ξ of the range by variable (one strided pass, shared by the frames)
+        let mut xs = vec![0.0; d * len];
+        for t in 0..len {
+            let row = &self.xi[(start + t) * d..(start + t + 1) * d];
+            for c in 0..d {
+                xs[c * len + t] = row[c];
+            }
+        }
         let mut r0 = start;
         while r0 < start + len {
             // a run of points that share their frames
@@ -93,8 +103,9 @@ impl<'a> LocalSource<'a> {
                     // 0·y leave every value as it is, up to the sign of a zero)
                     for c in 0..d {
                         let row = &mut x[c * len + t0..c * len + t0 + m];
-                        for (t, v) in row.iter_mut().enumerate() {
-                            *v = self.xi[(r0 + t) * d + c] - b[c];
+                        let bc = b[c];
+                        for (v, &xi) in row.iter_mut().zip(&xs[c * len + t0..c * len + t0 + m]) {
+                            *v = xi - bc;
                         }
                     }
                     continue;
@@ -103,12 +114,17 @@ impl<'a> LocalSource<'a> {
                 for i in 0..d {
                     let (done, cur) = x.split_at_mut(i * len);
                     let yi = &mut cur[t0..t0 + m];
-                    let pi = perm[i];
-                    for (t, y) in yi.iter_mut().enumerate() {
-                        *y = self.xi[(r0 + t) * d + pi] - b[pi];
+                    let (pi, bp) = (perm[i], b[perm[i]]);
+                    for (y, &xi) in yi.iter_mut().zip(&xs[pi * len + t0..pi * len + t0 + m]) {
+                        *y = xi - bp;
                     }
                     for k in 0..i {
                         let lik = lu[i * d + k];
+                        if lik == 0.0 {
+                            // y − 0·v is y (up to the sign of a zero): a frame of 3-D
+                            // rotations leaves three quarters of the factors zero
+                            continue;
+                        }
                         let yk = &done[k * len + t0..k * len + t0 + m];
                         for (y, &v) in yi.iter_mut().zip(yk) {
                             *y -= lik * v;
@@ -121,6 +137,9 @@ impl<'a> LocalSource<'a> {
                     let xi_row = &mut head[i * len + t0..i * len + t0 + m];
                     for k in i + 1..d {
                         let uik = lu[i * d + k];
+                        if uik == 0.0 {
+                            continue;
+                        }
                         let xk = &after[(k - i - 1) * len + t0..(k - i - 1) * len + t0 + m];
                         for (v, &w) in xi_row.iter_mut().zip(xk) {
                             *v -= uik * w;
