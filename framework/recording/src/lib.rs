@@ -12,7 +12,7 @@ mod mcap_file;
 
 pub use csv_table::{tabular, CsvRecorder};
 pub use mcap_file::{
-    read_recording, read_recording_partial, Backpressure, Compression, McapRecorder, Recording, Topic, Unfinished, WriterStats,
+    read_recording, read_recording_partial, read_recording_topics, Backpressure, Compression, McapRecorder, Recording, Topic, Unfinished, WriterStats,
     CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES,
 };
 

@@ -420,7 +420,7 @@ impl Recording {
 /// supple's message types, or whose encoding is not CDR, is an error naming it, and so is
 /// an unfinished file (its process was killed: see [`read_recording_partial`]).
 pub fn read_recording(path: &Path) -> Result<Recording, RecordingError> {
-    match read(path, false)? {
+    match read(path, false, None)? {
         (rec, None) => Ok(rec),
         (_, Some(u)) => Err(RecordingError { path: path.to_path_buf(), message: format!("{u}; `supple recover` saves what it holds") }),
     }
@@ -443,13 +443,23 @@ impl std::fmt::Display for Unfinished {
 /// aborted): every message of every whole chunk, and where the readable part ended. A
 /// finished file is read as [`read_recording`] reads it (and its errors are errors).
 pub fn read_recording_partial(path: &Path) -> Result<(Recording, Option<Unfinished>), RecordingError> {
-    read(path, true)
+    read(path, true, None)
+}
+
+/// [`read_recording`], keeping the messages of the topics named in `keep` only: the
+/// others are listed in `topics` but not decoded (a demonstration's reader needs three
+/// topics of a recording that may hold ten, the joint states at 1 kHz among them).
+pub fn read_recording_topics(path: &Path, keep: &[&str]) -> Result<Recording, RecordingError> {
+    match read(path, false, Some(keep))? {
+        (rec, None) => Ok(rec),
+        (_, Some(u)) => Err(RecordingError { path: path.to_path_buf(), message: format!("{u}; `supple recover` saves what it holds") }),
+    }
 }
 
 /// The closing magic of an MCAP file.
 const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
-fn read(path: &Path, partial: bool) -> Result<(Recording, Option<Unfinished>), RecordingError> {
+fn read(path: &Path, partial: bool, keep: Option<&[&str]>) -> Result<(Recording, Option<Unfinished>), RecordingError> {
     let fail = |m: String| RecordingError { path: path.to_path_buf(), message: m };
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
     if !bytes.starts_with(MAGIC) {
@@ -463,7 +473,7 @@ fn read(path: &Path, partial: bool) -> Result<(Recording, Option<Unfinished>), R
     }
     .map_err(|e| fail(format!("not a readable MCAP file: {e}")))?;
     let mut topics: Vec<Topic> = vec![];
-    let mut by_channel: BTreeMap<u16, usize> = BTreeMap::new();
+    let mut by_channel: BTreeMap<u16, (usize, bool)> = BTreeMap::new();
     let mut messages = vec![];
     let mut unfinished = None;
     for m in stream {
@@ -477,7 +487,7 @@ fn read(path: &Path, partial: bool) -> Result<(Recording, Option<Unfinished>), R
             Err(e) => return Err(fail(format!("corrupt MCAP data: {e}"))),
         };
         let ch = &m.channel;
-        let idx = match by_channel.get(&ch.id) {
+        let (idx, kept) = match by_channel.get(&ch.id) {
             Some(i) => *i,
             None => {
                 let schema = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
@@ -487,10 +497,14 @@ fn read(path: &Path, partial: bool) -> Result<(Recording, Option<Unfinished>), R
                     return Err(fail(format!("topic `{}` is encoded as `{}`; expected `cdr`", ch.topic, ch.message_encoding)));
                 }
                 topics.push(Topic { name: ch.topic.clone(), ty });
-                by_channel.insert(ch.id, topics.len() - 1);
-                topics.len() - 1
+                let kept = keep.is_none_or(|k| k.contains(&ch.topic.as_str()));
+                by_channel.insert(ch.id, (topics.len() - 1, kept));
+                (topics.len() - 1, kept)
             }
         };
+        if !kept {
+            continue;
+        }
         let msg = topics[idx].ty.decode(&m.data).map_err(|e| fail(format!("topic `{}`, message {}: {e}", ch.topic, m.sequence)))?;
         messages.push((idx, m.log_time, msg));
     }

@@ -179,7 +179,10 @@ type FramePose = ([[f64; 3]; 3], [f64; 3]);
 /// robot base, A = I; frame j ≥ 1 comes from frame topic j − 1, A = blockdiag(R, R, R)).
 pub fn read_mcap_demo(path: &Path, args: &FitArgs, data: &mut TaskData) -> Result<(), String> {
     let name = path.display().to_string();
-    let rec = read_recording(path).map_err(|e| e.to_string())?;
+    // the pose, wrench and frame topics only: the others are not decoded
+    let mut keep: Vec<&str> = vec![args.pose_topic.as_str(), args.wrench_topic.as_str()];
+    keep.extend(args.frame_topics.iter().map(String::as_str));
+    let rec = supple_recording::read_recording_topics(path, &keep).map_err(|e| e.to_string())?;
     let topic = |t: &str| {
         rec.topic(t).ok_or_else(|| {
             let have: Vec<&str> = rec.topics.iter().map(|t| t.name.as_str()).collect();
