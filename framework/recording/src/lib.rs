@@ -12,8 +12,8 @@ mod mcap_file;
 
 pub use csv_table::{tabular, CsvRecorder};
 pub use mcap_file::{
-    read_recording, read_recording_partial, read_recording_topics, Backpressure, Compression, McapRecorder, Recording, Topic, Unfinished, WriterStats,
-    CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES,
+    read_recording, read_recording_partial, read_recording_topics, Backpressure, Compression, McapRecorder, Recording, Topic, Unfinished,
+    WriterStats, CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES,
 };
 
 /// Puts a recorder's writing thread at the lowest ordinary priority (nice 19): its work

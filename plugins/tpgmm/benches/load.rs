@@ -15,20 +15,7 @@ const ROWS: usize = 50_000;
 
 fn write(path: &std::path::Path, moving: bool) -> u64 {
     let mut out = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    let mut h = String::from("t");
-    for c in 0..9 {
-        h.push_str(&format!(",xi_{c}"));
-    }
-    for j in 0..2 {
-        for r in 0..9 {
-            for c in 0..9 {
-                h.push_str(&format!(",A{j}_{r}_{c}"));
-            }
-        }
-        for r in 0..9 {
-            h.push_str(&format!(",b{j}_{r}"));
-        }
-    }
+    let h = supple_tpgmm::data::demo_columns(9, 2).join(",");
     writeln!(out, "{h}").unwrap();
     for n in 0..ROWS {
         let a = if moving { 0.3 + n as f64 * 1e-5 } else { 0.3 };

@@ -25,20 +25,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     std::fs::create_dir_all(&dir)?;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(17);
-    let mut header = String::from("t");
-    for c in 0..9 {
-        header.push_str(&format!(",xi_{c}"));
-    }
-    for j in 0..2 {
-        for r in 0..9 {
-            for c in 0..9 {
-                header.push_str(&format!(",A{j}_{r}_{c}"));
-            }
-        }
-        for r in 0..9 {
-            header.push_str(&format!(",b{j}_{r}"));
-        }
-    }
+    let header = supple_tpgmm::data::demo_columns(9, 2).join(",");
     // the phases' means in their frame: x (m), F (N), T (N·m)
     let phases: Vec<[f64; 9]> = (0..5).map(|_| std::array::from_fn(|c| rng.random::<f64>() * if c < 3 { 0.3 } else { 10.0 })).collect();
     let mut bytes = 0u64;

@@ -484,21 +484,28 @@ pub fn read_csv_with_progress(path: &Path, data: &mut TaskData, progress: &mut d
 }
 
 /// The columns of a demonstration file, in the order its values are taken: t, ξ, then
-/// each frame's A (row-major) and b.
-pub(crate) fn demo_columns(d: usize, p: usize) -> Vec<String> {
+/// [`frame_columns`].
+pub fn demo_columns(d: usize, p: usize) -> Vec<String> {
     let mut wanted: Vec<String> = vec!["t".into()];
     wanted.extend((0..d).map(|c| format!("xi_{c}")));
+    wanted.extend(frame_columns(d, p));
+    wanted
+}
+
+/// The frame columns of a demonstration or frames file: each frame's A (row-major), then its b.
+pub fn frame_columns(d: usize, p: usize) -> Vec<String> {
+    let mut cols = Vec::with_capacity(p * (d * d + d));
     for j in 0..p {
         for r in 0..d {
             for c in 0..d {
-                wanted.push(format!("A{j}_{r}_{c}"));
+                cols.push(format!("A{j}_{r}_{c}"));
             }
         }
         for r in 0..d {
-            wanted.push(format!("b{j}_{r}"));
+            cols.push(format!("b{j}_{r}"));
         }
     }
-    wanted
+    cols
 }
 
 fn trim_eol(line: &[u8]) -> &[u8] {

@@ -470,16 +470,7 @@ pub fn read_frames_csv(path: &std::path::Path, model: &TpGmm, inputs: &[usize]) 
     let col = |h: &str| headers.iter().position(|x| x == h);
     let (d, p) = (model.dim, model.frames);
     let mut wanted: Vec<String> = vec!["t".into()];
-    for j in 0..p {
-        for r in 0..d {
-            for c in 0..d {
-                wanted.push(format!("A{j}_{r}_{c}"));
-            }
-        }
-        for r in 0..d {
-            wanted.push(format!("b{j}_{r}"));
-        }
-    }
+    wanted.extend(crate::data::frame_columns(d, p));
     let frame_cols = wanted.len();
     for &c in inputs {
         let own = format!("xi_{c}");
