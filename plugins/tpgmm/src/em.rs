@@ -123,7 +123,7 @@ type ChunkRows<'a> = (usize, Vec<&'a mut [f64]>, &'a mut [f64]);
 
 /// The EM state over one data set: where its frame-local data come from, and reusable
 /// buffers. The frame-local data are made chunk by chunk in each step
-/// ([`crate::local`]), so EM holds the responsibilities and little else.
+/// (from each frame set's LU factors), so EM holds the responsibilities and little else.
 pub struct Em<'a> {
     pub(crate) d: usize,
     pub(crate) p: usize,
