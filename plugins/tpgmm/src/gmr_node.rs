@@ -1,8 +1,11 @@
 //! `tpgmr`: TP-GMR as a pipeline node ([`crate::gmr`]). Every step, the model under the
-//! current frames (Eq. 1), conditioned on time since the run started (the model's time
-//! variable, `t` by default), gives the position it retrieves and its covariance, on
-//! output `pose` (PoseWithCovarianceStamped: the position block of the 6×6 covariance;
-//! the orientation is not modelled, identity, with zero rotational covariance).
+//! current frames (Eq. 1), conditioned on its inputs, gives the position it retrieves and
+//! its covariance, on output `pose` (PoseWithCovarianceStamped: the position block of the
+//! 6×6 covariance; the orientation is not modelled, identity, with zero rotational
+//! covariance). The inputs (`inputs`, `[Time]` by default) are time since the run started
+//! (the model's time variable, `t` by default) and/or the wrench on input `wrench`: the
+//! model's force and torque variables, the two 3-D blocks after the position
+//! (ξ = [x; F; T], as the policy's), in the base frame.
 //!
 //! A moving frame's pose (R, p) gives A = I with R on the model's position variables and
 //! the 3-D blocks after them (as the policy's frames), b = p on the position, time left
@@ -14,7 +17,7 @@ use crate::gmr::Gmr;
 use crate::model::TpGmm;
 use crate::node::{rotation, FrameSource};
 use serde::Deserialize;
-use supple_msgs::{MsgType, PoseStamped, PoseWithCovarianceStamped, Quaternion};
+use supple_msgs::{MsgType, PoseStamped, PoseWithCovarianceStamped, Quaternion, WrenchStamped};
 use supple_plugin_api::*;
 
 #[derive(Clone, Debug, Deserialize)]
@@ -28,6 +31,21 @@ struct GmrParams {
     start_s: f64,
     #[serde(default = "d_frame")]
     frame_id: String,
+    #[serde(default = "d_inputs")]
+    inputs: Vec<Input>,
+}
+
+/// What the retrieval is conditioned on.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+enum Input {
+    /// The model's time variable: time since the run started, plus `start_s`.
+    Time,
+    /// The model's force and torque variables, from input `wrench`.
+    Wrench,
+}
+
+fn d_inputs() -> Vec<Input> {
+    vec![Input::Time]
 }
 fn d_time() -> String {
     "t".into()
@@ -40,6 +58,12 @@ fn parse(params: &Params) -> Result<GmrParams, ParamError> {
     let p: GmrParams = params.parse()?;
     if p.frames.is_empty() {
         return Err(ParamError::new("frames is empty; expected one (name, Fixed | Pose) per model frame"));
+    }
+    if p.inputs.is_empty() {
+        return Err(ParamError::new("inputs is empty; expected Time, Wrench or both"));
+    }
+    if p.inputs.len() == 2 && p.inputs[0] == p.inputs[1] || p.inputs.len() > 2 {
+        return Err(ParamError::new(format!("inputs is {:?}; expected each of Time and Wrench at most once", p.inputs)));
     }
     if !p.start_s.is_finite() {
         return Err(ParamError::new(format!("start_s is {}; expected a finite number of seconds", p.start_s)));
@@ -55,7 +79,7 @@ impl Plugin for GmrPlugin {
         PluginInfo {
             name: "tpgmr".into(),
             role: Role::Processor,
-            doc: "TP-GMR: the position a TP-GMM retrieves for the current frames, and its covariance, from time since the start".into(),
+            doc: "TP-GMR: the position a TP-GMM retrieves for the current frames, and its covariance, given time since the start and/or the wrench".into(),
             params: vec![
                 ParamSpec::required("model", "String", "a TP-GMM model file with a time variable"),
                 ParamSpec::required(
@@ -66,17 +90,21 @@ impl Plugin for GmrPlugin {
                 ParamSpec::optional("time_variable", "String", "\"t\"", "the model's variable conditioned on"),
                 ParamSpec::optional("start_s", "f64", "0.0", "the model's time at the run's start, s"),
                 ParamSpec::optional("frame_id", "String", "\"base\"", "frame id of the output"),
+                ParamSpec::optional("inputs", "[Time | Wrench]", "[Time]", "what the retrieval is conditioned on; Wrench adds an input `wrench`"),
             ],
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         let p = parse(params)?;
-        let inputs = p
+        let mut inputs: Vec<Port> = p
             .frames
             .iter()
             .filter(|f| f.1 == FrameSource::Pose)
             .map(|(name, _)| Port::optional(&format!("frame_{name}"), MsgType::PoseStamped, "pose of a moving frame"))
             .collect();
+        if p.inputs.contains(&Input::Wrench) {
+            inputs.push(Port::optional("wrench", MsgType::WrenchStamped, "the force and torque conditioned on, base frame"));
+        }
         Ok(Ports {
             inputs,
             outputs: vec![Port::new("pose", MsgType::PoseWithCovarianceStamped, "the retrieved position and its covariance")],
@@ -104,6 +132,12 @@ struct GmrNode {
     last: Vec<Option<supple_msgs::Pose>>,
     frames_set: bool,
     no_frames: u64,
+    /// steps whose wrench was missing or not finite
+    no_input: u64,
+    /// the values conditioned on, in the Gmr's input order
+    x_in: Vec<f64>,
+    /// the wrench's input port, if it is an input
+    wrench_port: Option<usize>,
     /// the clock's origin (0 on the sim clock), ns
     epoch_ns: i64,
 }
@@ -111,20 +145,25 @@ struct GmrNode {
 impl GmrNode {
     fn new(model: TpGmm, p: GmrParams, epoch_ns: i64) -> Result<Self, NodeError> {
         model.check_frame_names(p.frames.iter().map(|f| f.0.as_str())).map_err(NodeError::new)?;
-        let ti = model.variables.iter().position(|v| *v == p.time_variable).ok_or_else(|| {
-            NodeError::new(format!(
-                "the model has no variable `{}` (its variables: {}); expected a model of time and position, or `time_variable`",
-                p.time_variable,
-                model.variables.join(", ")
-            ))
-        })?;
-        if model.position.len() != 3 || model.position.contains(&ti) {
+        let time = model.variables.iter().position(|v| *v == p.time_variable);
+        let ti = match (time, p.inputs.contains(&Input::Time)) {
+            (Some(t), _) => Some(t),
+            (None, false) => None,
+            (None, true) => {
+                return Err(NodeError::new(format!(
+                    "the model has no variable `{}` (its variables: {}); expected a model of time and position, or `time_variable`",
+                    p.time_variable,
+                    model.variables.join(", ")
+                )))
+            }
+        };
+        if model.position.len() != 3 || ti.is_some_and(|t| model.position.contains(&t)) {
             return Err(NodeError::new("the model does not say which three variables, other than time, are the position"));
         }
         let (d, pp) = (model.dim, model.frames);
         // the 3-D blocks a moving frame rotates: every three variables after the time
         // variable is taken out (as the policy's [x; F; T]), the position first
-        let rest: Vec<usize> = (0..d).filter(|&c| c != ti).collect();
+        let rest: Vec<usize> = (0..d).filter(|&c| Some(c) != ti).collect();
         let blocks: Vec<[usize; 3]> = rest.chunks(3).filter(|c| c.len() == 3).map(|c| [c[0], c[1], c[2]]).collect();
         if blocks.first() != Some(&[model.position[0], model.position[1], model.position[2]]) {
             return Err(NodeError::new(format!(
@@ -132,7 +171,24 @@ impl GmrNode {
                 model.position
             )));
         }
-        let gmr = Gmr::new(&model, &[ti]).map_err(|e| NodeError::new(e.0))?;
+        let mut in_vars = vec![];
+        for input in &p.inputs {
+            match input {
+                Input::Time => in_vars.push(ti.expect("checked above")),
+                Input::Wrench => {
+                    if blocks.len() < 3 {
+                        return Err(NodeError::new(format!(
+                            "inputs has Wrench, but the model ({} variables: {}) has no force and torque blocks after the position; expected ξ = [x; F; T]",
+                            d,
+                            model.variables.join(", ")
+                        )));
+                    }
+                    in_vars.extend(blocks[1]);
+                    in_vars.extend(blocks[2]);
+                }
+            }
+        }
+        let gmr = Gmr::new(&model, &in_vars).map_err(|e| NodeError::new(e.0))?;
         let at = |c: usize| gmr.outputs().iter().position(|&o| o == c).expect("every variable but time is an output");
         let position_out = [at(model.position[0]), at(model.position[1]), at(model.position[2])];
         let mut a = vec![0.0; pp * d * d];
@@ -143,7 +199,11 @@ impl GmrNode {
         }
         let moving: Vec<bool> = p.frames.iter().map(|f| f.1 == FrameSource::Pose).collect();
         let n_moving = moving.iter().filter(|m| **m).count();
+        let wrench_port = p.inputs.contains(&Input::Wrench).then_some(n_moving);
         Ok(GmrNode {
+            no_input: 0,
+            x_in: vec![0.0; in_vars.len()],
+            wrench_port,
             p,
             gmr,
             d,
@@ -212,7 +272,27 @@ impl Node for GmrNode {
             return Ok(());
         }
         let t = (io.now.as_nanos() - self.epoch_ns) as f64 * 1e-9 + self.p.start_s;
-        if self.gmr.step(&[t]).is_err() {
+        let mut k = 0;
+        for input in &self.p.inputs {
+            match input {
+                Input::Time => {
+                    self.x_in[k] = t;
+                    k += 1;
+                }
+                Input::Wrench => {
+                    let w = self.wrench_port.and_then(|port| io.input::<WrenchStamped>(port)).map(|w| w.wrench);
+                    let Some(w) =
+                        w.filter(|w| [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z].iter().all(|v| v.is_finite()))
+                    else {
+                        self.no_input += 1;
+                        return Ok(());
+                    };
+                    self.x_in[k..k + 6].copy_from_slice(&[w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]);
+                    k += 6;
+                }
+            }
+        }
+        if self.gmr.step(&self.x_in).is_err() {
             self.no_frames += 1;
             return Ok(());
         }
@@ -234,6 +314,6 @@ impl Node for GmrNode {
         Ok(())
     }
     fn counters(&self) -> Vec<(String, u64)> {
-        vec![("no_frames".into(), self.no_frames)]
+        vec![("no_frames".into(), self.no_frames), ("no_input".into(), self.no_input)]
     }
 }

@@ -324,7 +324,7 @@ fn the_tpgmr_node_retrieves_the_position_for_the_current_frame() {
         }
         assert_eq!(out.covariance[(rr + 3) * 6 + rr + 3], 0.0, "the rotation is not modelled");
     }
-    assert_eq!(node.counters(), vec![("no_frames".to_string(), 1)]);
+    assert_eq!(node.counters(), vec![("no_frames".to_string(), 1), ("no_input".to_string(), 0)]);
     // a model without time, and frames named otherwise, are refused saying so
     let mut timeless = model.clone();
     timeless.variables = vec!["a".into(), "x".into(), "y".into(), "z".into()];
@@ -336,5 +336,95 @@ fn the_tpgmr_node_retrieves_the_position_for_the_current_frame() {
     assert!(e.message.contains("no variable `t`") && e.message.contains("a, x, y, z"), "{}", e.message);
     let e = plugin.create_node(&Params::from_ron("(model: \"m.ron\", frames: [(\"frame_0\", Fixed)])"), &ctx).err().unwrap();
     assert!(e.message.contains("the model has 2 frames"), "{}", e.message);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_tpgmr_node_conditions_on_the_wrench() {
+    use supple_msgs::{Msg, MsgType, Time, WrenchStamped};
+    use supple_plugin_api::{NodeContext, Params, Plugin, StepIo};
+    // a model of (t, x, y, z, fx, fy, fz, tx, ty, tz) under two fixed frames
+    let mut model = random_model(3, 2, 10, 91);
+    model.variables = ["t", "x", "y", "z", "fx", "fy", "fz", "tx", "ty", "tz"].iter().map(|v| v.to_string()).collect();
+    model.position = vec![1, 2, 3];
+    let dir = std::env::temp_dir().join(format!("supple-tpgmr-wrench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    model.save(&dir.join("m.ron")).unwrap();
+    let mut plugins: Vec<Box<dyn Plugin>> = vec![];
+    supple_tpgmm::register(|p| plugins.push(p));
+    let plugin = plugins.into_iter().find(|p| p.info().name == "tpgmr").unwrap();
+    let mut ctx = NodeContext::for_test("gmr");
+    ctx.base_dir = dir.clone();
+    let w = WrenchStamped {
+        wrench: supple_msgs::Wrench {
+            force: supple_msgs::Vector3 { x: 3.0, y: -1.5, z: 8.0 },
+            torque: supple_msgs::Vector3 { x: 0.2, y: 0.1, z: -0.3 },
+        },
+        ..Default::default()
+    };
+    let a: Vec<f64> = (0..2).flat_map(|_| (0..100).map(|e| if e / 10 == e % 10 { 1.0 } else { 0.0 })).collect();
+    let b = vec![0.0; 20];
+    for (inputs, idx, x_in) in [
+        ("[Wrench]", vec![4, 5, 6, 7, 8, 9], vec![3.0, -1.5, 8.0, 0.2, 0.1, -0.3]),
+        ("[Time, Wrench]", vec![0, 4, 5, 6, 7, 8, 9], vec![1.25, 3.0, -1.5, 8.0, 0.2, 0.1, -0.3]),
+    ] {
+        let params = Params::from_ron(format!(
+            "(model: \"m.ron\", frames: [(\"frame_0\", Fixed), (\"frame_1\", Fixed)], inputs: {inputs}, start_s: 1.0)"
+        ));
+        let ports = plugin.ports(&params).unwrap();
+        assert_eq!(ports.inputs.iter().map(|p| (p.name.as_str(), p.ty)).collect::<Vec<_>>(), [("wrench", MsgType::WrenchStamped)]);
+        let mut node = plugin.create_node(&params, &ctx).unwrap();
+        let mut io = supple_testing::Io::outputs(&[MsgType::PoseWithCovarianceStamped]);
+        // no wrench yet: nothing written, counted
+        io.inputs = vec![None];
+        io.fresh = vec![false];
+        node.step(&mut StepIo::new(Time::from_nanos(250_000_000), 0, &mut io)).unwrap();
+        assert!(!io.written[0], "{inputs}");
+        // a wrench that is not finite is not conditioned on
+        let mut bad = w.clone();
+        bad.wrench.force.y = f64::NAN;
+        io.inputs = vec![Some(Msg::WrenchStamped(bad))];
+        io.fresh = vec![true];
+        node.step(&mut StepIo::new(Time::from_nanos(250_000_000), 1, &mut io)).unwrap();
+        assert!(!io.written[0], "{inputs}");
+        io.inputs = vec![Some(Msg::WrenchStamped(w.clone()))];
+        node.step(&mut StepIo::new(Time::from_nanos(250_000_000), 2, &mut io)).unwrap();
+        assert!(io.written[0], "{inputs}");
+        let Some(Msg::PoseWithCovarianceStamped(out)) = io.outputs.first() else { panic!() };
+        // the reference conditions the product on the same variables; the position is its
+        // outputs' first three (time, where it is not an input, comes before them)
+        let (mean, cov) = reference(&model, &a, &b, &idx, &x_in);
+        let o = if idx.contains(&0) { 0 } else { 1 };
+        let p = out.pose.position;
+        assert!(
+            (p.x - mean[o]).abs() < 1e-9 && (p.y - mean[o + 1]).abs() < 1e-9 && (p.z - mean[o + 2]).abs() < 1e-9,
+            "{inputs}: {p:?} against {mean:?}"
+        );
+        for rr in 0..3 {
+            for cc in 0..3 {
+                assert!((out.covariance[rr * 6 + cc] - cov[(o + rr, o + cc)]).abs() < 1e-9, "{inputs}");
+            }
+        }
+        assert_eq!(node.counters(), vec![("no_frames".to_string(), 0), ("no_input".to_string(), 2)], "{inputs}");
+    }
+    // a model without force and torque, and bad inputs lists, are refused saying so
+    let mut small = random_model(2, 2, 4, 5);
+    small.variables = vec!["t".into(), "x".into(), "y".into(), "z".into()];
+    small.position = vec![1, 2, 3];
+    small.save(&dir.join("small.ron")).unwrap();
+    let e = plugin
+        .create_node(
+            &Params::from_ron("(model: \"small.ron\", frames: [(\"frame_0\", Fixed), (\"frame_1\", Fixed)], inputs: [Wrench])"),
+            &ctx,
+        )
+        .err()
+        .unwrap();
+    assert!(e.message.contains("no force and torque"), "{}", e.message);
+    for (inputs, expect) in [("[]", "inputs is empty"), ("[Wrench, Wrench]", "at most once"), ("[Force]", "Force")] {
+        let params =
+            Params::from_ron(format!("(model: \"m.ron\", frames: [(\"frame_0\", Fixed), (\"frame_1\", Fixed)], inputs: {inputs})"));
+        let e = plugin.ports(&params).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains(expect), "{inputs}: {e}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
