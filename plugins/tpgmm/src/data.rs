@@ -185,8 +185,16 @@ impl TaskData {
     /// need not be orthonormal), laid out per frame and per dimension: `out[j][c * n + i]`.
     /// Each frame set is factorised once.
     pub fn local(&self) -> Vec<Vec<f64>> {
+        let flat = self.local_flat();
+        let per_frame = self.dim * self.len();
+        (0..self.frames).map(|j| flat[j * per_frame..(j + 1) * per_frame].to_vec()).collect()
+    }
+
+    /// [`TaskData::local`] in one buffer, `out[(j * D + c) * n + i]`.
+    pub fn local_flat(&self) -> Vec<f64> {
         let (d, p, n) = (self.dim, self.frames, self.len());
-        let mut out = vec![vec![0.0; d * n]; p];
+        let mut flat = vec![0.0; p * d * n];
+        let mut out: Vec<&mut [f64]> = flat.chunks_mut((d * n).max(1)).collect();
         let mut lu_buf = vec![0.0; p * d * d];
         let mut perm = vec![0; p * d];
         let mut rhs = vec![0.0; d];
@@ -213,7 +221,7 @@ impl TaskData {
                 }
             }
         }
-        out
+        flat
     }
 }
 

@@ -31,9 +31,27 @@ pub(crate) struct LocalSource<'a> {
 }
 
 impl<'a> LocalSource<'a> {
-    /// Factorises every frame set of `data` once.
+    /// Factorises every frame set of `data` once, or, where the frames move at most
+    /// steps, makes the frame-local data once and keeps no factors.
     pub fn new(data: &'a TaskData) -> Self {
-        let (d, p) = (data.dim, data.frames);
+        let (d, p, n) = (data.dim, data.frames, data.len());
+        let src = |lu, perm, identity, stored| LocalSource {
+            d,
+            p,
+            xi: &data.xi,
+            frame_of: &data.frame_of,
+            frame_b: &data.frame_b,
+            lu,
+            perm,
+            identity,
+            stored,
+        };
+        // held when they add at most half of what the data take (the fit's peak stays
+        // within 1.5× its data): frames that move at most steps, whose factors would
+        // take as much again as the frames themselves
+        if 2 * 8 * p * d * n <= data.bytes() {
+            return src(vec![], vec![], vec![], Some(data.local_flat()));
+        }
         let sets = data.frame_sets();
         let mut lu_all = data.frame_a.clone();
         let mut perm = vec![0; sets * p * d];
@@ -44,17 +62,7 @@ impl<'a> LocalSource<'a> {
         let identity = (0..sets * p)
             .map(|f| data.frame_a[f * d * d..(f + 1) * d * d].iter().enumerate().all(|(e, &v)| v == if e / d == e % d { 1.0 } else { 0.0 }))
             .collect();
-        let mut src =
-            LocalSource { d, p, xi: &data.xi, frame_of: &data.frame_of, frame_b: &data.frame_b, lu: lu_all, perm, identity, stored: None };
-        // held when it adds at most half of what the data take (the fit's peak stays
-        // within 1.5× its data): frames that move at most steps
-        let n = data.len();
-        if 2 * 8 * p * d * n <= data.bytes() {
-            let mut all = vec![0.0; p * d * n];
-            src.fill(0, n, &mut all);
-            src.stored = Some(all);
-        }
-        src
+        src(lu_all, perm, identity, None)
     }
 
     /// True when the frame-local data are held, not made per chunk.
