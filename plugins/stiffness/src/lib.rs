@@ -16,6 +16,8 @@
 
 pub mod sdp;
 
+pub use sdp::Moments;
+
 use nalgebra::{Matrix3, Rotation3, SymmetricEigen, Vector3};
 use serde::Deserialize;
 use supple_plugin_api::{ComponentData, Estimator, EstimatorError, NodeError, ParamError, ParamSpec, Params, Plugin, PluginInfo, Role};
@@ -80,20 +82,7 @@ pub fn eigenbasis(k: &Matrix3<f64>) -> (Rotation3<f64>, Vector3<f64>) {
 /// d_n = µx_n − x_n. Normal equations: KPᵀ = (Σ h d dᵀ)⁻¹ Σ h d Fᵀ. Returns the raw
 /// (possibly asymmetric, indefinite) estimate; [`wls_higham`] projects it.
 pub fn weighted_least_squares(data: &ComponentData<'_>) -> Result<Matrix3<f64>, EstimatorError> {
-    data.check()?;
-    let mut dd = Matrix3::<f64>::zeros();
-    let mut df = Matrix3::<f64>::zeros();
-    let mut wsum = 0.0;
-    for ((o, f), &h) in data.offsets.iter().zip(data.forces).zip(data.weights) {
-        let d = Vector3::from_row_slice(o);
-        let fv = Vector3::from_row_slice(f);
-        dd += d * d.transpose() * h;
-        df += d * fv.transpose() * h;
-        wsum += h;
-    }
-    if wsum <= 0.0 {
-        return Err(EstimatorError("every weight is zero: no data for this component".into()));
-    }
+    let Moments { dd, df, .. } = Moments::of(data)?;
     // The offsets must span 3-D for KP to be observable; the relative condition of the
     // weighted scatter says whether they do.
     let e = SymmetricEigen::new(dd);

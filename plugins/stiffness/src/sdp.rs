@@ -133,7 +133,8 @@ pub struct SdpSolution {
     pub dual_max: Matrix3<f64>,
 }
 
-/// The weighted second moments of a component: everything either objective needs.
+/// The weighted second moments of a component: everything either objective needs, and
+/// the normal equations of [`crate::weighted_least_squares`].
 #[derive(Clone, Copy, Debug)]
 pub struct Moments {
     /// Σ h d dᵀ, m².
