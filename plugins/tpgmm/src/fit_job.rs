@@ -121,6 +121,41 @@ fn demo_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     Ok(out)
 }
 
+/// Fits every K in `range` and keeps the one `select` chooses, with each criterion's
+/// curve over K as the JSON fields `selected_by`, `bic_by_components` and, for cv,
+/// `cv_by_components` (what `supple fit` prints and the `tpgmm-fit` job writes).
+pub fn select_components(
+    data: &TaskData,
+    range: std::ops::RangeInclusive<usize>,
+    select: Select,
+    opts: &FitOptions,
+    progress: impl FnMut(usize, usize, f64),
+) -> Result<(crate::Fit, serde_json::Map<String, serde_json::Value>), crate::em::FitError> {
+    let bic_curve = |bics: &[(usize, f64)]| bics.iter().map(|(k, b)| serde_json::json!({"components": k, "bic": b})).collect::<Vec<_>>();
+    let mut curves = serde_json::Map::new();
+    let fit = match select {
+        Select::Bic => {
+            let (f, bics) = crate::select_by_bic(data, range, opts, progress)?;
+            curves.insert("selected_by".into(), "bic".into());
+            curves.insert("bic_by_components".into(), bic_curve(&bics).into());
+            f
+        }
+        Select::Cv => {
+            let sel = crate::select_by_cv(data, range, opts, progress)?;
+            curves.insert("selected_by".into(), "cv".into());
+            curves.insert("bic_by_components".into(), bic_curve(&sel.bics).into());
+            let cv: Vec<_> = sel
+                .scores
+                .iter()
+                .map(|s| serde_json::json!({"components": s.components, "mean_heldout_log_likelihood": s.mean, "per_demo": s.per_demo}))
+                .collect();
+            curves.insert("cv_by_components".into(), cv.into());
+            sel.fit
+        }
+    };
+    Ok((fit, curves))
+}
+
 /// Reads demonstration files (CSV or MCAP, by extension) on up to `threads` threads (0:
 /// as many as the machine has, at most one per file) and joins them in the files' order.
 /// `progress` is called on this thread with (bytes read, bytes in all) about every 50 ms.
@@ -298,16 +333,8 @@ pub fn run(
     let data = load_demos(&files, args, 0, load_progress).map_err(FitFailure::Invalid)?;
     let load_seconds = t_load.elapsed().as_secs_f64();
     let load_bytes: u64 = files.iter().filter_map(|f| std::fs::metadata(f).ok()).map(|m| m.len()).sum();
-    let (fit, bics, cv) = match args.select {
-        Select::Bic => {
-            let (f, b) = crate::select_by_bic(&data, range, &args.opts, progress).map_err(|e| FitFailure::Invalid(e.to_string()))?;
-            (f, b, None)
-        }
-        Select::Cv => {
-            let s = crate::select_by_cv(&data, range, &args.opts, progress).map_err(|e| FitFailure::Invalid(e.to_string()))?;
-            (s.fit, s.bics, Some(s.scores))
-        }
-    };
+    let (fit, curves) =
+        select_components(&data, range, args.select, &args.opts, progress).map_err(|e| FitFailure::Invalid(e.to_string()))?;
     let mut model = fit.model;
     let mut summary = serde_json::json!({
         "components": model.components,
@@ -319,20 +346,15 @@ pub fn run(
         "converged": fit.converged,
         "avg_log_likelihood": fit.avg_log_likelihood,
         "bic": fit.bic,
-        "bic_by_components": bics.iter().map(|(k, b)| serde_json::json!({"components": k, "bic": b})).collect::<Vec<_>>(),
         "em_seconds": fit.em_seconds,
         "load_seconds": load_seconds,
         "load_bytes": load_bytes,
         "data_bytes": data.bytes(),
         "frame_sets": data.frame_sets(),
         "init": args.opts.init.name(),
-        "selected_by": if cv.is_some() { "cv" } else { "bic" },
     });
-    if let Some(scores) = &cv {
-        summary["cv_by_components"] = serde_json::json!(scores
-            .iter()
-            .map(|s| serde_json::json!({"components": s.components, "mean_heldout_log_likelihood": s.mean, "per_demo": s.per_demo}))
-            .collect::<Vec<_>>());
+    for (key, v) in curves {
+        summary[key] = v;
     }
     if let Some((name, est)) = &estimator {
         let series = crate::stiffness::component_series(&model, &data, args.force_vars).map_err(FitFailure::Failed)?;
@@ -617,23 +639,8 @@ impl supple_plugin_api::Job for FitJob {
             (crate::fit(&data, &args.opts, |_, _| {}).map_err(|e| e.to_string())?, None)
         } else {
             // the curve each criterion gives over K, for fit.json and the report's chart
-            match select {
-                Select::Bic => {
-                    let (f, bics) = crate::select_by_bic(&data, range.clone(), &args.opts, |_, _, _| {}).map_err(|e| e.to_string())?;
-                    let b: Vec<_> = bics.iter().map(|(k, b)| serde_json::json!({"components": k, "bic": b})).collect();
-                    (f, Some(serde_json::json!({ "selected_by": "bic", "bic_by_components": b })))
-                }
-                Select::Cv => {
-                    let sel = crate::select_by_cv(&data, range.clone(), &args.opts, |_, _, _| {}).map_err(|e| e.to_string())?;
-                    let b: Vec<_> = sel.bics.iter().map(|(k, b)| serde_json::json!({"components": k, "bic": b})).collect();
-                    let c: Vec<_> = sel
-                        .scores
-                        .iter()
-                        .map(|s| serde_json::json!({"components": s.components, "mean_heldout_log_likelihood": s.mean, "per_demo": s.per_demo}))
-                        .collect();
-                    (sel.fit, Some(serde_json::json!({ "selected_by": "cv", "bic_by_components": b, "cv_by_components": c })))
-                }
-            }
+            let (f, curves) = select_components(&data, range.clone(), select, &args.opts, |_, _, _| {}).map_err(|e| e.to_string())?;
+            (f, Some(curves))
         };
         let k = fit.model.components;
         let mut summary = serde_json::json!({
@@ -641,7 +648,7 @@ impl supple_plugin_api::Job for FitJob {
             "iterations": fit.iterations, "converged": fit.converged, "avg_log_likelihood": fit.avg_log_likelihood,
             "bic": fit.bic, "em_seconds": fit.em_seconds, "estimators": {},
         });
-        if let Some(serde_json::Value::Object(sw)) = sweep {
+        if let Some(sw) = sweep {
             for (key, v) in sw {
                 summary[key] = v;
             }
