@@ -280,14 +280,15 @@ impl Node for GmrNode {
                     k += 1;
                 }
                 Input::Wrench => {
-                    let w = self.wrench_port.and_then(|port| io.input::<WrenchStamped>(port)).map(|w| w.wrench);
-                    let Some(w) =
-                        w.filter(|w| [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z].iter().all(|v| v.is_finite()))
-                    else {
+                    let w = self.wrench_port.and_then(|port| io.input::<WrenchStamped>(port)).map(|w| {
+                        let (f, q) = (w.wrench.force, w.wrench.torque);
+                        [f.x, f.y, f.z, q.x, q.y, q.z]
+                    });
+                    let Some(w) = w.filter(|w| w.iter().all(|v| v.is_finite())) else {
                         self.no_input += 1;
                         return Ok(());
                     };
-                    self.x_in[k..k + 6].copy_from_slice(&[w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]);
+                    self.x_in[k..k + 6].copy_from_slice(&w);
                     k += 6;
                 }
             }
