@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+    Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf()
 }
 
 fn supple(args: &[&str]) -> Output {
@@ -414,7 +414,7 @@ fn fit_reads_mcap_demonstrations() {
     // Two demonstrations recorded from the simulated arm pushed around, with a moving frame.
     let dir = tmp("mcapfit");
     std::fs::create_dir_all(&dir).unwrap();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf();
     for (m, amp) in [(0, 4.0), (1, 6.0)] {
         let pipeline = dir.join(format!("demo{m}.ron"));
         std::fs::write(
@@ -533,7 +533,7 @@ fn the_policy_drives_the_simulated_arm() {
     use supple_tpgmm::model::{StiffnessSet, TpGmm};
     let dir = tmp("policy-loop");
     std::fs::create_dir_all(&dir).unwrap();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf();
     // where the arm's tool starts (q0 of lwr-sim)
     let mut robot = supple_robot::Robot::from_urdf(&root.join("urdf/kuka_lwr4plus.urdf")).unwrap();
     let x0 = robot.link_pose(&[0.0, 0.6, 0.0, -1.3, 0.0, -0.9, 0.0], "tool").unwrap().translation.vector;

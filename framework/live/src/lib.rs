@@ -387,10 +387,7 @@ pub fn replay(server: &LiveServer, bytes: &[u8], speed: f64, stop: &AtomicBool) 
     }
     let mut channels: std::collections::BTreeMap<u16, Arc<RawChannel>> = Default::default();
     let mut report = ReplayReport::default();
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(LiveError("not an MCAP file: it does not begin with MCAP's magic bytes".into()));
-    }
-    let stream = mcap::MessageStream::new(bytes).map_err(|e| LiveError(format!("not an MCAP file: {e}")))?;
+    let stream = supple_recording::raw_messages(bytes).map_err(LiveError)?;
     let (mut first, mut last) = (None::<u64>, 0u64);
     let start = Instant::now();
     let mut next_time = 0u64;
@@ -398,7 +395,7 @@ pub fn replay(server: &LiveServer, bytes: &[u8], speed: f64, stop: &AtomicBool) 
         let m = match m {
             Ok(m) => m,
             Err(e) => {
-                report.cut = Some(e.to_string());
+                report.cut = Some(e);
                 break;
             }
         };
@@ -408,8 +405,7 @@ pub fn replay(server: &LiveServer, bytes: &[u8], speed: f64, stop: &AtomicBool) 
         let ch = match channels.get(&m.channel.id) {
             Some(c) => c.clone(),
             None => {
-                let schema = m.channel.schema.as_ref().map(|s| (s.name.clone(), s.encoding.clone(), s.data.to_vec()));
-                let c = server.channel(&m.channel.topic, &m.channel.message_encoding, schema, &[])?;
+                let c = server.channel(&m.channel.topic, &m.channel.message_encoding, m.channel.schema.clone(), &[])?;
                 channels.insert(m.channel.id, c.clone());
                 c
             }

@@ -35,14 +35,15 @@ pub trait Message: Clone + Default + std::fmt::Debug + PartialEq + Send + Sync +
     fn header_mut(&mut self) -> &mut Header;
     /// Appends the CDR body (no encapsulation header) to `w`.
     fn write_cdr(&self, w: &mut CdrWriter<'_>);
-    /// Reads the CDR body (after the encapsulation header) from `r`.
-    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError>;
-    /// Reads the CDR body into `self`, reusing its allocations (strings, sequences). On an
-    /// error `self` holds a partly read message: decode into a scratch message, not into
-    /// one a reader sees.
-    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
-        *self = Self::read_cdr(r)?;
-        Ok(())
+    /// Reads the CDR body (after the encapsulation header) from `r` into `self`, reusing
+    /// its allocations (strings, sequences). On an error `self` holds a partly read
+    /// message: decode into a scratch message, not into one a reader sees.
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError>;
+    /// Reads the CDR body (after the encapsulation header) from `r` into a new message.
+    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let mut m = Self::default();
+        m.read_cdr_into(r)?;
+        Ok(m)
     }
     /// True when every floating-point field is finite (no NaN, no infinity).
     fn all_finite(&self) -> bool;

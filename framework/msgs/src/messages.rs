@@ -51,11 +51,6 @@ impl Header {
         self.stamp.write(w);
         w.string(&self.frame_id);
     }
-    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
-        let stamp = Time::read(r)?;
-        let frame_id = r.string("header.frame_id")?;
-        Ok(Header { stamp, frame_id })
-    }
     fn read_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
         self.stamp = Time::read(r)?;
         r.string_into(&mut self.frame_id, "header.frame_id")
@@ -283,10 +278,6 @@ impl Message for PoseStamped {
         self.header.write(w);
         self.pose.write(w);
     }
-    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
-        let header = Header::read(r)?;
-        Ok(PoseStamped { header, pose: Pose::read(r, "pose.position", "pose.orientation")? })
-    }
     fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
         self.header.read_into(r)?;
         self.pose = Pose::read(r, "pose.position", "pose.orientation")?;
@@ -311,11 +302,11 @@ impl Message for PoseWithCovarianceStamped {
         self.pose.write(w);
         w.f64_array(&self.covariance);
     }
-    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
-        let header = Header::read(r)?;
-        let pose = Pose::read(r, "pose.pose.position", "pose.pose.orientation")?;
-        let covariance = r.f64_array::<36>("pose.covariance")?;
-        Ok(PoseWithCovarianceStamped { header, pose, covariance })
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.header.read_into(r)?;
+        self.pose = Pose::read(r, "pose.pose.position", "pose.pose.orientation")?;
+        self.covariance = r.f64_array::<36>("pose.covariance")?;
+        Ok(())
     }
     fn all_finite(&self) -> bool {
         self.pose.finite() && self.covariance.iter().all(|v| v.is_finite())
@@ -335,12 +326,6 @@ impl Message for WrenchStamped {
         self.header.write(w);
         write_vec3(w, &self.wrench.force);
         write_vec3(w, &self.wrench.torque);
-    }
-    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
-        let header = Header::read(r)?;
-        let force = read_vec3(r, "wrench.force")?;
-        let torque = read_vec3(r, "wrench.torque")?;
-        Ok(WrenchStamped { header, wrench: Wrench { force, torque } })
     }
     fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
         self.header.read_into(r)?;
@@ -368,15 +353,6 @@ impl Message for JointState {
         w.f64_seq(&self.position);
         w.f64_seq(&self.velocity);
         w.f64_seq(&self.effort);
-    }
-    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
-        Ok(JointState {
-            header: Header::read(r)?,
-            name: r.string_seq("name")?,
-            position: r.f64_seq("position")?,
-            velocity: r.f64_seq("velocity")?,
-            effort: r.f64_seq("effort")?,
-        })
     }
     fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
         self.header.read_into(r)?;
@@ -406,16 +382,6 @@ impl Message for Impedance {
         write_vec3(w, &self.force);
         w.f64_seq(&self.activations);
         w.bool(self.safe_mode);
-    }
-    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
-        Ok(Impedance {
-            header: Header::read(r)?,
-            stiffness: r.f64_array::<9>("stiffness")?,
-            damping: r.f64_array::<9>("damping")?,
-            force: read_vec3(r, "force")?,
-            activations: r.f64_seq("activations")?,
-            safe_mode: r.bool("safe_mode")?,
-        })
     }
     fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
         self.header.read_into(r)?;

@@ -439,7 +439,7 @@ impl Message for SceneUpdate {
         });
         w_seq(w, &self.entities, w_entity);
     }
-    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
         let deletions = r_seq(r, 13, "deletions", |r| {
             Ok(SceneEntityDeletion {
                 timestamp: r_time(r, "deletions.timestamp")?,
@@ -450,7 +450,8 @@ impl Message for SceneUpdate {
         // an entity is at least its stamp, two strings, its lifetime, a bool and 9 counts
         let entities = r_seq(r, 61, "entities", r_entity)?;
         let stamp = entities.first().map(|e| e.timestamp).or(deletions.first().map(|d| d.timestamp)).unwrap_or_default();
-        Ok(SceneUpdate { header: Header { stamp, frame_id: String::new() }, deletions, entities })
+        *self = SceneUpdate { header: Header { stamp, frame_id: String::new() }, deletions, entities };
+        Ok(())
     }
     fn all_finite(&self) -> bool {
         self.entities.iter().all(SceneEntity::all_finite)
@@ -476,7 +477,7 @@ impl Message for FrameTransforms {
             w.f64_array(&[q.x, q.y, q.z, q.w]);
         });
     }
-    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
         let transforms = r_seq(r, 74, "transforms", |r| {
             let timestamp = r_time(r, "transforms.timestamp")?;
             let parent_frame_id = r.string("transforms.parent_frame_id")?;
@@ -486,7 +487,8 @@ impl Message for FrameTransforms {
             Ok(FrameTransform { timestamp, parent_frame_id, child_frame_id, translation, rotation: Quaternion { x, y, z, w } })
         })?;
         let stamp = transforms.first().map(|t| t.timestamp).unwrap_or_default();
-        Ok(FrameTransforms { header: Header { stamp, frame_id: String::new() }, transforms })
+        *self = FrameTransforms { header: Header { stamp, frame_id: String::new() }, transforms };
+        Ok(())
     }
     fn all_finite(&self) -> bool {
         self.transforms.iter().all(|t| {

@@ -14,6 +14,7 @@
 #![deny(missing_docs)]
 
 pub mod abi;
+mod counts;
 mod estimator;
 pub mod fs;
 mod job;
@@ -22,9 +23,11 @@ mod params;
 mod plugin;
 pub mod realtime;
 
+pub use counts::{counters_of, Counts};
 pub use estimator::{ComponentData, Estimator, EstimatorError};
 pub use job::{Estimators, Job, JobContext, JobInfo};
 pub use node::{ClockKind, Node, NodeContext, NodeError, Port, StepIo, StepIoBackend};
-pub use params::{numbers, ParamError, ParamSpec, Params};
+pub use params::{numbers, DeclaredParams, ParamError, ParamSpec, Params};
 pub use plugin::{Plugin, PluginInfo, Ports, Role};
+pub use supple_derive::params;
 pub use supple_msgs as msgs;

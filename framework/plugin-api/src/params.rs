@@ -27,6 +27,16 @@ impl ParamSpec {
     }
 }
 
+/// A parameter struct declared with [`params`](crate::params): the list of its parameters,
+/// made from the struct's fields (their names, types, defaults and doc comments).
+pub trait DeclaredParams {
+    /// The parameters, in the struct's order, for [`PluginInfo::params`](crate::PluginInfo).
+    fn specs() -> Vec<ParamSpec>;
+    /// Whether every listed default's RON text parses to the serde default the struct
+    /// takes; the derive's unit test calls it. The error names the parameter.
+    fn defaults_agree() -> Result<(), String>;
+}
+
 /// The parameters of one node: the RON text of its `params: ( ... )` value.
 ///
 /// Keeping the text (not a parsed value) lets a parse error point at the line and column

@@ -9,12 +9,14 @@
 
 mod csv_table;
 mod mcap_file;
+mod raw;
 
 pub use csv_table::{tabular, CsvRecorder};
 pub use mcap_file::{
     read_recording, read_recording_partial, read_recording_topics, Backpressure, Compression, McapRecorder, Recording, Topic, Unfinished,
     WriterStats, CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES,
 };
+pub use raw::{raw_messages, RawChannel, RawMessage, RawMessages};
 
 /// Puts a recorder's writing thread at the lowest ordinary priority (nice 19): its work
 /// (encoding a chunk, compressing it, writing it) comes in bursts of milliseconds, once a

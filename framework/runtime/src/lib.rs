@@ -14,6 +14,7 @@ pub mod loader;
 pub mod pipeline;
 pub mod plan;
 pub mod registry;
+pub mod ros_names;
 pub mod scheduler;
 pub mod sron;
 pub mod stages;

@@ -7,6 +7,7 @@ use crate::builtin::record::RecordPlugin;
 use crate::diag::{Diagnostic, Diagnostics};
 use crate::pipeline::{ClockSpec, Endpoint, Pipeline};
 use crate::registry::Registry;
+use crate::ros_names::ros_token;
 use crate::sron::Span;
 use std::sync::Arc;
 use supple_plugin_api::{Params, Plugin, PluginInfo, Ports};
@@ -157,7 +158,7 @@ pub struct Ros2Output {
     /// `/node/port`, as in the recordings.
     pub topic: String,
     /// The ROS 2 topic: the same, with characters ROS does not take written `_`
-    /// ([`ros_token`]).
+    /// ([`ros_token`](crate::ros_names::ros_token)).
     pub ros_topic: String,
     /// Its message type.
     pub ty: supple_msgs::MsgType,
@@ -587,22 +588,6 @@ pub fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, Diagnos
         return Err(Diagnostics(errs));
     }
     Ok(plan)
-}
-
-/// Whether `t` is a ROS 2 name token (rcl's rule): letters, digits and `_`, not
-/// starting with a digit.
-pub fn is_ros_token(t: &str) -> bool {
-    !t.is_empty() && !t.starts_with(|c: char| c.is_ascii_digit()) && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
-}
-
-/// A supple name as a ROS 2 name token: characters other than letters, digits and `_`
-/// become `_`, and a leading digit gets a `_` before it (`load-comp` → `load_comp`).
-pub fn ros_token(name: &str) -> String {
-    let mut s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' { c } else { '_' }).collect();
-    if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
-        s.insert(0, '_');
-    }
-    s
 }
 
 fn divisors_hint(rate: u32) -> String {

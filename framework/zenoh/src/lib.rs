@@ -28,6 +28,7 @@
 pub mod nodes;
 pub mod ros2;
 pub mod tap;
+pub mod wrench;
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

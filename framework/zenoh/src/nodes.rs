@@ -86,19 +86,27 @@ pub fn register(mut add: impl FnMut(Box<dyn Plugin>), sessions: Arc<Sessions>) {
     add(Box::new(Ros2SinkPlugin { sessions }));
 }
 
+#[supple_plugin_api::params]
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SourceParams {
+    /// what to subscribe to, such as `lab/ft/**`
     key_expr: String,
+    /// the message type the payloads carry (CDR)
     #[serde(rename = "type")]
+    #[param(ty = types())]
     ty: MsgType,
 }
 
+#[supple_plugin_api::params]
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SinkParams {
+    /// the key to publish to, such as `lab/policy/cmd` (no wildcard)
     key: String,
+    /// the message type of its input
     #[serde(rename = "type")]
+    #[param(ty = types())]
     ty: MsgType,
 }
 
@@ -125,10 +133,7 @@ impl Plugin for SourcePlugin {
             name: "zenoh-source".into(),
             role: Role::Source,
             doc: "the latest sample on a Zenoh key expression, decoded as its declared type (data from outside supple)".into(),
-            params: vec![
-                ParamSpec::required("key_expr", "String", "what to subscribe to, such as `lab/ft/**`"),
-                ParamSpec::required("type", &types(), "the message type the payloads carry (CDR)"),
-            ],
+            params: SourceParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
@@ -280,10 +285,7 @@ impl Plugin for SinkPlugin {
             name: "zenoh-sink".into(),
             role: Role::Sink,
             doc: "publishes each fresh message of its input to a Zenoh key, in supple's wire format (data to outside supple)".into(),
-            params: vec![
-                ParamSpec::required("key", "String", "the key to publish to, such as `lab/policy/cmd` (no wildcard)"),
-                ParamSpec::required("type", &types(), "the message type of its input"),
-            ],
+            params: SinkParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
@@ -300,11 +302,16 @@ impl Plugin for SinkPlugin {
     }
 }
 
+/// A `ros2-topic`'s or a `ros2-topic-sink`'s parameters.
+#[supple_plugin_api::params]
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Ros2Params {
+    /// the ROS 2 topic, such as `/ft/wrench` (for a sink, `/supple/cmd`)
     topic: String,
+    /// its message type (for a sink, its input's)
     #[serde(rename = "type")]
+    #[param(ty = types())]
     ty: MsgType,
 }
 
@@ -326,10 +333,7 @@ impl Plugin for Ros2SourcePlugin {
             name: "ros2-topic".into(),
             role: Role::Source,
             doc: "the latest message on a ROS 2 topic, in rmw_zenoh's format (a ROS node's data, no bridge between)".into(),
-            params: vec![
-                ParamSpec::required("topic", "String", "the ROS 2 topic, such as `/ft/wrench`"),
-                ParamSpec::required("type", &types(), "its message type"),
-            ],
+            params: Ros2Params::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
@@ -387,10 +391,7 @@ impl Plugin for Ros2SinkPlugin {
             name: "ros2-topic-sink".into(),
             role: Role::Sink,
             doc: "publishes each fresh message of its input as a ROS 2 topic, in rmw_zenoh's format".into(),
-            params: vec![
-                ParamSpec::required("topic", "String", "the ROS 2 topic, such as `/supple/cmd`"),
-                ParamSpec::required("type", &types(), "the message type of its input"),
-            ],
+            params: Ros2Params::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

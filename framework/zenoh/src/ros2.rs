@@ -84,7 +84,7 @@ pub fn check_topic(topic: &str) -> Result<(), String> {
     Ok(())
 }
 
-pub use supple_runtime::plan::{is_ros_token, ros_token};
+pub use supple_runtime::ros_names::{is_ros_token, ros_token};
 
 /// Checks a ROS 2 namespace: `/`, or a topic-like name (`/supple`, `/lab/arm`).
 pub fn check_namespace(ns: &str) -> Result<(), String> {

@@ -29,14 +29,21 @@ pub enum Mode {
     Reproduce,
 }
 
+#[supple_plugin_api::params]
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SceneParams {
+    /// with the teacher guiding the arm, or under the policy
+    #[param(ty = "Demonstrate | Reproduce")]
     mode: Mode,
+    /// which leg, or one of the two situations never demonstrated
+    #[param(ty = "Leg(i) | Center | UpsideDown(i)")]
     situation: Situation,
-    #[serde(default)]
+    /// timing, force ranges, teacher stiffness, motion capture (see the assembly crate); `()`: its defaults
+    #[param(default, text = "()")]
     scene: SceneConfig,
-    #[serde(default)]
+    /// draws the episode (same seed, same person); None: the node's seed
+    #[param(default)]
     episode_seed: Option<u64>,
 }
 
@@ -60,21 +67,7 @@ impl Plugin for ScenePlugin {
             name: "assembly-scene".into(),
             role: Role::Source,
             doc: "the table assembly: a randomised person moving the table and screwing a leg, the teacher, motion capture".into(),
-            params: vec![
-                ParamSpec::required("mode", "Demonstrate | Reproduce", "with the teacher guiding the arm, or under the policy"),
-                ParamSpec::required(
-                    "situation",
-                    "Leg(i) | Center | UpsideDown(i)",
-                    "which leg, or one of the two situations never demonstrated",
-                ),
-                ParamSpec::optional(
-                    "scene",
-                    "SceneConfig",
-                    "defaults",
-                    "timing, force ranges, teacher stiffness, motion capture (see the assembly crate)",
-                ),
-                ParamSpec::optional("episode_seed", "Option<u64>", "the node's seed", "draws the episode (same seed, same person)"),
-            ],
+            params: SceneParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
@@ -198,30 +191,22 @@ impl Node for SceneNode {
     }
 }
 
+#[supple_plugin_api::params]
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct LoadParams {
-    #[serde(default = "d_mass")]
+    /// kg (the table)
+    #[param(default = 3.5)]
     payload_mass: f64,
-    #[serde(default = "d_com", deserialize_with = "supple_plugin_api::numbers")]
+    /// payload centre in the tool frame, m
+    #[param(default = [0.0, 0.0, 0.009])]
     payload_com: [f64; 3],
-    #[serde(default = "d_tool", deserialize_with = "supple_plugin_api::numbers")]
+    /// tool origin in the sensor frame, m (same orientation)
+    #[param(default = [0.0, 0.0, 0.05])]
     tool_in_sensor: [f64; 3],
-    #[serde(default = "d_g")]
+    /// m/s², along −z of the base
+    #[param(default = 9.81)]
     gravity: f64,
-}
-
-fn d_mass() -> f64 {
-    3.5
-}
-fn d_com() -> [f64; 3] {
-    [0.0, 0.0, 0.009]
-}
-fn d_tool() -> [f64; 3] {
-    [0.0, 0.0, 0.05]
-}
-fn d_g() -> f64 {
-    9.81
 }
 
 fn parse_load(params: &Params) -> Result<LoadParams, ParamError> {
@@ -242,12 +227,7 @@ impl Plugin for LoadCompensationPlugin {
             name: "load-compensation".into(),
             role: Role::Processor,
             doc: "wrist sensor → the arm's spring wrench in the base frame, the payload's weight removed (sign of Eq. 5)".into(),
-            params: vec![
-                ParamSpec::optional("payload_mass", "f64", "3.5", "kg (the table)"),
-                ParamSpec::optional("payload_com", "[f64; 3]", "[0, 0, 0.009]", "payload centre in the tool frame, m"),
-                ParamSpec::optional("tool_in_sensor", "[f64; 3]", "[0, 0, 0.05]", "tool origin in the sensor frame, m (same orientation)"),
-                ParamSpec::optional("gravity", "f64", "9.81", "m/s², along −z of the base"),
-            ],
+            params: LoadParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

@@ -14,6 +14,11 @@ pub const COMMAND_LEN: usize = 376;
 pub const COMMAND_ID: u16 = 0x1005;
 /// Joints of the LWR.
 pub const JOINTS: usize = 7;
+/// The LWR 4+'s joint torque limits, N·m (PROTOCOLS.md): a KRC refuses a command beyond
+/// them, so the sink keeps within them and the simulated KRC refuses as the real one does.
+pub const TORQUE_LIMITS: [f64; JOINTS] = [176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0];
+/// The highest joint stiffness the KRC takes, N·m/rad.
+pub const MAX_JOINT_STIFFNESS: f64 = 5000.0;
 /// FRI orders the Jacobian's rows and a wrench's components X Y Z Rz Ry Rx (Fx Fy Fz Tz Ty
 /// Tx); a model and supple order them X Y Z Rx Ry Rz. Entry i is where the other order
 /// keeps entry i (the swap is its own inverse, so it serves both ways).

@@ -14,38 +14,44 @@
 //! sends is checked: finite, torques within the LWR's limits.
 
 use crate::cartesian::{self, Jac, Mat7, MAX_ROTATIONAL_STIFFNESS, MAX_TRANSLATIONAL_STIFFNESS};
-use crate::krc::{MAX_JOINT_STIFFNESS, TORQUE_LIMITS};
 use crate::packet::{pose_to_fri, Command, Measurement, State, Strategy, COMMAND_LEN, FRI_ORDER, JOINTS, MEASUREMENT_LEN, REMOTE_PORT};
+use crate::packet::{MAX_JOINT_STIFFNESS, TORQUE_LIMITS};
 use nalgebra::{Isometry3, Matrix3, Rotation3, SVector, Translation3, UnitQuaternion, Vector3, Vector6};
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 use supple_msgs::{Impedance, JointState, MsgType, PoseStamped, Time, WrenchStamped};
-use supple_plugin_api::{Node, NodeContext, NodeError, ParamError, ParamSpec, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
+use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
 
+#[supple_plugin_api::params]
 #[derive(serde::Deserialize, Clone, Debug)]
 #[serde(deny_unknown_fields)]
 struct SinkParams {
-    #[serde(default = "d_listen")]
+    /// the remote side's UDP address, where the KRC sends
+    #[param(default = format!("0.0.0.0:{REMOTE_PORT}"))]
     listen: String,
-    #[serde(default = "d_ramp")]
+    /// ramp from the safe spring to the command (and back), s
+    #[param(default = 0.5)]
     ramp_s: f64,
-    #[serde(default = "d_age")]
+    /// a command older than this is lost: the safe spring
+    #[param(default = 0.1)]
     max_command_age_s: f64,
-    #[serde(default = "d_safe_k")]
+    /// the safe spring, N/m (about where the tool is)
+    #[param(default = 300.0)]
     safe_stiffness: f64,
-    #[serde(default = "d_safe_d")]
+    /// its damping, N·s/m
+    #[param(default = 60.0)]
     safe_damping: f64,
-    #[serde(default = "d_rot_k")]
+    /// holds the tool's orientation, N·m/rad
+    #[param(default = 150.0)]
     rotational_stiffness: f64,
-    #[serde(default = "d_rot_d")]
+    /// N·m·s/rad
+    #[param(default = 10.0)]
     rotational_damping: f64,
-    /// How the impedance is commanded: the paper's joint torques, or FRI's Cartesian
-    /// impedance with the stiffness's eigenbasis as the commanded frame.
-    #[serde(default)]
+    /// the paper's joint torques Jᵀ F, or FRI's Cartesian impedance in the stiffness's eigenbasis (set KRL's strategy to match)
+    #[param(default, ty = "JointImpedance | CartesianImpedance")]
     strategy: Strategy,
-    /// Where the Jacobian comes from: the KRC's, in each measurement, or the model's at the
-    /// measured joints.
-    #[serde(default)]
+    /// the KRC's Jacobian from each measurement, or supple-robot's from a URDF at the measured joints
+    #[param(default, ty = "Krc | Model(urdf, tool_link)")]
     jacobian: JacobianSource,
 }
 
@@ -65,27 +71,6 @@ enum JacobianSource {
 }
 fn d_tool_link() -> String {
     "tool".into()
-}
-fn d_listen() -> String {
-    format!("0.0.0.0:{REMOTE_PORT}")
-}
-fn d_ramp() -> f64 {
-    0.5
-}
-fn d_age() -> f64 {
-    0.1
-}
-fn d_safe_k() -> f64 {
-    300.0
-}
-fn d_safe_d() -> f64 {
-    60.0
-}
-fn d_rot_k() -> f64 {
-    150.0
-}
-fn d_rot_d() -> f64 {
-    10.0
 }
 
 fn parse(params: &Params) -> Result<(SinkParams, SocketAddr), ParamError> {
@@ -118,27 +103,7 @@ impl Plugin for FriPlugin {
             name: "fri".into(),
             role: Role::Sink,
             doc: "the KUKA LWR 4 over FRI 1.x: the learned impedance as joint torques Jᵀ F (the paper's law); drives the clock".into(),
-            params: vec![
-                ParamSpec::optional("listen", "String", "\"0.0.0.0:49938\"", "the remote side's UDP address, where the KRC sends"),
-                ParamSpec::optional("ramp_s", "f64", "0.5", "ramp from the safe spring to the command (and back), s"),
-                ParamSpec::optional("max_command_age_s", "f64", "0.1", "a command older than this is lost: the safe spring"),
-                ParamSpec::optional("safe_stiffness", "f64", "300", "the safe spring, N/m (about where the tool is)"),
-                ParamSpec::optional("safe_damping", "f64", "60", "its damping, N·s/m"),
-                ParamSpec::optional("rotational_stiffness", "f64", "150", "holds the tool's orientation, N·m/rad"),
-                ParamSpec::optional("rotational_damping", "f64", "10", "N·m·s/rad"),
-                ParamSpec::optional(
-                    "strategy",
-                    "JointImpedance | CartesianImpedance",
-                    "JointImpedance",
-                    "the paper's joint torques Jᵀ F, or FRI's Cartesian impedance in the stiffness's eigenbasis (set KRL's strategy to match)",
-                ),
-                ParamSpec::optional(
-                    "jacobian",
-                    "Krc | Model(urdf, tool_link)",
-                    "Krc",
-                    "the KRC's Jacobian from each measurement, or supple-robot's from a URDF at the measured joints",
-                ),
-            ],
+            params: SinkParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

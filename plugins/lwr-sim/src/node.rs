@@ -21,85 +21,75 @@ use serde::Deserialize;
 use supple_msgs::{Impedance, JointState, MsgType, PoseStamped, Vector3, WrenchStamped};
 use supple_plugin_api::*;
 
+#[supple_plugin_api::params]
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SimParams {
+    /// the arm's URDF, relative to the pipeline
     urdf: String,
-    #[serde(default)]
+    /// a payload URDF held at the tool
+    #[param(default)]
     payload: Option<String>,
-    #[serde(default = "d_tool")]
+    /// where commands and external wrenches act
+    #[param(default = "tool")]
     tool_link: String,
-    #[serde(default = "d_sensor")]
+    /// the F/T sensor's frame
+    #[param(default = "ft_sensor")]
     sensor_link: String,
-    #[serde(default)]
-    q0: Option<Vec<f64>>,
-    #[serde(default)]
-    qd0: Option<Vec<f64>>,
-    #[serde(default = "d_setpoint")]
+    /// initial joints, rad
+    #[param(default = SimConfig::default().q0.to_vec(), ty = "[f64; 7]")]
+    q0: Vec<f64>,
+    /// initial joint velocities, rad/s
+    #[param(default = SimConfig::default().qd0.to_vec(), ty = "[f64; 7]")]
+    qd0: Vec<f64>,
+    /// where the command's spring pulls
+    #[param(default = Setpoint::Current, ty = "Current | Initial")]
     setpoint: Setpoint,
-    #[serde(default)]
-    rotational_stiffness: Option<f64>,
-    #[serde(default)]
-    rotational_damping: Option<f64>,
-    #[serde(default)]
-    nullspace_stiffness: Option<f64>,
-    #[serde(default)]
-    joint_damping: Option<f64>,
-    #[serde(default = "d_true")]
+    /// orientation hold, N·m/rad
+    #[param(default = SimConfig::default().rotational_stiffness)]
+    rotational_stiffness: f64,
+    /// N·m·s/rad
+    #[param(default = SimConfig::default().rotational_damping)]
+    rotational_damping: f64,
+    /// posture in the null space, N·m/rad
+    #[param(default = SimConfig::default().nullspace_stiffness)]
+    nullspace_stiffness: f64,
+    /// viscous joint friction, N·m·s/rad
+    #[param(default = SimConfig::default().joint_damping)]
+    joint_damping: f64,
+    /// gravity on
+    #[param(default = true)]
     gravity: bool,
-    #[serde(default = "d_comp")]
+    /// what the controller's model compensates
+    #[param(default = Compensation::Gravity, ty = "Gravity | Full")]
     compensation: Compensation,
-    #[serde(default)]
-    force_noise: Option<f64>,
-    #[serde(default)]
-    torque_noise: Option<f64>,
-    #[serde(default)]
-    force_resolution: Option<f64>,
-    #[serde(default)]
-    torque_resolution: Option<f64>,
-    #[serde(default = "d_one")]
+    /// sensor force noise, N
+    #[param(default = SimConfig::default().force_noise)]
+    force_noise: f64,
+    /// sensor torque noise, N·m
+    #[param(default = SimConfig::default().torque_noise)]
+    torque_noise: f64,
+    /// sensor force resolution, N
+    #[param(default = SimConfig::default().force_resolution)]
+    force_resolution: f64,
+    /// sensor torque resolution, N·m
+    #[param(default = SimConfig::default().torque_resolution)]
+    torque_resolution: f64,
+    /// integration steps per tick
+    #[param(default = 1)]
     substeps: usize,
-    #[serde(default = "d_safe_k")]
+    /// isotropic stiffness the arm holds about where it is when the run stops, N/m
+    #[param(default = 200.0)]
     safe_stiffness: f64,
-    #[serde(default = "d_safe_d")]
+    /// damping with it, N·s/m
+    #[param(default = 50.0)]
     safe_damping: f64,
-    #[serde(default = "d_ramp")]
+    /// time to ramp from the last command to that safe spring, s
+    #[param(default = 0.5)]
     stop_ramp_s: f64,
-    #[serde(default = "d_cmd_age")]
+    /// a command older than this (by its stamp) is lost: the arm goes to its safe stiffness about where it is
+    #[param(default = 0.1)]
     max_command_age_s: f64,
-}
-
-fn d_cmd_age() -> f64 {
-    0.1
-}
-
-fn d_safe_k() -> f64 {
-    200.0
-}
-fn d_safe_d() -> f64 {
-    50.0
-}
-fn d_ramp() -> f64 {
-    0.5
-}
-
-fn d_tool() -> String {
-    "tool".into()
-}
-fn d_sensor() -> String {
-    "ft_sensor".into()
-}
-fn d_setpoint() -> Setpoint {
-    Setpoint::Current
-}
-fn d_comp() -> Compensation {
-    Compensation::Gravity
-}
-fn d_true() -> bool {
-    true
-}
-fn d_one() -> usize {
-    1
 }
 
 fn config(p: &SimParams, seed: u64) -> Result<SimConfig, ParamError> {
@@ -112,13 +102,11 @@ fn config(p: &SimParams, seed: u64) -> Result<SimConfig, ParamError> {
         seed,
         ..Default::default()
     };
-    let seven = |name: &str, v: &Option<Vec<f64>>, into: &mut [f64; 7]| -> Result<(), ParamError> {
-        if let Some(v) = v {
-            if v.len() != 7 || !v.iter().all(|x| x.is_finite()) {
-                return Err(ParamError::new(format!("{name} has {} values; expected 7 finite joint values", v.len())));
-            }
-            into.copy_from_slice(v);
+    let seven = |name: &str, v: &[f64], into: &mut [f64; 7]| -> Result<(), ParamError> {
+        if v.len() != 7 || !v.iter().all(|x| x.is_finite()) {
+            return Err(ParamError::new(format!("{name} has {} values; expected 7 finite joint values", v.len())));
         }
+        into.copy_from_slice(v);
         Ok(())
     };
     seven("q0", &p.q0, &mut c.q0)?;
@@ -133,12 +121,10 @@ fn config(p: &SimParams, seed: u64) -> Result<SimConfig, ParamError> {
         ("force_resolution", p.force_resolution, &mut c.force_resolution),
         ("torque_resolution", p.torque_resolution, &mut c.torque_resolution),
     ] {
-        if let Some(v) = v {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ParamError::new(format!("{name} is {v}; expected a finite value ≥ 0")));
-            }
-            *into = v;
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(ParamError::new(format!("{name} is {v}; expected a finite value ≥ 0")));
         }
+        *into = v;
     }
     if !(p.max_command_age_s.is_finite() && p.max_command_age_s > 0.0) {
         return Err(ParamError::new(format!("max_command_age_s is {}; expected a finite age > 0 s", p.max_command_age_s)));
@@ -168,40 +154,7 @@ impl Plugin for LwrSimPlugin {
             name: "lwr-sim".into(),
             role: Role::Sink,
             doc: "simulated KUKA LWR 4+ under a Cartesian impedance controller, with a wrist F/T sensor".into(),
-            params: vec![
-                ParamSpec::required("urdf", "String", "the arm's URDF, relative to the pipeline"),
-                ParamSpec::optional("payload", "Option<String>", "None", "a payload URDF held at the tool"),
-                ParamSpec::optional("tool_link", "String", "\"tool\"", "where commands and external wrenches act"),
-                ParamSpec::optional("sensor_link", "String", "\"ft_sensor\"", "the F/T sensor's frame"),
-                ParamSpec::optional("q0", "Option<[f64; 7]>", "[0, 0.6, 0, -1.3, 0, -0.9, 0]", "initial joints, rad"),
-                ParamSpec::optional("qd0", "Option<[f64; 7]>", "zeros", "initial joint velocities, rad/s"),
-                ParamSpec::optional("setpoint", "Current | Initial", "Current", "where the command's spring pulls"),
-                ParamSpec::optional("rotational_stiffness", "f64", "150.0", "orientation hold, N·m/rad"),
-                ParamSpec::optional("rotational_damping", "f64", "3.0", "N·m·s/rad"),
-                ParamSpec::optional("nullspace_stiffness", "f64", "5.0", "posture in the null space, N·m/rad"),
-                ParamSpec::optional("joint_damping", "f64", "0.5", "viscous joint friction, N·m·s/rad"),
-                ParamSpec::optional("gravity", "bool", "true", "gravity on"),
-                ParamSpec::optional("compensation", "Gravity | Full", "Gravity", "what the controller's model compensates"),
-                ParamSpec::optional("force_noise", "f64", "0.05", "sensor force noise, N"),
-                ParamSpec::optional("torque_noise", "f64", "0.002", "sensor torque noise, N·m"),
-                ParamSpec::optional("force_resolution", "f64", "0.0625", "sensor force resolution, N"),
-                ParamSpec::optional("torque_resolution", "f64", "0.00133", "sensor torque resolution, N·m"),
-                ParamSpec::optional("substeps", "usize", "1", "integration steps per tick"),
-                ParamSpec::optional(
-                    "safe_stiffness",
-                    "f64",
-                    "200.0",
-                    "isotropic stiffness the arm holds about where it is when the run stops, N/m",
-                ),
-                ParamSpec::optional("safe_damping", "f64", "50.0", "damping with it, N·s/m"),
-                ParamSpec::optional("stop_ramp_s", "f64", "0.5", "time to ramp from the last command to that safe spring, s"),
-                ParamSpec::optional(
-                    "max_command_age_s",
-                    "f64",
-                    "0.1",
-                    "a command older than this (by its stamp) is lost: the arm goes to its safe stiffness about where it is",
-                ),
-            ],
+            params: SimParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

@@ -26,6 +26,20 @@ pub struct RdtStats {
     pub foreign: u64,
 }
 
+impl supple_plugin_api::Counts for RdtStats {
+    fn counts(&self) -> Vec<(&'static str, u64)> {
+        vec![
+            ("records", self.records),
+            ("datagrams", self.datagrams),
+            ("lost", self.lost),
+            ("out_of_order", self.out_of_order),
+            ("status_errors", self.status_errors),
+            ("malformed", self.malformed),
+            ("foreign", self.foreign),
+        ]
+    }
+}
+
 /// A socket to one sensor.
 pub struct RdtClient {
     socket: UdpSocket,

@@ -8,7 +8,7 @@ use crate::simulator::{Drive, SimConfig, Simulator};
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use supple_msgs::{MsgType, WrenchStamped};
-use supple_plugin_api::{Node, NodeContext, NodeError, ParamError, ParamSpec, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
+use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
 
 /// How the records that arrive within one tick (7 at 7 kHz on a 1 kHz clock) are handed on.
 #[derive(serde::Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
@@ -19,38 +19,36 @@ pub enum HandOn {
     Mean,
 }
 
+#[supple_plugin_api::params]
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SourceParams {
+    /// the sensor: host (port 49152) or host:port
     sensor: String,
-    #[serde(default)]
+    /// local address for the stream (an ephemeral port by default)
+    #[param(default)]
     bind: Option<String>,
-    #[serde(default)]
+    /// counts per N (with counts_per_torque); read from the sensor's page when absent
+    #[param(default)]
     counts_per_force: Option<f64>,
-    #[serde(default)]
+    /// counts per N·m
+    #[param(default)]
     counts_per_torque: Option<f64>,
-    #[serde(default)]
+    /// host:port of netftapi2.xml (the sensor's host, port 80, by default)
+    #[param(default)]
     calibration_page: Option<String>,
-    #[serde(default = "yes")]
+    /// tare when streaming starts (software bias, 0x42)
+    #[param(default = true)]
     bias_at_start: bool,
-    #[serde(default = "latest")]
+    /// what one tick hands on of the records that arrived in it
+    #[param(default = HandOn::Latest, ty = "Latest | Mean")]
     hand_on: HandOn,
-    #[serde(default = "d_frame")]
+    /// the header's frame
+    #[param(default = "ft_sensor")]
     frame_id: String,
-    #[serde(default = "d_silence")]
+    /// no record for this long: logged once, streaming asked for again
+    #[param(default = 0.5)]
     silence_s: f64,
-}
-fn yes() -> bool {
-    true
-}
-fn latest() -> HandOn {
-    HandOn::Latest
-}
-fn d_frame() -> String {
-    "ft_sensor".into()
-}
-fn d_silence() -> f64 {
-    0.5
 }
 
 fn parse_source(params: &Params) -> Result<SourceParams, ParamError> {
@@ -85,27 +83,7 @@ impl Plugin for NetFtPlugin {
             name: "netft".into(),
             role: Role::Source,
             doc: "ATI Net F/T over RDT (UDP): force and torque in the sensor frame, biased at start, gaps and status errors counted".into(),
-            params: vec![
-                ParamSpec::required("sensor", "String", "the sensor: host (port 49152) or host:port"),
-                ParamSpec::optional("bind", "Option<String>", "None", "local address for the stream (an ephemeral port by default)"),
-                ParamSpec::optional(
-                    "counts_per_force",
-                    "Option<f64>",
-                    "None",
-                    "counts per N (with counts_per_torque); read from the sensor's page when absent",
-                ),
-                ParamSpec::optional("counts_per_torque", "Option<f64>", "None", "counts per N·m"),
-                ParamSpec::optional(
-                    "calibration_page",
-                    "Option<String>",
-                    "None",
-                    "host:port of netftapi2.xml (the sensor's host, port 80, by default)",
-                ),
-                ParamSpec::optional("bias_at_start", "bool", "true", "tare when streaming starts (software bias, 0x42)"),
-                ParamSpec::optional("hand_on", "Latest | Mean", "Latest", "what one tick hands on of the records that arrived in it"),
-                ParamSpec::optional("frame_id", "String", "\"ft_sensor\"", "the header's frame"),
-                ParamSpec::optional("silence_s", "f64", "0.5", "no record for this long: logged once, streaming asked for again"),
-            ],
+            params: SourceParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
@@ -257,49 +235,44 @@ impl Node for NetFtSource {
     }
 
     fn counters(&self) -> Vec<(String, u64)> {
-        let s = self.client.as_ref().map(|c| c.stats).unwrap_or_default();
-        vec![
-            ("records".into(), s.records),
-            ("datagrams".into(), s.datagrams),
-            ("lost".into(), s.lost),
-            ("out_of_order".into(), s.out_of_order),
-            ("status_errors".into(), s.status_errors),
-            ("malformed".into(), s.malformed),
-            ("foreign".into(), s.foreign),
-        ]
+        // zeros before the first start, as the source's counters always have
+        supple_plugin_api::counters_of(Some(&self.client.as_ref().map(|c| c.stats).unwrap_or_default()))
     }
 }
 
+#[supple_plugin_api::params]
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SimParams {
-    #[serde(default = "d_listen")]
+    /// the RDT port
+    #[param(default = "127.0.0.1:49152")]
     listen: String,
-    #[serde(default)]
+    /// where netftapi2.xml is served (ip:port)
+    #[param(default)]
     page: Option<String>,
-    #[serde(default = "d_rate")]
+    /// internal samples a second (1 to 7000)
+    #[param(default = 7000.0)]
     rate_hz: f64,
-    #[serde(default = "d_counts")]
+    /// counts per N
+    #[param(default = 1e6)]
     counts_per_force: f64,
-    #[serde(default = "d_counts")]
+    /// counts per N·m
+    #[param(default = 1e6)]
     counts_per_torque: f64,
-    #[serde(default, deserialize_with = "supple_plugin_api::numbers")]
+    #[serde(deserialize_with = "supple_plugin_api::numbers")]
+    /// the sensor's zero offset (a tare removes it)
+    #[param(default)]
     offset: [f64; 6],
-    #[serde(default, deserialize_with = "supple_plugin_api::numbers")]
+    #[serde(deserialize_with = "supple_plugin_api::numbers")]
+    /// noise, N and N·m (one standard deviation)
+    #[param(default)]
     noise: [f64; 2],
-    #[serde(default)]
+    /// skip a sequence number every N records
+    #[param(default)]
     gap_every: Option<u64>,
-    #[serde(default)]
+    /// an error status every N records
+    #[param(default)]
     status_every: Option<u64>,
-}
-fn d_listen() -> String {
-    "127.0.0.1:49152".into()
-}
-fn d_rate() -> f64 {
-    7000.0
-}
-fn d_counts() -> f64 {
-    1e6
 }
 
 fn parse_sim(params: &Params) -> Result<SimConfig, ParamError> {
@@ -327,17 +300,7 @@ impl Plugin for NetFtSimPlugin {
             name: "netft-sim".into(),
             role: Role::Sink,
             doc: "a simulated Net F/T on the wire (RDT over UDP, netftapi2.xml over HTTP), measuring its input".into(),
-            params: vec![
-                ParamSpec::optional("listen", "String", "\"127.0.0.1:49152\"", "the RDT port"),
-                ParamSpec::optional("page", "Option<String>", "None", "where netftapi2.xml is served (ip:port)"),
-                ParamSpec::optional("rate_hz", "f64", "7000", "internal samples a second (1 to 7000)"),
-                ParamSpec::optional("counts_per_force", "f64", "1e6", "counts per N"),
-                ParamSpec::optional("counts_per_torque", "f64", "1e6", "counts per N·m"),
-                ParamSpec::optional("offset", "[f64; 6]", "zeros", "the sensor's zero offset (a tare removes it)"),
-                ParamSpec::optional("noise", "[f64; 2]", "[0, 0]", "noise, N and N·m (one standard deviation)"),
-                ParamSpec::optional("gap_every", "Option<u64>", "None", "skip a sequence number every N records"),
-                ParamSpec::optional("status_every", "Option<u64>", "None", "an error status every N records"),
-            ],
+            params: SimParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
@@ -378,6 +341,6 @@ impl Node for NetFtSim {
         Ok(())
     }
     fn counters(&self) -> Vec<(String, u64)> {
-        self.sim.as_ref().map(|s| s.stats.counts().into_iter().map(|(k, v)| (k.to_string(), v)).collect()).unwrap_or_default()
+        supple_plugin_api::counters_of(self.sim.as_ref().map(|s| &*s.stats))
     }
 }

@@ -132,9 +132,8 @@ pub struct SimStats {
     pub biases: AtomicU64,
 }
 
-impl SimStats {
-    /// The counts by name (the node's counters, the command's summary).
-    pub fn counts(&self) -> Vec<(&'static str, u64)> {
+impl supple_plugin_api::Counts for SimStats {
+    fn counts(&self) -> Vec<(&'static str, u64)> {
         let l = |a: &AtomicU64| a.load(Ordering::Relaxed);
         vec![
             ("records_sent", l(&self.records)),

@@ -205,3 +205,74 @@ impl CalibrationParam {
         }
     }
 }
+
+/// When the arm counts as held still at a station.
+#[derive(Clone, Copy, Debug)]
+pub struct StillRule {
+    /// The tool within this of where it stopped, m ...
+    pub still_m: f64,
+    /// ... for at least this long, s.
+    pub still_s: f64,
+    /// A mocap sample is paired with the tool sample nearest in time, within this, s.
+    pub max_dt: f64,
+}
+
+/// A station: where the arm held still, the mean of its time-matched pairs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Station {
+    /// The marker in the mocap frame, m.
+    pub mocap: Vector3<f64>,
+    /// The marker in the base frame (from the arm's tool pose), m.
+    pub base: Vector3<f64>,
+    /// The pairs averaged.
+    pub samples: usize,
+}
+
+/// A pose's stamp (ns) and transform; none where its quaternion is degenerate or its
+/// position not finite.
+pub fn stamped_pose(p: &supple_msgs::PoseStamped) -> Option<(i64, Isometry3<f64>)> {
+    let (t, q) = (&p.pose.position, &p.pose.orientation);
+    let q = Quaternion::new(q.w, q.x, q.y, q.z);
+    if !(q.norm() > 0.5) || ![t.x, t.y, t.z].iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    Some((p.header.stamp.as_nanos(), Isometry3::from_parts(Translation3::new(t.x, t.y, t.z), UnitQuaternion::from_quaternion(q))))
+}
+
+/// The stations of two position series sorted by time (the tool's marker in the base
+/// frame, the marker in the mocap frame): each mocap sample paired with the nearest tool
+/// sample within `rule.max_dt`, then the runs of pairs over which the tool stayed within
+/// `rule.still_m` of the run's first for at least `rule.still_s`, each averaged.
+pub fn stations(tool: &[(i64, Vector3<f64>)], body: &[(i64, Vector3<f64>)], rule: StillRule) -> Vec<Station> {
+    let mut pairs = Vec::new();
+    for (t, a) in body {
+        let i = tool.partition_point(|(s, _)| s < t);
+        let near = [i.checked_sub(1), Some(i)].into_iter().flatten().filter_map(|j| tool.get(j)).min_by_key(|(s, _)| (s - t).abs());
+        if let Some((s, b)) = near {
+            if ((s - t).abs() as f64) * 1e-9 <= rule.max_dt {
+                pairs.push((*t, *a, *b));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    let mut run: Vec<(i64, Vector3<f64>, Vector3<f64>)> = Vec::new();
+    let close = |run: &mut Vec<(i64, Vector3<f64>, Vector3<f64>)>, out: &mut Vec<Station>| {
+        if let (Some(first), Some(last)) = (run.first(), run.last()) {
+            if (last.0 - first.0) as f64 * 1e-9 >= rule.still_s {
+                let n = run.len() as f64;
+                let mocap = run.iter().map(|p| p.1).sum::<Vector3<f64>>() / n;
+                let base = run.iter().map(|p| p.2).sum::<Vector3<f64>>() / n;
+                out.push(Station { mocap, base, samples: run.len() });
+            }
+        }
+        run.clear();
+    };
+    for p in pairs {
+        if run.first().is_some_and(|f0| (p.2 - f0.2).norm() > rule.still_m) {
+            close(&mut run, &mut out);
+        }
+        run.push(p);
+    }
+    close(&mut run, &mut out);
+    out
+}

@@ -63,6 +63,19 @@ pub struct ClientStats {
     pub connects: u64,
 }
 
+impl supple_plugin_api::Counts for ClientStats {
+    fn counts(&self) -> Vec<(&'static str, u64)> {
+        vec![
+            ("frames", self.frames),
+            ("stale", self.stale),
+            ("malformed", self.malformed),
+            ("foreign", self.foreign),
+            ("other", self.other),
+            ("model_definitions", self.model_definitions),
+        ]
+    }
+}
+
 /// The client.
 pub struct MotiveClient {
     cfg: ClientConfig,

@@ -4,6 +4,7 @@
 //!   nothing allocated whatever the bytes (the source's path).
 //! - [`client`]: the non-blocking NatNet client (handshake, server information, model
 //!   definitions, multicast or unicast frames).
+//! - [`datagram`]: a saved stream's datagrams read one after another.
 //! - [`server`]: a simulated Motive on the wire.
 //! - [`calibration`]: the mocap → base transform, and the rigid fit that finds it.
 //! - The plugins `optitrack` (the source) and `natnet-server` (the simulator as a node).
@@ -16,6 +17,7 @@
 
 pub mod calibration;
 pub mod client;
+pub mod datagram;
 pub mod frame;
 mod node;
 pub mod server;

@@ -8,7 +8,7 @@ use nalgebra::{Isometry3, Point3, Quaternion, UnitQuaternion};
 use std::net::{Ipv4Addr, SocketAddrV4};
 use std::time::Instant;
 use supple_msgs::{MsgType, PoseStamped, Time};
-use supple_plugin_api::{Node, NodeContext, NodeError, ParamError, ParamSpec, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
+use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
 
 /// Where the source reads frames from.
 #[derive(serde::Deserialize, Clone, Debug, PartialEq)]
@@ -21,34 +21,33 @@ pub enum DataParam {
     Unicast,
 }
 
+#[supple_plugin_api::params]
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SourceParams {
+    /// Motive's command port: host (port 1510) or host:port
     server: String,
-    #[serde(default = "any_interface")]
+    /// the local interface (the multicast membership's)
+    #[param(default = "0.0.0.0")]
     local: String,
-    #[serde(default = "from_server")]
+    /// where frames come from
+    #[param(default = DataParam::FromServer, ty = "FromServer | Multicast(\"group:port\") | Unicast")]
     data: DataParam,
-    #[serde(default)]
+    /// read frames as this NatNet version ("4.1"), not the server's
+    #[param(default)]
     version: Option<String>,
+    /// Motive's rigid-body names; each is an output port
+    #[param(ty = "[String]")]
     bodies: Vec<String>,
+    /// mocap frame → base frame
+    #[param(ty = "Identity | YUpToZUp | Transform(translation, rotation) | File(path)")]
     calibration: CalibrationParam,
-    #[serde(default = "d_base")]
+    /// the header's frame
+    #[param(default = "base")]
     frame_id: String,
-    #[serde(default = "d_silence")]
+    /// no frame for this long: logged once
+    #[param(default = 0.5)]
     silence_s: f64,
-}
-fn any_interface() -> String {
-    "0.0.0.0".into()
-}
-fn from_server() -> DataParam {
-    DataParam::FromServer
-}
-fn d_base() -> String {
-    "base".into()
-}
-fn d_silence() -> f64 {
-    0.5
 }
 
 fn ipv4(s: &str, what: &str) -> Result<Ipv4Addr, ParamError> {
@@ -110,20 +109,7 @@ impl Plugin for OptiTrackPlugin {
             name: "optitrack".into(),
             role: Role::Source,
             doc: "OptiTrack Motive over NatNet 3.0–4.1: one pose port per rigid body, in the base frame, stamped at mid-exposure".into(),
-            params: vec![
-                ParamSpec::required("server", "String", "Motive's command port: host (port 1510) or host:port"),
-                ParamSpec::optional("local", "String", "\"0.0.0.0\"", "the local interface (the multicast membership's)"),
-                ParamSpec::optional("data", "FromServer | Multicast(\"group:port\") | Unicast", "FromServer", "where frames come from"),
-                ParamSpec::optional("version", "Option<String>", "None", "read frames as this NatNet version (\"4.1\"), not the server's"),
-                ParamSpec::required("bodies", "[String]", "Motive's rigid-body names; each is an output port"),
-                ParamSpec::required(
-                    "calibration",
-                    "Identity | YUpToZUp | Transform(translation, rotation) | File(path)",
-                    "mocap frame → base frame",
-                ),
-                ParamSpec::optional("frame_id", "String", "\"base\"", "the header's frame"),
-                ParamSpec::optional("silence_s", "f64", "0.5", "no frame for this long: logged once"),
-            ],
+            params: SourceParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
@@ -288,16 +274,10 @@ impl Node for OptiTrackSource {
     }
 
     fn counters(&self) -> Vec<(String, u64)> {
-        let s = self.client.as_ref().map(|c| c.stats).unwrap_or_default();
-        vec![
-            ("frames".into(), s.frames),
-            ("stale".into(), s.stale),
-            ("malformed".into(), s.malformed),
-            ("foreign".into(), s.foreign),
-            ("other".into(), s.other),
-            ("model_definitions".into(), s.model_definitions),
-            ("invalid_poses".into(), self.invalid_poses),
-        ]
+        // zeros before the first start, as the source's counters always have
+        let mut c = supple_plugin_api::counters_of(Some(&self.client.as_ref().map(|c| c.stats).unwrap_or_default()));
+        c.push(("invalid_poses".into(), self.invalid_poses));
+        c
     }
 }
 
@@ -317,41 +297,38 @@ pub enum ServerDataParam {
     Unicast,
 }
 
+#[supple_plugin_api::params]
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ServerParams {
-    #[serde(default = "d_command")]
+    /// the command port
+    #[param(default = "127.0.0.1:1510")]
     command: String,
-    #[serde(default = "d_data")]
+    /// where frames go
+    #[param(
+        default = ServerDataParam::Multicast { group: "239.255.42.99:1511".into(), interface: "127.0.0.1".into(), ttl: 0 },
+        text = "Multicast(group: \"239.255.42.99:1511\", interface: \"127.0.0.1\", ttl: 0)",
+        ty = "Multicast(group, interface, ttl) | Unicast"
+    )]
     data: ServerDataParam,
-    #[serde(default = "d_version")]
+    /// the NatNet version streamed
+    #[param(default = "4.1")]
     version: String,
-    #[serde(default = "d_rate")]
+    /// frames a second
+    #[param(default = 120.0)]
     rate_hz: f64,
+    /// rigid bodies: name (an input port) and streaming id
+    #[param(ty = "[(String, i32)]")]
     bodies: Vec<(String, i32)>,
+    /// mocap → base: the inputs (base frame) go out through its inverse
+    #[param(ty = "Identity | YUpToZUp | Transform(..) | File(path)")]
     calibration: CalibrationParam,
-    #[serde(default = "d_latency")]
+    /// mid-exposure to transmission, as the frames report it
+    #[param(default = 0.004)]
     latency_s: f64,
-    #[serde(default = "d_stale")]
+    /// an input older than this is streamed as not tracked
+    #[param(default = 0.1)]
     stale_s: f64,
-}
-fn d_command() -> String {
-    "127.0.0.1:1510".into()
-}
-fn d_data() -> ServerDataParam {
-    ServerDataParam::Multicast { group: "239.255.42.99:1511".into(), interface: "127.0.0.1".into(), ttl: 0 }
-}
-fn d_version() -> String {
-    "4.1".into()
-}
-fn d_rate() -> f64 {
-    120.0
-}
-fn d_latency() -> f64 {
-    0.004
-}
-fn d_stale() -> f64 {
-    0.1
 }
 
 /// The server's configuration from its parameters (also for `supple sim natnet-server`).
@@ -400,25 +377,7 @@ impl Plugin for NatNetServerPlugin {
             name: "natnet-server".into(),
             role: Role::Sink,
             doc: "a simulated OptiTrack Motive on the wire (NatNet 3.0–4.1), tracking its inputs".into(),
-            params: vec![
-                ParamSpec::optional("command", "String", "\"127.0.0.1:1510\"", "the command port"),
-                ParamSpec::optional(
-                    "data",
-                    "Multicast(group, interface, ttl) | Unicast",
-                    "Multicast(group: \"239.255.42.99:1511\", interface: \"127.0.0.1\", ttl: 0)",
-                    "where frames go",
-                ),
-                ParamSpec::optional("version", "String", "\"4.1\"", "the NatNet version streamed"),
-                ParamSpec::optional("rate_hz", "f64", "120", "frames a second"),
-                ParamSpec::required("bodies", "[(String, i32)]", "rigid bodies: name (an input port) and streaming id"),
-                ParamSpec::required(
-                    "calibration",
-                    "Identity | YUpToZUp | Transform(..) | File(path)",
-                    "mocap → base: the inputs (base frame) go out through its inverse",
-                ),
-                ParamSpec::optional("latency_s", "f64", "0.004", "mid-exposure to transmission, as the frames report it"),
-                ParamSpec::optional("stale_s", "f64", "0.1", "an input older than this is streamed as not tracked"),
-            ],
+            params: ServerParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
@@ -480,6 +439,6 @@ impl Node for NatNetServerNode {
         Ok(())
     }
     fn counters(&self) -> Vec<(String, u64)> {
-        self.server.as_ref().map(|s| s.stats.counts().into_iter().map(|(k, v)| (k.to_string(), v)).collect()).unwrap_or_default()
+        supple_plugin_api::counters_of(self.server.as_ref().map(|s| &*s.stats))
     }
 }

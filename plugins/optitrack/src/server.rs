@@ -130,9 +130,8 @@ pub struct ServerStats {
     pub unrecognised: AtomicU64,
 }
 
-impl ServerStats {
-    /// The counts by name (the node's counters, the command's summary).
-    pub fn counts(&self) -> Vec<(&'static str, u64)> {
+impl supple_plugin_api::Counts for ServerStats {
+    fn counts(&self) -> Vec<(&'static str, u64)> {
         let l = |a: &AtomicU64| a.load(Ordering::Relaxed);
         vec![
             ("frames_sent", l(&self.frames)),

@@ -62,45 +62,42 @@ pub struct TableSpec {
     pub threads: Vec<[f64; 3]>,
 }
 
+#[supple_plugin_api::params]
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Params {
+    /// the arm's URDF, relative to the pipeline file
     urdf: String,
-    #[serde(default)]
+    /// a payload URDF attached at the tool (drawn as the arm's last link)
+    #[param(default)]
     payload: Option<String>,
-    #[serde(default)]
+    /// where the stiffness and forces are drawn (None: the URDF's last link)
+    #[param(default)]
     tool_link: Option<String>,
-    #[serde(default)]
+    /// a TP-GMM model file: its Gaussians are drawn for the current frames
+    #[param(default)]
     model: Option<String>,
-    #[serde(default)]
+    /// the model's frames in order; Pose frames get an input `frame_<name>`
+    #[param(default, ty = "[(String, Fixed | Pose)]")]
     frames: Vec<(String, FrameSource)>,
-    #[serde(default = "d_stiffness_scale")]
+    /// the stiffness ellipsoid's radius per N/m of eigenvalue, m
+    #[param(default = DEFAULT_STIFFNESS_SCALE)]
     stiffness_scale: f64,
-    #[serde(default = "d_force_scale")]
+    /// arrow length per N, m
+    #[param(default = 0.005)]
     force_scale: f64,
-    #[serde(default = "d_sigmas")]
+    /// the Gaussians' ellipsoids, in standard deviations
+    #[param(default = 2.0)]
     sigmas: f64,
-    #[serde(default = "d_link_diameter")]
+    /// the links' cylinders, m
+    #[param(default = 0.1)]
     link_diameter: f64,
-    #[serde(default)]
+    /// the table top in the tool frame, m
+    #[param(default, ty = "Option<(size: (f64, f64, f64), offset: (f64, f64, f64), threads: [(f64, f64, f64)])>")]
     table: Option<TableSpec>,
-    #[serde(default = "d_leg_length")]
+    /// the leg's cylinder, m
+    #[param(default = 0.4)]
     leg_length: f64,
-}
-fn d_stiffness_scale() -> f64 {
-    DEFAULT_STIFFNESS_SCALE
-}
-fn d_force_scale() -> f64 {
-    0.005
-}
-fn d_sigmas() -> f64 {
-    2.0
-}
-fn d_link_diameter() -> f64 {
-    0.1
-}
-fn d_leg_length() -> f64 {
-    0.4
 }
 
 /// The stiffness ellipsoid's radius per N/m of eigenvalue, m (the README's legend).
@@ -175,19 +172,7 @@ impl Plugin for SceneViewPlugin {
             name: "scene-view".into(),
             role: Role::Processor,
             doc: "the arm, its commanded stiffness, the forces and the model's Gaussians as a Foxglove 3-D scene (SceneUpdate, FrameTransforms)".into(),
-            params: vec![
-                ParamSpec::required("urdf", "String", "the arm's URDF, relative to the pipeline file"),
-                ParamSpec::optional("payload", "Option<String>", "None", "a payload URDF attached at the tool (drawn as the arm's last link)"),
-                ParamSpec::optional("tool_link", "Option<String>", "the URDF's last link", "where the stiffness and forces are drawn"),
-                ParamSpec::optional("model", "Option<String>", "None", "a TP-GMM model file: its Gaussians are drawn for the current frames"),
-                ParamSpec::optional("frames", "[(String, Fixed | Pose)]", "[]", "the model's frames in order; Pose frames get an input `frame_<name>`"),
-                ParamSpec::optional("stiffness_scale", "f64", "5e-5", "the stiffness ellipsoid's radius per N/m of eigenvalue, m"),
-                ParamSpec::optional("force_scale", "f64", "0.005", "arrow length per N, m"),
-                ParamSpec::optional("sigmas", "f64", "2.0", "the Gaussians' ellipsoids, in standard deviations"),
-                ParamSpec::optional("link_diameter", "f64", "0.1", "the links' cylinders, m"),
-                ParamSpec::optional("table", "Option<(size: (f64, f64, f64), offset: (f64, f64, f64), threads: [(f64, f64, f64)])>", "None", "the table top in the tool frame, m"),
-                ParamSpec::optional("leg_length", "f64", "0.4", "the leg's cylinder, m"),
-            ],
+            params: Params::specs(),
         }
     }
     fn ports(&self, params: &supple_plugin_api::Params) -> Result<Ports, ParamError> {

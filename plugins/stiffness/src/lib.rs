@@ -20,7 +20,9 @@ pub use sdp::Moments;
 
 use nalgebra::{Matrix3, Rotation3, SymmetricEigen, Vector3};
 use serde::Deserialize;
-use supple_plugin_api::{ComponentData, Estimator, EstimatorError, NodeError, ParamError, ParamSpec, Params, Plugin, PluginInfo, Role};
+use supple_plugin_api::{
+    ComponentData, DeclaredParams, Estimator, EstimatorError, NodeError, ParamError, Params, Plugin, PluginInfo, Role,
+};
 
 /// Row-major 3×3 to a matrix.
 pub fn mat3(k: &[f64; 9]) -> Matrix3<f64> {
@@ -154,19 +156,18 @@ impl Estimator for InverseCovariance {
 /// 1e-4 m²), the compliant end of the LWR's Cartesian stiffness range.
 pub const DEFAULT_INVERSE_COVARIANCE_GAIN: f64 = 0.01;
 
+#[supple_plugin_api::params]
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct NoParams {}
 
+#[supple_plugin_api::params]
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct GainParams {
-    #[serde(default = "default_gain")]
+    /// N·m; 1 cm of positional spread gives 100 N/m
+    #[param(default = DEFAULT_INVERSE_COVARIANCE_GAIN)]
     gain: f64,
-}
-
-fn default_gain() -> f64 {
-    DEFAULT_INVERSE_COVARIANCE_GAIN
 }
 
 struct WlsHighamPlugin;
@@ -178,7 +179,7 @@ impl Plugin for WlsHighamPlugin {
             name: "wls-higham".into(),
             role: Role::Estimator,
             doc: "weighted least squares of F = KP (µx − x), then the nearest SPSD matrix (Rozo et al. 2013, Eqs. 5-6)".into(),
-            params: vec![],
+            params: NoParams::specs(),
         }
     }
     fn create_estimator(&self, params: &Params) -> Result<Box<dyn Estimator>, NodeError> {
@@ -193,7 +194,7 @@ impl Plugin for InverseCovariancePlugin {
             name: "inverse-covariance".into(),
             role: Role::Estimator,
             doc: "gain × activation-weighted mean of Σx⁻¹ (Calinon, Sardellitti, Caldwell 2010)".into(),
-            params: vec![ParamSpec::optional("gain", "f64", "0.01", "N·m; 1 cm of positional spread gives 100 N/m")],
+            params: GainParams::specs(),
         }
     }
     fn create_estimator(&self, params: &Params) -> Result<Box<dyn Estimator>, NodeError> {
@@ -217,23 +218,19 @@ impl Estimator for Sdp {
     }
 }
 
+#[supple_plugin_api::params]
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SdpParams {
-    #[serde(default = "default_k_min")]
+    /// N/m; the least eigenvalue of K
+    #[param(default = sdp::DEFAULT_K_MIN)]
     k_min: f64,
-    #[serde(default)]
+    /// N/m; the largest, if bounded
+    #[param(default)]
     k_max: Option<f64>,
-    #[serde(default = "default_objective")]
+    /// the norm of the residual minimised
+    #[param(default = sdp::Objective::Frobenius, ty = "Frobenius | Spectral")]
     objective: sdp::Objective,
-}
-
-fn default_k_min() -> f64 {
-    sdp::DEFAULT_K_MIN
-}
-
-fn default_objective() -> sdp::Objective {
-    sdp::Objective::Frobenius
 }
 
 struct SdpPlugin;
@@ -244,11 +241,7 @@ impl Plugin for SdpPlugin {
             name: "sdp".into(),
             role: Role::Estimator,
             doc: "Eq. (5)'s weighted residual minimised over symmetric K with k_min·I ⪯ K ⪯ k_max·I, by clarabel (Rozo et al. 2016)".into(),
-            params: vec![
-                ParamSpec::optional("k_min", "f64", "1.0", "N/m; the least eigenvalue of K"),
-                ParamSpec::optional("k_max", "Option<f64>", "None", "N/m; the largest, if bounded"),
-                ParamSpec::optional("objective", "Frobenius | Spectral", "Frobenius", "the norm of the residual minimised"),
-            ],
+            params: SdpParams::specs(),
         }
     }
     fn create_estimator(&self, params: &Params) -> Result<Box<dyn Estimator>, NodeError> {

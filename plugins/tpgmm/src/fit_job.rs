@@ -8,7 +8,7 @@ use crate::data::pose_frame;
 use crate::{FitOptions, Init, TaskData};
 use std::path::{Path, PathBuf};
 use supple_msgs::Msg;
-use supple_plugin_api::{Estimators, Params};
+use supple_plugin_api::{DeclaredParams, Estimators, Params};
 use supple_recording::read_recording;
 use supple_stiffness::relative_frobenius;
 
@@ -427,47 +427,63 @@ struct DemoSource {
     file: String,
 }
 
+#[supple_plugin_api::params]
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct FitJobParams {
+    /// the recordings: <stage>/*/<file>
+    #[param(ty = "(stage: String, file: String)")]
     demos: DemoSource,
+    /// K, or the range (A, B) it is chosen from by `select`
+    #[param(ty = "usize | (usize, usize)")]
     components: ComponentsParam,
-    /// How K is chosen when `components` is a range: "bic" or "cv".
-    #[serde(default = "d_select")]
+    /// with a range of K: bic, or cv (leave-one-demonstration-out)
+    #[param(default = "bic")]
     select: String,
+    /// P (frame 0 is the base; the others come from frame_topics)
     frames: usize,
-    #[serde(default = "d_init")]
+    /// kmeans or time
+    #[param(default = "kmeans")]
     init: String,
-    #[serde(default = "d_reg")]
+    /// added to every covariance's diagonal (Eq. 3)
+    #[param(default = 1e-6)]
     reg: f64,
-    #[serde(default = "d_tol")]
+    /// EM stops when the mean log-likelihood gains less than this
+    #[param(default = 1e-6)]
     tol: f64,
-    #[serde(default = "d_min")]
+    /// EM iterations at least
+    #[param(default = 5)]
     min_iter: usize,
-    #[serde(default = "d_max")]
+    /// EM iterations at most
+    #[param(default = 200)]
     max_iter: usize,
-    #[serde(default)]
+    /// the initialisation's seed (None: the job's)
+    #[param(default)]
     seed: Option<u64>,
-    #[serde(default)]
+    /// (estimator, its parameters as RON)
+    #[param(default, ty = "[(String, String)]")]
     estimators: Vec<(String, String)>,
-    #[serde(default = "d_pose")]
+    /// the tool's pose (PoseStamped, base frame)
+    #[param(default = "/lwr/tool")]
     pose_topic: String,
-    #[serde(default = "d_wrench")]
+    /// the wrench (WrenchStamped)
+    #[param(default = "/ft/wrench")]
     wrench_topic: String,
-    #[serde(default)]
+    /// pose topics of the moving frames
+    #[param(default, ty = "[String]")]
     frame_topics: Vec<String>,
-    #[serde(default)]
+    /// the teacher's true stiffness (Impedance), to measure the estimates against
+    #[param(default)]
     truth_topic: Option<String>,
-    #[serde(default)]
+    /// take time steps at most this often, Hz (None: every pose)
+    #[param(default)]
     sample_hz: Option<f64>,
-    #[serde(default = "d_restarts")]
+    /// EM runs from this many initialisations; the best is kept
+    #[param(default = 1)]
     restarts: usize,
-    #[serde(default)]
+    /// leave out steps whose latest frame pose is older than this, s
+    #[param(default)]
     max_frame_age_s: Option<f64>,
-}
-
-fn d_restarts() -> usize {
-    1
 }
 
 /// K, or the range (A, B) it is chosen from.
@@ -487,53 +503,12 @@ impl ComponentsParam {
     }
 }
 
-fn d_select() -> String {
-    "bic".into()
-}
-
-fn d_init() -> String {
-    "kmeans".into()
-}
-fn d_reg() -> f64 {
-    1e-6
-}
-fn d_tol() -> f64 {
-    1e-6
-}
-fn d_min() -> usize {
-    5
-}
-fn d_max() -> usize {
-    200
-}
-fn d_pose() -> String {
-    "/lwr/tool".into()
-}
-fn d_wrench() -> String {
-    "/ft/wrench".into()
-}
-
 impl supple_plugin_api::Job for FitJob {
     fn info(&self) -> supple_plugin_api::JobInfo {
-        use supple_plugin_api::ParamSpec;
         supple_plugin_api::JobInfo {
             name: "tpgmm-fit".into(),
             doc: "fit a TP-GMM to a stage's MCAP demonstrations and estimate its stiffness".into(),
-            params: vec![
-                ParamSpec::required("demos", "(stage: String, file: String)", "the recordings: <stage>/*/<file>"),
-                ParamSpec::required("components", "usize | (usize, usize)", "K, or the range (A, B) it is chosen from by `select`"),
-                ParamSpec::optional("select", "String", "\"bic\"", "with a range of K: bic, or cv (leave-one-demonstration-out)"),
-                ParamSpec::required("frames", "usize", "P (frame 0 is the base; the others come from frame_topics)"),
-                ParamSpec::optional("init", "String", "\"kmeans\"", "kmeans or time"),
-                ParamSpec::optional("estimators", "[(String, String)]", "[]", "(estimator, its parameters as RON)"),
-                ParamSpec::optional("frame_topics", "[String]", "[]", "pose topics of the moving frames"),
-                ParamSpec::optional(
-                    "max_frame_age_s",
-                    "Option<f64>",
-                    "None",
-                    "leave out steps whose latest frame pose is older than this, s",
-                ),
-            ],
+            params: FitJobParams::specs(),
         }
     }
     fn check(&self, params: &supple_plugin_api::Params, ctx: &supple_plugin_api::JobContext) -> Result<(), supple_plugin_api::ParamError> {

@@ -20,18 +20,26 @@ use serde::Deserialize;
 use supple_msgs::{MsgType, PoseStamped, PoseWithCovarianceStamped, Quaternion, WrenchStamped};
 use supple_plugin_api::*;
 
+#[supple_plugin_api::params]
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct GmrParams {
+    /// a TP-GMM model file with a time variable
     model: String,
+    /// the model's frames in order; Pose frames get an input `frame_<name>`
+    #[param(ty = "[(String, Fixed | Pose)]")]
     frames: Vec<(String, FrameSource)>,
-    #[serde(default = "d_time")]
+    /// the model's variable conditioned on
+    #[param(default = "t")]
     time_variable: String,
-    #[serde(default)]
+    /// the model's time at the run's start, s
+    #[param(default)]
     start_s: f64,
-    #[serde(default = "d_frame")]
+    /// frame id of the output
+    #[param(default = "base")]
     frame_id: String,
-    #[serde(default = "d_inputs")]
+    /// what the retrieval is conditioned on; Wrench adds an input `wrench`
+    #[param(default = vec![Input::Time], ty = "[Time | Wrench]")]
     inputs: Vec<Input>,
 }
 
@@ -42,16 +50,6 @@ enum Input {
     Time,
     /// The model's force and torque variables, from input `wrench`.
     Wrench,
-}
-
-fn d_inputs() -> Vec<Input> {
-    vec![Input::Time]
-}
-fn d_time() -> String {
-    "t".into()
-}
-fn d_frame() -> String {
-    "base".into()
 }
 
 fn parse(params: &Params) -> Result<GmrParams, ParamError> {
@@ -80,18 +78,7 @@ impl Plugin for GmrPlugin {
             name: "tpgmr".into(),
             role: Role::Processor,
             doc: "TP-GMR: the position a TP-GMM retrieves for the current frames, and its covariance, given time since the start and/or the wrench".into(),
-            params: vec![
-                ParamSpec::required("model", "String", "a TP-GMM model file with a time variable"),
-                ParamSpec::required(
-                    "frames",
-                    "[(String, Fixed | Pose)]",
-                    "the model's frames in order; Pose frames get an input `frame_<name>`",
-                ),
-                ParamSpec::optional("time_variable", "String", "\"t\"", "the model's variable conditioned on"),
-                ParamSpec::optional("start_s", "f64", "0.0", "the model's time at the run's start, s"),
-                ParamSpec::optional("frame_id", "String", "\"base\"", "frame id of the output"),
-                ParamSpec::optional("inputs", "[Time | Wrench]", "[Time]", "what the retrieval is conditioned on; Wrench adds an input `wrench`"),
-            ],
+            params: GmrParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

@@ -5,7 +5,7 @@
 //! responsibilities.
 
 use crate::data::TaskData;
-use crate::em::Em;
+use crate::em_state::Em;
 use crate::kernels::CHUNK;
 use crate::model::TpGmm;
 use rand::{Rng, SeedableRng};

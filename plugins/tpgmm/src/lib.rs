@@ -17,6 +17,7 @@
 
 pub mod data;
 pub mod em;
+mod em_state;
 pub mod fit_job;
 pub mod gauss;
 pub mod gmr;

@@ -30,63 +30,45 @@ pub enum FrameSource {
     Pose,
 }
 
+#[supple_plugin_api::params]
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PolicyParams {
+    /// model file (RON) with stiffness, relative to the pipeline
     model: String,
+    /// the model's frames in order; Pose frames get an input `frame_<name>`
+    #[param(ty = "[(String, Fixed | Pose)]")]
     frames: Vec<(String, FrameSource)>,
-    #[serde(default = "d_k_min")]
+    /// smallest stiffness eigenvalue, N/m
+    #[param(default = PolicyConfig::default().k_min)]
     k_min: f64,
-    #[serde(default = "d_k_max")]
+    /// largest stiffness eigenvalue, N/m
+    #[param(default = PolicyConfig::default().k_max)]
     k_max: f64,
-    #[serde(default = "d_f_max")]
+    /// largest force command, N
+    #[param(default = PolicyConfig::default().f_max)]
     f_max: f64,
-    #[serde(default = "d_ratio")]
+    /// ζ of the damping 2ζ√(K m)
+    #[param(default = PolicyConfig::default().damping_ratio)]
     damping_ratio: f64,
-    #[serde(default = "d_mass")]
+    /// apparent mass for the damping, kg
+    #[param(default = PolicyConfig::default().mass)]
     mass: f64,
-    #[serde(default = "d_safe")]
+    /// isotropic stiffness when an input is stale, N/m
+    #[param(default = 200.0)]
     safe_stiffness: f64,
-    #[serde(default = "d_age")]
+    /// an input older than this is stale, s
+    #[param(default = 0.1)]
     max_age_s: f64,
-    #[serde(default = "d_ramp")]
+    /// time to ramp to the safe command, s
+    #[param(default = 0.5)]
     ramp_s: f64,
-    #[serde(default = "d_frame")]
+    /// frame of the command
+    #[param(default = "base")]
     frame_id: String,
-    #[serde(default = "d_tau")]
+    /// low-pass time constant of the activations, s (0: Eq. 2 as is); breaks the loop through the wrench, which holds the last force command
+    #[param(default = 0.05)]
     activation_tau_s: f64,
-}
-
-fn d_tau() -> f64 {
-    0.05
-}
-
-fn d_k_min() -> f64 {
-    PolicyConfig::default().k_min
-}
-fn d_k_max() -> f64 {
-    PolicyConfig::default().k_max
-}
-fn d_f_max() -> f64 {
-    PolicyConfig::default().f_max
-}
-fn d_ratio() -> f64 {
-    PolicyConfig::default().damping_ratio
-}
-fn d_mass() -> f64 {
-    PolicyConfig::default().mass
-}
-fn d_safe() -> f64 {
-    200.0
-}
-fn d_age() -> f64 {
-    0.1
-}
-fn d_ramp() -> f64 {
-    0.5
-}
-fn d_frame() -> String {
-    "base".into()
 }
 
 impl PolicyParams {
@@ -132,25 +114,7 @@ impl Plugin for PolicyPlugin {
             name: "tpgmm-policy".into(),
             role: Role::Processor,
             doc: "TP-GMM impedance policy: stiffness and force command from the current ξ and frames (Rozo et al. 2013)".into(),
-            params: vec![
-                ParamSpec::required("model", "String", "model file (RON) with stiffness, relative to the pipeline"),
-                ParamSpec::required("frames", "[(String, Fixed | Pose)]", "the model's frames in order; Pose frames get an input `frame_<name>`"),
-                ParamSpec::optional("k_min", "f64", "10.0", "smallest stiffness eigenvalue, N/m"),
-                ParamSpec::optional("k_max", "f64", "3000.0", "largest stiffness eigenvalue, N/m"),
-                ParamSpec::optional("f_max", "f64", "40.0", "largest force command, N"),
-                ParamSpec::optional("damping_ratio", "f64", "0.7", "ζ of the damping 2ζ√(K m)"),
-                ParamSpec::optional("mass", "f64", "5.0", "apparent mass for the damping, kg"),
-                ParamSpec::optional("safe_stiffness", "f64", "200.0", "isotropic stiffness when an input is stale, N/m"),
-                ParamSpec::optional("max_age_s", "f64", "0.1", "an input older than this is stale, s"),
-                ParamSpec::optional("ramp_s", "f64", "0.5", "time to ramp to the safe command, s"),
-                ParamSpec::optional("frame_id", "String", "\"base\"", "frame of the command"),
-                ParamSpec::optional(
-                    "activation_tau_s",
-                    "f64",
-                    "0.05",
-                    "low-pass time constant of the activations, s (0: Eq. 2 as is); breaks the loop through the wrench, which holds the last force command",
-                ),
-            ],
+            params: PolicyParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

@@ -5,15 +5,13 @@ use std::io::Write;
 use supple_msgs::MsgType;
 use supple_plugin_api::*;
 
+#[supple_plugin_api::params]
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PrinterParams {
-    #[serde(default = "wrench")]
+    /// message type of port `in`
+    #[param(default = MsgType::WrenchStamped, ty = "PoseStamped | WrenchStamped | JointState | Impedance")]
     ty: MsgType,
-}
-
-fn wrench() -> MsgType {
-    MsgType::WrenchStamped
 }
 
 /// The `printer` plugin.
@@ -25,12 +23,7 @@ impl Plugin for PrinterPlugin {
             name: "printer".into(),
             role: Role::Sink,
             doc: "prints each new message on `in` as a JSON line on stdout".into(),
-            params: vec![ParamSpec::optional(
-                "ty",
-                "PoseStamped | WrenchStamped | JointState | Impedance",
-                "WrenchStamped",
-                "message type of port `in`",
-            )],
+            params: PrinterParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

@@ -16,13 +16,17 @@ struct RecordInput {
     topic: Option<String>,
 }
 
+#[supple_plugin_api::params]
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RecordParams {
+    /// an .mcap or .csv file, relative to the run's output folder
     file: String,
+    /// one input port per recorded stream; topic defaults to /<node>/<port>
+    #[param(ty = "[(port: String, ty: MsgType, topic: Option<String>)]")]
     inputs: Vec<RecordInput>,
-    /// An MCAP file's chunks; a CSV table is never compressed.
-    #[serde(default)]
+    /// an MCAP file's chunks (None: Zstd; a CSV table is never compressed)
+    #[param(default, ty = "Option<None | Lz4 | Zstd>")]
     compression: Option<Compression>,
 }
 
@@ -74,15 +78,7 @@ impl Plugin for RecordPlugin {
             name: "record".into(),
             role: Role::Sink,
             doc: "records its inputs to an MCAP file (ros2msg schemas, CDR) or a CSV table in the output folder".into(),
-            params: vec![
-                ParamSpec::required("file", "String", "an .mcap or .csv file, relative to the run's output folder"),
-                ParamSpec::required(
-                    "inputs",
-                    "[(port: String, ty: MsgType, topic: Option<String>)]",
-                    "one input port per recorded stream; topic defaults to /<node>/<port>",
-                ),
-                ParamSpec::optional("compression", "Option<None | Lz4 | Zstd>", "Zstd", "an MCAP file's chunks (CSV: none)"),
-            ],
+            params: RecordParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

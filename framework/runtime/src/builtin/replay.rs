@@ -19,19 +19,21 @@ struct ReplayOutput {
     topic: String,
 }
 
+#[supple_plugin_api::params]
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ReplayParams {
+    /// MCAP file, relative to the pipeline file
     file: String,
+    /// one output per replayed topic
+    #[param(ty = "[(port: String, ty: MsgType, topic: String)]")]
     outputs: Vec<ReplayOutput>,
-    #[serde(default = "one")]
+    /// time factor: 2 replays twice as fast
+    #[param(default = 1.0)]
     speed: f64,
-    #[serde(default)]
+    /// stamp headers with the pipeline clock instead of the recorded stamps
+    #[param(default)]
     restamp: bool,
-}
-
-fn one() -> f64 {
-    1.0
 }
 
 fn parse(params: &Params) -> Result<ReplayParams, ParamError> {
@@ -51,12 +53,7 @@ impl Plugin for ReplayPlugin {
             name: "replay".into(),
             role: Role::Source,
             doc: "publishes the messages of an MCAP recording on its outputs, at recorded or accelerated speed".into(),
-            params: vec![
-                ParamSpec::required("file", "String", "MCAP file, relative to the pipeline file"),
-                ParamSpec::required("outputs", "[(port: String, ty: MsgType, topic: String)]", "one output per replayed topic"),
-                ParamSpec::optional("speed", "f64", "1.0", "time factor: 2 replays twice as fast"),
-                ParamSpec::optional("restamp", "bool", "false", "stamp headers with the pipeline clock instead of the recorded stamps"),
-            ],
+            params: ReplayParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

@@ -27,33 +27,34 @@ pub enum Output {
     Pose,
 }
 
+#[supple_plugin_api::params]
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SignalParams {
+    /// the signal's shape
+    #[param(ty = "Constant | Sine | Step")]
     shape: Shape,
-    #[serde(default = "wrench")]
+    /// message type of port `out`
+    #[param(default = Output::Wrench, ty = "Wrench | Pose")]
     output: Output,
+    /// per channel (Fx..Tz, or x y z)
+    #[param(ty = "[f64; 6]")]
     amplitude: Vec<f64>,
-    #[serde(default = "zeros")]
+    /// added to every channel
+    #[param(default = vec![0.0; 6], ty = "[f64; 6]")]
     offset: Vec<f64>,
-    #[serde(default = "one")]
+    /// sine frequency, Hz
+    #[param(default = 1.0)]
     frequency_hz: f64,
-    #[serde(default)]
+    /// when the step happens, s
+    #[param(default = 0.0)]
     step_time_s: f64,
-    #[serde(default)]
+    /// Gaussian noise per channel (seeded)
+    #[param(default = 0.0)]
     noise_std: f64,
-    #[serde(default)]
+    /// header frame
+    #[param(default)]
     frame_id: String,
-}
-
-fn wrench() -> Output {
-    Output::Wrench
-}
-fn one() -> f64 {
-    1.0
-}
-fn zeros() -> Vec<f64> {
-    vec![0.0; 6]
 }
 
 /// The `signal` plugin.
@@ -85,16 +86,7 @@ impl Plugin for SignalPlugin {
             name: "signal".into(),
             role: Role::Source,
             doc: "constant, sine or step signal as a wrench or a pose, with optional seeded noise".into(),
-            params: vec![
-                ParamSpec::required("shape", "Constant | Sine | Step", "the signal's shape"),
-                ParamSpec::optional("output", "Wrench | Pose", "Wrench", "message type of port `out`"),
-                ParamSpec::required("amplitude", "[f64; 6]", "per channel (Fx..Tz, or x y z)"),
-                ParamSpec::optional("offset", "[f64; 6]", "[0, 0, 0, 0, 0, 0]", "added to every channel"),
-                ParamSpec::optional("frequency_hz", "f64", "1.0", "sine frequency, Hz"),
-                ParamSpec::optional("step_time_s", "f64", "0.0", "when the step happens, s"),
-                ParamSpec::optional("noise_std", "f64", "0.0", "Gaussian noise per channel (seeded)"),
-                ParamSpec::optional("frame_id", "String", "\"\"", "header frame"),
-            ],
+            params: SignalParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

@@ -343,7 +343,7 @@ fn read_ros2(r: &mut Reader<'_>, v: &SValue, what: &str) -> Option<Ros2Decl> {
     }
     if let Some(x) = v.field("namespace").and_then(|f| r.option(&f.2)) {
         match r.string(x, "`namespace`") {
-            Some(s) if s == "/" || s.strip_prefix('/').is_some_and(|rest| rest.split('/').all(crate::plan::is_ros_token)) => {
+            Some(s) if s == "/" || s.strip_prefix('/').is_some_and(|rest| rest.split('/').all(crate::ros_names::is_ros_token)) => {
                 d.namespace = Some(s)
             }
             Some(s) => {

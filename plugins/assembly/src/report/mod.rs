@@ -13,7 +13,7 @@ use comparison::paper_comparison;
 use figures::{envelope_figure, gaussians_figure};
 use reproduction::{mean, read_reproduction, round, task_figures, trace};
 use serde_json::{json, Value};
-use supple_plugin_api::{Job, JobContext, JobInfo, ParamError, ParamSpec, Params};
+use supple_plugin_api::{DeclaredParams, Job, JobContext, JobInfo, ParamError, Params};
 use supple_stiffness::relative_frobenius;
 
 /// The job.
@@ -27,24 +27,19 @@ pub fn reproduction_figures(recording: &std::path::Path, situation: &str) -> Res
     read_reproduction(recording, situation.to_string()).map(|r| task_figures(&r))
 }
 
+#[supple_plugin_api::params]
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ReportParams {
-    #[serde(default = "d_fit")]
+    /// the fit stage
+    #[param(default = "fit")]
     fit: String,
-    #[serde(default = "d_rep")]
+    /// the reproduce stage
+    #[param(default = "reproduce")]
     reproduce: String,
-    #[serde(default = "d_file")]
+    /// each reproduction's recording
+    #[param(default = "reproduction.mcap")]
     file: String,
-}
-fn d_fit() -> String {
-    "fit".into()
-}
-fn d_rep() -> String {
-    "reproduce".into()
-}
-fn d_file() -> String {
-    "reproduction.mcap".into()
 }
 
 /// "Choosing K", where the fit stage swept it: the BIC over K and, by cross-validation,
@@ -90,11 +85,7 @@ impl Job for ReportJob {
         JobInfo {
             name: "assembly-report".into(),
             doc: "report.json and report.html of the assembly: estimators beside the paper and the truth, task figures".into(),
-            params: vec![
-                ParamSpec::optional("fit", "String", "\"fit\"", "the fit stage"),
-                ParamSpec::optional("reproduce", "String", "\"reproduce\"", "the reproduce stage"),
-                ParamSpec::optional("file", "String", "\"reproduction.mcap\"", "each reproduction's recording"),
-            ],
+            params: ReportParams::specs(),
         }
     }
     fn check(&self, params: &Params, _: &JobContext) -> Result<(), ParamError> {

@@ -9,11 +9,14 @@ use serde::Deserialize;
 use supple_plugin_api::msgs::{MsgType, WrenchStamped};
 use supple_plugin_api::*;
 
+#[supple_plugin_api::params]
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct GainParams {
+    /// the factor
     gain: f64,
-    #[serde(default)]
+    /// steps over which the output fades to zero when the run stops
+    #[param(default)]
     fade_steps: u32,
 }
 
@@ -26,10 +29,7 @@ impl Plugin for GainPlugin {
             name: "gain".into(),
             role: Role::Processor,
             doc: "multiplies a wrench by a constant".into(),
-            params: vec![
-                ParamSpec::required("gain", "f64", "the factor"),
-                ParamSpec::optional("fade_steps", "u32", "0", "steps over which the output fades to zero when the run stops"),
-            ],
+            params: GainParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

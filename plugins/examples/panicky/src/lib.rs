@@ -5,12 +5,15 @@ use serde::Deserialize;
 use supple_plugin_api::msgs::{MsgType, WrenchStamped};
 use supple_plugin_api::*;
 
+#[supple_plugin_api::params]
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PanickyParams {
-    #[serde(default)]
+    /// steps before the panic
+    #[param(default)]
     after_steps: u64,
-    #[serde(default)]
+    /// panic when made instead
+    #[param(default)]
     panic_in_create: bool,
 }
 
@@ -23,10 +26,7 @@ impl Plugin for PanickyPlugin {
             name: "panicky".into(),
             role: Role::Processor,
             doc: "panics on purpose (tests the ABI's panic guard)".into(),
-            params: vec![
-                ParamSpec::optional("after_steps", "u64", "0", "steps before the panic"),
-                ParamSpec::optional("panic_in_create", "bool", "false", "panic when made instead"),
-            ],
+            params: PanickyParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {

@@ -5,7 +5,7 @@ use super::{EXIT_INVALID, EXIT_OK};
 use std::path::PathBuf;
 
 pub(super) fn cmd_plugins(load: &[PathBuf], json: bool) -> i32 {
-    let mut r = crate::builtin_registry();
+    let mut r = crate::registry();
     for lib in load {
         if let Err(e) = r.load(lib) {
             eprintln!("error: {e}");

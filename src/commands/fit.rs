@@ -92,7 +92,7 @@ pub(super) fn cmd_fit(f: FitFlags) -> i32 {
             return EXIT_INVALID;
         }
     };
-    let mut registry = crate::builtin_registry();
+    let mut registry = crate::registry();
     for lib in &f.load {
         if let Err(e) = registry.load(lib) {
             eprintln!("error: {e}");

@@ -9,13 +9,13 @@ use supple_runtime::Registry;
 /// Every built-in plugin and job: the runtime's generic nodes, the Zenoh source and sink,
 /// the TP-GMM policy and its fit job, the stiffness estimators, the simulated LWR 4+, the
 /// assembly scene and its report job.
-pub fn builtin_registry() -> Registry {
-    builtin_registry_with(Default::default())
+pub fn registry() -> Registry {
+    registry_with(Default::default())
 }
 
-/// [`builtin_registry`], its Zenoh nodes using `sessions` (the run's: a host's session, or
+/// [`registry`], its Zenoh nodes using `sessions` (the run's: a host's session, or
 /// one opened from the command's Zenoh flags).
-pub fn builtin_registry_with(sessions: std::sync::Arc<supple_zenoh::nodes::Sessions>) -> Registry {
+pub fn registry_with(sessions: std::sync::Arc<supple_zenoh::nodes::Sessions>) -> Registry {
     let mut r = Registry::default();
     supple_runtime::builtin::register(|p| r.register_boxed(p));
     supple_zenoh::nodes::register(|p| r.register_boxed(p), sessions);
@@ -29,5 +29,6 @@ pub fn builtin_registry_with(sessions: std::sync::Arc<supple_zenoh::nodes::Sessi
     supple_scene_view::register(|p| r.register_boxed(p));
     supple_netft::register(|p| r.register_boxed(p));
     supple_fri::register(|p| r.register_boxed(p));
+    supple_fri_sim::register(|p| r.register_boxed(p));
     r
 }

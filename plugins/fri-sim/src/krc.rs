@@ -5,20 +5,17 @@
 //! `friStart` was asked for; back to monitor on `friStop`, or when the quality drops
 //! below ok (late or missing answers). In monitor mode it holds the arm where it is.
 
-use crate::cartesian::{self, Jac, Mat7, MAX_ROTATIONAL_STIFFNESS, MAX_TRANSLATIONAL_STIFFNESS};
-use crate::packet::{Command, Measurement, Quality, State, Strategy, FRI_ORDER, JOINTS, MEASUREMENT_LEN};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+use supple_fri::cartesian::{self, Jac, Mat7, MAX_ROTATIONAL_STIFFNESS, MAX_TRANSLATIONAL_STIFFNESS};
+use supple_fri::packet::{
+    Command, Measurement, Quality, State, Strategy, FRI_ORDER, JOINTS, MAX_JOINT_STIFFNESS, MEASUREMENT_LEN, TORQUE_LIMITS,
+};
 use supple_lwr_sim::{FrameCommand, JointCommand, Sim, SimConfig};
-
-/// The LWR 4+'s joint torque limits, N·m (PROTOCOLS.md): a command beyond them is refused.
-pub const TORQUE_LIMITS: [f64; JOINTS] = [176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0];
-/// The highest joint stiffness the KRC takes, N·m/rad.
-pub const MAX_JOINT_STIFFNESS: f64 = 5000.0;
 
 /// How the simulated KRC behaves.
 #[derive(Clone, Debug)]
@@ -97,9 +94,8 @@ pub struct KrcStats {
     pub quality: AtomicU8,
 }
 
-impl KrcStats {
-    /// The counts by name.
-    pub fn counts(&self) -> Vec<(&'static str, u64)> {
+impl supple_plugin_api::Counts for KrcStats {
+    fn counts(&self) -> Vec<(&'static str, u64)> {
         let l = |a: &AtomicU64| a.load(Ordering::Relaxed);
         vec![
             ("cycles", l(&self.cycles)),
@@ -113,6 +109,9 @@ impl KrcStats {
             ("left_command", l(&self.left_command)),
         ]
     }
+}
+
+impl KrcStats {
     /// The state now.
     pub fn state(&self) -> State {
         match self.state.load(Ordering::Relaxed) {
@@ -304,9 +303,9 @@ impl Controller {
             m.msr_jnt_trq[i] = s.tau[i] as f32;
             m.gravity[i] = self.grav[i] as f32;
         }
-        m.msr_cart_pos = crate::packet::pose_to_fri(&s.tool);
+        m.msr_cart_pos = supple_fri::packet::pose_to_fri(&s.tool);
         m.cmd_cart_pos = match &self.cmd {
-            Applied::Frame(c) => crate::packet::pose_to_fri(&c.frame),
+            Applied::Frame(c) => supple_fri::packet::pose_to_fri(&c.frame),
             Applied::Joint(_) => m.msr_cart_pos,
         };
         // the external wrench as the KRC estimates it: [Fx Fy Fz Tz Ty Tx], and its joint torques
@@ -360,7 +359,7 @@ impl Controller {
     /// diagonal in it, and a wrench at the tool (base frame); the wrench's joint torques
     /// within the LWR's limits.
     fn take_frame(&self, c: &Command) -> Result<FrameCommand, &'static str> {
-        let frame = crate::packet::pose_from_fri(&c.cart_pos).ok_or("a commanded frame whose rotation is no rotation")?;
+        let frame = supple_fri::packet::pose_from_fri(&c.cart_pos).ok_or("a commanded frame whose rotation is no rotation")?;
         // FRI's order [x y z Rz Ry Rx] to the frame's axes x y z, then about x y z
         let k = FRI_ORDER.map(|i| c.cart_stiffness[i] as f64);
         let d = FRI_ORDER.map(|i| c.cart_damping[i] as f64);

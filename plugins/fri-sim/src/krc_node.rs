@@ -3,56 +3,48 @@
 //! the lab's pipeline runs against it on one machine.
 
 use crate::krc::{Krc, KrcConfig};
-use crate::packet::{Quality, Strategy};
 use std::net::SocketAddr;
+use supple_fri::packet::{Quality, Strategy};
 use supple_msgs::{MsgType, WrenchStamped};
-use supple_plugin_api::{Node, NodeContext, NodeError, ParamError, ParamSpec, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
+use supple_plugin_api::Counts;
+use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
 
+#[supple_plugin_api::params]
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct KrcParams {
-    #[serde(default = "d_bind")]
+    /// the KRC's socket
+    #[param(default = "127.0.0.1:49937")]
     bind: String,
-    #[serde(default = "d_remote")]
+    /// the remote side (the fri sink)
+    #[param(default = "127.0.0.1:49938")]
     remote: String,
-    #[serde(default = "d_cycle")]
+    /// the FRI cycle, 1 to 100 ms
+    #[param(default = 1.0)]
     cycle_ms: f64,
+    /// the arm's URDF
     urdf: String,
-    #[serde(default)]
+    /// a payload URDF at the tool
+    #[param(default)]
     payload: Option<String>,
-    #[serde(default = "yes")]
+    /// friStart: command mode once the link is perfect
+    #[param(default = true)]
     start: bool,
-    #[serde(default = "d_fnoise")]
+    /// the wrist sensor's noise, N
+    #[param(default = 0.06)]
     force_noise: f64,
-    #[serde(default = "d_tnoise")]
+    /// N·m
+    #[param(default = 0.002)]
     torque_noise: f64,
-    #[serde(default)]
+    /// the control strategy KRL set: the commands the KRC takes
+    #[param(default, ty = "JointImpedance | CartesianImpedance")]
     strategy: Strategy,
-    #[serde(default)]
+    /// run the KRC's cycle under SCHED_FIFO at this priority (1 to 99)
+    #[param(default)]
     realtime: Option<u8>,
-    #[serde(default = "d_leave")]
+    /// command mode left below this quality: Ok (98 of 100 answers, the KRC's) or Bad (90: a shared machine's stalls ridden out)
+    #[param(default = Quality::Ok, ty = "Ok | Bad")]
     leave_below: Quality,
-}
-fn d_leave() -> Quality {
-    Quality::Ok
-}
-fn d_bind() -> String {
-    "127.0.0.1:49937".into()
-}
-fn d_remote() -> String {
-    "127.0.0.1:49938".into()
-}
-fn d_cycle() -> f64 {
-    1.0
-}
-fn yes() -> bool {
-    true
-}
-fn d_fnoise() -> f64 {
-    0.06
-}
-fn d_tnoise() -> f64 {
-    0.002
 }
 
 fn parse(params: &Params) -> Result<(KrcParams, SocketAddr, SocketAddr), ParamError> {
@@ -80,29 +72,7 @@ impl Plugin for KrcSimPlugin {
             name: "krc-sim".into(),
             role: Role::Processor,
             doc: "a simulated KUKA KRC speaking FRI 1.x over UDP, running the LWR 4+ physics of lwr-sim".into(),
-            params: vec![
-                ParamSpec::optional("bind", "String", "\"127.0.0.1:49937\"", "the KRC's socket"),
-                ParamSpec::optional("remote", "String", "\"127.0.0.1:49938\"", "the remote side (the fri sink)"),
-                ParamSpec::optional("cycle_ms", "f64", "1", "the FRI cycle, 1 to 100 ms"),
-                ParamSpec::required("urdf", "String", "the arm's URDF"),
-                ParamSpec::optional("payload", "Option<String>", "None", "a payload URDF at the tool"),
-                ParamSpec::optional("start", "bool", "true", "friStart: command mode once the link is perfect"),
-                ParamSpec::optional("force_noise", "f64", "0.06", "the wrist sensor's noise, N"),
-                ParamSpec::optional("torque_noise", "f64", "0.002", "N·m"),
-                ParamSpec::optional(
-                    "strategy",
-                    "JointImpedance | CartesianImpedance",
-                    "JointImpedance",
-                    "the control strategy KRL set: the commands the KRC takes",
-                ),
-                ParamSpec::optional("realtime", "Option<u8>", "None", "run the KRC's cycle under SCHED_FIFO at this priority (1 to 99)"),
-                ParamSpec::optional(
-                    "leave_below",
-                    "Ok | Bad",
-                    "Ok",
-                    "command mode left below this quality: Ok (98 of 100 answers, the KRC's) or Bad (90: a shared machine's stalls ridden out)",
-                ),
-            ],
+            params: KrcParams::specs(),
         }
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
@@ -167,6 +137,6 @@ impl Node for KrcSim {
         Ok(())
     }
     fn counters(&self) -> Vec<(String, u64)> {
-        self.krc.as_ref().map(|k| k.stats.counts().into_iter().map(|(a, b)| (a.to_string(), b)).collect()).unwrap_or_default()
+        supple_plugin_api::counters_of(self.krc.as_ref().map(|k| &*k.stats))
     }
 }

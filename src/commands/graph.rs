@@ -7,7 +7,7 @@ use super::{load_and_plan, EXIT_OK};
 use std::path::Path;
 
 pub(super) fn cmd_graph(file: &Path, format: GraphFormat) -> i32 {
-    let mut r = crate::builtin_registry();
+    let mut r = crate::registry();
     let plan = match load_and_plan(file, &[], &mut r) {
         Ok(p) => p,
         Err(code) => return code,

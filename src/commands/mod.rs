@@ -8,6 +8,7 @@ mod fit;
 mod graph;
 mod inspect;
 mod interrupt;
+mod network_flags;
 mod plugins;
 mod recover;
 mod replay;

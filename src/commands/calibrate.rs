@@ -5,10 +5,10 @@
 //! stations is the calibration.
 
 use super::{EXIT_FAILURE, EXIT_INVALID, EXIT_OK};
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Point3, Vector3};
 use std::path::PathBuf;
 use supple_msgs::Msg;
-use supple_optitrack::calibration::{rigid_fit, Calibration};
+use supple_optitrack::calibration::{rigid_fit, stamped_pose, stations, Calibration, StillRule};
 
 /// The flags.
 #[derive(clap::Args, Debug)]
@@ -38,52 +38,6 @@ pub(super) struct MocapFlags {
     out: PathBuf,
 }
 
-fn iso(m: &Msg) -> Option<(i64, Isometry3<f64>)> {
-    let Msg::PoseStamped(p) = m else { return None };
-    let (t, q) = (&p.pose.position, &p.pose.orientation);
-    let q = Quaternion::new(q.w, q.x, q.y, q.z);
-    if !(q.norm() > 0.5) || ![t.x, t.y, t.z].iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    Some((p.header.stamp.as_nanos(), Isometry3::from_parts(Translation3::new(t.x, t.y, t.z), UnitQuaternion::from_quaternion(q))))
-}
-
-/// The stations: runs of time-matched pairs over which the tool stayed within `still_m`
-/// for `still_s`; each the mean of its pairs (mocap point, base point).
-fn stations(tool: &[(i64, Vector3<f64>)], body: &[(i64, Vector3<f64>)], f: &MocapFlags) -> Vec<(Vector3<f64>, Vector3<f64>, usize)> {
-    let mut pairs = Vec::new();
-    for (t, a) in body {
-        let i = tool.partition_point(|(s, _)| s < t);
-        let near = [i.checked_sub(1), Some(i)].into_iter().flatten().filter_map(|j| tool.get(j)).min_by_key(|(s, _)| (s - t).abs());
-        if let Some((s, b)) = near {
-            if ((s - t).abs() as f64) * 1e-9 <= f.max_dt {
-                pairs.push((*t, *a, *b));
-            }
-        }
-    }
-    let mut out = Vec::new();
-    let mut run: Vec<(i64, Vector3<f64>, Vector3<f64>)> = Vec::new();
-    let close = |run: &mut Vec<(i64, Vector3<f64>, Vector3<f64>)>, out: &mut Vec<_>| {
-        if let (Some(first), Some(last)) = (run.first(), run.last()) {
-            if (last.0 - first.0) as f64 * 1e-9 >= f.still_s {
-                let n = run.len() as f64;
-                let a = run.iter().map(|p| p.1).sum::<Vector3<f64>>() / n;
-                let b = run.iter().map(|p| p.2).sum::<Vector3<f64>>() / n;
-                out.push((a, b, run.len()));
-            }
-        }
-        run.clear();
-    };
-    for p in pairs {
-        if run.first().is_some_and(|f0| (p.2 - f0.2).norm() > f.still_m) {
-            close(&mut run, &mut out);
-        }
-        run.push(p);
-    }
-    close(&mut run, &mut out);
-    out
-}
-
 pub(super) fn cmd_calibrate_mocap(f: MocapFlags) -> i32 {
     if !(f.still_m > 0.0 && f.still_s > 0.0 && f.max_dt > 0.0 && f.marker_in_tool.iter().all(|v| v.is_finite())) {
         eprintln!("error: --still-m, --still-s and --max-dt must be > 0, --marker-in-tool finite");
@@ -99,8 +53,11 @@ pub(super) fn cmd_calibrate_mocap(f: MocapFlags) -> i32 {
     let marker = Point3::new(f.marker_in_tool[0], f.marker_in_tool[1], f.marker_in_tool[2]);
     let series = |topic: &str, at: Option<Point3<f64>>| -> Result<Vec<(i64, Vector3<f64>)>, String> {
         let i = rec.topic(topic).ok_or_else(|| format!("{}: no topic {topic}", f.recording.display()))?;
-        let mut v: Vec<(i64, Vector3<f64>)> =
-            rec.of_topic(i).filter_map(|(_, m)| iso(m)).map(|(t, p)| (t, at.map_or(p.translation.vector, |m| (p * m).coords))).collect();
+        let mut v: Vec<(i64, Vector3<f64>)> = rec
+            .of_topic(i)
+            .filter_map(|(_, m)| if let Msg::PoseStamped(p) = m { stamped_pose(p) } else { None })
+            .map(|(t, p)| (t, at.map_or(p.translation.vector, |m| (p * m).coords)))
+            .collect();
         v.sort_by_key(|(t, _)| *t);
         if v.is_empty() {
             return Err(format!("{}: {topic} holds no pose", f.recording.display()));
@@ -114,9 +71,9 @@ pub(super) fn cmd_calibrate_mocap(f: MocapFlags) -> i32 {
             return EXIT_INVALID;
         }
     };
-    let st = stations(&tool, &body, &f);
+    let st = stations(&tool, &body, StillRule { still_m: f.still_m, still_s: f.still_s, max_dt: f.max_dt });
     println!("{} stations where the arm held still for {} s (within {} mm)", st.len(), f.still_s, f.still_m * 1e3);
-    let pairs: Vec<_> = st.iter().map(|(a, b, _)| (*a, *b)).collect();
+    let pairs: Vec<_> = st.iter().map(|s| (s.mocap, s.base)).collect();
     let fit = match rigid_fit(&pairs) {
         Ok(x) => x,
         Err(e) => {
@@ -124,7 +81,8 @@ pub(super) fn cmd_calibrate_mocap(f: MocapFlags) -> i32 {
             return EXIT_INVALID;
         }
     };
-    for (k, ((a, b, n), r)) in st.iter().zip(&fit.residuals).enumerate() {
+    for (k, (s, r)) in st.iter().zip(&fit.residuals).enumerate() {
+        let (a, b, n) = (s.mocap, s.base, s.samples);
         println!(
             "  station {k}: mocap [{:.4}, {:.4}, {:.4}] → base [{:.4}, {:.4}, {:.4}] m ({n} samples): residual {:.2} mm",
             a.x,

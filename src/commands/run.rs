@@ -1,8 +1,8 @@
 //! `supple run` and `supple validate`: a pipeline or a staged file, checked against the
 //! built-in registry, then run with a progress bar and the statistics table.
 
-use super::args::ZenohFlags;
 use super::interrupt::Interrupts;
+use super::network_flags::ZenohFlags;
 use super::{load_and_plan, overrides, report_invalid, EXIT_FAILURE, EXIT_INVALID, EXIT_OK};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -68,7 +68,7 @@ fn run_if_staged(file: &Path, set: &[String], out: &Option<PathBuf>, quiet: bool
 }
 
 pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
-    let mut r = crate::builtin_registry();
+    let mut r = crate::registry();
     let ov = match overrides(set) {
         Ok(o) => o,
         Err(code) => return code,
@@ -216,7 +216,7 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
     // from these flags
     let sessions = std::sync::Arc::new(supple_zenoh::nodes::Sessions::default());
     sessions.set_options(zenoh.options_for(None, 30.0, false));
-    let mut r = crate::builtin_registry_with(sessions.clone());
+    let mut r = crate::registry_with(sessions.clone());
     if live.is_some() && matches!(supple_runtime::pipeline::load_any(file, &[]), Ok(PipelineFile::Stages(_))) {
         eprintln!(
             "error: --live: {} is a staged file (several runs and jobs); --live serves one pipeline: run one of its stages' pipelines with --live",

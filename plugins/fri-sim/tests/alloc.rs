@@ -4,13 +4,14 @@
 
 #[global_allocator]
 static A: supple_testing::Counting = supple_testing::Counting;
+use supple_plugin_api::Counts;
 use supple_testing::allocations_on_this_thread as mine;
 
 use std::net::UdpSocket;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use supple_fri::krc::{Krc, KrcConfig};
 use supple_fri::packet::{State, Strategy};
+use supple_fri_sim::krc::{Krc, KrcConfig};
 use supple_msgs::{Impedance, Msg, Time};
 use supple_plugin_api::{NodeContext, Params, Plugin, StepIo};
 use supple_testing::Io;

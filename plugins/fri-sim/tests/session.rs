@@ -6,9 +6,10 @@
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use supple_fri::krc::{Krc, KrcConfig};
 use supple_fri::packet::State;
+use supple_fri_sim::krc::{Krc, KrcConfig};
 use supple_msgs::{Impedance, Msg, Time};
+use supple_plugin_api::Counts;
 use supple_plugin_api::{Node, NodeContext, Params, Plugin, StepIo};
 use supple_testing::Io;
 

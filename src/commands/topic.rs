@@ -1,6 +1,6 @@
 //! `supple topic list | echo | hz`: a running deployment seen from outside, over Zenoh.
 
-use super::args::Ros2Flags;
+use super::network_flags::Ros2Flags;
 use super::{EXIT_FAILURE, EXIT_INVALID, EXIT_OK};
 use serde::Serialize;
 use std::collections::BTreeMap;

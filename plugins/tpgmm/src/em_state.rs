@@ -1,0 +1,209 @@
+//! The EM state over one data set and its two steps (Rozo et al. 2013, Eqs. 2-3), apart
+//! from the fit that drives them (`em.rs`) so that the initialisations (`init.rs`), which
+//! also work on this state, and the fit both build on it.
+
+use crate::data::TaskData;
+use crate::kernels::{estep_chunk, mstep_chunk, partial_len, EModel, CHUNK};
+use crate::linalg::{chol_logdet, cholesky};
+use crate::local::LocalSource;
+use crate::model::TpGmm;
+
+const LN_2PI: f64 = 1.8378770664093453;
+
+/// Why a fit failed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitError(pub String);
+
+impl std::fmt::Display for FitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for FitError {}
+
+/// One chunk of the data for the E-step: its first index, its slice of every component's
+/// row of h, and its slice of the log-likelihoods.
+type ChunkRows<'a> = (usize, Vec<&'a mut [f64]>, &'a mut [f64]);
+
+/// The EM state over one data set: where its frame-local data come from, and reusable
+/// buffers. The frame-local data are made chunk by chunk in each step
+/// (from each frame set's LU factors), so EM holds the responsibilities and little else.
+pub struct Em<'a> {
+    pub(crate) d: usize,
+    pub(crate) p: usize,
+    k: usize,
+    pub(crate) n: usize,
+    pub(crate) src: LocalSource<'a>,
+    /// log π_i + Σ_j log N(...), `[i * n + idx]`; then h (the initialisation writes its
+    /// hard labels here before the first M-step).
+    pub(crate) h: Vec<f64>,
+    ll: Vec<f64>,
+    chol: Vec<f64>,
+    inv_diag: Vec<f64>,
+    consts: Vec<f64>,
+    threads: usize,
+}
+
+impl<'a> Em<'a> {
+    /// Prepares EM over `data` (each frame set factorised once).
+    pub fn new(data: &'a TaskData, k: usize, threads: usize) -> Self {
+        let (d, p, n) = (data.dim, data.frames, data.len());
+        let threads = if threads == 0 { std::thread::available_parallelism().map(|t| t.get()).unwrap_or(1) } else { threads };
+        Em {
+            d,
+            p,
+            k,
+            n,
+            src: LocalSource::new(data),
+            h: vec![0.0; k * n],
+            ll: vec![0.0; n],
+            chol: vec![0.0; k * p * d * d],
+            inv_diag: vec![0.0; k * p * d],
+            consts: vec![0.0; k * p],
+            threads: threads.max(1),
+        }
+    }
+
+    /// The frame-local data of points `start .. start + len`, `out[(j * D + c) * len + t]`
+    /// (P·D·len values).
+    pub fn local_range(&self, start: usize, len: usize, out: &mut [f64]) {
+        self.src.fill(start, len, out)
+    }
+
+    /// E-step: responsibilities into the internal buffer; returns the mean log-likelihood.
+    pub fn e_step(&mut self, m: &TpGmm) -> Result<f64, FitError> {
+        let (d, p, k, n) = (self.d, self.p, self.k, self.n);
+        for i in 0..k {
+            for j in 0..p {
+                let pair = i * p + j;
+                let l = &mut self.chol[pair * d * d..(pair + 1) * d * d];
+                cholesky(m.sigma(i, j), d, l)
+                    .map_err(|_| FitError(format!("the covariance of component {i} in frame {j} is not positive definite; raise --reg")))?;
+                for r in 0..d {
+                    self.inv_diag[pair * d + r] = 1.0 / l[r * d + r];
+                }
+                self.consts[pair] = -0.5 * (chol_logdet(l, d) + d as f64 * LN_2PI);
+            }
+        }
+        let log_priors: Vec<f64> = m.priors.iter().map(|&v| if v > 0.0 { v.ln() } else { f64::NEG_INFINITY }).collect();
+        let model =
+            EModel { d, p, k, mu: &m.mu, chol: &self.chol, inv_diag: &self.inv_diag, consts: &self.consts, log_priors: &log_priors };
+        // Per chunk: its slice of every component's row of h, and of ll.
+        let nc = n.div_ceil(CHUNK);
+        let mut parts: Vec<ChunkRows<'_>> = Vec::with_capacity(nc);
+        let mut rows: Vec<std::slice::ChunksMut<'_, f64>> = self.h.chunks_mut(n).map(|r| r.chunks_mut(CHUNK)).collect();
+        for (c, llc) in self.ll.chunks_mut(CHUNK).enumerate() {
+            let hs: Vec<&mut [f64]> = rows.iter_mut().map(|r| r.next().expect("same chunking")).collect();
+            parts.push((c * CHUNK, hs, llc));
+        }
+        let t = self.threads.min(nc).max(1);
+        let src = &self.src;
+        // each thread's chunk of frame-local data, made once per chunk
+        let run = |g: Vec<ChunkRows<'_>>| {
+            let mut x = vec![0.0; p * d * CHUNK];
+            for (start, mut hs, llc) in g {
+                src.fill(start, llc.len(), &mut x);
+                estep_chunk(&model, &x[..p * d * llc.len()], &mut hs, llc);
+            }
+        };
+        if t == 1 {
+            run(parts);
+        } else {
+            let per = nc.div_ceil(t);
+            let mut groups: Vec<Vec<ChunkRows<'_>>> = Vec::new();
+            let mut it = parts.into_iter();
+            loop {
+                let g: Vec<_> = it.by_ref().take(per).collect();
+                if g.is_empty() {
+                    break;
+                }
+                groups.push(g);
+            }
+            std::thread::scope(|s| {
+                for g in groups {
+                    let run = &run;
+                    s.spawn(move || run(g));
+                }
+            });
+        }
+        // summed in index order, so the value does not depend on the thread count
+        let total: f64 = self.ll.iter().sum();
+        if !total.is_finite() {
+            return Err(FitError("the log-likelihood is not finite (a component collapsed); raise --reg".into()));
+        }
+        Ok(total / n as f64)
+    }
+
+    /// M-step from the responsibilities of the last E-step, into `m`.
+    pub fn m_step(&self, m: &mut TpGmm, reg: f64) {
+        let (d, p, k, n) = (self.d, self.p, self.k, self.n);
+        let pl = partial_len(d);
+        let nc = n.div_ceil(CHUNK);
+        let shift = m.mu.clone();
+        let mut partials = vec![0.0f64; nc * k * p * pl];
+        let t = self.threads.min(nc).max(1);
+        // chunks first .. of the partial sums `outs`, with one buffer of frame-local data
+        let work = |first: usize, outs: &mut [f64]| {
+            let mut x = vec![0.0; p * d * CHUNK];
+            for (c, out) in outs.chunks_mut(k * p * pl).enumerate() {
+                let start = (first + c) * CHUNK;
+                let len = CHUNK.min(n - start);
+                self.src.fill(start, len, &mut x);
+                mstep_chunk(&x[..p * d * len], &self.h, &shift, d, p, k, n, start, len, out);
+            }
+        };
+        if t == 1 {
+            work(0, &mut partials);
+        } else {
+            let per = nc.div_ceil(t);
+            std::thread::scope(|s| {
+                for (g, outs) in partials.chunks_mut(per * k * p * pl).enumerate() {
+                    let w = &work;
+                    s.spawn(move || w(g * per, outs));
+                }
+            });
+        }
+        // reduce in chunk order
+        let mut sums = vec![0.0f64; k * p * pl];
+        for chunk in partials.chunks(k * p * pl) {
+            for (a, b) in sums.iter_mut().zip(chunk) {
+                *a += b;
+            }
+        }
+        let nk: Vec<f64> = (0..k).map(|i| sums[(i * p) * pl]).collect();
+        let total: f64 = nk.iter().sum();
+        for i in 0..k {
+            m.priors[i] = nk[i] / total;
+            if nk[i] <= 1e-12 {
+                // an empty component keeps its Gaussians; its prior goes to zero
+                continue;
+            }
+            for j in 0..p {
+                let sm = &sums[(i * p + j) * pl..(i * p + j + 1) * pl];
+                let w = sm[0];
+                let mo = (i * p + j) * d;
+                let so = (i * p + j) * d * d;
+                let mean: Vec<f64> = (0..d).map(|c| sm[1 + c] / w).collect();
+                let mut e = 1 + d;
+                for r in 0..d {
+                    for c in r..d {
+                        let v = sm[e] / w - mean[r] * mean[c];
+                        m.sigma[so + r * d + c] = v;
+                        m.sigma[so + c * d + r] = v;
+                        e += 1;
+                    }
+                    m.sigma[so + r * d + r] += reg;
+                }
+                for c in 0..d {
+                    m.mu[mo + c] = shift[mo + c] + mean[c];
+                }
+            }
+        }
+    }
+
+    /// The responsibilities of the last E-step, `[i * N + n]`.
+    pub fn responsibilities(&self) -> &[f64] {
+        &self.h
+    }
+}
