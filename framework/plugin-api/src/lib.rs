@@ -21,6 +21,7 @@ mod job;
 mod node;
 mod params;
 mod plugin;
+mod ports;
 pub mod realtime;
 
 pub use counts::{counters_of, Counts};
@@ -29,5 +30,6 @@ pub use job::{Estimators, Job, JobContext, JobInfo};
 pub use node::{ClockKind, Node, NodeContext, NodeError, Port, StepIo, StepIoBackend};
 pub use params::{numbers, DeclaredParams, ParamError, ParamSpec, Params};
 pub use plugin::{Plugin, PluginInfo, Ports, Role};
+pub use ports::{In, Out};
 pub use supple_derive::params;
 pub use supple_msgs as msgs;

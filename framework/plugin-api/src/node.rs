@@ -184,6 +184,22 @@ impl<'a> StepIo<'a> {
     pub fn output_msg(&mut self, port: usize) -> Result<&mut Msg, NodeError> {
         self.backend.output(port).ok_or_else(|| NodeError::new(format!("no output port {port}")))
     }
+    /// The latest message on a declared input ([`ports!`](crate::ports)), if one arrived.
+    #[inline]
+    pub fn read<T: Message>(&self, port: crate::In<T>) -> Option<&T> {
+        self.input(port.index())
+    }
+    /// True when a declared input got a new message since this node last stepped.
+    #[inline]
+    pub fn fresh<T: Message>(&self, port: crate::In<T>) -> bool {
+        self.is_fresh(port.index())
+    }
+    /// The slot of a declared output ([`ports!`](crate::ports)); what it holds after the
+    /// step is published.
+    #[inline]
+    pub fn write<T: Message>(&mut self, port: crate::Out<T>) -> Result<&mut T, NodeError> {
+        self.output(port.index())
+    }
     /// Copies `msg` into output `port` (reusing the slot's allocations) and publishes it.
     pub fn publish<T: Message>(&mut self, port: usize, msg: &T) -> Result<(), NodeError> {
         self.output::<T>(port)?.clone_from(msg);

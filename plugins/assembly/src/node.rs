@@ -17,8 +17,37 @@
 use crate::scene::{Episode, Mocap, SceneConfig, Situation};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
-use supple_msgs::{Impedance, MsgType, Point, PoseStamped, Time, WrenchStamped};
+use supple_msgs::{Point, PoseStamped, Time, WrenchStamped};
 use supple_plugin_api::*;
+
+/// The `assembly-scene` node's ports.
+mod scene_ports {
+    supple_plugin_api::ports! {
+        inputs {
+            tool: PoseStamped => "the arm's tool pose";
+            robot: Impedance, optional => "the arm's impedance command, felt by the person (reproducing)";
+        }
+        outputs {
+            partner: WrenchStamped => "the person's wrench on the table, base frame, at the tool";
+            teacher: WrenchStamped => "the teacher's wrench on the arm, base frame, at the tool";
+            leg: PoseStamped => "motion capture of the leg";
+            truth: Impedance => "the teacher's stiffness (ground truth) and the phase";
+        }
+    }
+}
+
+/// The `load-compensation` node's ports.
+mod load_ports {
+    supple_plugin_api::ports! {
+        inputs {
+            wrench: WrenchStamped => "the wrist sensor, sensor frame";
+            tool: PoseStamped => "the tool pose, base frame";
+        }
+        outputs {
+            spring: WrenchStamped => "the arm's spring wrench, base frame, about the tool";
+        }
+    }
+}
 
 /// Demonstrating (the teacher guides the arm) or reproducing (the policy does).
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
@@ -72,18 +101,7 @@ impl Plugin for ScenePlugin {
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         parse(params)?;
-        Ok(Ports {
-            inputs: vec![
-                Port::new("tool", MsgType::PoseStamped, "the arm's tool pose"),
-                Port::optional("robot", MsgType::Impedance, "the arm's impedance command, felt by the person (reproducing)"),
-            ],
-            outputs: vec![
-                Port::new("partner", MsgType::WrenchStamped, "the person's wrench on the table, base frame, at the tool"),
-                Port::new("teacher", MsgType::WrenchStamped, "the teacher's wrench on the arm, base frame, at the tool"),
-                Port::new("leg", MsgType::PoseStamped, "motion capture of the leg"),
-                Port::new("truth", MsgType::Impedance, "the teacher's stiffness (ground truth) and the phase"),
-            ],
-        })
+        Ok(scene_ports::declared_ports())
     }
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p = parse(params)?;
@@ -131,13 +149,13 @@ impl Node for SceneNode {
         let now = io.now;
         let t = (now.as_nanos() - self.epoch) as f64 * 1e-9;
         // the episode starts around the first tool pose seen (the arm's home)
-        let Some(tool) = io.input::<PoseStamped>(0).map(iso) else { return Ok(()) };
+        let Some(tool) = io.read(scene_ports::input::tool).map(iso) else { return Ok(()) };
         if self.episode.is_none() {
             self.episode = Some(Episode::new(&self.p.scene, self.p.situation, tool, self.seed));
         }
         let ep = self.episode.as_mut().expect("made above");
         if self.p.mode == Mode::Reproduce {
-            if let Some(cmd) = io.input::<Impedance>(1) {
+            if let Some(cmd) = io.read(scene_ports::input::robot) {
                 ep.feel(&nalgebra::Matrix3::from_row_slice(&cmd.stiffness));
             }
         }
@@ -157,10 +175,10 @@ impl Node for SceneNode {
         let d = ep.teacher_damping(t);
         let w = ep.blend(t);
         self.done = t >= ep.duration();
-        set_wrench(io.output::<WrenchStamped>(0)?, now, &partner);
-        set_wrench(io.output::<WrenchStamped>(1)?, now, &teacher);
+        set_wrench(io.write(scene_ports::output::partner)?, now, &partner);
+        set_wrench(io.write(scene_ports::output::teacher)?, now, &teacher);
         if let Some((stamp, seen)) = self.mocap.sample(t, &leg) {
-            let out = io.output::<PoseStamped>(2)?;
+            let out = io.write(scene_ports::output::leg)?;
             out.header.stamp = Time::from_nanos(self.epoch + (stamp * 1e9).round() as i64);
             if out.header.frame_id.is_empty() {
                 out.header.frame_id = "base".into();
@@ -170,7 +188,7 @@ impl Node for SceneNode {
             out.pose.position = Point { x: p.x, y: p.y, z: p.z };
             out.pose.orientation = supple_msgs::Quaternion { x: r.i, y: r.j, z: r.k, w: r.w };
         }
-        let truth = io.output::<Impedance>(3)?;
+        let truth = io.write(scene_ports::output::truth)?;
         truth.header.stamp = now;
         for r in 0..3 {
             for c in 0..3 {
@@ -232,13 +250,7 @@ impl Plugin for LoadCompensationPlugin {
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         parse_load(params)?;
-        Ok(Ports {
-            inputs: vec![
-                Port::new("wrench", MsgType::WrenchStamped, "the wrist sensor, sensor frame"),
-                Port::new("tool", MsgType::PoseStamped, "the tool pose, base frame"),
-            ],
-            outputs: vec![Port::new("spring", MsgType::WrenchStamped, "the arm's spring wrench, base frame, about the tool")],
-        })
+        Ok(load_ports::declared_ports())
     }
     fn create_node(&self, params: &Params, _ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         Ok(Box::new(LoadCompensation(parse_load(params)?)))
@@ -270,12 +282,12 @@ pub fn spring_wrench(
 
 impl Node for LoadCompensation {
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
-        let (Some(w), Some(p)) = (io.input::<WrenchStamped>(0), io.input::<PoseStamped>(1)) else { return Ok(()) };
+        let (Some(w), Some(p)) = (io.read(load_ports::input::wrench), io.read(load_ports::input::tool)) else { return Ok(()) };
         let s = [w.wrench.force.x, w.wrench.force.y, w.wrench.force.z, w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z];
         let stamp = w.header.stamp;
         let lp = &self.0;
         let v = spring_wrench(&s, &iso(p), lp.payload_mass, Vector3::from(lp.payload_com), Vector3::from(lp.tool_in_sensor), lp.gravity);
-        let out = io.output::<WrenchStamped>(0)?;
+        let out = io.write(load_ports::output::spring)?;
         set_wrench(out, stamp, &v);
         Ok(())
     }

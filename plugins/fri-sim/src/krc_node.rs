@@ -5,9 +5,18 @@
 use crate::krc::{Krc, KrcConfig};
 use std::net::SocketAddr;
 use supple_fri::packet::{Quality, Strategy};
-use supple_msgs::{MsgType, WrenchStamped};
+
 use supple_plugin_api::Counts;
-use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
+use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Ports, Role, StepIo};
+
+supple_plugin_api::ports! {
+    inputs {
+        external: WrenchStamped, optional => "the wrench on the arm at the tool (the person), base frame";
+    }
+    outputs {
+        sensor: WrenchStamped => "the wrist F/T sensor, sensor frame";
+    }
+}
 
 #[supple_plugin_api::params]
 #[derive(serde::Deserialize)]
@@ -77,10 +86,7 @@ impl Plugin for KrcSimPlugin {
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         parse(params)?;
-        Ok(Ports {
-            inputs: vec![Port::optional("external", MsgType::WrenchStamped, "the wrench on the arm at the tool (the person), base frame")],
-            outputs: vec![Port::new("sensor", MsgType::WrenchStamped, "the wrist F/T sensor, sensor frame")],
-        })
+        Ok(declared_ports())
     }
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let (p, bind, remote) = parse(params)?;
@@ -113,13 +119,13 @@ impl Node for KrcSim {
     }
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
         let Some(k) = self.krc.as_ref() else { return Ok(()) };
-        if let Some(w) = io.input::<WrenchStamped>(0) {
+        if let Some(w) = io.read(input::external) {
             let (f, t) = (&w.wrench.force, &w.wrench.torque);
             k.set_external([f.x, f.y, f.z, t.x, t.y, t.z]);
         }
         let s = k.arm().sensor;
         let now = io.now;
-        let out = io.output::<WrenchStamped>(0)?;
+        let out = io.write(output::sensor)?;
         out.header.stamp = now;
         if out.header.frame_id.is_empty() {
             out.header.frame_id = "sensor".into();

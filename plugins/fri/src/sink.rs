@@ -19,8 +19,19 @@ use crate::packet::{MAX_JOINT_STIFFNESS, TORQUE_LIMITS};
 use nalgebra::{Isometry3, Matrix3, Rotation3, SVector, Translation3, UnitQuaternion, Vector3, Vector6};
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
-use supple_msgs::{Impedance, JointState, MsgType, PoseStamped, Time, WrenchStamped};
-use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
+use supple_msgs::{Impedance, Time};
+use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Ports, Role, StepIo};
+
+supple_plugin_api::ports! {
+    inputs {
+        cmd: Impedance, optional => "stiffness, damping and force command";
+    }
+    outputs {
+        joints: JointState => "measured positions, velocities (differenced), torques";
+        tool: PoseStamped => "measured tool pose, base frame";
+        wrench: WrenchStamped => "the KRC's estimate of the external wrench at the tool";
+    }
+}
 
 #[supple_plugin_api::params]
 #[derive(serde::Deserialize, Clone, Debug)]
@@ -108,14 +119,7 @@ impl Plugin for FriPlugin {
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         parse(params)?;
-        Ok(Ports {
-            inputs: vec![Port::optional("cmd", MsgType::Impedance, "stiffness, damping and force command")],
-            outputs: vec![
-                Port::new("joints", MsgType::JointState, "measured positions, velocities (differenced), torques"),
-                Port::new("tool", MsgType::PoseStamped, "measured tool pose, base frame"),
-                Port::new("wrench", MsgType::WrenchStamped, "the KRC's estimate of the external wrench at the tool"),
-            ],
-        })
+        Ok(declared_ports())
     }
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let (p, addr) = parse(params)?;
@@ -654,7 +658,7 @@ impl Node for FriSink {
         } else if state == State::Command {
             self.stats.command_cycles += 1;
             let now = io.now;
-            jac = self.law(io.input::<Impedance>(0), now);
+            jac = self.law(io.read(input::cmd), now);
         } else {
             self.hold_answer();
             self.blend = 0.0;
@@ -677,7 +681,7 @@ impl Node for FriSink {
         let now = io.now;
         let m = self.m;
         if finite {
-            let joints = io.output::<JointState>(0)?;
+            let joints = io.write(output::joints)?;
             joints.header.stamp = now;
             if joints.position.len() != JOINTS {
                 joints.position.resize(JOINTS, 0.0);
@@ -690,13 +694,13 @@ impl Node for FriSink {
                 joints.effort[i] = m.msr_jnt_trq[i] as f64;
             }
             let (p, q) = pose_of(&m.msr_cart_pos);
-            let tool = io.output::<PoseStamped>(1)?;
+            let tool = io.write(output::tool)?;
             tool.header.stamp = now;
             tool.pose.position = supple_msgs::Point { x: p.x, y: p.y, z: p.z };
             tool.pose.orientation = supple_msgs::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w };
             let f = &m.est_ext_tcp_ft;
             if f.iter().all(|v| v.is_finite()) {
-                let w = io.output::<WrenchStamped>(2)?;
+                let w = io.write(output::wrench)?;
                 w.header.stamp = now;
                 let v = FRI_ORDER.map(|i| f[i] as f64);
                 w.wrench.force = supple_msgs::Vector3 { x: v[0], y: v[1], z: v[2] };

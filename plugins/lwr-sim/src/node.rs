@@ -18,8 +18,22 @@
 
 use crate::sim::{CartesianCommand, Compensation, Setpoint, Sim, SimConfig};
 use serde::Deserialize;
-use supple_msgs::{Impedance, JointState, MsgType, PoseStamped, Vector3, WrenchStamped};
+use supple_msgs::{Vector3, WrenchStamped};
 use supple_plugin_api::*;
+
+supple_plugin_api::ports! {
+    inputs {
+        cmd: Impedance, optional => "stiffness, damping and force command";
+        external: WrenchStamped, optional => "wrench applied at the tool by the scene, base frame";
+        guide: WrenchStamped, optional => "wrench of a teacher holding the arm (robot side of the sensor: not sensed), base frame, at the tool";
+    }
+    outputs {
+        joints: JointState => "positions, velocities, applied torques";
+        tool: PoseStamped => "tool pose, base frame";
+        wrench: WrenchStamped => "wrist F/T sensor, sensor frame";
+        truth: WrenchStamped => "the sensor wrench without noise";
+    }
+}
 
 #[supple_plugin_api::params]
 #[derive(Clone, Debug, Deserialize)]
@@ -160,23 +174,7 @@ impl Plugin for LwrSimPlugin {
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         let p: SimParams = params.parse()?;
         config(&p, 0)?;
-        Ok(Ports {
-            inputs: vec![
-                Port::optional("cmd", MsgType::Impedance, "stiffness, damping and force command"),
-                Port::optional("external", MsgType::WrenchStamped, "wrench applied at the tool by the scene, base frame"),
-                Port::optional(
-                    "guide",
-                    MsgType::WrenchStamped,
-                    "wrench of a teacher holding the arm (robot side of the sensor: not sensed), base frame, at the tool",
-                ),
-            ],
-            outputs: vec![
-                Port::new("joints", MsgType::JointState, "positions, velocities, applied torques"),
-                Port::new("tool", MsgType::PoseStamped, "tool pose, base frame"),
-                Port::new("wrench", MsgType::WrenchStamped, "wrist F/T sensor, sensor frame"),
-                Port::new("truth", MsgType::WrenchStamped, "the sensor wrench without noise"),
-            ],
-        })
+        Ok(declared_ports())
     }
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p: SimParams = params.parse()?;
@@ -269,8 +267,8 @@ impl Node for LwrSimNode {
         vec![("commands_rejected".into(), self.rejected), ("commands_lost".into(), self.lost_events)]
     }
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
-        if io.is_fresh(0) {
-            if let Some(c) = io.input::<Impedance>(0) {
+        if io.fresh(input::cmd) {
+            if let Some(c) = io.read(input::cmd) {
                 let cand = CartesianCommand { stiffness: c.stiffness, damping: c.damping, force: [c.force.x, c.force.y, c.force.z] };
                 match cand.check() {
                     Ok(()) => {
@@ -287,8 +285,8 @@ impl Node for LwrSimNode {
             }
         }
         let max_age = self.max_cmd_age_ns;
-        let wrench_of = |port: usize, what: &str| -> Result<[f64; 6], NodeError> {
-            let v = match io.input::<WrenchStamped>(port) {
+        let wrench_of = |port: In<WrenchStamped>, what: &str| -> Result<[f64; 6], NodeError> {
+            let v = match io.read(port) {
                 // a wrench older than the command age is from a scene that stopped (its
                 // host died): nobody pushes any more, rather than a push frozen forever
                 Some(w) if io.now.as_nanos() - w.header.stamp.as_nanos() > max_age => [0.0; 6],
@@ -304,8 +302,8 @@ impl Node for LwrSimNode {
                 Err(NodeError::new(format!("the {what} wrench is not finite")))
             }
         };
-        let ext = wrench_of(1, "external")?;
-        let guide = wrench_of(2, "guide")?;
+        let ext = wrench_of(input::external, "external")?;
+        let guide = wrench_of(input::guide, "guide")?;
         // a command older than its age is lost (its controller or link failed): safe mode
         let now_ns = io.now.as_nanos();
         let lost = self.cmd_stamp.is_some_and(|s| now_ns - s > self.max_cmd_age_ns);
@@ -348,7 +346,7 @@ impl Node for LwrSimNode {
         let st = self.sim.step_guided(self.dt, &applied, &ext, &guide).map_err(|e| NodeError::new(e.to_string()))?;
         let now = io.now;
         {
-            let js = io.output::<JointState>(0)?;
+            let js = io.write(output::joints)?;
             js.header.stamp = now;
             if js.name.len() != self.names.len() {
                 js.name.clone_from(&self.names);
@@ -362,7 +360,7 @@ impl Node for LwrSimNode {
             js.effort.extend_from_slice(&st.tau);
         }
         {
-            let tp = io.output::<PoseStamped>(1)?;
+            let tp = io.write(output::tool)?;
             tp.header.stamp = now;
             if tp.header.frame_id.is_empty() {
                 tp.header.frame_id = "base".into();
@@ -372,8 +370,8 @@ impl Node for LwrSimNode {
             tp.pose.position = supple_msgs::Point { x: t.x, y: t.y, z: t.z };
             tp.pose.orientation = supple_msgs::Quaternion { x: r.i, y: r.j, z: r.k, w: r.w };
         }
-        for (port, v) in [(2usize, st.sensor), (3, st.sensor_true)] {
-            let w = io.output::<WrenchStamped>(port)?;
+        for (port, v) in [(output::wrench, st.sensor), (output::truth, st.sensor_true)] {
+            let w = io.write(port)?;
             w.header.stamp = now;
             if w.header.frame_id.is_empty() {
                 w.header.frame_id = "ft_sensor".into();

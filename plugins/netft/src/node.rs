@@ -7,8 +7,28 @@ use crate::rdt::{Command, CountsPerUnit, Record};
 use crate::simulator::{Drive, SimConfig, Simulator};
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
-use supple_msgs::{MsgType, WrenchStamped};
-use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Port, Ports, Role, StepIo};
+
+use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError, Params, Plugin, PluginInfo, Ports, Role, StepIo};
+
+/// The `netft` source's ports.
+mod source_ports {
+    supple_plugin_api::ports! {
+        inputs {}
+        outputs {
+            wrench: WrenchStamped => "force (N) and torque (N·m) in the sensor frame";
+        }
+    }
+}
+
+/// The `netft-sim` node's ports.
+mod sim_ports {
+    supple_plugin_api::ports! {
+        inputs {
+            wrench: WrenchStamped => "what the sensor measures, sensor frame";
+        }
+        outputs {}
+    }
+}
 
 /// How the records that arrive within one tick (7 at 7 kHz on a 1 kHz clock) are handed on.
 #[derive(serde::Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
@@ -88,10 +108,7 @@ impl Plugin for NetFtPlugin {
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         parse_source(params)?;
-        Ok(Ports {
-            inputs: vec![],
-            outputs: vec![Port::new("wrench", MsgType::WrenchStamped, "force (N) and torque (N·m) in the sensor frame")],
-        })
+        Ok(source_ports::declared_ports())
     }
     fn create_node(&self, params: &Params, _ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p = parse_source(params)?;
@@ -208,7 +225,7 @@ impl Node for NetFtSource {
             }
         };
         let stamp = io.now;
-        let out = io.output::<WrenchStamped>(0)?;
+        let out = io.write(source_ports::output::wrench)?;
         out.header.stamp = stamp;
         if out.header.frame_id != self.p.frame_id {
             out.header.frame_id.clone_from(&self.p.frame_id);
@@ -305,7 +322,7 @@ impl Plugin for NetFtSimPlugin {
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         parse_sim(params)?;
-        Ok(Ports { inputs: vec![Port::new("wrench", MsgType::WrenchStamped, "what the sensor measures, sensor frame")], outputs: vec![] })
+        Ok(sim_ports::declared_ports())
     }
     fn create_node(&self, params: &Params, _ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         Ok(Box::new(NetFtSim { cfg: Some(parse_sim(params)?), sim: None }))
@@ -327,7 +344,7 @@ impl Node for NetFtSim {
         Ok(())
     }
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
-        if let (Some(sim), Some(w)) = (self.sim.as_ref(), io.input::<WrenchStamped>(0)) {
+        if let (Some(sim), Some(w)) = (self.sim.as_ref(), io.read(sim_ports::input::wrench)) {
             let (f, t) = (&w.wrench.force, &w.wrench.torque);
             sim.set([f.x, f.y, f.z, t.x, t.y, t.z]);
         }

@@ -18,8 +18,18 @@ use crate::model::TpGmm;
 use crate::policy::{damping_for, Policy, PolicyConfig};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion};
 use serde::Deserialize;
-use supple_msgs::{Impedance, MsgType, PoseStamped, Time, WrenchStamped};
+use supple_msgs::{MsgType, PoseStamped, Time};
 use supple_plugin_api::*;
+
+supple_plugin_api::ports! {
+    inputs {
+        pose: PoseStamped => "tool pose: x";
+        wrench: WrenchStamped => "wrist wrench: F and T of ξ";
+    }
+    outputs {
+        cmd: Impedance => "stiffness, damping and force command";
+    }
+}
 
 /// How a model frame is given.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
@@ -119,16 +129,14 @@ impl Plugin for PolicyPlugin {
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         let p = parse(params)?;
-        let mut inputs = vec![
-            Port::new("pose", MsgType::PoseStamped, "tool pose: x"),
-            Port::new("wrench", MsgType::WrenchStamped, "wrist wrench: F and T of ξ"),
-        ];
+        // the fixed ports, then an input per moving frame
+        let mut ports = declared_ports();
         for (name, src) in &p.frames {
             if *src == FrameSource::Pose {
-                inputs.push(Port::new(&format!("frame_{name}"), MsgType::PoseStamped, "pose of a moving frame"));
+                ports.inputs.push(Port::new(&format!("frame_{name}"), MsgType::PoseStamped, "pose of a moving frame"));
             }
         }
-        Ok(Ports { inputs, outputs: vec![Port::new("cmd", MsgType::Impedance, "stiffness, damping and force command")] })
+        Ok(ports)
     }
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p = parse(params)?;
@@ -212,8 +220,8 @@ impl PolicyNode {
     fn gather(&mut self, io: &StepIo<'_>) -> bool {
         let now = io.now;
         let max = self.p.max_age_s;
-        let Some(pose) = io.input::<PoseStamped>(0) else { return false };
-        let Some(w) = io.input::<WrenchStamped>(1) else { return false };
+        let Some(pose) = io.read(input::pose) else { return false };
+        let Some(w) = io.read(input::wrench) else { return false };
         if !age_ok(now, pose.header.stamp, max) || !age_ok(now, w.header.stamp, max) {
             return false;
         }
@@ -228,7 +236,8 @@ impl PolicyNode {
             self.xi[6..9].copy_from_slice(&[t.x, t.y, t.z]);
         }
         let d = self.dim;
-        let mut port = 2;
+        // the moving frames' inputs follow the fixed ones
+        let mut port = input::COUNT;
         for j in 0..self.moving.len() {
             if !self.moving[j] {
                 continue;
@@ -262,7 +271,7 @@ impl Node for PolicyNode {
         let ok = !stopping && self.gather(io);
         let result = if ok { self.policy.step(&self.xi, &self.a, &self.b).ok() } else { None };
         let k = self.components;
-        let out = io.output::<Impedance>(0)?;
+        let out = io.write(output::cmd)?;
         out.header.stamp = now;
         if out.header.frame_id != self.p.frame_id {
             out.header.frame_id.clone_from(&self.p.frame_id);
