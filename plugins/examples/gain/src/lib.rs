@@ -6,7 +6,7 @@
 #![forbid(unsafe_code)]
 
 use serde::Deserialize;
-use supple_plugin_api::msgs::{MsgType, WrenchStamped};
+use supple_plugin_api::msgs::{MsgType, Vector3, WrenchStamped};
 use supple_plugin_api::*;
 
 #[supple_plugin_api::params]
@@ -34,6 +34,7 @@ impl Plugin for GainPlugin {
     }
     fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
         let _: GainParams = params.parse()?;
+        // `in` and `out` are Rust keywords, so not names for `ports!`'s handles
         Ok(Ports {
             inputs: vec![Port::new("in", MsgType::WrenchStamped, "wrench in")],
             outputs: vec![Port::new("out", MsgType::WrenchStamped, "wrench × gain")],
@@ -41,7 +42,7 @@ impl Plugin for GainPlugin {
     }
     fn create_node(&self, params: &Params, _ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p: GainParams = params.parse()?;
-        Ok(Box::new(Gain { gain: p.gain, fade_steps: p.fade_steps, faded: 0 }))
+        Ok(Box::new(Gain { gain: p.gain, fade_steps: p.fade_steps, faded: 0, frame: String::new() }))
     }
 }
 
@@ -50,6 +51,8 @@ struct Gain {
     fade_steps: u32,
     /// Steps taken since the run began to stop.
     faded: u32,
+    /// The input's frame, kept while the output is written (its allocation reused).
+    frame: String,
 }
 
 impl Node for Gain {
@@ -61,14 +64,16 @@ impl Node for Gain {
         } else {
             1.0
         };
-        let Some(w) = io.input::<WrenchStamped>(0).cloned() else { return Ok(()) };
-        let out = io.output::<WrenchStamped>(0)?;
-        *out = w;
+        let Some(w) = io.input::<WrenchStamped>(0) else { return Ok(()) };
+        // the input's values are copied out (nothing allocated) before the output is written
+        let (stamp, f, t) = (w.header.stamp, w.wrench.force, w.wrench.torque);
+        self.frame.clone_from(&w.header.frame_id);
         let g = self.gain * fade;
-        let f = &mut out.wrench.force;
-        (f.x, f.y, f.z) = (f.x * g, f.y * g, f.z * g);
-        let t = &mut out.wrench.torque;
-        (t.x, t.y, t.z) = (t.x * g, t.y * g, t.z * g);
+        let out = io.output::<WrenchStamped>(0)?;
+        out.header.stamp = stamp;
+        out.header.frame_id.clone_from(&self.frame);
+        out.wrench.force = Vector3 { x: f.x * g, y: f.y * g, z: f.z * g };
+        out.wrench.torque = Vector3 { x: t.x * g, y: t.y * g, z: t.z * g };
         Ok(())
     }
     fn ready_to_stop(&self) -> bool {
