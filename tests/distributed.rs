@@ -165,6 +165,7 @@ fn relay(target: &str, delay: Duration) -> (String, Arc<AtomicU64>) {
 
 #[test]
 fn the_reproduction_over_three_hosts_meets_the_one_process_figures() {
+    let _one = support::one_at_a_time();
     let dir = tmp("three");
     let model = format!("policy.model={:?}", model().display().to_string());
     // one process: the same file, the same wall clock, every node here
@@ -243,6 +244,7 @@ fn unix_now() -> f64 {
 
 #[test]
 fn killing_the_sensing_host_mid_screwing_puts_the_commands_in_safe_mode_and_a_restart_brings_them_back() {
+    let _one = support::one_at_a_time();
     let dir = tmp("kill");
     let ports = Ports::new();
     let long = ["--set", "clock=Wall(rate_hz: 1000, duration_s: Some(90.0))"];
@@ -499,6 +501,7 @@ fn start_in(ns: &str, args: &[&str], stdout: std::process::Stdio) -> Child {
 
 #[test]
 fn hosts_in_network_namespaces_ride_out_a_cut_link() {
+    let _one = support::one_at_a_time();
     let can = std::process::Command::new("id").arg("-u").output().map(|o| text(&o.stdout).trim() == "0").unwrap_or(false);
     if !can {
         eprintln!("skipped: network namespaces need root");

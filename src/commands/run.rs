@@ -231,83 +231,13 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
         Ok(p) => p,
         Err(code) => return code,
     };
-    let hosts = plan.hosts();
-    let ros2 = match ros2_run(&plan, host.as_deref(), ros2_domain) {
+    let ros2 = match set_up_ros2(file, &plan, host.as_deref(), ros2_domain, &zenoh, &sessions) {
         Ok(r) => r,
         Err(code) => return code,
     };
-    if ros2.is_some() && matches!(plan.pipeline.clock, supple_runtime::pipeline::ClockSpec::Sim { .. }) {
-        eprintln!(
-            "error: --ros2-domain: {} runs on a Sim clock; ROS 2 nodes run in real time and read Unix stamps: run it on the wall clock, such as --set 'clock=Wall(rate_hz: {}, duration_s: None)'",
-            file.display(),
-            plan.pipeline.clock.rate_hz()
-        );
-        return EXIT_INVALID;
-    }
-    let ros2_nodes = plan.nodes.iter().any(|n| n.info.name == "ros2-topic" || n.info.name == "ros2-topic-sink");
-    if ros2.is_some() || ros2_nodes {
-        let options = match &ros2 {
-            Some(r) => r.options.clone(),
-            // ros2-topic nodes without a section: the environment's domain
-            None => match super::topic::ros2_domain(None) {
-                Ok(domain) => supple_zenoh::ros2::Ros2Options { domain, ..Default::default() },
-                Err(code) => return code,
-            },
-        };
-        sessions.set_ros2_options(options);
-        if host.is_none() {
-            // as rmw_zenoh's sessions do, connect to the peers the router tells of (a
-            // router does not forward between peers; ROS nodes connect here in turn)
-            sessions.set_options(super::topic::with_router(
-                zenoh.options_for(None, 30.0, true),
-                ros2.as_ref().and_then(|r| r.router.as_ref()),
-                !zenoh.connect.is_empty(),
-            ));
-        }
-    }
-    let mut transport = match &host {
-        None => {
-            if !hosts.is_empty() {
-                eprintln!("note: the pipeline runs on hosts {}; without --host every node runs in this process", hosts.join(", "));
-            }
-            None
-        }
-        Some(h) => {
-            if !hosts.contains(&h.as_str()) {
-                eprintln!(
-                    "error: --host {h}: no node of {} runs there; expected one of {}",
-                    file.display(),
-                    if hosts.is_empty() { "(none: the pipeline names no host)".to_string() } else { hosts.join(", ") }
-                );
-                return EXIT_INVALID;
-            }
-            let mut options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == *h), 30.0, false);
-            if ros2.is_some() || ros2_nodes {
-                options = super::topic::with_router(options, ros2.as_ref().and_then(|r| r.router.as_ref()), !zenoh.connect.is_empty());
-            }
-            match supple_zenoh::ZenohTransport::open(&options).and_then(|mut t| {
-                let links = plan.host_links(h);
-                let info = |l: &[(String, supple_msgs::MsgType)]| {
-                    l.iter().map(|(k, ty)| supple_zenoh::KeyInfo { key: k.clone(), ty: ty.ros_name().into() }).collect()
-                };
-                t.announce(&supple_zenoh::HostInfo {
-                    pipeline: plan.pipeline.name.clone(),
-                    host: h.clone(),
-                    pid: std::process::id(),
-                    nodes: plan.nodes_on(h).into_iter().map(String::from).collect(),
-                    publishes: info(&links.publishes),
-                    subscribes: info(&links.subscribes),
-                })?;
-                sessions.set_session(t.session().clone());
-                Ok(t)
-            }) {
-                Ok(t) => Some(t),
-                Err(e) => {
-                    eprintln!("error: host {h}: {e}");
-                    return EXIT_FAILURE;
-                }
-            }
-        }
+    let mut transport = match open_host(file, &plan, host.as_deref(), &zenoh, ros2.as_ref(), &sessions) {
+        Ok(t) => t,
+        Err(code) => return code,
     };
     let mut mirror = match &ros2 {
         None => None,
@@ -320,39 +250,12 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
         },
     };
     let sim = matches!(plan.pipeline.clock, supple_runtime::pipeline::ClockSpec::Sim { .. });
-    let mut live_tap = match &live {
-        None => None,
-        Some(addr) => match supple_live::LiveServer::start(addr, &format!("supple: {}", plan.pipeline.name), 1024) {
-            Ok(server) => {
-                let tap = supple_live::LiveTap::new(server, supple_live::LiveOptions::default());
-                eprintln!("live view on {} (Foxglove: Open connection → Foxglove WebSocket → this address)", tap.url());
-                if sim {
-                    eprintln!(
-                        "the Sim clock is paced to {} for the live view (--live-speed X to change it)",
-                        live_speed.map_or("real time".to_string(), |x| format!("{x}× real time"))
-                    );
-                }
-                Some(tap)
-            }
-            Err(e) => {
-                eprintln!("error: --live: {e}");
-                return EXIT_FAILURE;
-            }
-        },
+    let mut live_tap = match live.as_deref().map(|addr| start_live(addr, &plan, sim, live_speed)).transpose() {
+        Ok(t) => t,
+        Err(code) => return code,
     };
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&plan.pipeline.name));
-    let bar = if !quiet && std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(1000);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent}% ({elapsed} elapsed, {eta} left)")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        b.set_message(plan.pipeline.name.clone());
-        Some(b)
-    } else {
-        None
-    };
+    let bar = progress_bar(quiet, &plan.pipeline.name);
     let mut progress = |done: u64, total: u64| {
         if let Some(b) = &bar {
             if total > 0 {
@@ -385,47 +288,173 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
         b.finish_and_clear();
     }
     match result {
-        Ok(report) => {
-            if !quiet {
-                eprint!("{}", supple_runtime::stats::table(&report.nodes));
-                if !report.tap.is_empty() {
-                    let n = |k: &str| report.tap.get(k).copied().unwrap_or(0);
-                    eprintln!(
-                        "live view: {} messages served, {} dropped (the live thread was behind)",
-                        n("live.logged"),
-                        n("live.dropped")
-                    );
-                }
-                eprintln!(
-                    "{} ticks, {:.3} s of {} time in {:.3} s ({:.0}× real time)",
-                    report.ticks, report.clock_seconds, report.clock, report.wall_seconds, report.real_time_factor
-                );
-            }
-            if let (true, Some((signal, code))) = (report.interrupted, interrupts.received()) {
-                if !report.not_ready_to_stop.is_empty() {
-                    eprintln!("warning: {} had not wound down when the stop's bound passed", report.not_ready_to_stop.join(", "));
-                }
-                let mut kept: Vec<String> =
-                    plan.pipeline.recordings.iter().filter(|r| out_dir.join(&r.file).exists()).map(|r| r.file.clone()).collect();
-                if out_dir.join("stats.json").exists() {
-                    kept.push("stats.json".into());
-                }
-                println!(
-                    "interrupted by {signal} at {:.3} s of {} time ({} ticks to wind down); kept in {}: {}",
-                    report.clock_seconds,
-                    report.clock,
-                    report.stopping_ticks,
-                    out_dir.display(),
-                    if kept.is_empty() { "nothing".into() } else { kept.join(", ") }
-                );
-                return code;
-            }
-            println!("outputs in {}", out_dir.display());
-            EXIT_OK
-        }
+        Ok(report) => outcome(&report, &plan, &out_dir, quiet, &interrupts),
         Err(e) => {
             eprintln!("error: {e}");
             EXIT_FAILURE
         }
     }
+}
+
+/// The run's ROS 2 side: a `ros2:` section or `--ros2-domain` (refused on a Sim clock),
+/// and the options of the session the `ros2-topic` nodes share.
+fn set_up_ros2(
+    file: &Path,
+    plan: &supple_runtime::Plan,
+    host: Option<&str>,
+    ros2_domain: Option<u32>,
+    zenoh: &ZenohFlags,
+    sessions: &supple_zenoh::nodes::Sessions,
+) -> Result<Option<Ros2Run>, i32> {
+    let ros2 = ros2_run(plan, host, ros2_domain)?;
+    if ros2.is_some() && matches!(plan.pipeline.clock, supple_runtime::pipeline::ClockSpec::Sim { .. }) {
+        eprintln!(
+            "error: --ros2-domain: {} runs on a Sim clock; ROS 2 nodes run in real time and read Unix stamps: run it on the wall clock, such as --set 'clock=Wall(rate_hz: {}, duration_s: None)'",
+            file.display(),
+            plan.pipeline.clock.rate_hz()
+        );
+        return Err(EXIT_INVALID);
+    }
+    if ros2.is_some() || has_ros2_nodes(plan) {
+        let options = match &ros2 {
+            Some(r) => r.options.clone(),
+            // ros2-topic nodes without a section: the environment's domain
+            None => supple_zenoh::ros2::Ros2Options { domain: super::topic::ros2_domain(None)?, ..Default::default() },
+        };
+        sessions.set_ros2_options(options);
+        if host.is_none() {
+            // as rmw_zenoh's sessions do, connect to the peers the router tells of (a
+            // router does not forward between peers; ROS nodes connect here in turn)
+            sessions.set_options(super::topic::with_router(
+                zenoh.options_for(None, 30.0, true),
+                ros2.as_ref().and_then(|r| r.router.as_ref()),
+                !zenoh.connect.is_empty(),
+            ));
+        }
+    }
+    Ok(ros2)
+}
+
+fn has_ros2_nodes(plan: &supple_runtime::Plan) -> bool {
+    plan.nodes.iter().any(|n| n.info.name == "ros2-topic" || n.info.name == "ros2-topic-sink")
+}
+
+/// With `--host`: this host's Zenoh transport, announced (its nodes and links); without,
+/// none, and a note where the pipeline names hosts.
+fn open_host(
+    file: &Path,
+    plan: &supple_runtime::Plan,
+    host: Option<&str>,
+    zenoh: &ZenohFlags,
+    ros2: Option<&Ros2Run>,
+    sessions: &supple_zenoh::nodes::Sessions,
+) -> Result<Option<supple_zenoh::ZenohTransport>, i32> {
+    let hosts = plan.hosts();
+    let Some(h) = host else {
+        if !hosts.is_empty() {
+            eprintln!("note: the pipeline runs on hosts {}; without --host every node runs in this process", hosts.join(", "));
+        }
+        return Ok(None);
+    };
+    if !hosts.contains(&h) {
+        eprintln!(
+            "error: --host {h}: no node of {} runs there; expected one of {}",
+            file.display(),
+            if hosts.is_empty() { "(none: the pipeline names no host)".to_string() } else { hosts.join(", ") }
+        );
+        return Err(EXIT_INVALID);
+    }
+    let mut options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == h), 30.0, false);
+    if ros2.is_some() || has_ros2_nodes(plan) {
+        options = super::topic::with_router(options, ros2.and_then(|r| r.router.as_ref()), !zenoh.connect.is_empty());
+    }
+    let opened = supple_zenoh::ZenohTransport::open(&options).and_then(|mut t| {
+        let links = plan.host_links(h);
+        let info = |l: &[(String, supple_msgs::MsgType)]| {
+            l.iter().map(|(k, ty)| supple_zenoh::KeyInfo { key: k.clone(), ty: ty.ros_name().into() }).collect()
+        };
+        t.announce(&supple_zenoh::HostInfo {
+            pipeline: plan.pipeline.name.clone(),
+            host: h.to_string(),
+            pid: std::process::id(),
+            nodes: plan.nodes_on(h).into_iter().map(String::from).collect(),
+            publishes: info(&links.publishes),
+            subscribes: info(&links.subscribes),
+        })?;
+        sessions.set_session(t.session().clone());
+        Ok(t)
+    });
+    opened.map(Some).map_err(|e| {
+        eprintln!("error: host {h}: {e}");
+        EXIT_FAILURE
+    })
+}
+
+/// `--live`: the live view's server on `addr`, and its tap.
+fn start_live(addr: &str, plan: &supple_runtime::Plan, sim: bool, live_speed: Option<f64>) -> Result<supple_live::LiveTap, i32> {
+    let server = supple_live::LiveServer::start(addr, &format!("supple: {}", plan.pipeline.name), 1024).map_err(|e| {
+        eprintln!("error: --live: {e}");
+        EXIT_FAILURE
+    })?;
+    let tap = supple_live::LiveTap::new(server, supple_live::LiveOptions::default());
+    eprintln!("live view on {} (Foxglove: Open connection → Foxglove WebSocket → this address)", tap.url());
+    if sim {
+        eprintln!(
+            "the Sim clock is paced to {} for the live view (--live-speed X to change it)",
+            live_speed.map_or("real time".to_string(), |x| format!("{x}× real time"))
+        );
+    }
+    Ok(tap)
+}
+
+/// A progress bar on a terminal, unless `--quiet`.
+fn progress_bar(quiet: bool, name: &str) -> Option<indicatif::ProgressBar> {
+    if quiet || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let b = indicatif::ProgressBar::new(1000);
+    b.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent}% ({elapsed} elapsed, {eta} left)")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    b.set_message(name.to_string());
+    Some(b)
+}
+
+/// What a finished run prints, and its exit code: the statistics, and for a run stopped
+/// by a signal, what was kept (exit 130 or 143).
+fn outcome(report: &supple_runtime::RunReport, plan: &supple_runtime::Plan, out_dir: &Path, quiet: bool, interrupts: &Interrupts) -> i32 {
+    if !quiet {
+        eprint!("{}", supple_runtime::stats::table(&report.nodes));
+        if !report.tap.is_empty() {
+            let n = |k: &str| report.tap.get(k).copied().unwrap_or(0);
+            eprintln!("live view: {} messages served, {} dropped (the live thread was behind)", n("live.logged"), n("live.dropped"));
+        }
+        eprintln!(
+            "{} ticks, {:.3} s of {} time in {:.3} s ({:.0}× real time)",
+            report.ticks, report.clock_seconds, report.clock, report.wall_seconds, report.real_time_factor
+        );
+    }
+    if let (true, Some((signal, code))) = (report.interrupted, interrupts.received()) {
+        if !report.not_ready_to_stop.is_empty() {
+            eprintln!("warning: {} had not wound down when the stop's bound passed", report.not_ready_to_stop.join(", "));
+        }
+        let mut kept: Vec<String> =
+            plan.pipeline.recordings.iter().filter(|r| out_dir.join(&r.file).exists()).map(|r| r.file.clone()).collect();
+        if out_dir.join("stats.json").exists() {
+            kept.push("stats.json".into());
+        }
+        println!(
+            "interrupted by {signal} at {:.3} s of {} time ({} ticks to wind down); kept in {}: {}",
+            report.clock_seconds,
+            report.clock,
+            report.stopping_ticks,
+            out_dir.display(),
+            if kept.is_empty() { "nothing".into() } else { kept.join(", ") }
+        );
+        return code;
+    }
+    println!("outputs in {}", out_dir.display());
+    EXIT_OK
 }

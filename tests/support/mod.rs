@@ -125,3 +125,12 @@ pub fn sensor_ports() -> Vec<String> {
     .flat_map(|s| ["--set".to_string(), s])
     .collect()
 }
+
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Held by a test whose bounds are timing (a safe mode within 0.4 s, samples that must
+/// all arrive): such tests of one binary run one at a time, not beside each other on a
+/// 2-core machine, while the light ones run alongside.
+pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}

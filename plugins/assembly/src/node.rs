@@ -217,9 +217,11 @@ struct LoadParams {
     #[param(default = 3.5)]
     payload_mass: f64,
     /// payload centre in the tool frame, m
+    #[serde(deserialize_with = "supple_plugin_api::numbers")]
     #[param(default = [0.0, 0.0, 0.009])]
     payload_com: [f64; 3],
     /// tool origin in the sensor frame, m (same orientation)
+    #[serde(deserialize_with = "supple_plugin_api::numbers")]
     #[param(default = [0.0, 0.0, 0.05])]
     tool_in_sensor: [f64; 3],
     /// m/s², along −z of the base

@@ -86,3 +86,39 @@ fn a_calibration_file_that_is_not_one_is_refused_with_its_name() {
     std::fs::write(&nan, "(translation: [0.0, 0.0, 0.0], rotation: [0.0, 0.0, 0.0, 2.0])").unwrap();
     assert!(Calibration::read(&nan).unwrap_err().contains("norm"));
 }
+
+/// Two holds of 1 s with a move between, sampled at 100 Hz: two stations, each the mean of
+/// its pairs; a hold shorter than `still_s` is none, and a mocap sample with no tool sample
+/// within `max_dt` pairs with nothing.
+#[test]
+fn stations_are_where_the_tool_held_still_long_enough() {
+    use nalgebra::Vector3;
+    use supple_optitrack::calibration::{stations, StillRule};
+    let ns = |t: f64| (t * 1e9).round() as i64;
+    let at = |t: f64| -> Vector3<f64> {
+        match t {
+            t if t < 1.0 => Vector3::new(0.1, 0.0, 0.0),
+            t if t < 1.5 => Vector3::new(0.1 + (t - 1.0) * 0.4, 0.0, 0.0), // moving 0.4 m/s
+            t if t < 2.5 => Vector3::new(0.3, 0.2, 0.0),
+            t if t < 2.8 => Vector3::new(0.3, 0.2 + (t - 2.5), 0.0),
+            _ => Vector3::new(0.3, 0.5, 0.1), // held 0.2 s only
+        }
+    };
+    let tool: Vec<(i64, Vector3<f64>)> = (0..300).map(|k| k as f64 * 0.01).map(|t| (ns(t), at(t))).collect();
+    // the marker as the mocap sees it: 1 m off along z, its samples 2 ms after the tool's
+    let body: Vec<(i64, Vector3<f64>)> =
+        tool.iter().map(|(t, p)| (t + 2_000_000, p + Vector3::new(0.0, 0.0, 1.0))).chain([(ns(5.0), Vector3::zeros())]).collect();
+    let rule = StillRule { still_m: 0.002, still_s: 0.5, max_dt: 0.01 };
+    let st = stations(&tool, &body, rule);
+    assert_eq!(st.len(), 2, "{st:?}");
+    for (s, base) in st.iter().zip([Vector3::new(0.1, 0.0, 0.0), Vector3::new(0.3, 0.2, 0.0)]) {
+        assert!((s.base - base).norm() < 1e-12, "{s:?}");
+        assert!((s.mocap - base - Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-12, "{s:?}");
+        assert!((95..=101).contains(&s.samples), "{s:?}");
+    }
+    // a longer hold is wanted: none of them is a station
+    assert!(stations(&tool, &body, StillRule { still_s: 1.5, ..rule }).is_empty());
+    // the mocap's samples 5 ms from the tool's, 1 ms allowed: no pair, no station
+    let late: Vec<_> = tool.iter().map(|(t, p)| (t + 5_000_000, *p)).collect();
+    assert!(stations(&tool, &late, StillRule { max_dt: 0.001, ..rule }).is_empty());
+}

@@ -139,6 +139,35 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
             (None, head.clone())
         }
     };
+    let plugins = read_plugins(&mut r, root, &base_dir);
+    let nodes = read_nodes(&mut r, root, &head);
+    let links = read_links(&mut r, root);
+    let recordings = read_recordings(&mut r, root);
+    let hosts = read_hosts(&mut r, root, &nodes, &base_dir);
+    let ros2 = match root.field("ros2").and_then(|f| r.option(&f.2)) {
+        Some(v) => read_ros2(&mut r, v, "the `ros2` section"),
+        None => None,
+    };
+    if !r.errs.is_empty() {
+        return Err(Diagnostics(r.errs));
+    }
+    Ok(Pipeline {
+        name,
+        source: src.clone(),
+        base_dir,
+        clock: clock.expect("clock read without errors"),
+        clock_span,
+        plugins,
+        nodes,
+        links,
+        recordings,
+        hosts,
+        ros2,
+    })
+}
+
+/// `plugins: [...]`: the libraries to load, resolved against the pipeline's folder.
+fn read_plugins(r: &mut Reader<'_>, root: &SValue, base_dir: &std::path::Path) -> Vec<(PathBuf, Span)> {
     let mut plugins = vec![];
     if let Some((_, _, v)) = root.field("plugins") {
         match &v.kind {
@@ -153,6 +182,12 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
             _ => r.err(v.span.clone(), format!("`plugins` is {}", v.describe()), "a list of library paths `[\"...\"]`"),
         }
     }
+    plugins
+}
+
+/// `nodes: { "name": (plugin: ..., params: ...), ... }`: names unique and well formed.
+fn read_nodes(r: &mut Reader<'_>, root: &SValue, head: &Span) -> Vec<NodeDecl> {
+    let src = r.src;
     let mut nodes: Vec<NodeDecl> = vec![];
     match root.field("nodes") {
         Some((_, _, v)) => match &v.kind {
@@ -170,7 +205,7 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
                         r.errs.push(d);
                         continue;
                     }
-                    if let Some(n) = read_node(&mut r, nname, k.span.clone(), nv) {
+                    if let Some(n) = read_node(r, nname, k.span.clone(), nv) {
                         nodes.push(n);
                     }
                 }
@@ -179,6 +214,11 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
         },
         None => r.err(head.clone(), "the pipeline has no `nodes`", "`nodes: { \"name\": (plugin: \"...\"), ... }`"),
     }
+    nodes
+}
+
+/// `links: ["a.out -> b.in", "c.out ~> d.in"]`.
+fn read_links(r: &mut Reader<'_>, root: &SValue) -> Vec<LinkDecl> {
     let mut links = vec![];
     if let Some((_, _, v)) = root.field("links") {
         match &v.kind {
@@ -209,6 +249,11 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
             _ => r.err(v.span.clone(), format!("`links` is {}", v.describe()), "a list of `\"node.port -> node.port\"`"),
         }
     }
+    links
+}
+
+/// `recordings: [(file: ..., ports: [...], host: ..., compression: ...)]`.
+fn read_recordings(r: &mut Reader<'_>, root: &SValue) -> Vec<RecordingDecl> {
     let mut recordings = vec![];
     if let Some((_, _, v)) = root.field("recordings") {
         match &v.kind {
@@ -272,6 +317,11 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
             _ => r.err(v.span.clone(), format!("`recordings` is {}", v.describe()), "a list of `(file: \"...\", ports: [...])`"),
         }
     }
+    recordings
+}
+
+/// `hosts: { "name": (listen: ..., connect: ...) }`: each runs a node.
+fn read_hosts(r: &mut Reader<'_>, root: &SValue, nodes: &[NodeDecl], base_dir: &std::path::Path) -> Vec<HostDecl> {
     let mut hosts: Vec<HostDecl> = vec![];
     if let Some((_, _, v)) = root.field("hosts") {
         match &v.kind {
@@ -282,7 +332,7 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
                         r.err(k.span.clone(), format!("host `{name}` given twice in `hosts`"), "each host once");
                         continue;
                     }
-                    if let Some(h) = read_host(&mut r, name, k.span.clone(), hv, &base_dir) {
+                    if let Some(h) = read_host(r, name, k.span.clone(), hv, base_dir) {
                         hosts.push(h);
                     }
                 }
@@ -303,26 +353,7 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
             }
         }
     }
-    let ros2 = match root.field("ros2").and_then(|f| r.option(&f.2)) {
-        Some(v) => read_ros2(&mut r, v, "the `ros2` section"),
-        None => None,
-    };
-    if !r.errs.is_empty() {
-        return Err(Diagnostics(r.errs));
-    }
-    Ok(Pipeline {
-        name,
-        source: src.clone(),
-        base_dir,
-        clock: clock.expect("clock read without errors"),
-        clock_span,
-        plugins,
-        nodes,
-        links,
-        recordings,
-        hosts,
-        ros2,
-    })
+    hosts
 }
 
 /// A `ros2:` section: `(domain: 0, namespace: "/supple", topics: ["/lwr/tool"])`, every
