@@ -163,7 +163,7 @@ pub struct Ros2Output {
     /// `/node/port`, as in the recordings.
     pub topic: String,
     /// The ROS 2 topic: the same, with characters ROS does not take written `_`
-    /// ([`ros_token`](crate::ros_names::ros_token)).
+    /// ([`ros_token`]).
     pub ros_topic: String,
     /// Its message type.
     pub ty: supple_msgs::MsgType,

@@ -55,6 +55,8 @@ pub(super) struct Links<'o> {
     tapped: Vec<Vec<Option<usize>>>,
     /// The CDR payload being published (its allocation reused).
     encoded: Vec<u8>,
+    /// The last sequence number given to a slot written (by a node, or from another host).
+    seq: u64,
     publish_failures: u64,
     mirror_failures: u64,
 }
@@ -79,6 +81,7 @@ impl<'o> Links<'o> {
             mirrored: per_output(),
             tapped: plan.nodes.iter().map(|n| vec![None; n.ports.outputs.len()]).collect(),
             encoded: Vec::with_capacity(1024),
+            seq: 0,
             publish_failures: 0,
             mirror_failures: 0,
         };
@@ -164,11 +167,10 @@ impl<'o> Links<'o> {
         plan: &Plan,
         nodes: &mut [RtNode],
         delays: &[Delay],
-        seq: &mut u64,
         now: Time,
         tick: u64,
     ) -> Result<(), RunError> {
-        let (tapped, mut tap) = (&self.tapped, self.tap.as_deref_mut());
+        let (tapped, mut tap, seq) = (&self.tapped, self.tap.as_deref_mut(), &mut self.seq);
         for f in self.feeds.iter_mut() {
             let ty = plan.nodes[f.node].ports.outputs[f.port].ty;
             let Feed { node: from, port, key, sub, buf, scratch, recorders, refused, delivered } = f;
@@ -241,7 +243,6 @@ impl<'o> Links<'o> {
         i: usize,
         outputs: &mut [Slot],
         written: &[bool],
-        seq: &mut u64,
         now: Time,
         tick: u64,
     ) -> Result<bool, RunError> {
@@ -257,8 +258,8 @@ impl<'o> Links<'o> {
                     tick,
                 });
             }
-            *seq += 1;
-            outputs[k].seq = *seq;
+            self.seq += 1;
+            outputs[k].seq = self.seq;
             if let (Some(t), Some(ix)) = (self.tap.as_deref_mut(), self.tapped[i][k]) {
                 t.message(ix, now, &outputs[k].msg);
                 sent = true;

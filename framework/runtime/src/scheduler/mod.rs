@@ -38,7 +38,7 @@ pub struct RunOptions<'a> {
     pub write_stats: bool,
     /// Set (by a signal handler, say) to end the run at the end of the current tick: the
     /// nodes then step with [`StepIo::stopping`] until every one is
-    /// [`Node::ready_to_stop`] (an arm ramped to its safe stiffness), at most
+    /// [`Node::ready_to_stop`](supple_plugin_api::Node::ready_to_stop) (an arm ramped to its safe stiffness), at most
     /// `stop_timeout_s` of pipeline time, then stop as at the end of the duration.
     pub stop: Option<&'a AtomicBool>,
     /// The bound on the stopping phase, s of pipeline time.
@@ -269,7 +269,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         stop: opts.stop,
         late_ticks: 0,
     };
-    let mut r = Run { plan, local, nodes, delays, links, pacer, seq: 0, handing: Histogram::default() };
+    let mut r = Run { plan, local, nodes, delays, links, pacer, handing: Histogram::default() };
     let mut ticks = r.ticks(&mut opts, epoch, epoch_at);
     let wall = base.elapsed().as_secs_f64();
     let tap_counts = r.links.tap.as_mut().map(|t| t.stop().into_iter().collect()).unwrap_or_default();
@@ -361,8 +361,6 @@ struct Run<'p, 'o, 's> {
     delays: Vec<Delay>,
     links: Links<'o>,
     pacer: Pacer<'s>,
-    /// The last sequence number given to an output written.
-    seq: u64,
     /// Per tick, the time spent handing outputs to other hosts, ROS 2 and the tap.
     handing: Histogram,
 }
@@ -448,7 +446,7 @@ impl<'s> Run<'_, '_, 's> {
         // One clock read per step: a step's start is the previous step's end, so the
         // scheduler's few nanoseconds of bookkeeping between steps count to the node.
         let mut t_last = base.elapsed().as_nanos() as u64;
-        self.links.receive(plan, &mut self.nodes, &self.delays, &mut self.seq, now, tick)?;
+        self.links.receive(plan, &mut self.nodes, &self.delays, now, tick)?;
         let mut handing_ns = 0u64;
         for &i in &plan.order {
             if !self.local[i] || !tick.is_multiple_of(self.nodes[i].divisor) {
@@ -472,7 +470,7 @@ impl<'s> Run<'_, '_, 's> {
             }
             // the outputs' publication and tap, timed apart from the next node's step
             let handed_from = t_last;
-            if self.links.hand(plan, i, outputs, written, &mut self.seq, now, tick)? {
+            if self.links.hand(plan, i, outputs, written, now, tick)? {
                 // the next node's time starts after the publication, not charged to it
                 t_last = base.elapsed().as_nanos() as u64;
                 handing_ns += t_last - handed_from;
