@@ -162,14 +162,7 @@ impl<'o> Links<'o> {
     /// What arrived from the other hosts since the last tick: the latest of each link
     /// into its slot; where a recorder here reads the link, every sample, the recorders
     /// stepped between them. An error is a recorder's that failed.
-    pub(super) fn receive(
-        &mut self,
-        plan: &Plan,
-        nodes: &mut [RtNode],
-        delays: &[Delay],
-        now: Time,
-        tick: u64,
-    ) -> Result<(), RunError> {
+    pub(super) fn receive(&mut self, plan: &Plan, nodes: &mut [RtNode], delays: &[Delay], now: Time, tick: u64) -> Result<(), RunError> {
         let (tapped, mut tap, seq) = (&self.tapped, self.tap.as_deref_mut(), &mut self.seq);
         for f in self.feeds.iter_mut() {
             let ty = plan.nodes[f.node].ports.outputs[f.port].ty;
