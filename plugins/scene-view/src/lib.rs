@@ -159,12 +159,19 @@ const MAX_MOVING: usize = 8;
 /// The `scene-view` plugin.
 pub struct SceneViewPlugin;
 
-/// Input ports, in order: `joints`, `cmd`, `person`, `leg`, then `frame_<name>` per
-/// Pose frame.
-const JOINTS: usize = 0;
-const CMD: usize = 1;
-const PERSON: usize = 2;
-const LEG: usize = 3;
+// The fixed ports; then an input `frame_<name>` per Pose frame.
+supple_plugin_api::ports! {
+    inputs {
+        joints: JointState => "the arm's joint positions, in the URDF's joint order";
+        cmd: Impedance, optional => "the commanded stiffness, force and activations";
+        person: WrenchStamped, optional => "the person's wrench at the tool, base frame";
+        leg: PoseStamped, optional => "the leg's pose (its middle, z along it), base frame";
+    }
+    outputs {
+        scene: SceneUpdate => "the arm, stiffness, forces, Gaussians and task (Foxglove 3-D)";
+        tf: FrameTransforms => "base → every link of the arm";
+    }
+}
 
 impl Plugin for SceneViewPlugin {
     fn info(&self) -> PluginInfo {
@@ -177,24 +184,13 @@ impl Plugin for SceneViewPlugin {
     }
     fn ports(&self, params: &supple_plugin_api::Params) -> Result<Ports, ParamError> {
         let p = parse(params)?;
-        let mut inputs = vec![
-            Port::new("joints", MsgType::JointState, "the arm's joint positions, in the URDF's joint order"),
-            Port::optional("cmd", MsgType::Impedance, "the commanded stiffness, force and activations"),
-            Port::optional("person", MsgType::WrenchStamped, "the person's wrench at the tool, base frame"),
-            Port::optional("leg", MsgType::PoseStamped, "the leg's pose (its middle, z along it), base frame"),
-        ];
+        let mut ports = declared_ports();
         for (name, src) in &p.frames {
             if *src == FrameSource::Pose {
-                inputs.push(Port::optional(&format!("frame_{name}"), MsgType::PoseStamped, "pose of a moving model frame"));
+                ports.inputs.push(Port::optional(&format!("frame_{name}"), MsgType::PoseStamped, "pose of a moving model frame"));
             }
         }
-        Ok(Ports {
-            inputs,
-            outputs: vec![
-                Port::new("scene", MsgType::SceneUpdate, "the arm, stiffness, forces, Gaussians and task (Foxglove 3-D)"),
-                Port::new("tf", MsgType::FrameTransforms, "base → every link of the arm"),
-            ],
-        })
+        Ok(ports)
     }
     fn create_node(&self, params: &supple_plugin_api::Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p = parse(params)?;
@@ -573,28 +569,28 @@ impl SceneView {
 
 impl Node for SceneView {
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
-        if io.input::<JointState>(JOINTS).is_none() {
+        if io.read(input::joints).is_none() {
             return Ok(());
         }
         // the inputs are borrowed from the bus while the outputs are written: take the
         // slots out, draw, put them back (moves, no allocation)
-        let mut scene = std::mem::take(io.output::<SceneUpdate>(0)?);
-        let mut tf = std::mem::take(io.output::<FrameTransforms>(1)?);
+        let mut scene = std::mem::take(io.write(output::scene)?);
+        let mut tf = std::mem::take(io.write(output::tf)?);
         let r = {
-            let joints = io.input::<JointState>(JOINTS).expect("checked above");
-            let cmd = io.input::<Impedance>(CMD);
-            let person = io.input::<WrenchStamped>(PERSON);
-            let leg = io.input::<PoseStamped>(LEG);
+            let joints = io.read(input::joints).expect("checked above");
+            let cmd = io.read(input::cmd);
+            let person = io.read(input::person);
+            let leg = io.read(input::leg);
             let mut frames: [Option<&PoseStamped>; MAX_MOVING] = [None; MAX_MOVING];
             let moving = self.p.frames.iter().filter(|f| f.1 == FrameSource::Pose).count();
             for (k, f) in frames.iter_mut().enumerate().take(moving) {
-                *f = io.input::<PoseStamped>(LEG + 1 + k);
+                *f = io.input::<PoseStamped>(input::COUNT + k);
             }
             let inputs = SceneInputs { joints, cmd, person, leg, frames: &frames[..moving] };
             self.draw(io.now, &inputs, &mut scene, &mut tf)
         };
-        *io.output::<SceneUpdate>(0)? = scene;
-        *io.output::<FrameTransforms>(1)? = tf;
+        *io.write(output::scene)? = scene;
+        *io.write(output::tf)? = tf;
         r
     }
 }
