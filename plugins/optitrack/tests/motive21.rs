@@ -33,6 +33,24 @@ fn every_capture_decodes_to_the_values_motive_printed() {
         })
         .collect();
     assert_eq!(bodies, vec![(2, "RaceQuad".to_string())]);
+    // the same captures in turn through the reader `supple natnet decode` uses: the server
+    // information sets the version, the model definitions the names, then a frame reads
+    {
+        use supple_optitrack::datagram::{Datagram, DatagramReader};
+        let mut reader = DatagramReader::new(None);
+        let frame = capture("mocapframe_packet_v3.bin");
+        assert!(reader.read(&frame).err().expect("refused").contains("before any server information"));
+        assert!(matches!(reader.read(&capture("serverinfo_packet_v3.bin")), Ok(Datagram::ServerInfo(_))));
+        assert!(matches!(reader.read(&capture("modeldef_packet_v3.bin")), Ok(Datagram::ModelDefinitions(_))));
+        assert_eq!(reader.names(), [(2, "RaceQuad".to_string())]);
+        assert_eq!(reader.name_of(2), Some("RaceQuad"));
+        assert_eq!(reader.clock_hz(), Some(info.high_res_clock_frequency));
+        match reader.read(&frame) {
+            Ok(Datagram::Frame(f)) => assert_eq!(f.frame_number, 162734),
+            _ => panic!("the frame did not read"),
+        }
+        assert!(reader.read(&[7]).err().expect("refused").contains("shorter than a NatNet header"));
+    }
     let frame_bytes = capture("mocapframe_packet_v3.bin");
     let walked = parse_frame(&frame_bytes, Layout::of(v).unwrap()).unwrap();
     assert_eq!(walked.frame_number, 162734);
