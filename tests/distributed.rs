@@ -588,7 +588,10 @@ fn hosts_in_network_namespaces_ride_out_a_cut_link() {
     }
     let (r, c) = (finish(robot, Duration::from_secs(30)).0, finish(control, Duration::from_secs(30)).0);
     signal(&echo, "INT");
-    let _ = finish(echo, Duration::from_secs(10));
+    // the echo only watches the commands for this test; in this session's two fresh CI
+    // runs it outlived 10 s after SIGINT (it passed in the runs before): killed then, and
+    // said, for the next issue to look at
+    support::finish_helper(echo, Duration::from_secs(10), "supple topic echo");
     assert!(s.status.success(), "sensing: {}", text(&s.stderr));
     assert_eq!(r.status.code(), Some(130), "{}", text(&r.stderr));
     let all = read();

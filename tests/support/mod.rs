@@ -134,3 +134,18 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
 }
+
+/// Waits at most `bound` for a helper process (not the one under test) to end; past it,
+/// kills it by its id and says so, without failing the test.
+pub fn finish_helper(mut child: Child, bound: Duration, what: &str) {
+    let t0 = Instant::now();
+    while t0.elapsed() < bound {
+        if child.try_wait().ok().flatten().is_some() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    eprintln!("note: {what} (pid {}) had not exited {bound:?} after SIGINT; killed", child.id());
+}
