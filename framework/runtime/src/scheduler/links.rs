@@ -71,15 +71,14 @@ impl<'o> Links<'o> {
         mirror: Option<MirrorRun<'o>>,
         tap: Option<&'o mut dyn Tap>,
     ) -> Result<Links<'o>, RunError> {
-        let per_output = || plan.nodes.iter().map(|n| vec![None; n.ports.outputs.len()]).collect::<Vec<_>>();
         let mut l = Links {
             host,
             mirror,
             tap,
             feeds: vec![],
-            publish: per_output(),
-            mirrored: per_output(),
-            tapped: plan.nodes.iter().map(|n| vec![None; n.ports.outputs.len()]).collect(),
+            publish: per_output(plan),
+            mirrored: per_output(plan),
+            tapped: per_output(plan),
             encoded: Vec::with_capacity(1024),
             seq: 0,
             publish_failures: 0,
@@ -284,6 +283,11 @@ impl<'o> Links<'o> {
         }
         Ok(sent)
     }
+}
+
+/// `[node][port]`, none set: a table with a place for each output of the plan.
+fn per_output<T: Clone>(plan: &Plan) -> Vec<Vec<Option<T>>> {
+    plan.nodes.iter().map(|n| vec![None; n.ports.outputs.len()]).collect()
 }
 
 /// The recorders of this process that read output `port` of node `from`.
