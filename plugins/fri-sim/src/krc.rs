@@ -38,7 +38,7 @@ pub struct KrcConfig {
     pub hold_stiffness: f64,
     /// The control strategy KRL set before `friStart`: the commands it takes.
     pub strategy: Strategy,
-    /// Run the cycle (and the thread receiving answers) under SCHED_FIFO at this
+    /// Run the cycle (sending measurements, waiting for answers) under SCHED_FIFO at this
     /// priority, as a KRC's real-time controller runs; `start` fails if it cannot be had.
     pub realtime_priority: Option<u8>,
     /// Command mode is left when the quality drops below this: `Ok` (98 answers of the
@@ -136,6 +136,9 @@ pub struct KrcShared {
     /// The wrist F/T sensor now, sensor frame (what `lwr-sim`'s `wrench` port gives).
     pub sensor: [f64; 6],
 }
+
+/// The most cycles of physics one cycle catches up after its thread stalled (20 ms at 1 ms).
+const MAX_CATCH_UP: u64 = 20;
 
 /// A running KRC; stopped when dropped.
 pub struct Krc {
@@ -413,26 +416,10 @@ impl Controller {
     fn run(mut self, socket: UdpSocket, stop: Arc<AtomicBool>) {
         let cycle = Duration::from_secs_f64(self.cfg.cycle_s);
         let mut out = [0u8; MEASUREMENT_LEN];
-        // the answers, received on a thread of their own: a command, or None for a datagram
-        // that is none (from the remote's address; others are dropped there)
-        let (tx, answers) = std::sync::mpsc::sync_channel::<Option<Command>>(64);
-        let receiver = match socket.try_clone() {
-            Ok(r) => r,
-            Err(_) => return,
-        };
-        let _ = receiver.set_read_timeout(Some(Duration::from_millis(50)));
-        let (remote, rstop) = (self.cfg.remote, stop.clone());
-        let rx_thread = std::thread::Builder::new().name("krc-answers".into()).spawn(move || {
-            let mut buf = [0u8; 2048];
-            while !rstop.load(Ordering::Relaxed) {
-                if let Ok((n, from)) = receiver.recv_from(&mut buf) {
-                    // a full queue (the main loop gone or far behind) drops it
-                    if from == remote {
-                        let _ = tx.try_send(Command::decode(&buf[..n]).ok());
-                    }
-                }
-            }
-        });
+        let mut buf = [0u8; 2048];
+        if socket.set_nonblocking(true).is_err() {
+            return;
+        }
         let mut m = Measurement::default();
         let _ = self.sim.dynamics(&mut self.jac, &mut self.mass, &mut self.grav);
         self.hold();
@@ -445,32 +432,16 @@ impl Controller {
             if next > now {
                 std::thread::sleep(next - now);
             }
-            let deadline = next + cycle;
             self.seq = self.seq.wrapping_add(1);
             self.measurement(&mut m, k as f64 * self.cfg.cycle_s);
             m.encode(&mut out);
             let _ = socket.send_to(&out, self.cfg.remote);
+            // the remote has a cycle from the measurement's sending: a KRC sends on time,
+            // and this one's own lateness (woken late by a shared machine's scheduler) is
+            // not the remote's
+            let answer_by = next.max(Instant::now()) + cycle;
             self.stats.cycles.fetch_add(1, Ordering::Relaxed);
-            // the answer, until the cycle's end, from the receiving thread (a socket's own
-            // read timeout is rounded up to the kernel's tick, 4 ms, longer than a cycle;
-            // a channel's wait is not)
-            let mut answer = None;
-            loop {
-                let left = deadline.saturating_duration_since(Instant::now());
-                match answers.recv_timeout(left) {
-                    Ok(Some(c)) if c.header.reflected_seq == self.seq => {
-                        answer = Some(c);
-                        break;
-                    }
-                    Ok(Some(_)) => {
-                        self.stats.late.fetch_add(1, Ordering::Relaxed);
-                    }
-                    Ok(None) => {
-                        self.stats.refused.fetch_add(1, Ordering::Relaxed);
-                    }
-                    Err(_) => break,
-                }
-            }
+            let answer = self.answer(&socket, &mut buf, answer_by);
             self.window = (self.window << 1) | u128::from(answer.is_some());
             self.filled = (self.filled + 1).min(100);
             if answer.is_some() {
@@ -509,30 +480,77 @@ impl Controller {
             }
             self.stats.state.store(self.state as u8, Ordering::Relaxed);
             self.stats.quality.store(quality as u8, Ordering::Relaxed);
-            let stepped = match &self.cmd {
-                Applied::Joint(c) => self.sim.step_joint(self.cfg.cycle_s, c, &external).is_err(),
-                Applied::Frame(c) => self.sim.step_frame(self.cfg.cycle_s, c, &external).is_err(),
-            };
-            if stepped {
-                // a diverged simulation holds where it was
-                self.hold();
-            }
-            if let Ok(mut s) = self.shared.lock() {
-                s.tool = self.sim.state().tool.translation.vector.into();
-                s.q = self.sim.state().q;
-                s.sensor = self.sim.state().sensor;
-            }
-            k += 1;
-            next = deadline;
-            // answers of cycles past are stale: none is taken for a later cycle by mistake
-            // (the counter check would refuse it, but the queue is kept short)
-            // a stalled cycle is not caught up: the next starts now
+            // the cycles since this one was due: its own, and those a stall of this thread
+            // skipped, which the arm's physics lives through all the same (a real arm does
+            // not pause); a stall longer than MAX_CATCH_UP cycles is time lost
+            next += cycle;
+            let behind = Instant::now().saturating_duration_since(next).as_secs_f64() / self.cfg.cycle_s;
+            let skipped = (behind.floor() as u64).min(MAX_CATCH_UP);
+            self.advance(1 + skipped, &external);
+            k += 1 + skipped;
+            next += cycle * skipped as u32;
             if next + cycle < Instant::now() {
                 next = Instant::now();
             }
         }
-        if let Ok(t) = rx_thread {
-            let _ = t.join();
+    }
+
+    /// The arm's physics through `cycles` cycles under the command applied.
+    fn advance(&mut self, cycles: u64, external: &[f64; 6]) {
+        for _ in 0..cycles {
+            let diverged = match &self.cmd {
+                Applied::Joint(c) => self.sim.step_joint(self.cfg.cycle_s, c, external).is_err(),
+                Applied::Frame(c) => self.sim.step_frame(self.cfg.cycle_s, c, external).is_err(),
+            };
+            if diverged {
+                // a diverged simulation holds where it was
+                self.hold();
+                break;
+            }
+        }
+        if let Ok(mut s) = self.shared.lock() {
+            s.tool = self.sim.state().tool.translation.vector.into();
+            s.q = self.sim.state().q;
+            s.sensor = self.sim.state().sensor;
+        }
+    }
+
+    /// The answer to this cycle's measurement, waited for until `deadline` on the socket
+    /// itself (ppoll: a socket's read timeout is counted in the kernel's ticks, and one of
+    /// 0.3 ms was seen to wait 8 ms; a second thread handing answers over a channel was
+    /// seen to miss one cycle in ten on a 2-core machine). Answers to earlier measurements
+    /// are counted late; datagrams from elsewhere are dropped.
+    fn answer(&self, socket: &UdpSocket, buf: &mut [u8], deadline: Instant) -> Option<Command> {
+        use nix::poll::{ppoll, PollFd, PollFlags};
+        use std::os::fd::AsFd;
+        loop {
+            match socket.recv_from(buf) {
+                Ok((n, from)) if from == self.cfg.remote => match Command::decode(&buf[..n]) {
+                    Ok(c) if c.header.reflected_seq == self.seq => return Some(c),
+                    Ok(_) => {
+                        self.stats.late.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Err(_) => {
+                        self.stats.refused.fetch_add(1, Ordering::Relaxed);
+                    }
+                },
+                Ok(_) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        return None;
+                    }
+                    let mut fds = [PollFd::new(socket.as_fd(), PollFlags::POLLIN)];
+                    // an interrupted or failed wait is tried again until the deadline
+                    let _ = ppoll(&mut fds, Some(nix::sys::time::TimeSpec::from_duration(left)), None);
+                }
+                // ICMP's "port unreachable" from a remote not (yet) listening
+                Err(_) => {
+                    if Instant::now() >= deadline {
+                        return None;
+                    }
+                }
+            }
         }
     }
 }
