@@ -143,7 +143,8 @@ pub(crate) fn cmd_sim_krc(f: KrcFlags) -> i32 {
     });
     let stop = stop_flag();
     let t0 = Instant::now();
-    let mut state = krc.stats.state();
+    // the first mode the KRC reports is said too (its cycle may have set it already)
+    let mut state = State::Off;
     let at = |krc: &Krc| {
         let x = krc.arm().tool;
         format!("tool at [{:.5}, {:.5}, {:.5}] m", x[0], x[1], x[2])
