@@ -140,6 +140,11 @@ pub struct KrcShared {
 /// The most cycles of physics one cycle catches up after its thread stalled (20 ms at 1 ms).
 const MAX_CATCH_UP: u64 = 20;
 
+/// The whole cycles a thread `behind` its schedule skipped, at most [`MAX_CATCH_UP`].
+fn skipped_cycles(behind: Duration, cycle_s: f64) -> u64 {
+    ((behind.as_secs_f64() / cycle_s).floor() as u64).min(MAX_CATCH_UP)
+}
+
 /// A running KRC; stopped when dropped.
 pub struct Krc {
     stop: Arc<AtomicBool>,
@@ -484,8 +489,7 @@ impl Controller {
             // skipped, which the arm's physics lives through all the same (a real arm does
             // not pause); a stall longer than MAX_CATCH_UP cycles is time lost
             next += cycle;
-            let behind = Instant::now().saturating_duration_since(next).as_secs_f64() / self.cfg.cycle_s;
-            let skipped = (behind.floor() as u64).min(MAX_CATCH_UP);
+            let skipped = skipped_cycles(Instant::now().saturating_duration_since(next), self.cfg.cycle_s);
             self.advance(1 + skipped, &external);
             k += 1 + skipped;
             next += cycle * skipped as u32;
@@ -574,6 +578,26 @@ mod tests {
             c.window &= !(1u128 << (7 * k % 100));
         }
         c.filled = 100;
+    }
+
+    #[test]
+    fn a_stall_is_lived_through_by_the_physics_cycle_by_cycle_up_to_twenty_cycles() {
+        let ms = |m: f64| Duration::from_secs_f64(m / 1000.0);
+        assert_eq!([0.0, 0.9, 1.0, 3.5, 20.0, 250.0].map(|m| skipped_cycles(ms(m), 0.001)), [0, 0, 1, 3, 20, 20]);
+        assert_eq!(skipped_cycles(ms(9.0), 0.004), 2);
+        // ten cycles at once are the ten one by one: the arm under a push goes as far
+        let push = [0.0, 0.0, -40.0, 0.0, 0.0, 0.0];
+        let (mut once, mut stepwise) = (controller(Quality::Ok), controller(Quality::Ok));
+        for c in [&mut once, &mut stepwise] {
+            c.hold();
+        }
+        once.advance(10, &push);
+        for _ in 0..10 {
+            stepwise.advance(1, &push);
+        }
+        let (a, b) = (once.sim.state().q, stepwise.sim.state().q);
+        assert_eq!(a, b);
+        assert!(once.sim.state().q != controller(Quality::Ok).sim.state().q, "the push moved the arm");
     }
 
     #[test]
