@@ -846,6 +846,25 @@ fn bad_staged_files_are_reported_before_any_stage_runs() {
     let o = supple(&["validate", f.to_str().unwrap(), "--set", "a.b=1"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("--set applies to a single pipeline"));
+    // a sweep entry that is none, a stage named twice, a name that would be a path: each
+    // said at its line, and nothing runs
+    let f4 = dir.join("names.ron");
+    let p = format!("{:?}", root().join("pipelines/assembly_demo.ron").display().to_string());
+    std::fs::write(
+        &f4,
+        format!(
+            "Stages(name: \"n\", stages: [\n  Runs(name: \"a\", pipeline: {p}, sweep: [(\"scene.situation\", [])]),\n  Runs(name: \"a\", pipeline: {p}),\n  Runs(name: \"x/y\", pipeline: {p}),\n])"
+        ),
+    )
+    .unwrap();
+    let out4 = dir.join("out4");
+    let o = supple(&["run", f4.to_str().unwrap(), "--out", out4.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = text(&o.stderr);
+    assert!(e.contains("names.ron:2:") && e.contains("not a sweep entry"), "{e}");
+    assert!(e.contains("names.ron:3:") && e.contains("stage `a` named twice"), "{e}");
+    assert!(e.contains("names.ron:4:") && e.contains("stage name `x/y`"), "{e}");
+    assert!(!out4.exists(), "nothing ran");
 }
 
 /// The main job, reduced (pipelines/assembly/ci.ron): what it learns, by the figures in

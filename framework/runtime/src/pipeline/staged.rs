@@ -89,114 +89,9 @@ pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) ->
     match root.field("stages").map(|f| &f.2) {
         Some(SValue { kind: SKind::List(items), .. }) => {
             for it in items {
-                let kind_name = it.name().unwrap_or("").to_string();
-                let allowed: &[&str] = match kind_name.as_str() {
-                    "Runs" => &["name", "pipeline", "sweep", "repeat"],
-                    "Job" => &["name", "job", "params"],
-                    _ => {
-                        r.err(
-                            it.span.clone(),
-                            "unknown stage",
-                            "`Runs(name: ..., pipeline: ..., sweep: [...])` or `Job(name: ..., job: ..., params: (...))`",
-                        );
-                        continue;
-                    }
-                };
-                if r.fields(it, &format!("the `{kind_name}` stage"), allowed).is_none() {
-                    continue;
+                if let Some(stage) = read_stage(&mut r, it, &base_dir, &stages) {
+                    stages.push(stage);
                 }
-                let (sname, name_span) = match it.field("name") {
-                    Some((_, _, v)) => (r.string(v, "the stage `name`").unwrap_or_default(), v.span.clone()),
-                    None => {
-                        r.err(it.span.clone(), "the stage has no `name`", "`name: \"...\"` (also its output folder)");
-                        continue;
-                    }
-                };
-                if sname.is_empty() || sname.contains(['/', '\\', '.']) {
-                    r.err(name_span.clone(), format!("stage name `{sname}`"), "a name without `/`, `\\` or `.` (it names a folder)");
-                    continue;
-                }
-                if stages.iter().any(|s| s.name == sname) {
-                    r.err(name_span.clone(), format!("stage `{sname}` named twice"), "unique stage names");
-                    continue;
-                }
-                let kind = if kind_name == "Runs" {
-                    let (pipeline, pipeline_span) = match it.field("pipeline") {
-                        Some((_, _, v)) => match r.string(v, "`pipeline`") {
-                            Some(p) => (base_dir.join(p), v.span.clone()),
-                            None => continue,
-                        },
-                        None => {
-                            r.err(it.span.clone(), "the stage has no `pipeline`", "`pipeline: \"file.ron\"`");
-                            continue;
-                        }
-                    };
-                    let mut sweep = vec![];
-                    if let Some((_, _, v)) = it.field("sweep") {
-                        match &v.kind {
-                            SKind::List(entries) => {
-                                for e in entries {
-                                    let ok = match &e.kind {
-                                        SKind::Tuple { name: None, items } if items.len() == 2 => {
-                                            let target = r.string(&items[0], "a sweep target");
-                                            let values: Option<Vec<String>> = match &items[1].kind {
-                                                SKind::List(vs) => {
-                                                    vs.iter().map(|x| r.string(x, "a sweep value (RON text in quotes)")).collect()
-                                                }
-                                                _ => None,
-                                            };
-                                            match (target, values) {
-                                                (Some(t), Some(vs)) if !vs.is_empty() => {
-                                                    sweep.push((t, vs, e.span.clone()));
-                                                    true
-                                                }
-                                                _ => false,
-                                            }
-                                        }
-                                        _ => false,
-                                    };
-                                    if !ok {
-                                        r.err(e.span.clone(), "not a sweep entry", "`(\"node.param\", [\"value\", ...])`");
-                                    }
-                                }
-                            }
-                            _ => r.err(
-                                v.span.clone(),
-                                format!("`sweep` is {}", v.describe()),
-                                "a list of `(\"node.param\", [\"value\", ...])`",
-                            ),
-                        }
-                    }
-                    let repeat = match it.field("repeat").map(|f| &f.2) {
-                        Some(v) => match v.as_u64() {
-                            Some(x) if (1..=10_000).contains(&x) => x as usize,
-                            _ => {
-                                r.err(
-                                    v.span.clone(),
-                                    "`repeat` is not a whole number from 1 to 10000",
-                                    "how many times each combination runs, like `4`",
-                                );
-                                1
-                            }
-                        },
-                        None => 1,
-                    };
-                    StageKind::Runs { pipeline, pipeline_span, sweep, repeat }
-                } else {
-                    let (job, job_span) = match it.field("job") {
-                        Some((_, _, v)) => (r.string(v, "`job`").unwrap_or_default(), v.span.clone()),
-                        None => {
-                            r.err(it.span.clone(), "the stage has no `job`", "`job: \"name\"`");
-                            continue;
-                        }
-                    };
-                    let (params, params_span) = match it.field("params") {
-                        Some((_, _, p)) => (Params::from_ron(&src.text[p.span.clone()]), Some(p.span.clone())),
-                        None => (Params::from_ron("()"), None),
-                    };
-                    StageKind::Job { job, job_span, params, params_span }
-                };
-                stages.push(StageDecl { name: sname, name_span, kind });
             }
         }
         Some(other) => r.err(other.span.clone(), format!("`stages` is {}", other.describe()), "a list of stages"),
@@ -206,4 +101,108 @@ pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) ->
         return Err(Diagnostics(r.errs));
     }
     Ok(StagesDecl { name, source: src.clone(), base_dir, seed, stages })
+}
+
+/// One stage, `Runs(...)` or `Job(...)`, its name new among `earlier`; `None` after an error.
+fn read_stage(r: &mut Reader<'_>, it: &SValue, base_dir: &std::path::Path, earlier: &[StageDecl]) -> Option<StageDecl> {
+    let kind_name = it.name().unwrap_or("").to_string();
+    let allowed: &[&str] = match kind_name.as_str() {
+        "Runs" => &["name", "pipeline", "sweep", "repeat"],
+        "Job" => &["name", "job", "params"],
+        _ => {
+            r.err(
+                it.span.clone(),
+                "unknown stage",
+                "`Runs(name: ..., pipeline: ..., sweep: [...])` or `Job(name: ..., job: ..., params: (...))`",
+            );
+            return None;
+        }
+    };
+    r.fields(it, &format!("the `{kind_name}` stage"), allowed)?;
+    let (name, name_span) = match it.field("name") {
+        Some((_, _, v)) => (r.string(v, "the stage `name`").unwrap_or_default(), v.span.clone()),
+        None => {
+            r.err(it.span.clone(), "the stage has no `name`", "`name: \"...\"` (also its output folder)");
+            return None;
+        }
+    };
+    if name.is_empty() || name.contains(['/', '\\', '.']) {
+        r.err(name_span.clone(), format!("stage name `{name}`"), "a name without `/`, `\\` or `.` (it names a folder)");
+        return None;
+    }
+    if earlier.iter().any(|s| s.name == name) {
+        r.err(name_span.clone(), format!("stage `{name}` named twice"), "unique stage names");
+        return None;
+    }
+    let kind = if kind_name == "Runs" { read_runs(r, it, base_dir)? } else { read_job(r, it)? };
+    Some(StageDecl { name, name_span, kind })
+}
+
+/// A `Runs` stage's pipeline, sweep and repeat.
+fn read_runs(r: &mut Reader<'_>, it: &SValue, base_dir: &std::path::Path) -> Option<StageKind> {
+    let (pipeline, pipeline_span) = match it.field("pipeline") {
+        Some((_, _, v)) => (base_dir.join(r.string(v, "`pipeline`")?), v.span.clone()),
+        None => {
+            r.err(it.span.clone(), "the stage has no `pipeline`", "`pipeline: \"file.ron\"`");
+            return None;
+        }
+    };
+    let sweep = match it.field("sweep") {
+        Some((_, _, v)) => read_sweep(r, v),
+        None => vec![],
+    };
+    let repeat = match it.field("repeat").map(|f| &f.2) {
+        Some(v) => match v.as_u64() {
+            Some(x) if (1..=10_000).contains(&x) => x as usize,
+            _ => {
+                r.err(v.span.clone(), "`repeat` is not a whole number from 1 to 10000", "how many times each combination runs, like `4`");
+                1
+            }
+        },
+        None => 1,
+    };
+    Some(StageKind::Runs { pipeline, pipeline_span, sweep, repeat })
+}
+
+/// A sweep: `[("node.param", ["value", ...]), ...]`, each entry that is none said where.
+fn read_sweep(r: &mut Reader<'_>, v: &SValue) -> Vec<(String, Vec<String>, Span)> {
+    let SKind::List(entries) = &v.kind else {
+        r.err(v.span.clone(), format!("`sweep` is {}", v.describe()), "a list of `(\"node.param\", [\"value\", ...])`");
+        return vec![];
+    };
+    let mut sweep = vec![];
+    for e in entries {
+        let entry = match &e.kind {
+            SKind::Tuple { name: None, items } if items.len() == 2 => {
+                let target = r.string(&items[0], "a sweep target");
+                let values: Option<Vec<String>> = match &items[1].kind {
+                    SKind::List(vs) => vs.iter().map(|x| r.string(x, "a sweep value (RON text in quotes)")).collect(),
+                    _ => None,
+                };
+                target.zip(values).filter(|(_, vs)| !vs.is_empty())
+            }
+            _ => None,
+        };
+        match entry {
+            Some((t, vs)) => sweep.push((t, vs, e.span.clone())),
+            None => r.err(e.span.clone(), "not a sweep entry", "`(\"node.param\", [\"value\", ...])`"),
+        }
+    }
+    sweep
+}
+
+/// A `Job` stage's job and parameters.
+fn read_job(r: &mut Reader<'_>, it: &SValue) -> Option<StageKind> {
+    let (job, job_span) = match it.field("job") {
+        Some((_, _, v)) => (r.string(v, "`job`").unwrap_or_default(), v.span.clone()),
+        None => {
+            r.err(it.span.clone(), "the stage has no `job`", "`job: \"name\"`");
+            return None;
+        }
+    };
+    let (params, params_span) = match it.field("params") {
+        Some((_, _, p)) => (Params::from_ron(&r.src.text[p.span.clone()]), Some(p.span.clone())),
+        None => (Params::from_ron("()"), None),
+    };
+    Some(StageKind::Job { job, job_span, params, params_span })
 }
