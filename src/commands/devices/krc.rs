@@ -78,7 +78,7 @@ pub(crate) enum KrcStrategy {
 
 pub(crate) fn cmd_sim_krc(f: KrcFlags) -> i32 {
     use supple_fri::packet::State;
-    use supple_fri_sim::krc::{Krc, KrcConfig};
+    use supple_fri_sim::krc::Krc;
     let addr = |s: &str| s.parse::<std::net::SocketAddr>().map_err(|_| format!("{s:?}: expected ip:port"));
     let (bind, remote) = match (addr(&f.bind), addr(&f.remote)) {
         (Ok(b), Ok(r)) => (b, r),
@@ -98,19 +98,7 @@ pub(crate) fn cmd_sim_krc(f: KrcFlags) -> i32 {
         },
         None => None,
     };
-    let mut cfg = KrcConfig::new(bind, remote, f.urdf.clone());
-    cfg.payload = f.payload.clone();
-    cfg.cycle_s = f.cycle_ms / 1000.0;
-    cfg.start = !f.no_start;
-    cfg.realtime_priority = f.realtime;
-    cfg.leave_below = match f.leave_below {
-        KrcQuality::Ok => supple_fri::packet::Quality::Ok,
-        KrcQuality::Bad => supple_fri::packet::Quality::Bad,
-    };
-    cfg.strategy = match f.strategy {
-        KrcStrategy::Joint => supple_fri::packet::Strategy::JointImpedance,
-        KrcStrategy::Cartesian => supple_fri::packet::Strategy::CartesianImpedance,
-    };
+    let cfg = krc_config(&f, bind, remote);
     let mut krc = match Krc::start(cfg) {
         Ok(k) => k,
         Err(e) => return fail(e, EXIT_FAILURE),
@@ -123,24 +111,7 @@ pub(crate) fn cmd_sim_krc(f: KrcFlags) -> i32 {
     );
     let _ = std::io::stdout().flush();
     // friStart and friStop from the terminal, as the KRL program would call them
-    let (tx, commands) = std::sync::mpsc::channel::<bool>();
-    std::thread::spawn(move || {
-        use std::io::BufRead;
-        for line in std::io::stdin().lock().lines().map_while(Result::ok) {
-            let start = match line.trim() {
-                "start" | "friStart" => true,
-                "stop" | "friStop" => false,
-                "" => continue,
-                other => {
-                    eprintln!("{other:?}: type start or stop");
-                    continue;
-                }
-            };
-            if tx.send(start).is_err() {
-                break;
-            }
-        }
-    });
+    let commands = fri_start_and_stop_from_stdin();
     let stop = stop_flag();
     let t0 = Instant::now();
     // the first mode the KRC reports is said too (its cycle may have set it already)
@@ -180,4 +151,45 @@ pub(crate) fn cmd_sim_krc(f: KrcFlags) -> i32 {
     krc.stop();
     println!("{}", summary(&krc.stats.counts()));
     EXIT_OK
+}
+
+/// The simulated KRC's configuration from the command's flags.
+fn krc_config(f: &KrcFlags, bind: std::net::SocketAddr, remote: std::net::SocketAddr) -> supple_fri_sim::krc::KrcConfig {
+    let mut cfg = supple_fri_sim::krc::KrcConfig::new(bind, remote, f.urdf.clone());
+    cfg.payload = f.payload.clone();
+    cfg.cycle_s = f.cycle_ms / 1000.0;
+    cfg.start = !f.no_start;
+    cfg.realtime_priority = f.realtime;
+    cfg.leave_below = match f.leave_below {
+        KrcQuality::Ok => supple_fri::packet::Quality::Ok,
+        KrcQuality::Bad => supple_fri::packet::Quality::Bad,
+    };
+    cfg.strategy = match f.strategy {
+        KrcStrategy::Joint => supple_fri::packet::Strategy::JointImpedance,
+        KrcStrategy::Cartesian => supple_fri::packet::Strategy::CartesianImpedance,
+    };
+    cfg
+}
+
+/// `start` / `stop` lines typed on standard input, as friStart (true) and friStop (false).
+fn fri_start_and_stop_from_stdin() -> std::sync::mpsc::Receiver<bool> {
+    let (tx, commands) = std::sync::mpsc::channel::<bool>();
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in std::io::stdin().lock().lines().map_while(Result::ok) {
+            let start = match line.trim() {
+                "start" | "friStart" => true,
+                "stop" | "friStop" => false,
+                "" => continue,
+                other => {
+                    eprintln!("{other:?}: type start or stop");
+                    continue;
+                }
+            };
+            if tx.send(start).is_err() {
+                break;
+            }
+        }
+    });
+    commands
 }
