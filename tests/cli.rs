@@ -1122,3 +1122,32 @@ fn fit_chooses_k_by_cross_validation_and_reports_the_curve() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("expected bic or cv"), "{}", text(&o.stderr));
 }
+
+#[test]
+fn fit_flags_that_cannot_be_used_are_refused_before_anything_is_read() {
+    let dir = tmp("fitflags");
+    std::fs::create_dir_all(&dir).unwrap();
+    let demo = dir.join("demo.csv");
+    write_demo(&demo, 7, 20, 500.0);
+    let model = dir.join("model.ron");
+    let fit = |more: &[&str]| {
+        let mut args =
+            vec!["fit", "--demos", demo.to_str().unwrap(), "--components", "2", "--frames", "2", "--out", model.to_str().unwrap()];
+        args.extend_from_slice(more);
+        let o = supple(&args);
+        (o.status.code(), text(&o.stderr))
+    };
+    // the force's variables are three indices
+    let (code, e) = fit(&["--force-vars", "3,4"]);
+    assert_eq!(code, Some(2), "{e}");
+    assert!(e.contains("--force-vars 3,4: expected three variable indices"), "{e}");
+    // an estimator that is a plugin of another role is named as such
+    let (code, e) = fit(&["--estimator", "tpgmm-policy"]);
+    assert_eq!(code, Some(2), "{e}");
+    assert!(e.contains("plugin `tpgmm-policy` is a ") && e.contains("not an estimator"), "{e}");
+    // a library that is none
+    let (code, e) = fit(&["--load", dir.join("nothing.so").to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{e}");
+    assert!(e.contains("nothing.so"), "{e}");
+    assert!(!model.exists(), "no model is written");
+}

@@ -92,74 +92,23 @@ pub(super) fn cmd_fit(f: FitFlags) -> i32 {
             return EXIT_INVALID;
         }
     };
-    let mut registry = crate::registry();
-    for lib in &f.load {
-        if let Err(e) = registry.load(lib) {
+    let registry = match fit_registry(&f.load, f.estimator.as_deref()) {
+        Ok(r) => r,
+        Err(e) => {
             eprintln!("error: {e}");
             return EXIT_INVALID;
         }
-    }
-    if let Some(name) = &f.estimator {
-        // a plugin of that name that is not an estimator says so
-        if let Some(e) = registry.get(name).filter(|e| e.info.role != supple_plugin_api::Role::Estimator) {
-            eprintln!("error: --estimator {name}: plugin `{name}` is a {}, not an estimator", e.info.role);
-            return EXIT_INVALID;
-        }
-    }
-    let args = FitArgs {
-        demos: f.demos,
-        components: f.components,
-        select: f.select,
-        frames: f.frames,
-        opts: supple_tpgmm::FitOptions {
-            components: 1,
-            reg: f.reg,
-            tol: f.tol,
-            min_iter: f.min_iter,
-            max_iter: f.max_iter,
-            init: f.init,
-            seed: f.seed,
-            threads: f.threads,
-            restarts: f.restarts.max(1),
-        },
-        estimator: f.estimator,
-        estimator_params: f.estimator_params,
-        force_vars: [fv[0], fv[1], fv[2]],
-        out: f.out,
-        json: f.json,
-        pose_topic: f.pose_topic,
-        wrench_topic: f.wrench_topic,
-        frame_topics: f.frame_topics,
-        sample_hz: f.sample_hz,
-        max_frame_age_s: f.max_frame_age,
     };
+    let args = fit_args(f, [fv[0], fv[1], fv[2]]);
     let terminal = std::io::stderr().is_terminal();
-    let load_bar = terminal.then(|| {
-        let b = indicatif::ProgressBar::new(0);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("loading [{bar:30}] {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        b
-    });
+    let load_bar = terminal.then(|| progress_bar(0, "loading [{bar:30}] {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}"));
     let mut load_progress = |done: u64, total: u64| {
         if let Some(b) = &load_bar {
             b.set_length(total);
             b.set_position(done);
         }
     };
-    let bar = if terminal {
-        let b = indicatif::ProgressBar::new(args.opts.max_iter as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("EM {msg} [{bar:30}] {pos}/{len} iterations")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        Some(b)
-    } else {
-        None
-    };
+    let bar = terminal.then(|| progress_bar(args.opts.max_iter as u64, "EM {msg} [{bar:30}] {pos}/{len} iterations"));
     let mut progress = |k: usize, it: usize, ll: f64| {
         if let Some(b) = &load_bar {
             if !b.is_finished() {
@@ -193,4 +142,59 @@ pub(super) fn cmd_fit(f: FitFlags) -> i32 {
             EXIT_FAILURE
         }
     }
+}
+
+/// The registry with the libraries of `--load`; an `--estimator` that names a plugin of
+/// another role is refused.
+fn fit_registry(load: &[PathBuf], estimator: Option<&str>) -> Result<supple_runtime::Registry, String> {
+    let mut registry = crate::registry();
+    for lib in load {
+        registry.load(lib).map_err(|e| e.to_string())?;
+    }
+    if let Some(name) = estimator {
+        if let Some(e) = registry.get(name).filter(|e| e.info.role != supple_plugin_api::Role::Estimator) {
+            return Err(format!("--estimator {name}: plugin `{name}` is a {}, not an estimator", e.info.role));
+        }
+    }
+    Ok(registry)
+}
+
+/// The fit job's arguments from the command's flags.
+fn fit_args(f: FitFlags, force_vars: [usize; 3]) -> FitArgs {
+    FitArgs {
+        demos: f.demos,
+        components: f.components,
+        select: f.select,
+        frames: f.frames,
+        opts: supple_tpgmm::FitOptions {
+            components: 1,
+            reg: f.reg,
+            tol: f.tol,
+            min_iter: f.min_iter,
+            max_iter: f.max_iter,
+            init: f.init,
+            seed: f.seed,
+            threads: f.threads,
+            restarts: f.restarts.max(1),
+        },
+        estimator: f.estimator,
+        estimator_params: f.estimator_params,
+        force_vars,
+        out: f.out,
+        json: f.json,
+        pose_topic: f.pose_topic,
+        wrench_topic: f.wrench_topic,
+        frame_topics: f.frame_topics,
+        sample_hz: f.sample_hz,
+        max_frame_age_s: f.max_frame_age,
+    }
+}
+
+/// A progress bar of `len` steps drawn with `template`.
+fn progress_bar(len: u64, template: &str) -> indicatif::ProgressBar {
+    let b = indicatif::ProgressBar::new(len);
+    b.set_style(
+        indicatif::ProgressStyle::with_template(template).unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()).progress_chars("=> "),
+    );
+    b
 }
