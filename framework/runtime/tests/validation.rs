@@ -66,6 +66,26 @@ fn rate_that_does_not_divide_the_clock() {
 }
 
 #[test]
+fn unknown_clock() {
+    let (d, u) = one("unknown_clock.ron");
+    check(
+        &d,
+        &u,
+        3,
+        12,
+        "Real(rate_hz: 1000, duration_s: 1.0)",
+        "unknown clock",
+        "`Sim(rate_hz: ..., duration_s: ..., seed: ...)` or `Wall(",
+    );
+}
+
+#[test]
+fn a_field_the_clock_has_not() {
+    let (d, u) = one("clock_field.ron");
+    check(&d, &u, 3, 32, "seed", "unknown field `seed` in the `Wall` clock", "`rate_hz`, `duration_s`");
+}
+
+#[test]
 fn unknown_parameter() {
     let (d, u) = one("unknown_param.ron");
     check(&d, &u, 5, 92, "frequncy_hz", "unknown parameter `frequncy_hz` for plugin `signal`", "`frequency_hz` (f64)");

@@ -23,6 +23,19 @@ impl Reader<'_> {
     pub(super) fn err(&mut self, span: Span, msg: impl Into<String>, expected: impl Into<String>) {
         self.errs.push(Diagnostic::new(self.src, span, msg).expected(expected));
     }
+    /// An enum value written as one of `variants` (name, its fields), its fields checked as
+    /// [`Reader::fields`] does: the variant's name, or `None` once the error is said
+    /// ("unknown {what}", `expected`).
+    pub(super) fn variant<'v>(&mut self, v: &'v SValue, what: &str, variants: &[(&str, &[&str])], expected: &str) -> Option<&'v str> {
+        let name = v.name().unwrap_or("");
+        let Some((_, allowed)) = variants.iter().find(|(n, _)| *n == name) else {
+            self.err(v.span.clone(), format!("unknown {what}"), expected);
+            return None;
+        };
+        self.fields(v, &format!("the `{name}` {what}"), allowed)?;
+        Some(name)
+    }
+
     pub(super) fn fields<'v>(&mut self, v: &'v SValue, what: &str, allowed: &[&str]) -> Option<&'v [(String, Span, SValue)]> {
         match &v.kind {
             SKind::Struct { fields, .. } => {
@@ -491,20 +504,12 @@ fn read_host(r: &mut Reader<'_>, name: String, span: Span, v: &SValue, base_dir:
 }
 
 fn read_clock(r: &mut Reader<'_>, v: &SValue) -> Option<ClockSpec> {
-    let kind = v.name().unwrap_or("").to_string();
-    let allowed: &[&str] = match kind.as_str() {
-        "Sim" => &["rate_hz", "duration_s", "seed"],
-        "Wall" => &["rate_hz", "duration_s", "driven_by"],
-        _ => {
-            r.err(
-                v.span.clone(),
-                "unknown clock",
-                "`Sim(rate_hz: ..., duration_s: ..., seed: ...)` or `Wall(rate_hz: ..., duration_s: ..., driven_by: ...)`",
-            );
-            return None;
-        }
-    };
-    r.fields(v, &format!("the `{kind}` clock"), allowed)?;
+    let kind = r.variant(
+        v,
+        "clock",
+        &[("Sim", &["rate_hz", "duration_s", "seed"]), ("Wall", &["rate_hz", "duration_s", "driven_by"])],
+        "`Sim(rate_hz: ..., duration_s: ..., seed: ...)` or `Wall(rate_hz: ..., duration_s: ..., driven_by: ...)`",
+    )?;
     let rate_hz = match v.field("rate_hz") {
         Some((_, _, x)) => r.rate(x, "`rate_hz`"),
         None => {

@@ -105,20 +105,12 @@ pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) ->
 
 /// One stage, `Runs(...)` or `Job(...)`, its name new among `earlier`; `None` after an error.
 fn read_stage(r: &mut Reader<'_>, it: &SValue, base_dir: &std::path::Path, earlier: &[StageDecl]) -> Option<StageDecl> {
-    let kind_name = it.name().unwrap_or("").to_string();
-    let allowed: &[&str] = match kind_name.as_str() {
-        "Runs" => &["name", "pipeline", "sweep", "repeat"],
-        "Job" => &["name", "job", "params"],
-        _ => {
-            r.err(
-                it.span.clone(),
-                "unknown stage",
-                "`Runs(name: ..., pipeline: ..., sweep: [...])` or `Job(name: ..., job: ..., params: (...))`",
-            );
-            return None;
-        }
-    };
-    r.fields(it, &format!("the `{kind_name}` stage"), allowed)?;
+    let kind_name = r.variant(
+        it,
+        "stage",
+        &[("Runs", &["name", "pipeline", "sweep", "repeat"]), ("Job", &["name", "job", "params"])],
+        "`Runs(name: ..., pipeline: ..., sweep: [...])` or `Job(name: ..., job: ..., params: (...))`",
+    )?;
     let (name, name_span) = match it.field("name") {
         Some((_, _, v)) => (r.string(v, "the stage `name`").unwrap_or_default(), v.span.clone()),
         None => {
