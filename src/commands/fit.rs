@@ -101,14 +101,14 @@ pub(super) fn cmd_fit(f: FitFlags) -> i32 {
     };
     let args = fit_args(f, [fv[0], fv[1], fv[2]]);
     let terminal = std::io::stderr().is_terminal();
-    let load_bar = terminal.then(|| progress_bar(0, "loading [{bar:30}] {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}"));
+    let load_bar = terminal.then(|| super::styled_bar(0, "loading [{bar:30}] {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}"));
     let mut load_progress = |done: u64, total: u64| {
         if let Some(b) = &load_bar {
             b.set_length(total);
             b.set_position(done);
         }
     };
-    let bar = terminal.then(|| progress_bar(args.opts.max_iter as u64, "EM {msg} [{bar:30}] {pos}/{len} iterations"));
+    let bar = terminal.then(|| super::styled_bar(args.opts.max_iter as u64, "EM {msg} [{bar:30}] {pos}/{len} iterations"));
     let mut progress = |k: usize, it: usize, ll: f64| {
         if let Some(b) = &load_bar {
             if !b.is_finished() {
@@ -188,13 +188,4 @@ fn fit_args(f: FitFlags, force_vars: [usize; 3]) -> FitArgs {
         sample_hz: f.sample_hz,
         max_frame_age_s: f.max_frame_age,
     }
-}
-
-/// A progress bar of `len` steps drawn with `template`.
-fn progress_bar(len: u64, template: &str) -> indicatif::ProgressBar {
-    let b = indicatif::ProgressBar::new(len);
-    b.set_style(
-        indicatif::ProgressStyle::with_template(template).unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()).progress_chars("=> "),
-    );
-    b
 }

@@ -97,6 +97,16 @@ fn color() -> bool {
     std::io::stderr().is_terminal()
 }
 
+/// A progress bar of `len` steps drawn with `template` (the default style if the template
+/// does not parse), as every command's bars look.
+pub(super) fn styled_bar(len: u64, template: &str) -> indicatif::ProgressBar {
+    let b = indicatif::ProgressBar::new(len);
+    b.set_style(
+        indicatif::ProgressStyle::with_template(template).unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()).progress_chars("=> "),
+    );
+    b
+}
+
 pub(super) fn report_invalid(d: &Diagnostics) -> i32 {
     eprint!("{}", d.render(color()));
     EXIT_INVALID

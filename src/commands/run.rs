@@ -412,12 +412,7 @@ fn progress_bar(quiet: bool, name: &str) -> Option<indicatif::ProgressBar> {
     if quiet || !std::io::stderr().is_terminal() {
         return None;
     }
-    let b = indicatif::ProgressBar::new(1000);
-    b.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent}% ({elapsed} elapsed, {eta} left)")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
+    let b = super::styled_bar(1000, "{spinner} {msg} [{bar:40}] {percent}% ({elapsed} elapsed, {eta} left)");
     b.set_message(name.to_string());
     Some(b)
 }

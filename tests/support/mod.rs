@@ -33,14 +33,23 @@ pub fn start(args: &[&str]) -> Child {
 /// Waits at most `bound` for the process to end; kills it and fails otherwise.
 pub fn finish(mut child: Child, bound: Duration) -> (Output, Duration) {
     let t0 = Instant::now();
+    if exited_within(&mut child, bound) {
+        return (child.wait_with_output().expect("output"), t0.elapsed());
+    }
+    let _ = child.kill();
+    let out = child.wait_with_output().expect("output");
+    panic!("supple did not exit within {bound:?}; stderr: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// Whether the process ended within `bound` (looked at every 20 ms).
+fn exited_within(child: &mut Child, bound: Duration) -> bool {
+    let t0 = Instant::now();
     loop {
         if child.try_wait().expect("wait").is_some() {
-            return (child.wait_with_output().expect("output"), t0.elapsed());
+            return true;
         }
         if t0.elapsed() > bound {
-            let _ = child.kill();
-            let out = child.wait_with_output().expect("output");
-            panic!("supple did not exit within {bound:?}; stderr: {}", String::from_utf8_lossy(&out.stderr));
+            return false;
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -138,12 +147,8 @@ pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
 /// Waits at most `bound` for a helper process (not the one under test) to end; past it,
 /// kills it by its id and says so, without failing the test.
 pub fn finish_helper(mut child: Child, bound: Duration, what: &str) {
-    let t0 = Instant::now();
-    while t0.elapsed() < bound {
-        if child.try_wait().ok().flatten().is_some() {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(20));
+    if exited_within(&mut child, bound) {
+        return;
     }
     let _ = child.kill();
     let _ = child.wait();
