@@ -264,8 +264,8 @@ fn a_client_that_does_not_read_does_not_slow_the_control_loop() {
     // without (this shared machine's noise between two runs is of that order); and the
     // ticks' thread never waits on the client (handing on, below). Late ticks are not
     // compared between runs: on this 2-vCPU VM they are the host's and the live view's
-    // threads' (2 to 360 late of 6,000 without a view, 186 to 1,120 with a client that
-    // reads, 600 to 860 with one that does not, in runs an hour apart); a ticks' thread
+    // threads' (2 to 381 late of 6,000 without a view, 186 to 1,120 with a client that
+    // reads, 602 to 862 with one that does not, in runs an hour apart); a ticks' thread
     // that waited on the client would be late on most ticks, which the quarter catches
     assert!(p_with <= 1.5 * p_without + 30.0, "p99 {p_with:.1} µs with the slow client, {p_without:.1} µs without");
     assert!(
