@@ -130,23 +130,18 @@ fn plugins_lists_built_ins_and_libraries() {
     for n in ["signal", "printer", "record", "replay"] {
         assert!(names.contains(&n), "{names:?}");
     }
-    let exe = PathBuf::from(env!("CARGO_BIN_EXE_supple"));
-    let lib = exe.parent().unwrap().join("libsupple_example_gain.so");
-    if lib.exists() {
-        let o = supple(&["plugins", "--load", lib.to_str().unwrap()]);
-        assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
-        let t = text(&o.stdout);
-        assert!(t.contains("gain  [processor]") && t.contains("isotropic-ls  [estimator]"), "{t}");
-        assert!(t.contains(&lib.display().to_string()), "origin shown: {t}");
-    } else {
-        eprintln!("skipping the library part: {} is not built (cargo test --workspace builds it)", lib.display());
-    }
-    let bad = exe.parent().unwrap().join("libsupple_example_bad_abi.so");
-    if bad.exists() {
-        let o = supple(&["plugins", "--load", bad.to_str().unwrap()]);
-        assert_eq!(o.status.code(), Some(2));
-        assert!(text(&o.stderr).contains("ABI version 999"), "{}", text(&o.stderr));
-    }
+    // the example libraries are dev-dependencies: cargo built their cdylibs beside this test
+    let deps = std::env::current_exe().unwrap().parent().unwrap().to_path_buf();
+    let lib = deps.join("libsupple_example_gain.so");
+    let o = supple(&["plugins", "--load", lib.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let t = text(&o.stdout);
+    assert!(t.contains("gain  [processor]") && t.contains("isotropic-ls  [estimator]"), "{t}");
+    assert!(t.contains(&lib.display().to_string()), "origin shown: {t}");
+    let bad = deps.join("libsupple_example_bad_abi.so");
+    let o = supple(&["plugins", "--load", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("ABI version 999"), "{}", text(&o.stderr));
 }
 
 /// Writes a CSV demonstration: D = 9 (x, F, T), P = 2 (base, a moved frame), a spring

@@ -97,23 +97,13 @@ pub fn bad(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad").join(name)
 }
 
-/// The folder the test binary's profile builds into (target/debug, say).
-pub fn profile_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    exe.parent().and_then(|d| d.parent()).expect("target/<profile>/deps").to_path_buf()
-}
-
-/// The path of an example plugin library, building it if this test run has not.
+/// The path of an example plugin library. The examples are this crate's dev-dependencies,
+/// so cargo has built their cdylibs, fresh and with the tests' features, beside this test
+/// binary in `target/<profile>/deps` (a cdylib's name there carries no hash).
 pub fn example_library(crate_name: &str) -> PathBuf {
-    let file = format!("lib{}.so", crate_name.replace('-', "_"));
-    let path = profile_dir().join(&file);
-    if !path.exists() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status =
-            std::process::Command::new(cargo).args(["build", "-p", crate_name]).status().expect("run cargo build for the example plugin");
-        assert!(status.success(), "building {crate_name} failed");
-    }
-    assert!(path.exists(), "{} missing after the build", path.display());
+    let exe = std::env::current_exe().expect("test executable path");
+    let path = exe.with_file_name(format!("lib{}.so", crate_name.replace('-', "_")));
+    assert!(path.exists(), "{} missing: {crate_name} is a dev-dependency, which cargo builds", path.display());
     path
 }
 
