@@ -51,8 +51,11 @@ pub fn fetch(addr: &str, timeout: Duration) -> Result<CountsPerUnit, String> {
     let mut s = TcpStream::connect_timeout(&target, timeout).map_err(io)?;
     s.set_read_timeout(Some(timeout)).map_err(io)?;
     s.set_write_timeout(Some(timeout)).map_err(io)?;
-    // HTTP/1.0: the server closes after the page, and sends no chunked encoding
-    write!(s, "GET /netftapi2.xml HTTP/1.0\r\nHost: {with_port}\r\n\r\n").map_err(io)?;
+    // HTTP/1.0: the server closes after the page, and sends no chunked encoding. The
+    // request in one write: `write!` on the stream wrote it in three pieces, and a server
+    // that answers the first and closes with the rest unread resets the connection
+    let request = format!("GET /netftapi2.xml HTTP/1.0\r\nHost: {with_port}\r\n\r\n");
+    s.write_all(request.as_bytes()).map_err(io)?;
     let mut body = Vec::new();
     s.take(MAX_PAGE as u64 + 1).read_to_end(&mut body).map_err(io)?;
     if body.len() > MAX_PAGE {

@@ -395,6 +395,20 @@ impl Sensor {
     }
 }
 
+/// A request's head, read to its blank line (at most 4 KiB, within the socket's timeout):
+/// closing with part of a request unread would reset the connection under the answer.
+fn read_request(s: &mut std::net::TcpStream) -> Vec<u8> {
+    let mut req = Vec::with_capacity(256);
+    let mut buf = [0u8; 1024];
+    while req.len() < 4096 && !req.windows(4).any(|w| w == b"\r\n\r\n") {
+        match s.read(&mut buf) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => req.extend_from_slice(&buf[..n]),
+        }
+    }
+    req
+}
+
 /// Serves the configuration page until stopped: one request a connection, HTTP/1.0.
 fn serve_page(listener: TcpListener, page: String, stop: Arc<AtomicBool>) {
     let _ = listener.set_nonblocking(true);
@@ -403,9 +417,8 @@ fn serve_page(listener: TcpListener, page: String, stop: Arc<AtomicBool>) {
             Ok((mut s, _)) => {
                 let _ = s.set_nonblocking(false);
                 let _ = s.set_read_timeout(Some(Duration::from_secs(1)));
-                let mut req = [0u8; 4096];
-                let n = s.read(&mut req).unwrap_or(0);
-                let line = String::from_utf8_lossy(&req[..n]);
+                let req = read_request(&mut s);
+                let line = String::from_utf8_lossy(&req);
                 let answer = if line.starts_with("GET /netftapi2.xml ") {
                     format!("HTTP/1.0 200 OK\r\nContent-Type: text/xml\r\nContent-Length: {}\r\n\r\n{page}", page.len())
                 } else {

@@ -79,6 +79,34 @@ fn counts_are_scaled_by_the_calibration_page_in_newtons_and_newton_metres() {
     wrong.stop().unwrap();
 }
 
+/// A request that arrives in pieces (a client that writes its head in several writes, a
+/// network that splits it) is read to its blank line before the page is sent: answering
+/// the first piece and closing with the rest unread reset the connection under the answer,
+/// which failed the lab's start now and then ("Connection reset by peer").
+#[test]
+fn the_simulated_page_answers_a_request_that_arrives_in_pieces() {
+    use std::io::{Read, Write};
+    let mut cfg = SimConfig::new(local());
+    cfg.page = Some(local());
+    let sim = Simulator::start(cfg, Drive::Shared).unwrap();
+    for _ in 0..3 {
+        let mut s = std::net::TcpStream::connect(sim.page_addr().unwrap()).unwrap();
+        s.write_all(b"GET /netftapi2.xml HTTP/1.0\r\n").unwrap();
+        // half a request: no answer yet (the old page answered here, and closed)
+        s.set_read_timeout(Some(Duration::from_millis(150))).unwrap();
+        let mut early = [0u8; 64];
+        let e = s.read(&mut early).expect_err("no answer to half a request");
+        assert!(matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut), "{e}");
+        s.set_read_timeout(Some(Duration::from_secs(3))).unwrap();
+        s.write_all(b"Host: 127.0.0.1\r\n\r\n").unwrap();
+        let mut answer = String::new();
+        s.read_to_string(&mut answer).expect("the whole answer, no reset");
+        assert!(answer.starts_with("HTTP/1.0 200 OK") && answer.contains("<cfgcpf>"), "{answer}");
+    }
+    let scale = supple_netft::calibration::fetch(&sim.page_addr().unwrap().to_string(), Duration::from_secs(3)).unwrap();
+    assert!(scale.force > 0.0 && scale.torque > 0.0, "{scale:?}");
+}
+
 #[test]
 fn the_bias_at_start_tares_the_sensors_offset_and_the_load_then_on() {
     let mut cfg = SimConfig::new(local());
