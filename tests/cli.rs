@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use supple_testing::Scratch;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf()
@@ -11,10 +12,8 @@ fn supple(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_supple")).args(args).current_dir(root()).output().expect("run supple")
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("supple-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+fn tmp(name: &str) -> Scratch {
+    Scratch::new("cli", name)
 }
 
 fn text(b: &[u8]) -> String {
@@ -676,25 +675,23 @@ fn an_assembly_demonstration_records_and_fits() {
 }
 
 /// staged_small.ron with the fit's `components` and `select` set, its pipelines by
-/// absolute path, in a folder of its own.
-fn staged_with(name: &str, components: &str) -> PathBuf {
+/// absolute path, as `staged.ron` in a folder of its own (returned).
+fn staged_with(name: &str, components: &str) -> Scratch {
     let dir = tmp(name);
-    std::fs::create_dir_all(&dir).unwrap();
     let p = root().join("pipelines");
     let text = std::fs::read_to_string(p.join("assembly/staged_small.ron"))
         .unwrap()
         .replace("\"../assembly_demo.ron\"", &format!("{:?}", p.join("assembly_demo.ron")))
         .replace("\"reproduce.ron\"", &format!("{:?}", p.join("assembly/reproduce.ron")))
         .replace("components: 3,", components);
-    let file = dir.join("staged.ron");
-    std::fs::write(&file, text).unwrap();
-    file
+    std::fs::write(dir.join("staged.ron"), text).unwrap();
+    dir
 }
 
 #[test]
 fn a_fit_stage_sweeps_k_and_the_report_charts_it() {
-    let file = staged_with("sweep", "components: (2, 3), select: \"cv\",");
-    let out = file.parent().unwrap().join("out");
+    let dir = staged_with("sweep", "components: (2, 3), select: \"cv\",");
+    let (file, out) = (dir.join("staged.ron"), dir.join("out"));
     let o = supple(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
     let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit/fit.json")).unwrap()).unwrap();
@@ -718,8 +715,8 @@ fn a_fit_stage_sweeps_k_and_the_report_charts_it() {
     );
     // refused before anything runs: a range the wrong way round, a criterion not known
     for (components, expect) in [("components: (3, 2),", "expected a range A ≤ B"), ("components: (2, 3), select: \"aic\",", "select")] {
-        let file = staged_with("sweep-bad", components);
-        let out = file.parent().unwrap().join("out");
+        let dir = staged_with("sweep-bad", components);
+        let (file, out) = (dir.join("staged.ron"), dir.join("out"));
         let o = supple(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
         assert_eq!(o.status.code(), Some(2), "{components}: {}", text(&o.stderr));
         assert!(text(&o.stderr).contains(expect), "{components}: {}", text(&o.stderr));

@@ -4,7 +4,7 @@
 //! password. Every process is started by this test and killed by its id if it outlives
 //! its bound; scouting is off and every endpoint is on 127.0.0.1.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Child;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -17,7 +17,7 @@ use support::{finish, free_port, signal, start, text};
 const FILE: &str = "pipelines/distributed/reproduce.ron";
 const PIPELINE: &str = "reproduce_distributed";
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> supple_testing::Scratch {
     support::tmp("distributed", name)
 }
 

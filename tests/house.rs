@@ -191,7 +191,7 @@ fn no_crate_has_an_import_circle_between_its_modules() {
     assert!(checked > 60, "only {checked} modules read");
     // the check sees a circle where there is one: two modules naming each other, through
     // `crate::` and `super::`
-    let dir = std::env::temp_dir().join(format!("supple-house-{}", std::process::id()));
+    let dir = supple_testing::Scratch::new("house", "circle");
     std::fs::create_dir_all(dir.join("a")).unwrap();
     std::fs::write(dir.join("lib.rs"), "mod a;\nmod b;\n").unwrap();
     std::fs::write(dir.join("a/mod.rs"), "mod c;\n").unwrap();
@@ -200,7 +200,6 @@ fn no_crate_has_an_import_circle_between_its_modules() {
     let found = circle(&module_edges(&dir));
     std::fs::write(dir.join("b.rs"), "// use crate::a::c::X;\n").unwrap();
     let none = circle(&module_edges(&dir));
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(found.as_ref().is_some_and(|c| c.contains(&"a::c".to_string()) && c.contains(&"b".to_string())), "{found:?}");
     assert!(none.is_none(), "a comment is no import: {none:?}");
 }

@@ -5,13 +5,13 @@
 //! would measure the machine, not FRI. Every process is killed by its id if it outlives
 //! its bound.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
 mod support;
 use support::{counter, f, finish, free_port, sensor_ports, start, text};
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> supple_testing::Scratch {
     support::tmp("lab", name)
 }
 

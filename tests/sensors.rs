@@ -8,13 +8,13 @@
 //! mocap` on a recording. Every process is killed by its id if it outlives its bound;
 //! every address is on 127.0.0.1 (multicast out of 127.0.0.1, TTL 0).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
 mod support;
 use support::{counter, f, finish, free_port, root, sensor_ports, signal, start, text};
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> supple_testing::Scratch {
     support::tmp("sensors", name)
 }
 

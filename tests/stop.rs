@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 mod support;
 use support::{finish, root, signal, start, text};
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> supple_testing::Scratch {
     support::tmp("stop", name)
 }
 

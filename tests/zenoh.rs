@@ -10,7 +10,7 @@ use std::time::Duration;
 mod support;
 use support::{free_port, start, text};
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> supple_testing::Scratch {
     support::tmp("zenoh", name)
 }
 

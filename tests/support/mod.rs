@@ -11,12 +11,9 @@ pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf()
 }
 
-/// An empty scratch folder of this test process.
-pub fn tmp(suite: &str, name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("supple-{suite}-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// An empty scratch folder of this test, removed when it passes.
+pub fn tmp(suite: &str, name: &str) -> supple_testing::Scratch {
+    supple_testing::Scratch::new(suite, name)
 }
 
 /// Starts `supple` with these arguments in the repository's root, its output piped.
@@ -96,11 +93,14 @@ pub fn python_imports(modules: &str, pip: &str) -> Result<(), String> {
 }
 
 /// A model fitted by the main job's CI pipeline (its demonstrations and fit), once per test
-/// process, in `suite`'s temporary folder (its demonstrations beside it, under `demos/`).
+/// process, in `suite`'s folder under cargo's `CARGO_TARGET_TMPDIR` (its demonstrations
+/// beside it, under `demos/`): the tests of a suite share it for the process's life, which
+/// a scratch folder's guard in a static would outlive, and the next run writes over it.
 pub fn main_job_model(suite: &str) -> &'static Path {
     static MODEL: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     MODEL.get_or_init(|| {
-        let dir = tmp(suite, "main_job");
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("supple-{suite}-main_job"));
+        let _ = std::fs::remove_dir_all(&dir);
         let o = finish(start(&["run", "pipelines/assembly/ci.ron", "--out", dir.to_str().unwrap(), "--quiet"]), Duration::from_secs(300)).0;
         assert!(o.status.success(), "the main job: {}", text(&o.stderr));
         dir.join("fit/model-wls-higham.ron")

@@ -93,8 +93,7 @@ fn a_queue_the_live_thread_cannot_empty_drops_and_counts() {
 
 #[test]
 fn a_recording_is_replayed_whole_and_an_unfinished_one_up_to_its_end() {
-    let dir = std::env::temp_dir().join(format!("supple-live-replay-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = supple_testing::Scratch::new("live", "replay");
     let path = dir.join("r.mcap");
     let topics = vec![("/policy/cmd".to_string(), MsgType::Impedance), ("/view/scene".to_string(), MsgType::SceneUpdate)];
     let mut rec = supple_recording::McapRecorder::create(&path, &topics, supple_recording::Backpressure::Block).unwrap();
@@ -125,5 +124,4 @@ fn a_recording_is_replayed_whole_and_an_unfinished_one_up_to_its_end() {
     assert!(supple_live::replay(&server, b"hello", 1.0, &stop).unwrap_err().0.contains("not an MCAP file"));
     assert!(supple_live::replay(&server, &bytes, f64::NAN, &stop).unwrap_err().0.contains("expected a finite number above 0"));
     server.stop();
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -385,7 +385,7 @@ mod tests {
 
     #[test]
     fn rows_start_when_every_stream_has_a_message_and_hold_the_latest() {
-        let dir = std::env::temp_dir().join(format!("supple-csv-{}", std::process::id()));
+        let dir = supple_testing::Scratch::new("csv", "rows");
         let path = dir.join("t.csv");
         let topics = vec![("/lwr/tool".to_string(), MsgType::PoseStamped), ("/load/spring".to_string(), MsgType::WrenchStamped)];
         let mut r = CsvRecorder::create(&path, &topics, Backpressure::Block).unwrap();
@@ -412,12 +412,11 @@ mod tests {
         assert_eq!(lines[1], "0.002,0.2,0,0,0,0,0,1,0,0,-2.5,0,0,0");
         assert_eq!(lines[2], "0.004,0.3,0,0,0,0,0,1,0,0,-2.5,0,0,0");
         assert_eq!(lines.len(), 3);
-        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
     fn a_stream_that_changes_width_is_refused_and_no_file_is_left() {
-        let dir = std::env::temp_dir().join(format!("supple-csv-w-{}", std::process::id()));
+        let dir = supple_testing::Scratch::new("csv", "width");
         let path = dir.join("cmd.csv");
         let mut r = CsvRecorder::create(&path, &[("/policy/cmd".to_string(), MsgType::Impedance)], Backpressure::Block).unwrap();
         let m = Impedance { activations: vec![0.5, 0.5], ..Default::default() };
@@ -427,6 +426,5 @@ mod tests {
         assert!(e.to_string().contains("`/policy/cmd` had 24 values per message when the table began and has 23 now"), "{e}");
         drop(r);
         assert!(!path.exists() && !path.with_extension("csv.tmp").exists());
-        std::fs::remove_dir_all(&dir).ok();
     }
 }

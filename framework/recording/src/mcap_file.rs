@@ -524,10 +524,8 @@ mod tests {
     use super::*;
     use supple_msgs::WrenchStamped;
 
-    fn dir(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("supple-mcap-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        d
+    fn dir(name: &str) -> supple_testing::Scratch {
+        supple_testing::Scratch::new("mcap", name)
     }
 
     /// A recording of `n` wrenches at 1 kHz of log time, `pad` bytes of frame id each.

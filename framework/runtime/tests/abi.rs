@@ -112,7 +112,7 @@ fn panics_become_errors_and_the_runtime_lives_on() {
     // in create
     let text = pipeline_with(&lib, r#""x": (plugin: "panicky", params: (panic_in_create: true)),"#, r#""gen.out -> x.in""#);
     let plan = plan_text("panic.ron", &text).unwrap();
-    match run(&plan, RunOptions::new(tmpdir("abi-panic-create"))) {
+    match run(&plan, RunOptions::new(&tmpdir("abi-panic-create"))) {
         Err(RunError::Create { node, message }) => {
             assert_eq!(node, "x");
             assert!(message.contains("plugin panicked in create: panicky was asked to panic when made"), "{message}");
@@ -121,6 +121,6 @@ fn panics_become_errors_and_the_runtime_lives_on() {
     }
     // and the same process runs a good pipeline afterwards
     let good = pipeline_with(&lib, r#""x": (plugin: "panicky", params: (after_steps: 1000)),"#, r#""gen.out -> x.in""#);
-    let report = run(&plan_text("ok.ron", &good).unwrap(), RunOptions::new(tmpdir("abi-after"))).unwrap();
+    let report = run(&plan_text("ok.ron", &good).unwrap(), RunOptions::new(&tmpdir("abi-after"))).unwrap();
     assert_eq!(report.ticks, 50);
 }

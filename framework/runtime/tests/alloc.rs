@@ -78,7 +78,7 @@ fn a_node_can_drive_the_wall_clock() {
         links: ["krc.out -> g.in"])"#;
     let p = supple_runtime::pipeline::parse_str("driven.ron", text, ".".into(), &[]).unwrap();
     let plan = supple_runtime::plan(p, &mut r).unwrap();
-    let rep = run(&plan, RunOptions::new(tmpdir("driven"))).unwrap();
+    let rep = run(&plan, RunOptions::new(&tmpdir("driven"))).unwrap();
     assert_eq!(rep.ticks, 100);
     let p50 = rep.nodes[0].period.p50_us;
     assert!(p50 > 1800.0 && p50 < 4000.0, "the driver's 2 ms cycle sets the period: {p50} µs");

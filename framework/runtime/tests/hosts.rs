@@ -30,7 +30,7 @@ fn run_host(
     host: &str,
     transport: &mut dyn Transport,
     tag: &str,
-) -> (Result<supple_runtime::RunReport, RunError>, std::path::PathBuf) {
+) -> (Result<supple_runtime::RunReport, RunError>, supple_testing::Scratch) {
     let plan = plan_text("spread.ron", text).unwrap();
     let out = tmpdir(tag);
     let mut opts = RunOptions::new(&out);

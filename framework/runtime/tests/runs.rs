@@ -18,7 +18,7 @@ const NOISY: &str = r#"Pipeline(
     recordings: [(file: "rec.mcap", ports: ["gen.out", "slow.out"]), (file: "rec.csv", ports: ["gen.out", "slow.out"])],
 )"#;
 
-fn run_noisy(seed: u64, tag: &str) -> (Vec<u8>, std::path::PathBuf) {
+fn run_noisy(seed: u64, tag: &str) -> (Vec<u8>, supple_testing::Scratch) {
     let plan = plan_text("noisy.ron", &NOISY.replace("SEED", &seed.to_string())).unwrap();
     let out = tmpdir(tag);
     let report = run(&plan, RunOptions::new(&out)).unwrap();
@@ -133,11 +133,11 @@ fn a_live_source_holds_no_run_open_but_runs_to_the_duration_alone() {
     }},
 )"#
     );
-    let report = run(&plan_text("live.ron", &text).unwrap(), RunOptions::new(tmpdir("live-with-replay"))).unwrap();
+    let report = run(&plan_text("live.ron", &text).unwrap(), RunOptions::new(&tmpdir("live-with-replay"))).unwrap();
     assert_eq!(report.ticks, 500);
     // alone: nothing ends it but the duration
     let text = r#"Pipeline(name: "live", clock: Sim(rate_hz: 1000, duration_s: 0.3), nodes: { "device": (plugin: "test-live") })"#;
-    let report = run(&plan_text("live.ron", text).unwrap(), RunOptions::new(tmpdir("live-alone"))).unwrap();
+    let report = run(&plan_text("live.ron", text).unwrap(), RunOptions::new(&tmpdir("live-alone"))).unwrap();
     assert_eq!(report.ticks, 300);
 }
 
@@ -152,7 +152,7 @@ fn replay_with_a_missing_topic_fails_before_running() {
         out.join("rec.mcap")
     );
     let plan = plan_text("replay.ron", &text).unwrap();
-    match run(&plan, RunOptions::new(tmpdir("replay-missing-out"))) {
+    match run(&plan, RunOptions::new(&tmpdir("replay-missing-out"))) {
         Err(RunError::Create { node, message }) => {
             assert_eq!(node, "play");
             assert!(message.contains("no messages on topic `/ft/wrench`"), "{message}");
@@ -162,7 +162,7 @@ fn replay_with_a_missing_topic_fails_before_running() {
     }
     let text = text.replace("rec.mcap", "nothing.mcap");
     let plan = plan_text("replay.ron", &text).unwrap();
-    let e = run(&plan, RunOptions::new(tmpdir("replay-missing-file"))).unwrap_err();
+    let e = run(&plan, RunOptions::new(&tmpdir("replay-missing-file"))).unwrap_err();
     assert!(e.to_string().contains("cannot read"), "{e}");
     // a corrupt file
     let bad = tmpdir("corrupt").join("bad.mcap");
@@ -241,7 +241,7 @@ fn wall_clock_keeps_its_period() {
     let text = r#"Pipeline(name: "wall", clock: Wall(rate_hz: 200, duration_s: 0.25),
         nodes: { "gen": (plugin: "signal", params: (shape: Constant, amplitude: [1, 0, 0, 0, 0, 0])) })"#;
     let plan = plan_text("wall.ron", text).unwrap();
-    let report = run(&plan, RunOptions::new(tmpdir("wall"))).unwrap();
+    let report = run(&plan, RunOptions::new(&tmpdir("wall"))).unwrap();
     assert_eq!(report.clock, "wall");
     assert_eq!(report.ticks, 50);
     // paced, not as fast as possible (generous bounds: the machine is shared)

@@ -59,7 +59,11 @@ const PIPE: &str = r#"Pipeline(
     recordings: [(file: "w.mcap", ports: ["w.out"])],
 )"#;
 
-fn run_with(ticks_to_stop: Option<u64>, stop_after: u64, tag: &str) -> (supple_runtime::RunReport, Vec<(u64, bool)>, std::path::PathBuf) {
+fn run_with(
+    ticks_to_stop: Option<u64>,
+    stop_after: u64,
+    tag: &str,
+) -> (supple_runtime::RunReport, Vec<(u64, bool)>, supple_testing::Scratch) {
     let log = Arc::new(Mutex::new(vec![]));
     let mut r = Registry::default();
     supple_runtime::builtin::register(|p| r.register_boxed(p));

@@ -6,7 +6,11 @@
 //!   so the tests beside one, and a simulator's own threads, do not add to it.
 //! - [`Io`], a node's inputs and outputs for stepping it outside the runtime, with which
 //!   outputs the last step wrote.
+//! - [`Scratch`], a test's scratch folder, removed when the test passes.
 #![deny(missing_docs)]
+
+mod scratch;
+pub use scratch::Scratch;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use supple_msgs::Msg;

@@ -73,8 +73,7 @@ fn the_fit_refuses_too_few_or_collinear_pairs() {
 
 #[test]
 fn a_calibration_file_that_is_not_one_is_refused_with_its_name() {
-    let dir = std::env::temp_dir().join(format!("supple-calibration-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = supple_testing::Scratch::new("calibration", "bad");
     let bad = dir.join("bad.ron");
     std::fs::write(&bad, "(translation: [0.0, 0.0], rotation: [0.0, 0.0, 0.0, 1.0])").unwrap();
     let e = Calibration::read(&bad).unwrap_err();

@@ -3,15 +3,13 @@
 //! joins files in order and reports the first bad one.
 
 use std::path::{Path, PathBuf};
+use supple_testing::Scratch;
 use supple_tpgmm::data::{read_csv, TaskData};
 use supple_tpgmm::fit_job::{load_demos, FitArgs, Select};
 use supple_tpgmm::FitOptions;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("supple-data-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> Scratch {
+    Scratch::new("data", name)
 }
 
 /// A CSV of D = 2, P = 2 with `rows` rows; frame 1 is `scale`·I at offset (b, 0), and

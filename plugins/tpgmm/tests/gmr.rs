@@ -268,8 +268,7 @@ fn the_tpgmr_node_retrieves_the_position_for_the_current_frame() {
     let mut model = random_model(3, 2, 4, 77);
     model.variables = vec!["t".into(), "x".into(), "y".into(), "z".into()];
     model.position = vec![1, 2, 3];
-    let dir = std::env::temp_dir().join(format!("supple-tpgmr-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = supple_testing::Scratch::new("tpgmr", "pose");
     model.save(&dir.join("m.ron")).unwrap();
     let mut plugins: Vec<Box<dyn Plugin>> = vec![];
     supple_tpgmm::register(|p| plugins.push(p));
@@ -279,7 +278,7 @@ fn the_tpgmr_node_retrieves_the_position_for_the_current_frame() {
     assert_eq!(ports.inputs.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(), ["frame_frame_1"]);
     assert_eq!(ports.outputs[0].ty, MsgType::PoseWithCovarianceStamped);
     let mut ctx = NodeContext::for_test("gmr");
-    ctx.base_dir = dir.clone();
+    ctx.base_dir = dir.to_path_buf();
     let mut node = plugin.create_node(&params, &ctx).unwrap();
     let mut io = supple_testing::Io::outputs(&[MsgType::PoseWithCovarianceStamped]);
     io.inputs = vec![None];
@@ -336,7 +335,6 @@ fn the_tpgmr_node_retrieves_the_position_for_the_current_frame() {
     assert!(e.message.contains("no variable `t`") && e.message.contains("a, x, y, z"), "{}", e.message);
     let e = plugin.create_node(&Params::from_ron("(model: \"m.ron\", frames: [(\"frame_0\", Fixed)])"), &ctx).err().unwrap();
     assert!(e.message.contains("the model has 2 frames"), "{}", e.message);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -347,14 +345,13 @@ fn the_tpgmr_node_conditions_on_the_wrench() {
     let mut model = random_model(3, 2, 10, 91);
     model.variables = ["t", "x", "y", "z", "fx", "fy", "fz", "tx", "ty", "tz"].iter().map(|v| v.to_string()).collect();
     model.position = vec![1, 2, 3];
-    let dir = std::env::temp_dir().join(format!("supple-tpgmr-wrench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = supple_testing::Scratch::new("tpgmr", "wrench");
     model.save(&dir.join("m.ron")).unwrap();
     let mut plugins: Vec<Box<dyn Plugin>> = vec![];
     supple_tpgmm::register(|p| plugins.push(p));
     let plugin = plugins.into_iter().find(|p| p.info().name == "tpgmr").unwrap();
     let mut ctx = NodeContext::for_test("gmr");
-    ctx.base_dir = dir.clone();
+    ctx.base_dir = dir.to_path_buf();
     let w = WrenchStamped {
         wrench: supple_msgs::Wrench {
             force: supple_msgs::Vector3 { x: 3.0, y: -1.5, z: 8.0 },
@@ -426,5 +423,4 @@ fn the_tpgmr_node_conditions_on_the_wrench() {
         let e = plugin.ports(&params).err().map(|e| e.to_string()).unwrap_or_default();
         assert!(e.contains(expect), "{inputs}: {e}");
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -43,8 +43,7 @@ fn pose_at(t: Time, x: [f64; 3]) -> Msg {
 
 #[test]
 fn stale_inputs_ramp_to_the_safe_stiffness() {
-    let dir = std::env::temp_dir().join(format!("supple-node-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = supple_testing::Scratch::new("node", "policy");
     let path = model_file(&dir);
     let params = Params::from_ron(format!(
         "(model: {:?}, frames: [(\"base\", Fixed), (\"leg\", Pose)], safe_stiffness: 150.0, max_age_s: 0.05, ramp_s: 0.1, k_max: 1000.0)",
@@ -112,8 +111,7 @@ impl Finite for Impedance {
 
 #[test]
 fn bad_models_are_refused_when_the_node_is_made() {
-    let dir = std::env::temp_dir().join(format!("supple-node-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = supple_testing::Scratch::new("node", "bad");
     let plugin = supple_tpgmm::node::PolicyPlugin;
     let ctx = NodeContext::for_test("policy");
     let mk = |model: &str, frames: &str| Params::from_ron(format!("(model: {model:?}, frames: {frames})"));

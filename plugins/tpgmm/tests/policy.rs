@@ -122,8 +122,7 @@ fn policy_respects_its_limits_and_refuses_bad_input() {
 
 #[test]
 fn model_file_round_trip_and_bad_files() {
-    let dir = std::env::temp_dir().join(format!("supple-model-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = supple_testing::Scratch::new("model", "policy");
     let m = with_stiffness(model(9, 2, 3, 6));
     let path = dir.join("m.ron");
     m.save(&path).unwrap();

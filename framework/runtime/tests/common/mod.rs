@@ -107,11 +107,9 @@ pub fn example_library(crate_name: &str) -> PathBuf {
     path
 }
 
-pub fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("supple-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// This test's scratch folder, removed when it passes.
+pub fn tmpdir(name: &str) -> supple_testing::Scratch {
+    supple_testing::Scratch::new("test", name)
 }
 
 /// The force along x of every WrenchStamped a recording holds on topic `topic`.
