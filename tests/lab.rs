@@ -262,6 +262,7 @@ fn the_sink_answers_every_measurement_of_the_krc_and_neither_side_refuses_any() 
     assert!(counts.contains("refused 0") && counts.contains("rejected 0"), "{counts}");
 }
 
+#[cfg(feature = "distributed")]
 #[test]
 fn the_simulated_krc_takes_the_persons_wrench_from_a_zenoh_key_and_refuses_what_is_no_wrench() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());

@@ -50,8 +50,8 @@ pub(super) enum Command {
         /// Serve the run live over the Foxglove WebSocket protocol (every output port, and
         /// a scene-view's scene) on this address, 127.0.0.1:8765 when none is given. On the
         /// Sim clock the run is paced to real time so that there is something to watch.
-        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = supple_live::DEFAULT_ADDR)]
-        live: Option<String>,
+        #[arg(long, value_name = "ADDR", num_args = 0..=1)]
+        live: Option<Option<String>>,
         /// With --live on the Sim clock: pace the run to this multiple of real time.
         #[arg(long, value_name = "X", requires = "live")]
         live_speed: Option<f64>,
@@ -128,8 +128,8 @@ pub(super) enum Command {
         summary: bool,
         /// Serve the recording over the Foxglove WebSocket protocol on this address
         /// (127.0.0.1:8765 when none is given), paced by its log times.
-        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = supple_live::DEFAULT_ADDR, conflicts_with_all = ["summary", "topic"])]
-        live: Option<String>,
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, conflicts_with_all = ["summary", "topic"])]
+        live: Option<Option<String>>,
         /// With --live: this multiple of the recording's speed.
         #[arg(long, value_name = "X", default_value_t = 1.0, requires = "live")]
         speed: f64,

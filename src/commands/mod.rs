@@ -8,15 +8,20 @@ mod fit;
 mod graph;
 mod inspect;
 mod interrupt;
+#[cfg(feature = "live")]
+mod live;
+#[cfg(feature = "distributed")]
+mod network;
 mod network_flags;
 mod plugins;
 mod recover;
 mod replay;
 mod retrieve;
 mod run;
+#[cfg(feature = "distributed")]
 mod topic;
 
-use args::{CalibrateCommand, Cli, Command, NatNetCommand, NetFtCommand, RobotCommand, SimCommand, TopicCommand};
+use args::{CalibrateCommand, Cli, Command, NatNetCommand, NetFtCommand, RobotCommand, SimCommand};
 use clap::Parser;
 use std::ffi::OsString;
 use std::io::IsTerminal;
@@ -55,20 +60,33 @@ pub fn main(args: Vec<OsString>) -> i32 {
         Command::Run { file, set, out, quiet, host, ros2_domain, realtime, live, live_speed, zenoh } => {
             run::cmd_run(&file, &set, run::RunFlags { out, quiet, host, ros2_domain, realtime, live, live_speed, zenoh })
         }
-        Command::Router { listen, config } => topic::cmd_router(&listen, config.as_deref()),
+        Command::Router { listen, config } => {
+            #[cfg(feature = "distributed")]
+            return topic::cmd_router(&listen, config.as_deref());
+            #[cfg(not(feature = "distributed"))]
+            return left_out(crate::Part::Distributed, "`supple router`", (listen, config));
+        }
         Command::Validate { file, set } => run::cmd_validate(&file, &set),
         Command::Plugins { load, json } => plugins::cmd_plugins(&load, json),
         Command::Graph { file, format } => graph::cmd_graph(&file, format),
-        Command::Replay { file, live: Some(addr), speed, .. } => replay::cmd_replay_live(&file, &addr, speed),
+        Command::Replay { file, live: Some(addr), speed, .. } => {
+            #[cfg(feature = "live")]
+            return live::cmd_replay_live(&file, addr.as_deref(), speed);
+            #[cfg(not(feature = "live"))]
+            return left_out(crate::Part::Live, "`supple replay --live`", (file, addr, speed));
+        }
         Command::Replay { file, topic, summary, .. } => replay::cmd_replay(&file, topic.as_deref(), summary),
         Command::Fit(flags) => fit::cmd_fit(*flags),
         Command::Retrieve { model, frames, input, out } => retrieve::cmd_retrieve(&model, &frames, &input, &out),
+        #[cfg(not(feature = "distributed"))]
+        Command::Topic { command } => left_out(crate::Part::Distributed, "`supple topic`", command),
+        #[cfg(feature = "distributed")]
         Command::Topic { command } => match command {
-            TopicCommand::List { ros2, json, wait, zenoh } => topic::cmd_list(&zenoh.options_for(None, 5.0, true), &ros2, json, wait),
-            TopicCommand::Echo { key_expr, ros2, count, duration, json, zenoh } => {
+            args::TopicCommand::List { ros2, json, wait, zenoh } => topic::cmd_list(&zenoh.options_for(None, 5.0, true), &ros2, json, wait),
+            args::TopicCommand::Echo { key_expr, ros2, count, duration, json, zenoh } => {
                 topic::cmd_echo(&zenoh.options_for(None, 5.0, true), &key_expr, &ros2, count, duration, json)
             }
-            TopicCommand::Hz { key_expr, ros2, duration, settle, json, zenoh } => {
+            args::TopicCommand::Hz { key_expr, ros2, duration, settle, json, zenoh } => {
                 topic::cmd_hz(&zenoh.options_for(None, 5.0, true), &key_expr, &ros2, duration, settle, json)
             }
         },
@@ -91,6 +109,14 @@ pub fn main(args: Vec<OsString>) -> i32 {
             }
         },
     }
+}
+
+/// A command of a part this build leaves out: says which feature brings it (`_args`, the
+/// command's own, unused here).
+#[cfg(not(all(feature = "distributed", feature = "live")))]
+fn left_out<T>(part: crate::Part, what: &str, _args: T) -> i32 {
+    eprintln!("error: {}", part.needed_by(what));
+    EXIT_INVALID
 }
 
 fn color() -> bool {

@@ -32,9 +32,21 @@ pub(super) struct ZenohFlags {
 }
 
 impl ZenohFlags {
+    /// Whether any of these flags was given (they set up a Zenoh session, which a build
+    /// without the `distributed` part cannot open).
+    pub(super) fn is_set(&self) -> bool {
+        !self.connect.is_empty()
+            || !self.listen.is_empty()
+            || self.config.is_some()
+            || self.mode.is_some()
+            || self.multicast_scouting
+            || self.connect_timeout.is_some()
+    }
+
     /// The session options: the pipeline file's settings for the host (if any), with
     /// these flags over them (a list given here replaces the file's). `autoconnect`:
     /// connect to the hosts gossip tells of (the tools do; a host does not).
+    #[cfg(feature = "distributed")]
     pub(super) fn options_for(
         &self,
         decl: Option<&supple_runtime::pipeline::HostDecl>,

@@ -1,5 +1,5 @@
 //! `supple plugins`: every plugin the registry knows (built in and `--load`ed), with its
-//! role, ports, parameters and origin.
+//! role, ports, parameters and origin; and the built-in ones this build leaves out.
 
 use super::{EXIT_INVALID, EXIT_OK};
 use std::path::PathBuf;
@@ -56,6 +56,9 @@ pub(super) fn cmd_plugins(load: &[PathBuf], json: bool) -> i32 {
             let d = p.default.as_ref().map(|d| format!(" = {d}")).unwrap_or_else(|| " (required)".into());
             println!("    param {}: {}{}  — {}", p.name, p.ty, d, p.doc);
         }
+    }
+    for (name, how) in r.left_out_all() {
+        println!("{name}  not in this build: {how}");
     }
     EXIT_OK
 }

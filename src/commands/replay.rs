@@ -1,6 +1,7 @@
 //! `supple replay`: a recording's messages as JSON lines, or a summary of its topics. An
 //! unfinished recording (the `.tmp` of a process that was killed) is read up to its last
-//! whole chunk, with a warning saying so.
+//! whole chunk, with a warning saying so. (`--live`, serving it to Foxglove, is the live
+//! part's: `live.rs`.)
 
 use super::{EXIT_INVALID, EXIT_OK};
 use std::path::Path;
@@ -47,51 +48,4 @@ pub(super) fn cmd_replay(file: &Path, topic: Option<&str>, summary: bool) -> i32
         println!("{} {:.9} {}", rec.topics[*ti].name, *t as f64 * 1e-9, json);
     }
     EXIT_OK
-}
-
-/// `supple replay FILE --live [ADDR] [--speed X]`: the recording served over the Foxglove
-/// WebSocket protocol, paced by its log times, until its end or Ctrl-C.
-pub(super) fn cmd_replay_live(file: &Path, addr: &str, speed: f64) -> i32 {
-    if !(speed.is_finite() && speed > 0.0) {
-        eprintln!("error: --speed {speed}: expected a finite multiple of the recording's speed above 0, such as 1 or 4");
-        return EXIT_INVALID;
-    }
-    let bytes = match std::fs::read(file) {
-        Ok(b) => b,
-        Err(e) => {
-            eprintln!("error: cannot read {}: {e}", file.display());
-            return EXIT_INVALID;
-        }
-    };
-    let server = match supple_live::LiveServer::start(addr, &format!("supple replay: {}", file.display()), 1024) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: --live: {e}");
-            return super::EXIT_FAILURE;
-        }
-    };
-    eprintln!(
-        "live view of {} on {} at {speed}× (Foxglove: Open connection → Foxglove WebSocket → this address)",
-        file.display(),
-        server.url()
-    );
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        let _ = signal_hook::flag::register(sig, stop.clone());
-    }
-    let r = supple_live::replay(&server, &bytes, speed, &stop);
-    server.stop();
-    match r {
-        Ok(rep) => {
-            if let Some(cut) = &rep.cut {
-                eprintln!("warning: {}: the recording ends early ({cut}); served up to there", file.display());
-            }
-            println!("served {} messages on {} channels, {:.3} s of the recording", rep.messages, rep.channels, rep.seconds);
-            EXIT_OK
-        }
-        Err(e) => {
-            eprintln!("error: {}: {e}", file.display());
-            EXIT_INVALID
-        }
-    }
 }

@@ -4,6 +4,7 @@
 use super::interrupt::Interrupts;
 use super::network_flags::ZenohFlags;
 use super::{load_and_plan, overrides, report_invalid, EXIT_FAILURE, EXIT_INVALID, EXIT_OK};
+use crate::{Part, Parts};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use supple_runtime::pipeline::PipelineFile;
@@ -107,7 +108,7 @@ pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
         let domain = decl.domain.map_or_else(|| "ROS_DOMAIN_ID or 0".to_string(), |d| d.to_string());
         println!(
             "  ROS 2{at} (domain {domain}, namespace {}):",
-            decl.namespace.as_deref().unwrap_or(supple_zenoh::ros2::DEFAULT_NAMESPACE)
+            decl.namespace.as_deref().unwrap_or(supple_runtime::pipeline::Ros2Decl::DEFAULT_NAMESPACE)
         );
         for o in plan.ros2_outputs(h, topics.as_deref()) {
             println!("    publishes  {} ({}, {})", o.topic, o.ty.ros_name(), o.ty.type_hash());
@@ -129,69 +130,6 @@ pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
     EXIT_OK
 }
 
-/// The ROS 2 publication of a run: the `ros2:` section that applies here (or the one
-/// `--ros2-domain` asks for), its domain resolved.
-struct Ros2Run {
-    options: supple_zenoh::ros2::Ros2Options,
-    topics: Option<Vec<String>>,
-    router: Option<Option<String>>,
-}
-
-fn ros2_run(plan: &supple_runtime::Plan, host: Option<&str>, flag: Option<u32>) -> Result<Option<Ros2Run>, i32> {
-    let Some(decl) = plan.ros2(host).or_else(|| flag.map(|_| Default::default())) else { return Ok(None) };
-    let domain = match (flag, decl.domain) {
-        (None, Some(d)) => d,
-        _ => super::topic::ros2_domain(flag)?,
-    };
-    Ok(Some(Ros2Run {
-        options: supple_zenoh::ros2::Ros2Options {
-            domain,
-            namespace: decl.namespace.unwrap_or_else(|| supple_zenoh::ros2::DEFAULT_NAMESPACE.into()),
-        },
-        topics: decl.topics.map(|t| t.into_iter().map(|(name, _)| name).collect()),
-        router: decl.router,
-    }))
-}
-
-/// An output mirrored to ROS 2: (node index, port index, ROS topic name).
-type MirroredOutput = (usize, usize, String);
-
-/// Announces this process's nodes in the ROS 2 graph and makes the publishers of the
-/// outputs it mirrors there; returns them with each output's (node, port, ROS name).
-fn ros2_mirror(
-    plan: &supple_runtime::Plan,
-    host: Option<&str>,
-    run: &Ros2Run,
-    sessions: &supple_zenoh::nodes::Sessions,
-) -> Result<(supple_zenoh::ros2::Ros2Mirror, Vec<MirroredOutput>), String> {
-    let graph = sessions.ros2().map_err(|e| {
-        format!(
-            "{e}\n  (a run that publishes to ROS 2 connects to rmw_zenoh's router, at {} unless --connect or the host's entry says otherwise: start one with `supple router` or `ros2 run rmw_zenoh_cpp rmw_zenohd`)",
-            supple_zenoh::ros2::DEFAULT_ROUTER
-        )
-    })?;
-    for n in plan.nodes.iter().filter(|n| !n.name.starts_with("record:") && (host.is_none() || n.host.as_deref() == host)) {
-        graph.node(&n.name)?;
-    }
-    let mut published = vec![];
-    let mut topics = vec![];
-    for o in plan.ros2_outputs(host, run.topics.as_deref()) {
-        if o.ros_topic != o.topic {
-            tracing::warn!("{} is published to ROS 2 as {} (a ROS 2 name has letters, digits and `_` only)", o.topic, o.ros_topic);
-        }
-        topics.push((plan.nodes[o.node].name.clone(), o.ros_topic.clone(), o.ty));
-        published.push((o.node, o.port, o.ros_topic));
-    }
-    let mirror = supple_zenoh::ros2::Ros2Mirror::new(graph.clone(), &topics)?;
-    tracing::info!(
-        "ROS 2 domain {}, namespace {}: publishing {}",
-        graph.options().domain,
-        graph.options().namespace,
-        if published.is_empty() { "no topic".to_string() } else { published.iter().map(|p| p.2.as_str()).collect::<Vec<_>>().join(", ") }
-    );
-    Ok((mirror, published))
-}
-
 /// `supple run`'s flags beside the file and its overrides.
 pub(super) struct RunFlags {
     pub(super) out: Option<PathBuf>,
@@ -199,14 +137,38 @@ pub(super) struct RunFlags {
     pub(super) host: Option<String>,
     pub(super) ros2_domain: Option<u32>,
     pub(super) realtime: Option<u8>,
-    pub(super) live: Option<String>,
+    /// `--live`, with its address if one was given.
+    pub(super) live: Option<Option<String>>,
     pub(super) live_speed: Option<f64>,
     pub(super) zenoh: ZenohFlags,
 }
 
+impl RunFlags {
+    /// What these flags and `plan` ask of the optional parts, each with what asks.
+    fn parts_asked(&self, plan: &supple_runtime::Plan) -> Vec<(Part, String)> {
+        let mut asked = vec![];
+        if let Some(h) = &self.host {
+            asked.push((Part::Distributed, format!("--host {h} (a host's Zenoh session)")));
+        }
+        if self.ros2_domain.is_some() {
+            asked.push((Part::Distributed, "--ros2-domain (ROS 2 over Zenoh)".to_string()));
+        }
+        let sections = std::iter::once(None).chain(plan.hosts().into_iter().map(Some));
+        if sections.into_iter().any(|h| plan.ros2(h).is_some()) {
+            asked.push((Part::Distributed, format!("the pipeline `{}`'s `ros2:` section (ROS 2 over Zenoh)", plan.pipeline.name)));
+        }
+        if self.zenoh.is_set() {
+            asked.push((Part::Distributed, "the Zenoh flags (--connect, --listen, --zenoh-config, --zenoh-mode, ...)".to_string()));
+        }
+        if self.live.is_some() {
+            asked.push((Part::Live, "--live".to_string()));
+        }
+        asked
+    }
+}
+
 pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
-    let RunFlags { out, quiet, host, ros2_domain, realtime, live, live_speed, zenoh } = flags;
-    if let Some(x) = live_speed {
+    if let Some(x) = flags.live_speed {
         if !(x.is_finite() && x > 0.0) {
             eprintln!("error: --live-speed {x}: expected a finite multiple of real time above 0, such as 1 or 0.25");
             return EXIT_INVALID;
@@ -214,48 +176,44 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
     }
     // the Zenoh source and sink nodes share the run's session: the host's, or one opened
     // from these flags
-    let sessions = std::sync::Arc::new(supple_zenoh::nodes::Sessions::default());
-    sessions.set_options(zenoh.options_for(None, 30.0, false));
-    let mut r = crate::registry_with(sessions.clone());
-    if live.is_some() && matches!(supple_runtime::pipeline::load_any(file, &[]), Ok(PipelineFile::Stages(_))) {
+    #[cfg(feature = "distributed")]
+    let (mut r, sessions) = super::network::registry(&flags.zenoh);
+    #[cfg(not(feature = "distributed"))]
+    let mut r = crate::registry();
+    if flags.live.is_some() && matches!(supple_runtime::pipeline::load_any(file, &[]), Ok(PipelineFile::Stages(_))) {
         eprintln!(
             "error: --live: {} is a staged file (several runs and jobs); --live serves one pipeline: run one of its stages' pipelines with --live",
             file.display()
         );
         return EXIT_INVALID;
     }
-    if let Some(code) = run_if_staged(file, set, &out, quiet, &mut r) {
+    if let Some(code) = run_if_staged(file, set, &flags.out, flags.quiet, &mut r) {
         return code;
     }
     let plan = match load_and_plan(file, set, &mut r) {
         Ok(p) => p,
         Err(code) => return code,
     };
-    let ros2 = match set_up_ros2(file, &plan, host.as_deref(), ros2_domain, &zenoh, &sessions) {
-        Ok(r) => r,
+    let asked = flags.parts_asked(&plan);
+    if let Err(e) = Parts::BUILT.refuse(asked.iter().map(|(p, w)| (*p, w.as_str()))) {
+        eprintln!("error: {e}");
+        return EXIT_INVALID;
+    }
+    if !plan.hosts().is_empty() && flags.host.is_none() {
+        eprintln!("note: the pipeline runs on hosts {}; without --host every node runs in this process", plan.hosts().join(", "));
+    }
+    #[cfg(feature = "distributed")]
+    let mut network = match super::network::Network::open(file, &plan, flags.host.as_deref(), flags.ros2_domain, &flags.zenoh, &sessions) {
+        Ok(n) => n,
         Err(code) => return code,
     };
-    let mut transport = match open_host(file, &plan, host.as_deref(), &zenoh, ros2.as_ref(), &sessions) {
-        Ok(t) => t,
+    #[cfg(feature = "live")]
+    let mut live = match flags.live.as_ref().map(|addr| super::live::LiveRun::start(addr.as_deref(), &plan, flags.live_speed)).transpose() {
+        Ok(l) => l,
         Err(code) => return code,
     };
-    let mut mirror = match &ros2 {
-        None => None,
-        Some(r) => match ros2_mirror(&plan, host.as_deref(), r, &sessions) {
-            Ok(m) => Some(m),
-            Err(e) => {
-                eprintln!("error: ROS 2: {e}");
-                return EXIT_FAILURE;
-            }
-        },
-    };
-    let sim = matches!(plan.pipeline.clock, supple_runtime::pipeline::ClockSpec::Sim { .. });
-    let mut live_tap = match live.as_deref().map(|addr| start_live(addr, &plan, sim, live_speed)).transpose() {
-        Ok(t) => t,
-        Err(code) => return code,
-    };
-    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&plan.pipeline.name));
-    let bar = progress_bar(quiet, &plan.pipeline.name);
+    let out_dir = flags.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&plan.pipeline.name));
+    let bar = progress_bar(flags.quiet, &plan.pipeline.name);
     let mut progress = |done: u64, total: u64| {
         if let Some(b) = &bar {
             if total > 0 {
@@ -270,141 +228,24 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
     let mut opts = RunOptions::new(&out_dir);
     opts.progress = Some(&mut progress);
     opts.stop = Some(interrupts.flag());
-    opts.realtime_priority = realtime;
-    if let (Some(name), Some(t)) = (&host, transport.as_mut()) {
-        opts.host = Some(supple_runtime::scheduler::HostRun { name: name.clone(), transport: t });
-    }
-    if let Some((m, outputs)) = mirror.as_mut() {
-        opts.mirror = Some(supple_runtime::scheduler::MirrorRun { outputs: std::mem::take(outputs), transport: m });
-    }
-    if let Some(t) = live_tap.as_mut() {
-        opts.tap = Some(t);
-        if sim {
-            opts.pace = Some(live_speed.unwrap_or(1.0));
-        }
+    opts.realtime_priority = flags.realtime;
+    #[cfg(feature = "distributed")]
+    network.attach(flags.host.as_deref(), &mut opts);
+    #[cfg(feature = "live")]
+    if let Some(l) = live.as_mut() {
+        l.attach(&mut opts);
     }
     let result = supple_runtime::run(&plan, opts);
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
     match result {
-        Ok(report) => outcome(&report, &plan, &out_dir, quiet, &interrupts),
+        Ok(report) => outcome(&report, &plan, &out_dir, flags.quiet, &interrupts),
         Err(e) => {
             eprintln!("error: {e}");
             EXIT_FAILURE
         }
     }
-}
-
-/// The run's ROS 2 side: a `ros2:` section or `--ros2-domain` (refused on a Sim clock),
-/// and the options of the session the `ros2-topic` nodes share.
-fn set_up_ros2(
-    file: &Path,
-    plan: &supple_runtime::Plan,
-    host: Option<&str>,
-    ros2_domain: Option<u32>,
-    zenoh: &ZenohFlags,
-    sessions: &supple_zenoh::nodes::Sessions,
-) -> Result<Option<Ros2Run>, i32> {
-    let ros2 = ros2_run(plan, host, ros2_domain)?;
-    if ros2.is_some() && matches!(plan.pipeline.clock, supple_runtime::pipeline::ClockSpec::Sim { .. }) {
-        eprintln!(
-            "error: --ros2-domain: {} runs on a Sim clock; ROS 2 nodes run in real time and read Unix stamps: run it on the wall clock, such as --set 'clock=Wall(rate_hz: {}, duration_s: None)'",
-            file.display(),
-            plan.pipeline.clock.rate_hz()
-        );
-        return Err(EXIT_INVALID);
-    }
-    if ros2.is_some() || has_ros2_nodes(plan) {
-        let options = match &ros2 {
-            Some(r) => r.options.clone(),
-            // ros2-topic nodes without a section: the environment's domain
-            None => supple_zenoh::ros2::Ros2Options { domain: super::topic::ros2_domain(None)?, ..Default::default() },
-        };
-        sessions.set_ros2_options(options);
-        if host.is_none() {
-            // as rmw_zenoh's sessions do, connect to the peers the router tells of (a
-            // router does not forward between peers; ROS nodes connect here in turn)
-            sessions.set_options(super::topic::with_router(
-                zenoh.options_for(None, 30.0, true),
-                ros2.as_ref().and_then(|r| r.router.as_ref()),
-                !zenoh.connect.is_empty(),
-            ));
-        }
-    }
-    Ok(ros2)
-}
-
-fn has_ros2_nodes(plan: &supple_runtime::Plan) -> bool {
-    plan.nodes.iter().any(|n| n.info.name == "ros2-topic" || n.info.name == "ros2-topic-sink")
-}
-
-/// With `--host`: this host's Zenoh transport, announced (its nodes and links); without,
-/// none, and a note where the pipeline names hosts.
-fn open_host(
-    file: &Path,
-    plan: &supple_runtime::Plan,
-    host: Option<&str>,
-    zenoh: &ZenohFlags,
-    ros2: Option<&Ros2Run>,
-    sessions: &supple_zenoh::nodes::Sessions,
-) -> Result<Option<supple_zenoh::ZenohTransport>, i32> {
-    let hosts = plan.hosts();
-    let Some(h) = host else {
-        if !hosts.is_empty() {
-            eprintln!("note: the pipeline runs on hosts {}; without --host every node runs in this process", hosts.join(", "));
-        }
-        return Ok(None);
-    };
-    if !hosts.contains(&h) {
-        eprintln!(
-            "error: --host {h}: no node of {} runs there; expected one of {}",
-            file.display(),
-            if hosts.is_empty() { "(none: the pipeline names no host)".to_string() } else { hosts.join(", ") }
-        );
-        return Err(EXIT_INVALID);
-    }
-    let mut options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == h), 30.0, false);
-    if ros2.is_some() || has_ros2_nodes(plan) {
-        options = super::topic::with_router(options, ros2.and_then(|r| r.router.as_ref()), !zenoh.connect.is_empty());
-    }
-    let opened = supple_zenoh::ZenohTransport::open(&options).and_then(|mut t| {
-        let links = plan.host_links(h);
-        let info = |l: &[(String, supple_msgs::MsgType)]| {
-            l.iter().map(|(k, ty)| supple_zenoh::KeyInfo { key: k.clone(), ty: ty.ros_name().into() }).collect()
-        };
-        t.announce(&supple_zenoh::HostInfo {
-            pipeline: plan.pipeline.name.clone(),
-            host: h.to_string(),
-            pid: std::process::id(),
-            nodes: plan.nodes_on(h).into_iter().map(String::from).collect(),
-            publishes: info(&links.publishes),
-            subscribes: info(&links.subscribes),
-        })?;
-        sessions.set_session(t.session().clone());
-        Ok(t)
-    });
-    opened.map(Some).map_err(|e| {
-        eprintln!("error: host {h}: {e}");
-        EXIT_FAILURE
-    })
-}
-
-/// `--live`: the live view's server on `addr`, and its tap.
-fn start_live(addr: &str, plan: &supple_runtime::Plan, sim: bool, live_speed: Option<f64>) -> Result<supple_live::LiveTap, i32> {
-    let server = supple_live::LiveServer::start(addr, &format!("supple: {}", plan.pipeline.name), 1024).map_err(|e| {
-        eprintln!("error: --live: {e}");
-        EXIT_FAILURE
-    })?;
-    let tap = supple_live::LiveTap::new(server, supple_live::LiveOptions::default());
-    eprintln!("live view on {} (Foxglove: Open connection → Foxglove WebSocket → this address)", tap.url());
-    if sim {
-        eprintln!(
-            "the Sim clock is paced to {} for the live view (--live-speed X to change it)",
-            live_speed.map_or("real time".to_string(), |x| format!("{x}× real time"))
-        );
-    }
-    Ok(tap)
 }
 
 /// A progress bar on a terminal, unless `--quiet`.
@@ -452,4 +293,57 @@ fn outcome(report: &supple_runtime::RunReport, plan: &supple_runtime::Plan, out_
     }
     println!("outputs in {}", out_dir.display());
     EXIT_OK
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan(extra: &str) -> supple_runtime::Plan {
+        let text = format!(
+            r#"Pipeline(name: "asks", clock: Wall(rate_hz: 100, duration_s: Some(1.0)), nodes: {{
+                "gen": (plugin: "signal", params: (shape: Constant, amplitude: [1, 0, 0, 0, 0, 0])),
+            }}, recordings: [(file: "r.mcap", ports: ["gen.out"])], {extra})"#
+        );
+        let p = supple_runtime::pipeline::parse_str("asks.ron", &text, ".".into(), &[]).unwrap();
+        supple_runtime::plan(p, &mut crate::registry()).unwrap()
+    }
+
+    fn flags() -> RunFlags {
+        RunFlags {
+            out: None,
+            quiet: true,
+            host: None,
+            ros2_domain: None,
+            realtime: None,
+            live: None,
+            live_speed: None,
+            zenoh: ZenohFlags::default(),
+        }
+    }
+
+    /// What a build without Zenoh and the live view refuses, before it opens anything.
+    #[test]
+    fn a_run_asks_for_the_parts_its_flags_and_its_pipeline_need() {
+        let none = Parts { distributed: false, live: false };
+        let refused = |f: &RunFlags, p: &supple_runtime::Plan| {
+            none.refuse(f.parts_asked(p).iter().map(|(p, w)| (*p, w.as_str()))).err().unwrap_or_default()
+        };
+        assert_eq!(refused(&flags(), &plan("")), "", "a plain run asks for nothing");
+        let live = RunFlags { live: Some(None), ..flags() };
+        assert!(refused(&live, &plan("")).starts_with("--live needs supple's `live` part"), "{}", refused(&live, &plan("")));
+        let host = RunFlags { host: Some("control".into()), ..flags() };
+        assert!(refused(&host, &plan("")).starts_with("--host control (a host's Zenoh session) needs supple's `distributed` part"));
+        let domain = RunFlags { ros2_domain: Some(3), ..flags() };
+        assert!(refused(&domain, &plan("")).starts_with("--ros2-domain"));
+        let e = refused(&flags(), &plan("ros2: (domain: 3)"));
+        assert!(e.starts_with("the pipeline `asks`'s `ros2:` section (ROS 2 over Zenoh) needs"), "{e}");
+        let mut zenoh = flags();
+        zenoh.zenoh.connect = vec!["tcp/127.0.0.1:7447".into()];
+        assert!(refused(&zenoh, &plan("")).starts_with("the Zenoh flags"));
+        // the full build refuses none of it
+        let full = Parts { distributed: true, live: true };
+        let all = RunFlags { live: Some(None), host: Some("h".into()), ros2_domain: Some(1), ..flags() };
+        assert!(full.refuse(all.parts_asked(&plan("ros2: (domain: 3)")).iter().map(|(p, w)| (*p, w.as_str()))).is_ok());
+    }
 }

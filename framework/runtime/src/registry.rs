@@ -41,6 +41,7 @@ pub struct Registry {
     entries: BTreeMap<String, Entry>,
     jobs: BTreeMap<String, (Arc<dyn Job>, JobInfo)>,
     libraries: Vec<Arc<Library>>,
+    not_built: BTreeMap<String, String>,
 }
 
 impl Registry {
@@ -110,5 +111,18 @@ impl Registry {
     /// Every plugin name.
     pub fn names(&self) -> Vec<&str> {
         self.entries.keys().map(String::as_str).collect()
+    }
+    /// Marks a plugin this build left out, with how to get it (a build with a feature,
+    /// say), so that a pipeline naming it is told so instead of "unknown plugin".
+    pub fn not_built(&mut self, name: &str, how_to_get_it: &str) {
+        self.not_built.insert(name.to_string(), how_to_get_it.to_string());
+    }
+    /// How to get a plugin this build left out; None for a plugin it has or never knew.
+    pub fn left_out(&self, name: &str) -> Option<&str> {
+        self.not_built.get(name).filter(|_| !self.entries.contains_key(name)).map(String::as_str)
+    }
+    /// The plugins this build left out, with how to get each.
+    pub fn left_out_all(&self) -> impl Iterator<Item = (&str, &str)> {
+        self.not_built.iter().filter(|(n, _)| !self.entries.contains_key(*n)).map(|(n, h)| (n.as_str(), h.as_str()))
     }
 }

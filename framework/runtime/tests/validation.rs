@@ -34,6 +34,23 @@ fn unknown_plugin() {
 }
 
 #[test]
+fn a_plugin_this_build_left_out_says_how_to_get_it() {
+    let text = std::fs::read_to_string(bad("unknown_plugin.ron")).unwrap();
+    let mut r = registry();
+    r.not_built("sigmal", "a build with the `signals` feature");
+    let p = supple_runtime::pipeline::parse_str("left_out.ron", &text, ".".into(), &[]).unwrap();
+    let d = supple_runtime::plan(p, &mut r).err().expect("not valid").0.remove(0);
+    assert_eq!((d.line, d.column), (5, 25), "{d}");
+    assert_eq!(d.message, "plugin `sigmal` is not in this build");
+    assert_eq!(d.expected.as_deref(), Some("a build with the `signals` feature"));
+    assert_eq!(r.left_out_all().collect::<Vec<_>>(), [("sigmal", "a build with the `signals` feature")]);
+    // a plugin that is registered is not left out, whatever was marked
+    r.not_built("signal", "never shown");
+    assert_eq!(r.left_out("signal"), None);
+    assert!(r.left_out_all().all(|(n, _)| n != "signal"));
+}
+
+#[test]
 fn unknown_port() {
     let (d, u) = one("unknown_port.ron");
     check(&d, &u, 8, 18, "wrench", "node `gen` (plugin `signal`) has no output port `wrench`", "`out` (WrenchStamped)");

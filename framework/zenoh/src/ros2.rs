@@ -45,8 +45,9 @@ pub const ADMIN_SPACE: &str = "@ros2_lv";
 pub const DEFAULT_ROUTER: &str = "tcp/localhost:7447";
 /// Where `supple router` listens unless told otherwise (as `rmw_zenohd` does).
 pub const ROUTER_LISTEN: &str = "tcp/[::]:7447";
-/// The namespace supple's nodes are announced under unless the pipeline says otherwise.
-pub const DEFAULT_NAMESPACE: &str = "/supple";
+/// The namespace supple's nodes are announced under unless the pipeline says otherwise
+/// (the pipeline's `ros2:` section's default).
+pub const DEFAULT_NAMESPACE: &str = supple_runtime::pipeline::Ros2Decl::DEFAULT_NAMESPACE;
 /// The type hash a ROS 2 Humble publisher writes (it has none).
 pub const HASH_NOT_SUPPORTED: &str = "TypeHashNotSupported";
 

@@ -91,6 +91,11 @@ pub(crate) fn cmd_sim_krc(f: KrcFlags) -> i32 {
         },
         None => None,
     };
+    let zenoh_asked = f.zenoh_key.as_ref().map(|_| "--zenoh-key").into_iter().chain(f.zenoh.is_set().then_some("the Zenoh flags"));
+    if let Err(e) = crate::Parts::BUILT.refuse(zenoh_asked.map(|w| (crate::Part::Distributed, w))) {
+        return fail(e, EXIT_INVALID);
+    }
+    #[cfg(feature = "distributed")]
     let mut live = match &f.zenoh_key {
         Some(key) => match supple_zenoh::wrench::LatestWrench::open(key, &f.zenoh.options_for(None, 5.0, true)) {
             Ok(z) => Some(z),
@@ -124,6 +129,7 @@ pub(crate) fn cmd_sim_krc(f: KrcFlags) -> i32 {
         if let Some(w) = &wrenches {
             krc.set_external(supple_recording::looped_at(w, t0.elapsed().as_secs_f64()).map_or([0.0; 6], |x| x.1));
         }
+        #[cfg(feature = "distributed")]
         if let Some(z) = live.as_mut() {
             krc.set_external(z.now());
         }
@@ -145,6 +151,7 @@ pub(crate) fn cmd_sim_krc(f: KrcFlags) -> i32 {
         std::thread::sleep(Duration::from_millis(2));
     }
     println!("{:.3} s: stopped; {}", t0.elapsed().as_secs_f64(), at(&krc));
+    #[cfg(feature = "distributed")]
     if let Some(z) = &live {
         println!("wrenches from Zenoh: {} taken, {} refused", z.taken, z.refused);
     }

@@ -154,7 +154,8 @@ pub struct HostDecl {
 pub struct Ros2Decl {
     /// The ROS domain (`ROS_DOMAIN_ID`; by default that variable's value, else 0).
     pub domain: Option<u32>,
-    /// The namespace supple's nodes are announced under (default `/supple`).
+    /// The namespace supple's nodes are announced under (default
+    /// [`Ros2Decl::DEFAULT_NAMESPACE`]).
     pub namespace: Option<String>,
     /// The topics to publish (`/node/port`), each with where it stands; by default the
     /// outputs that are recorded or that cross to another host.
@@ -168,6 +169,9 @@ pub struct Ros2Decl {
 }
 
 impl Ros2Decl {
+    /// The namespace supple's nodes are announced under unless the pipeline says otherwise.
+    pub const DEFAULT_NAMESPACE: &'static str = "/supple";
+
     /// `other`'s settings over these (a host's over the pipeline's).
     pub fn over(&self, other: &Ros2Decl) -> Ros2Decl {
         Ros2Decl {

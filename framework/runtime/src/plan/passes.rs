@@ -73,6 +73,11 @@ impl Planner<'_> {
     fn plan_node(&mut self, d: &NodeDecl, registry: &Registry) -> Option<PlannedNode> {
         let src = &self.src;
         let Some(entry) = registry.get(&d.plugin) else {
+            if let Some(how) = registry.left_out(&d.plugin) {
+                self.errs
+                    .push(Diagnostic::new(src, d.plugin_span.clone(), format!("plugin `{}` is not in this build", d.plugin)).expected(how));
+                return None;
+            }
             let names = registry.names();
             let mut diag = Diagnostic::new(src, d.plugin_span.clone(), format!("unknown plugin `{}`", d.plugin))
                 .expected(format!("one of {}", names_list(&names)));
