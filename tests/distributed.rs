@@ -327,17 +327,35 @@ fn a_host_with_a_wrong_password_is_refused() {
     .unwrap();
     let (a, b) = (format!("tcp/127.0.0.1:{}", free_port()), format!("tcp/127.0.0.1:{}", free_port()));
     let f = spread.to_str().unwrap();
-    let robot = start(&["run", f, "--host", "robot", "--listen", &a, "--config", &robot_conf, "--quiet"]);
+    // (each run's outputs in the scratch folder, not the repository's out/)
+    let out = |host: &str| dir.join(host).display().to_string();
+    let robot = start(&["run", f, "--host", "robot", "--listen", &a, "--config", &robot_conf, "--out", &out("robot"), "--quiet"]);
     std::thread::sleep(Duration::from_millis(300));
-    let refused =
-        start(&["run", f, "--host", "control", "--connect", &a, "--listen", &b, "--config", &bad, "--connect-timeout", "2", "--quiet"]);
+    let refused = start(&[
+        "run",
+        f,
+        "--host",
+        "control",
+        "--connect",
+        &a,
+        "--listen",
+        &b,
+        "--config",
+        &bad,
+        "--connect-timeout",
+        "2",
+        "--out",
+        &out("refused"),
+        "--quiet",
+    ]);
     let o = finish(refused, Duration::from_secs(20)).0;
     assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
     let e = text(&o.stderr);
     assert!(e.contains("host control: cannot open the Zenoh session") && e.contains("refused the user or password"), "{e}");
     assert!(!text(&o.stdout).contains("show "), "a refused host ran its nodes: {}", text(&o.stdout));
     // the right password is let in, and its printer shows what the robot host sends
-    let good_run = start(&["run", f, "--host", "control", "--connect", &a, "--listen", &b, "--config", &good, "--quiet"]);
+    let good_run =
+        start(&["run", f, "--host", "control", "--connect", &a, "--listen", &b, "--config", &good, "--out", &out("control"), "--quiet"]);
     let c = finish(good_run, Duration::from_secs(30)).0;
     assert!(c.status.success(), "{}", text(&c.stderr));
     assert!(text(&c.stdout).contains("show "), "{}", text(&c.stdout));

@@ -182,8 +182,12 @@ fn a_foxglove_client_sees_the_reproduction_and_its_scene_live() {
                 let s = SceneUpdate::from_cdr(payload).expect("a SceneUpdate in CDR");
                 let ids: Vec<&str> = s.entities.iter().map(|e| e.id.as_str()).collect();
                 assert_eq!(ids, ["arm", "stiffness", "forces", "gaussians", "task"]);
-                assert!(s.entities[0].cylinders.len() >= 4 && s.entities[3].spheres.len() == 5, "the arm and the model's 5 Gaussians");
-                scenes += 1;
+                assert!(s.entities[0].cylinders.len() >= 4, "the arm's links");
+                // the model's 5 Gaussians, from the first scene that knows the leg's frame
+                // on (the one at t = 0, before the scene's first leg pose, has none)
+                let gaussians = s.entities[3].spheres.len();
+                assert!(gaussians == 5 || (gaussians == 0 && scenes == 0), "{gaussians} Gaussians after {scenes} scenes with 5");
+                scenes += (gaussians == 5) as usize;
             }
             s => panic!("a message for subscription {s}, which this client never made"),
         }

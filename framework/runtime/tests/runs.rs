@@ -165,7 +165,8 @@ fn replay_with_a_missing_topic_fails_before_running() {
     let e = run(&plan, RunOptions::new(&tmpdir("replay-missing-file"))).unwrap_err();
     assert!(e.to_string().contains("cannot read"), "{e}");
     // a corrupt file
-    let bad = tmpdir("corrupt").join("bad.mcap");
+    let corrupt = tmpdir("corrupt");
+    let bad = corrupt.join("bad.mcap");
     std::fs::write(&bad, b"\x89MCAP0\r\nnot really").unwrap();
     assert!(read_recording(&bad).is_err());
 }
