@@ -153,8 +153,8 @@ impl RunFlags {
         if self.ros2_domain.is_some() {
             asked.push((Part::Distributed, "--ros2-domain (ROS 2 over Zenoh)".to_string()));
         }
-        let sections = std::iter::once(None).chain(plan.hosts().into_iter().map(Some));
-        if sections.into_iter().any(|h| plan.ros2(h).is_some()) {
+        let mut sections = std::iter::once(None).chain(plan.hosts().into_iter().map(Some));
+        if sections.any(|h| plan.ros2(h).is_some()) {
             asked.push((Part::Distributed, format!("the pipeline `{}`'s `ros2:` section (ROS 2 over Zenoh)", plan.pipeline.name)));
         }
         if self.zenoh.is_set() {

@@ -20,11 +20,6 @@ impl Scratch {
         std::fs::create_dir_all(&path).unwrap_or_else(|e| panic!("scratch folder {}: {e}", path.display()));
         Scratch { path }
     }
-
-    /// The folder's path.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
 }
 
 impl Deref for Scratch {
