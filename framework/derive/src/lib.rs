@@ -14,7 +14,9 @@ use syn::{Attribute, Expr, Fields, ItemStruct, Lit, LitStr, Type};
 
 /// Declares a plugin's parameter struct, each parameter once.
 ///
-/// Put it above the struct's `#[derive(serde::Deserialize)]`. Every field needs a doc
+/// It derives serde's `Deserialize` for the struct, refusing unknown fields (through
+/// `supple_plugin_api::serde`, so a plugin needs no serde dependency); a struct that wants
+/// its own derive writes `#[derive(serde::Deserialize)]` below this attribute. Every field needs a doc
 /// comment (what it means, with its unit): it becomes the parameter's doc. A field without
 /// `#[param(default ...)]` is required. Field attributes:
 ///
@@ -62,10 +64,12 @@ fn expand(mut item: ItemStruct) -> syn::Result<Tokens> {
     if !item.generics.params.is_empty() {
         return Err(syn::Error::new(item.generics.span(), "#[params]: a parameter struct has no generics"));
     }
-    let Fields::Named(named) = &mut item.fields else {
+    if !matches!(item.fields, Fields::Named(_)) {
         return Err(syn::Error::new(item.span(), "#[params]: expected a struct with named fields"));
-    };
+    }
     let mut fields = Vec::new();
+    add_deserialize(&mut item.attrs);
+    let Fields::Named(named) = &mut item.fields else { unreachable!("checked above") };
     for f in named.named.iter_mut() {
         let field = read_field(f)?;
         if field.default.is_some() {
@@ -100,7 +104,8 @@ fn expand(mut item: ItemStruct) -> syn::Result<Tokens> {
         let n = &f.name;
         let text = default_text(&name, &f.ident, text);
         Some(quote! {{
-            #[derive(::serde::Deserialize)]
+            #[derive(::supple_plugin_api::serde::Deserialize)]
+            #[serde(crate = "::supple_plugin_api::serde")]
             struct One { #(#attrs)* #ident: #ty }
             let text: ::std::string::String = #text;
             let one: One = ::supple_plugin_api::Params::from_ron(::std::format!("({}: {})", #n, text))
@@ -136,6 +141,24 @@ fn expand(mut item: ItemStruct) -> syn::Result<Tokens> {
             }
         }
     })
+}
+
+/// Derives `Deserialize` through `supple_plugin_api::serde` (so a plugin needs no serde of
+/// its own), refusing unknown fields (a misspelt parameter is an error, not a default),
+/// unless the struct derives it itself.
+fn add_deserialize(attrs: &mut Vec<Attribute>) {
+    let derives_it = attrs.iter().filter(|a| a.path().is_ident("derive")).any(|a| {
+        let mut found = false;
+        let _ = a.parse_nested_meta(|m| {
+            found |= m.path.segments.last().is_some_and(|s| s.ident == "Deserialize");
+            Ok(())
+        });
+        found
+    });
+    if !derives_it {
+        attrs.push(syn::parse_quote!(#[derive(::supple_plugin_api::serde::Deserialize)]));
+        attrs.push(syn::parse_quote!(#[serde(crate = "::supple_plugin_api::serde", deny_unknown_fields)]));
+    }
 }
 
 fn default_fn(s: &syn::Ident, f: &syn::Ident) -> syn::Ident {

@@ -16,8 +16,25 @@
 
 use std::ffi::c_void;
 
-/// The version of this ABI. Bumped on any change of [`PluginDeclaration`] or [`PluginVTable`].
+/// The version of this ABI. Bumped on any change of [`PluginDeclaration`] or [`PluginVTable`],
+/// together with the crate's minor version: supple-plugin-api 0.N.x speaks ABI N, so a
+/// plugin built against any 0.N.x loads into a supple of ABI N (checked at compile time).
 pub const ABI_VERSION: u32 = 3;
+
+/// A version component (`env!("CARGO_PKG_VERSION_MINOR")`) as a number, at compile time.
+const fn version_number(s: &str) -> u32 {
+    let (b, mut i, mut v) = (s.as_bytes(), 0, 0u32);
+    while i < b.len() {
+        v = v * 10 + (b[i] - b'0') as u32;
+        i += 1;
+    }
+    v
+}
+
+const _: () = assert!(
+    version_number(env!("CARGO_PKG_VERSION_MAJOR")) == 0 && version_number(env!("CARGO_PKG_VERSION_MINOR")) == ABI_VERSION,
+    "supple-plugin-api's version must be 0.<ABI_VERSION>.x: bump its minor version with the ABI"
+);
 /// The exported symbol holding the [`PluginDeclaration`].
 pub const DECLARATION_SYMBOL: &[u8] = b"supple_plugin_declaration\0";
 /// The supple-plugin-api version a plugin was built against, NUL-terminated.

@@ -2,7 +2,7 @@
 //! model to the recordings of the stage before, writing a report). The runtime runs the
 //! stages in order, so no plugin has to drive another.
 
-use crate::estimator::Estimator;
+use crate::estimator::{ComponentData, Estimator};
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::plugin::{Plugin, Role};
 use std::collections::BTreeMap;
@@ -20,20 +20,44 @@ pub struct JobInfo {
     pub params: Vec<ParamSpec>,
 }
 
-/// The estimator plugins a registry knows, by name: what a job is handed so that it can
-/// make estimators without knowing the registry (or the command that built it).
+/// Where an estimator comes from, as a model and `fit.json` record it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum EstimatorSource {
+    /// Linked into supple.
+    BuiltIn,
+    /// Loaded from a plugin library.
+    Library {
+        /// The library's path, as it was loaded.
+        path: String,
+        /// The SHA-256 of the library's file when it was loaded, hex.
+        sha256: String,
+    },
+}
+
+impl std::fmt::Display for EstimatorSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EstimatorSource::BuiltIn => f.write_str("built-in"),
+            EstimatorSource::Library { path, .. } => write!(f, "library {path}"),
+        }
+    }
+}
+
+/// The estimator plugins a registry knows, by name, with where each comes from: what a
+/// job is handed so that it can make estimators without knowing the registry (or the
+/// command that built it).
 #[derive(Clone, Default)]
-pub struct Estimators(BTreeMap<String, Arc<dyn Plugin>>);
+pub struct Estimators(BTreeMap<String, (Arc<dyn Plugin>, EstimatorSource)>);
 
 impl Estimators {
     /// Adds an estimator plugin under its name; a plugin of another role is not added
     /// (returns false).
-    pub fn insert(&mut self, plugin: Arc<dyn Plugin>) -> bool {
+    pub fn insert(&mut self, plugin: Arc<dyn Plugin>, source: EstimatorSource) -> bool {
         let info = plugin.info();
         if info.role != Role::Estimator {
             return false;
         }
-        self.0.insert(info.name, plugin);
+        self.0.insert(info.name, (plugin, source));
         true
     }
     /// Whether an estimator of that name is known.
@@ -44,17 +68,70 @@ impl Estimators {
     pub fn names(&self) -> Vec<&str> {
         self.0.keys().map(String::as_str).collect()
     }
-    /// Makes the estimator `name` with its parameters; an unknown name is an error listing
-    /// the known ones.
-    pub fn create(&self, name: &str, params: &Params) -> Result<Box<dyn Estimator>, String> {
-        let plugin = self.0.get(name).ok_or_else(|| format!("no such estimator `{name}`; expected one of {}", self.names().join(", ")))?;
-        plugin.create_estimator(params).map_err(|e| format!("estimator `{name}`: {e}"))
+    /// Makes the estimator `name` with its parameters (RON), held to the stiffness
+    /// contract ([`crate::check_stiffness`]), its eigenvalues unbounded until
+    /// [`CheckedEstimator::with_max_eigenvalue`] says the arm's limit. An unknown name is an
+    /// error listing the known ones and how a plugin's is loaded; parameters that do not
+    /// parse are an error naming the estimator and its library.
+    pub fn create(&self, name: &str, params: &Params) -> Result<CheckedEstimator, String> {
+        let (plugin, source) = self.0.get(name).ok_or_else(|| {
+            format!(
+                "no estimator `{name}`; the estimators are {} (a plugin's is known once its library is loaded: \
+                 `--load LIB`, or `plugins: [\"LIB\"]` in the pipeline or stages file)",
+                self.names().iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+            )
+        })?;
+        let inner = plugin.create_estimator(params).map_err(|e| format!("estimator `{name}` ({source}): {e}"))?;
+        Ok(CheckedEstimator {
+            inner,
+            provenance: Provenance { estimator: name.to_string(), params: params.text().to_string(), source: source.clone() },
+            max_eigenvalue: f64::INFINITY,
+        })
     }
 }
 
 impl std::fmt::Debug for Estimators {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_list().entries(self.0.keys()).finish()
+    }
+}
+
+/// What made a stiffness: the estimator's name, its parameters and where it comes from.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Provenance {
+    /// The estimator's name.
+    pub estimator: String,
+    /// Its parameters, RON.
+    pub params: String,
+    /// Built in, or the library and its hash.
+    pub source: EstimatorSource,
+}
+
+/// An estimator held to the stiffness contract where its result crosses into supple:
+/// what [`Estimators::create`] gives. Its errors name the estimator, its library and the
+/// component.
+pub struct CheckedEstimator {
+    inner: Box<dyn Estimator>,
+    provenance: Provenance,
+    max_eigenvalue: f64,
+}
+
+impl CheckedEstimator {
+    /// Bounds the eigenvalues by the arm's limit, N/m (the LWR's is
+    /// [`crate::LWR_MAX_TRANSLATIONAL_STIFFNESS`]), where the caller knows the arm.
+    pub fn with_max_eigenvalue(mut self, max_eigenvalue: f64) -> Self {
+        self.max_eigenvalue = max_eigenvalue;
+        self
+    }
+    /// What makes the stiffness, for the model to record.
+    pub fn provenance(&self) -> &Provenance {
+        &self.provenance
+    }
+    /// KP_i of component `component` (for the messages), checked and made symmetric.
+    pub fn estimate(&self, component: usize, data: &ComponentData<'_>) -> Result<[f64; 9], String> {
+        let who = || format!("estimator `{}` ({}), component {component}", self.provenance.estimator, self.provenance.source);
+        let k = self.inner.estimate(data).map_err(|e| format!("{}: {e}", who()))?;
+        crate::contract::check_stiffness(&k, self.max_eigenvalue).map_err(|e| format!("{}: the stiffness {k:?} was refused: {e}", who()))
     }
 }
 

@@ -14,6 +14,7 @@
 #![deny(missing_docs)]
 
 pub mod abi;
+mod contract;
 mod counts;
 mod estimator;
 pub mod fs;
@@ -23,13 +24,20 @@ mod params;
 mod plugin;
 mod ports;
 pub mod realtime;
+pub mod testing;
 
+pub use contract::{
+    check_stiffness, symmetric_eigenvalues, ContractError, DEFINITENESS_TOLERANCE, LWR_MAX_TRANSLATIONAL_STIFFNESS, SYMMETRY_TOLERANCE,
+};
 pub use counts::{counters_of, Counts};
 pub use estimator::{ComponentData, Estimator, EstimatorError};
-pub use job::{Estimators, Job, JobContext, JobInfo};
+pub use job::{CheckedEstimator, EstimatorSource, Estimators, Job, JobContext, JobInfo, Provenance};
 pub use node::{ClockKind, Node, NodeContext, NodeError, Port, StepIo, StepIoBackend};
 pub use params::{numbers, DeclaredParams, ParamError, ParamSpec, Params};
 pub use plugin::{Plugin, PluginInfo, Ports, Role};
 pub use ports::{In, Out};
+/// serde, which a plugin's parameter struct derives `Deserialize` from (`#[params]` adds
+/// the derive through this path, so a plugin needs no serde dependency of its own).
+pub use serde;
 pub use supple_derive::params;
 pub use supple_msgs as msgs;

@@ -33,6 +33,8 @@ impl std::error::Error for LoadError {}
 pub struct Library {
     /// Where it was loaded from.
     pub path: PathBuf,
+    /// The SHA-256 of its file when it was loaded, hex.
+    pub sha256: String,
     vtable: PluginVTable,
     infos: Vec<PluginInfo>,
     _lib: libloading::Library,
@@ -92,7 +94,18 @@ pub fn load_library(path: &Path) -> Result<Library, LoadError> {
     let fail = |message: String| LoadError { path: path.to_path_buf(), message };
     // SAFETY: loading a library runs its initialisers; supple plugins are trusted code
     // the user asked for by path.
-    let lib = unsafe { libloading::Library::new(path) }.map_err(|e| fail(format!("cannot be loaded: {e}")))?;
+    if !path.is_file() {
+        return Err(fail(format!(
+            "no such file{}",
+            if path.is_relative() {
+                " (a `--load` path is relative to the working folder, a `plugins:` path to its file's folder)"
+            } else {
+                ""
+            }
+        )));
+    }
+    let sha256 = file_sha256(path).map_err(|e| fail(format!("cannot be read: {e}")))?;
+    let lib = unsafe { libloading::Library::new(path) }.map_err(|e| fail(format!("cannot be loaded: {}", with_reason(&e))))?;
     let decl: *const PluginDeclaration = unsafe {
         let sym = lib
             .get::<*const *const PluginDeclaration>(abi::DECLARATION_SYMBOL)
@@ -106,9 +119,10 @@ pub fn load_library(path: &Path) -> Result<Library, LoadError> {
     let version = unsafe { std::ptr::read(decl as *const u32) };
     if version != abi::ABI_VERSION {
         return Err(fail(format!(
-            "it was built for supple plugin ABI version {version}, this supple has ABI version {}; rebuild the plugin against supple-plugin-api {}",
-            abi::ABI_VERSION,
-            env_api_version()
+            "it was built for supple plugin ABI version {version} (supple-plugin-api 0.{version}.x); this supple speaks ABI version {abi} \
+             (its supple-plugin-api is {}): rebuild the plugin against supple-plugin-api 0.{abi}.x",
+            env_api_version(),
+            abi = abi::ABI_VERSION,
         )));
     }
     let decl = unsafe { &*decl };
@@ -132,7 +146,23 @@ pub fn load_library(path: &Path) -> Result<Library, LoadError> {
             )));
         }
     }
-    Ok(Library { path: path.to_path_buf(), vtable, infos, _lib: lib })
+    Ok(Library { path: path.to_path_buf(), sha256, vtable, infos, _lib: lib })
+}
+
+/// The error with the system's reason (libloading says only "dlopen failed" and keeps
+/// dlerror's text as its source).
+fn with_reason(e: &libloading::Error) -> String {
+    match std::error::Error::source(e) {
+        Some(reason) => format!("{e}: {reason}"),
+        None => e.to_string(),
+    }
+}
+
+/// The SHA-256 of a file, hex: which build of a library made a model.
+fn file_sha256(path: &Path) -> std::io::Result<String> {
+    use sha2::Digest;
+    let bytes = std::fs::read(path)?;
+    Ok(sha2::Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())
 }
 
 fn env_api_version() -> &'static str {
@@ -358,8 +388,9 @@ impl Estimator for LibraryEstimator {
         if s != abi::STATUS_OK {
             return Err(EstimatorError(err.text()));
         }
-        if !out.iter().all(|v| v.is_finite()) {
-            return Err(EstimatorError(format!("the plugin {} returned a stiffness that is not finite", self.lib.path.display())));
+        // no NaN passes even where this estimator is used without the contract's wrapper
+        if let Some(i) = out.iter().position(|v| !v.is_finite()) {
+            return Err(EstimatorError(format!("K[{}][{}] is {}; expected a finite stiffness, N/m", i / 3, i % 3, out[i])));
         }
         Ok(out)
     }

@@ -4,7 +4,7 @@ use crate::loader::{load_library, Library, LoadError};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use supple_plugin_api::{Estimators, Job, JobInfo, Plugin, PluginInfo, Role};
+use supple_plugin_api::{EstimatorSource, Estimators, Job, JobInfo, Plugin, PluginInfo, Role};
 
 /// Where a plugin comes from.
 #[derive(Clone, Debug, PartialEq)]
@@ -104,7 +104,14 @@ impl Registry {
     pub fn estimators(&self) -> Estimators {
         let mut e = Estimators::default();
         for entry in self.entries.values().filter(|e| e.info.role == Role::Estimator) {
-            e.insert(entry.plugin.clone());
+            let source = match &entry.origin {
+                Origin::BuiltIn => EstimatorSource::BuiltIn,
+                Origin::Library(path) => EstimatorSource::Library {
+                    path: path.display().to_string(),
+                    sha256: self.libraries.iter().find(|l| &l.path == path).map(|l| l.sha256.clone()).unwrap_or_default(),
+                },
+            };
+            e.insert(entry.plugin.clone(), source);
         }
         e
     }

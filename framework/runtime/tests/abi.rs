@@ -80,7 +80,13 @@ fn wrong_abi_version_is_refused_naming_both_versions() {
     let err = registry().load(&lib).expect_err("refused");
     let msg = err.to_string();
     assert!(msg.contains("ABI version 999"), "{msg}");
-    assert!(msg.contains(&format!("this supple has ABI version {}", supple_plugin_api::abi::ABI_VERSION)), "{msg}");
+    let abi = supple_plugin_api::abi::ABI_VERSION;
+    assert!(msg.contains(&format!("this supple speaks ABI version {abi}")), "{msg}");
+    // the version to build against, which the crate's version follows (0.N.x for ABI N)
+    assert!(msg.contains(&format!("rebuild the plugin against supple-plugin-api 0.{abi}.x")), "{msg}");
+    let api = supple_plugin_api::abi::API_VERSION;
+    let api = std::str::from_utf8(&api[..api.len() - 1]).unwrap();
+    assert!(api.starts_with(&format!("0.{abi}.")) && msg.contains(&format!("(its supple-plugin-api is {api})")), "{msg}");
     // through a pipeline file it is a diagnostic at the library's path
     let text = pipeline_with(&lib, "", "");
     let d = plan_text("abi.ron", &text).err().expect("invalid").0;
@@ -90,7 +96,72 @@ fn wrong_abi_version_is_refused_naming_both_versions() {
 #[test]
 fn not_a_plugin_library() {
     let err = registry().load(std::path::Path::new("/nonexistent/libnothing.so")).err().unwrap();
-    assert!(err.message.contains("cannot be loaded"), "{err}");
+    assert_eq!(err.message, "no such file", "{err}");
+    let err = registry().load(std::path::Path::new("nothing/libnothing.so")).err().unwrap();
+    assert!(err.message.contains("a `--load` path is relative to the working folder, a `plugins:` path to its file's folder"), "{err}");
+    // a file that is not a library: the system's reason is kept (libloading says only
+    // "dlopen failed" and holds dlerror's text as the error's source)
+    let dir = tmpdir("not-a-library");
+    let fake = dir.join("libfake.so");
+    std::fs::write(&fake, b"not an ELF file").unwrap();
+    let err = registry().load(&fake).err().unwrap();
+    assert!(err.message.starts_with("cannot be loaded: dlopen failed: "), "{err}");
+    assert!(
+        err.message.contains("libfake.so") && (err.message.contains("file too short") || err.message.contains("invalid ELF header")),
+        "{err}"
+    );
+}
+
+/// The stiffness contract holds where a library's answer crosses into supple: an
+/// asymmetric, indefinite answer, a panic and an error each name the estimator, its
+/// library and the component.
+#[test]
+fn a_library_estimator_is_held_to_the_stiffness_contract() {
+    let lib = example_library("supple-example-panicky");
+    let mut r = registry();
+    r.load(&lib).unwrap();
+    let estimators = r.estimators();
+    let offsets = [[0.01, 0.0, 0.0], [0.0, 0.02, 0.0]];
+    let forces = [[5.0, 0.0, 0.0], [0.0, 10.0, 0.0]];
+    let data = ComponentData { offsets: &offsets, forces: &forces, weights: &[1.0, 1.0], covariances: &[[0.0; 9]; 2] };
+    let who = format!("estimator `wrong-stiffness` (library {}), component 2: ", lib.display());
+    for (params, expect) in [
+        ("()", "was refused: it is not symmetric: K[0][1] = 300 but K[1][0] = 0 N/m"),
+        ("(stiffness: [-500, 0, 0, 0, 100, 0, 0, 0, 100])", "it is not positive semi-definite: its smallest eigenvalue is -500"),
+        ("(panic: true)", "wrong-stiffness was asked to panic"),
+        ("(fail: true)", "wrong-stiffness was asked to fail"),
+    ] {
+        let e = estimators.create("wrong-stiffness", &supple_plugin_api::Params::from_ron(params)).unwrap();
+        let err = e.estimate(2, &data).unwrap_err();
+        assert!(err.starts_with(&who) && err.contains(expect), "{params}: {err}");
+    }
+    // a good answer passes, made exactly symmetric, and the estimator says where it is from
+    let e = estimators
+        .create("wrong-stiffness", &supple_plugin_api::Params::from_ron("(stiffness: [800, 1e-7, 0, 0, 800, 0, 0, 0, 800])"))
+        .unwrap();
+    let k = e.estimate(0, &data).unwrap();
+    assert_eq!(k[1], k[3]);
+    let sha = match &e.provenance().source {
+        supple_plugin_api::EstimatorSource::Library { path, sha256 } => {
+            assert_eq!(path, &lib.display().to_string());
+            sha256.clone()
+        }
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(sha.len(), 64);
+    // and the arm's limit, where the caller knows it
+    let e = estimators
+        .create("wrong-stiffness", &supple_plugin_api::Params::from_ron("(stiffness: [6000, 0, 0, 0, 800, 0, 0, 0, 800])"))
+        .unwrap();
+    assert!(e.estimate(0, &data).is_ok());
+    let err = e.with_max_eigenvalue(5000.0).estimate(0, &data).unwrap_err();
+    assert!(err.contains("its largest eigenvalue, 6000.000 N/m, is above the arm's limit of 5000 N/m"), "{err}");
+    // an unknown name lists the known ones and says how a plugin's is loaded
+    let err = estimators.create("diagonal-ls", &supple_plugin_api::Params::from_ron("()")).err().unwrap();
+    assert!(
+        err.contains("no estimator `diagonal-ls`; the estimators are") && err.contains("`wrong-stiffness`") && err.contains("--load LIB"),
+        "{err}"
+    );
 }
 
 #[test]

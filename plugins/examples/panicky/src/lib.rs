@@ -1,5 +1,8 @@
-//! A test plugin that panics: in `step` after `after_steps` steps, or when made with
-//! `panic_in_create: true`. The runtime must turn each panic into an error and live on.
+//! A test plugin that misbehaves: `panicky` panics in `step` after `after_steps` steps, or
+//! when made with `panic_in_create: true`; the `wrong-stiffness` estimator answers a
+//! stiffness of its parameters (asymmetric and indefinite by default), or panics, or fails.
+//! The runtime must turn each panic into an error and live on, and the fit must refuse a
+//! stiffness that breaks the contract.
 
 use serde::Deserialize;
 use supple_plugin_api::msgs::{MsgType, WrenchStamped};
@@ -62,4 +65,50 @@ impl Node for Panicky {
     }
 }
 
-export_plugin!(roles: [Processor], plugins: [PanickyPlugin]);
+// no derive of its own: `#[params]` derives Deserialize through supple-plugin-api
+#[supple_plugin_api::params]
+struct WrongParams {
+    /// what `estimate` answers, 3×3 row-major, N/m
+    #[param(default = [-500.0, 300.0, 0.0, 0.0, 100.0, 0.0, 0.0, 0.0, 100.0])]
+    #[serde(deserialize_with = "supple_plugin_api::numbers")]
+    stiffness: [f64; 9],
+    /// panic in `estimate` instead
+    #[param(default)]
+    panic: bool,
+    /// fail in `estimate` instead (an error of its own)
+    #[param(default)]
+    fail: bool,
+}
+
+/// An estimator that answers whatever it is told to.
+pub struct WrongStiffnessPlugin;
+
+impl Plugin for WrongStiffnessPlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "wrong-stiffness".into(),
+            role: Role::Estimator,
+            doc: "answers its parameters' stiffness, or panics, or fails (tests the stiffness contract)".into(),
+            params: WrongParams::specs(),
+        }
+    }
+    fn create_estimator(&self, params: &Params) -> Result<Box<dyn Estimator>, NodeError> {
+        Ok(Box::new(Wrong(params.parse()?)))
+    }
+}
+
+struct Wrong(WrongParams);
+
+impl Estimator for Wrong {
+    fn estimate(&self, _: &ComponentData<'_>) -> Result<[f64; 9], EstimatorError> {
+        if self.0.panic {
+            panic!("wrong-stiffness was asked to panic");
+        }
+        if self.0.fail {
+            return Err(EstimatorError("wrong-stiffness was asked to fail".into()));
+        }
+        Ok(self.0.stiffness)
+    }
+}
+
+export_plugin!(roles: [Processor, Estimator], plugins: [PanickyPlugin, WrongStiffnessPlugin]);
