@@ -55,6 +55,9 @@ pub(super) enum Command {
         /// With --live on the Sim clock: pace the run to this multiple of real time.
         #[arg(long, value_name = "X", requires = "live")]
         live_speed: Option<f64>,
+        /// Load these plugin libraries first (beside the file's `plugins:`).
+        #[arg(long, value_name = "LIB")]
+        load: Vec<PathBuf>,
         #[command(flatten)]
         zenoh: ZenohFlags,
     },
@@ -75,6 +78,15 @@ pub(super) enum Command {
         /// Overrides, as for `run`.
         #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
         set: Vec<String>,
+        /// Load these plugin libraries first (beside the file's `plugins:`).
+        #[arg(long, value_name = "LIB")]
+        load: Vec<PathBuf>,
+    },
+    /// Make things: `supple new plugin NAME --role estimator` writes a plugin crate that
+    /// builds as it stands.
+    New {
+        #[command(subcommand)]
+        command: NewCommand,
     },
     /// List the plugins: name, role, ports, parameters, origin.
     Plugins {
@@ -299,4 +311,29 @@ pub(super) enum CalibrateCommand {
     /// The motion-capture frame in the robot's base, from a marker held by the arm at
     /// several poses (one recording of the tool pose and the marker's mocap pose).
     Mocap(super::calibrate::MocapFlags),
+}
+
+/// What `supple new` makes.
+#[derive(Subcommand, Debug)]
+pub(super) enum NewCommand {
+    /// A plugin crate: Cargo.toml (a cdylib on supple-plugin-api), a skeleton of the role
+    /// with a unit test, a README.
+    Plugin {
+        /// The plugin's name (`my-estimator`: the crate `my-estimator`, the library
+        /// `libmy_estimator.so`, the plugin `my-estimator`).
+        name: String,
+        /// What it is: estimator, processor, source or sink.
+        #[arg(long, value_parser = ["estimator", "processor", "source", "sink"])]
+        role: String,
+        /// The folder to make it in (default: ./NAME); it must not exist or be empty.
+        #[arg(long)]
+        path: Option<PathBuf>,
+        /// Depend on supple-plugin-api from this git repository (default: a path into the
+        /// checkout this supple was built from).
+        #[arg(long, value_name = "URL")]
+        git: Option<String>,
+        /// With --git: the commit, tag or branch to build against (`rev = "..."`).
+        #[arg(long, value_name = "REV", requires = "git")]
+        rev: Option<String>,
+    },
 }

@@ -47,6 +47,10 @@ pub(super) struct FitFlags {
     /// Estimator parameters, RON, e.g. "(gain: 0.02)".
     #[arg(long, default_value = "()")]
     estimator_params: String,
+    /// The arm's stiffness limit, N/m: an estimate with a larger eigenvalue is refused
+    /// (the LWR 4+'s is 5000; default: no bound, the policy clamps when it commands).
+    #[arg(long)]
+    max_stiffness: Option<f64>,
     /// The three force variables of ξ, for the estimator.
     #[arg(long, default_value = "3,4,5")]
     force_vars: String,
@@ -149,7 +153,7 @@ pub(super) fn cmd_fit(f: FitFlags) -> i32 {
 fn fit_registry(load: &[PathBuf], estimator: Option<&str>) -> Result<supple_runtime::Registry, String> {
     let mut registry = crate::registry();
     for lib in load {
-        registry.load(lib).map_err(|e| e.to_string())?;
+        registry.load(lib).map_err(|e| format!("--load {}: {}", lib.display(), e.message))?;
     }
     if let Some(name) = estimator {
         if let Some(e) = registry.get(name).filter(|e| e.info.role != supple_plugin_api::Role::Estimator) {
@@ -180,6 +184,7 @@ fn fit_args(f: FitFlags, force_vars: [usize; 3]) -> FitArgs {
         estimator: f.estimator,
         estimator_params: f.estimator_params,
         force_vars,
+        max_stiffness: f.max_stiffness,
         out: f.out,
         json: f.json,
         pose_topic: f.pose_topic,

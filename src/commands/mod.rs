@@ -13,6 +13,7 @@ mod live;
 #[cfg(feature = "distributed")]
 mod network;
 mod network_flags;
+mod new;
 mod plugins;
 mod recover;
 mod replay;
@@ -21,7 +22,7 @@ mod run;
 #[cfg(feature = "distributed")]
 mod topic;
 
-use args::{CalibrateCommand, Cli, Command, NatNetCommand, NetFtCommand, RobotCommand, SimCommand};
+use args::{CalibrateCommand, Cli, Command, NatNetCommand, NetFtCommand, NewCommand, RobotCommand, SimCommand};
 use clap::Parser;
 use std::ffi::OsString;
 use std::io::IsTerminal;
@@ -57,8 +58,8 @@ pub fn main(args: Vec<OsString>) -> i32 {
     };
     init_logs(cli.verbose);
     match cli.command {
-        Command::Run { file, set, out, quiet, host, ros2_domain, realtime, live, live_speed, zenoh } => {
-            run::cmd_run(&file, &set, run::RunFlags { out, quiet, host, ros2_domain, realtime, live, live_speed, zenoh })
+        Command::Run { file, set, out, quiet, host, ros2_domain, realtime, live, live_speed, load, zenoh } => {
+            run::cmd_run(&file, &set, run::RunFlags { out, quiet, host, ros2_domain, realtime, live, live_speed, load, zenoh })
         }
         Command::Router { listen, config } => {
             #[cfg(feature = "distributed")]
@@ -66,7 +67,10 @@ pub fn main(args: Vec<OsString>) -> i32 {
             #[cfg(not(feature = "distributed"))]
             return left_out(crate::Part::Distributed, "`supple router`", (listen, config));
         }
-        Command::Validate { file, set } => run::cmd_validate(&file, &set),
+        Command::Validate { file, set, load } => run::cmd_validate(&file, &set, &load),
+        Command::New { command: NewCommand::Plugin { name, role, path, git, rev } } => {
+            new::cmd_new_plugin(&name, &role, path.as_deref(), new::ApiSource::from_flags(git, rev))
+        }
         Command::Plugins { load, json } => plugins::cmd_plugins(&load, json),
         Command::Graph { file, format } => graph::cmd_graph(&file, format),
         Command::Replay { file, live: Some(addr), speed, .. } => {
@@ -143,6 +147,18 @@ pub(super) fn overrides(set: &[String]) -> Result<Vec<Override>, i32> {
         eprintln!("error: {e}");
         EXIT_INVALID
     })
+}
+
+/// Loads the `--load` libraries into the registry; a library that does not load is an
+/// invalid input, said with the system's reason.
+pub(super) fn load_libraries(registry: &mut Registry, libraries: &[std::path::PathBuf]) -> Result<(), i32> {
+    for lib in libraries {
+        if let Err(e) = registry.load(lib) {
+            eprintln!("error: --load {}: {}", lib.display(), e.message);
+            return Err(EXIT_INVALID);
+        }
+    }
+    Ok(())
 }
 
 pub(super) fn load_and_plan(file: &Path, set: &[String], registry: &mut Registry) -> Result<supple_runtime::Plan, i32> {

@@ -1,16 +1,13 @@
 //! `supple plugins`: every plugin the registry knows (built in and `--load`ed), with its
 //! role, ports, parameters and origin; and the built-in ones this build leaves out.
 
-use super::{EXIT_INVALID, EXIT_OK};
+use super::EXIT_OK;
 use std::path::PathBuf;
 
 pub(super) fn cmd_plugins(load: &[PathBuf], json: bool) -> i32 {
     let mut r = crate::registry();
-    for lib in load {
-        if let Err(e) = r.load(lib) {
-            eprintln!("error: {e}");
-            return EXIT_INVALID;
-        }
+    if let Err(code) = super::load_libraries(&mut r, load) {
+        return code;
     }
     let mut rows = vec![];
     for e in r.entries() {

@@ -68,8 +68,11 @@ fn run_if_staged(file: &Path, set: &[String], out: &Option<PathBuf>, quiet: bool
     }
 }
 
-pub(super) fn cmd_validate(file: &Path, set: &[String]) -> i32 {
+pub(super) fn cmd_validate(file: &Path, set: &[String], load: &[PathBuf]) -> i32 {
     let mut r = crate::registry();
+    if let Err(code) = super::load_libraries(&mut r, load) {
+        return code;
+    }
     let ov = match overrides(set) {
         Ok(o) => o,
         Err(code) => return code,
@@ -140,6 +143,8 @@ pub(super) struct RunFlags {
     /// `--live`, with its address if one was given.
     pub(super) live: Option<Option<String>>,
     pub(super) live_speed: Option<f64>,
+    /// `--load`: plugin libraries loaded before the file's own.
+    pub(super) load: Vec<PathBuf>,
     pub(super) zenoh: ZenohFlags,
 }
 
@@ -180,6 +185,9 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
     let (mut r, sessions) = super::network::registry(&flags.zenoh);
     #[cfg(not(feature = "distributed"))]
     let mut r = crate::registry();
+    if let Err(code) = super::load_libraries(&mut r, &flags.load) {
+        return code;
+    }
     if flags.live.is_some() && matches!(supple_runtime::pipeline::load_any(file, &[]), Ok(PipelineFile::Stages(_))) {
         eprintln!(
             "error: --live: {} is a staged file (several runs and jobs); --live serves one pipeline: run one of its stages' pipelines with --live",
@@ -318,6 +326,7 @@ mod tests {
             realtime: None,
             live: None,
             live_speed: None,
+            load: vec![],
             zenoh: ZenohFlags::default(),
         }
     }

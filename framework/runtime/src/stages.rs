@@ -85,11 +85,17 @@ fn job_context(decl: &StagesDecl, stage: &str, registry: &Registry, run_dir: &Pa
     }
 }
 
-/// Checks every stage: each combination of each `Runs` stage validates as a pipeline; each
-/// job exists and accepts its parameters.
+/// Checks every stage, after loading the file's `plugins:`: each combination of each `Runs`
+/// stage validates as a pipeline; each job exists and accepts its parameters (a fit's
+/// estimators are made from theirs).
 pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Result<(), Diagnostics> {
     let src = &decl.source;
     let mut errs = vec![];
+    for (path, span) in &decl.plugins {
+        if let Err(e) = registry.load(path) {
+            errs.push(Diagnostic::new(src, span.clone(), e.message).expected("a supple plugin library, relative to this file"));
+        }
+    }
     for s in &decl.stages {
         match &s.kind {
             StageKind::Runs { pipeline, pipeline_span, sweep, repeat } => {
@@ -141,11 +147,13 @@ pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Resu
                 }
                 Some((j, _)) => {
                     if let Err(e) = j.check(params, &job_context(decl, &s.name, registry, run_dir)) {
-                        errs.push(Diagnostic::new(
-                            src,
-                            params_span.clone().unwrap_or(job_span.clone()),
-                            format!("invalid parameters for job `{job}`: {e}"),
-                        ));
+                        // at the value the job names, else at the job's name (a span over
+                        // the whole parameter block would show no line)
+                        let span = match (e.position, params_span) {
+                            (Some((l, c)), Some(ps)) => crate::plan::passes::param_pos_to_span(&src.text, ps, l, c),
+                            _ => job_span.clone(),
+                        };
+                        errs.push(Diagnostic::new(src, span, format!("invalid parameters for job `{job}`: {}", e.message)));
                     }
                 }
             },
@@ -218,6 +226,9 @@ pub fn run_stages(
     stop: Option<&AtomicBool>,
     progress: &mut dyn FnMut(StageEvent<'_>),
 ) -> Result<StagesOutcome, RunError> {
+    for (path, _) in &decl.plugins {
+        registry.load(path).map_err(|e| RunError::Output(e.to_string()))?;
+    }
     std::fs::create_dir_all(run_dir).map_err(|e| RunError::Output(format!("cannot create {}: {e}", run_dir.display())))?;
     let mut reports = vec![];
     let asked = || stop.is_some_and(|s| s.load(Ordering::Relaxed));
@@ -266,7 +277,7 @@ pub fn run_stages(
                 let name = s.name.clone();
                 let summary = j
                     .run(params, &ctx, &mut |m| progress(StageEvent::Job { stage: &name, message: m }))
-                    .map_err(|message| RunError::Node { node: s.name.clone(), phase: "job", tick: 0, message })?;
+                    .map_err(|message| RunError::Job { stage: s.name.clone(), job: job.clone(), message })?;
                 rep.summary = Some(summary);
             }
         }

@@ -55,7 +55,7 @@ fn model() -> TpGmm {
         variables: (0..d).map(|c| format!("v{c}")).collect(),
         frame_names: vec!["frame_0".into(), "frame_1".into()],
         position: vec![0, 1, 2],
-        stiffness: Some(StiffnessSet { estimator: "wls-higham".into(), matrices: (0..k).map(kp).collect() }),
+        stiffness: Some(StiffnessSet { estimator: "wls-higham".into(), matrices: (0..k).map(kp).collect(), made_by: None }),
         training: None,
     }
 }

@@ -40,6 +40,7 @@ fn series() -> Option<Vec<ComponentSeries>> {
         estimator: None,
         estimator_params: "()".into(),
         force_vars: [3, 4, 5],
+        max_stiffness: None,
         out: PathBuf::new(),
         json: None,
         pose_topic: "/lwr/tool".into(),

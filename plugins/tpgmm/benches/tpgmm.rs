@@ -137,6 +137,7 @@ fn bench(c: &mut Criterion) {
                 [s, 10.0, 0.0, 10.0, s, 0.0, 0.0, 0.0, s]
             })
             .collect(),
+        made_by: None,
     });
     let mut pol = Policy::new(&model, PolicyConfig::default()).unwrap();
     // and with the node's default: activations low-passed with τ = 50 ms at 1 kHz

@@ -31,6 +31,9 @@ pub struct FitArgs {
     pub estimator_params: String,
     /// Force variables for the estimator.
     pub force_vars: [usize; 3],
+    /// The arm's stiffness limit, N/m: an estimate with a larger eigenvalue is refused
+    /// (None: no bound; the LWR's is `supple_plugin_api::LWR_MAX_TRANSLATIONAL_STIFFNESS`).
+    pub max_stiffness: Option<f64>,
     /// Model output.
     pub out: PathBuf,
     /// JSON export.
@@ -311,23 +314,27 @@ pub fn run(
     if args.frames == 0 {
         return Err(FitFailure::Invalid("--frames must be at least 1".into()));
     }
-    for (flag, v) in [("--sample-hz", args.sample_hz), ("--max-frame-age", args.max_frame_age_s)] {
+    for (flag, v) in [("--sample-hz", args.sample_hz), ("--max-frame-age", args.max_frame_age_s), ("--max-stiffness", args.max_stiffness)] {
         if let Some(v) = v {
             if !(v.is_finite() && v > 0.0) {
                 return Err(FitFailure::Invalid(format!("{flag} {v}: expected a positive number")));
             }
         }
     }
-    // the estimator is checked before any work
+    // the estimator and the output files are checked before any work
     let estimator = match &args.estimator {
         Some(name) => {
             let e = estimators
                 .create(name, &Params::from_ron(&args.estimator_params))
                 .map_err(|e| FitFailure::Invalid(format!("--estimator {name}: {e}")))?;
-            Some((name.clone(), e))
+            Some(e.with_max_eigenvalue(args.max_stiffness.unwrap_or(f64::INFINITY)))
         }
         None => None,
     };
+    prepare_output("--out", &args.out).map_err(FitFailure::Invalid)?;
+    if let Some(j) = &args.json {
+        prepare_output("--json", j).map_err(FitFailure::Invalid)?;
+    }
     let files = demo_files(&args.demos).map_err(FitFailure::Invalid)?;
     let t_load = std::time::Instant::now();
     let data = load_demos(&files, args, 0, load_progress).map_err(FitFailure::Invalid)?;
@@ -356,12 +363,13 @@ pub fn run(
     for (key, v) in curves {
         summary[key] = v;
     }
-    if let Some((name, est)) = &estimator {
+    if let Some(est) = &estimator {
         let series = crate::stiffness::component_series(&model, &data, args.force_vars).map_err(FitFailure::Failed)?;
-        let set = crate::stiffness::estimate(&series, est.as_ref(), name).map_err(FitFailure::Failed)?;
+        let set = crate::stiffness::estimate(&series, est).map_err(FitFailure::Failed)?;
         let nested: Vec<Vec<Vec<f64>>> = set.matrices.iter().map(|m| m.chunks(3).map(|r| r.to_vec()).collect()).collect();
         let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
-        summary["estimator"] = serde_json::json!(name);
+        summary["estimator"] = serde_json::json!(est.provenance().estimator);
+        summary["made_by"] = serde_json::json!(est.provenance());
         summary["stiffness"] = serde_json::json!(nested);
         summary["stiffness_trace"] = serde_json::json!(traces);
         model.stiffness = Some(set);
@@ -371,6 +379,35 @@ pub fn run(
         model.save_json(j).map_err(|e| FitFailure::Failed(e.to_string()))?;
     }
     Ok(summary)
+}
+
+/// Where the estimator `name` stands in the job's `estimators: [...]` (1-based line and
+/// column within the parameter text), for the error to point at it.
+fn estimator_position(text: &str, name: &str) -> Option<(usize, usize)> {
+    let list = text.find("estimators")?;
+    let at = list + text[list..].find(&format!("\"{name}\""))?;
+    let line = text[..at].matches('\n').count() + 1;
+    let col = at - text[..at].rfind('\n').map_or(0, |n| n + 1) + 1;
+    Some((line, col))
+}
+
+/// Makes the folder a file of `flag` goes into, or says why it cannot be written there,
+/// before any work: a fit that ran for minutes is not lost to a missing or read-only folder.
+pub fn prepare_output(flag: &str, file: &Path) -> Result<(), String> {
+    if file.is_dir() {
+        return Err(format!("{flag} {}: is a folder; expected a file name", file.display()));
+    }
+    let folder = match file.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    std::fs::create_dir_all(folder).map_err(|e| format!("{flag} {}: cannot make the folder {}: {e}", file.display(), folder.display()))?;
+    // the model is written atomically beside its name: the folder must take a new file
+    let probe = folder.join(format!(".supple-write-probe-{}", std::process::id()));
+    std::fs::write(&probe, b"")
+        .map_err(|e| format!("{flag} {}: the folder {} cannot be written: {e}", file.display(), folder.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }
 
 /// The latest truth stiffness (an Impedance topic) at each of `stamps` (seconds), with the
@@ -484,6 +521,9 @@ struct FitJobParams {
     /// leave out steps whose latest frame pose is older than this, s
     #[param(default)]
     max_frame_age_s: Option<f64>,
+    /// the arm's stiffness limit, N/m: an estimate with a larger eigenvalue is refused (the LWR's is 5000; None: no bound)
+    #[param(default)]
+    max_stiffness: Option<f64>,
 }
 
 /// K, or the range (A, B) it is chosen from.
@@ -540,10 +580,17 @@ impl supple_plugin_api::Job for FitJob {
                 p.frame_topics.len()
             )));
         }
-        for (e, _) in &p.estimators {
-            if !ctx.estimators.contains(e) {
-                return Err(supple_plugin_api::ParamError::new(format!("no estimator `{e}`")));
+        if let Some(k) = p.max_stiffness {
+            if !(k.is_finite() && k > 0.0) {
+                return Err(supple_plugin_api::ParamError::new(format!("max_stiffness is {k}; expected a positive stiffness, N/m")));
             }
+        }
+        // every estimator is made here, so its parameters are parsed before any stage runs
+        for (e, eparams) in &p.estimators {
+            ctx.estimators.create(e, &Params::from_ron(eparams)).map_err(|m| supple_plugin_api::ParamError {
+                message: format!("estimators: {m}"),
+                position: estimator_position(params.text(), e),
+            })?;
         }
         Ok(())
     }
@@ -585,6 +632,7 @@ impl supple_plugin_api::Job for FitJob {
             estimator: None,
             estimator_params: "()".into(),
             force_vars: [3, 4, 5],
+            max_stiffness: p.max_stiffness,
             out: ctx.out_dir.join("model.ron"),
             json: None,
             pose_topic: p.pose_topic.clone(),
@@ -648,10 +696,12 @@ impl supple_plugin_api::Job for FitJob {
         // Eq. (5)'s data per component depend on the model and the demonstrations only
         let series = if p.estimators.is_empty() { vec![] } else { crate::stiffness::component_series(&fit.model, &data, args.force_vars)? };
         for (name, eparams) in &p.estimators {
-            let est = ctx.estimators.create(name, &Params::from_ron(eparams))?;
-            let set = crate::stiffness::estimate(&series, est.as_ref(), name)?;
+            let est =
+                ctx.estimators.create(name, &Params::from_ron(eparams))?.with_max_eigenvalue(p.max_stiffness.unwrap_or(f64::INFINITY));
+            let set = crate::stiffness::estimate(&series, &est)?;
             let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
-            summary["estimators"][name] = serde_json::json!({ "stiffness": set.matrices, "stiffness_trace": traces });
+            summary["estimators"][name] =
+                serde_json::json!({ "stiffness": set.matrices, "stiffness_trace": traces, "made_by": est.provenance() });
             if !truth.is_empty() {
                 // the activation-weighted ground truth of each component, and the relative
                 // Frobenius error of the estimate against it

@@ -14,6 +14,17 @@ pub struct StiffnessSet {
     pub estimator: String,
     /// KP_i, 3×3 row-major, N/m, one per component.
     pub matrices: Vec<[f64; 9]>,
+    /// The estimator's parameters and where it comes from (built in, or its library's
+    /// path and hash); none in a file written before supple recorded them, or by hand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub made_by: Option<supple_plugin_api::Provenance>,
+}
+
+impl StiffnessSet {
+    /// Matrices with the estimator's name only (tests, hand-made models).
+    pub fn new(estimator: impl Into<String>, matrices: Vec<[f64; 9]>) -> Self {
+        StiffnessSet { estimator: estimator.into(), matrices, made_by: None }
+    }
 }
 
 /// How the model was fitted.

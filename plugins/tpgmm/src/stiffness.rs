@@ -6,7 +6,7 @@
 use crate::data::TaskData;
 use crate::gauss::kernel_for;
 use crate::model::{StiffnessSet, TpGmm};
-use supple_plugin_api::{ComponentData, Estimator};
+use supple_plugin_api::{CheckedEstimator, ComponentData};
 
 /// The per-component data of Eq. (5), ready for an estimator.
 pub struct ComponentSeries {
@@ -62,12 +62,13 @@ pub fn component_series(model: &TpGmm, data: &TaskData, force: [usize; 3]) -> Re
     Ok(out)
 }
 
-/// Runs an estimator over every component.
-pub fn estimate(series: &[ComponentSeries], estimator: &dyn Estimator, name: &str) -> Result<StiffnessSet, String> {
+/// Runs an estimator over every component, each result held to the stiffness contract.
+pub fn estimate(series: &[ComponentSeries], estimator: &CheckedEstimator) -> Result<StiffnessSet, String> {
     let mut matrices = vec![];
     for (i, s) in series.iter().enumerate() {
         let data = ComponentData { offsets: &s.offsets, forces: &s.forces, weights: &s.weights, covariances: &s.covariances };
-        matrices.push(estimator.estimate(&data).map_err(|e| format!("component {i}: {e}"))?);
+        matrices.push(estimator.estimate(i, &data)?);
     }
-    Ok(StiffnessSet { estimator: name.into(), matrices })
+    let made_by = estimator.provenance().clone();
+    Ok(StiffnessSet { estimator: made_by.estimator.clone(), matrices, made_by: Some(made_by) })
 }

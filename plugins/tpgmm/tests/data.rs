@@ -182,6 +182,7 @@ fn args() -> FitArgs {
         estimator: None,
         estimator_params: "()".into(),
         force_vars: [0, 0, 0],
+        max_stiffness: None,
         out: PathBuf::new(),
         json: None,
         pose_topic: String::new(),

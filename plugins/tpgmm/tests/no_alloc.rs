@@ -13,7 +13,8 @@ use supple_tpgmm::{fit, FitOptions, StiffnessSet};
 fn a_policy_step_allocates_nothing() {
     let (data, _) = sample(9, 2, 5, 3, 100, 1);
     let mut m = fit(&data, &FitOptions { components: 5, max_iter: 10, threads: 1, ..Default::default() }, |_, _| {}).unwrap().model;
-    m.stiffness = Some(StiffnessSet { estimator: "t".into(), matrices: vec![[500.0, 0.0, 0.0, 0.0, 500.0, 0.0, 0.0, 0.0, 500.0]; 5] });
+    m.stiffness =
+        Some(StiffnessSet { estimator: "t".into(), matrices: vec![[500.0, 0.0, 0.0, 0.0, 500.0, 0.0, 0.0, 0.0, 500.0]; 5], made_by: None });
     let mut pol = Policy::new(&m, PolicyConfig::default()).unwrap();
     let mut r = rng(2);
     let inputs: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..100)

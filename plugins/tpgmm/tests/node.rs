@@ -28,7 +28,8 @@ fn model_file(dir: &std::path::Path) -> std::path::PathBuf {
     let (data, _) = sample(9, 2, 3, 3, 100, 4);
     let mut m = fit(&data, &FitOptions { components: 3, max_iter: 20, ..Default::default() }, |_, _| {}).unwrap().model;
     m.frame_names = vec!["base".into(), "leg".into()];
-    m.stiffness = Some(StiffnessSet { estimator: "t".into(), matrices: vec![[800.0, 0.0, 0.0, 0.0, 800.0, 0.0, 0.0, 0.0, 800.0]; 3] });
+    m.stiffness =
+        Some(StiffnessSet { estimator: "t".into(), matrices: vec![[800.0, 0.0, 0.0, 0.0, 800.0, 0.0, 0.0, 0.0, 800.0]; 3], made_by: None });
     let path = dir.join("model.ron");
     m.save(&path).unwrap();
     path

@@ -80,6 +80,7 @@ fn with_stiffness(mut m: TpGmm) -> TpGmm {
                 [s, 0.0, 0.0, 0.0, 2.0 * s, 0.0, 0.0, 0.0, 50.0 * (i + 1) as f64]
             })
             .collect(),
+        made_by: None,
     });
     m
 }

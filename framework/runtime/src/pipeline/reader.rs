@@ -179,8 +179,9 @@ pub(super) fn read(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result
     })
 }
 
-/// `plugins: [...]`: the libraries to load, resolved against the pipeline's folder.
-fn read_plugins(r: &mut Reader<'_>, root: &SValue, base_dir: &std::path::Path) -> Vec<(PathBuf, Span)> {
+/// `plugins: [...]`: the libraries to load, resolved against the file's folder (a
+/// pipeline's or a stages file's).
+pub(super) fn read_plugins(r: &mut Reader<'_>, root: &SValue, base_dir: &std::path::Path) -> Vec<(PathBuf, Span)> {
     let mut plugins = vec![];
     if let Some((_, _, v)) = root.field("plugins") {
         match &v.kind {

@@ -58,13 +58,17 @@ pub struct StagesDecl {
     pub base_dir: PathBuf,
     /// Seed from which the jobs' seeds derive.
     pub seed: u64,
+    /// `plugins: [...]`: libraries loaded before any stage is checked (their estimators
+    /// serve the jobs, their nodes every stage's pipelines), resolved against the file's
+    /// folder, with where each stands.
+    pub plugins: Vec<(PathBuf, Span)>,
     /// The stages.
     pub stages: Vec<StageDecl>,
 }
 
 pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) -> Result<StagesDecl, Diagnostics> {
     let mut r = Reader { src, errs: vec![] };
-    let Some(_) = r.fields(root, "the stages file", &["name", "seed", "stages"]) else {
+    let Some(_) = r.fields(root, "the stages file", &["name", "seed", "plugins", "stages"]) else {
         return Err(Diagnostics(r.errs));
     };
     let head = root.span.start..(root.span.start + 6).min(root.span.end);
@@ -85,6 +89,7 @@ pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) ->
         },
         None => 0,
     };
+    let plugins = super::reader::read_plugins(&mut r, root, &base_dir);
     let mut stages: Vec<StageDecl> = vec![];
     match root.field("stages").map(|f| &f.2) {
         Some(SValue { kind: SKind::List(items), .. }) => {
@@ -100,7 +105,7 @@ pub(super) fn read_stages(src: &SourceFile, root: &SValue, base_dir: PathBuf) ->
     if !r.errs.is_empty() {
         return Err(Diagnostics(r.errs));
     }
-    Ok(StagesDecl { name, source: src.clone(), base_dir, seed, stages })
+    Ok(StagesDecl { name, source: src.clone(), base_dir, seed, plugins, stages })
 }
 
 /// One stage, `Runs(...)` or `Job(...)`, its name new among `earlier`; `None` after an error.

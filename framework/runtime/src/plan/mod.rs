@@ -8,7 +8,7 @@
 //! (`graph.rs`: cycles, the topological order).
 
 mod graph;
-mod passes;
+pub(crate) mod passes;
 
 use crate::diag::Diagnostics;
 use crate::pipeline::Pipeline;

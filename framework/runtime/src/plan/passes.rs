@@ -477,7 +477,7 @@ fn names_list(names: &[&str]) -> String {
 
 /// Moves a position inside a parameter text to the file (`params_span` is where the text
 /// starts) and widens it over the token there, so the underline covers the bad value.
-fn param_pos_to_span(src: &str, params_span: &Span, line: usize, col: usize) -> Span {
+pub(crate) fn param_pos_to_span(src: &str, params_span: &Span, line: usize, col: usize) -> Span {
     let text = &src[params_span.clone()];
     let mut at = params_span.start + crate::sron::offset_of(text, line, col);
     let bytes = src.as_bytes();

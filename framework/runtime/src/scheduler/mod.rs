@@ -185,6 +185,15 @@ pub enum RunError {
     Output(String),
     /// The real-time priority asked for could not be had (before the first tick).
     Realtime(String),
+    /// A job stage of a staged file failed.
+    Job {
+        /// The stage's name.
+        stage: String,
+        /// The job's name.
+        job: String,
+        /// Why (a fit's estimator errors name the estimator, its library and the component).
+        message: String,
+    },
 }
 
 impl std::fmt::Display for RunError {
@@ -198,6 +207,7 @@ impl std::fmt::Display for RunError {
             ),
             RunError::Output(m) => write!(f, "writing the run's outputs: {m}"),
             RunError::Realtime(m) => write!(f, "the ticks cannot run in real time: {m}"),
+            RunError::Job { stage, job, message } => write!(f, "stage `{stage}` (job `{job}`) failed: {message}"),
         }
     }
 }
