@@ -1,12 +1,10 @@
 //! End-to-end tests of the `supple` command: exit codes, diagnostics on stderr, outputs.
 
+mod support;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use supple_testing::Scratch;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf()
-}
+use support::{root, write_demo};
 
 fn supple(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_supple")).args(args).current_dir(root()).output().expect("run supple")
@@ -141,55 +139,6 @@ fn plugins_lists_built_ins_and_libraries() {
     let o = supple(&["plugins", "--load", bad.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("ABI version 999"), "{}", text(&o.stderr));
-}
-
-/// Writes a CSV demonstration: D = 9 (x, F, T), P = 2 (base, a moved frame), a spring
-/// of stiffness `k` (isotropic) pulling towards a point fixed in the moved frame.
-fn write_demo(path: &Path, seed: u64, rows: usize, k: f64) {
-    let mut x: u64 = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
-    let mut rnd = move || {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let mut s = String::from("t");
-    for c in 0..9 {
-        s.push_str(&format!(",xi_{c}"));
-    }
-    for j in 0..2 {
-        for r in 0..9 {
-            for c in 0..9 {
-                s.push_str(&format!(",A{j}_{r}_{c}"));
-            }
-        }
-        for r in 0..9 {
-            s.push_str(&format!(",b{j}_{r}"));
-        }
-    }
-    s.push('\n');
-    let p = [0.5 + rnd() * 0.2, rnd() * 0.2, 0.3 + rnd() * 0.1];
-    for n in 0..rows {
-        let off = [rnd() * 0.04, rnd() * 0.04, rnd() * 0.04];
-        let xx = [p[0] - off[0], p[1] - off[1], p[2] - off[2]];
-        let f = [k * off[0] + rnd() * 0.2, k * off[1] + rnd() * 0.2, k * off[2] + rnd() * 0.2];
-        let mut row = vec![n as f64 * 0.01];
-        row.extend_from_slice(&xx);
-        row.extend_from_slice(&f);
-        row.extend_from_slice(&[rnd() * 0.1, rnd() * 0.1, rnd() * 0.1]);
-        for j in 0..2 {
-            for r in 0..9 {
-                for c in 0..9 {
-                    row.push(if r == c { 1.0 } else { 0.0 });
-                }
-            }
-            // b: the frame's origin on the position part, for frame 1 only
-            row.extend((0..9).map(|r| if j == 1 && r < 3 { p[r] } else { 0.0 }));
-        }
-        s.push_str(&row.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(","));
-        s.push('\n');
-    }
-    std::fs::write(path, s).unwrap();
 }
 
 #[test]
@@ -366,7 +315,11 @@ fn bad_demonstrations_are_clear_errors() {
         dir.join("m.ron").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o.stderr).contains("expected one of inverse-covariance, sdp, wls-higham"), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("no estimator `magic`; the estimators are `inverse-covariance`, `sdp`, `wls-higham`"),
+        "{}",
+        text(&o.stderr)
+    );
 }
 
 #[test]
@@ -565,6 +518,7 @@ fn the_policy_drives_the_simulated_arm() {
         stiffness: Some(StiffnessSet {
             estimator: "test".into(),
             matrices: vec![[1200.0, 0.0, 0.0, 0.0, 1200.0, 0.0, 0.0, 0.0, 1200.0], [80.0, 0.0, 0.0, 0.0, 80.0, 0.0, 0.0, 0.0, 80.0]],
+            made_by: None,
         }),
         training: None,
     };

@@ -154,3 +154,52 @@ pub fn finish_helper(mut child: Child, bound: Duration, what: &str) {
     let _ = child.wait();
     eprintln!("note: {what} (pid {}) had not exited {bound:?} after SIGINT; killed", child.id());
 }
+
+/// Writes a CSV demonstration: D = 9 (x, F, T), P = 2 (base, a moved frame), a spring
+/// of stiffness `k` (isotropic) pulling towards a point fixed in the moved frame.
+pub fn write_demo(path: &Path, seed: u64, rows: usize, k: f64) {
+    let mut x: u64 = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
+    let mut rnd = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut s = String::from("t");
+    for c in 0..9 {
+        s.push_str(&format!(",xi_{c}"));
+    }
+    for j in 0..2 {
+        for r in 0..9 {
+            for c in 0..9 {
+                s.push_str(&format!(",A{j}_{r}_{c}"));
+            }
+        }
+        for r in 0..9 {
+            s.push_str(&format!(",b{j}_{r}"));
+        }
+    }
+    s.push('\n');
+    let p = [0.5 + rnd() * 0.2, rnd() * 0.2, 0.3 + rnd() * 0.1];
+    for n in 0..rows {
+        let off = [rnd() * 0.04, rnd() * 0.04, rnd() * 0.04];
+        let xx = [p[0] - off[0], p[1] - off[1], p[2] - off[2]];
+        let f = [k * off[0] + rnd() * 0.2, k * off[1] + rnd() * 0.2, k * off[2] + rnd() * 0.2];
+        let mut row = vec![n as f64 * 0.01];
+        row.extend_from_slice(&xx);
+        row.extend_from_slice(&f);
+        row.extend_from_slice(&[rnd() * 0.1, rnd() * 0.1, rnd() * 0.1]);
+        for j in 0..2 {
+            for r in 0..9 {
+                for c in 0..9 {
+                    row.push(if r == c { 1.0 } else { 0.0 });
+                }
+            }
+            // b: the frame's origin on the position part, for frame 1 only
+            row.extend((0..9).map(|r| if j == 1 && r < 3 { p[r] } else { 0.0 }));
+        }
+        s.push_str(&row.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(","));
+        s.push('\n');
+    }
+    std::fs::write(path, s).unwrap();
+}
