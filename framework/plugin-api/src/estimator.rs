@@ -1,18 +1,22 @@
 //! Stiffness estimators: one model component's demonstration data → its stiffness KP_i.
 
-/// The demonstration data of one model component i, one row per time step n.
+/// The demonstration data of one model component i, one row per time step n, in the frame
+/// the demonstrations give ξ in (the robot's base frame for supple's recordings).
 ///
-/// Rozo et al. 2013, Eq. (5): F_n ≈ KP_i (µx_n,i − x_n), weighted by the activation
+/// Rozo et al. 2013, Eq. (5): F_n ≈ KP_i (µ̂x_n,i − x_n), weighted by the activation
 /// h_n,i. All slices have the same length.
 #[derive(Clone, Copy, Debug)]
 pub struct ComponentData<'a> {
-    /// Position offsets µx_n,i − x_n, m.
+    /// Position offsets µ̂x_n,i − x_n, m: the centre of component i's position under step
+    /// n's frames (the product of Eq. 1) minus the tool's position; they point from the
+    /// tool to the attractor.
     pub offsets: &'a [[f64; 3]],
-    /// Forces F_n (the virtual spring's force on the robot, see the assembly docs), N.
+    /// Forces F_n, N: the force variables of ξ (the virtual spring's force on the robot in
+    /// the assembly), along the offset for a spring that pulls the tool to its attractor.
     pub forces: &'a [[f64; 3]],
-    /// Activations h_n,i ≥ 0 (Eq. 2).
+    /// Activations h_n,i (Eq. 2), in [0, 1], summing to 1 over the components at each step.
     pub weights: &'a [f64],
-    /// Positional covariance blocks Σx_n,i, 3×3 row-major, m².
+    /// Positional covariance blocks Σ̂x_n,i under step n's frames (Eq. 1), 3×3 row-major, m².
     pub covariances: &'a [[f64; 9]],
 }
 
@@ -57,6 +61,7 @@ impl ComponentData<'_> {
 
 /// Estimates the virtual stiffness of one model component.
 pub trait Estimator: Send + Sync {
-    /// KP_i as a 3×3 row-major symmetric positive semi-definite matrix, N/m.
+    /// KP_i as a 3×3 row-major symmetric positive semi-definite matrix, N/m. supple holds
+    /// the answer to [`crate::check_stiffness`] before it writes a model.
     fn estimate(&self, data: &ComponentData<'_>) -> Result<[f64; 9], EstimatorError>;
 }

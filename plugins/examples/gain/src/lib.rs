@@ -5,13 +5,11 @@
 //! with `supple plugins --load target/debug/libsupple_example_gain.so`.
 #![forbid(unsafe_code)]
 
-use serde::Deserialize;
 use supple_plugin_api::msgs::{MsgType, Vector3, WrenchStamped};
 use supple_plugin_api::*;
 
+// `#[params]` derives Deserialize (unknown fields refused): no serde dependency
 #[supple_plugin_api::params]
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
 struct GainParams {
     /// the factor
     gain: f64,
