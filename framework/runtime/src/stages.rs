@@ -145,7 +145,7 @@ pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Resu
                             .expected(format!("one of {}", names.join(", "))),
                     );
                 }
-                Some((j, _)) => {
+                Some((j, info)) => {
                     if let Err(e) = j.check(params, &job_context(decl, &s.name, registry, run_dir)) {
                         // at the value the job names, else at the job's name (a span over
                         // the whole parameter block would show no line)
@@ -153,7 +153,11 @@ pub fn check(decl: &StagesDecl, registry: &mut Registry, run_dir: &Path) -> Resu
                             (Some((l, c)), Some(ps)) => crate::plan::passes::param_pos_to_span(&src.text, ps, l, c),
                             _ => job_span.clone(),
                         };
-                        errs.push(Diagnostic::new(src, span, format!("invalid parameters for job `{job}`: {}", e.message)));
+                        let takes: Vec<String> = info.params.iter().map(|p| format!("{}: {}", p.name, p.ty)).collect();
+                        errs.push(
+                            Diagnostic::new(src, span, format!("invalid parameters for job `{job}`: {}", e.message))
+                                .expected(format!("parameters of `{job}`: {}", takes.join(", "))),
+                        );
                     }
                 }
             },
