@@ -159,7 +159,7 @@ fn a_foxglove_client_sees_the_reproduction_and_its_scene_live() {
         );
     }
     subscribe(&mut ws, &[(1, channels["/policy/cmd"].id), (2, channels["/view/scene"].id)]);
-    let (mut cmds, mut scenes, mut times, mut last_log) = (0usize, 0usize, 0usize, 0u64);
+    let (mut cmds, mut scenes, mut times, mut last_log, mut first_log) = (0usize, 0usize, 0usize, 0u64, None);
     while (cmds < 200 || scenes < 10) && t0.elapsed() < Duration::from_secs(60) {
         let Some(Ws::Binary(b)) = read(&mut ws) else { continue };
         if b.first() == Some(&2) {
@@ -176,6 +176,7 @@ fn a_foxglove_client_sees_the_reproduction_and_its_scene_live() {
                 assert_eq!(log_time, c.header.stamp.as_nanos() as u64, "log time is the pipeline's time");
                 assert!(log_time >= last_log, "in time order");
                 last_log = log_time;
+                first_log.get_or_insert(log_time);
                 cmds += 1;
             }
             2 => {
@@ -194,6 +195,9 @@ fn a_foxglove_client_sees_the_reproduction_and_its_scene_live() {
     }
     assert!(cmds >= 200 && scenes >= 10, "in 60 s: {cmds} commands and {scenes} scenes decoded");
     assert!(times > 0, "time frames came");
+    // served at the live rate (60 Hz by default) of the 1 kHz command
+    let served_hz = (cmds - 1) as f64 / ((last_log - first_log.unwrap()) as f64 * 1e-9);
+    assert!((50.0..=60.5).contains(&served_hz), "/policy/cmd served at {served_hz:.1} Hz");
     // disconnect: the close handshake, or the server's reset, within a second
     ws.close(None).unwrap();
     let t_close = Instant::now();
@@ -209,8 +213,12 @@ fn a_foxglove_client_sees_the_reproduction_and_its_scene_live() {
     // what the client took was served; the channels nobody subscribed to were not encoded
     assert!(stats["tap"]["live.logged"].as_u64().unwrap() >= (cmds + scenes) as u64, "{}", stats["tap"]);
     assert!(stats["tap"]["live.unwatched"].as_u64().unwrap() > 0, "{}", stats["tap"]);
-    // the same recording as without a live view
-    assert!(dir.join("reproduction.mcap").exists());
+    assert!(stats["tap"]["live.decimated"].as_u64().unwrap() > 0, "{}", stats["tap"]);
+    // the recording keeps every sample, whatever the live rate: the command at 1 kHz
+    let rec = supple_recording::read_recording(&dir.join("reproduction.mcap")).unwrap();
+    let stamps: Vec<f64> = rec.of_topic(rec.topic("/policy/cmd").unwrap()).map(|(_, m)| m.header().stamp.as_secs_f64()).collect();
+    let recorded_hz = (stamps.len() - 1) as f64 / (stamps[stamps.len() - 1] - stamps[0]);
+    assert!((recorded_hz - 1000.0).abs() < 1.0, "/policy/cmd recorded at {recorded_hz:.1} Hz");
 }
 
 /// The control nodes' step p99 (µs), summed, and the run's overruns and late ticks.
@@ -241,7 +249,8 @@ fn a_client_that_does_not_read_does_not_slow_the_control_loop() {
         let mut args = reproduce_args(&model, out.to_str().unwrap());
         args.extend(["--set".into(), wall.into()]);
         if let Some(port) = live {
-            args.extend(["--live".into(), format!("127.0.0.1:{port}")]);
+            // every sample (the clock's rate): the tap's cost at its most
+            args.extend(["--live".into(), format!("127.0.0.1:{port}"), "--live-rate".into(), "1000".into()]);
         }
         let child = start(&args.iter().map(String::as_str).collect::<Vec<_>>());
         let slow = live.map(|port| {

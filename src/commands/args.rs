@@ -55,6 +55,11 @@ pub(super) enum Command {
         /// With --live on the Sim clock: pace the run to this multiple of real time.
         #[arg(long, value_name = "X", requires = "live")]
         live_speed: Option<f64>,
+        /// With --live: serve each channel at most this often, Hz of the pipeline's clock
+        /// (default 60; a browser plots a 1 kHz channel tens of seconds late). Recordings
+        /// keep every sample.
+        #[arg(long, value_name = "HZ", requires = "live")]
+        live_rate: Option<f64>,
         /// Load these plugin libraries first (beside the file's `plugins:`).
         #[arg(long, value_name = "LIB")]
         load: Vec<PathBuf>,

@@ -13,14 +13,25 @@ pub(super) struct LiveRun {
 impl LiveRun {
     /// The server on `addr` (the default address when None) and its tap; a run on the Sim
     /// clock is paced to `live_speed` times real time (1 by default), to have something to watch.
-    pub(super) fn start(addr: Option<&str>, plan: &supple_runtime::Plan, live_speed: Option<f64>) -> Result<LiveRun, i32> {
+    /// Each channel is served at most `live_rate` times a pipeline second (the default
+    /// rate when None).
+    pub(super) fn start(
+        addr: Option<&str>,
+        plan: &supple_runtime::Plan,
+        live_speed: Option<f64>,
+        live_rate: Option<f64>,
+    ) -> Result<LiveRun, i32> {
         let addr = addr.unwrap_or(supple_live::DEFAULT_ADDR);
         let server = supple_live::LiveServer::start(addr, &format!("supple: {}", plan.pipeline.name), 1024).map_err(|e| {
             eprintln!("error: --live: {e}");
             EXIT_FAILURE
         })?;
-        let tap = supple_live::LiveTap::new(server, supple_live::LiveOptions::default());
-        eprintln!("live view on {} (Foxglove: Open connection → Foxglove WebSocket → this address)", tap.url());
+        let rate = live_rate.unwrap_or(supple_live::DEFAULT_RATE_HZ);
+        let tap = supple_live::LiveTap::new(server, supple_live::LiveOptions { rate_hz: Some(rate), ..Default::default() });
+        eprintln!(
+            "live view on {} (Foxglove: Open connection → Foxglove WebSocket → this address), each channel at most {rate} Hz (--live-rate)",
+            tap.url()
+        );
         let sim = matches!(plan.pipeline.clock, supple_runtime::pipeline::ClockSpec::Sim { .. });
         if sim {
             eprintln!(

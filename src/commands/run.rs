@@ -143,6 +143,8 @@ pub(super) struct RunFlags {
     /// `--live`, with its address if one was given.
     pub(super) live: Option<Option<String>>,
     pub(super) live_speed: Option<f64>,
+    /// `--live-rate`: each channel's most messages a pipeline second.
+    pub(super) live_rate: Option<f64>,
     /// `--load`: plugin libraries loaded before the file's own.
     pub(super) load: Vec<PathBuf>,
     pub(super) zenoh: ZenohFlags,
@@ -173,6 +175,12 @@ impl RunFlags {
 }
 
 pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
+    if let Some(hz) = flags.live_rate {
+        if !(hz.is_finite() && hz > 0.0) {
+            eprintln!("error: --live-rate {hz}: expected a rate above 0, Hz, such as 60 (or the clock's, for every sample)");
+            return EXIT_INVALID;
+        }
+    }
     if let Some(x) = flags.live_speed {
         if !(x.is_finite() && x > 0.0) {
             eprintln!("error: --live-speed {x}: expected a finite multiple of real time above 0, such as 1 or 0.25");
@@ -216,7 +224,12 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
         Err(code) => return code,
     };
     #[cfg(feature = "live")]
-    let mut live = match flags.live.as_ref().map(|addr| super::live::LiveRun::start(addr.as_deref(), &plan, flags.live_speed)).transpose() {
+    let mut live = match flags
+        .live
+        .as_ref()
+        .map(|addr| super::live::LiveRun::start(addr.as_deref(), &plan, flags.live_speed, flags.live_rate))
+        .transpose()
+    {
         Ok(l) => l,
         Err(code) => return code,
     };
@@ -326,6 +339,7 @@ mod tests {
             realtime: None,
             live: None,
             live_speed: None,
+            live_rate: None,
             load: vec![],
             zenoh: ZenohFlags::default(),
         }

@@ -52,7 +52,7 @@ fn bench(c: &mut Criterion) {
     outputs.push(TapOutput { topic: "/view/scene".into(), ty: MsgType::SceneUpdate, host: None });
     let server = LiveServer::start("127.0.0.1:0", "bench", 1024).unwrap();
     let port = server.port();
-    let mut tap = LiveTap::new(server, LiveOptions::default());
+    let mut tap = LiveTap::new(server, LiveOptions { rate_hz: None, ..Default::default() });
     tap.start(&outputs).unwrap();
     let scene = scene();
     let mut g = c.benchmark_group("live");

@@ -32,6 +32,9 @@ use supple_runtime::tap::{Tap, TapOutput};
 /// The address `--live` serves on when none is given.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 
+/// The rate a channel is served at by default (`--live-rate`), Hz: a display's.
+pub const DEFAULT_RATE_HZ: f64 = 60.0;
+
 /// A live view that cannot be served.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LiveError(pub String);
@@ -181,11 +184,23 @@ pub struct LiveOptions {
     pub client_backlog: usize,
     /// How often the clients are told the pipeline's time, in pipeline seconds.
     pub time_every_s: f64,
+    /// The most messages a channel is served at, per pipeline second (None: every one).
+    /// A browser app plots a 1 kHz channel tens of seconds late; recordings keep every
+    /// sample whatever this is.
+    pub rate_hz: Option<f64>,
 }
 
 impl Default for LiveOptions {
     fn default() -> Self {
-        LiveOptions { queue: 4096, buffer_bytes: 1024, scene_queue: 64, scene_bytes: 64 * 1024, client_backlog: 1024, time_every_s: 0.02 }
+        LiveOptions {
+            queue: 4096,
+            buffer_bytes: 1024,
+            scene_queue: 64,
+            scene_bytes: 64 * 1024,
+            client_backlog: 1024,
+            time_every_s: 0.02,
+            rate_hz: Some(DEFAULT_RATE_HZ),
+        }
     }
 }
 
@@ -210,6 +225,10 @@ pub struct LiveTap {
     thread: Option<JoinHandle<u64>>,
     sent: u64,
     dropped: u64,
+    /// Messages left out by `rate_hz`.
+    decimated: u64,
+    /// Per channel, the pipeline time from which its next message is served.
+    next_ns: Vec<i64>,
     next_time_ns: i64,
 }
 
@@ -228,6 +247,8 @@ impl LiveTap {
             thread: None,
             sent: 0,
             dropped: 0,
+            decimated: 0,
+            next_ns: vec![],
             next_time_ns: i64::MIN,
         }
     }
@@ -256,6 +277,7 @@ impl Tap for LiveTap {
             channels.push(server.channel(&o.topic, "cdr", Some(schema), meta).map_err(|e| e.0)?);
         }
         self.channels = channels.clone();
+        self.next_ns = vec![i64::MIN; outputs.len()];
         let n = self.opts.queue.max(1);
         let (tx, rx) = sync_channel::<Item>(n);
         // every buffer is made here: after the start, the ticks' thread never allocates
@@ -313,6 +335,16 @@ impl Tap for LiveTap {
             self.unwatched += 1;
             return;
         }
+        // at most `rate_hz` a channel, by the pipeline's clock (so a paced or slowed run
+        // gives a viewer the same samples)
+        if let (Some(hz), Some(next)) = (self.opts.rate_hz, self.next_ns.get_mut(index)) {
+            let ns = now.as_nanos();
+            if ns < *next {
+                self.decimated += 1;
+                return;
+            }
+            *next = ns.saturating_add((1e9 / hz) as i64);
+        }
         let Ok(mut buf) = free.try_recv() else {
             self.dropped += 1;
             return;
@@ -352,6 +384,7 @@ impl Tap for LiveTap {
             ("live.logged".into(), logged),
             ("live.dropped".into(), self.dropped),
             ("live.unwatched".into(), self.unwatched),
+            ("live.decimated".into(), self.decimated),
         ]
     }
 }

@@ -33,7 +33,8 @@ fn the_tap_allocates_nothing_after_its_start_with_a_client_subscribed() {
     let msgs = messages();
     let server = LiveServer::start("127.0.0.1:0", "test", 1024).unwrap();
     let port = server.port();
-    let mut tap = LiveTap::new(server, LiveOptions::default());
+    // every sample served (no rate): the tap's busiest
+    let mut tap = LiveTap::new(server, LiveOptions { rate_hz: None, ..Default::default() });
     tap.start(&outputs(&msgs)).unwrap();
     let reader = common::subscribing_reader(port, Duration::from_secs(30));
     let mut t = 0i64;
@@ -67,7 +68,7 @@ fn a_queue_the_live_thread_cannot_empty_drops_and_counts() {
     let msgs = messages();
     let server = LiveServer::start("127.0.0.1:0", "test", 1024).unwrap();
     let port = server.port();
-    let mut tap = LiveTap::new(server, LiveOptions { queue: 4, scene_queue: 1, ..Default::default() });
+    let mut tap = LiveTap::new(server, LiveOptions { queue: 4, scene_queue: 1, rate_hz: None, ..Default::default() });
     tap.start(&outputs(&msgs)).unwrap();
     let reader = common::subscribing_reader(port, Duration::from_secs(30));
     let t0 = Instant::now();
@@ -88,6 +89,52 @@ fn a_queue_the_live_thread_cannot_empty_drops_and_counts() {
     assert!(dropped > 900 && sent >= 4, "sent {sent}, dropped {dropped}");
     assert!(took < Duration::from_millis(100), "the burst never waited for the live thread: {took:?}");
     tap.stop();
+    reader.join().unwrap();
+}
+
+/// `--live-rate`: each channel served at most so often by the pipeline's clock, the rest
+/// left out and counted, nothing allocated.
+#[test]
+fn a_channel_is_served_at_its_live_rate_by_the_pipeline_s_clock() {
+    let msgs = messages();
+    let server = LiveServer::start("127.0.0.1:0", "test", 1024).unwrap();
+    let port = server.port();
+    let mut tap = LiveTap::new(server, LiveOptions { rate_hz: Some(60.0), ..Default::default() });
+    tap.start(&outputs(&msgs)).unwrap();
+    let reader = common::subscribing_reader(port, Duration::from_secs(30));
+    let mut t = 0i64;
+    let t0 = Instant::now();
+    while tap.sent() == 0 {
+        assert!(t0.elapsed() < Duration::from_secs(10), "the client did not subscribe within 10 s");
+        t += 1_000_000;
+        for (k, m) in msgs.iter().enumerate() {
+            tap.message(k, Time::from_nanos(t), m);
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    // the subscription may reach the three channels at different ticks: start the count
+    // a whole period after the last one is served
+    for _ in 0..100 {
+        t += 1_000_000;
+        for (k, m) in msgs.iter().enumerate() {
+            tap.message(k, Time::from_nanos(t), m);
+        }
+    }
+    let (sent, before) = (tap.sent(), supple_testing::allocations_on_this_thread());
+    // 3 s of a 1 kHz pipeline, every channel written every tick
+    for _ in 0..3000 {
+        t += 1_000_000;
+        for (k, m) in msgs.iter().enumerate() {
+            tap.message(k, Time::from_nanos(t), m);
+        }
+        tap.end_tick(Time::from_nanos(t));
+    }
+    assert_eq!(supple_testing::allocations_on_this_thread() - before, 0, "the decimation allocated");
+    // 60 Hz is a message every 16.67 ms: every 17th tick of 1 kHz, 177 in 3 s a channel
+    let served = tap.sent() - sent;
+    assert!((3 * 176..=3 * 178).contains(&served), "{served} messages for 3 channels over 3 s at 60 Hz");
+    let counts: std::collections::BTreeMap<String, u64> = tap.stop().into_iter().collect();
+    assert!(counts["live.decimated"] >= 3 * 3000 - served, "{counts:?}");
     reader.join().unwrap();
 }
 

@@ -10,14 +10,15 @@
 //!   origin to the next one's, with a sphere at each joint;
 //! - **the commanded stiffness** K of `cmd` as an ellipsoid at the tool: its axes are K's
 //!   eigenvectors and its radius along eigenvector i is `stiffness_scale` × λ_i (by
-//!   default 5·10⁻⁵ m per N/m: 1000 N/m is a 5 cm radius, 4000 N/m 20 cm), coloured by
-//!   the dominant component (the largest activation h_i);
+//!   default 5·10⁻⁵ m per N/m: 1000 N/m is a 5 cm radius, 4000 N/m 20 cm), gold with a
+//!   black outline of its three principal sections (grey in safe mode), a colour no
+//!   component has, so it is never taken for a Gaussian;
 //! - **the forces**: the commanded force F of `cmd` and the person's force (`person`) as
 //!   arrows from the tool, `force_scale` m per N (by default 5 mm per N);
 //! - **the model's Gaussians**: with a `model`, each component's position part of the
 //!   product of Eq. (1) for the current frames, N(µ̂_i, Σ̂_i), as a translucent ellipsoid
-//!   of `sigmas` standard deviations (2 by default) in its component's colour, more
-//!   opaque as its activation grows, so a user sees the component that takes over;
+//!   of `sigmas` standard deviations (2 by default) in its component's colour, opacity
+//!   0.2 + 0.5 h_i, so an inactive one stays visible and the one that takes over stands out;
 //! - **the task**: with a `table`, the table top (a box in the tool frame) and its
 //!   threads; the `leg` (its motion capture) as a cylinder.
 //!
@@ -31,7 +32,7 @@ pub mod snapshot;
 
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 use serde::Deserialize;
-use supple_msgs::scene::{ArrowPrimitive, Color, CylinderPrimitive, ShapePrimitive};
+use supple_msgs::scene::{ArrowPrimitive, Color, CylinderPrimitive, LinePrimitive, ShapePrimitive};
 use supple_msgs::{
     FrameTransforms, Impedance, JointState, MsgType, Point, Pose, PoseStamped, Quaternion, SceneUpdate, Time, WrenchStamped,
 };
@@ -337,6 +338,45 @@ pub fn ellipsoid(m: &Matrix3<f64>, at: Vector3<f64>, radius: impl Fn(f64) -> f64
     }
 }
 
+/// The commanded stiffness ellipsoid's fill: gold, a colour no component has.
+pub const STIFFNESS_FILL: Color = Color { r: 1.0, g: 0.84, b: 0.0, a: 0.45 };
+/// Its outline (three principal sections).
+pub const STIFFNESS_EDGE: Color = Color { r: 0.0, g: 0.0, b: 0.0, a: 1.0 };
+/// The ellipsoid's fill in safe mode (the safe spring commanded).
+pub const SAFE_FILL: Color = Color { r: 0.6, g: 0.6, b: 0.6, a: 0.45 };
+/// Its outline in safe mode.
+pub const SAFE_EDGE: Color = Color { r: 0.35, g: 0.35, b: 0.35, a: 1.0 };
+/// Points on each outline loop.
+const OUTLINE_POINTS: usize = 48;
+
+/// A Gaussian's opacity at activation `h`: 0.2 at h = 0, so an inactive component stays
+/// visible, up to 0.7 when it carries the motion alone.
+pub fn gaussian_alpha(h: f64) -> f64 {
+    0.2 + 0.5 * h.clamp(0.0, 1.0)
+}
+
+/// The three principal sections of the ellipsoid `e` as line loops of colour `edge`, in
+/// its own pose, written over the three `lines` (their points reused: nothing allocated
+/// after the first scene).
+fn outline(e: &ShapePrimitive, edge: Color, lines: &mut [LinePrimitive]) {
+    let r = [0.5 * e.size.x, 0.5 * e.size.y, 0.5 * e.size.z];
+    for (plane, l) in lines.iter_mut().enumerate() {
+        let (a, b) = [(0, 1), (1, 2), (2, 0)][plane];
+        l.kind = 1; // LINE_LOOP
+        l.pose = e.pose;
+        l.thickness = 2.0;
+        l.scale_invariant = true;
+        l.color = edge;
+        fit(&mut l.points, OUTLINE_POINTS);
+        for (n, p) in l.points.iter_mut().enumerate() {
+            let t = std::f64::consts::TAU * n as f64 / OUTLINE_POINTS as f64;
+            let mut q = [0.0; 3];
+            (q[a], q[b]) = (r[a] * t.cos(), r[b] * t.sin());
+            *p = supple_msgs::Point { x: q[0], y: q[1], z: q[2] };
+        }
+    }
+}
+
 /// An arrow from `from` along `v`, `scale` m per unit of `v` (none below 1 mm).
 fn arrow(from: Vector3<f64>, v: Vector3<f64>, scale: f64, color: Color, out: &mut ArrowPrimitive) -> bool {
     let len = v.norm() * scale;
@@ -454,22 +494,23 @@ impl SceneView {
         // the commanded stiffness and the forces, at the tool
         let tool = self.robot.frame_pose(self.tool);
         let at = tool.translation.vector;
-        let dominant = cmd.and_then(|c| {
-            c.activations.iter().enumerate().max_by(|a, b| a.1.partial_cmp(b.1).unwrap_or(std::cmp::Ordering::Equal)).map(|(i, _)| i)
-        });
         let stiff = &mut scene.entities[E_STIFFNESS];
         match cmd {
             Some(c) => {
                 fit(&mut stiff.spheres, 1);
                 let k = Matrix3::from_row_slice(&c.stiffness);
-                let color = match (c.safe_mode, dominant) {
-                    (true, _) | (_, None) => Color::rgba(0.6, 0.6, 0.6, 0.6),
-                    (false, Some(i)) => component_color(i, 0.6),
-                };
+                // its own colour, in no component's palette, and a black outline: never
+                // taken for the dominant Gaussian it sits in (grey in safe mode)
+                let (fill, edge) = if c.safe_mode { (SAFE_FILL, SAFE_EDGE) } else { (STIFFNESS_FILL, STIFFNESS_EDGE) };
                 let scale = self.p.stiffness_scale;
-                stiff.spheres[0] = ellipsoid(&k, at, |l| scale * l, color);
+                stiff.spheres[0] = ellipsoid(&k, at, |l| scale * l, fill);
+                fit(&mut stiff.lines, 3);
+                outline(&stiff.spheres[0], edge, &mut stiff.lines);
             }
-            None => stiff.spheres.clear(),
+            None => {
+                stiff.spheres.clear();
+                stiff.lines.clear();
+            }
         }
         let forces = &mut scene.entities[E_FORCES];
         fit(&mut forces.arrows, 2);
@@ -521,7 +562,7 @@ impl SceneView {
                         let c = Matrix3::from_row_slice(&g.kernel.position_cov()[i * 9..(i + 1) * 9]);
                         let h = cmd.and_then(|c| c.activations.get(i).copied()).unwrap_or(0.0).clamp(0.0, 1.0);
                         let centre = Vector3::new(mu[g.position[0]], mu[g.position[1]], mu[g.position[2]]);
-                        gs.spheres[i] = ellipsoid(&c, centre, |l| sig * l.sqrt(), component_color(i, 0.12 + 0.5 * h));
+                        gs.spheres[i] = ellipsoid(&c, centre, |l| sig * l.sqrt(), component_color(i, gaussian_alpha(h)));
                     }
                 } else {
                     gs.spheres.clear();

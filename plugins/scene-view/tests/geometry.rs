@@ -148,11 +148,19 @@ fn the_stiffness_ellipsoid_has_k_s_eigenvectors_and_radii_on_the_stated_scale() 
         for (f, w) in found.iter().zip(&want) {
             assert!((f - w).abs() < 1e-6 * w, "radius gives {f} N/m, K has {w}");
         }
-        // coloured by the dominant component (1)
-        assert_eq!(
-            (e.color.r, e.color.g, e.color.b),
-            (supple_scene_view::PALETTE[1][0], supple_scene_view::PALETTE[1][1], supple_scene_view::PALETTE[1][2])
-        );
+        // its own colour, which no component has, and a black outline: its three principal
+        // sections, on the ellipsoid's surface in its own pose
+        assert_eq!(e.color, supple_scene_view::STIFFNESS_FILL);
+        assert!(supple_scene_view::PALETTE.iter().all(|c| (c[0], c[1], c[2]) != (e.color.r, e.color.g, e.color.b)));
+        assert_eq!(s.lines.len(), 3);
+        let radii = [0.5 * e.size.x, 0.5 * e.size.y, 0.5 * e.size.z];
+        for l in &s.lines {
+            assert_eq!((l.kind, l.color, l.pose), (1, supple_scene_view::STIFFNESS_EDGE, e.pose));
+            for p in &l.points {
+                let q = (p.x / radii[0]).powi(2) + (p.y / radii[1]).powi(2) + (p.z / radii[2]).powi(2);
+                assert!((q - 1.0).abs() < 1e-9, "an outline point off the ellipsoid: {q}");
+            }
+        }
         // the arrows: the command's force and the person's, from the tool, 5 mm per N
         let f = scene.entities.iter().find(|e| e.id == "forces").unwrap();
         assert_eq!(f.arrows.len(), 2);
@@ -231,8 +239,9 @@ fn the_gaussians_are_the_product_of_eq_1_for_the_current_frames() {
         let s = &g.spheres[i];
         assert!((at(&s.pose) - mean).norm() < 1e-9, "component {i}: centre {:?}, Eq. (1) gives {mean:?}", at(&s.pose));
         check_ellipsoid(s, &cov, |r| (r / 2.0).powi(2));
-        // more opaque as the component takes over
-        assert!((s.color.a - (0.12 + 0.5 * [0.9, 0.1][i])).abs() < 1e-12);
+        // more opaque as the component takes over, from a floor an inactive one is seen at
+        assert!((s.color.a - (0.2 + 0.5 * [0.9, 0.1][i])).abs() < 1e-12);
+        assert_eq!(supple_scene_view::gaussian_alpha(0.0), 0.2);
     }
     // the frame moved by d moves the component it dominates by about d
     let moved =
