@@ -7,9 +7,9 @@
 #
 #   scripts/live_screenshot.sh OUT_DIR [LIVE_RATE_HZ] [LIVE_SPEED] [SHOTS] [END]
 #
-# OUT_DIR/shot-*.png, shot-console.log (with the page's text at each shot), run.log, and
-# lag.txt: at each shot, the pipeline's time then (from the run's start, paced to
-# LIVE_SPEED) beside the newest /policy/cmd stamp the app's Raw Messages panel shows.
+# OUT_DIR/shot-*.png, shot-console.log (with the page's text at each shot), run.log. With
+# LAG=1, instead of screenshots, the app's clock is read every second (scripts/live_lag.js)
+# and OUT_DIR/lag.txt says how far the app was behind the run (median and max, wall s).
 # Needs: chromium (apt), puppeteer-core (npm, in $PPTR, default /tmp/pptr), a supple
 # built with the live part (SUPPLE, default target/debug/supple), and the main job's model.
 set -euo pipefail
@@ -32,6 +32,7 @@ out=$(cd "$out" && pwd)
 
 # the app and the layout, on loopback ports of their own
 web=$(mktemp -d)
+run_pid=""
 trap 'kill $run_pid $http_pid 2>/dev/null || true; rm -rf "$web"' EXIT
 cp -r "$tools/web/." "$web/"
 cp foxglove/supple.json "$web/supple.json"
@@ -40,39 +41,53 @@ ws_port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0));
 python3 -m http.server "$http_port" --bind 127.0.0.1 --directory "$web" >/dev/null 2>&1 &
 http_pid=$!
 
-# the run: long enough for the shots (the scene's episode, paced to LIVE_SPEED)
-"$supple" run pipelines/assembly/reproduce.ron --out "$out/run" --quiet \
-    --set "policy.model=\"$model\"" --set "view.model=Some(\"$model\")" \
-    --live "127.0.0.1:$ws_port" --live-rate "$rate" --live-speed "$speed" >"$out/run.log" 2>&1 &
-run_pid=$!
-t_run=$(date +%s.%N)
-for _ in $(seq 100); do grep -q "live view on" "$out/run.log" && break; sleep 0.1; done
-
 url="http://127.0.0.1:$http_port/?ds=foxglove-websocket&ds.url=ws%3A%2F%2F127.0.0.1%3A$ws_port&layoutUrl=http%3A%2F%2F127.0.0.1%3A$http_port%2Fsupple.json&openIn=web"
-t_page=$(date +%s.%N)
-(cd "$pptr" && node "$tools/screenshot.js" "$url" "$out/shot" "$shots" "$end") >"$out/screenshot.log" 2>&1 || true
+start_run() {
+    "$supple" run pipelines/assembly/reproduce.ron --out "$out/run" --quiet \
+        --set "policy.model=\"$model\"" --set "view.model=Some(\"$model\")" \
+        --live "127.0.0.1:$ws_port" --live-rate "$rate" --live-speed "$speed" >"$out/run.log" 2>&1 &
+    run_pid=$!
+    t_run=$(date +%s.%N)
+}
+if [ -n "${LAG:-}" ]; then
+    # the app's clock read every second (scripts/live_lag.js) instead of screenshots; the
+    # page loads first (20 s here), so that the whole run is watched
+    NODE_PATH="$pptr/node_modules" node scripts/live_lag.js "$url" 1 "$end" >"$out/lag-readings.txt" 2>"$out/lag.log" &
+    lag_pid=$!
+    sleep 20
+    start_run
+    wait "$lag_pid" || true
+else
+    start_run
+    for _ in $(seq 100); do grep -q "live view on" "$out/run.log" && break; sleep 0.1; done
+    (cd "$pptr" && NODE_PATH="$pptr/node_modules" node "$tools/screenshot.js" "$url" "$out/shot" "$shots" "$end") >"$out/screenshot.log" 2>&1 || true
+fi
 kill "$run_pid" 2>/dev/null || true
 wait "$run_pid" 2>/dev/null || true
+[ -n "${LAG:-}" ] || exit 0
 
-# the lag: screenshot.js logs each shot's seconds after the page's load and the page's text
-python3 - "$out" "$t_run" "$t_page" "$speed" "$rate" <<'EOF'
-import re, sys
-out, t_run, t_page, speed, rate = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), sys.argv[5]
-log = open(f"{out}/shot-console.log", encoding="utf-8", errors="replace").read()
-rows = []
-for m in re.finditer(r"--- start shot t=(\S+) at ([\d.]+)s\n(?:.*\n)*?body text: (.*)\n", log):
-    at = t_page + float(m.group(2)) - t_run          # wall seconds since the run started
-    pipeline = at * speed                             # the paced Sim clock's time then
-    text = m.group(3)
-    # the Raw Messages panel of /policy/cmd: its header's stamp, sec and nanosec
-    s = re.search(r"sec\D{0,12}?(\d+)\D{1,40}?nanosec\D{0,12}?(\d+)", text)
-    shown = int(s.group(1)) + int(s.group(2)) * 1e-9 if s else None
-    lag = (pipeline - shown) / speed if shown is not None else None
-    rows.append((m.group(1), pipeline, shown, lag))
+# the lag: at each reading, the pipeline's time then (the paced Sim clock from the run's
+# start) less the time the app showed, in wall seconds; while the run lasts
+python3 - "$out" "$speed" "$rate" "$t_run" <<'EOF'
+import json, statistics, sys
+out, speed, rate, t_run = sys.argv[1], float(sys.argv[2]), sys.argv[3], float(sys.argv[4])
+stats = json.load(open(f"{out}/run/stats.json"))
+run_s, end_s = stats["wall_seconds"], stats["ticks"] / 1000.0
+lags, last = [], None
+for line in open(f"{out}/lag-readings.txt"):
+    at, shown = line.split()
+    at = float(at) - t_run
+    if shown == "none" or at <= 0:
+        continue
+    last = float(shown)
+    if at <= run_s + 2.0:  # while the run lasts, and the 2 s a viewer's close takes
+        lags.append(min(at, run_s) * speed - last)  # pipeline seconds the app is behind
 with open(f"{out}/lag.txt", "w") as f:
-    f.write(f"live rate {rate} Hz, live speed {speed}\n")
-    for shot, pipeline, shown, lag in rows:
-        f.write(f"shot {shot}s: pipeline time {pipeline:.2f} s, the panel's newest /policy/cmd {shown if shown is None else f'{shown:.2f}'} s, "
-                f"lag {'unread' if lag is None else f'{lag:.1f} s of wall time'}\n")
+    f.write(f"live rate {rate} Hz, live speed {speed}, a {end_s:.2f} s run: ")
+    if lags:
+        f.write(f"{len(lags)} readings; the app behind the pipeline by median {statistics.median(lags):.2f} s, "
+                f"max {max(lags):.2f} s; the last time it showed {last:.2f} s\n")
+    else:
+        f.write("no reading of the app's clock while it ran\n")
 print(open(f"{out}/lag.txt").read(), end="")
 EOF
