@@ -195,9 +195,9 @@ fn a_foxglove_client_sees_the_reproduction_and_its_scene_live() {
     }
     assert!(cmds >= 200 && scenes >= 10, "in 60 s: {cmds} commands and {scenes} scenes decoded");
     assert!(times > 0, "time frames came");
-    // served at the live rate (60 Hz by default) of the 1 kHz command
+    // served at the live rate (50 Hz by default) of the 1 kHz command
     let served_hz = (cmds - 1) as f64 / ((last_log - first_log.unwrap()) as f64 * 1e-9);
-    assert!((50.0..=60.5).contains(&served_hz), "/policy/cmd served at {served_hz:.1} Hz");
+    assert!((45.0..=50.5).contains(&served_hz), "/policy/cmd served at {served_hz:.1} Hz");
     // disconnect: the close handshake, or the server's reset, within a second
     ws.close(None).unwrap();
     let t_close = Instant::now();

@@ -56,7 +56,7 @@ pub(super) enum Command {
         #[arg(long, value_name = "X", requires = "live")]
         live_speed: Option<f64>,
         /// With --live: serve each channel at most this often, Hz of the pipeline's clock
-        /// (default 60; a browser plots a 1 kHz channel tens of seconds late). Recordings
+        /// (default 50; a browser plots a 1 kHz channel tens of seconds late). Recordings
         /// keep every sample.
         #[arg(long, value_name = "HZ", requires = "live")]
         live_rate: Option<f64>,

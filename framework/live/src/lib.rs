@@ -32,8 +32,10 @@ use supple_runtime::tap::{Tap, TapOutput};
 /// The address `--live` serves on when none is given.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 
-/// The rate a channel is served at by default (`--live-rate`), Hz: a display's.
-pub const DEFAULT_RATE_HZ: f64 = 60.0;
+/// The rate a channel is served at by default (`--live-rate`), Hz: below the 60 Hz above
+/// which Lichtblick warns "High frequency topics detected" (`FREQUENCY_LIMIT`,
+/// packages/suite-base/src/players/utils/constants.ts, v1.28.1), and the scene's own rate.
+pub const DEFAULT_RATE_HZ: f64 = 50.0;
 
 /// A live view that cannot be served.
 #[derive(Clone, Debug, PartialEq)]
@@ -263,6 +265,10 @@ impl LiveTap {
     /// Messages dropped because the live thread was behind.
     pub fn dropped(&self) -> u64 {
         self.dropped
+    }
+    /// Messages of channels no client subscribed to (not encoded).
+    pub fn unwatched(&self) -> u64 {
+        self.unwatched
     }
 }
 

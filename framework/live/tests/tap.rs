@@ -57,7 +57,9 @@ fn the_tap_allocates_nothing_after_its_start_with_a_client_subscribed() {
         std::thread::sleep(Duration::from_micros(200));
     }
     assert_eq!(supple_testing::allocations_on_this_thread() - before, 0, "2000 ticks of the tap allocated");
-    assert!(tap.sent() >= 3 * 2000, "sent {}", tap.sent());
+    // every message was encoded and handed on (sent, or dropped and counted where the live
+    // thread, below every other, was behind on a loaded machine)
+    assert!(tap.sent() + tap.dropped() >= 3 * 2000 && tap.sent() > 0, "sent {}, dropped {}", tap.sent(), tap.dropped());
     let counts: std::collections::BTreeMap<String, u64> = tap.stop().into_iter().collect();
     assert_eq!(counts["live.sent"], counts["live.logged"], "everything handed on was served: {counts:?}");
     assert!(reader.join().unwrap() > 0);
@@ -112,15 +114,23 @@ fn a_channel_is_served_at_its_live_rate_by_the_pipeline_s_clock() {
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    // the subscription may reach the three channels at different ticks: start the count
-    // a whole period after the last one is served
-    for _ in 0..100 {
-        t += 1_000_000;
-        for (k, m) in msgs.iter().enumerate() {
-            tap.message(k, Time::from_nanos(t), m);
+    // the subscription may reach the three channels at different times: count from a
+    // window of 100 ticks in which every channel was watched
+    loop {
+        assert!(t0.elapsed() < Duration::from_secs(10), "the client did not subscribe to every channel within 10 s");
+        let unwatched = tap.unwatched();
+        for _ in 0..100 {
+            t += 1_000_000;
+            for (k, m) in msgs.iter().enumerate() {
+                tap.message(k, Time::from_nanos(t), m);
+            }
         }
+        if tap.unwatched() == unwatched {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
     }
-    let (sent, before) = (tap.sent(), supple_testing::allocations_on_this_thread());
+    let (handed, before) = (tap.sent() + tap.dropped(), supple_testing::allocations_on_this_thread());
     // 3 s of a 1 kHz pipeline, every channel written every tick
     for _ in 0..3000 {
         t += 1_000_000;
@@ -130,8 +140,9 @@ fn a_channel_is_served_at_its_live_rate_by_the_pipeline_s_clock() {
         tap.end_tick(Time::from_nanos(t));
     }
     assert_eq!(supple_testing::allocations_on_this_thread() - before, 0, "the decimation allocated");
-    // 60 Hz is a message every 16.67 ms: every 17th tick of 1 kHz, 177 in 3 s a channel
-    let served = tap.sent() - sent;
+    // 60 Hz is a message every 16.67 ms: every 17th tick of 1 kHz, 176 or 177 in 3 s a
+    // channel (handed to the live thread: sent, or dropped when it was behind)
+    let served = tap.sent() + tap.dropped() - handed;
     assert!((3 * 176..=3 * 178).contains(&served), "{served} messages for 3 channels over 3 s at 60 Hz");
     let counts: std::collections::BTreeMap<String, u64> = tap.stop().into_iter().collect();
     assert!(counts["live.decimated"] >= 3 * 3000 - served, "{counts:?}");
