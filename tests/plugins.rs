@@ -36,25 +36,17 @@ fn demos(dir: &Path) -> PathBuf {
     d
 }
 
+/// `supple fit` of the demonstrations in `demos` with P = 2 into `out`, and `args` (K, the
+/// estimator, the library).
+fn fit(demos: &Path, out: &Path, args: &[&str]) -> Output {
+    let mut all = vec!["fit", "--demos", demos.to_str().unwrap(), "--frames", "2", "--out", out.to_str().unwrap()];
+    all.extend_from_slice(args);
+    supple(&all)
+}
+
+/// A fit with K = 2 and a library's estimator.
 fn fit_with(demos: &Path, lib: &Path, estimator: &str, params: &str, out: &Path) -> Output {
-    let (demos, lib, out) = (demos.to_str().unwrap(), lib.to_str().unwrap(), out.to_str().unwrap());
-    supple(&[
-        "fit",
-        "--demos",
-        demos,
-        "--components",
-        "2",
-        "--frames",
-        "2",
-        "--load",
-        lib,
-        "--estimator",
-        estimator,
-        "--estimator-params",
-        params,
-        "--out",
-        out,
-    ])
+    fit(demos, out, &["--components", "2", "--load", lib.to_str().unwrap(), "--estimator", estimator, "--estimator-params", params])
 }
 
 /// cargo, as the tests' own build ran it, on a crate outside the workspace, sharing one
@@ -168,26 +160,22 @@ fn a_fit_refuses_a_stiffness_that_breaks_the_contract_and_writes_nothing() {
     }
     // the arm's limit, where the fit is told it
     let model = dir.join("model.ron");
-    let lib_s = lib.to_str().unwrap();
-    let o = supple(&[
-        "fit",
-        "--demos",
-        d.to_str().unwrap(),
-        "--components",
-        "1",
-        "--frames",
-        "2",
-        "--load",
-        lib_s,
-        "--estimator",
-        "wrong-stiffness",
-        "--estimator-params",
-        "(stiffness: [6000, 0, 0, 0, 800, 0, 0, 0, 800])",
-        "--max-stiffness",
-        "5000",
-        "--out",
-        model.to_str().unwrap(),
-    ]);
+    let o = fit(
+        &d,
+        &model,
+        &[
+            "--components",
+            "1",
+            "--load",
+            lib.to_str().unwrap(),
+            "--estimator",
+            "wrong-stiffness",
+            "--estimator-params",
+            "(stiffness: [6000, 0, 0, 0, 800, 0, 0, 0, 800])",
+            "--max-stiffness",
+            "5000",
+        ],
+    );
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o.stderr).contains("above the arm's limit of 5000 N/m"), "{}", text(&o.stderr));
     assert!(!model.exists());
@@ -311,28 +299,14 @@ fn a_staged_file_s_estimator_parameters_are_checked_before_anything_runs() {
 fn a_fit_s_output_folder_is_made_or_refused_before_the_fit_runs() {
     let dir = tmp("plugins", "out");
     let d = demos(&dir);
-    let fit = |out: &Path| {
-        supple(&[
-            "fit",
-            "--demos",
-            d.to_str().unwrap(),
-            "--components",
-            "1",
-            "--frames",
-            "2",
-            "--estimator",
-            "wls-higham",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-    };
+    let wls_into = |out: &Path| fit(&d, out, &["--components", "1", "--estimator", "wls-higham"]);
     let nested = dir.join("models/today/model.ron");
-    let o = fit(&nested);
+    let o = wls_into(&nested);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
     assert!(nested.exists());
     std::fs::write(dir.join("a-file"), b"").unwrap();
     for (out, expect) in [(dir.join("a-file/model.ron"), "cannot make the folder"), (dir.join("models"), "is a folder")] {
-        let o = fit(&out);
+        let o = wls_into(&out);
         assert_eq!(o.status.code(), Some(2), "{}", out.display());
         let e = text(&o.stderr);
         assert!(e.contains("--out") && e.contains(expect) && !e.contains("EM"), "{e}");

@@ -24,6 +24,24 @@ fn messages() -> Vec<Msg> {
     ]
 }
 
+/// One tick of a 1 kHz pipeline: `t` advanced by 1 ms, every message written.
+fn tick(tap: &mut LiveTap, msgs: &[Msg], t: &mut i64) {
+    *t += 1_000_000;
+    for (k, m) in msgs.iter().enumerate() {
+        tap.message(k, Time::from_nanos(*t), m);
+    }
+}
+
+/// Ticks until the tap has sent a message (a client subscribed), within 10 s.
+fn until_a_client_takes_one(tap: &mut LiveTap, msgs: &[Msg], t: &mut i64) {
+    let t0 = Instant::now();
+    while tap.sent() == 0 {
+        assert!(t0.elapsed() < Duration::from_secs(10), "the client did not subscribe within 10 s");
+        tick(tap, msgs, t);
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
 fn outputs(msgs: &[Msg]) -> Vec<TapOutput> {
     msgs.iter().enumerate().map(|(k, m)| TapOutput { topic: format!("/n/p{k}"), ty: m.msg_type(), host: None }).collect()
 }
@@ -38,21 +56,10 @@ fn the_tap_allocates_nothing_after_its_start_with_a_client_subscribed() {
     tap.start(&outputs(&msgs)).unwrap();
     let reader = common::subscribing_reader(port, Duration::from_secs(30));
     let mut t = 0i64;
-    let t0 = Instant::now();
-    while tap.sent() == 0 {
-        assert!(t0.elapsed() < Duration::from_secs(10), "the client did not subscribe within 10 s");
-        t += 1_000_000;
-        for (k, m) in msgs.iter().enumerate() {
-            tap.message(k, Time::from_nanos(t), m);
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
+    until_a_client_takes_one(&mut tap, &msgs, &mut t);
     let before = supple_testing::allocations_on_this_thread();
     for _ in 0..2000 {
-        t += 1_000_000;
-        for (k, m) in msgs.iter().enumerate() {
-            tap.message(k, Time::from_nanos(t), m);
-        }
+        tick(&mut tap, &msgs, &mut t);
         tap.end_tick(Time::from_nanos(t));
         std::thread::sleep(Duration::from_micros(200));
     }
@@ -106,24 +113,14 @@ fn a_channel_is_served_at_its_live_rate_by_the_pipeline_s_clock() {
     let reader = common::subscribing_reader(port, Duration::from_secs(30));
     let mut t = 0i64;
     let t0 = Instant::now();
-    while tap.sent() == 0 {
-        assert!(t0.elapsed() < Duration::from_secs(10), "the client did not subscribe within 10 s");
-        t += 1_000_000;
-        for (k, m) in msgs.iter().enumerate() {
-            tap.message(k, Time::from_nanos(t), m);
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
+    until_a_client_takes_one(&mut tap, &msgs, &mut t);
     // the subscription may reach the three channels at different times: count from a
     // window of 100 ticks in which every channel was watched
     loop {
         assert!(t0.elapsed() < Duration::from_secs(10), "the client did not subscribe to every channel within 10 s");
         let unwatched = tap.unwatched();
         for _ in 0..100 {
-            t += 1_000_000;
-            for (k, m) in msgs.iter().enumerate() {
-                tap.message(k, Time::from_nanos(t), m);
-            }
+            tick(&mut tap, &msgs, &mut t);
         }
         if tap.unwatched() == unwatched {
             break;
@@ -133,10 +130,7 @@ fn a_channel_is_served_at_its_live_rate_by_the_pipeline_s_clock() {
     let (handed, before) = (tap.sent() + tap.dropped(), supple_testing::allocations_on_this_thread());
     // 3 s of a 1 kHz pipeline, every channel written every tick
     for _ in 0..3000 {
-        t += 1_000_000;
-        for (k, m) in msgs.iter().enumerate() {
-            tap.message(k, Time::from_nanos(t), m);
-        }
+        tick(&mut tap, &msgs, &mut t);
         tap.end_tick(Time::from_nanos(t));
     }
     assert_eq!(supple_testing::allocations_on_this_thread() - before, 0, "the decimation allocated");

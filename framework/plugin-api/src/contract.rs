@@ -33,9 +33,7 @@ impl std::error::Error for ContractError {}
 /// limit, [`LWR_MAX_TRANSLATIONAL_STIFFNESS`] for the LWR). Returns `k` made exactly
 /// symmetric, (K + Kᵀ)/2.
 pub fn check_stiffness(k: &[f64; 9], max_eigenvalue: f64) -> Result<[f64; 9], ContractError> {
-    if let Some(i) = k.iter().position(|v| !v.is_finite()) {
-        return Err(ContractError(format!("K[{}][{}] is {}; expected a finite stiffness, N/m", i / 3, i % 3, k[i])));
-    }
+    check_finite(k)?;
     let largest = k.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     for (r, c) in [(0, 1), (0, 2), (1, 2)] {
         let (a, b) = (k[r * 3 + c], k[c * 3 + r]);
@@ -61,6 +59,15 @@ pub fn check_stiffness(k: &[f64; 9], max_eigenvalue: f64) -> Result<[f64; 9], Co
         return Err(ContractError(format!("its largest eigenvalue, {high:.3} N/m, is above the arm's limit of {max_eigenvalue} N/m")));
     }
     Ok(s)
+}
+
+/// The contract's first clause alone: every entry of `k` finite (a loader holds an answer
+/// to it before anything else reads it).
+pub fn check_finite(k: &[f64; 9]) -> Result<(), ContractError> {
+    match k.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(ContractError(format!("K[{}][{}] is {}; expected a finite stiffness, N/m", i / 3, i % 3, k[i]))),
+        None => Ok(()),
+    }
 }
 
 /// The eigenvalues of a symmetric 3×3 matrix, ascending, in closed form (O. K. Smith,

@@ -27,7 +27,8 @@ pub mod realtime;
 pub mod testing;
 
 pub use contract::{
-    check_stiffness, symmetric_eigenvalues, ContractError, DEFINITENESS_TOLERANCE, LWR_MAX_TRANSLATIONAL_STIFFNESS, SYMMETRY_TOLERANCE,
+    check_finite, check_stiffness, symmetric_eigenvalues, ContractError, DEFINITENESS_TOLERANCE, LWR_MAX_TRANSLATIONAL_STIFFNESS,
+    SYMMETRY_TOLERANCE,
 };
 pub use counts::{counters_of, Counts};
 pub use estimator::{ComponentData, Estimator, EstimatorError};

@@ -33,6 +33,8 @@ impl std::error::Error for LoadError {}
 pub struct Library {
     /// Where it was loaded from.
     pub path: PathBuf,
+    /// Its absolute path, as a model records it (a model outlives the folder its fit ran from).
+    pub canonical: PathBuf,
     /// The SHA-256 of its file when it was loaded, hex.
     pub sha256: String,
     vtable: PluginVTable,
@@ -146,7 +148,8 @@ pub fn load_library(path: &Path) -> Result<Library, LoadError> {
             )));
         }
     }
-    Ok(Library { path: path.to_path_buf(), sha256, vtable, infos, _lib: lib })
+    let canonical = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    Ok(Library { path: path.to_path_buf(), canonical, sha256, vtable, infos, _lib: lib })
 }
 
 /// The error with the system's reason (libloading says only "dlopen failed" and keeps
@@ -389,9 +392,7 @@ impl Estimator for LibraryEstimator {
             return Err(EstimatorError(err.text()));
         }
         // no NaN passes even where this estimator is used without the contract's wrapper
-        if let Some(i) = out.iter().position(|v| !v.is_finite()) {
-            return Err(EstimatorError(format!("K[{}][{}] is {}; expected a finite stiffness, N/m", i / 3, i % 3, out[i])));
-        }
+        supple_plugin_api::check_finite(&out).map_err(|e| EstimatorError(e.0))?;
         Ok(out)
     }
 }

@@ -106,10 +106,9 @@ impl Registry {
         for entry in self.entries.values().filter(|e| e.info.role == Role::Estimator) {
             let source = match &entry.origin {
                 Origin::BuiltIn => EstimatorSource::BuiltIn,
-                // the absolute path: a model outlives the folder its fit ran from
-                Origin::Library(path) => EstimatorSource::Library {
-                    path: std::fs::canonicalize(path).unwrap_or_else(|_| path.clone()).display().to_string(),
-                    sha256: self.libraries.iter().find(|l| &l.path == path).map(|l| l.sha256.clone()).unwrap_or_default(),
+                Origin::Library(path) => match self.libraries.iter().find(|l| &l.path == path) {
+                    Some(l) => EstimatorSource::Library { path: l.canonical.display().to_string(), sha256: l.sha256.clone() },
+                    None => EstimatorSource::Library { path: path.display().to_string(), sha256: String::new() },
                 },
             };
             e.insert(entry.plugin.clone(), source);
