@@ -47,8 +47,35 @@ pub fn registry_with(sessions: std::sync::Arc<supple_zenoh::nodes::Sessions>) ->
     r
 }
 
+/// What a front-end that hosts the command adds to every registry it makes: the Python
+/// package registers its `py:` estimators (a Python callable as a stiffness estimator)
+/// when its `supple.main` runs the command inside Python.
+pub type FrontEndRegistration = fn(&mut Registry);
+
+static FRONT_END: std::sync::OnceLock<FrontEndRegistration> = std::sync::OnceLock::new();
+
+/// Sets the front-end's registration, once per process (a second call is ignored and
+/// returns false).
+pub fn set_front_end_registration(register: FrontEndRegistration) -> bool {
+    FRONT_END.set(register).is_ok()
+}
+
+/// The `py:` estimators of a command that no Python hosts: the name is refused with how
+/// to run it from the Python package, which has the interpreter.
+fn register_python_unavailable(r: &mut Registry) {
+    let refuse: supple_plugin_api::EstimatorFamily = std::sync::Arc::new(|rest: &str, _: &supple_plugin_api::Params| {
+        Err(format!(
+            "`py:{rest}` is a Python estimator, which runs where Python runs the command: install the Python \
+             package (`pip install ./python`) and run the same command line as `supple` from that environment \
+             (or `python -m supple`), or call `supple.fit(..., estimator=function)` in Python"
+        ))
+    });
+    r.register_estimator_family("py:", "MODULE:FUNCTION", refuse);
+}
+
 /// Every built-in plugin and job that every build holds.
 fn register_core(r: &mut Registry) {
+    register_python_unavailable(r);
     supple_runtime::builtin::register(|p| r.register_boxed(p));
     supple_stiffness::register(|p| r.register_boxed(p));
     supple_tpgmm::register(|p| r.register_boxed(p));
@@ -61,6 +88,9 @@ fn register_core(r: &mut Registry) {
     supple_netft::register(|p| r.register_boxed(p));
     supple_fri::register(|p| r.register_boxed(p));
     supple_fri_sim::register(|p| r.register_boxed(p));
+    if let Some(front_end) = FRONT_END.get() {
+        front_end(r);
+    }
 }
 
 #[cfg(test)]

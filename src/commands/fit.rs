@@ -180,6 +180,7 @@ fn fit_args(f: FitFlags, force_vars: [usize; 3]) -> FitArgs {
             seed: f.seed,
             threads: f.threads,
             restarts: f.restarts.max(1),
+            stop: Default::default(),
         },
         estimator: f.estimator,
         estimator_params: f.estimator_params,

@@ -32,6 +32,15 @@ pub enum EstimatorSource {
         /// The SHA-256 of the library's file when it was loaded, hex.
         sha256: String,
     },
+    /// A Python callable (`py:module:function`, or one handed to `supple.fit`).
+    Python {
+        /// `module:function` (the callable's module and qualified name).
+        callable: String,
+        /// The module's file where it has one, as it was imported.
+        file: Option<String>,
+        /// The SHA-256 of that file when it was imported, hex (empty without a file).
+        sha256: String,
+    },
 }
 
 impl std::fmt::Display for EstimatorSource {
@@ -39,6 +48,7 @@ impl std::fmt::Display for EstimatorSource {
         match self {
             EstimatorSource::BuiltIn => f.write_str("built-in"),
             EstimatorSource::Library { path, .. } => write!(f, "library {path}"),
+            EstimatorSource::Python { callable, .. } => write!(f, "Python {callable}"),
         }
     }
 }
@@ -47,7 +57,14 @@ impl std::fmt::Display for EstimatorSource {
 /// job is handed so that it can make estimators without knowing the registry (or the
 /// command that built it).
 #[derive(Clone, Default)]
-pub struct Estimators(BTreeMap<String, (Arc<dyn Plugin>, EstimatorSource)>);
+pub struct Estimators {
+    plugins: BTreeMap<String, (Arc<dyn Plugin>, EstimatorSource)>,
+    families: BTreeMap<String, (EstimatorFamily, String)>,
+}
+
+/// Makes the estimators of a family from what follows its prefix in the name (for
+/// `py:`, `module:function`) and the parameters: the estimator and where it comes from.
+pub type EstimatorFamily = Arc<dyn Fn(&str, &Params) -> Result<(Box<dyn Estimator>, EstimatorSource), String> + Send + Sync>;
 
 impl Estimators {
     /// Adds an estimator plugin under its name; a plugin of another role is not added
@@ -57,16 +74,25 @@ impl Estimators {
         if info.role != Role::Estimator {
             return false;
         }
-        self.0.insert(info.name, (plugin, source));
+        self.plugins.insert(info.name, (plugin, source));
         true
     }
-    /// Whether an estimator of that name is known.
-    pub fn contains(&self, name: &str) -> bool {
-        self.0.contains_key(name)
+    /// Adds a family of estimators named `prefix` + the rest (`py:` + `module:function`);
+    /// `shape` is what the rest looks like, for the list of names (`py:MODULE:FUNCTION`).
+    pub fn insert_family(&mut self, prefix: &str, shape: &str, make: EstimatorFamily) {
+        self.families.insert(prefix.to_string(), (make, shape.to_string()));
     }
-    /// Every name, in order.
-    pub fn names(&self) -> Vec<&str> {
-        self.0.keys().map(String::as_str).collect()
+    /// Whether an estimator of that name is known (a family's by its prefix).
+    pub fn contains(&self, name: &str) -> bool {
+        self.plugins.contains_key(name) || self.family_of(name).is_some()
+    }
+    /// Every name, in order, then each family's shape (`py:MODULE:FUNCTION`).
+    pub fn names(&self) -> Vec<String> {
+        let families = self.families.iter().map(|(p, (_, shape))| format!("{p}{shape}"));
+        self.plugins.keys().cloned().chain(families).collect()
+    }
+    fn family_of<'a>(&'a self, name: &'a str) -> Option<(&'a EstimatorFamily, &'a str)> {
+        self.families.iter().find_map(move |(p, (make, _))| name.strip_prefix(p.as_str()).map(|rest| (make, rest)))
     }
     /// Makes the estimator `name` with its parameters (RON), held to the stiffness
     /// contract ([`crate::check_stiffness`]), its eigenvalues unbounded until
@@ -74,7 +100,14 @@ impl Estimators {
     /// error listing the known ones and how a plugin's is loaded; parameters that do not
     /// parse are an error naming the estimator and its library.
     pub fn create(&self, name: &str, params: &Params) -> Result<CheckedEstimator, String> {
-        let (plugin, source) = self.0.get(name).ok_or_else(|| {
+        if !self.plugins.contains_key(name) {
+            if let Some((make, rest)) = self.family_of(name) {
+                let (inner, source) = make(rest, params).map_err(|e| format!("estimator `{name}`: {e}"))?;
+                let provenance = Provenance { estimator: name.to_string(), params: params.text().to_string(), source };
+                return Ok(CheckedEstimator { inner, provenance, max_eigenvalue: f64::INFINITY });
+            }
+        }
+        let (plugin, source) = self.plugins.get(name).ok_or_else(|| {
             format!(
                 "no estimator `{name}`; the estimators are {} (a plugin's is known once its library is loaded: \
                  `--load LIB`, or `plugins: [\"LIB\"]` in the pipeline or stages file)",
@@ -92,7 +125,7 @@ impl Estimators {
 
 impl std::fmt::Debug for Estimators {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_list().entries(self.0.keys()).finish()
+        f.debug_list().entries(self.names()).finish()
     }
 }
 
@@ -117,6 +150,11 @@ pub struct CheckedEstimator {
 }
 
 impl CheckedEstimator {
+    /// `inner` held to the contract, made by what `provenance` says (an estimator a
+    /// front-end made itself: a Python callable handed to `supple.fit`).
+    pub fn new(inner: Box<dyn Estimator>, provenance: Provenance) -> Self {
+        CheckedEstimator { inner, provenance, max_eigenvalue: f64::INFINITY }
+    }
     /// Bounds the eigenvalues by the arm's limit, N/m (the LWR's is
     /// [`crate::LWR_MAX_TRANSLATIONAL_STIFFNESS`]), where the caller knows the arm.
     pub fn with_max_eigenvalue(mut self, max_eigenvalue: f64) -> Self {

@@ -32,7 +32,7 @@ pub use contract::{
 };
 pub use counts::{counters_of, Counts};
 pub use estimator::{ComponentData, Estimator, EstimatorError};
-pub use job::{CheckedEstimator, EstimatorSource, Estimators, Job, JobContext, JobInfo, Provenance};
+pub use job::{CheckedEstimator, EstimatorFamily, EstimatorSource, Estimators, Job, JobContext, JobInfo, Provenance};
 pub use node::{ClockKind, Node, NodeContext, NodeError, Port, StepIo, StepIoBackend};
 pub use params::{numbers, DeclaredParams, ParamError, ParamSpec, Params};
 pub use plugin::{Plugin, PluginInfo, Ports, Role};

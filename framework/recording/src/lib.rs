@@ -13,8 +13,8 @@ mod raw;
 
 pub use csv_table::{tabular, CsvRecorder};
 pub use mcap_file::{
-    read_recording, read_recording_partial, read_recording_topics, Backpressure, Compression, McapRecorder, Recording, Topic, Unfinished,
-    WriterStats, CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES,
+    read_recording, read_recording_partial, read_recording_partial_topics, read_recording_topics, Backpressure, Compression, McapRecorder,
+    Recording, Topic, Unfinished, WriterStats, CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES,
 };
 pub use raw::{raw_messages, RawChannel, RawMessage, RawMessages};
 

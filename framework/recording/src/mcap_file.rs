@@ -456,6 +456,12 @@ pub fn read_recording_topics(path: &Path, keep: &[&str]) -> Result<Recording, Re
     }
 }
 
+/// [`read_recording_partial`] keeping only the topics of `keep` (all where None): what a
+/// front-end reads of a recording that may be unfinished.
+pub fn read_recording_partial_topics(path: &Path, keep: Option<&[&str]>) -> Result<(Recording, Option<Unfinished>), RecordingError> {
+    read(path, true, keep)
+}
+
 /// The closing magic of an MCAP file.
 const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 

@@ -4,7 +4,7 @@ use crate::loader::{load_library, Library, LoadError};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use supple_plugin_api::{EstimatorSource, Estimators, Job, JobInfo, Plugin, PluginInfo, Role};
+use supple_plugin_api::{EstimatorFamily, EstimatorSource, Estimators, Job, JobInfo, Plugin, PluginInfo, Role};
 
 /// Where a plugin comes from.
 #[derive(Clone, Debug, PartialEq)]
@@ -42,6 +42,7 @@ pub struct Registry {
     jobs: BTreeMap<String, (Arc<dyn Job>, JobInfo)>,
     libraries: Vec<Arc<Library>>,
     not_built: BTreeMap<String, String>,
+    estimator_families: Vec<(String, String, EstimatorFamily)>,
 }
 
 impl Registry {
@@ -52,6 +53,12 @@ impl Registry {
     /// Registers a boxed built-in plugin.
     pub fn register_boxed(&mut self, plugin: Box<dyn Plugin>) {
         self.register_arc(Arc::from(plugin), Origin::BuiltIn);
+    }
+    /// Registers a family of estimators named by a prefix (`py:` + `module:function`),
+    /// made when a job asks for one; `shape` is the rest's form, for the list of names.
+    pub fn register_estimator_family(&mut self, prefix: &str, shape: &str, make: EstimatorFamily) {
+        self.estimator_families.retain(|(p, _, _)| p != prefix);
+        self.estimator_families.push((prefix.to_string(), shape.to_string(), make));
     }
     fn register_arc(&mut self, plugin: Arc<dyn Plugin>, origin: Origin) {
         let info = plugin.info();
@@ -112,6 +119,9 @@ impl Registry {
                 },
             };
             e.insert(entry.plugin.clone(), source);
+        }
+        for (prefix, shape, make) in &self.estimator_families {
+            e.insert_family(prefix, shape, make.clone());
         }
         e
     }

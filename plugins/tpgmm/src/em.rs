@@ -68,11 +68,54 @@ pub struct FitOptions {
     /// k-means initialisations tried (seeds `seed`, `seed + 1`, …); the fit with the
     /// highest final log-likelihood is kept. Default 1.
     pub restarts: usize,
+    /// Raised by another thread to stop the fit (a front-end's Ctrl-C); EM looks at it
+    /// before each E-step and returns [`FitError`] "stopped". Default: never raised.
+    pub stop: StopSignal,
+}
+
+/// A flag another thread raises to stop a fit between two EM iterations: a long fit
+/// started from Python or a front-end ends on Ctrl-C without waiting for convergence.
+#[derive(Clone, Debug, Default)]
+pub struct StopSignal(Option<std::sync::Arc<std::sync::atomic::AtomicBool>>);
+
+impl StopSignal {
+    /// A signal raised when `flag` is set.
+    pub fn new(flag: std::sync::Arc<std::sync::atomic::AtomicBool>) -> Self {
+        StopSignal(Some(flag))
+    }
+    /// Whether the fit was asked to stop.
+    pub fn raised(&self) -> bool {
+        self.0.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
+    }
+    fn check(&self) -> Result<(), FitError> {
+        if self.raised() {
+            return Err(FitError("stopped: the fit was interrupted".into()));
+        }
+        Ok(())
+    }
+}
+
+/// Two options are equal whatever their stop signals.
+impl PartialEq for StopSignal {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions { components: 5, reg: 1e-6, tol: 1e-6, min_iter: 5, max_iter: 200, init: Init::KMeans, seed: 0, threads: 0, restarts: 1 }
+        FitOptions {
+            components: 5,
+            reg: 1e-6,
+            tol: 1e-6,
+            min_iter: 5,
+            max_iter: 200,
+            init: Init::KMeans,
+            seed: 0,
+            threads: 0,
+            restarts: 1,
+            stop: StopSignal::default(),
+        }
     }
 }
 
@@ -161,10 +204,12 @@ fn fit_once(data: &TaskData, opts: &FitOptions, progress: &mut dyn FnMut(usize, 
             return Err(FitError("time-based initialisation needs t to vary; every t is the same".into()));
         }
     }
+    opts.stop.check()?;
     let labels = match opts.init {
-        Init::KMeans => kmeans_labels(em, k, opts.seed),
+        Init::KMeans => kmeans_labels(em, k, opts.seed, &opts.stop),
         Init::Time => time_labels(data, k),
     };
+    opts.stop.check()?;
     let mut model = model_from_labels(em, data, &labels, k, opts.reg);
     drop(labels);
     let t0 = Instant::now();
@@ -174,6 +219,7 @@ fn fit_once(data: &TaskData, opts: &FitOptions, progress: &mut dyn FnMut(usize, 
     let mut iterations = 0;
     let mut avg = f64::NEG_INFINITY;
     for it in 0..opts.max_iter {
+        opts.stop.check()?;
         avg = em.e_step(&model)?;
         iterations = it + 1;
         history.push(avg);

@@ -8,7 +8,7 @@ use crate::data::pose_frame;
 use crate::{FitOptions, Init, TaskData};
 use std::path::{Path, PathBuf};
 use supple_msgs::Msg;
-use supple_plugin_api::{DeclaredParams, Estimators, Params};
+use supple_plugin_api::{CheckedEstimator, DeclaredParams, Estimators, Params};
 use supple_recording::read_recording;
 use supple_stiffness::relative_frobenius;
 
@@ -73,6 +73,7 @@ pub fn parse_select(s: &str) -> Result<Select, String> {
 }
 
 /// Input problems (exit 2) and failures (exit 1).
+#[derive(Debug)]
 pub enum FitFailure {
     /// Bad input.
     Invalid(String),
@@ -98,7 +99,9 @@ fn components_range(s: &str) -> Result<std::ops::RangeInclusive<usize>, String> 
     }
 }
 
-fn demo_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+/// The demonstration files `paths` name: files as given, and each folder's .csv and
+/// .mcap files in name order.
+pub fn demo_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     let mut out = vec![];
     for p in paths {
         if p.is_dir() {
@@ -310,6 +313,31 @@ pub fn run(
     load_progress: &mut dyn FnMut(u64, u64),
     progress: &mut dyn FnMut(usize, usize, f64),
 ) -> Result<serde_json::Value, FitFailure> {
+    let range = check_args(args)?;
+    // the estimator and the output files are checked before any work
+    let estimator = make_estimator(args, estimators)?;
+    prepare_output("--out", &args.out).map_err(FitFailure::Invalid)?;
+    if let Some(j) = &args.json {
+        prepare_output("--json", j).map_err(FitFailure::Invalid)?;
+    }
+    let files = demo_files(&args.demos).map_err(FitFailure::Invalid)?;
+    let t_load = std::time::Instant::now();
+    let data = load_demos(&files, args, 0, load_progress).map_err(FitFailure::Invalid)?;
+    let loaded = Loaded {
+        seconds: t_load.elapsed().as_secs_f64(),
+        bytes: files.iter().filter_map(|f| std::fs::metadata(f).ok()).map(|m| m.len()).sum(),
+    };
+    let (model, summary) = fit_data(&data, args, range, estimator.as_ref(), loaded, progress)?;
+    model.save(&args.out).map_err(|e| FitFailure::Failed(e.to_string()))?;
+    if let Some(j) = &args.json {
+        model.save_json(j).map_err(|e| FitFailure::Failed(e.to_string()))?;
+    }
+    Ok(summary)
+}
+
+/// Checks what needs no data (K or its range, P, the positive numbers) and returns the
+/// range of K.
+pub fn check_args(args: &FitArgs) -> Result<std::ops::RangeInclusive<usize>, FitFailure> {
     let range = components_range(&args.components).map_err(FitFailure::Invalid)?;
     if args.frames == 0 {
         return Err(FitFailure::Invalid("--frames must be at least 1".into()));
@@ -321,27 +349,39 @@ pub fn run(
             }
         }
     }
-    // the estimator and the output files are checked before any work
-    let estimator = match &args.estimator {
-        Some(name) => {
-            let e = estimators
-                .create(name, &Params::from_ron(&args.estimator_params))
-                .map_err(|e| FitFailure::Invalid(format!("--estimator {name}: {e}")))?;
-            Some(e.with_max_eigenvalue(args.max_stiffness.unwrap_or(f64::INFINITY)))
-        }
-        None => None,
-    };
-    prepare_output("--out", &args.out).map_err(FitFailure::Invalid)?;
-    if let Some(j) = &args.json {
-        prepare_output("--json", j).map_err(FitFailure::Invalid)?;
-    }
-    let files = demo_files(&args.demos).map_err(FitFailure::Invalid)?;
-    let t_load = std::time::Instant::now();
-    let data = load_demos(&files, args, 0, load_progress).map_err(FitFailure::Invalid)?;
-    let load_seconds = t_load.elapsed().as_secs_f64();
-    let load_bytes: u64 = files.iter().filter_map(|f| std::fs::metadata(f).ok()).map(|m| m.len()).sum();
+    Ok(range)
+}
+
+/// The estimator `args` names, made with its parameters and bounded by the arm's limit.
+pub fn make_estimator(args: &FitArgs, estimators: &Estimators) -> Result<Option<CheckedEstimator>, FitFailure> {
+    let Some(name) = &args.estimator else { return Ok(None) };
+    let e = estimators
+        .create(name, &Params::from_ron(&args.estimator_params))
+        .map_err(|e| FitFailure::Invalid(format!("--estimator {name}: {e}")))?;
+    Ok(Some(e.with_max_eigenvalue(args.max_stiffness.unwrap_or(f64::INFINITY))))
+}
+
+/// How the demonstrations were loaded, for the summary.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Loaded {
+    /// Seconds spent reading them.
+    pub seconds: f64,
+    /// Bytes of file read (0 for data handed over in memory).
+    pub bytes: u64,
+}
+
+/// The fit of loaded demonstrations, as `supple fit` makes it: K chosen from `range`, the
+/// stiffness estimated where an estimator is given, and the JSON summary.
+pub fn fit_data(
+    data: &TaskData,
+    args: &FitArgs,
+    range: std::ops::RangeInclusive<usize>,
+    estimator: Option<&CheckedEstimator>,
+    loaded: Loaded,
+    progress: &mut dyn FnMut(usize, usize, f64),
+) -> Result<(crate::TpGmm, serde_json::Value), FitFailure> {
     let (fit, curves) =
-        select_components(&data, range, args.select, &args.opts, progress).map_err(|e| FitFailure::Invalid(e.to_string()))?;
+        select_components(data, range, args.select, &args.opts, progress).map_err(|e| FitFailure::Invalid(e.to_string()))?;
     let mut model = fit.model;
     let mut summary = serde_json::json!({
         "components": model.components,
@@ -354,8 +394,8 @@ pub fn run(
         "avg_log_likelihood": fit.avg_log_likelihood,
         "bic": fit.bic,
         "em_seconds": fit.em_seconds,
-        "load_seconds": load_seconds,
-        "load_bytes": load_bytes,
+        "load_seconds": loaded.seconds,
+        "load_bytes": loaded.bytes,
         "data_bytes": data.bytes(),
         "frame_sets": data.frame_sets(),
         "init": args.opts.init.name(),
@@ -363,22 +403,32 @@ pub fn run(
     for (key, v) in curves {
         summary[key] = v;
     }
-    if let Some(est) = &estimator {
-        let series = crate::stiffness::component_series(&model, &data, args.force_vars).map_err(FitFailure::Failed)?;
-        let set = crate::stiffness::estimate(&series, est).map_err(FitFailure::Failed)?;
-        let nested: Vec<Vec<Vec<f64>>> = set.matrices.iter().map(|m| m.chunks(3).map(|r| r.to_vec()).collect()).collect();
-        let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
-        summary["estimator"] = serde_json::json!(est.provenance().estimator);
-        summary["made_by"] = serde_json::json!(est.provenance());
-        summary["stiffness"] = serde_json::json!(nested);
-        summary["stiffness_trace"] = serde_json::json!(traces);
-        model.stiffness = Some(set);
+    if let Some(est) = estimator {
+        add_stiffness(&mut model, data, args.force_vars, est, &mut summary).map_err(FitFailure::Failed)?;
     }
-    model.save(&args.out).map_err(|e| FitFailure::Failed(e.to_string()))?;
-    if let Some(j) = &args.json {
-        model.save_json(j).map_err(|e| FitFailure::Failed(e.to_string()))?;
-    }
-    Ok(summary)
+    Ok((model, summary))
+}
+
+/// Estimates each component's stiffness with `estimator` (held to the contract) into the
+/// model, and says so in the summary (`estimator`, `made_by`, `stiffness`,
+/// `stiffness_trace`).
+pub fn add_stiffness(
+    model: &mut crate::TpGmm,
+    data: &TaskData,
+    force_vars: [usize; 3],
+    estimator: &CheckedEstimator,
+    summary: &mut serde_json::Value,
+) -> Result<(), String> {
+    let series = crate::stiffness::component_series(model, data, force_vars)?;
+    let set = crate::stiffness::estimate(&series, estimator)?;
+    let nested: Vec<Vec<Vec<f64>>> = set.matrices.iter().map(|m| m.chunks(3).map(|r| r.to_vec()).collect()).collect();
+    let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
+    summary["estimator"] = serde_json::json!(estimator.provenance().estimator);
+    summary["made_by"] = serde_json::json!(estimator.provenance());
+    summary["stiffness"] = serde_json::json!(nested);
+    summary["stiffness_trace"] = serde_json::json!(traces);
+    model.stiffness = Some(set);
+    Ok(())
 }
 
 /// Where the estimator `name` stands in the job's `estimators: [...]` (1-based line and
@@ -433,6 +483,14 @@ fn truth_at(path: &Path, topic: &str, stamps: &[f64]) -> Result<Vec<([f64; 9], f
         out.push(series[k].1);
     }
     Ok(out)
+}
+
+/// The name of an estimator's model file, without extension: `model-<estimator>`, with
+/// every character but letters, digits, `.`, `_` and `-` made `_` (a Python estimator's
+/// `py:lab/est.py:wls` gives `model-py_lab_est.py_wls`).
+pub fn model_file_stem(estimator: &str) -> String {
+    let safe: String = estimator.chars().map(|c| if c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-') { c } else { '_' }).collect();
+    format!("model-{safe}")
 }
 
 /// Parses `--init`.
@@ -628,6 +686,7 @@ impl supple_plugin_api::Job for FitJob {
                 seed: p.seed.unwrap_or(ctx.seed),
                 threads: 0,
                 restarts: p.restarts.max(1),
+                stop: Default::default(),
             },
             estimator: None,
             estimator_params: "()".into(),
@@ -723,8 +782,10 @@ impl supple_plugin_api::Job for FitJob {
             }
             let mut m = fit.model.clone();
             m.stiffness = Some(set);
-            m.save(&ctx.out_dir.join(format!("model-{name}.ron"))).map_err(|e| e.to_string())?;
-            m.save_json(&ctx.out_dir.join(format!("model-{name}.json"))).map_err(|e| e.to_string())?;
+            let file = model_file_stem(name);
+            m.save(&ctx.out_dir.join(format!("{file}.ron"))).map_err(|e| e.to_string())?;
+            m.save_json(&ctx.out_dir.join(format!("{file}.json"))).map_err(|e| e.to_string())?;
+            summary["estimators"][name]["model"] = serde_json::json!(format!("{file}.ron"));
             progress(&format!("{name}: stiffness traces {:?}", traces.iter().map(|t| t.round()).collect::<Vec<_>>()));
         }
         let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;

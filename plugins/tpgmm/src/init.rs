@@ -68,7 +68,7 @@ fn for_each_point(em: &Em<'_>, scale: &[f64], chunk: &mut [f64], mut f: impl FnM
 
 /// Task-parameterized k-means labels: one clustering of the stacked frame-local data, each
 /// variable standardised.
-pub(crate) fn kmeans_labels(em: &Em<'_>, k: usize, seed: u64) -> Vec<usize> {
+pub(crate) fn kmeans_labels(em: &Em<'_>, k: usize, seed: u64, stop: &crate::StopSignal) -> Vec<usize> {
     let (d, p, n) = (em.d, em.p, em.n);
     let dim = d * p;
     let mut chunk = vec![0.0; dim * CHUNK];
@@ -133,6 +133,10 @@ pub(crate) fn kmeans_labels(em: &Em<'_>, k: usize, seed: u64) -> Vec<usize> {
     let mut sums = vec![0.0; k * dim];
     let mut counts = vec![0usize; k];
     for _ in 0..100 {
+        // a stopped fit needs no labels (the caller looks at the signal next)
+        if stop.raised() {
+            break;
+        }
         let mut changed = false;
         for_each_point(em, &scale, &mut chunk, |i, x| {
             let mut bi = 0;

@@ -32,7 +32,7 @@ pub mod policy;
 pub mod stiffness;
 
 pub use data::{read_csv, TaskData};
-pub use em::{fit, select_by_bic, select_by_cv, CvScore, CvSelection, Fit, FitOptions, Init};
+pub use em::{fit, select_by_bic, select_by_cv, CvScore, CvSelection, Fit, FitOptions, Init, StopSignal};
 pub use model::{StiffnessSet, TpGmm};
 pub use policy::{Policy, PolicyConfig};
 

@@ -317,6 +317,15 @@ impl TpGmm {
             .map_err(|e| fail(format!("does not parse at line {}, column {}: {}", e.span.start.line, e.span.start.col, e.code)))?;
         TpGmm::from_file(f).map_err(fail)
     }
+
+    /// Reads and checks a model written by [`TpGmm::save_json`].
+    pub fn load_json(path: &Path) -> Result<TpGmm, ModelError> {
+        let fail = |m: String| ModelError { file: path.display().to_string(), message: m };
+        let text = std::fs::read_to_string(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+        let f: ModelFile =
+            serde_json::from_str(&text).map_err(|e| fail(format!("does not parse at line {}, column {}: {e}", e.line(), e.column())))?;
+        TpGmm::from_file(f).map_err(fail)
+    }
 }
 
 use supple_plugin_api::fs::write_atomic;
