@@ -14,6 +14,14 @@ pub(crate) struct Array {
 
 /// `obj` as float64 values; `what` names it in errors ("demos[2].xi").
 pub(crate) fn read(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Array> {
+    // a float64 array in C order is read as it is (a call's common case: no conversion)
+    if let Ok(arr) = obj.cast::<PyArrayDyn<f64>>() {
+        if arr.is_c_contiguous() {
+            let shape = arr.shape().to_vec();
+            let values = arr.to_vec().map_err(|e| input(format!("{what}: {e}")))?;
+            return finite(Array { shape, values }, what);
+        }
+    }
     let py = obj.py();
     let np = py.import("numpy")?;
     let arr = np
@@ -22,11 +30,16 @@ pub(crate) fn read(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Array> {
     let arr = arr.cast::<PyArrayDyn<f64>>().map_err(|_| input(format!("{what}: expected an array of numbers")))?;
     let shape = arr.shape().to_vec();
     let values = arr.to_vec().map_err(|e| input(format!("{what}: {e}")))?;
-    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-        let at = index_of(i, &shape);
-        return Err(input(format!("{what}{at:?}: {} is not a finite number; expected finite values", values[i])));
+    finite(Array { shape, values }, what)
+}
+
+/// `a`, or the error naming its first value that is not finite and where it is.
+fn finite(a: Array, what: &str) -> PyResult<Array> {
+    if let Some(i) = a.values.iter().position(|v| !v.is_finite()) {
+        let at = index_of(i, &a.shape);
+        return Err(input(format!("{what}{at:?}: {} is not a finite number; expected finite values", a.values[i])));
     }
-    Ok(Array { shape, values })
+    Ok(a)
 }
 
 /// The multi-index of flat position `i` in C order.
@@ -52,6 +65,10 @@ pub(crate) fn expect_shape(a: &Array, want: &[Option<usize>], what: &str, shape_
 }
 
 /// A NumPy array of `shape` holding `values` (C order).
-pub(crate) fn new<'py>(py: Python<'py>, values: Vec<f64>, shape: &[usize]) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    PyArray1::from_vec(py, values).reshape(shape.to_vec())
+pub(crate) fn new<'py>(py: Python<'py>, values: Vec<f64>, shape: &[usize]) -> PyResult<Bound<'py, PyAny>> {
+    let flat = PyArray1::from_vec(py, values);
+    if shape.len() == 1 {
+        return Ok(flat.into_any());
+    }
+    Ok(flat.reshape(shape.to_vec())?.into_any())
 }

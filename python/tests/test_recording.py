@@ -76,3 +76,13 @@ def test_to_pandas(assembly_demos):
     assert isinstance(table, pd.DataFrame)
     assert {"stamp", "stiffness.0", "stiffness.8", "force.x", "safe_mode"} <= set(table.columns)
     assert table.index.name == "log_time"
+
+
+def test_a_fit_refuses_an_unfinished_demonstration_as_the_command_does(assembly_demos, tmp_path):
+    from conftest import ASSEMBLY
+
+    data = open(assembly_demos[3], "rb").read()
+    cut = tmp_path / "demo.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(supple.DataError, match=r"demo.mcap: .*unfinished.*`supple recover` saves what it holds"):
+        supple.fit([assembly_demos[0], cut], 5, **ASSEMBLY)
