@@ -45,7 +45,7 @@ def plot(stiffness, path):
         return
     u, v = np.mgrid[0 : 2 * np.pi : 40j, 0 : np.pi : 20j]
     sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
-    fig = plt.figure(figsize=(3 * len(stiffness), 3.2))
+    fig = plt.figure(figsize=(3 * len(stiffness), 3.6))
     top = max(np.linalg.eigvalsh(k).max() for k in stiffness)
     for i, k in enumerate(stiffness):
         w, vecs = np.linalg.eigh(k)
@@ -54,7 +54,7 @@ def plot(stiffness, path):
         ax.plot_surface(*e, color="goldenrod", alpha=0.8, linewidth=0)
         ax.set(xlim=(-top, top), ylim=(-top, top), zlim=(-top, top), title=f"component {i}\ntrace {np.trace(k):.0f} N/m")
         ax.set_axis_off()
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
     fig.savefig(path, dpi=120)
     print(f"stiffness ellipsoids drawn to {path}")
 
