@@ -88,6 +88,9 @@ impl Estimator for PyEstimator {
 /// the contract checks the values.
 fn stiffness_from(k: &Bound<'_, PyAny>) -> Result<[f64; 9], EstimatorError> {
     let py = k.py();
+    if k.is_none() {
+        return Err(EstimatorError("returned None; expected a 3×3 stiffness (does the function return its result?)".into()));
+    }
     let np = py.import("numpy").map_err(|e| describe(py, e))?;
     let arr = np
         .call_method1("asarray", (k, "float64"))

@@ -1,18 +1,24 @@
 """Types of supple's extension module (supple._supple); the package re-exports them."""
 
 import os
-from typing import Any, Callable, Dict, Iterable, List, Literal, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Literal, Mapping, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "ComponentData", "DataError", "Error", "EstimatorError", "FitError", "Gmr", "InputError", "Model", "PipelineError",
+    "Policy", "RecordingError", "RunError", "__version__", "estimate_stiffness", "estimators", "fit", "load_model", "main",
+    "read_recording_columns", "run", "validate",
+]
+
 __version__: str
 
-ArrayLike = npt.ArrayLike
-Path = Union[str, "os.PathLike[str]"]
+_ArrayLike = npt.ArrayLike
+_Path = Union[str, "os.PathLike[str]"]
 #: a demonstration: a dict or object with ``t`` (N,), ``xi`` (N, D), ``A`` (N, P, D, D) or
 #: (P, D, D), ``b`` (N, P, D) or (P, D), and optionally ``name``; or a CSV or MCAP file
-Demos = Union[Path, Mapping[str, Any], Any, Sequence[Union[Path, Mapping[str, Any], Any]]]
+_Demos = Union[_Path, Mapping[str, Any], Any, Sequence[Union[_Path, Mapping[str, Any], Any]]]
 
 class Error(Exception):
     """Every error supple raises: the command's message, as it prints it."""
@@ -38,6 +44,7 @@ class RecordingError(Error):
 class RunError(Error):
     """A run that failed or was interrupted (the command's exit code)."""
 
+@final
 class ComponentData:
     """One component's data for a Python estimator (Rozo et al. 2013, Eq. 5:
     F_n ≈ KP_i (µ̂x_n,i − x_n), each step weighed by h_n,i). N is the number of steps."""
@@ -55,8 +62,9 @@ class ComponentData:
 
 #: a stiffness estimator: one component's data → its 3×3 stiffness KP_i, N/m (symmetric,
 #: positive semi-definite); keyword arguments come from ``estimator_params``
-Estimator = Callable[..., ArrayLike]
+_Estimator = Callable[..., _ArrayLike]
 
+@final
 class Gmr:
     """Gaussian mixture regression of a model under one situation's frames."""
 
@@ -64,21 +72,23 @@ class Gmr:
     inputs: List[str]
     #: the output variables' names, in order
     outputs: List[str]
-    def predict(self, x: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
+    def predict(self, x: _ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
         """The outputs' means and covariances at inputs ``x``: (I,) gives (O,) and (O, O);
         (M, I) gives (M, O) and (M, O, O)."""
 
+@final
 class Policy:
     """The impedance policy (Table 1, step 4): K = Σ h_i KP_i (eigenvalues clamped),
     F = Σ h_i KP_i (µ̂x_i − x) (bounded), the damping that goes with K."""
 
-    def step(self, xi: ArrayLike, A: ArrayLike, b: ArrayLike) -> Dict[str, np.ndarray]:
+    def step(self, xi: _ArrayLike, A: _ArrayLike, b: _ArrayLike) -> Dict[str, np.ndarray]:
         """One control step at ξ (D,) under the frames A (P, D, D), b (P, D): ``stiffness``
         (3, 3) N/m, ``damping`` (3, 3) N·s/m, ``force`` (3,) N, ``activations`` (K,),
         ``attractors`` (K, 3) m."""
     def reset(self) -> None:
         """Forgets the filtered activations (a new reproduction)."""
 
+@final
 class Model:
     """A TP-GMM: K components of P frames over D variables (Eqs. 1–3), with one 3×3
     stiffness per component (Eq. 5) where an estimator made them."""
@@ -98,22 +108,22 @@ class Model:
     stiffness: Optional[np.ndarray]
     #: the fit's summary (the JSON fields ``supple fit`` prints), or None for a loaded model
     summary: Optional[Dict[str, Any]]
-    def save(self, path: Path) -> None:
+    def save(self, path: _Path) -> None:
         """Writes the model: JSON for a ``.json`` name, the command's RON otherwise;
         atomically, its folder made where missing."""
     def log_likelihood(
         self,
-        demos: Demos,
+        demos: _Demos,
         *,
         pose_topic: str = "/lwr/tool",
         wrench_topic: str = "/ft/wrench",
-        frame_topics: Sequence[str] = (),
+        frame_topics: Sequence[str] = ...,
         sample_hz: Optional[float] = None,
         max_frame_age: Optional[float] = None,
     ) -> float:
         """The mean log-likelihood per point of demonstrations under the model's density
         for each step's frames."""
-    def gmr(self, A: ArrayLike, b: ArrayLike, inputs: Optional[Sequence[str]] = None) -> Gmr:
+    def gmr(self, A: _ArrayLike, b: _ArrayLike, inputs: Optional[Sequence[str]] = None) -> Gmr:
         """The regression of the other variables on ``inputs`` (names, ``xi_C`` or indices;
         the first variable by default) under frames A (P, D, D), b (P, D)."""
     def policy(
@@ -130,7 +140,7 @@ class Model:
         """The reproduction policy of a model with stiffness, with its limits."""
 
 def fit(
-    demos: Demos,
+    demos: _Demos,
     components: Union[int, range, Tuple[int, int], str],
     *,
     frames: Optional[int] = None,
@@ -143,14 +153,14 @@ def fit(
     min_iter: int = 5,
     max_iter: int = 200,
     threads: int = 0,
-    estimator: Union[None, str, Estimator] = None,
+    estimator: Union[None, str, _Estimator] = None,
     estimator_params: str = "()",
     max_stiffness: Optional[float] = None,
-    force_vars: Tuple[int, int, int] = (3, 4, 5),
-    load: Sequence[Path] = (),
+    force_vars: Tuple[int, int, int] = ...,  # (3, 4, 5)
+    load: Sequence[_Path] = ...,  # ()
     pose_topic: str = "/lwr/tool",
     wrench_topic: str = "/ft/wrench",
-    frame_topics: Sequence[str] = (),
+    frame_topics: Sequence[str] = ...,
     sample_hz: Optional[float] = None,
     max_frame_age: Optional[float] = None,
 ) -> Model:
@@ -164,11 +174,11 @@ def fit(
     Ctrl-C stops EM at its next iteration and raises KeyboardInterrupt."""
 
 def estimate_stiffness(
-    estimator: Union[str, Estimator],
-    offsets: ArrayLike,
-    forces: ArrayLike,
-    weights: ArrayLike,
-    covariances: ArrayLike,
+    estimator: Union[str, _Estimator],
+    offsets: _ArrayLike,
+    forces: _ArrayLike,
+    weights: _ArrayLike,
+    covariances: _ArrayLike,
     *,
     params: str = "()",
     max_stiffness: Optional[float] = None,
@@ -178,18 +188,18 @@ def estimate_stiffness(
 def estimators() -> List[str]:
     """The estimators a fit can name here (the ``py:`` form last)."""
 
-def load_model(path: Path) -> Model:
+def load_model(path: _Path) -> Model:
     """Reads a model file (the command's RON, or JSON for a ``.json`` name)."""
 
-def read_recording_columns(path: Path, topics: Optional[List[str]] = None) -> Tuple[Dict[str, Dict[str, Any]], Optional[str]]:
+def read_recording_columns(path: _Path, topics: Optional[List[str]] = None) -> Tuple[Dict[str, Dict[str, Any]], Optional[str]]:
     """The columns behind :func:`supple.read_recording`, and why the file is unfinished."""
 
-def validate(pipeline: Path, set: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
+def validate(pipeline: _Path, set: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
     """Checks a pipeline or staged file with its overrides; returns its plan (``kind``,
     ``name``, ``nodes`` or ``stages``, ``links``, ``rate_hz``, ``hosts``) or raises
     :class:`PipelineError` with the command's positioned diagnostics."""
 
-def run(pipeline: Path, set: Optional[Mapping[str, Any]] = None, out: Optional[Path] = None) -> Dict[str, Any]:
+def run(pipeline: _Path, set: Optional[Mapping[str, Any]] = None, out: Optional[_Path] = None) -> Dict[str, Any]:
     """Runs a pipeline or staged file as ``supple run --quiet`` does, after
     :func:`validate`; returns ``{"out": folder, "stats": stats.json (stages.json)}``."""
 

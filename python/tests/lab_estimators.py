@@ -42,3 +42,7 @@ def raises(data):
 
 def stiff(data):
     return np.eye(3) * 9000.0
+
+
+def returns_none(data):
+    """Forgot to return."""

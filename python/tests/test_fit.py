@@ -159,6 +159,7 @@ def test_a_python_estimator_is_the_built_in_one_when_it_computes_the_same(assemb
         ("not_a_number", "K[1][1] is NaN; expected a finite stiffness, N/m"),
         ("wrong_shape", "returned an array of shape [2, 2]; expected a 3×3 stiffness"),
         ("raises", "raised ValueError('no stiffness for component 0')"),
+        ("returns_none", "returned None; expected a 3×3 stiffness"),
     ],
 )
 def test_a_python_estimators_result_is_held_to_the_contract(assembly_demos, name, message):
