@@ -133,11 +133,11 @@ def recordings(files, repeats):
                 for _ in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
                     pass
 
-    def two_threads():
+    def two_threads(topics=None):
         from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(2) as pool:
-            list(pool.map(supple.read_recording, files))
+            list(pool.map(lambda f: supple.read_recording(f, topics), files))
 
     # the command's own reader, as `supple fit` loads (one thread per core, its three topics):
     # the load_seconds of a fit of one iteration
@@ -148,12 +148,14 @@ def recordings(files, repeats):
 
     t_ours = median_of(ours, repeats)
     t_two = median_of(two_threads, repeats)
+    # the loader's three topics only, as it reads them
+    t_two_three = median_of(lambda: two_threads(["/lwr/tool", "/load/spring", "/scene/leg"]), repeats)
     t_cmd = statistics.median(command_loader() for _ in range(repeats))
     t_theirs = median_of(theirs, max(1, repeats // 3))
     mb = lambda t: total / t / 1e6
-    return {"files": len(files), "bytes": total, "read_recording": t_ours, "read_recording_two_threads": t_two,
+    return {"files": len(files), "bytes": total, "read_recording": t_ours, "read_recording_two_threads": t_two, "read_recording_two_threads_three_topics": t_two_three,
             "command_loader": t_cmd, "mcap_python": t_theirs, "read_recording_MB_per_s": mb(t_ours),
-            "read_recording_two_threads_MB_per_s": mb(t_two), "command_loader_MB_per_s": mb(t_cmd), "mcap_python_MB_per_s": mb(t_theirs)}
+            "read_recording_two_threads_MB_per_s": mb(t_two), "read_recording_two_threads_three_topics_MB_per_s": mb(t_two_three), "command_loader_MB_per_s": mb(t_cmd), "mcap_python_MB_per_s": mb(t_theirs)}
 
 
 def main():

@@ -51,7 +51,16 @@ fn components_text(obj: &Bound<'_, PyAny>) -> PyResult<String> {
     obj.extract::<String>().map_err(|_| input("components: expected K, range(A, B + 1), (A, B) or \"A..B\""))
 }
 
-/// Fits a TP-GMM to demonstrations, as `supple fit` does; see the stub for the arguments.
+/// Fits a TP-GMM to demonstrations as `supple fit` does: the same model, byte for byte,
+/// for the same inputs.
+///
+/// `demos`: dicts or objects with `t` (N,), `xi` (N, D), `A` (N, P, D, D) or (P, D, D),
+/// `b` (N, P, D) or (P, D); or CSV/MCAP files (`frames` then defaults to
+/// 1 + len(frame_topics)). `components`: K, or a range chosen by `select` ("bic", "cv").
+/// `estimator`: a name (`wls-higham`, `sdp`, `inverse-covariance`, a `load`ed plugin's,
+/// `py:module:function`) or a function of a `ComponentData` returning a 3×3 stiffness;
+/// `estimator_params` (RON) its parameters. The other options are the command's flags
+/// (docs/learning.md). Ctrl-C stops EM at its next iteration: KeyboardInterrupt.
 #[pyfunction]
 #[pyo3(signature = (demos, components, *, frames=None, select="bic", init="kmeans", restarts=1, seed=0, reg=1e-6, tol=1e-6,
     min_iter=5, max_iter=200, threads=0, estimator=None, estimator_params="()", max_stiffness=None, force_vars=(3, 4, 5),

@@ -106,3 +106,30 @@ def test_the_command_from_python_knows_py_estimators_and_the_binary_says_where_t
     # the Rust binary has no Python: it says where the estimator runs
     r = subprocess.run([supple_cmd, *args, "--out", str(tmp_path / "b.ron")], capture_output=True, text=True, timeout=600)
     assert r.returncode == 2 and "install the Python package (`pip install ./python`)" in r.stderr, r.stderr
+
+
+def test_ctrl_c_is_pythons_again_after_a_run(tmp_path):
+    """A run takes SIGINT for its clean stop while it runs and gives it back: afterwards
+    Ctrl-C raises KeyboardInterrupt (twice: the process is not ended), and the next run
+    is not stopped by it."""
+    script = f"""
+import os, signal, supple, time
+for k in range(2):
+    supple.run({str(REPO / "pipelines/signals.ron")!r}, set={{"clock.duration_s": 0.5}}, out={str(tmp_path)!r} + f"/run{{k}}")
+    for _ in range(2):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+            print("no KeyboardInterrupt", flush=True)
+        except KeyboardInterrupt:
+            print("KeyboardInterrupt", flush=True)
+print(supple.run({str(REPO / "pipelines/signals.ron")!r}, set={{"clock.duration_s": 0.5}}, out={str(tmp_path)!r} + "/last")["stats"]["ticks"])
+"""
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
+    assert r.returncode == 0, r.stdout + r.stderr
+    # (the pipeline's printer and the command print on stdout too)
+    said = [l for l in r.stdout.splitlines() if "KeyboardInterrupt" in l]
+    assert said == ["KeyboardInterrupt"] * 4, r.stdout + r.stderr
+    assert r.stdout.splitlines()[-1] == "500", r.stdout
+    assert "stopping at the end of this tick" not in r.stderr, r.stderr

@@ -10,10 +10,15 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
-/// The flag the run polls, and which signal set it.
+/// The flag the run polls, and which signal set it. SIGINT and SIGTERM are taken while
+/// it lives: dropped, it gives them back (a process that goes on after the run, as
+/// Python does after `supple.run`, has its own Ctrl-C again).
 pub(super) struct Interrupts {
     stop: &'static AtomicBool,
     signal: &'static AtomicI32,
+    /// Held for its `Drop`, which gives the signals back.
+    #[cfg(unix)]
+    _taken: Option<unix::Taken>,
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -22,11 +27,17 @@ static SIGNAL: AtomicI32 = AtomicI32::new(0);
 impl Interrupts {
     /// Takes SIGINT and SIGTERM from now on, for a run writing under `out_dir`.
     pub(super) fn install(out_dir: &Path) -> Interrupts {
-        #[cfg(unix)]
-        unix::install(out_dir.to_path_buf());
+        // a run of its own: what an earlier run in this process received is forgotten
+        STOP.store(false, Ordering::SeqCst);
+        SIGNAL.store(0, Ordering::SeqCst);
         #[cfg(not(unix))]
         let _ = out_dir; // no handler: the platform's default ends the process
-        Interrupts { stop: &STOP, signal: &SIGNAL }
+        Interrupts {
+            stop: &STOP,
+            signal: &SIGNAL,
+            #[cfg(unix)]
+            _taken: unix::install(out_dir.to_path_buf()),
+        }
     }
     /// The flag for [`supple_runtime::RunOptions::stop`].
     pub(super) fn flag(&self) -> &'static AtomicBool {
@@ -85,14 +96,32 @@ mod unix {
     use std::path::PathBuf;
     use std::sync::atomic::Ordering;
 
-    pub(super) fn install(out_dir: PathBuf) {
+    /// The signals taken, and the thread that takes them.
+    pub(super) struct Taken {
+        handle: signal_hook::iterator::Handle,
+        thread: Option<std::thread::JoinHandle<()>>,
+    }
+
+    /// Gives the signals back: the thread's loop ends and the handlers are unregistered
+    /// (the registry calls the process's earlier handler, Python's, meanwhile).
+    impl Drop for Taken {
+        fn drop(&mut self) {
+            self.handle.close();
+            if let Some(t) = self.thread.take() {
+                let _ = t.join();
+            }
+        }
+    }
+
+    pub(super) fn install(out_dir: PathBuf) -> Option<Taken> {
         let mut signals = match Signals::new([SIGINT, SIGTERM]) {
             Ok(s) => s,
             Err(e) => {
                 tracing::warn!("cannot take SIGINT and SIGTERM ({e}); Ctrl-C will end the run without completing its recordings");
-                return;
+                return None;
             }
         };
+        let handle = signals.handle();
         let spawned = std::thread::Builder::new().name("supple-signals".into()).spawn(move || {
             for sig in signals.forever() {
                 if SIGNAL.compare_exchange(0, sig, Ordering::SeqCst, Ordering::SeqCst).is_ok() {
@@ -117,8 +146,12 @@ mod unix {
                 std::process::exit(128 + sig);
             }
         });
-        if let Err(e) = spawned {
-            tracing::warn!("cannot start the signal thread ({e}); Ctrl-C will end the run without completing its recordings");
+        match spawned {
+            Ok(thread) => Some(Taken { handle, thread: Some(thread) }),
+            Err(e) => {
+                tracing::warn!("cannot start the signal thread ({e}); Ctrl-C will end the run without completing its recordings");
+                None
+            }
         }
     }
 }
