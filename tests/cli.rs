@@ -1097,3 +1097,32 @@ fn fit_flags_that_cannot_be_used_are_refused_before_anything_is_read() {
     assert!(e.contains("nothing.so"), "{e}");
     assert!(!model.exists(), "no model is written");
 }
+
+#[test]
+fn a_python_estimator_is_refused_by_the_binary_with_where_it_runs() {
+    let dir = tmp("py-estimator");
+    std::fs::create_dir_all(&dir).unwrap();
+    write_demo(&dir.join("demo.csv"), 1, 50, 800.0);
+    let model = dir.join("model.ron");
+    let o = supple(&[
+        "fit",
+        "--demos",
+        dir.join("demo.csv").to_str().unwrap(),
+        "--components",
+        "1",
+        "--frames",
+        "2",
+        "--estimator",
+        "py:lab_estimators:wls",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    let e = text(&o.stderr);
+    assert!(
+        e.contains("--estimator py:lab_estimators:wls: estimator `py:lab_estimators:wls`: `py:lab_estimators:wls` is a Python estimator"),
+        "{e}"
+    );
+    assert!(e.contains("`pip install ./python`") && e.contains("python -m supple"), "{e}");
+    assert!(!model.exists());
+}

@@ -198,3 +198,58 @@ pub trait Job: Send + Sync {
     /// Runs; returns a one-line summary. `progress` takes short status messages.
     fn run(&self, params: &Params, ctx: &JobContext, progress: &mut dyn FnMut(&str)) -> Result<String, String>;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimator::EstimatorError;
+    use crate::plugin::PluginInfo;
+
+    /// Returns `k`·I, whatever the data.
+    struct Scaled(f64);
+    impl Estimator for Scaled {
+        fn estimate(&self, _: &ComponentData<'_>) -> Result<[f64; 9], EstimatorError> {
+            let k = self.0;
+            Ok([k, 0.0, 0.0, 0.0, k, 0.0, 0.0, 0.0, k])
+        }
+    }
+    struct Named(&'static str);
+    impl Plugin for Named {
+        fn info(&self) -> PluginInfo {
+            PluginInfo { name: self.0.into(), role: Role::Estimator, doc: String::new(), params: vec![] }
+        }
+        fn create_estimator(&self, _: &Params) -> Result<Box<dyn Estimator>, crate::NodeError> {
+            Ok(Box::new(Scaled(1.0)))
+        }
+    }
+
+    #[test]
+    fn a_family_makes_its_estimators_from_the_rest_of_the_name() {
+        let mut e = Estimators::default();
+        e.insert(Arc::new(Named("fam:exact")), EstimatorSource::BuiltIn);
+        let make: EstimatorFamily = Arc::new(|rest: &str, params: &Params| {
+            let k: f64 = rest.parse().map_err(|_| format!("`{rest}`: expected a number"))?;
+            let source = EstimatorSource::Python { callable: format!("m:{rest}"), file: None, sha256: String::new() };
+            assert_eq!(params.text(), "(x: 1)");
+            Ok((Box::new(Scaled(k)) as Box<dyn Estimator>, source))
+        });
+        e.insert_family("fam:", "K", make);
+        assert_eq!(e.names(), ["fam:exact", "fam:K"]);
+        assert!(e.contains("fam:250") && e.contains("fam:exact") && !e.contains("other"));
+        let c = [[1e-4, 0.0, 0.0, 0.0, 1e-4, 0.0, 0.0, 0.0, 1e-4]];
+        let d = ComponentData { offsets: &[[0.01, 0.0, 0.0]], forces: &[[1.0, 0.0, 0.0]], weights: &[1.0], covariances: &c };
+        let made = e.create("fam:250", &Params::from_ron("(x: 1)")).unwrap();
+        assert_eq!(made.estimate(0, &d).unwrap()[4], 250.0);
+        assert_eq!(made.provenance().estimator, "fam:250");
+        assert_eq!(made.provenance().source.to_string(), "Python m:250");
+        // a plugin of the exact name comes before the family
+        assert_eq!(e.create("fam:exact", &Params::from_ron("()")).unwrap().estimate(0, &d).unwrap()[0], 1.0);
+        // the family's refusal names the estimator; the contract holds its results
+        let err = e.create("fam:x", &Params::from_ron("(x: 1)")).err().unwrap();
+        assert_eq!(err, "estimator `fam:x`: `x`: expected a number");
+        let negative = e.create("fam:-5", &Params::from_ron("(x: 1)")).unwrap();
+        assert!(negative.estimate(2, &d).unwrap_err().contains("estimator `fam:-5` (Python m:-5), component 2"));
+        // an unknown name lists the family's shape among the estimators
+        assert!(e.create("nope", &Params::from_ron("()")).err().unwrap().contains("`fam:exact`, `fam:K`"));
+    }
+}

@@ -238,3 +238,38 @@ fn restarts_keep_the_most_likely_fit() {
     let best = fit(&data, &FitOptions { restarts: 4, ..o }, |_, _| {}).unwrap().avg_log_likelihood;
     assert_eq!(best, singles.iter().cloned().fold(f64::NEG_INFINITY, f64::max), "{singles:?}");
 }
+
+#[test]
+fn a_raised_stop_signal_ends_the_fit_at_the_next_iteration() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let (data, _) = sample(4, 2, 3, 6, 150, 5);
+    let flag = Arc::new(AtomicBool::new(false));
+    let opts = FitOptions {
+        components: 3,
+        tol: 0.0,
+        min_iter: 50,
+        max_iter: 50,
+        stop: supple_tpgmm::StopSignal::new(flag.clone()),
+        ..Default::default()
+    };
+    // raised after the third E-step: the fourth is not run
+    let mut seen = 0;
+    let e = fit(&data, &opts, |it, _| {
+        seen = it;
+        if it == 3 {
+            flag.store(true, Ordering::Relaxed);
+        }
+    })
+    .expect_err("stopped");
+    assert_eq!(seen, 3);
+    assert!(e.to_string().contains("stopped: the fit was interrupted"), "{e}");
+    // raised before the start: k-means does not run its passes, nothing is fitted
+    let e = fit(&data, &opts, |_, _| panic!("no E-step after a stop")).expect_err("stopped");
+    assert!(e.to_string().contains("stopped"), "{e}");
+    // never raised: the fit runs as without one
+    flag.store(false, Ordering::Relaxed);
+    let with = fit(&data, &opts, |_, _| {}).unwrap();
+    let without = fit(&data, &FitOptions { stop: Default::default(), ..opts.clone() }, |_, _| {}).unwrap();
+    assert_eq!(with.model, without.model);
+}
