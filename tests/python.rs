@@ -33,7 +33,7 @@ fn the_python_package_passes_its_tests() {
         eprintln!("skipping: {why}");
         return;
     }
-    let dir = root().join("target/tmp/python-package");
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("python-package");
     stage(&dir);
     // from the staged folder, so that the sources in python/ (without the module) are not
     // the `supple` Python imports
