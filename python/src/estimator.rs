@@ -10,7 +10,6 @@ use crate::arrays;
 use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use sha2::{Digest, Sha256};
 use supple_plugin_api::{ComponentData as Data, Estimator, EstimatorError, EstimatorSource, Params, Provenance};
 
 /// One component's data for a Python estimator (Rozo et al. 2013, Eq. 5: F_n ≈ KP_i
@@ -131,12 +130,14 @@ pub(crate) fn source_of(callable: &Bound<'_, PyAny>) -> EstimatorSource {
     let module = get(callable, "__module__").unwrap_or_else(|| "?".into());
     let name = get(callable, "__qualname__").or_else(|| get(callable, "__name__")).unwrap_or_else(|| type_name(callable));
     let file = py.import("sys").ok().and_then(|sys| sys.getattr("modules").ok()?.get_item(&module).ok()).and_then(|m| get(&m, "__file__"));
-    let sha256 = file.as_deref().and_then(|f| std::fs::read(f).ok()).map(|b| hex(&Sha256::digest(b))).unwrap_or_default();
-    EstimatorSource::Python { callable: format!("{module}:{name}"), file, sha256 }
+    python_source(format!("{module}:{name}"), file)
 }
 
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
+/// What a model records of a Python estimator: `module:function`, its module's file and
+/// that file's SHA-256 (empty where there is no file to read).
+fn python_source(callable: String, file: Option<String>) -> EstimatorSource {
+    let sha256 = file.as_deref().and_then(|f| supple_runtime::loader::file_sha256(std::path::Path::new(f)).ok()).unwrap_or_default();
+    EstimatorSource::Python { callable, file, sha256 }
 }
 
 /// The estimator `py:` + `rest`: `module:function` imported from `sys.path` (which
@@ -165,8 +166,7 @@ pub(crate) fn from_name(rest: &str, params: &Params) -> Result<(Box<dyn Estimato
         }
         let kwargs = kwargs_of(py, params)?;
         let file = m.getattr("__file__").ok().and_then(|v| v.extract::<String>().ok());
-        let sha256 = file.as_deref().and_then(|p| std::fs::read(p).ok()).map(|b| hex(&Sha256::digest(b))).unwrap_or_default();
-        let source = EstimatorSource::Python { callable: format!("{module}:{function}"), file, sha256 };
+        let source = python_source(format!("{module}:{function}"), file);
         Ok((Box::new(PyEstimator::new(f.unbind(), kwargs)) as Box<dyn Estimator>, source))
     })
 }

@@ -101,7 +101,6 @@ pub(crate) fn fit(
     };
     let stop = Arc::new(AtomicBool::new(false));
     let mut args = FitArgs {
-        demos: vec![],
         components: components_text(components)?,
         select: fit_job::parse_select(select).map_err(|e| input(format!("select: {e}")))?,
         frames,
@@ -117,17 +116,15 @@ pub(crate) fn fit(
             restarts: restarts.max(1),
             stop: StopSignal::new(stop.clone()),
         },
-        estimator: None,
         estimator_params: estimator_params.to_string(),
         force_vars: [force_vars.0, force_vars.1, force_vars.2],
         max_stiffness,
-        out: PathBuf::new(),
-        json: None,
         pose_topic: pose_topic.to_string(),
         wrench_topic: wrench_topic.to_string(),
         frame_topics,
         sample_hz,
         max_frame_age_s: max_frame_age,
+        ..Default::default()
     };
     let range = fit_job::check_args(&args).map_err(failure)?;
     let estimator = match estimator {
@@ -138,11 +135,11 @@ pub(crate) fn fit(
             for lib in &load {
                 registry.load(lib).map_err(|e| input(format!("load {}: {}", lib.display(), e.message)))?;
             }
+            // bounded by max_stiffness there
             fit_job::make_estimator(&args, &registry.estimators()).map_err(failure)?
         }
-        Some(f) => Some(crate::estimator::checked(f, estimator_params)?),
-    }
-    .map(|e| e.with_max_eigenvalue(max_stiffness.unwrap_or(f64::INFINITY)));
+        Some(f) => Some(crate::estimator::checked(f, estimator_params)?.with_max_eigenvalue(max_stiffness.unwrap_or(f64::INFINITY))),
+    };
     let (model, summary) = on_own_thread(py, &stop, move || fit_on_thread(demos, args, range, estimator))?;
     Model::new(py, model, Some(summary))
 }
@@ -163,7 +160,7 @@ fn fit_on_thread(
     estimator: Option<CheckedEstimator>,
 ) -> Result<Fitted, Failure> {
     let (data, loaded) = match demos {
-        Demos::Files(files) => load_files(&files, &args)?,
+        Demos::Files(files) => fit_job::load_files(&files, &args, &mut |_, _| {}).map_err(Failure::Data)?,
         Demos::Data(d) => (d, Loaded::default()),
     };
     let (mut model, mut summary) = fit_job::fit_data(&data, &args, range, None, loaded, &mut |_, _, _| {}).map_err(|f| match f {
@@ -174,14 +171,6 @@ fn fit_on_thread(
         fit_job::add_stiffness(&mut model, &data, args.force_vars, est, &mut summary).map_err(Failure::Estimator)?;
     }
     Ok((model, summary))
-}
-
-fn load_files(files: &[PathBuf], args: &FitArgs) -> Result<(supple_tpgmm::TaskData, Loaded), Failure> {
-    let files = fit_job::demo_files(files).map_err(Failure::Data)?;
-    let t0 = std::time::Instant::now();
-    let data = fit_job::load_demos(&files, args, 0, &mut |_, _| {}).map_err(Failure::Data)?;
-    let bytes = files.iter().filter_map(|f| std::fs::metadata(f).ok()).map(|m| m.len()).sum();
-    Ok((data, Loaded { seconds: t0.elapsed().as_secs_f64(), bytes }))
 }
 
 /// Runs `work` on a thread of its own with the interpreter released, looking at Python's

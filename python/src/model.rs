@@ -116,27 +116,16 @@ impl Model {
         let data = match crate::demos::from_python(demos)? {
             crate::demos::Demos::Data(d) => d,
             crate::demos::Demos::Files(files) => {
-                let files = supple_tpgmm::fit_job::demo_files(&files).map_err(crate::errors::DataError::new_err)?;
                 let args = supple_tpgmm::fit_job::FitArgs {
-                    demos: vec![],
-                    components: String::new(),
-                    select: Default::default(),
                     frames: self.model.frames,
-                    opts: Default::default(),
-                    estimator: None,
-                    estimator_params: String::new(),
-                    force_vars: [3, 4, 5],
-                    max_stiffness: None,
-                    out: PathBuf::new(),
-                    json: None,
                     pose_topic: pose_topic.to_string(),
                     wrench_topic: wrench_topic.to_string(),
                     frame_topics,
                     sample_hz,
                     max_frame_age_s: max_frame_age,
+                    ..Default::default()
                 };
-                py.detach(|| supple_tpgmm::fit_job::load_demos(&files, &args, 0, &mut |_, _| {}))
-                    .map_err(crate::errors::DataError::new_err)?
+                py.detach(|| supple_tpgmm::fit_job::load_files(&files, &args, &mut |_, _| {})).map_err(crate::errors::DataError::new_err)?.0
             }
         };
         py.detach(|| supple_tpgmm::em::heldout_log_likelihood(&self.model, &data)).map_err(|e| input(e.0))

@@ -161,8 +161,9 @@ fn with_reason(e: &libloading::Error) -> String {
     }
 }
 
-/// The SHA-256 of a file, hex: which build of a library made a model.
-fn file_sha256(path: &Path) -> std::io::Result<String> {
+/// The SHA-256 of a file, hex: which build of a library (or which Python module) made a
+/// model.
+pub fn file_sha256(path: &Path) -> std::io::Result<String> {
     use sha2::Digest;
     let bytes = std::fs::read(path)?;
     Ok(sha2::Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())

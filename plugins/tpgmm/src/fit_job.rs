@@ -52,6 +52,31 @@ pub struct FitArgs {
     pub max_frame_age_s: Option<f64>,
 }
 
+/// The command's defaults (its flags' defaults; no demonstrations, K or output yet): what
+/// a front-end fills in the rest of.
+impl Default for FitArgs {
+    fn default() -> Self {
+        FitArgs {
+            demos: vec![],
+            components: String::new(),
+            select: Select::default(),
+            frames: 1,
+            opts: FitOptions::default(),
+            estimator: None,
+            estimator_params: "()".into(),
+            force_vars: [3, 4, 5],
+            max_stiffness: None,
+            out: PathBuf::new(),
+            json: None,
+            pose_topic: "/lwr/tool".into(),
+            wrench_topic: "/ft/wrench".into(),
+            frame_topics: vec![],
+            sample_hz: None,
+            max_frame_age_s: None,
+        }
+    }
+}
+
 /// How `fit` chooses K from a range `A..B`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Select {
@@ -320,19 +345,24 @@ pub fn run(
     if let Some(j) = &args.json {
         prepare_output("--json", j).map_err(FitFailure::Invalid)?;
     }
-    let files = demo_files(&args.demos).map_err(FitFailure::Invalid)?;
-    let t_load = std::time::Instant::now();
-    let data = load_demos(&files, args, 0, load_progress).map_err(FitFailure::Invalid)?;
-    let loaded = Loaded {
-        seconds: t_load.elapsed().as_secs_f64(),
-        bytes: files.iter().filter_map(|f| std::fs::metadata(f).ok()).map(|m| m.len()).sum(),
-    };
+    let (data, loaded) = load_files(&args.demos, args, load_progress).map_err(FitFailure::Invalid)?;
     let (model, summary) = fit_data(&data, args, range, estimator.as_ref(), loaded, progress)?;
     model.save(&args.out).map_err(|e| FitFailure::Failed(e.to_string()))?;
     if let Some(j) = &args.json {
         model.save_json(j).map_err(|e| FitFailure::Failed(e.to_string()))?;
     }
     Ok(summary)
+}
+
+/// Reads the demonstrations `paths` name (files, and folders' .csv and .mcap files) on
+/// every core, with how long it took and how many bytes of file it read; `progress` as
+/// for [`load_demos`].
+pub fn load_files(paths: &[PathBuf], args: &FitArgs, progress: &mut dyn FnMut(u64, u64)) -> Result<(TaskData, Loaded), String> {
+    let files = demo_files(paths)?;
+    let t_load = std::time::Instant::now();
+    let data = load_demos(&files, args, 0, progress)?;
+    let bytes = files.iter().filter_map(|f| std::fs::metadata(f).ok()).map(|m| m.len()).sum();
+    Ok((data, Loaded { seconds: t_load.elapsed().as_secs_f64(), bytes }))
 }
 
 /// Checks what needs no data (K or its range, P, the positive numbers) and returns the
