@@ -127,6 +127,9 @@ impl KrcStats {
 pub struct KrcShared {
     /// The external wrench at the tool (the person), base frame.
     pub external: [f64; 6],
+    /// A teacher's wrench on the arm (robot side of the wrist sensor: not sensed, not in
+    /// the KRC's estimate of the external wrench), base frame, at the tool.
+    pub guide: [f64; 6],
     /// friStart asked for.
     pub start: bool,
     /// The tool's position now, base frame (what the KRC measures).
@@ -198,6 +201,12 @@ impl Krc {
     pub fn set_external(&self, w: [f64; 6]) {
         if let Ok(mut s) = self.shared.lock() {
             s.external = w;
+        }
+    }
+    /// The teacher's wrench on the arm from now on (base frame; not sensed).
+    pub fn set_guide(&self, w: [f64; 6]) {
+        if let Ok(mut s) = self.shared.lock() {
+            s.guide = w;
         }
     }
     /// friStart (true) or friStop (false).
@@ -455,7 +464,8 @@ impl Controller {
                 self.stats.missed.fetch_add(1, Ordering::Relaxed);
             }
             let quality = self.quality();
-            let (start, external) = self.shared.lock().map(|s| (s.start, s.external)).unwrap_or((false, [0.0; 6]));
+            let (start, external, guide) =
+                self.shared.lock().map(|s| (s.start, s.external, s.guide)).unwrap_or((false, [0.0; 6], [0.0; 6]));
             // the state machine: command needs perfect quality and friStart; below ok (or
             // the threshold configured), or on friStop, back to monitor, the arm held
             match self.state {
@@ -490,7 +500,7 @@ impl Controller {
             // not pause); a stall longer than MAX_CATCH_UP cycles is time lost
             next += cycle;
             let skipped = skipped_cycles(Instant::now().saturating_duration_since(next), self.cfg.cycle_s);
-            self.advance(1 + skipped, &external);
+            self.advance(1 + skipped, &external, &guide);
             k += 1 + skipped;
             next += cycle * skipped as u32;
             if next + cycle < Instant::now() {
@@ -500,11 +510,11 @@ impl Controller {
     }
 
     /// The arm's physics through `cycles` cycles under the command applied.
-    fn advance(&mut self, cycles: u64, external: &[f64; 6]) {
+    fn advance(&mut self, cycles: u64, external: &[f64; 6], guide: &[f64; 6]) {
         for _ in 0..cycles {
             let diverged = match &self.cmd {
-                Applied::Joint(c) => self.sim.step_joint(self.cfg.cycle_s, c, external).is_err(),
-                Applied::Frame(c) => self.sim.step_frame(self.cfg.cycle_s, c, external).is_err(),
+                Applied::Joint(c) => self.sim.step_joint_guided(self.cfg.cycle_s, c, external, guide).is_err(),
+                Applied::Frame(c) => self.sim.step_frame_guided(self.cfg.cycle_s, c, external, guide).is_err(),
             };
             if diverged {
                 // a diverged simulation holds where it was

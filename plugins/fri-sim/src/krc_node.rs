@@ -12,6 +12,7 @@ use supple_plugin_api::{DeclaredParams, Node, NodeContext, NodeError, ParamError
 supple_plugin_api::ports! {
     inputs {
         external: WrenchStamped, optional => "the wrench on the arm at the tool (the person), base frame";
+        guide: WrenchStamped, optional => "a teacher's wrench on the arm (robot side of the wrist sensor: not sensed), base frame, at the tool";
     }
     outputs {
         sensor: WrenchStamped => "the wrist F/T sensor, sensor frame";
@@ -119,9 +120,15 @@ impl Node for KrcSim {
     }
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
         let Some(k) = self.krc.as_ref() else { return Ok(()) };
-        if let Some(w) = io.read(input::external) {
+        let wrench = |w: &supple_msgs::WrenchStamped| {
             let (f, t) = (&w.wrench.force, &w.wrench.torque);
-            k.set_external([f.x, f.y, f.z, t.x, t.y, t.z]);
+            [f.x, f.y, f.z, t.x, t.y, t.z]
+        };
+        if let Some(w) = io.read(input::external) {
+            k.set_external(wrench(w));
+        }
+        if let Some(w) = io.read(input::guide) {
+            k.set_guide(wrench(w));
         }
         let s = k.arm().sensor;
         let now = io.now;

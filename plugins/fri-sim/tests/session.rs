@@ -354,3 +354,51 @@ fn a_krc_that_would_leave_command_mode_only_below_perfect_or_never_is_refused() 
         assert!(e.contains("expected Ok (the KRC's) or Bad"), "{e}");
     }
 }
+
+#[test]
+fn in_gravity_compensation_a_teacher_moves_the_arm_freely_the_wrist_sensor_does_not_feel_it_and_a_stop_ramps_back_to_the_safe_spring() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (mut node, mut io, krc) = (0..3)
+        .find_map(|_| {
+            let (sink_addr, mut node, mut io) = sink(", gravity_compensation: true, ramp_s: 0.2");
+            let mut cfg = KrcConfig::new("127.0.0.1:0".parse().unwrap(), sink_addr, urdf("kuka_lwr4plus.urdf"));
+            cfg.payload = Some(urdf("table_payload.urdf"));
+            cfg.leave_below = supple_fri::packet::Quality::Bad;
+            cfg.sim.force_noise = 0.0;
+            cfg.sim.torque_noise = 0.0;
+            let krc = Krc::start(cfg).unwrap();
+            let _ = drive_with(&mut node, &mut io, 0.6, |_| None);
+            (krc.stats.state() == State::Command).then_some((node, io, krc))
+        })
+        .expect("command mode within 0.6 s in one of three starts");
+    // no command was ever given, and none was missed
+    assert_eq!(counter(&*node, "stale_cycles"), 0);
+    let sensed_before = krc.arm().sensor;
+    let start = krc.arm().tool;
+    // the teacher pulls 4 N along y for 0.4 s: the safe spring (300 N/m) would give 13 mm
+    krc.set_guide([0.0, 4.0, 0.0, 0.0, 0.0, 0.0]);
+    let _ = drive_with(&mut node, &mut io, 0.4, |_| None);
+    let sensed_during = krc.arm().sensor;
+    krc.set_guide([0.0; 6]);
+    let moved = krc.arm().tool[1] - start[1];
+    assert!(moved > 0.02, "the teacher's 4 N moved the free arm {moved} m");
+    let felt: f64 = (0..3).map(|i| (sensed_during[i] - sensed_before[i]).powi(2)).sum::<f64>().sqrt();
+    assert!(felt < 1.0, "the wrist sensor felt the teacher's hand: {felt} N");
+    // the run stops: the sink ramps back to its safe spring, which holds the arm there
+    let mut stopping = false;
+    let t0 = Instant::now();
+    while !stopping && t0.elapsed() < Duration::from_secs(2) {
+        if node.wait_cycle(Duration::from_millis(20)).unwrap() {
+            let mut s = StepIo::new(unix_now(), 0, &mut io);
+            s.stopping = true;
+            node.step(&mut s).unwrap();
+            stopping = node.ready_to_stop();
+        }
+    }
+    assert!(stopping, "the sink did not reach its safe spring within 2 s");
+    let there = krc.arm().tool;
+    krc.set_guide([0.0, 4.0, 0.0, 0.0, 0.0, 0.0]);
+    let _ = drive_with(&mut node, &mut io, 0.5, |_| None);
+    let pulled = krc.arm().tool[1] - there[1];
+    assert!(pulled < 0.02, "after the stop the same pull moved the arm {pulled} m: not held by the safe spring");
+}

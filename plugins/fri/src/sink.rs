@@ -64,6 +64,9 @@ struct SinkParams {
     /// the KRC's Jacobian from each measurement, or supple-robot's from a URDF at the measured joints
     #[param(default, ty = "Krc | Model(urdf, tool_link)")]
     jacobian: JacobianSource,
+    /// kinesthetic teaching: no command taken; in command mode it ramps from the safe spring to the KRC's gravity compensation (zero stiffness, the payload the KRC's load data names), the tool's orientation held, and back when the run stops
+    #[param(default = false)]
+    gravity_compensation: bool,
 }
 
 /// Where the sink's Jacobian comes from.
@@ -322,8 +325,10 @@ impl FriSink {
                 && !i.safe_mode
                 && i.stiffness.iter().chain(&i.damping).chain(&[i.force.x, i.force.y, i.force.z]).all(|v| v.is_finite())
         });
-        let target = if live.is_some() && !self.stopping { 1.0 } else { 0.0 };
-        if live.is_none() {
+        // gravity compensation needs no command: the KRC's own, the sink adding nothing
+        let commanded = live.is_some() || self.p.gravity_compensation;
+        let target = if commanded && !self.stopping { 1.0 } else { 0.0 };
+        if !commanded {
             self.stats.stale_cycles += 1;
         }
         // the command lost (or the run stopping): the safe spring holds about where the
@@ -359,6 +364,7 @@ impl FriSink {
                 let k = Matrix3::from_row_slice(&i.stiffness);
                 (k, Matrix3::from_row_slice(&i.damping), Vector3::new(i.force.x, i.force.y, i.force.z) + k * (x_then - x))
             }
+            None if self.p.gravity_compensation => (Matrix3::zeros(), Matrix3::zeros(), Vector3::zeros()),
             None => safe,
         };
         let b = self.blend;

@@ -373,20 +373,32 @@ impl Sim {
     /// Advances by `dt` seconds under a joint impedance command (the KRC's controller, as
     /// FRI commands it), with `external` applied at the tool in the base frame.
     pub fn step_joint(&mut self, dt: f64, cmd: &JointCommand, external: &[f64; 6]) -> Result<&SimState, RobotError> {
-        self.step_driven(dt, Drive::Joint(cmd), external)
+        self.step_driven(dt, Drive::Joint(cmd), external, &[0.0; 6])
+    }
+
+    /// As [`Sim::step_joint`], with a teacher's `guide` wrench on the robot's side of the
+    /// wrist sensor (not sensed), as in [`Sim::step_guided`]: kinesthetic teaching on the KRC.
+    pub fn step_joint_guided(&mut self, dt: f64, cmd: &JointCommand, external: &[f64; 6], guide: &[f64; 6]) -> Result<&SimState, RobotError> {
+        self.step_driven(dt, Drive::Joint(cmd), external, guide)
     }
 
     /// Advances by `dt` seconds under the KRC's Cartesian impedance controller
     /// ([`FrameCommand`]), with `external` applied at the tool in the base frame.
     pub fn step_frame(&mut self, dt: f64, cmd: &FrameCommand, external: &[f64; 6]) -> Result<&SimState, RobotError> {
-        self.step_driven(dt, Drive::Frame(cmd), external)
+        self.step_driven(dt, Drive::Frame(cmd), external, &[0.0; 6])
+    }
+
+    /// As [`Sim::step_frame`], with a teacher's `guide` wrench (not sensed).
+    pub fn step_frame_guided(&mut self, dt: f64, cmd: &FrameCommand, external: &[f64; 6], guide: &[f64; 6]) -> Result<&SimState, RobotError> {
+        self.step_driven(dt, Drive::Frame(cmd), external, guide)
     }
 
     /// `dt` seconds in substeps under one of the KRC's controllers, then the sensor.
-    fn step_driven(&mut self, dt: f64, drive: Drive<'_>, external: &[f64; 6]) -> Result<&SimState, RobotError> {
+    fn step_driven(&mut self, dt: f64, drive: Drive<'_>, external: &[f64; 6], guide: &[f64; 6]) -> Result<&SimState, RobotError> {
         let h = dt / self.cfg.substeps.max(1) as f64;
+        let both: [f64; 6] = std::array::from_fn(|i| external[i] + guide[i]);
         for _ in 0..self.cfg.substeps.max(1) {
-            self.substep(h, drive, external)?;
+            self.substep(h, drive, &both)?;
         }
         self.observe(external);
         Ok(&self.state)
