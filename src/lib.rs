@@ -3,6 +3,7 @@
 //! crates, which this crate only registers.
 
 pub mod commands;
+pub mod lab;
 pub mod parts;
 
 pub use parts::{Part, Parts};
@@ -99,7 +100,7 @@ mod tests {
 
     #[test]
     fn a_build_without_the_distributed_part_names_its_plugins_as_left_out() {
-        let r = registry_of(Parts { distributed: false, live: false });
+        let r = registry_of(Parts { distributed: false, live: false, lab: false });
         let left: Vec<&str> = r.left_out_all().map(|(n, _)| n).collect();
         assert_eq!(left, DISTRIBUTED_PLUGINS);
         assert!(r.left_out("zenoh-sink").unwrap().contains("--features distributed"), "{:?}", r.left_out("zenoh-sink"));

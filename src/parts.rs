@@ -10,6 +10,8 @@ pub enum Part {
     Distributed,
     /// The live view over the Foxglove WebSocket protocol.
     Live,
+    /// The lab's guided session in the terminal (`supple teach`, ratatui).
+    Lab,
 }
 
 impl Part {
@@ -18,6 +20,7 @@ impl Part {
         match self {
             Part::Distributed => "distributed",
             Part::Live => "live",
+            Part::Lab => "lab",
         }
     }
 
@@ -40,17 +43,20 @@ pub struct Parts {
     pub distributed: bool,
     /// The live view (the `live` feature).
     pub live: bool,
+    /// The guided session (the `lab` feature).
+    pub lab: bool,
 }
 
 impl Parts {
     /// What this build holds.
-    pub const BUILT: Parts = Parts { distributed: cfg!(feature = "distributed"), live: cfg!(feature = "live") };
+    pub const BUILT: Parts = Parts { distributed: cfg!(feature = "distributed"), live: cfg!(feature = "live"), lab: cfg!(feature = "lab") };
 
     /// Whether the build holds `part`.
     pub fn has(self, part: Part) -> bool {
         match part {
             Part::Distributed => self.distributed,
             Part::Live => self.live,
+            Part::Lab => self.lab,
         }
     }
 
@@ -70,7 +76,7 @@ mod tests {
 
     #[test]
     fn what_a_build_leaves_out_is_refused_with_the_feature_that_brings_it() {
-        let none = Parts { distributed: false, live: false };
+        let none = Parts { distributed: false, live: false, lab: false };
         let e = none.refuse([(Part::Live, "--live")]).unwrap_err();
         assert_eq!(
             e,
@@ -79,7 +85,7 @@ mod tests {
         );
         let e = none.refuse([(Part::Distributed, "--host control"), (Part::Live, "--live")]).unwrap_err();
         assert!(e.starts_with("--host control needs supple's `distributed` part"), "{e}");
-        let only_live = Parts { distributed: false, live: true };
+        let only_live = Parts { distributed: false, live: true, lab: false };
         assert!(only_live.refuse([(Part::Live, "--live")]).is_ok());
         assert!(only_live.refuse([(Part::Live, "--live"), (Part::Distributed, "`supple topic`")]).unwrap_err().contains("`distributed`"));
         assert!(none.refuse([]).is_ok());

@@ -177,6 +177,57 @@ pub(super) enum Command {
         #[command(subcommand)]
         command: CalibrateCommand,
     },
+    /// A lab's devices, named in its lab file (`pipelines/lab.ron`).
+    Lab {
+        #[command(subcommand)]
+        command: LabCommand,
+    },
+    /// A lab's session of demonstrations, guided in the terminal: each demonstration of
+    /// the plan prompted, recorded from the devices with the arm in gravity compensation,
+    /// shown live, summarised, then kept, redone or discarded; at the end the fit and the
+    /// report on what was kept.
+    Teach {
+        /// The lab file.
+        lab: PathBuf,
+        /// The session's folder: session.json, demos/, the model and the report.
+        #[arg(long)]
+        out: PathBuf,
+        /// Go on with the session in --out where it stopped.
+        #[arg(long)]
+        resume: bool,
+        /// The simulators stand in for the devices, driven by the simulated scene and
+        /// teacher: the whole session on one machine.
+        #[arg(long)]
+        rehearse: bool,
+        /// Do not check the devices first.
+        #[arg(long)]
+        no_check: bool,
+    },
+    /// The learned behaviour on the lab's arm, after a preflight: the devices, the model's
+    /// stiffness against the arm's limits, the safe spring.
+    Reproduce {
+        /// The lab file.
+        lab: PathBuf,
+        /// The model (`fit/model-wls-higham.ron` of a session).
+        #[arg(long)]
+        model: PathBuf,
+        /// Output folder (default: out/<lab name>-reproduce).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The simulators stand in for the devices (the situation reproduced is the
+        /// rehearsal scene's).
+        #[arg(long)]
+        rehearse: bool,
+        /// With --rehearse: the scene's situation (default: the plan's first).
+        #[arg(long)]
+        situation: Option<String>,
+        /// Serve the run live (Foxglove WebSocket) on this address, 127.0.0.1:8765 when none is given.
+        #[arg(long, value_name = "ADDR", num_args = 0..=1)]
+        live: Option<Option<String>>,
+        /// Run for this long, s (default: the pipeline's own duration).
+        #[arg(long)]
+        duration: Option<f64>,
+    },
     /// Complete an unfinished recording (the `.tmp` of a process that was killed): its
     /// whole chunks into a finished MCAP file, with summary and index.
     Recover {
@@ -185,6 +236,25 @@ pub(super) enum Command {
         /// The finished file to write (default: the name without `.tmp`).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub(super) enum LabCommand {
+    /// Each device of the lab reached and judged in a few seconds: a line each with its
+    /// verdict, and what to do when it is wrong. Exit 0 only when none fails.
+    Check {
+        /// The lab file.
+        lab: PathBuf,
+        /// The simulators stand in for the devices (started here on the rehearsal's addresses).
+        #[arg(long)]
+        rehearse: bool,
+        /// One JSON object: every verdict with its figures.
+        #[arg(long)]
+        json: bool,
+        /// Where the session's recordings will go (for the free disk).
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
     },
 }
 

@@ -8,6 +8,7 @@ mod fit;
 mod graph;
 mod inspect;
 mod interrupt;
+mod lab;
 #[cfg(feature = "live")]
 mod live;
 #[cfg(feature = "distributed")]
@@ -19,10 +20,12 @@ mod recover;
 mod replay;
 mod retrieve;
 mod run;
+#[cfg(feature = "lab")]
+mod teach;
 #[cfg(feature = "distributed")]
 mod topic;
 
-use args::{CalibrateCommand, Cli, Command, NatNetCommand, NetFtCommand, NewCommand, RobotCommand, SimCommand};
+use args::{CalibrateCommand, Cli, Command, LabCommand, NatNetCommand, NetFtCommand, NewCommand, RobotCommand, SimCommand};
 use clap::Parser;
 use std::ffi::OsString;
 use std::io::IsTerminal;
@@ -104,6 +107,16 @@ pub fn main(args: Vec<OsString>) -> i32 {
         Command::Netft { command: NetFtCommand::Stream(f) } => devices::cmd_netft_stream(f),
         Command::Netft { command: NetFtCommand::Bias { sensor } } => devices::cmd_netft_bias(&sensor),
         Command::Calibrate { command: CalibrateCommand::Mocap(f) } => calibrate::cmd_calibrate_mocap(f),
+        Command::Lab { command: LabCommand::Check { lab, rehearse, json, out } } => lab::cmd_lab_check(&lab, rehearse, json, &out),
+        Command::Teach { lab, out, resume, rehearse, no_check } => {
+            #[cfg(feature = "lab")]
+            return teach::cmd_teach(&lab, &out, resume, rehearse, no_check);
+            #[cfg(not(feature = "lab"))]
+            return left_out(crate::Part::Lab, "`supple teach`", (lab, out, resume, rehearse, no_check));
+        }
+        Command::Reproduce { lab, model, out, rehearse, situation, live, duration } => {
+            lab::cmd_reproduce(&lab, lab::ReproduceFlags { model, out, rehearse, situation, live, duration })
+        }
         Command::Recover { file, out } => recover::cmd_recover(&file, out.as_deref()),
         Command::Robot { command: RobotCommand::Inspect { urdf, q, link, json } } => match inspect::run(&urdf, &q, link.as_deref(), json) {
             Ok(()) => EXIT_OK,
@@ -117,7 +130,7 @@ pub fn main(args: Vec<OsString>) -> i32 {
 
 /// A command of a part this build leaves out: says which feature brings it (`_args`, the
 /// command's own, unused here).
-#[cfg(not(all(feature = "distributed", feature = "live")))]
+#[cfg(not(all(feature = "distributed", feature = "live", feature = "lab")))]
 fn left_out<T>(part: crate::Part, what: &str, _args: T) -> i32 {
     eprintln!("error: {}", part.needed_by(what));
     EXIT_INVALID

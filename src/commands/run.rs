@@ -348,7 +348,7 @@ mod tests {
     /// What a build without Zenoh and the live view refuses, before it opens anything.
     #[test]
     fn a_run_asks_for_the_parts_its_flags_and_its_pipeline_need() {
-        let none = Parts { distributed: false, live: false };
+        let none = Parts { distributed: false, live: false, lab: false };
         let refused = |f: &RunFlags, p: &supple_runtime::Plan| {
             none.refuse(f.parts_asked(p).iter().map(|(p, w)| (*p, w.as_str()))).err().unwrap_or_default()
         };
@@ -365,7 +365,7 @@ mod tests {
         zenoh.zenoh.connect = vec!["tcp/127.0.0.1:7447".into()];
         assert!(refused(&zenoh, &plan("")).starts_with("the Zenoh flags"));
         // the full build refuses none of it
-        let full = Parts { distributed: true, live: true };
+        let full = Parts { distributed: true, live: true, lab: true };
         let all = RunFlags { live: Some(None), host: Some("h".into()), ros2_domain: Some(1), ..flags() };
         assert!(full.refuse(all.parts_asked(&plan("ros2: (domain: 3)")).iter().map(|(p, w)| (*p, w.as_str()))).is_ok());
     }

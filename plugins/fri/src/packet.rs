@@ -19,6 +19,8 @@ pub const JOINTS: usize = 7;
 pub const TORQUE_LIMITS: [f64; JOINTS] = [176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0];
 /// The highest joint stiffness the KRC takes, N·m/rad.
 pub const MAX_JOINT_STIFFNESS: f64 = 5000.0;
+/// The joint stiffness of the KRC's hold when a measurement cannot be used, N·m/rad.
+pub const HOLD_STIFFNESS: f32 = 1000.0;
 /// FRI orders the Jacobian's rows and a wrench's components X Y Z Rz Ry Rx (Fx Fy Fz Tz Ty
 /// Tx); a model and supple order them X Y Z Rx Ry Rz. Entry i is where the other order
 /// keeps entry i (the swap is its own inverse, so it serves both ways).

@@ -15,7 +15,7 @@
 
 use crate::cartesian::{self, Jac, Mat7, MAX_ROTATIONAL_STIFFNESS, MAX_TRANSLATIONAL_STIFFNESS};
 use crate::packet::{pose_to_fri, Command, Measurement, State, Strategy, COMMAND_LEN, FRI_ORDER, JOINTS, MEASUREMENT_LEN, REMOTE_PORT};
-use crate::packet::{MAX_JOINT_STIFFNESS, TORQUE_LIMITS};
+use crate::packet::{HOLD_STIFFNESS, MAX_JOINT_STIFFNESS, TORQUE_LIMITS};
 use nalgebra::{Isometry3, Matrix3, Rotation3, SVector, Translation3, UnitQuaternion, Vector3, Vector6};
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
@@ -561,8 +561,7 @@ impl FriSink {
     }
 }
 
-/// The joint stiffness of the KRC's hold when a measurement cannot be used, N·m/rad.
-const HOLD_STIFFNESS: f32 = 1000.0;
+
 
 impl Node for FriSink {
     fn start(&mut self, ctx: &NodeContext) -> Result<(), NodeError> {

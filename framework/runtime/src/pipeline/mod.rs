@@ -24,6 +24,7 @@ mod reader;
 mod staged;
 
 pub use overrides::Override;
+pub use reader::Reader;
 pub use staged::{StageDecl, StageKind, StagesDecl};
 
 use crate::diag::{Diagnostic, Diagnostics, SourceFile};
@@ -301,7 +302,9 @@ pub fn parse_str(name: &str, text: &str, base_dir: PathBuf, overrides: &[Overrid
     reader::read(&src, &root, base_dir)
 }
 
-fn syntax(src: &SourceFile) -> Result<SValue, Diagnostics> {
+/// The syntax tree of a RON file (the `ron` crate's syntax check first, its line and
+/// column kept), each value with its span.
+pub fn syntax(src: &SourceFile) -> Result<SValue, Diagnostics> {
     if let Err(e) = ron::from_str::<ron::Value>(&src.text) {
         let at = sron::offset_of(&src.text, e.span.start.line, e.span.start.col);
         let end = sron::offset_of(&src.text, e.span.end.line, e.span.end.col).max(at);

@@ -14,19 +14,29 @@ const HOST_FIELDS: [&str; 6] = ["mode", "listen", "connect", "config", "multicas
 const ROS2_FIELDS: [&str; 4] = ["domain", "namespace", "topics", "router"];
 const NODE_FIELDS: [&str; 4] = ["plugin", "rate_hz", "params", "host"];
 
-pub(super) struct Reader<'a> {
-    pub(super) src: &'a SourceFile,
-    pub(super) errs: Vec<Diagnostic>,
+/// A schema reader over a RON syntax tree: each method checks one value and, when it is
+/// wrong, collects a diagnostic at its place saying what was expected (pipelines, staged
+/// files, and any other file of supple's written in RON, such as a lab file).
+pub struct Reader<'a> {
+    /// The file read.
+    pub src: &'a SourceFile,
+    /// The errors found so far.
+    pub errs: Vec<Diagnostic>,
 }
 
-impl Reader<'_> {
-    pub(super) fn err(&mut self, span: Span, msg: impl Into<String>, expected: impl Into<String>) {
+impl<'a> Reader<'a> {
+    /// A reader of `src`, with no error yet.
+    pub fn new(src: &'a SourceFile) -> Self {
+        Reader { src, errs: vec![] }
+    }
+    /// An error at `span`: what is wrong, and what was expected.
+    pub fn err(&mut self, span: Span, msg: impl Into<String>, expected: impl Into<String>) {
         self.errs.push(Diagnostic::new(self.src, span, msg).expected(expected));
     }
     /// An enum value written as one of `variants` (name, its fields), its fields checked as
     /// [`Reader::fields`] does: the variant's name, or `None` once the error is said
     /// ("unknown {what}", `expected`).
-    pub(super) fn variant<'v>(&mut self, v: &'v SValue, what: &str, variants: &[(&str, &[&str])], expected: &str) -> Option<&'v str> {
+    pub fn variant<'v>(&mut self, v: &'v SValue, what: &str, variants: &[(&str, &[&str])], expected: &str) -> Option<&'v str> {
         let name = v.name().unwrap_or("");
         let Some((_, allowed)) = variants.iter().find(|(n, _)| *n == name) else {
             self.err(v.span.clone(), format!("unknown {what}"), expected);
@@ -36,7 +46,8 @@ impl Reader<'_> {
         Some(name)
     }
 
-    pub(super) fn fields<'v>(&mut self, v: &'v SValue, what: &str, allowed: &[&str]) -> Option<&'v [(String, Span, SValue)]> {
+    /// The fields of a struct value, each name among `allowed` and given once.
+    pub fn fields<'v>(&mut self, v: &'v SValue, what: &str, allowed: &[&str]) -> Option<&'v [(String, Span, SValue)]> {
         match &v.kind {
             SKind::Struct { fields, .. } => {
                 for (f, sp, _) in fields {
@@ -63,7 +74,8 @@ impl Reader<'_> {
             }
         }
     }
-    pub(super) fn string(&mut self, v: &SValue, what: &str) -> Option<String> {
+    /// A string.
+    pub fn string(&mut self, v: &SValue, what: &str) -> Option<String> {
         match v.as_str() {
             Some(s) => Some(s.to_string()),
             None => {
@@ -72,7 +84,8 @@ impl Reader<'_> {
             }
         }
     }
-    pub(super) fn number(&mut self, v: &SValue, what: &str, min_exclusive: f64) -> Option<f64> {
+    /// A finite number above `min_exclusive`.
+    pub fn number(&mut self, v: &SValue, what: &str, min_exclusive: f64) -> Option<f64> {
         match v.as_f64() {
             Some(x) if x.is_finite() && x > min_exclusive => Some(x),
             Some(x) => {
@@ -85,7 +98,8 @@ impl Reader<'_> {
             }
         }
     }
-    pub(super) fn rate(&mut self, v: &SValue, what: &str) -> Option<u32> {
+    /// A whole number of ticks a second.
+    pub fn rate(&mut self, v: &SValue, what: &str) -> Option<u32> {
         let x = self.number(v, what, 0.0)?;
         if x.fract() != 0.0 || x > 1e6 {
             self.err(v.span.clone(), format!("{what} is {x}"), "a whole number of ticks per second, at most 1000000");
@@ -93,14 +107,16 @@ impl Reader<'_> {
         }
         Some(x as u32)
     }
-    pub(super) fn option<'v>(&mut self, v: &'v SValue) -> Option<&'v SValue> {
+    /// The value inside `Some(..)` (or the bare value); `None` for `None`.
+    pub fn option<'v>(&mut self, v: &'v SValue) -> Option<&'v SValue> {
         match &v.kind {
             SKind::Ident(n) if n == "None" => None,
             SKind::Tuple { name: Some((n, _)), items } if n == "Some" && items.len() == 1 => Some(&items[0]),
             _ => Some(v),
         }
     }
-    pub(super) fn endpoint(&mut self, text: &str, at: usize) -> Option<Endpoint> {
+    /// A `node.port` text at byte `at`.
+    pub fn endpoint(&mut self, text: &str, at: usize) -> Option<Endpoint> {
         let t = text.trim();
         let lead = text.len() - text.trim_start().len();
         let at = at + lead;
