@@ -251,3 +251,14 @@ fn a_compression_that_is_none_of_the_three_and_a_compressed_csv_table() {
     let (d, u) = one("recording_csv_compressed.ron");
     check(&d, &u, 7, 69, "Zstd", "a CSV table is not compressed", "compression is for .mcap files");
 }
+
+#[test]
+fn several_overrides_of_a_node_without_params_make_one_params_the_last_value_of_a_field_kept() {
+    use supple_runtime::Override;
+    let text = r#"Pipeline(name: "p", clock: Sim(rate_hz: 10, duration_s: Some(0.1)),
+        nodes: { "gen": (plugin: "signal"), "out": (plugin: "printer") }, links: ["gen.out -> out.input"])"#;
+    let ov: Vec<Override> = ["gen.frequency_hz=2.0", "gen.offset=[1, 0, 0, 0, 0, 0]", "gen.frequency_hz=3.0"].iter().map(|s| Override::parse(s).unwrap()).collect();
+    let p = supple_runtime::pipeline::parse_str("p.ron", text, ".".into(), &ov).expect("one params for the three overrides");
+    let shown = p.nodes.iter().find(|n| n.name == "gen").unwrap().params.text().to_string();
+    assert!(shown.contains("frequency_hz: 3.0") && shown.contains("offset: [1, 0, 0, 0, 0, 0]") && !shown.contains("frequency_hz: 2.0"), "{shown}");
+}

@@ -39,6 +39,8 @@ pub(super) fn apply_overrides(src: &SourceFile, root: &SValue, overrides: &[Over
     // Splices from the end of the file backwards so earlier spans stay valid.
     let mut edits: Vec<(Span, String)> = Vec::new();
     let mut errs = Vec::new();
+    // the `params` added to nodes that had none: where, and the fields
+    let mut new_params: Vec<(usize, Vec<(String, String)>)> = Vec::new();
     for o in overrides {
         if o.target == "clock" && o.field.is_empty() {
             match root.field("clock") {
@@ -66,9 +68,17 @@ pub(super) fn apply_overrides(src: &SourceFile, root: &SValue, overrides: &[Over
                 Some((_, _, p)) => p,
                 None => {
                     // no params yet: add them after the node's opening parenthesis
+                    // (every override of such a node in the one `params` added, the last
+                    // value of a field given twice kept)
                     let open = src.text[value.span.clone()].find('(').map(|k| value.span.start + k + 1);
                     if let Some(at) = open {
-                        edits.push((at..at, format!("params: ({}: {}), ", o.field, o.value)));
+                        match new_params.iter_mut().find(|(a, _)| *a == at) {
+                            Some((_, fields)) => {
+                                fields.retain(|(f, _)| *f != o.field);
+                                fields.push((o.field.clone(), o.value.clone()));
+                            }
+                            None => new_params.push((at, vec![(o.field.clone(), o.value.clone())])),
+                        }
                     }
                     continue;
                 }
@@ -92,6 +102,10 @@ pub(super) fn apply_overrides(src: &SourceFile, root: &SValue, overrides: &[Over
     }
     if !errs.is_empty() {
         return Err(Diagnostics(errs));
+    }
+    for (at, fields) in new_params {
+        let inner: Vec<String> = fields.iter().map(|(f, v)| format!("{f}: {v}")).collect();
+        edits.push((at..at, format!("params: ({}), ", inner.join(", "))));
     }
     edits.sort_by_key(|e| std::cmp::Reverse(e.0.start));
     let mut text = src.text.to_string();
