@@ -45,8 +45,36 @@ fn init_logs(verbose: u8) {
         1 => tracing::Level::INFO,
         _ => tracing::Level::DEBUG,
     };
-    let _ =
-        tracing_subscriber::fmt().with_max_level(level).with_writer(std::io::stderr).with_ansi(std::io::stderr().is_terminal()).try_init();
+    let _ = tracing_subscriber::fmt().with_max_level(level).with_writer(|| LogWriter).with_ansi(std::io::stderr().is_terminal()).try_init();
+}
+
+/// Where the logs go while a terminal UI owns the screen (`supple teach`): a file; else
+/// standard error.
+static LOG_FILE: std::sync::Mutex<Option<std::fs::File>> = std::sync::Mutex::new(None);
+
+/// Sends the logs to `file` from now on (`None`: standard error again).
+pub(super) fn logs_to(file: Option<std::fs::File>) {
+    if let Ok(mut f) = LOG_FILE.lock() {
+        *f = file;
+    }
+}
+
+/// The logs' writer: the file of [`logs_to`], or standard error.
+struct LogWriter;
+
+impl std::io::Write for LogWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match LOG_FILE.lock().ok().as_mut().and_then(|f| f.as_mut()) {
+            Some(f) => f.write(buf),
+            None => std::io::stderr().write(buf),
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        match LOG_FILE.lock().ok().as_mut().and_then(|f| f.as_mut()) {
+            Some(f) => f.flush(),
+            None => std::io::stderr().flush(),
+        }
+    }
 }
 
 /// Runs the command line; returns the exit code.

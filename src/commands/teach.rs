@@ -98,8 +98,8 @@ impl Screen<'_> {
         let t = &self.session.takes[self.index];
         let takes = self.session.takes.iter().filter(|x| x.situation == t.situation).count();
         Line::from(vec![
-            Span::styled(format!(" supple teach — {}{} ", self.lab.name, if self.rehearse { " (rehearsal: simulators)" } else { "" }), Style::new().bold()),
-            Span::raw(format!("  Demonstration {} of {all}: {} (take {} of {takes})   kept {kept} · discarded {discarded}", t.index + 1, t.situation, t.take + 1)),
+            Span::styled(format!(" supple teach · {}{} ", self.lab.name, if self.rehearse { " · rehearsal" } else { "" }), Style::new().bold()),
+            Span::raw(format!(" {} of {all}: {}, take {} of {takes} · kept {kept}, discarded {discarded}", t.index + 1, t.situation, t.take + 1)),
         ])
     }
     fn frame(&self, f: &mut Frame<'_>, body: Vec<Line<'static>>, keys: &str) {
@@ -250,9 +250,9 @@ fn choose(term: &mut DefaultTerminal, signals: &AtomicBool, keys: &[char], mut d
 }
 
 /// The session's loop, each demonstration still to do in turn.
-fn session_loop(term: &mut DefaultTerminal, lab: &Lab, session: &mut Session, rehearse: bool, signals: &AtomicBool) -> Result<End, String> {
+fn session_loop(term: &mut DefaultTerminal, lab: &Lab, session: &mut Session, rehearse: bool, signals: &AtomicBool, first: Option<String>) -> Result<End, String> {
     let topics = Topics::of(lab);
-    let mut note: Option<String> = None;
+    let mut note = first;
     while let Some(i) = session.next() {
         let plan = take_plan(lab, session, i, rehearse)?;
         let go = {
@@ -353,6 +353,7 @@ pub(super) fn cmd_teach(lab_path: &Path, out: &Path, resume: bool, rehearse: boo
             return EXIT_INVALID;
         }
     }
+    let mut checked = None;
     if !no_check && session.next().is_some() {
         eprintln!("checking the {}devices (`supple lab check`):", if rehearse { "simulated " } else { "" });
         match verdicts(&lab, rehearse, out) {
@@ -362,6 +363,11 @@ pub(super) fn cmd_teach(lab_path: &Path, out: &Path, resume: bool, rehearse: boo
                     eprintln!("not starting: mend what FAIL says (or --no-check)");
                     return EXIT_FAILURE;
                 }
+                let warned = v.iter().filter(|x| x.level == check::Level::Warn).map(|x| x.device).collect::<Vec<_>>();
+                checked = Some(match warned.is_empty() {
+                    true => "the devices were checked: all well".to_string(),
+                    false => format!("the devices were checked: all usable; worth a look (`supple lab check`): {}", warned.join(", ")),
+                });
             }
             Err(e) => {
                 eprintln!("error: {e}");
@@ -370,9 +376,13 @@ pub(super) fn cmd_teach(lab_path: &Path, out: &Path, resume: bool, rehearse: boo
         }
     }
     let interrupts = Interrupts::install(out);
+    // the screen is the session's: the logs go to its folder meanwhile
+    let log = out.join("teach.log");
+    super::logs_to(std::fs::OpenOptions::new().create(true).append(true).open(&log).ok());
     let mut term = ratatui::init();
-    let ended = session_loop(&mut term, &lab, &mut session, rehearse, interrupts.flag());
+    let ended = session_loop(&mut term, &lab, &mut session, rehearse, interrupts.flag(), checked);
     ratatui::restore();
+    super::logs_to(None);
     let (kept, discarded, all) = session.counts();
     let resume_hint = format!("`supple teach {} --out {} --resume{}` goes on", lab_path.display(), out.display(), if rehearse { " --rehearse" } else { "" });
     match ended {
