@@ -103,21 +103,37 @@ fn level(v: &Value, device: &str) -> String {
 /// reporting an error status every tenth record.
 fn simulators(ports: &Ports, krc_monitor: bool, bodies: &[&str], netft_errors: bool) -> impl Drop {
     use supple_fri_sim::krc::{Krc, KrcConfig};
-    let mut k = KrcConfig::new("127.0.0.1:0".parse().unwrap(), format!("127.0.0.1:{}", ports.krc).parse().unwrap(), root().join("urdf/kuka_lwr4plus.urdf"));
+    let mut k = KrcConfig::new(
+        "127.0.0.1:0".parse().unwrap(),
+        format!("127.0.0.1:{}", ports.krc).parse().unwrap(),
+        root().join("urdf/kuka_lwr4plus.urdf"),
+    );
     k.payload = Some(root().join("urdf/table_payload.urdf"));
     k.start = !krc_monitor;
     let krc = Krc::start(k).unwrap();
     let named: Vec<(String, i32)> = bodies.iter().enumerate().map(|(i, b)| (b.to_string(), i as i32 + 1)).collect();
     let n = named.len();
-    let mut m = supple_optitrack::server::ServerConfig::new(format!("127.0.0.1:{}", ports.motive).parse().unwrap(), "127.0.0.1".parse().unwrap(), named);
-    m.data = supple_optitrack::server::ServerData::Multicast { group: format!("239.255.42.99:{}", ports.group).parse().unwrap(), interface: "127.0.0.1".parse().unwrap(), ttl: 0 };
+    let mut m = supple_optitrack::server::ServerConfig::new(
+        format!("127.0.0.1:{}", ports.motive).parse().unwrap(),
+        "127.0.0.1".parse().unwrap(),
+        named,
+    );
+    m.data = supple_optitrack::server::ServerData::Multicast {
+        group: format!("239.255.42.99:{}", ports.group).parse().unwrap(),
+        interface: "127.0.0.1".parse().unwrap(),
+        ttl: 0,
+    };
     let still = move |_t: f64| (0..n).map(|i| Some(([i as f32, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]))).collect();
     let motive = supple_optitrack::server::Server::start(m, supple_optitrack::server::Motion::Signal(Box::new(still))).unwrap();
     let mut f = supple_netft::simulator::SimConfig::new(format!("127.0.0.1:{}", ports.rdt).parse().unwrap());
     f.page = Some(format!("127.0.0.1:{}", ports.page).parse().unwrap());
     f.status_every = netft_errors.then_some(10);
     let weight = 3.5 * 9.81;
-    let netft = supple_netft::simulator::Simulator::start(f, supple_netft::simulator::Drive::Signal(Box::new(move |_| [0.0, 0.0, -weight, 0.0, 0.0, 0.0]))).unwrap();
+    let netft = supple_netft::simulator::Simulator::start(
+        f,
+        supple_netft::simulator::Drive::Signal(Box::new(move |_| [0.0, 0.0, -weight, 0.0, 0.0, 0.0])),
+    )
+    .unwrap();
     struct Sims(#[allow(dead_code)] (Krc, supple_optitrack::server::Server, supple_netft::simulator::Simulator));
     impl Drop for Sims {
         fn drop(&mut self) {}

@@ -58,13 +58,20 @@ pub(crate) fn model_preflight(model: &Path) -> Result<String, String> {
         let (_, l) = supple_stiffness::eigenbasis(&nalgebra::Matrix3::from_row_slice(k));
         for v in l.iter() {
             if !v.is_finite() || *v < -1e-9 || *v > limit {
-                return Err(format!("{}: component {i}'s stiffness has an eigenvalue of {v:.1} N/m: outside 0 to the LWR's {limit} N/m", model.display()));
+                return Err(format!(
+                    "{}: component {i}'s stiffness has an eigenvalue of {v:.1} N/m: outside 0 to the LWR's {limit} N/m",
+                    model.display()
+                ));
             }
             lo = lo.min(*v);
             hi = hi.max(*v);
         }
     }
-    Ok(format!("{} components by {}, stiffness eigenvalues {lo:.0} to {hi:.0} N/m (the LWR takes up to {limit} N/m)", s.matrices.len(), s.estimator))
+    Ok(format!(
+        "{} components by {}, stiffness eigenvalues {lo:.0} to {hi:.0} N/m (the LWR takes up to {limit} N/m)",
+        s.matrices.len(),
+        s.estimator
+    ))
 }
 
 pub(super) struct ReproduceFlags {

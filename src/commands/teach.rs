@@ -35,7 +35,12 @@ struct Topics {
 
 impl Topics {
     fn of(lab: &Lab) -> Topics {
-        Topics { pose: "/lwr/tool".into(), wrench: "/load/spring".into(), frame: format!("/mocap/{}", lab.devices.motive.bodies[0]), sensor: "/ft/wrench".into() }
+        Topics {
+            pose: "/lwr/tool".into(),
+            wrench: "/load/spring".into(),
+            frame: format!("/mocap/{}", lab.devices.motive.bodies[0]),
+            sensor: "/ft/wrench".into(),
+        }
     }
     fn streams(&self) -> Streams<'_> {
         Streams { pose: &self.pose, wrench: &self.wrench, frame: &self.frame }
@@ -98,8 +103,16 @@ impl Screen<'_> {
         let t = &self.session.takes[self.index];
         let takes = self.session.takes.iter().filter(|x| x.situation == t.situation).count();
         Line::from(vec![
-            Span::styled(format!(" supple teach · {}{} ", self.lab.name, if self.rehearse { " · rehearsal" } else { "" }), Style::new().bold()),
-            Span::raw(format!(" {} of {all}: {}, take {} of {takes} · kept {kept}, discarded {discarded}", t.index + 1, t.situation, t.take + 1)),
+            Span::styled(
+                format!(" supple teach · {}{} ", self.lab.name, if self.rehearse { " · rehearsal" } else { "" }),
+                Style::new().bold(),
+            ),
+            Span::raw(format!(
+                " {} of {all}: {}, take {} of {takes} · kept {kept}, discarded {discarded}",
+                t.index + 1,
+                t.situation,
+                t.take + 1
+            )),
         ])
     }
     fn frame(&self, f: &mut Frame<'_>, body: Vec<Line<'static>>, keys: &str) {
@@ -127,8 +140,16 @@ impl Screen<'_> {
         let [top, main, bottom] = Layout::vertical([Constraint::Length(1), Constraint::Min(3), Constraint::Length(1)]).areas(f.area());
         let [head, chart, table] = Layout::vertical([Constraint::Length(5), Constraint::Length(6), Constraint::Min(4)]).areas(main);
         f.render_widget(Paragraph::new(self.title()), top);
-        let rec = if stopping { Span::styled(" ■ STOPPING: the arm ramps to its safe spring ", Style::new().fg(Color::Yellow).bold()) } else { Span::styled(" ● REC ", Style::new().fg(Color::Red).bold()) };
-        let tracked = if fig.tracked { Span::styled("tracked", Style::new().fg(Color::Green)) } else { Span::styled("NOT TRACKED", Style::new().fg(Color::Red).bold()) };
+        let rec = if stopping {
+            Span::styled(" ■ STOPPING: the arm ramps to its safe spring ", Style::new().fg(Color::Yellow).bold())
+        } else {
+            Span::styled(" ● REC ", Style::new().fg(Color::Red).bold())
+        };
+        let tracked = if fig.tracked {
+            Span::styled("tracked", Style::new().fg(Color::Green))
+        } else {
+            Span::styled("NOT TRACKED", Style::new().fg(Color::Red).bold())
+        };
         let lines = vec![
             Line::from(vec![rec, Span::raw(format!("  {:.1} s", fig.elapsed_s))]),
             Line::from(format!(" force {:6.1} N (peak {:.1} N)    tool speed {:.3} m/s", fig.force_n, fig.peak_force_n, fig.speed_m_s)),
@@ -136,14 +157,34 @@ impl Screen<'_> {
         ];
         f.render_widget(Paragraph::new(lines).block(Block::bordered().title(" recording ")), head);
         let data: Vec<u64> = fig.force_history.iter().map(|v| (v * 10.0).round().max(0.0) as u64).collect();
-        f.render_widget(Sparkline::default().data(&data).block(Block::bordered().title(" |F| of the spring wrench, last 10 s ")).style(Style::new().fg(Color::Cyan)), chart);
+        f.render_widget(
+            Sparkline::default()
+                .data(&data)
+                .block(Block::bordered().title(" |F| of the spring wrench, last 10 s "))
+                .style(Style::new().fg(Color::Cyan)),
+            chart,
+        );
         let rows = fig.streams.iter().map(|s| {
-            Row::new(vec![s.device.to_string(), s.topic.clone(), format!("{:.0} Hz", s.rate_hz), s.count.to_string(), format!("{} (longest {:.0} ms)", s.gaps, s.longest_gap_s * 1e3)])
+            Row::new(vec![
+                s.device.to_string(),
+                s.topic.clone(),
+                format!("{:.0} Hz", s.rate_hz),
+                s.count.to_string(),
+                format!("{} (longest {:.0} ms)", s.gaps, s.longest_gap_s * 1e3),
+            ])
         });
         let widths = [Constraint::Length(9), Constraint::Length(16), Constraint::Length(9), Constraint::Length(9), Constraint::Min(10)];
-        let t = Table::new(rows, widths).header(Row::new(vec!["device", "stream", "rate", "samples", "gaps"]).bold()).block(Block::bordered().title(" devices "));
+        let t = Table::new(rows, widths)
+            .header(Row::new(vec!["device", "stream", "rate", "samples", "gaps"]).bold())
+            .block(Block::bordered().title(" devices "));
         f.render_widget(t, table);
-        f.render_widget(Paragraph::new(Line::from(" space: stop recording   Ctrl-C: stop and end the session ").style(Style::new().add_modifier(Modifier::REVERSED))), bottom);
+        f.render_widget(
+            Paragraph::new(
+                Line::from(" space: stop recording   Ctrl-C: stop and end the session ")
+                    .style(Style::new().add_modifier(Modifier::REVERSED)),
+            ),
+            bottom,
+        );
     }
     fn summary(&self, f: &mut Frame<'_>, s: &Summary, concern: Option<&str>) {
         let mut body = vec![Line::from(""), Line::from(" The demonstration, from its recording:").bold()];
@@ -250,7 +291,14 @@ fn choose(term: &mut DefaultTerminal, signals: &AtomicBool, keys: &[char], mut d
 }
 
 /// The session's loop, each demonstration still to do in turn.
-fn session_loop(term: &mut DefaultTerminal, lab: &Lab, session: &mut Session, rehearse: bool, signals: &AtomicBool, first: Option<String>) -> Result<End, String> {
+fn session_loop(
+    term: &mut DefaultTerminal,
+    lab: &Lab,
+    session: &mut Session,
+    rehearse: bool,
+    signals: &AtomicBool,
+    first: Option<String>,
+) -> Result<End, String> {
     let topics = Topics::of(lab);
     let mut note = first;
     while let Some(i) = session.next() {
@@ -318,7 +366,8 @@ fn learn(lab: &Lab, session: &mut Session, rehearse: bool, stop: &AtomicBool) ->
         supple_runtime::stages::StageEvent::Run { stage, k, n } => eprintln!("stage {stage}: run {}/{n}", k + 1),
         supple_runtime::stages::StageEvent::Job { stage, message } => eprintln!("stage {stage}: {message}"),
     };
-    let outcome = supple_runtime::stages::run_stages(&decl, &mut registry, &session.dir, Some(stop), &mut progress).map_err(|e| e.to_string())?;
+    let outcome =
+        supple_runtime::stages::run_stages(&decl, &mut registry, &session.dir, Some(stop), &mut progress).map_err(|e| e.to_string())?;
     if outcome.interrupted {
         return Err("interrupted while learning: the kept demonstrations are in demos/; `--resume` learns again".into());
     }
@@ -384,7 +433,12 @@ pub(super) fn cmd_teach(lab_path: &Path, out: &Path, resume: bool, rehearse: boo
     ratatui::restore();
     super::logs_to(None);
     let (kept, discarded, all) = session.counts();
-    let resume_hint = format!("`supple teach {} --out {} --resume{}` goes on", lab_path.display(), out.display(), if rehearse { " --rehearse" } else { "" });
+    let resume_hint = format!(
+        "`supple teach {} --out {} --resume{}` goes on",
+        lab_path.display(),
+        out.display(),
+        if rehearse { " --rehearse" } else { "" }
+    );
     match ended {
         Err(e) => {
             eprintln!("error: {e}");

@@ -91,9 +91,11 @@ pub fn krc(k: &KrcDevice, watch: Duration) -> Verdict {
     use supple_fri::packet::{Command, Measurement, State, Strategy, HOLD_STIFFNESS, JOINTS};
     let socket = match UdpSocket::bind(k.listen) {
         Ok(s) => s,
-        Err(e) => {
-            return fail("krc", format!("cannot listen on {}: {e}", k.listen), "stop what holds the port (a pipeline with the fri sink?), or give this machine's address on the KRC's network as krc.listen")
-        }
+        Err(e) => return fail(
+            "krc",
+            format!("cannot listen on {}: {e}", k.listen),
+            "stop what holds the port (a pipeline with the fri sink?), or give this machine's address on the KRC's network as krc.listen",
+        ),
     };
     let _ = socket.set_read_timeout(Some(Duration::from_millis(50)));
     let (mut buf, mut out) = ([0u8; 2048], [0u8; supple_fri::packet::COMMAND_LEN]);
@@ -141,7 +143,8 @@ pub fn krc(k: &KrcDevice, watch: Duration) -> Verdict {
     };
     let period = median(&mut periods);
     let max = periods.iter().copied().fold(0.0, f64::max);
-    let strategy = Strategy::from_wire(m.robot.control).map(|s| format!("{s:?}")).unwrap_or_else(|| format!("unknown ({})", m.robot.control));
+    let strategy =
+        Strategy::from_wire(m.robot.control).map(|s| format!("{s:?}")).unwrap_or_else(|| format!("unknown ({})", m.robot.control));
     let figures = json!({
         "measurements": n, "from": from.map(|f| f.to_string()), "period_ms_p50": period, "period_ms_max": max,
         "desired_cycle_ms": m.interface.desired_msr_sample_time as f64 * 1e3, "quality": format!("{:?}", m.interface.quality),
@@ -156,13 +159,24 @@ pub fn krc(k: &KrcDevice, watch: Duration) -> Verdict {
     let (level, fix) = if (period - k.cycle_ms).abs() > 0.1 * k.cycle_ms {
         (Level::Fail, Some(format!("the lab expects a {} ms cycle: set it in friOpen, or krc.cycle_ms in the lab file", k.cycle_ms)))
     } else if strategy != k.strategy {
-        (Level::Fail, Some(format!("the lab expects {}: set the strategy in the KRL program before friStart (joint impedance 10, Cartesian 20)", k.strategy)))
+        (
+            Level::Fail,
+            Some(format!(
+                "the lab expects {}: set the strategy in the KRL program before friStart (joint impedance 10, Cartesian 20)",
+                k.strategy
+            )),
+        )
     } else if m.interface.state != State::Command {
         let q = m.interface.quality;
         if q == supple_fri::packet::Quality::Perfect {
             (Level::Fail, Some("the link is perfect but the KRC stays in monitor mode: call friStart in the KRL program".into()))
         } else {
-            (Level::Fail, Some(format!("the link's quality is {q:?}: answers arrive late or not at all; a direct cable, and no other load on this machine")))
+            (
+                Level::Fail,
+                Some(format!(
+                    "the link's quality is {q:?}: answers arrive late or not at all; a direct cable, and no other load on this machine"
+                )),
+            )
         }
     } else {
         (Level::Ok, None)
@@ -224,14 +238,31 @@ pub fn motive(m: &MotiveDevice, watch: Duration) -> Verdict {
     let untracked: Vec<&String> = m.bodies.iter().zip(&tracked).filter(|(b, t)| c.id_of(b).is_some() && **t == 0).map(|(b, _)| b).collect();
     let (level, fix) = if !missing.is_empty() {
         let list = missing.iter().map(|b| format!("{b:?}")).collect::<Vec<_>>().join(", ");
-        (Level::Fail, Some(format!("no rigid body {list} in Motive: create it from its markers and name it so, or name Motive's body in motive.bodies")))
+        (
+            Level::Fail,
+            Some(format!(
+                "no rigid body {list} in Motive: create it from its markers and name it so, or name Motive's body in motive.bodies"
+            )),
+        )
     } else if frames == 0 {
-        (Level::Fail, Some("Motive answers but sends no frame here: check the multicast group (motive.multicast) and that this interface joins it".into()))
+        (
+            Level::Fail,
+            Some(
+                "Motive answers but sends no frame here: check the multicast group (motive.multicast) and that this interface joins it"
+                    .into(),
+            ),
+        )
     } else if !untracked.is_empty() {
         let list = untracked.iter().map(|b| format!("{b:?}")).collect::<Vec<_>>().join(", ");
         (Level::Fail, Some(format!("{list} defined but not tracked: are its markers in view of the cameras?")))
     } else if (rate - m.rate_hz).abs() > 0.15 * m.rate_hz {
-        (Level::Warn, Some(format!("frames at {rate:.0} Hz where the lab expects {} Hz: Motive's frame rate, or frames lost on the network", m.rate_hz)))
+        (
+            Level::Warn,
+            Some(format!(
+                "frames at {rate:.0} Hz where the lab expects {} Hz: Motive's frame rate, or frames lost on the network",
+                m.rate_hz
+            )),
+        )
     } else {
         (Level::Ok, None)
     };
@@ -251,7 +282,13 @@ pub fn netft(n: &NetFtDevice, payload_weight_n: f64, watch: Duration) -> Verdict
     let page = n.page.clone().unwrap_or_else(|| c.sensor().ip().to_string());
     let scale = match supple_netft::calibration::fetch(&page, Duration::from_secs(1)) {
         Ok(s) => s,
-        Err(e) => return fail("netft", e, "the sensor serves netftapi2.xml on its port 80: check its address (netft.page), and its web server on"),
+        Err(e) => {
+            return fail(
+                "netft",
+                e,
+                "the sensor serves netftapi2.xml on its port 80: check its address (netft.page), and its web server on",
+            )
+        }
     };
     if let Err(e) = c.send(Rdt::StartRealTime, 0) {
         return fail("netft", e, "check the sensor's address");
@@ -276,7 +313,11 @@ pub fn netft(n: &NetFtDevice, payload_weight_n: f64, watch: Duration) -> Verdict
     let _ = c.send(Rdt::Stop, 0);
     let s = c.stats;
     if s.records == 0 {
-        return fail("netft", format!("no record from the Net F/T at {} within {:.1} s", c.sensor(), watch.as_secs_f64()), "is the sensor powered and on this network? RDT is UDP 49152");
+        return fail(
+            "netft",
+            format!("no record from the Net F/T at {} within {:.1} s", c.sensor(), watch.as_secs_f64()),
+            "is the sensor powered and on this network? RDT is UDP 49152",
+        );
     }
     let span = first.map_or(0.0, |f| f.elapsed().as_secs_f64());
     let rate = if span > 0.2 { s.records as f64 / (span + 1.0 / n.rate_hz) } else { 0.0 };
@@ -294,7 +335,13 @@ pub fn netft(n: &NetFtDevice, payload_weight_n: f64, watch: Duration) -> Verdict
     let (level, fix) = if s.status_errors > 0 {
         (Level::Fail, Some(format!("the sensor reports errors (status {status:#010x}): see its page's status word (saturation, a loose cable, the power supply)")))
     } else if (rate - n.rate_hz).abs() > 0.1 * n.rate_hz {
-        (Level::Fail, Some(format!("records at {rate:.0} Hz where the lab expects {} Hz: set the RDT output rate on the sensor's page, or netft.rate_hz", n.rate_hz)))
+        (
+            Level::Fail,
+            Some(format!(
+                "records at {rate:.0} Hz where the lab expects {} Hz: set the RDT output rate on the sensor's page, or netft.rate_hz",
+                n.rate_hz
+            )),
+        )
     } else if (rest - payload_weight_n).abs() > 0.15 * payload_weight_n.max(5.0) {
         (
             Level::Warn,
@@ -318,7 +365,8 @@ pub fn calibration(path: &Path) -> Verdict {
         Ok(c) => c,
         Err(e) => return fail("calibration", e, &fix),
     };
-    let age_days = std::fs::metadata(path).and_then(|m| m.modified()).ok().and_then(|t| t.elapsed().ok()).map(|d| d.as_secs_f64() / 86400.0);
+    let age_days =
+        std::fs::metadata(path).and_then(|m| m.modified()).ok().and_then(|t| t.elapsed().ok()).map(|d| d.as_secs_f64() / 86400.0);
     let residual = c.rms_residual_m;
     let said = format!(
         "{}: residual {}, {} pairs, {} old",
@@ -329,8 +377,13 @@ pub fn calibration(path: &Path) -> Verdict {
     );
     let figures = json!({"file": path.display().to_string(), "rms_residual_m": residual, "pairs": c.pairs, "age_days": age_days});
     let (level, fix) = match (residual, age_days) {
-        (Some(r), _) if r > 0.005 => (Level::Fail, Some(format!("a residual of {:.1} mm: calibrate again, with more stations spread over the workspace", r * 1e3))),
-        (None, _) => (Level::Warn, Some("the file records no residual (written by hand?): calibrate with `supple calibrate mocap` to know it".into())),
+        (Some(r), _) if r > 0.005 => {
+            (Level::Fail, Some(format!("a residual of {:.1} mm: calibrate again, with more stations spread over the workspace", r * 1e3)))
+        }
+        (None, _) => (
+            Level::Warn,
+            Some("the file records no residual (written by hand?): calibrate with `supple calibrate mocap` to know it".into()),
+        ),
         (_, Some(d)) if d > 30.0 => (Level::Warn, Some("older than 30 days: calibrate again if a camera or the robot moved".into())),
         _ => (Level::Ok, None),
     };
@@ -368,7 +421,13 @@ pub fn disk(out: &Path, need_mb: f64) -> Verdict {
             let said = format!("{free_mb:.0} MB free under {}", at.display());
             let figures = json!({"free_mb": free_mb, "needed_mb": need_mb, "at": at.display().to_string()});
             if free_mb < need_mb {
-                Verdict::new("disk", Level::Fail, said, Some(format!("the session needs {need_mb:.0} MB: free some, or give another --out")), figures)
+                Verdict::new(
+                    "disk",
+                    Level::Fail,
+                    said,
+                    Some(format!("the session needs {need_mb:.0} MB: free some, or give another --out")),
+                    figures,
+                )
             } else {
                 Verdict::new("disk", Level::Ok, said, None, figures)
             }

@@ -182,7 +182,9 @@ pub fn read(path: &Path) -> Result<Lab, Diagnostics> {
 pub fn parse(path: &Path, text: &str) -> Result<Lab, Diagnostics> {
     let src = SourceFile { name: path.display().to_string(), text: text.into() };
     let root = supple_runtime::pipeline::syntax(&src)?;
-    let base = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+    // absolute: the paths go into pipelines that resolve relative ones against their own folder
+    let base = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let base = std::path::absolute(base).unwrap_or_else(|_| base.to_path_buf());
     let mut r = Reader::new(&src);
     if root.name().is_some_and(|n| n != "Lab") {
         r.err(root.span.clone(), "the file is not a lab file", "`Lab( ... )`");
@@ -212,7 +214,8 @@ fn read_lab(r: &mut Reader<'_>, root: &SValue, base: &Path, path: &Path) -> Opti
     let payload = need(r, "payload", "`payload: (mass_kg: 3.5, com_m: [0.0, 0.0, 0.009])`").and_then(|v| read_payload(r, v));
     let safe = need(r, "safe_spring", "`safe_spring: (stiffness: 300.0, damping: 60.0)`").and_then(|v| read_safe(r, v));
     let session = need(r, "session", "`session: (pipeline: .., learn: .., reproduce: ..)`").and_then(|v| read_session(r, v, base));
-    let rehearsal = need(r, "rehearsal", "`rehearsal: (krc: .., motive: .., netft: .., pipeline: .., ...)`").and_then(|v| read_rehearsal(r, v, base));
+    let rehearsal =
+        need(r, "rehearsal", "`rehearsal: (krc: .., motive: .., netft: .., pipeline: .., ...)`").and_then(|v| read_rehearsal(r, v, base));
     let plan = need(r, "plan", "`plan: [(situation: \"Leg(0)\", takes: 4, prompt: \"...\"), ...]`").and_then(|v| read_plan(r, v));
     let (files, max_s, disk) = session?;
     Some(Lab {
@@ -235,7 +238,14 @@ fn field<'v>(fields: &'v [(String, supple_runtime::sron::Span, SValue)], n: &str
 }
 
 /// A required field of a struct, or an error at the struct saying what was expected.
-fn required<'v>(r: &mut Reader<'_>, v: &SValue, fields: &'v [(String, supple_runtime::sron::Span, SValue)], n: &str, what: &str, expected: &str) -> Option<&'v SValue> {
+fn required<'v>(
+    r: &mut Reader<'_>,
+    v: &SValue,
+    fields: &'v [(String, supple_runtime::sron::Span, SValue)],
+    n: &str,
+    what: &str,
+    expected: &str,
+) -> Option<&'v SValue> {
     let f = field(fields, n);
     if f.is_none() {
         r.err(v.span.clone(), format!("{what} has no `{n}`"), expected.to_string());
@@ -271,7 +281,9 @@ fn address(r: &mut Reader<'_>, v: &SValue, what: &str) -> Option<SocketAddr> {
 /// A host or host:port (resolved when the device is reached).
 fn host(r: &mut Reader<'_>, v: &SValue, what: &str) -> Option<String> {
     let s = r.string(v, what)?;
-    let ok = !s.is_empty() && !s.contains(char::is_whitespace) && s.rsplit_once(':').is_none_or(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok());
+    let ok = !s.is_empty()
+        && !s.contains(char::is_whitespace)
+        && s.rsplit_once(':').is_none_or(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok());
     if !ok {
         r.err(v.span.clone(), format!("{what} {s:?} is not a host"), "a host or host:port, as \"192.168.1.1\"");
         return None;
@@ -282,7 +294,8 @@ fn host(r: &mut Reader<'_>, v: &SValue, what: &str) -> Option<String> {
 fn read_krc(r: &mut Reader<'_>, v: &SValue) -> Option<KrcDevice> {
     let what = "the KRC";
     let f = r.fields(v, what, &["listen", "strategy", "cycle_ms"])?;
-    let listen = required(r, v, f, "listen", what, "`listen: \"ip:port\"`, where the KRC sends").and_then(|x| address(r, x, "the KRC's listen"));
+    let listen =
+        required(r, v, f, "listen", what, "`listen: \"ip:port\"`, where the KRC sends").and_then(|x| address(r, x, "the KRC's listen"));
     let strategy = match field(f, "strategy") {
         None => Some("JointImpedance".to_string()),
         Some(x) => match &x.kind {
@@ -310,10 +323,13 @@ fn read_krc(r: &mut Reader<'_>, v: &SValue) -> Option<KrcDevice> {
 fn read_motive(r: &mut Reader<'_>, v: &SValue) -> Option<MotiveDevice> {
     let what = "Motive";
     let f = r.fields(v, what, &["server", "local", "multicast", "bodies", "rate_hz"])?;
-    let server = required(r, v, f, "server", what, "`server: \"host\"` (its command port, 1510)").and_then(|x| host(r, x, "Motive's server"));
+    let server =
+        required(r, v, f, "server", what, "`server: \"host\"` (its command port, 1510)").and_then(|x| host(r, x, "Motive's server"));
     let local = required(r, v, f, "local", what, "`local: \"ip\"`, this machine's address on Motive's network").and_then(|x| {
         let s = r.string(x, "the local address")?;
-        s.parse::<Ipv4Addr>().map_err(|_| r.err(x.span.clone(), format!("the local address {s:?} is not an IPv4 address"), "an IPv4 address")).ok()
+        s.parse::<Ipv4Addr>()
+            .map_err(|_| r.err(x.span.clone(), format!("the local address {s:?} is not an IPv4 address"), "an IPv4 address"))
+            .ok()
     });
     let multicast = match field(f, "multicast").and_then(|x| r.option(x)) {
         None => Some(None),
@@ -326,7 +342,8 @@ fn read_motive(r: &mut Reader<'_>, v: &SValue) -> Option<MotiveDevice> {
             None => None,
         },
     };
-    let bodies = required(r, v, f, "bodies", what, "`bodies: [\"leg\", \"table\"]`, the first the task frame").and_then(|x| strings(r, x, "the rigid bodies"));
+    let bodies = required(r, v, f, "bodies", what, "`bodies: [\"leg\", \"table\"]`, the first the task frame")
+        .and_then(|x| strings(r, x, "the rigid bodies"));
     let rate = match field(f, "rate_hz") {
         None => Some(120.0),
         Some(x) => r.number(x, "Motive's frame rate", 0.0),
@@ -364,7 +381,9 @@ fn strings(r: &mut Reader<'_>, v: &SValue, what: &str) -> Option<Vec<String>> {
 
 fn numbers<const N: usize>(r: &mut Reader<'_>, v: &SValue, what: &str) -> Option<[f64; N]> {
     let got: Option<Vec<f64>> = match &v.kind {
-        SKind::List(items) | SKind::Tuple { name: None, items } if items.len() == N => items.iter().map(|i| i.as_f64().filter(|x| x.is_finite())).collect(),
+        SKind::List(items) | SKind::Tuple { name: None, items } if items.len() == N => {
+            items.iter().map(|i| i.as_f64().filter(|x| x.is_finite())).collect()
+        }
         _ => None,
     };
     match got {
@@ -393,7 +412,11 @@ fn read_safe(r: &mut Reader<'_>, v: &SValue) -> Option<(f64, f64)> {
     let k = required(r, v, f, "stiffness", what, "`stiffness: 300.0` (N/m)").and_then(|x| {
         let k = r.number(x, "the safe spring's stiffness", 0.0)?;
         if k > supple_fri::cartesian::MAX_TRANSLATIONAL_STIFFNESS {
-            r.err(x.span.clone(), format!("the safe spring's stiffness is {k} N/m"), format!("at most the LWR's {} N/m", supple_fri::cartesian::MAX_TRANSLATIONAL_STIFFNESS));
+            r.err(
+                x.span.clone(),
+                format!("the safe spring's stiffness is {k} N/m"),
+                format!("at most the LWR's {} N/m", supple_fri::cartesian::MAX_TRANSLATIONAL_STIFFNESS),
+            );
             return None;
         }
         Some(k)
@@ -404,13 +427,23 @@ fn read_safe(r: &mut Reader<'_>, v: &SValue) -> Option<(f64, f64)> {
 
 type Session = (SessionFiles, f64, f64);
 
-fn read_files(r: &mut Reader<'_>, v: &SValue, f: &[(String, supple_runtime::sron::Span, SValue)], what: &str, base: &Path) -> Option<SessionFiles> {
+fn read_files(
+    r: &mut Reader<'_>,
+    v: &SValue,
+    f: &[(String, supple_runtime::sron::Span, SValue)],
+    what: &str,
+    base: &Path,
+) -> Option<SessionFiles> {
     let mut file = |n: &str, expected: &str| -> Option<PathBuf> {
         let x = required(r, v, f, n, what, expected)?;
         let s = r.string(x, &format!("{what}'s {n}"))?;
         let p = base.join(&s);
         if !p.is_file() {
-            r.err(x.span.clone(), format!("{what}'s {n} {s:?}: no such file (looked for {})", p.display()), "a file, relative to the lab file's folder");
+            r.err(
+                x.span.clone(),
+                format!("{what}'s {n} {s:?}: no such file (looked for {})", p.display()),
+                "a file, relative to the lab file's folder",
+            );
             return None;
         }
         Some(p)
@@ -438,12 +471,17 @@ fn read_session(r: &mut Reader<'_>, v: &SValue, base: &Path) -> Option<Session> 
 
 fn read_rehearsal(r: &mut Reader<'_>, v: &SValue, base: &Path) -> Option<Rehearsal> {
     let what = "the rehearsal";
-    let f = r.fields(v, what, &["krc", "motive", "netft", "pipeline", "learn", "reproduce", "seed", "set", "takes", "urdf", "payload_urdf"])?;
+    let f =
+        r.fields(v, what, &["krc", "motive", "netft", "pipeline", "learn", "reproduce", "seed", "set", "takes", "urdf", "payload_urdf"])?;
     let mut urdf = |n: &str, expected: &str| -> Option<PathBuf> {
         let x = required(r, v, f, n, what, expected)?;
         let p = base.join(r.string(x, n)?);
         if !p.is_file() {
-            r.err(x.span.clone(), format!("the rehearsal's {n}: no such file (looked for {})", p.display()), "a URDF file, relative to the lab file's folder");
+            r.err(
+                x.span.clone(),
+                format!("the rehearsal's {n}: no such file (looked for {})", p.display()),
+                "a URDF file, relative to the lab file's folder",
+            );
             return None;
         }
         Some(p)
@@ -538,4 +576,30 @@ fn read_plan(r: &mut Reader<'_>, v: &SValue) -> Option<Vec<PlanItem>> {
         }
     }
     ok.then_some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_committed_lab_file_reads_with_absolute_paths_and_sixteen_takes_named_by_situation() {
+        // a relative path, as a person types it: the paths in the lab still resolve from
+        // any pipeline's folder
+        let here = std::env::current_dir().unwrap();
+        let rel = Path::new("pipelines/lab.ron");
+        let lab = read(&Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)).unwrap_or_else(|d| panic!("{}", d.render(false)));
+        assert!(lab.calibration.is_absolute() && lab.calibration.is_file(), "{}", lab.calibration.display());
+        for f in [&lab.files.pipeline, &lab.files.learn, &lab.files.reproduce, &lab.rehearsal.files.pipeline, &lab.rehearsal.urdf.0] {
+            assert!(f.is_absolute() && f.is_file(), "{}", f.display());
+        }
+        let takes = lab.takes();
+        assert_eq!(takes.len(), 16);
+        assert_eq!(takes[5].folder(), "06-leg-1");
+        assert_eq!((takes[5].situation.as_str(), takes[5].take), ("Leg(1)", 1));
+        assert_eq!(std::env::current_dir().unwrap(), here);
+        let o = crate::lab::rehearsal_overrides(&lab, &takes[5]);
+        assert_eq!(o, ["scene.situation=Leg(1)", "scene.episode_seed=Some(1005)", "scene.scene=(place_corner: Some(1))"]);
+        assert!(crate::lab::parse_overrides(&crate::lab::device_overrides(&lab, true)).is_ok());
+    }
 }

@@ -66,7 +66,11 @@ pub fn device_overrides(lab: &Lab, rehearse: bool) -> Vec<String> {
             format!("ftsim.rate_hz={:?}", d.netft.rate_hz),
         ]);
         if let Some(g) = d.motive.multicast {
-            o.push(format!("motive.data=Multicast(group: {}, interface: {}, ttl: 0)", ron_str(&g.to_string()), ron_str(&d.motive.local.to_string())));
+            o.push(format!(
+                "motive.data=Multicast(group: {}, interface: {}, ttl: 0)",
+                ron_str(&g.to_string()),
+                ron_str(&d.motive.local.to_string())
+            ));
         }
     }
     o

@@ -42,10 +42,16 @@ pub fn start(lab: &Lab) -> Result<Simulators, String> {
     let motive = Server::start(m, Motion::Signal(Box::new(at_rest))).map_err(|e| format!("the simulated Motive: {e}"))?;
     let sensor = supple_netft::client::sensor_addr(&d.netft.sensor).map_err(|e| format!("the simulated Net F/T: {e}"))?;
     let mut f = SimConfig::new(sensor);
-    f.page = d.netft.page.as_deref().map(|p| p.parse().map_err(|_| format!("the simulated Net F/T's page {p:?}: expected ip:port"))).transpose()?;
+    f.page = d
+        .netft
+        .page
+        .as_deref()
+        .map(|p| p.parse().map_err(|_| format!("the simulated Net F/T's page {p:?}: expected ip:port")))
+        .transpose()?;
     f.rate_hz = d.netft.rate_hz;
     // the table on the wrist, untared: its weight along the sensor's −z
     let weight = lab.payload.0 * 9.81;
-    let netft = Simulator::start(f, Drive::Signal(Box::new(move |_| [0.0, 0.0, -weight, 0.0, 0.0, 0.0]))).map_err(|e| format!("the simulated Net F/T: {e}"))?;
+    let netft = Simulator::start(f, Drive::Signal(Box::new(move |_| [0.0, 0.0, -weight, 0.0, 0.0, 0.0])))
+        .map_err(|e| format!("the simulated Net F/T: {e}"))?;
     Ok(Simulators { _krc: krc, _motive: motive, _netft: netft })
 }

@@ -77,7 +77,14 @@ impl Session {
         let takes = lab.takes();
         let records = takes
             .iter()
-            .map(|t| TakeRecord { situation: t.situation.clone(), take: t.take, folder: t.folder(), status: Status::Pending, attempts: 0, summary: None })
+            .map(|t| TakeRecord {
+                situation: t.situation.clone(),
+                take: t.take,
+                folder: t.folder(),
+                status: Status::Pending,
+                attempts: 0,
+                summary: None,
+            })
             .collect();
         let file = SessionFile { lab: lab.name.clone(), lab_file: lab.path.display().to_string(), rehearse, takes: records, learned: None };
         let s = Session { dir: dir.to_path_buf(), file, takes };
@@ -92,12 +99,24 @@ impl Session {
         let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e} (no session to resume there)", path.display()))?;
         let mut file: SessionFile = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
         let takes = lab.takes();
-        let same = file.takes.len() == takes.len() && file.takes.iter().zip(&takes).all(|(r, t)| r.situation == t.situation && r.folder == t.folder());
+        let same = file.takes.len() == takes.len()
+            && file.takes.iter().zip(&takes).all(|(r, t)| r.situation == t.situation && r.folder == t.folder());
         if !same || file.lab != lab.name {
-            return Err(format!("{}: the session's plan is not the plan of {} (lab {:?}): resume it with the lab file it began with ({})", path.display(), lab.path.display(), lab.name, file.lab_file));
+            return Err(format!(
+                "{}: the session's plan is not the plan of {} (lab {:?}): resume it with the lab file it began with ({})",
+                path.display(),
+                lab.path.display(),
+                lab.name,
+                file.lab_file
+            ));
         }
         if file.rehearse != rehearse {
-            return Err(format!("{}: the session was {}rehearsed; resume it {} --rehearse", path.display(), if file.rehearse { "" } else { "not " }, if file.rehearse { "with" } else { "without" }));
+            return Err(format!(
+                "{}: the session was {}rehearsed; resume it {} --rehearse",
+                path.display(),
+                if file.rehearse { "" } else { "not " },
+                if file.rehearse { "with" } else { "without" }
+            ));
         }
         for r in &mut file.takes {
             if r.status != Status::Kept && dir.join("demos").join(&r.folder).join("demo.mcap").is_file() {

@@ -97,12 +97,20 @@ pub fn summarise(path: &Path, streams: &Streams<'_>) -> Result<Summary, String> 
         out.push(StreamSummary { topic: topic.name.clone(), samples: times.len() as u64, rate_hz: rate, gaps, longest_gap_s: longest });
     }
     let peak = rec.topic(streams.wrench).map_or(0.0, |i| {
-        rec.of_topic(i).filter_map(|(_, m)| if let Msg::WrenchStamped(w) = m { Some(norm(&w.wrench.force)) } else { None }).fold(0.0, f64::max)
+        rec.of_topic(i)
+            .filter_map(|(_, m)| if let Msg::WrenchStamped(w) = m { Some(norm(&w.wrench.force)) } else { None })
+            .fold(0.0, f64::max)
     });
     let speed = rec.topic(streams.pose).map_or(0.0, |i| {
         let p: Vec<(f64, [f64; 3])> = rec
             .of_topic(i)
-            .filter_map(|(t, m)| if let Msg::PoseStamped(p) = m { Some((t as f64 * 1e-9, [p.pose.position.x, p.pose.position.y, p.pose.position.z])) } else { None })
+            .filter_map(|(t, m)| {
+                if let Msg::PoseStamped(p) = m {
+                    Some((t as f64 * 1e-9, [p.pose.position.x, p.pose.position.y, p.pose.position.z]))
+                } else {
+                    None
+                }
+            })
             .collect();
         let mut top = 0.0f64;
         let mut j = 0;
@@ -129,7 +137,14 @@ pub fn lines(s: &Summary) -> Vec<String> {
         s.duration_s, s.peak_force_n, s.top_speed_m_s, s.tracking_dropouts
     )];
     for t in &s.streams {
-        l.push(format!("  {:<16} {:>7} samples  {:>7.1} Hz  {:>3} gaps (longest {:.0} ms)", t.topic, t.samples, t.rate_hz, t.gaps, t.longest_gap_s * 1e3));
+        l.push(format!(
+            "  {:<16} {:>7} samples  {:>7.1} Hz  {:>3} gaps (longest {:.0} ms)",
+            t.topic,
+            t.samples,
+            t.rate_hz,
+            t.gaps,
+            t.longest_gap_s * 1e3
+        ));
     }
     l
 }

@@ -257,8 +257,14 @@ fn several_overrides_of_a_node_without_params_make_one_params_the_last_value_of_
     use supple_runtime::Override;
     let text = r#"Pipeline(name: "p", clock: Sim(rate_hz: 10, duration_s: Some(0.1)),
         nodes: { "gen": (plugin: "signal"), "out": (plugin: "printer") }, links: ["gen.out -> out.input"])"#;
-    let ov: Vec<Override> = ["gen.frequency_hz=2.0", "gen.offset=[1, 0, 0, 0, 0, 0]", "gen.frequency_hz=3.0"].iter().map(|s| Override::parse(s).unwrap()).collect();
+    let ov: Vec<Override> = ["gen.frequency_hz=2.0", "gen.offset=[1, 0, 0, 0, 0, 0]", "gen.frequency_hz=3.0"]
+        .iter()
+        .map(|s| Override::parse(s).unwrap())
+        .collect();
     let p = supple_runtime::pipeline::parse_str("p.ron", text, ".".into(), &ov).expect("one params for the three overrides");
     let shown = p.nodes.iter().find(|n| n.name == "gen").unwrap().params.text().to_string();
-    assert!(shown.contains("frequency_hz: 3.0") && shown.contains("offset: [1, 0, 0, 0, 0, 0]") && !shown.contains("frequency_hz: 2.0"), "{shown}");
+    assert!(
+        shown.contains("frequency_hz: 3.0") && shown.contains("offset: [1, 0, 0, 0, 0, 0]") && !shown.contains("frequency_hz: 2.0"),
+        "{shown}"
+    );
 }

@@ -561,8 +561,6 @@ impl FriSink {
     }
 }
 
-
-
 impl Node for FriSink {
     fn start(&mut self, ctx: &NodeContext) -> Result<(), NodeError> {
         self.name = ctx.name.clone();

@@ -378,7 +378,13 @@ impl Sim {
 
     /// As [`Sim::step_joint`], with a teacher's `guide` wrench on the robot's side of the
     /// wrist sensor (not sensed), as in [`Sim::step_guided`]: kinesthetic teaching on the KRC.
-    pub fn step_joint_guided(&mut self, dt: f64, cmd: &JointCommand, external: &[f64; 6], guide: &[f64; 6]) -> Result<&SimState, RobotError> {
+    pub fn step_joint_guided(
+        &mut self,
+        dt: f64,
+        cmd: &JointCommand,
+        external: &[f64; 6],
+        guide: &[f64; 6],
+    ) -> Result<&SimState, RobotError> {
         self.step_driven(dt, Drive::Joint(cmd), external, guide)
     }
 
@@ -389,7 +395,13 @@ impl Sim {
     }
 
     /// As [`Sim::step_frame`], with a teacher's `guide` wrench (not sensed).
-    pub fn step_frame_guided(&mut self, dt: f64, cmd: &FrameCommand, external: &[f64; 6], guide: &[f64; 6]) -> Result<&SimState, RobotError> {
+    pub fn step_frame_guided(
+        &mut self,
+        dt: f64,
+        cmd: &FrameCommand,
+        external: &[f64; 6],
+        guide: &[f64; 6],
+    ) -> Result<&SimState, RobotError> {
         self.step_driven(dt, Drive::Frame(cmd), external, guide)
     }
 

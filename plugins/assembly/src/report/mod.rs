@@ -98,11 +98,15 @@ impl Job for ReportJob {
             serde_json::from_slice(&std::fs::read(ctx.run_dir.join(&p.fit).join("fit.json")).map_err(|e| format!("fit.json: {e}"))?)
                 .map_err(|e| format!("fit.json: {e}"))?;
         // each run's overrides (written by the runtime) name its situation
+        // (a lab's session learns before it reproduces on the arm: no stage, no reproductions)
         let rep_dir = ctx.run_dir.join(&p.reproduce);
-        let mut runs: Vec<_> = std::fs::read_dir(&rep_dir)
-            .map_err(|e| format!("{}: {e}", rep_dir.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .collect();
+        let mut runs: Vec<_> = match rep_dir.exists() {
+            true => std::fs::read_dir(&rep_dir)
+                .map_err(|e| format!("{}: {e}", rep_dir.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .collect(),
+            false => vec![],
+        };
         runs.sort();
         let mut reproductions = vec![];
         for run in &runs {
