@@ -149,7 +149,7 @@ fn lab_check_gives_each_fault_its_verdict_and_exits_1_and_0_only_when_all_is_wel
     let plan = "(situation: \"Leg(0)\", takes: 1, prompt: \"leg 1\")";
     // all well: exit 0, every device ok
     let ports = Ports::new();
-    let lab = lab_file(&*dir, &ports.devices("\"leg\", \"table\""), &calibration(), &learn, plan);
+    let lab = lab_file(&dir, &ports.devices("\"leg\", \"table\""), &calibration(), &learn, plan);
     {
         let _sims = simulators(&ports, false, &["leg", "table"], false);
         let (code, v) = lab_check(&lab, &[]);
@@ -160,14 +160,16 @@ fn lab_check_gives_each_fault_its_verdict_and_exits_1_and_0_only_when_all_is_wel
         assert!(v["devices"][0]["figures"]["period_ms_p50"].as_f64().unwrap() > 0.8);
     }
     // each fault alone: the device's verdict FAIL with what to do, the others ok, exit 1
-    let cases: [(&str, bool, &[&str], bool, &str, &str); 3] = [
+    // (the case, the KRC in monitor mode, Motive's bodies, the Net F/T's errors, the device that fails, its words)
+    type Case<'a> = (&'a str, bool, &'a [&'a str], bool, &'a str, &'a str);
+    let cases: [Case<'_>; 3] = [
         ("krc", true, &["leg", "table"], false, "krc", "friStart"),
         ("motive", false, &["leg"], false, "motive", "no rigid body \"table\""),
         ("netft", false, &["leg", "table"], true, "netft", "error status"),
     ];
     for (name, monitor, bodies, errors, device, says) in cases {
         let ports = Ports::new();
-        let lab = lab_file(&*dir, &ports.devices("\"leg\", \"table\""), &calibration(), &learn, plan);
+        let lab = lab_file(&dir, &ports.devices("\"leg\", \"table\""), &calibration(), &learn, plan);
         let _sims = simulators(&ports, monitor, bodies, errors);
         let (code, v) = lab_check(&lab, &[]);
         assert_eq!(code, 1, "{name}: {v}");
@@ -181,7 +183,7 @@ fn lab_check_gives_each_fault_its_verdict_and_exits_1_and_0_only_when_all_is_wel
     }
     // no calibration file: its verdict FAIL, saying how to make one
     let ports = Ports::new();
-    let lab = lab_file(&*dir, &ports.devices("\"leg\", \"table\""), &dir.join("nowhere.ron"), &learn, plan);
+    let lab = lab_file(&dir, &ports.devices("\"leg\", \"table\""), &dir.join("nowhere.ron"), &learn, plan);
     let _sims = simulators(&ports, false, &["leg", "table"], false);
     let (code, v) = lab_check(&lab, &[]);
     assert_eq!(code, 1, "{v}");
@@ -300,9 +302,9 @@ fn a_rehearsed_session_in_a_terminal_with_a_redo_a_discard_a_ctrl_c_and_a_resume
     let _one = support::one_at_a_time();
     let dir = tmp("session");
     let ports = Ports::new();
-    let learn = test_learn(&*dir);
+    let learn = test_learn(&dir);
     let plan = "(situation: \"Leg(0)\", takes: 2, prompt: \"leg 1: hold the table for the screwing\"), (situation: \"Leg(2)\", takes: 1, prompt: \"leg 3: hold the table for the screwing\")";
-    let lab = lab_file(&*dir, &ports.devices("\"leg\""), &calibration(), &learn, plan);
+    let lab = lab_file(&dir, &ports.devices("\"leg\""), &calibration(), &learn, plan);
     let out = dir.join("session");
     let tmux = Tmux { socket: dir.join("tmux.sock") };
     let code = dir.join("code");

@@ -34,11 +34,11 @@ struct Topics {
 }
 
 impl Topics {
-    fn of(lab: &Lab) -> Topics {
+    fn of(lab: &Lab, rehearse: bool) -> Topics {
         Topics {
             pose: "/lwr/tool".into(),
             wrench: "/load/spring".into(),
-            frame: format!("/mocap/{}", lab.devices.motive.bodies[0]),
+            frame: format!("/mocap/{}", lab.setup(rehearse).0.motive.bodies[0]),
             sensor: "/ft/wrench".into(),
         }
     }
@@ -225,7 +225,7 @@ enum Recorded {
 /// Ctrl-C (or a signal) too and ends the session.
 fn record(term: &mut DefaultTerminal, screen: &Screen<'_>, plan: &supple_runtime::Plan, attempt: &Path, signals: &AtomicBool) -> Recorded {
     let lab = screen.lab;
-    let topics = Topics::of(lab);
+    let topics = Topics::of(lab, screen.rehearse);
     let (d, _) = lab.setup(screen.rehearse);
     let followed = vec![
         Followed { topic: topics.pose.clone(), device: "KRC", period_s: d.krc.cycle_ms / 1000.0 },
@@ -299,7 +299,7 @@ fn session_loop(
     signals: &AtomicBool,
     first: Option<String>,
 ) -> Result<End, String> {
-    let topics = Topics::of(lab);
+    let topics = Topics::of(lab, rehearse);
     let mut note = first;
     while let Some(i) = session.next() {
         let plan = take_plan(lab, session, i, rehearse)?;

@@ -601,9 +601,9 @@ mod tests {
         for c in [&mut once, &mut stepwise] {
             c.hold();
         }
-        once.advance(10, &push);
+        once.advance(10, &push, &[0.0; 6]);
         for _ in 0..10 {
-            stepwise.advance(1, &push);
+            stepwise.advance(1, &push, &[0.0; 6]);
         }
         let (a, b) = (once.sim.state().q, stepwise.sim.state().q);
         assert_eq!(a, b);
