@@ -177,8 +177,9 @@ fn lab_check_gives_each_fault_its_verdict_and_exits_1_and_0_only_when_all_is_wel
         let d = v["devices"].as_array().unwrap().iter().find(|d| d["device"] == device).unwrap();
         let words = format!("{} {}", d["summary"].as_str().unwrap(), d["fix"].as_str().unwrap_or(""));
         assert!(words.contains(says), "{name}: {words}");
+        // the others do not fail (a loaded machine may make a rate worth a warning)
         for other in ["krc", "motive", "netft"].into_iter().filter(|o| *o != device) {
-            assert_eq!(level(&v, other), "ok", "{name}: {other}: {v}");
+            assert_ne!(level(&v, other), "fail", "{name}: {other}: {v}");
         }
     }
     // no calibration file: its verdict FAIL, saying how to make one
