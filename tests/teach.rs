@@ -2,7 +2,9 @@
 //! with one fault each (the verdict and the exit code), and `supple teach --rehearse`
 //! driven in a terminal under tmux (send-keys, capture-pane): a redo, a keep, a discard,
 //! a Ctrl-C in the middle of a demonstration and a `--resume` that finishes the plan and
-//! learns; the kept recordings read by Python's `mcap-ros2-support`, the report's figures.
+//! learns; `supple reproduce --rehearse` with the model it learned, and its preflight
+//! refusing a model the arm cannot render; the kept recordings read by Python's
+//! `mcap-ros2-support`, the report's figures.
 //! Every address is a free port on 127.0.0.1, every wait bounded, and every process
 //! started is killed by its id (the tmux server by its socket) if it outlives its bound.
 
@@ -375,6 +377,44 @@ fn a_rehearsed_session_in_a_terminal_with_a_redo_a_discard_a_ctrl_c_and_a_resume
     let fit: Value = serde_json::from_slice(&std::fs::read(out.join("fit/fit.json")).unwrap()).unwrap();
     assert_eq!(fit["demos"], 2, "the fit learned from the two kept demonstrations: {fit}");
     assert!(report["reproductions"].as_array().is_some_and(|r| r.len() == 1), "{report}");
+    // the model on the (simulated) arm: the preflight, then the reproduction
+    let model = out.join("fit/model-wls-higham.ron");
+    let repro = dir.join("reproduce");
+    let (o, _) = support::finish(
+        support::start(&[
+            "reproduce",
+            lab.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+            "--rehearse",
+            "--duration",
+            "3",
+            "--out",
+            repro.to_str().unwrap(),
+        ]),
+        Duration::from_secs(120),
+    );
+    let said = text(&o.stderr);
+    assert!(o.status.success(), "{said}");
+    assert!(said.contains("ok   model        3 components by wls-higham, stiffness eigenvalues") && said.contains("ok   krc"), "{said}");
+    let rec = supple_recording::read_recording(&repro.join("reproduction.mcap")).unwrap();
+    let cmds = rec.topic("/policy/cmd").map_or(0, |i| rec.of_topic(i).count());
+    assert!(cmds > 2000, "{cmds} commands in 3 s");
+    // a model the arm cannot render is refused before anything runs
+    let mut m = supple_tpgmm::TpGmm::load(&model).unwrap();
+    m.stiffness.as_mut().unwrap().matrices[1] = [9000.0, 0.0, 0.0, 0.0, 9000.0, 0.0, 0.0, 0.0, 9000.0];
+    let stiff = dir.join("too-stiff.ron");
+    m.save(&stiff).unwrap();
+    let (o, _) = support::finish(
+        support::start(&["reproduce", lab.to_str().unwrap(), "--model", stiff.to_str().unwrap(), "--rehearse"]),
+        Duration::from_secs(60),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("component 1's stiffness has an eigenvalue of 9000.0 N/m: outside 0 to the LWR's 5000 N/m"),
+        "{}",
+        text(&o.stderr)
+    );
     // the kept recordings, as another tool reads them
     if let Err(why) = support::python_imports("mcap_ros2.reader", "mcap-ros2-support") {
         eprintln!("skipping the Python reading: {why}");

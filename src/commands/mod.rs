@@ -53,6 +53,7 @@ fn init_logs(verbose: u8) {
 static LOG_FILE: std::sync::Mutex<Option<std::fs::File>> = std::sync::Mutex::new(None);
 
 /// Sends the logs to `file` from now on (`None`: standard error again).
+#[cfg(feature = "lab")]
 pub(super) fn logs_to(file: Option<std::fs::File>) {
     if let Ok(mut f) = LOG_FILE.lock() {
         *f = file;
