@@ -54,10 +54,10 @@ fn lab_file(dir: &Path, devices: &str, calibration: &Path, learn: &Path, plan: &
     calibration: {calibration:?},
     payload: (mass_kg: 3.5, com_m: [0.0, 0.0, 0.009]),
     safe_spring: (stiffness: 300.0, damping: 60.0),
-    session: (pipeline: {teach:?}, learn: {learn:?}, reproduce: {repro:?}, max_demonstration_s: 30.0, free_disk_mb: 10),
+    session: (pipeline: {teach:?}, learn: {learn:?}, reproduce: {repro:?}, hold: {hold:?}, max_demonstration_s: 30.0, free_disk_mb: 10),
     rehearsal: (
         {devices},
-        pipeline: {rteach:?}, learn: {learn:?}, reproduce: {rrepro:?},
+        pipeline: {rteach:?}, learn: {learn:?}, reproduce: {rrepro:?}, hold: {rhold:?},
         urdf: {arm:?}, payload_urdf: {payload:?},
         seed: 3,
         set: ["scene.situation={{situation}}", "scene.episode_seed=Some({{seed}})"],
@@ -72,6 +72,8 @@ fn lab_file(dir: &Path, devices: &str, calibration: &Path, learn: &Path, plan: &
         repro = p("lab/reproduce.ron"),
         rteach = p("lab/teach-rehearsal.ron"),
         rrepro = p("assembly-lab.ron"),
+        hold = p("lab/hold.ron"),
+        rhold = p("lab/hold-rehearsal.ron"),
         arm = u("kuka_lwr4plus.urdf"),
         payload = u("table_payload.urdf"),
     );
@@ -253,11 +255,26 @@ impl Tmux {
     /// Starts `supple` with `args` in a new session, its exit code written to `code`.
     fn start(&self, args: &str, code: &Path) {
         let line = format!("cd {} && {} {args}; echo $? > {}; sleep 600", root().display(), env!("CARGO_BIN_EXE_supple"), code.display());
-        let o = self.cmd(&["new-session", "-d", "-s", "s", "-x", "110", "-y", "34", &line]);
-        assert!(o.status.success(), "tmux: {}", text(&o.stderr));
+        // a server killed a moment ago may still hold its socket: a few tries, 200 ms apart
+        let mut tries = 0;
+        loop {
+            let o = self.cmd(&["new-session", "-d", "-s", "s", "-x", "110", "-y", "34", &line]);
+            tries += 1;
+            if o.status.success() {
+                return;
+            }
+            assert!(tries < 10, "tmux: {}", text(&o.stderr));
+            std::thread::sleep(Duration::from_millis(200));
+        }
     }
+    /// Kills the server and waits (at most 5 s) until it is gone.
     fn end(&self) {
         let _ = self.cmd(&["kill-server"]);
+        let t0 = Instant::now();
+        while self.cmd(&["has-session"]).status.success() && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let _ = std::fs::remove_file(&self.socket);
     }
 }
 
@@ -356,6 +373,9 @@ fn a_rehearsed_session_in_a_terminal_with_a_redo_a_discard_a_ctrl_c_and_a_resume
     assert!(out.join("demos/01-leg-0/overrides.txt").is_file());
     assert!(!out.join("demos/02-leg-0").exists());
     assert!(out.join("interrupted/03-leg-2-attempt-1/demo.mcap").is_file(), "the demonstration cut short is set aside, whole");
+    // between demonstrations the arm was held: the hold's last run reached command mode
+    let hold: Value = serde_json::from_slice(&std::fs::read(out.join("hold/stats.json")).unwrap()).unwrap();
+    assert!(support::counter(&hold, "lwr", "command_cycles") > 100, "{hold}");
     let said = tmux.screen();
     assert!(said.contains("interrupted: 1 demonstrations kept") && said.contains("--resume"), "{said}");
     tmux.end();

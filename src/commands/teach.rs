@@ -214,6 +214,49 @@ fn take_plan(lab: &Lab, session: &Session, index: usize, rehearse: bool) -> Resu
     supple_runtime::plan(p, &mut crate::registry()).map_err(|d| d.render(false))
 }
 
+/// The arm held by its safe spring between demonstrations (the lab's `hold` pipeline), on
+/// a thread of its own until the next demonstration starts; its statistics in `hold/`.
+struct Hold {
+    stop: Arc<AtomicBool>,
+    run: Option<std::thread::JoinHandle<Result<supple_runtime::RunReport, supple_runtime::RunError>>>,
+}
+
+impl Hold {
+    /// Starts it, if the lab has a hold pipeline.
+    fn start(lab: &Lab, rehearse: bool, dir: &Path) -> Result<Option<Hold>, String> {
+        let Some(file) = lab.setup(rehearse).1.hold.clone() else { return Ok(None) };
+        let ov = crate::lab::parse_overrides(&crate::lab::arm_overrides(lab, rehearse))?;
+        let p = supple_runtime::load(&file, &ov).map_err(|d| d.render(false))?;
+        let plan = supple_runtime::plan(p, &mut crate::registry()).map_err(|d| d.render(false))?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let (flag, out) = (stop.clone(), dir.join("hold"));
+        let run = std::thread::Builder::new()
+            .name("hold".into())
+            .spawn(move || {
+                let mut opts = supple_runtime::RunOptions::new(out);
+                opts.stop = Some(&flag);
+                supple_runtime::run(&plan, opts)
+            })
+            .map_err(|e| e.to_string())?;
+        Ok(Some(Hold { stop, run: Some(run) }))
+    }
+    /// Winds it down (the sink stays at its safe spring) and waits for it.
+    fn end(&mut self) -> Result<(), String> {
+        self.stop.store(true, Ordering::SeqCst);
+        match self.run.take().map(|r| r.join()) {
+            Some(Ok(Err(e))) => Err(format!("the hold between demonstrations: {e}")),
+            Some(Err(_)) => Err("the hold between demonstrations ended in a panic".into()),
+            _ => Ok(()),
+        }
+    }
+}
+
+impl Drop for Hold {
+    fn drop(&mut self) {
+        let _ = self.end();
+    }
+}
+
 /// How one recording ended.
 enum Recorded {
     Complete,
@@ -303,6 +346,7 @@ fn session_loop(
     let mut note = first;
     while let Some(i) = session.next() {
         let plan = take_plan(lab, session, i, rehearse)?;
+        let mut hold = Hold::start(lab, rehearse, &session.dir)?;
         let go = {
             let screen = Screen { lab, session, index: i, rehearse };
             choose(term, signals, &[' ', 'q'], |f| screen.prompt(f, note.as_deref()))
@@ -311,6 +355,9 @@ fn session_loop(
             Key::Space => {}
             Key::Char('q') => return Ok(End::Left),
             _ => return Ok(End::Interrupted(None)),
+        }
+        if let Some(h) = hold.as_mut() {
+            h.end()?;
         }
         let attempt = session.attempt_dir(i)?;
         let recorded = {
@@ -322,6 +369,7 @@ fn session_loop(
             Recorded::Complete => summary::summarise(&attempt.join("demo.mcap"), &topics.streams()),
             Recorded::Failed(e) => Err(e),
         };
+        let _hold = Hold::start(lab, rehearse, &session.dir)?;
         let screen = Screen { lab, session, index: i, rehearse };
         let decision = match &summary {
             Ok(s) => {

@@ -77,6 +77,9 @@ pub struct SessionFiles {
     pub learn: PathBuf,
     /// The learned behaviour on the arm.
     pub reproduce: PathBuf,
+    /// Holds the arm by its safe spring between demonstrations (`None`: the KRC's own
+    /// hold in monitor mode does).
+    pub hold: Option<PathBuf>,
 }
 
 /// What stands in for the lab with `--rehearse`: the simulators' addresses and files.
@@ -451,12 +454,16 @@ fn read_files(
     let pipeline = file("pipeline", "`pipeline: \"lab/teach.ron\"`, the pipeline that records a demonstration");
     let learn = file("learn", "`learn: \"lab/learn.ron\"`, the staged file of the fit and the report");
     let reproduce = file("reproduce", "`reproduce: \"lab/reproduce.ron\"`, the pipeline that reproduces");
-    Some(SessionFiles { pipeline: pipeline?, learn: learn?, reproduce: reproduce? })
+    let hold = match field(f, "hold") {
+        None => Some(None),
+        Some(_) => file("hold", "`hold: \"lab/hold.ron\"`, the pipeline that holds the arm between demonstrations").map(Some),
+    };
+    Some(SessionFiles { pipeline: pipeline?, learn: learn?, reproduce: reproduce?, hold: hold? })
 }
 
 fn read_session(r: &mut Reader<'_>, v: &SValue, base: &Path) -> Option<Session> {
     let what = "the session";
-    let f = r.fields(v, what, &["pipeline", "learn", "reproduce", "max_demonstration_s", "free_disk_mb"])?;
+    let f = r.fields(v, what, &["pipeline", "learn", "reproduce", "hold", "max_demonstration_s", "free_disk_mb"])?;
     let files = read_files(r, v, f, what, base);
     let max_s = match field(f, "max_demonstration_s") {
         None => Some(120.0),
@@ -471,8 +478,11 @@ fn read_session(r: &mut Reader<'_>, v: &SValue, base: &Path) -> Option<Session> 
 
 fn read_rehearsal(r: &mut Reader<'_>, v: &SValue, base: &Path) -> Option<Rehearsal> {
     let what = "the rehearsal";
-    let f =
-        r.fields(v, what, &["krc", "motive", "netft", "pipeline", "learn", "reproduce", "seed", "set", "takes", "urdf", "payload_urdf"])?;
+    let f = r.fields(
+        v,
+        what,
+        &["krc", "motive", "netft", "pipeline", "learn", "reproduce", "hold", "seed", "set", "takes", "urdf", "payload_urdf"],
+    )?;
     let mut urdf = |n: &str, expected: &str| -> Option<PathBuf> {
         let x = required(r, v, f, n, what, expected)?;
         let p = base.join(r.string(x, n)?);

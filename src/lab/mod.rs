@@ -31,11 +31,8 @@ pub fn device_overrides(lab: &Lab, rehearse: bool) -> Vec<String> {
     let (d, _) = lab.setup(rehearse);
     let calibration = format!("File({})", ron_str(&lab.calibration.display().to_string()));
     let (mass, com) = lab.payload;
-    let mut o = vec![
-        format!("lwr.listen={}", ron_str(&d.krc.listen.to_string())),
-        format!("lwr.strategy={}", d.krc.strategy),
-        format!("lwr.safe_stiffness={:?}", lab.safe_spring.0),
-        format!("lwr.safe_damping={:?}", lab.safe_spring.1),
+    let mut o = arm_overrides(lab, rehearse);
+    o.extend([
         format!("mocap.server={}", ron_str(&d.motive.server)),
         format!("mocap.local={}", ron_str(&d.motive.local.to_string())),
         match d.motive.multicast {
@@ -47,17 +44,13 @@ pub fn device_overrides(lab: &Lab, rehearse: bool) -> Vec<String> {
         format!("ft.calibration_page={}", d.netft.page.as_deref().map_or("None".into(), |p| format!("Some({})", ron_str(p)))),
         format!("load.payload_mass={mass:?}"),
         format!("load.payload_com=[{:?}, {:?}, {:?}]", com[0], com[1], com[2]),
-    ];
+    ]);
     if rehearse {
         let command = match d.motive.server.contains(':') {
             true => d.motive.server.clone(),
             false => format!("{}:1510", d.motive.server),
         };
         o.extend([
-            format!("krc.remote={}", ron_str(&d.krc.listen.to_string())),
-            "krc.bind=\"127.0.0.1:0\"".into(),
-            format!("krc.cycle_ms={:?}", d.krc.cycle_ms),
-            format!("krc.strategy={}", d.krc.strategy),
             format!("motive.command={}", ron_str(&command)),
             format!("motive.rate_hz={:?}", d.motive.rate_hz),
             format!("motive.calibration={calibration}"),
@@ -72,6 +65,27 @@ pub fn device_overrides(lab: &Lab, rehearse: bool) -> Vec<String> {
                 ron_str(&d.motive.local.to_string())
             ));
         }
+    }
+    o
+}
+
+/// The `--set` overrides of the arm alone (the `fri` sink's address, strategy and safe
+/// spring; when rehearsed, the simulated KRC's): what the hold between demonstrations needs.
+pub fn arm_overrides(lab: &Lab, rehearse: bool) -> Vec<String> {
+    let (d, _) = lab.setup(rehearse);
+    let mut o = vec![
+        format!("lwr.listen={}", ron_str(&d.krc.listen.to_string())),
+        format!("lwr.strategy={}", d.krc.strategy),
+        format!("lwr.safe_stiffness={:?}", lab.safe_spring.0),
+        format!("lwr.safe_damping={:?}", lab.safe_spring.1),
+    ];
+    if rehearse {
+        o.extend([
+            format!("krc.remote={}", ron_str(&d.krc.listen.to_string())),
+            "krc.bind=\"127.0.0.1:0\"".into(),
+            format!("krc.cycle_ms={:?}", d.krc.cycle_ms),
+            format!("krc.strategy={}", d.krc.strategy),
+        ]);
     }
     o
 }
