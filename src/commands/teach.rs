@@ -223,11 +223,15 @@ struct Hold {
 
 impl Hold {
     /// Starts it, if the lab has a hold pipeline.
-    fn start(lab: &Lab, rehearse: bool, dir: &Path) -> Result<Option<Hold>, String> {
+    /// Its pipeline, planned with the lab's arm, if the lab has one.
+    fn plan(lab: &Lab, rehearse: bool) -> Result<Option<supple_runtime::Plan>, String> {
         let Some(file) = lab.setup(rehearse).1.hold.clone() else { return Ok(None) };
         let ov = crate::lab::parse_overrides(&crate::lab::arm_overrides(lab, rehearse))?;
         let p = supple_runtime::load(&file, &ov).map_err(|d| d.render(false))?;
-        let plan = supple_runtime::plan(p, &mut crate::registry()).map_err(|d| d.render(false))?;
+        supple_runtime::plan(p, &mut crate::registry()).map(Some).map_err(|d| d.render(false))
+    }
+    fn start(lab: &Lab, rehearse: bool, dir: &Path) -> Result<Option<Hold>, String> {
+        let Some(plan) = Hold::plan(lab, rehearse)? else { return Ok(None) };
         let stop = Arc::new(AtomicBool::new(false));
         let (flag, out) = (stop.clone(), dir.join("hold"));
         let run = std::thread::Builder::new()
@@ -451,6 +455,11 @@ pub(super) fn cmd_teach(lab_path: &Path, out: &Path, resume: bool, rehearse: boo
         }
     }
     let mut checked = None;
+    if let Err(e) = Hold::plan(&lab, rehearse) {
+        eprint!("{e}");
+        eprintln!("error: the hold between demonstrations is invalid");
+        return EXIT_INVALID;
+    }
     if !no_check && session.next().is_some() {
         eprintln!("checking the {}devices (`supple lab check`):", if rehearse { "simulated " } else { "" });
         match verdicts(&lab, rehearse, out) {
