@@ -358,8 +358,10 @@ fn a_rehearsed_session_in_a_terminal_with_a_redo_a_discard_a_ctrl_c_and_a_resume
     tmux.wait_for("● REC", long);
     tmux.wait_for("k: keep", long);
     tmux.keys(&["d"]);
-    // the third: Ctrl-C in the middle of its recording
+    // the third: a while at its prompt (the arm held by the hold pipeline), then Ctrl-C in
+    // the middle of its recording
     tmux.wait_for("3 of 3: Leg(2)", long);
+    std::thread::sleep(Duration::from_millis(1500));
     tmux.keys(&["Space"]);
     tmux.wait_for("● REC", long);
     std::thread::sleep(Duration::from_secs(2));
@@ -373,9 +375,10 @@ fn a_rehearsed_session_in_a_terminal_with_a_redo_a_discard_a_ctrl_c_and_a_resume
     assert!(out.join("demos/01-leg-0/overrides.txt").is_file());
     assert!(!out.join("demos/02-leg-0").exists());
     assert!(out.join("interrupted/03-leg-2-attempt-1/demo.mcap").is_file(), "the demonstration cut short is set aside, whole");
-    // between demonstrations the arm was held: the hold's last run reached command mode
+    // between demonstrations the arm was held: the hold's last run (1.5 s at the third
+    // prompt) was in command mode at the sink's safe spring for most of it
     let hold: Value = serde_json::from_slice(&std::fs::read(out.join("hold/stats.json")).unwrap()).unwrap();
-    assert!(support::counter(&hold, "lwr", "command_cycles") > 100, "{hold}");
+    assert!(support::counter(&hold, "lwr", "command_cycles") > 700, "{hold}");
     let said = tmux.screen();
     assert!(said.contains("interrupted: 1 demonstrations kept") && said.contains("--resume"), "{said}");
     tmux.end();
