@@ -400,6 +400,13 @@ fn a_rehearsed_session_in_a_terminal_with_a_redo_a_discard_a_ctrl_c_and_a_resume
     let fit: Value = serde_json::from_slice(&std::fs::read(out.join("fit/fit.json")).unwrap()).unwrap();
     assert_eq!(fit["demos"], 2, "the fit learned from the two kept demonstrations: {fit}");
     assert!(report["reproductions"].as_array().is_some_and(|r| r.len() == 1), "{report}");
+    // the report's figures: three components' stiffness, each finite and positive, and
+    // each against the simulated teacher's truth
+    let wls = &report["estimators"]["wls-higham"];
+    let traces: Vec<f64> = wls["stiffness_trace"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(traces.len() == 3 && traces.iter().all(|t| t.is_finite() && *t > 0.0), "{wls}");
+    assert_eq!(wls["relative_error"].as_array().map(Vec::len), Some(3), "{wls}");
+    assert!(wls["stiff_to_compliant_ratio"].as_f64().is_some_and(|r| r > 1.0), "{wls}");
     // the model on the (simulated) arm: the preflight, then the reproduction
     let model = out.join("fit/model-wls-higham.ron");
     let repro = dir.join("reproduce");
