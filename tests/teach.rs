@@ -61,7 +61,8 @@ fn lab_file(dir: &Path, devices: &str, calibration: &Path, learn: &Path, plan: &
         urdf: {arm:?}, payload_urdf: {payload:?},
         seed: 3,
         set: ["scene.situation={{situation}}", "scene.episode_seed=Some({{seed}})"],
-        takes: [("scene.scene", ["(place_corner: Some(0))", "(place_corner: Some(2))"])],
+        // shorter episodes than the main job's (about 3.5 s): the test's time is the wall clock's
+        takes: [("scene.scene", ["(place_corner: Some(0), compliant_s: (1.0, 1.2), stiff_s: (2.0, 2.2))", "(place_corner: Some(2), compliant_s: (1.0, 1.2), stiff_s: (2.0, 2.2))"])],
     ),
     plan: [{plan}],
 )
@@ -337,7 +338,7 @@ fn a_rehearsed_session_in_a_terminal_with_a_redo_a_discard_a_ctrl_c_and_a_resume
     assert!(prompt.contains("the devices were checked"), "{prompt}");
     tmux.keys(&["Space"]);
     let live = tmux.wait_for("● REC", long);
-    std::thread::sleep(Duration::from_secs(3));
+    std::thread::sleep(Duration::from_millis(1500));
     let live_later = tmux.screen();
     std::fs::write(dir.join("recording.txt"), &live_later).unwrap();
     assert!(live.contains("devices") && live_later.contains("/mocap/leg") && live_later.contains("KRC"), "{live_later}");
@@ -364,7 +365,7 @@ fn a_rehearsed_session_in_a_terminal_with_a_redo_a_discard_a_ctrl_c_and_a_resume
     std::thread::sleep(Duration::from_millis(1500));
     tmux.keys(&["Space"]);
     tmux.wait_for("● REC", long);
-    std::thread::sleep(Duration::from_secs(2));
+    std::thread::sleep(Duration::from_millis(1500));
     tmux.keys(&["C-c"]);
     assert_eq!(wait_code(&code, long), 130, "{}", tmux.screen());
     let s = session(&out);
@@ -465,7 +466,7 @@ for f in sorted(glob.glob(sys.argv[1] + "/demos/*/demo.mcap")):
     assert_eq!(lines.len(), 2, "{lines:?}");
     for l in &lines {
         let n: Vec<u64> = l.split_whitespace().skip(1).map(|x| x.parse().unwrap()).collect();
-        // a demonstration of about 8 s: thousands of poses and wrenches, hundreds of frames
-        assert!(n[0] > 5000 && n[1] > 5000 && n[2] > 600, "{l}");
+        // a demonstration of about 3.5 s: thousands of poses and wrenches, hundreds of frames
+        assert!(n[0] > 2500 && n[1] > 2500 && n[2] > 250, "{l}");
     }
 }

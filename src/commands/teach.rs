@@ -257,7 +257,10 @@ impl Hold {
 
 impl Drop for Hold {
     fn drop(&mut self) {
-        let _ = self.end();
+        // (the next recording's pipeline meets the same device and says so on the screen)
+        if let Err(e) = self.end() {
+            tracing::warn!("{e}");
+        }
     }
 }
 
@@ -360,9 +363,9 @@ fn session_loop(
             Key::Char('q') => return Ok(End::Left),
             _ => return Ok(End::Interrupted(None)),
         }
-        if let Some(h) = hold.as_mut() {
-            h.end()?;
-        }
+        // a hold that failed is said with the next note, not fatal: the recording meets
+        // the same device (and says so)
+        let hold_failed = hold.as_mut().map(Hold::end).and_then(Result::err);
         let attempt = session.attempt_dir(i)?;
         let recorded = {
             let screen = Screen { lab, session, index: i, rehearse };
@@ -385,21 +388,22 @@ fn session_loop(
                 k => k,
             },
         };
-        match (decision, summary) {
-            (Key::Char('k'), Ok(s)) => {
-                let to = session.keep(i, &attempt, s.json())?;
-                note = Some(format!("kept: {}", to.display()));
-            }
+        let said = match (decision, summary) {
+            (Key::Char('k'), Ok(s)) => format!("kept: {}", session.keep(i, &attempt, s.json())?.display()),
             (Key::Char('r'), _) => {
                 session.drop_attempt(i, &attempt, false)?;
-                note = Some("recording dropped: the same demonstration again".into());
+                "recording dropped: the same demonstration again".into()
             }
             (Key::Char('d'), _) => {
                 session.drop_attempt(i, &attempt, true)?;
-                note = Some("discarded: on to the next".into());
+                "discarded: on to the next".into()
             }
             _ => return Ok(End::Interrupted(Some(session.set_aside(&attempt)?))),
-        }
+        };
+        note = Some(match hold_failed {
+            Some(e) => format!("{said}; before it, {e}"),
+            None => said,
+        });
     }
     Ok(End::Done)
 }
