@@ -26,12 +26,8 @@ fn run_if_staged(file: &Path, set: &[String], out: &Option<PathBuf>, quiet: bool
         return Some(report_invalid(&d));
     }
     let mut progress = |e: supple_runtime::stages::StageEvent<'_>| {
-        if quiet {
-            return;
-        }
-        match e {
-            supple_runtime::stages::StageEvent::Run { stage, k, n } => eprintln!("stage {stage}: run {}/{n}", k + 1),
-            supple_runtime::stages::StageEvent::Job { stage, message } => eprintln!("stage {stage}: {message}"),
+        if !quiet {
+            say_stage_event(e);
         }
     };
     let interrupts = Interrupts::install(&run_dir);
@@ -65,6 +61,14 @@ fn run_if_staged(file: &Path, set: &[String], out: &Option<PathBuf>, quiet: bool
             eprintln!("error: {e}");
             Some(EXIT_FAILURE)
         }
+    }
+}
+
+/// A staged file's progress as a line on standard error.
+pub(super) fn say_stage_event(e: supple_runtime::stages::StageEvent<'_>) {
+    match e {
+        supple_runtime::stages::StageEvent::Run { stage, k, n } => eprintln!("stage {stage}: run {}/{n}", k + 1),
+        supple_runtime::stages::StageEvent::Job { stage, message } => eprintln!("stage {stage}: {message}"),
     }
 }
 

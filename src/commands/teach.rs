@@ -418,10 +418,7 @@ fn learn(lab: &Lab, session: &mut Session, rehearse: bool, stop: &AtomicBool) ->
     };
     let mut registry = crate::registry();
     supple_runtime::stages::check(&decl, &mut registry, &session.dir).map_err(|d| d.render(false))?;
-    let mut progress = |e: supple_runtime::stages::StageEvent<'_>| match e {
-        supple_runtime::stages::StageEvent::Run { stage, k, n } => eprintln!("stage {stage}: run {}/{n}", k + 1),
-        supple_runtime::stages::StageEvent::Job { stage, message } => eprintln!("stage {stage}: {message}"),
-    };
+    let mut progress = super::run::say_stage_event;
     let outcome =
         supple_runtime::stages::run_stages(&decl, &mut registry, &session.dir, Some(stop), &mut progress).map_err(|e| e.to_string())?;
     if outcome.interrupted {

@@ -88,7 +88,7 @@ fn median(v: &mut [f64]) -> f64 {
 /// joints where they are measured, the KRC's own hold stiffness), so that the KRC sees a
 /// perfect link; their period, the link's quality, the mode, the strategy KRL set.
 pub fn krc(k: &KrcDevice, watch: Duration) -> Verdict {
-    use supple_fri::packet::{Command, Measurement, State, Strategy, HOLD_STIFFNESS, JOINTS};
+    use supple_fri::packet::{Command, Measurement, State, Strategy};
     let socket = match UdpSocket::bind(k.listen) {
         Ok(s) => s,
         Err(e) => return fail(
@@ -122,13 +122,8 @@ pub fn krc(k: &KrcDevice, watch: Duration) -> Verdict {
         command_cycles += u64::from(m.interface.state == State::Command);
         let mut c = Command::default();
         c.answering(&m, &mut counter);
-        c.cmd_flags = Strategy::from_wire(m.robot.control).unwrap_or(Strategy::JointImpedance).flags();
-        c.jnt_pos = m.msr_jnt_pos;
-        c.jnt_stiffness = [HOLD_STIFFNESS; JOINTS];
-        c.jnt_damping = [0.7; JOINTS];
-        c.cart_pos = m.msr_cart_pos;
-        c.cart_stiffness = [2000.0, 2000.0, 2000.0, 200.0, 200.0, 200.0];
-        c.cart_damping = [0.7; 6];
+        let strategy = Strategy::from_wire(m.robot.control).unwrap_or(Strategy::JointImpedance);
+        c.hold(strategy, Some(m.msr_jnt_pos), Some(m.msr_cart_pos), [2000.0, 2000.0, 2000.0, 200.0, 200.0, 200.0]);
         c.encode(&mut out);
         let _ = socket.send_to(&out, peer);
         last = Some(m);

@@ -428,6 +428,30 @@ fn read_safe(r: &mut Reader<'_>, v: &SValue) -> Option<(f64, f64)> {
     Some((k?, d?))
 }
 
+/// A required field naming a file that exists, relative to the lab file's folder (`base`).
+fn existing_file(
+    r: &mut Reader<'_>,
+    v: &SValue,
+    f: &[(String, supple_runtime::sron::Span, SValue)],
+    n: &str,
+    what: &str,
+    expected: &str,
+    base: &Path,
+) -> Option<PathBuf> {
+    let x = required(r, v, f, n, what, expected)?;
+    let s = r.string(x, &format!("{what}'s {n}"))?;
+    let p = base.join(&s);
+    if !p.is_file() {
+        r.err(
+            x.span.clone(),
+            format!("{what}'s {n} {s:?}: no such file (looked for {})", p.display()),
+            "a file, relative to the lab file's folder",
+        );
+        return None;
+    }
+    Some(p)
+}
+
 type Session = (SessionFiles, f64, f64);
 
 fn read_files(
@@ -437,20 +461,7 @@ fn read_files(
     what: &str,
     base: &Path,
 ) -> Option<SessionFiles> {
-    let mut file = |n: &str, expected: &str| -> Option<PathBuf> {
-        let x = required(r, v, f, n, what, expected)?;
-        let s = r.string(x, &format!("{what}'s {n}"))?;
-        let p = base.join(&s);
-        if !p.is_file() {
-            r.err(
-                x.span.clone(),
-                format!("{what}'s {n} {s:?}: no such file (looked for {})", p.display()),
-                "a file, relative to the lab file's folder",
-            );
-            return None;
-        }
-        Some(p)
-    };
+    let mut file = |n: &str, expected: &str| existing_file(r, v, f, n, what, expected, base);
     let pipeline = file("pipeline", "`pipeline: \"lab/teach.ron\"`, the pipeline that records a demonstration");
     let learn = file("learn", "`learn: \"lab/learn.ron\"`, the staged file of the fit and the report");
     let reproduce = file("reproduce", "`reproduce: \"lab/reproduce.ron\"`, the pipeline that reproduces");
@@ -483,21 +494,8 @@ fn read_rehearsal(r: &mut Reader<'_>, v: &SValue, base: &Path) -> Option<Rehears
         what,
         &["krc", "motive", "netft", "pipeline", "learn", "reproduce", "hold", "seed", "set", "takes", "urdf", "payload_urdf"],
     )?;
-    let mut urdf = |n: &str, expected: &str| -> Option<PathBuf> {
-        let x = required(r, v, f, n, what, expected)?;
-        let p = base.join(r.string(x, n)?);
-        if !p.is_file() {
-            r.err(
-                x.span.clone(),
-                format!("the rehearsal's {n}: no such file (looked for {})", p.display()),
-                "a URDF file, relative to the lab file's folder",
-            );
-            return None;
-        }
-        Some(p)
-    };
-    let arm = urdf("urdf", "`urdf: \"../urdf/kuka_lwr4plus.urdf\"`");
-    let payload = urdf("payload_urdf", "`payload_urdf: \"../urdf/table_payload.urdf\"`");
+    let arm = existing_file(r, v, f, "urdf", what, "`urdf: \"../urdf/kuka_lwr4plus.urdf\"`", base);
+    let payload = existing_file(r, v, f, "payload_urdf", what, "`payload_urdf: \"../urdf/table_payload.urdf\"`", base);
     let devices = read_devices(r, field(f, "krc"), field(f, "motive"), field(f, "netft"), v);
     let files = read_files(r, v, f, what, base);
     let seed = match field(f, "seed") {

@@ -109,10 +109,6 @@ impl LiveTap {
     }
 }
 
-fn norm(v: &supple_msgs::Vector3) -> f64 {
-    (v.x * v.x + v.y * v.y + v.z * v.z).sqrt()
-}
-
 impl Tap for LiveTap {
     fn start(&mut self, outputs: &[TapOutput]) -> Result<(), String> {
         self.index_of = outputs.iter().map(|o| self.followed.iter().position(|f| f.topic == o.topic)).collect();
@@ -141,7 +137,7 @@ impl Tap for LiveTap {
         }
         if Some(index) == self.wrench {
             if let Msg::WrenchStamped(w) = msg {
-                self.figures.force_n = norm(&w.wrench.force);
+                self.figures.force_n = nalgebra::Vector3::from(w.wrench.force.to_array()).norm();
                 self.figures.peak_force_n = self.figures.peak_force_n.max(self.figures.force_n);
             }
         }

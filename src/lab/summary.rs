@@ -65,10 +65,6 @@ impl Summary {
     }
 }
 
-fn norm(v: &supple_msgs::Vector3) -> f64 {
-    (v.x * v.x + v.y * v.y + v.z * v.z).sqrt()
-}
-
 /// Reads the recording at `path` and summarises it.
 pub fn summarise(path: &Path, streams: &Streams<'_>) -> Result<Summary, String> {
     let rec = supple_recording::read_recording(path).map_err(|e| e.to_string())?;
@@ -98,7 +94,9 @@ pub fn summarise(path: &Path, streams: &Streams<'_>) -> Result<Summary, String> 
     }
     let peak = rec.topic(streams.wrench).map_or(0.0, |i| {
         rec.of_topic(i)
-            .filter_map(|(_, m)| if let Msg::WrenchStamped(w) = m { Some(norm(&w.wrench.force)) } else { None })
+            .filter_map(
+                |(_, m)| if let Msg::WrenchStamped(w) = m { Some(nalgebra::Vector3::from(w.wrench.force.to_array()).norm()) } else { None },
+            )
             .fold(0.0, f64::max)
     });
     let speed = rec.topic(streams.pose).map_or(0.0, |i| {

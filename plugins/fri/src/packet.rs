@@ -557,6 +557,39 @@ impl Measurement {
 }
 
 impl Command {
+    /// The KRC's hold, whatever its strategy: the joint spring (the KRC's hold stiffness,
+    /// damping 0.7) about `joints` and the Cartesian spring (`cart_stiffness`, FRI's order)
+    /// about `pose`, nothing added; with no joints or pose known, that spring at zero.
+    pub fn hold(&mut self, strategy: Strategy, joints: Option<[f32; JOINTS]>, pose: Option<[f32; 12]>, cart_stiffness: [f32; 6]) {
+        self.cmd_flags = strategy.flags();
+        self.add_jnt_trq = [0.0; JOINTS];
+        self.add_tcp_ft = [0.0; 6];
+        match joints {
+            Some(q) => {
+                self.jnt_pos = q;
+                self.jnt_stiffness = [HOLD_STIFFNESS; JOINTS];
+                self.jnt_damping = [0.7; JOINTS];
+            }
+            None => {
+                self.jnt_pos = [0.0; JOINTS];
+                self.jnt_stiffness = [0.0; JOINTS];
+                self.jnt_damping = [0.0; JOINTS];
+            }
+        }
+        match pose {
+            Some(c) => {
+                self.cart_pos = c;
+                self.cart_stiffness = cart_stiffness;
+                self.cart_damping = [0.7; 6];
+            }
+            None => {
+                self.cart_pos = pose_to_fri(&nalgebra::Isometry3::identity());
+                self.cart_stiffness = [0.0; 6];
+                self.cart_damping = [0.0; 6];
+            }
+        }
+    }
+
     /// Decodes a command (the KRC simulator's side): exactly 376 bytes, id 0x1005, its
     /// size field 376.
     pub fn decode(b: &[u8]) -> Result<Command, PacketError> {

@@ -15,7 +15,7 @@
 
 use crate::cartesian::{self, Jac, Mat7, MAX_ROTATIONAL_STIFFNESS, MAX_TRANSLATIONAL_STIFFNESS};
 use crate::packet::{pose_to_fri, Command, Measurement, State, Strategy, COMMAND_LEN, FRI_ORDER, JOINTS, MEASUREMENT_LEN, REMOTE_PORT};
-use crate::packet::{HOLD_STIFFNESS, MAX_JOINT_STIFFNESS, TORQUE_LIMITS};
+use crate::packet::{MAX_JOINT_STIFFNESS, TORQUE_LIMITS};
 use nalgebra::{Isometry3, Matrix3, Rotation3, SVector, Translation3, UnitQuaternion, Vector3, Vector6};
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
@@ -505,34 +505,8 @@ impl FriSink {
     /// whole there is nothing to hold to: no spring then (the KRC compensates the gravity).
     fn hold_answer(&mut self) {
         let strategy = Strategy::from_wire(self.m.robot.control).unwrap_or(self.p.strategy);
-        self.cmd.cmd_flags = strategy.flags();
-        self.cmd.add_jnt_trq = [0.0; JOINTS];
-        self.cmd.add_tcp_ft = [0.0; 6];
-        match self.last_joints {
-            Some(q) => {
-                self.cmd.jnt_pos = q;
-                self.cmd.jnt_stiffness = [HOLD_STIFFNESS; JOINTS];
-                self.cmd.jnt_damping = [0.7; JOINTS];
-            }
-            None => {
-                self.cmd.jnt_pos = [0.0; JOINTS];
-                self.cmd.jnt_stiffness = [0.0; JOINTS];
-                self.cmd.jnt_damping = [0.0; JOINTS];
-            }
-        }
         let (ks, kr) = (self.p.safe_stiffness as f32, self.p.rotational_stiffness as f32);
-        match self.last_pose {
-            Some(c) => {
-                self.cmd.cart_pos = c;
-                self.cmd.cart_stiffness = [ks, ks, ks, kr, kr, kr];
-                self.cmd.cart_damping = [0.7; 6];
-            }
-            None => {
-                self.cmd.cart_pos = pose_to_fri(&Isometry3::identity());
-                self.cmd.cart_stiffness = [0.0; 6];
-                self.cmd.cart_damping = [0.0; 6];
-            }
-        }
+        self.cmd.hold(strategy, self.last_joints, self.last_pose, [ks, ks, ks, kr, kr, kr]);
     }
 
     /// Whether a command is within the LWR's limits, whatever the strategy: joint

@@ -16,7 +16,7 @@ use supple_stiffness::sdp::{sdp, Objective, SdpOptions};
 use supple_tpgmm::fit_job::{read_mcap_demo, FitArgs, Select};
 use supple_tpgmm::model::TpGmm;
 use supple_tpgmm::stiffness::{component_series, ComponentSeries};
-use supple_tpgmm::{FitOptions, TaskData};
+use supple_tpgmm::TaskData;
 
 fn series() -> Option<Vec<ComponentSeries>> {
     let run = std::env::var("SUPPLE_BENCH_RUN")
@@ -32,22 +32,14 @@ fn series() -> Option<Vec<ComponentSeries>> {
     }
     // the fit stage's reading of the demonstrations (pipelines/assembly.ron)
     let args = FitArgs {
-        demos: vec![],
         components: "5".into(),
         select: Select::Bic,
         frames: 2,
-        opts: FitOptions::default(),
-        estimator: None,
-        estimator_params: "()".into(),
-        force_vars: [3, 4, 5],
-        max_stiffness: None,
-        out: PathBuf::new(),
-        json: None,
-        pose_topic: "/lwr/tool".into(),
         wrench_topic: "/load/spring".into(),
         frame_topics: vec!["/scene/leg".into()],
         sample_hz: Some(100.0),
         max_frame_age_s: Some(0.1),
+        ..FitArgs::default()
     };
     let mut demos: Vec<PathBuf> = std::fs::read_dir(run.join("demos"))
         .ok()?
