@@ -187,6 +187,26 @@ fn fit_csv_demonstrations_with_an_estimator() {
     supple_tpgmm::TpGmm::load(&model).unwrap();
 }
 
+/// `supple fit` hands the joint impedance estimator the demonstrations' motion: on a
+/// static spring of 800 N/m (no damping, no inertia in the data) it finds the spring.
+#[test]
+fn fit_with_the_impedance_estimator() {
+    let dir = tmp("fit-impedance");
+    std::fs::create_dir_all(dir.join("demos")).unwrap();
+    for m in 0..3 {
+        write_demo(&dir.join(format!("demos/demo{m}.csv")), m + 11, 150, 800.0);
+    }
+    let model = dir.join("model.ron");
+    let (demos, out) = (dir.join("demos"), model.to_str().unwrap().to_string());
+    let args = ["fit", "--demos", demos.to_str().unwrap(), "--components", "1", "--frames", "2", "--estimator", "impedance", "--out", &out];
+    let o = supple(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(text(&o.stdout).lines().last().unwrap()).unwrap();
+    let tr = v["stiffness_trace"][0].as_f64().unwrap();
+    assert!((tr / 2400.0 - 1.0).abs() < 0.05, "trace {tr}");
+    assert_eq!(supple_tpgmm::TpGmm::load(&model).unwrap().stiffness.unwrap().estimator, "impedance");
+}
+
 #[test]
 fn fit_with_the_convex_estimator_and_its_bounds() {
     let dir = tmp("fit-sdp");
@@ -316,7 +336,7 @@ fn bad_demonstrations_are_clear_errors() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        text(&o.stderr).contains("no estimator `magic`; the estimators are `inverse-covariance`, `sdp`, `wls-higham`"),
+        text(&o.stderr).contains("no estimator `magic`; the estimators are `impedance`, `inverse-covariance`, `sdp`, `wls-higham`"),
         "{}",
         text(&o.stderr)
     );
@@ -844,7 +864,7 @@ fn the_assembly_learns_when_to_be_stiff() {
     comps.sort();
     comps.dedup();
     assert_eq!(comps.len(), 4, "four stiff components, one per leg: {of_leg:?}");
-    for e in ["wls-higham", "inverse-covariance", "sdp"] {
+    for e in ["wls-higham", "inverse-covariance", "sdp", "impedance"] {
         for x in report["estimators"][e]["relative_error"].as_array().unwrap() {
             assert!(x.as_f64().unwrap().is_finite(), "{e}: {x}");
         }
@@ -868,6 +888,18 @@ fn the_assembly_learns_when_to_be_stiff() {
         assert!(x.as_f64().unwrap() < 0.2, "WLS + Higham against the truth: {}", wls["relative_error"]);
     }
     assert!(wls["stiff_to_compliant_ratio"].as_f64().unwrap() >= 5.0, "{wls}");
+    // the joint impedance estimate (issue 30's goal): every component within 10 % of the
+    // teacher's steady stiffness (1.5-6.1 % here), the stiff-to-compliant ratio within 5 %
+    // of the teacher's own, and the report's claim agreeing
+    let imp = &report["estimators"]["impedance"];
+    for x in imp["relative_error_steady"].as_array().unwrap() {
+        assert!(x.as_f64().unwrap() < 0.10, "impedance against the steady truth: {}", imp["relative_error_steady"]);
+    }
+    let steady: Vec<f64> = imp["truth_trace_steady"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let c = imp["compliant_component"].as_u64().unwrap() as usize;
+    let teacher = steady.iter().enumerate().filter(|(i, _)| *i != c).map(|(_, t)| t).sum::<f64>() / 4.0 / steady[c];
+    let ratio = imp["stiff_to_compliant_ratio"].as_f64().unwrap();
+    assert!((ratio / teacher - 1.0).abs() < 0.05, "impedance ratio {ratio} against the teacher's {teacher}");
     // the paper beside supple: every claim has both sides, and every disagreement a reason
     let rows = report["paper_comparison"].as_array().unwrap();
     assert!(rows.len() >= 7, "{rows:?}");
@@ -883,6 +915,7 @@ fn the_assembly_learns_when_to_be_stiff() {
     assert_eq!(agrees("4 stiff components"), Some(true));
     assert_eq!(agrees("a leg held upside down"), Some(true));
     assert_eq!(agrees("a leg offered at the table's centre"), Some(true));
+    assert_eq!(agrees("each impedance estimate within 10 %"), Some(true));
     for r in report["reproductions"].as_array().unwrap() {
         let s = r["situation"].as_str().unwrap();
         let ratio = r["screwing_to_moving_ratio"].as_f64().unwrap();

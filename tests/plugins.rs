@@ -257,7 +257,7 @@ fn a_staged_file_loads_plugins_and_a_job_s_failure_names_the_job_and_the_estimat
     let o = supple(&["validate", bare.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     let e = text(&o.stderr);
-    assert!(e.contains("no estimator `isotropic-ls`; the estimators are `inverse-covariance`, `sdp`, `wls-higham`"), "{e}");
+    assert!(e.contains("no estimator `isotropic-ls`; the estimators are `impedance`, `inverse-covariance`, `sdp`, `wls-higham`"), "{e}");
     assert!(e.contains("`--load LIB`, or `plugins: [\"LIB\"]`"), "{e}");
     // said at the estimator's name, its line shown
     assert!(

@@ -41,7 +41,7 @@ pub(super) struct FitFlags {
     /// Seed of the initialisation.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Stiffness estimator (wls-higham, sdp, inverse-covariance, or a plugin's).
+    /// Stiffness estimator (wls-higham, sdp, inverse-covariance, impedance, or a plugin's).
     #[arg(long)]
     estimator: Option<String>,
     /// Estimator parameters, RON, e.g. "(gain: 0.02)".

@@ -59,9 +59,66 @@ impl ComponentData<'_> {
     }
 }
 
+/// The motion behind the points of a [`ComponentData`] (the same points, in the same
+/// order; shared by every component): what an estimator of the arm's whole impedance
+/// needs beside Eq. (5)'s offsets. Eq. (5) alone reads the recorded wrench as a spring's;
+/// the wrench also holds the damper's −D ẋ and the inertia's −M ẍ of what the sensor
+/// carries, and the offsets µ̂x − x carry the frames' measurement noise through µ̂x.
+#[derive(Clone, Copy, Debug)]
+pub struct Motion<'a> {
+    /// x_n, the tool's position in the base frame, m (the robot's own measurement).
+    pub positions: &'a [[f64; 3]],
+    /// t_n, s, increasing within each demonstration.
+    pub times: &'a [f64],
+    /// Where each demonstration starts among the points: ascending, the first 0.
+    pub demo_starts: &'a [usize],
+}
+
+impl Motion<'_> {
+    /// Checks the motion against `n` points: lengths, finite values, times that increase
+    /// within each demonstration, demonstrations in order.
+    pub fn check(&self, n: usize) -> Result<(), EstimatorError> {
+        if self.positions.len() != n || self.times.len() != n {
+            return Err(EstimatorError(format!(
+                "motion of {} positions and {} times for {n} data points; expected {n} of each",
+                self.positions.len(),
+                self.times.len()
+            )));
+        }
+        if self.demo_starts.first() != Some(&0) || self.demo_starts.windows(2).any(|w| w[0] >= w[1]) || self.demo_starts.iter().any(|&s| s >= n) {
+            return Err(EstimatorError(format!(
+                "demonstration starts {:?}: expected ascending indices below {n}, the first 0",
+                &self.demo_starts[..self.demo_starts.len().min(8)]
+            )));
+        }
+        for (i, (p, t)) in self.positions.iter().zip(self.times).enumerate() {
+            if !(p.iter().all(|v| v.is_finite()) && t.is_finite()) {
+                return Err(EstimatorError(format!("data point {i}: the position or the time is not finite")));
+            }
+        }
+        for (k, &s) in self.demo_starts.iter().enumerate() {
+            let e = self.demo_starts.get(k + 1).copied().unwrap_or(n);
+            if let Some(j) = (s + 1..e).find(|&j| !(self.times[j] > self.times[j - 1])) {
+                return Err(EstimatorError(format!(
+                    "demonstration {k}: the time of point {j} ({} s) does not follow the one before ({} s)",
+                    self.times[j],
+                    self.times[j - 1]
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Estimates the virtual stiffness of one model component.
 pub trait Estimator: Send + Sync {
     /// KP_i as a 3×3 row-major symmetric positive semi-definite matrix, N/m. supple holds
     /// the answer to [`crate::check_stiffness`] before it writes a model.
     fn estimate(&self, data: &ComponentData<'_>) -> Result<[f64; 9], EstimatorError>;
+    /// The same where the motion behind the points is known (the fit job and `supple fit`
+    /// give it). By default the motion is not needed: [`Estimator::estimate`].
+    fn estimate_with_motion(&self, data: &ComponentData<'_>, motion: &Motion<'_>) -> Result<[f64; 9], EstimatorError> {
+        let _ = motion;
+        self.estimate(data)
+    }
 }

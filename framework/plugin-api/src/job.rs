@@ -2,7 +2,7 @@
 //! model to the recordings of the stage before, writing a report). The runtime runs the
 //! stages in order, so no plugin has to drive another.
 
-use crate::estimator::{ComponentData, Estimator};
+use crate::estimator::{ComponentData, Estimator, EstimatorError, Motion};
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::plugin::{Plugin, Role};
 use std::collections::BTreeMap;
@@ -167,8 +167,15 @@ impl CheckedEstimator {
     }
     /// KP_i of component `component` (for the messages), checked and made symmetric.
     pub fn estimate(&self, component: usize, data: &ComponentData<'_>) -> Result<[f64; 9], String> {
+        self.checked(component, |e| e.estimate(data))
+    }
+    /// The same with the motion behind the points ([`Estimator::estimate_with_motion`]).
+    pub fn estimate_with_motion(&self, component: usize, data: &ComponentData<'_>, motion: &Motion<'_>) -> Result<[f64; 9], String> {
+        self.checked(component, |e| e.estimate_with_motion(data, motion))
+    }
+    fn checked(&self, component: usize, run: impl FnOnce(&dyn Estimator) -> Result<[f64; 9], EstimatorError>) -> Result<[f64; 9], String> {
         let who = || format!("estimator `{}` ({}), component {component}", self.provenance.estimator, self.provenance.source);
-        let k = self.inner.estimate(data).map_err(|e| format!("{}: {e}", who()))?;
+        let k = run(self.inner.as_ref()).map_err(|e| format!("{}: {e}", who()))?;
         crate::contract::check_stiffness(&k, self.max_eigenvalue).map_err(|e| format!("{}: the stiffness {k:?} was refused: {e}", who()))
     }
 }

@@ -31,7 +31,7 @@ pub use contract::{
     SYMMETRY_TOLERANCE,
 };
 pub use counts::{counters_of, Counts};
-pub use estimator::{ComponentData, Estimator, EstimatorError};
+pub use estimator::{ComponentData, Estimator, EstimatorError, Motion};
 pub use job::{CheckedEstimator, EstimatorFamily, EstimatorSource, Estimators, Job, JobContext, JobInfo, Provenance};
 pub use node::{ClockKind, Node, NodeContext, NodeError, Port, StepIo, StepIoBackend};
 pub use params::{numbers, DeclaredParams, ParamError, ParamSpec, Params};

@@ -10,10 +10,16 @@
 //!   stiffness proportional to the inverse of the positional covariance Σx_n,i,
 //!   averaged over the time steps with weights h_n,i and scaled by a gain.
 //!
-//! All three are [`Estimator`]s of supple-plugin-api and plugins selectable by name.
+//! - [`impedance::Impedance`]: the stiffness estimated jointly with a rest position per
+//!   demonstration, the damping and the inertia, on the robot's own position, robustly
+//!   reweighted: Eq. (5) without its biases (errors in the variables, the wrench's
+//!   damping and inertia); the module derives it.
+//!
+//! All four are [`Estimator`]s of supple-plugin-api and plugins selectable by name.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod impedance;
 pub mod sdp;
 
 pub use sdp::Moments;
@@ -252,11 +258,41 @@ impl Plugin for SdpPlugin {
     }
 }
 
+#[supple_plugin_api::params]
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ImpedanceParams {
+    /// reweight by Tukey's biweight until the weights settle (false: one least-squares solve)
+    #[param(default = true)]
+    robust: bool,
+    /// the most reweighting rounds
+    #[param(default = 50)]
+    max_rounds: usize,
+}
+
+struct ImpedancePlugin;
+
+impl Plugin for ImpedancePlugin {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "impedance".into(),
+            role: Role::Estimator,
+            doc: "K jointly with a rest position per demonstration, damping and inertia, F = K (a − x) − D ẋ − M ẍ on the robot's position, Tukey-reweighted; then Eq. (6)".into(),
+            params: ImpedanceParams::specs(),
+        }
+    }
+    fn create_estimator(&self, params: &Params) -> Result<Box<dyn Estimator>, NodeError> {
+        let p: ImpedanceParams = params.parse()?;
+        Ok(Box::new(impedance::Impedance(impedance::ImpedanceOptions { robust: p.robust, max_rounds: p.max_rounds })))
+    }
+}
+
 /// Hands the estimator plugins to a registry.
 pub fn register(mut add: impl FnMut(Box<dyn Plugin>)) {
     add(Box::new(WlsHighamPlugin));
     add(Box::new(SdpPlugin));
     add(Box::new(InverseCovariancePlugin));
+    add(Box::new(ImpedancePlugin));
 }
 
 #[cfg(test)]

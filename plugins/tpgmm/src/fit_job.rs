@@ -450,7 +450,8 @@ pub fn add_stiffness(
     summary: &mut serde_json::Value,
 ) -> Result<(), String> {
     let series = crate::stiffness::component_series(model, data, force_vars)?;
-    let set = crate::stiffness::estimate(&series, estimator)?;
+    let motion = crate::stiffness::MotionSeries::of(model, data)?;
+    let set = crate::stiffness::estimate(&series, Some(&motion), estimator)?;
     let nested: Vec<Vec<Vec<f64>>> = set.matrices.iter().map(|m| m.chunks(3).map(|r| r.to_vec()).collect()).collect();
     let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
     summary["estimator"] = serde_json::json!(estimator.provenance().estimator);
@@ -513,6 +514,24 @@ fn truth_at(path: &Path, topic: &str, stamps: &[f64]) -> Result<Vec<([f64; 9], f
         out.push(series[k].1);
     }
     Ok(out)
+}
+
+/// The teacher's stiffness of one component: its activation-weighted mean over the steps,
+/// or (`steady`) over the steps where the teacher is not blending its two springs (its
+/// stiff-phase weight below 0.01 or above 0.99).
+fn truth_of_component(weights: &[f64], truth: &[([f64; 9], f64)], steady: bool) -> [f64; 9] {
+    let mut kt = [0.0; 9];
+    let mut w = 0.0;
+    for (h, (t, phase)) in weights.iter().zip(truth) {
+        if steady && (0.01..=0.99).contains(phase) {
+            continue;
+        }
+        w += h;
+        for e in 0..9 {
+            kt[e] += h * t[e];
+        }
+    }
+    kt.map(|v| v / w)
 }
 
 /// The name of an estimator's model file, without extension: `model-<estimator>`, with
@@ -784,31 +803,40 @@ impl supple_plugin_api::Job for FitJob {
         fit.model.save(&ctx.out_dir.join("model.ron")).map_err(|e| e.to_string())?;
         // Eq. (5)'s data per component depend on the model and the demonstrations only
         let series = if p.estimators.is_empty() { vec![] } else { crate::stiffness::component_series(&fit.model, &data, args.force_vars)? };
+        let motion = crate::stiffness::MotionSeries::of(&fit.model, &data)?;
         for (name, eparams) in &p.estimators {
             let est =
                 ctx.estimators.create(name, &Params::from_ron(eparams))?.with_max_eigenvalue(p.max_stiffness.unwrap_or(f64::INFINITY));
-            let set = crate::stiffness::estimate(&series, &est)?;
+            let set = crate::stiffness::estimate(&series, Some(&motion), &est)?;
             let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
             summary["estimators"][name] =
                 serde_json::json!({ "stiffness": set.matrices, "stiffness_trace": traces, "made_by": est.provenance() });
             if !truth.is_empty() {
                 // the activation-weighted ground truth of each component, and the relative
-                // Frobenius error of the estimate against it
-                let mut errs = vec![];
-                let mut truths = vec![];
-                for (i, s) in series.iter().enumerate() {
-                    let mut kt = [0.0; 9];
-                    let w: f64 = s.weights.iter().sum();
-                    for (h, (t, _)) in s.weights.iter().zip(&truth) {
-                        for e in 0..9 {
-                            kt[e] += h * t[e] / w;
-                        }
+                // Frobenius error of the estimate against it; and the same over the steps
+                // where the teacher is wholly compliant or wholly stiff (while it blends, its
+                // force is two springs about two rest positions, which no one stiffness is)
+                for (key, steady) in [("", false), ("_steady", true)] {
+                    let mut errs = vec![];
+                    let mut truths = vec![];
+                    for (i, s) in series.iter().enumerate() {
+                        let kt = truth_of_component(&s.weights, &truth, steady);
+                        errs.push(relative_frobenius(&set.matrices[i], &kt, 1.0));
+                        truths.push(kt);
                     }
-                    errs.push(relative_frobenius(&set.matrices[i], &kt, 1.0));
-                    truths.push(kt);
+                    summary["estimators"][name][format!("truth_stiffness{key}")] = serde_json::json!(truths);
+                    summary["estimators"][name][format!("relative_error{key}")] = serde_json::json!(errs);
                 }
-                summary["estimators"][name]["truth_stiffness"] = serde_json::json!(truths);
-                summary["estimators"][name]["relative_error"] = serde_json::json!(errs);
+                // how much of each component's weight falls where the teacher blends
+                let blending: Vec<f64> = series
+                    .iter()
+                    .map(|s| {
+                        let all: f64 = s.weights.iter().sum();
+                        let b: f64 = s.weights.iter().zip(&truth).filter(|(_, (_, ph))| (0.01..=0.99).contains(ph)).map(|(h, _)| h).sum();
+                        b / all
+                    })
+                    .collect();
+                summary["estimators"][name]["truth_blending_share"] = serde_json::json!(blending);
             }
             let mut m = fit.model.clone();
             m.stiffness = Some(set);

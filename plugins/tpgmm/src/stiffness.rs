@@ -6,7 +6,7 @@
 use crate::data::TaskData;
 use crate::gauss::kernel_for;
 use crate::model::{StiffnessSet, TpGmm};
-use supple_plugin_api::{CheckedEstimator, ComponentData};
+use supple_plugin_api::{CheckedEstimator, ComponentData, Motion};
 
 /// The per-component data of Eq. (5), ready for an estimator.
 pub struct ComponentSeries {
@@ -62,12 +62,43 @@ pub fn component_series(model: &TpGmm, data: &TaskData, force: [usize; 3]) -> Re
     Ok(out)
 }
 
-/// Runs an estimator over every component, each result held to the stiffness contract.
-pub fn estimate(series: &[ComponentSeries], estimator: &CheckedEstimator) -> Result<StiffnessSet, String> {
+/// The motion behind the series (every component's points): the tool's positions, the
+/// times and where each demonstration starts, for the estimators that use it.
+pub struct MotionSeries {
+    /// x per step, base frame, m.
+    pub positions: Vec<[f64; 3]>,
+    /// t per step, s.
+    pub times: Vec<f64>,
+    /// The first step of each demonstration.
+    pub demo_starts: Vec<usize>,
+}
+
+impl MotionSeries {
+    /// The motion of `data`, with the position variables of `model`.
+    pub fn of(model: &TpGmm, data: &TaskData) -> Result<Self, String> {
+        if model.position.len() != 3 {
+            return Err("the model does not say which variables are the position".into());
+        }
+        let p = [model.position[0], model.position[1], model.position[2]];
+        let positions = (0..data.len()).map(|t| data.xi_at(t)).map(|xi| [xi[p[0]], xi[p[1]], xi[p[2]]]).collect();
+        Ok(MotionSeries { positions, times: data.t.clone(), demo_starts: data.demos.iter().map(|d| d.start).collect() })
+    }
+    /// As the estimators take it.
+    pub fn as_motion(&self) -> Motion<'_> {
+        Motion { positions: &self.positions, times: &self.times, demo_starts: &self.demo_starts }
+    }
+}
+
+/// Runs an estimator over every component, each result held to the stiffness contract;
+/// with `motion`, the estimator is given it ([`supple_plugin_api::Estimator::estimate_with_motion`]).
+pub fn estimate(series: &[ComponentSeries], motion: Option<&MotionSeries>, estimator: &CheckedEstimator) -> Result<StiffnessSet, String> {
     let mut matrices = vec![];
     for (i, s) in series.iter().enumerate() {
         let data = ComponentData { offsets: &s.offsets, forces: &s.forces, weights: &s.weights, covariances: &s.covariances };
-        matrices.push(estimator.estimate(i, &data)?);
+        matrices.push(match motion {
+            Some(m) => estimator.estimate_with_motion(i, &data, &m.as_motion())?,
+            None => estimator.estimate(i, &data)?,
+        });
     }
     let made_by = estimator.provenance().clone();
     Ok(StiffnessSet { estimator: made_by.estimator.clone(), matrices, made_by: Some(made_by) })

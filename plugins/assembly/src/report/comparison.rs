@@ -71,13 +71,41 @@ pub(super) fn paper_comparison(estimators: &serde_json::Map<String, Value>, demo
             }));
         }
     }
+    let nums = |v: &Value| -> Vec<f64> { v.as_array().into_iter().flatten().filter_map(|x| x.as_f64()).collect() };
+    let span = |v: &[f64]| format!("{:.1}-{:.1} %", v.iter().copied().fold(f64::INFINITY, f64::min) * 100.0, v.iter().copied().fold(0.0, f64::max) * 100.0);
+    let joint = estimators.get("impedance").map(|e| span(&nums(&e["relative_error_steady"])));
     if let Some(e) = estimators.get("wls-higham") {
-        let errs: Vec<f64> = e["relative_error"].as_array().into_iter().flatten().filter_map(|v| v.as_f64()).collect();
+        let errs = nums(&e["relative_error"]);
         let worst = errs.iter().copied().fold(0.0, f64::max);
         rows.push(json!({
             "claim": "each WLS + Higham estimate within 10 % of the truth (supple's goal; the paper had no ground truth)",
-            "paper": Value::Null, "supple": format!("{:.1}-{:.1} %", errs.iter().copied().fold(f64::INFINITY, f64::min) * 100.0, worst * 100.0), "agrees": worst <= 0.10,
-            "why": if worst <= 0.10 { Value::Null } else { json!("Eq. (5) regresses the force on µ̂x − x, µ̂x being the centre of the frames' Gaussian product, and takes µ̂x for the rest position of the spring; µ̂x is the mean position of the table under the person's push, and wherever it moves from one screwing to the next by a fraction of a millimetre (the base frame's Gaussian, fitted to four table places per leg, pulls the product), that shift is force the regression cannot explain against a deflection that varies by 2-3 mm. With the teacher's true rest position in its place the same weighted fit is within 3-4 % (cargo run --release -p supple-assembly --example learn)") },
+            "paper": Value::Null, "supple": span(&errs), "agrees": worst <= 0.10,
+            "why": if worst <= 0.10 { Value::Null } else { json!(format!(
+                "Eq. (5) takes µ̂x, the centre of the frames' Gaussian product, for the spring's rest position, so the motion capture's noise on the task frame is in its regressor (errors in the variables attenuate the slope), and it reads the whole recorded wrench as the spring's, the damper's −Dẋ and the inertia's −Mẍ of the screwing strokes included{}",
+                joint.as_ref().map_or(String::new(), |j| format!("; the impedance estimate, which fits K with a rest position per demonstration, D and M on the arm's own position, is {j} against the steady truth"))
+            )) },
+        }));
+    }
+    if let Some(e) = estimators.get("impedance") {
+        let (errs, steady) = (nums(&e["relative_error"]), nums(&e["relative_error_steady"]));
+        let (truth, share) = (nums(&e["truth_trace_steady"]), nums(&e["truth_blending_share"]));
+        let c = e["compliant_component"].as_u64().unwrap_or(0) as usize;
+        let teacher = mean(truth.iter().enumerate().filter(|(i, _)| *i != c).map(|(_, x)| *x)) / truth.get(c).copied().unwrap_or(f64::NAN);
+        let r = e["stiff_to_compliant_ratio"].as_f64().unwrap_or(f64::NAN);
+        let worst = steady.iter().copied().fold(0.0, f64::max);
+        let ok = worst <= 0.10 && (r / teacher - 1.0).abs() <= 0.05;
+        let off: Vec<String> = errs
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| **e > 0.10)
+            .map(|(i, x)| format!("component {i} is {:.1} % off the activation-weighted truth, {:.1} % of whose weight falls where the teacher blends its compliant spring into the stiff one (about another rest position): no one spring is that average; against the steady teacher it is {:.1} %", x * 100.0, share.get(i).copied().unwrap_or(f64::NAN) * 100.0, steady.get(i).copied().unwrap_or(f64::NAN) * 100.0))
+            .collect();
+        rows.push(json!({
+            "claim": "each impedance estimate within 10 % of the teacher's steady stiffness, the stiff-to-compliant ratio within 5 % of the teacher's (supple's goal)",
+            "paper": Value::Null,
+            "supple": format!("{} against the steady truth ({} against the activation-weighted); ratio {r:.2} against the teacher's {teacher:.2}", span(&steady), span(&errs)),
+            "agrees": ok,
+            "why": if off.is_empty() { Value::Null } else { json!(off.join("; ")) },
         }));
     }
     rows

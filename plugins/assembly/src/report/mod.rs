@@ -77,8 +77,9 @@ fn components_chart(fit: &Value) -> Option<String> {
 
 /// The estimators the report shows, in its order, with the paper's ratio of stiff to
 /// compliant stiffness traces (Rozo et al. 2013) where it gave one: the convex estimate
-/// (`sdp`, Rozo et al. 2016) came after it.
-const PAPER_RATIO: [(&str, Option<f64>); 3] = [("wls-higham", Some(10.12)), ("inverse-covariance", Some(5.19)), ("sdp", None)];
+/// (`sdp`, Rozo et al. 2016) came after it, the joint `impedance` estimate is supple's.
+const PAPER_RATIO: [(&str, Option<f64>); 4] =
+    [("wls-higham", Some(10.12)), ("inverse-covariance", Some(5.19)), ("sdp", None), ("impedance", None)];
 
 impl Job for ReportJob {
     fn info(&self) -> JobInfo {
@@ -131,6 +132,7 @@ impl Job for ReportJob {
                 e["stiffness_trace"].as_array().map(|a| a.iter().filter_map(|v| v.as_f64()).collect()).unwrap_or_default();
             let truth_m = matrices(&e["truth_stiffness"]);
             let truth: Vec<f64> = truth_m.iter().map(|m| if m.len() == 9 { trace(m) } else { f64::NAN }).collect();
+            let steady: Vec<f64> = matrices(&e["truth_stiffness_steady"]).iter().map(|m| if m.len() == 9 { trace(m) } else { f64::NAN }).collect();
             ncomp = traces.len();
             // the compliant component is the one the truth makes least stiff
             let compliant = truth.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map(|x| x.0).unwrap_or(0);
@@ -142,6 +144,9 @@ impl Job for ReportJob {
                     "stiffness_trace": traces.iter().map(|t| round(*t, 1)).collect::<Vec<_>>(),
                     "truth_trace": truth.iter().map(|t| round(*t, 1)).collect::<Vec<_>>(),
                     "relative_error": e["relative_error"],
+                    "truth_trace_steady": steady.iter().map(|t| round(*t, 1)).collect::<Vec<_>>(),
+                    "relative_error_steady": e["relative_error_steady"],
+                    "truth_blending_share": e["truth_blending_share"],
                     "compliant_component": compliant,
                     "stiff_to_compliant_ratio": round(stiff_mean / traces.get(compliant).copied().unwrap_or(f64::NAN), 3),
                     "paper_stiff_to_compliant_ratio": paper,
@@ -193,7 +198,7 @@ impl Job for ReportJob {
         if let Some(chart) = components_chart(&fit) {
             html.push_str(&chart);
         }
-        html.push_str("<h2>Paper beside supple</h2><table><tr><th>estimator</th><th>stiff / compliant, paper</th><th>stiff / compliant, supple</th><th>relative error per component</th><th>scaled to WLS + Higham's range</th></tr>");
+        html.push_str("<h2>Paper beside supple</h2><table><tr><th>estimator</th><th>stiff / compliant, paper</th><th>stiff / compliant, supple</th><th>relative error per component</th><th>against the steady truth</th><th>scaled to WLS + Higham's range</th></tr>");
         let pct = |v: &Value| {
             v.as_array()
                 .map(|a| a.iter().map(|x| format!("{:.1} %", x.as_f64().unwrap_or(f64::NAN) * 100.0)).collect::<Vec<_>>().join(", "))
@@ -201,7 +206,7 @@ impl Job for ReportJob {
         };
         for (name, e) in &estimators {
             html.push_str(&format!(
-                "<tr><td>{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                "<tr><td>{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
                 if e["paper_stiff_to_compliant_ratio"].is_null() {
                     "—".to_string()
                 } else {
@@ -209,6 +214,7 @@ impl Job for ReportJob {
                 },
                 e["stiff_to_compliant_ratio"],
                 pct(&e["relative_error"]),
+                pct(&e["relative_error_steady"]),
                 pct(&e["scaled_relative_error"])
             ));
         }
