@@ -17,14 +17,30 @@ fn model(d: usize, p: usize, k: usize, seed: u64) -> TpGmm {
     fit(&data, &FitOptions { components: k, max_iter: 30, seed, ..Default::default() }, |_, _| {}).unwrap().model
 }
 
+/// A pose-like frame: blockdiag(B, …, B) of one scaled, turned 3 × 3 block, b = [p; 0; …].
+fn block_frame(d: usize, r: &mut rand_pcg::Pcg64Mcg) -> (DMatrix<f64>, DVector<f64>) {
+    let (q, _) = random_frame(3, r);
+    let a = DMatrix::from_fn(d, d, |i, j| if i / 3 == j / 3 { q[(i % 3, j % 3)] } else { 0.0 });
+    (a, DVector::from_fn(d, |i, _| if i < 3 { normal(r) * 3.0 } else { 0.0 }))
+}
+
 #[test]
 fn product_and_activations_match_a_direct_computation() {
     for (d, p, k, seed) in [(9, 2, 5, 1), (3, 2, 3, 2), (6, 3, 2, 3)] {
         let m = model(d, p, k, seed);
         let mut ker = kernel_for(&m).unwrap();
         let mut r = rng(seed + 100);
-        for _ in 0..20 {
-            let frames: Vec<_> = (0..p).map(|_| random_frame(d, &mut r)).collect();
+        for it in 0..30 {
+            // dense frames; pose frames (3 × 3 blocks, the kernel's block path), their
+            // offset on the position only; and the identity first, then pose frames
+            let frames: Vec<_> = (0..p)
+                .map(|j| match it % 3 {
+                    0 => random_frame(d, &mut r),
+                    1 => block_frame(d, &mut r),
+                    _ if j == 0 => (DMatrix::identity(d, d), DVector::zeros(d)),
+                    _ => block_frame(d, &mut r),
+                })
+                .collect();
             let xi = DVector::from_fn(d, |_, _| normal(&mut r));
             let a: Vec<f64> = frames.iter().flat_map(|(aj, _)| aj.transpose().iter().copied().collect::<Vec<_>>()).collect();
             let b: Vec<f64> = frames.iter().flat_map(|(_, bj)| bj.iter().copied().collect::<Vec<_>>()).collect();
