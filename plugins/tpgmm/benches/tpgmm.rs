@@ -111,7 +111,15 @@ fn bench(c: &mut Criterion) {
     let mut model = start_model(&data);
     let mut g = c.benchmark_group("tpgmm");
     g.sample_size(40);
+    // as the fit runs it: the E-step and the M-step's sums in one pass
     g.bench_function("em_iteration_n27000_d9_p2_k5", |b| {
+        b.iter(|| {
+            let ll = em.e_step_with_sums(&model).unwrap();
+            em.m_step_from_sums(&mut model, 1e-8);
+            black_box(ll)
+        })
+    });
+    g.bench_function("em_iteration_two_passes", |b| {
         b.iter(|| {
             let ll = em.e_step(&model).unwrap();
             em.m_step(&mut model, 1e-8);
@@ -123,8 +131,8 @@ fn bench(c: &mut Criterion) {
     let mut em1 = Em::new(&data, K, 1);
     g.bench_function("em_iteration_one_thread", |b| {
         b.iter(|| {
-            let ll = em1.e_step(&model).unwrap();
-            em1.m_step(&mut model, 1e-8);
+            let ll = em1.e_step_with_sums(&model).unwrap();
+            em1.m_step_from_sums(&mut model, 1e-8);
             black_box(ll)
         })
     });

@@ -220,7 +220,8 @@ fn fit_once(data: &TaskData, opts: &FitOptions, progress: &mut dyn FnMut(usize, 
     let mut avg = f64::NEG_INFINITY;
     for it in 0..opts.max_iter {
         opts.stop.check()?;
-        avg = em.e_step(&model)?;
+        // the E-step and the M-step's sums in one pass over the data
+        avg = em.e_step_with_sums(&model)?;
         iterations = it + 1;
         history.push(avg);
         progress(iterations, avg);
@@ -232,7 +233,7 @@ fn fit_once(data: &TaskData, opts: &FitOptions, progress: &mut dyn FnMut(usize, 
         if it + 1 == opts.max_iter {
             break;
         }
-        em.m_step(&mut model, opts.reg);
+        em.m_step_from_sums(&mut model, opts.reg);
     }
     let em_seconds = t0.elapsed().as_secs_f64();
     let n = data.len();

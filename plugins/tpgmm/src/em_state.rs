@@ -23,8 +23,9 @@ impl std::fmt::Display for FitError {
 impl std::error::Error for FitError {}
 
 /// One chunk of the data for the E-step: its first index, its slice of every component's
-/// row of h, and its slice of the log-likelihoods.
-type ChunkRows<'a> = (usize, Vec<&'a mut [f64]>, &'a mut [f64]);
+/// row of h, its slice of the log-likelihoods, and where its M-step sums go (when the
+/// pass makes them).
+type ChunkRows<'a> = (usize, Vec<&'a mut [f64]>, &'a mut [f64], Option<&'a mut [f64]>);
 
 /// The EM state over one data set: where its frame-local data come from, and reusable
 /// buffers. The frame-local data are made chunk by chunk in each step
@@ -43,6 +44,9 @@ pub struct Em<'a> {
     inv_diag: Vec<f64>,
     consts: Vec<f64>,
     threads: usize,
+    /// The centres the last pass shifted its sums by, and its sums per chunk.
+    shift: Vec<f64>,
+    partials: Vec<f64>,
 }
 
 impl<'a> Em<'a> {
@@ -62,6 +66,8 @@ impl<'a> Em<'a> {
             inv_diag: vec![0.0; k * p * d],
             consts: vec![0.0; k * p],
             threads: threads.max(1),
+            shift: vec![],
+            partials: vec![],
         }
     }
 
@@ -73,6 +79,19 @@ impl<'a> Em<'a> {
 
     /// E-step: responsibilities into the internal buffer; returns the mean log-likelihood.
     pub fn e_step(&mut self, m: &TpGmm) -> Result<f64, FitError> {
+        self.pass(m, false)
+    }
+
+    /// The E-step and, in the same pass over the data (each chunk's frame-local data and
+    /// responsibilities still in cache), the M-step's sums of the responsibilities it
+    /// makes; [`Em::m_step_from_sums`] then finishes the M-step. The same values, to the
+    /// bit, as [`Em::e_step`] then [`Em::m_step`]: the same kernels on the same chunks,
+    /// reduced in the same order.
+    pub fn e_step_with_sums(&mut self, m: &TpGmm) -> Result<f64, FitError> {
+        self.pass(m, true)
+    }
+
+    fn pass(&mut self, m: &TpGmm, sums: bool) -> Result<f64, FitError> {
         let (d, p, k, n) = (self.d, self.p, self.k, self.n);
         for i in 0..k {
             for j in 0..p {
@@ -88,45 +107,44 @@ impl<'a> Em<'a> {
         }
         let log_priors: Vec<f64> = m.priors.iter().map(|&v| if v > 0.0 { v.ln() } else { f64::NEG_INFINITY }).collect();
         let model =
-            EModel { d, p, k, mu: &m.mu, chol: &self.chol, inv_diag: &self.inv_diag, consts: &self.consts, log_priors: &log_priors };
-        // Per chunk: its slice of every component's row of h, and of ll.
+            EModel {
+                d,
+                p,
+                k,
+                mu: &m.mu,
+                chol: &self.chol,
+                inv_diag: &self.inv_diag,
+                consts: &self.consts,
+                log_priors: &log_priors,
+            };
+        let pl = partial_len(d);
         let nc = n.div_ceil(CHUNK);
+        self.shift.clone_from(&m.mu);
+        self.partials.resize(if sums { nc * k * p * pl } else { 0 }, 0.0);
+        // Per chunk: its slice of every component's row of h, of ll, and of the sums.
         let mut parts: Vec<ChunkRows<'_>> = Vec::with_capacity(nc);
         let mut rows: Vec<std::slice::ChunksMut<'_, f64>> = self.h.chunks_mut(n).map(|r| r.chunks_mut(CHUNK)).collect();
+        let mut outs = self.partials.chunks_mut(k * p * pl);
         for (c, llc) in self.ll.chunks_mut(CHUNK).enumerate() {
             let hs: Vec<&mut [f64]> = rows.iter_mut().map(|r| r.next().expect("same chunking")).collect();
-            parts.push((c * CHUNK, hs, llc));
+            parts.push((c * CHUNK, hs, llc, outs.next()));
         }
         let t = self.threads.min(nc).max(1);
-        let src = &self.src;
+        let (src, shift) = (&self.src, &self.shift);
         // each thread's chunk of frame-local data, made once per chunk
         let run = |g: Vec<ChunkRows<'_>>| {
             let mut x = vec![0.0; p * d * CHUNK];
-            for (start, mut hs, llc) in g {
-                src.fill(start, llc.len(), &mut x);
-                estep_chunk(&model, &x[..p * d * llc.len()], &mut hs, llc);
+            for (start, mut hs, llc, out) in g {
+                let len = llc.len();
+                src.fill(start, len, &mut x);
+                estep_chunk(&model, &x[..p * d * len], &mut hs, llc);
+                if let Some(out) = out {
+                    let hr: Vec<&[f64]> = hs.iter().map(|h| &**h).collect();
+                    mstep_chunk(&x[..p * d * len], &hr, shift, d, p, k, len, out);
+                }
             }
         };
-        if t == 1 {
-            run(parts);
-        } else {
-            let per = nc.div_ceil(t);
-            let mut groups: Vec<Vec<ChunkRows<'_>>> = Vec::new();
-            let mut it = parts.into_iter();
-            loop {
-                let g: Vec<_> = it.by_ref().take(per).collect();
-                if g.is_empty() {
-                    break;
-                }
-                groups.push(g);
-            }
-            std::thread::scope(|s| {
-                for g in groups {
-                    let run = &run;
-                    s.spawn(move || run(g));
-                }
-            });
-        }
+        run_grouped(parts, t, &run);
         // summed in index order, so the value does not depend on the thread count
         let total: f64 = self.ll.iter().sum();
         if !total.is_finite() {
@@ -150,7 +168,8 @@ impl<'a> Em<'a> {
                 let start = (first + c) * CHUNK;
                 let len = CHUNK.min(n - start);
                 self.src.fill(start, len, &mut x);
-                mstep_chunk(&x[..p * d * len], &self.h, &shift, d, p, k, n, start, len, out);
+                let hr: Vec<&[f64]> = (0..k).map(|i| &self.h[i * n + start..i * n + start + len]).collect();
+                mstep_chunk(&x[..p * d * len], &hr, &shift, d, p, k, len, out);
             }
         };
         if t == 1 {
@@ -164,46 +183,87 @@ impl<'a> Em<'a> {
                 }
             });
         }
-        // reduce in chunk order
-        let mut sums = vec![0.0f64; k * p * pl];
-        for chunk in partials.chunks(k * p * pl) {
-            for (a, b) in sums.iter_mut().zip(chunk) {
-                *a += b;
-            }
-        }
-        let nk: Vec<f64> = (0..k).map(|i| sums[(i * p) * pl]).collect();
-        let total: f64 = nk.iter().sum();
-        for i in 0..k {
-            m.priors[i] = nk[i] / total;
-            if nk[i] <= 1e-12 {
-                // an empty component keeps its Gaussians; its prior goes to zero
-                continue;
-            }
-            for j in 0..p {
-                let sm = &sums[(i * p + j) * pl..(i * p + j + 1) * pl];
-                let w = sm[0];
-                let mo = (i * p + j) * d;
-                let so = (i * p + j) * d * d;
-                let mean: Vec<f64> = (0..d).map(|c| sm[1 + c] / w).collect();
-                let mut e = 1 + d;
-                for r in 0..d {
-                    for c in r..d {
-                        let v = sm[e] / w - mean[r] * mean[c];
-                        m.sigma[so + r * d + c] = v;
-                        m.sigma[so + c * d + r] = v;
-                        e += 1;
-                    }
-                    m.sigma[so + r * d + r] += reg;
-                }
-                for c in 0..d {
-                    m.mu[mo + c] = shift[mo + c] + mean[c];
-                }
-            }
-        }
+        finish_m_step(&partials, &shift, d, p, k, m, reg);
+    }
+
+    /// The M-step from the sums [`Em::e_step_with_sums`] made, into `m` (the model that
+    /// E-step ran on).
+    pub fn m_step_from_sums(&self, m: &mut TpGmm, reg: f64) {
+        assert!(!self.partials.is_empty(), "m_step_from_sums after an e_step_with_sums");
+        finish_m_step(&self.partials, &self.shift, self.d, self.p, self.k, m, reg);
     }
 
     /// The responsibilities of the last E-step, `[i * N + n]`.
     pub fn responsibilities(&self) -> &[f64] {
         &self.h
     }
+}
+
+/// The chunks' sums reduced in chunk order, then Eq. (3) into `m`.
+fn finish_m_step(partials: &[f64], shift: &[f64], d: usize, p: usize, k: usize, m: &mut TpGmm, reg: f64) {
+    let pl = partial_len(d);
+    let mut sums = vec![0.0f64; k * p * pl];
+    for chunk in partials.chunks(k * p * pl) {
+        for (a, b) in sums.iter_mut().zip(chunk) {
+            *a += b;
+        }
+    }
+    let nk: Vec<f64> = (0..k).map(|i| sums[(i * p) * pl]).collect();
+    let total: f64 = nk.iter().sum();
+    for i in 0..k {
+        m.priors[i] = nk[i] / total;
+        if nk[i] <= 1e-12 {
+            // an empty component keeps its Gaussians; its prior goes to zero
+            continue;
+        }
+        for j in 0..p {
+            let sm = &sums[(i * p + j) * pl..(i * p + j + 1) * pl];
+            let w = sm[0];
+            let mo = (i * p + j) * d;
+            let so = (i * p + j) * d * d;
+            let mean: Vec<f64> = (0..d).map(|c| sm[1 + c] / w).collect();
+            let mut e = 1 + d;
+            for r in 0..d {
+                for c in r..d {
+                    let v = sm[e] / w - mean[r] * mean[c];
+                    m.sigma[so + r * d + c] = v;
+                    m.sigma[so + c * d + r] = v;
+                    e += 1;
+                }
+                m.sigma[so + r * d + r] += reg;
+            }
+            for c in 0..d {
+                m.mu[mo + c] = shift[mo + c] + mean[c];
+            }
+        }
+    }
+}
+
+/// Runs `run` on `t` groups of consecutive chunks, one thread each (the calling thread
+/// alone when `t` is 1).
+fn run_grouped<'a>(parts: Vec<ChunkRows<'a>>, t: usize, run: &(dyn Fn(Vec<ChunkRows<'a>>) + Sync)) {
+    if t == 1 {
+        run(parts);
+        return;
+    }
+    let per = parts.len().div_ceil(t);
+    let mut groups: Vec<Vec<ChunkRows<'a>>> = Vec::new();
+    let mut it = parts.into_iter();
+    loop {
+        let g: Vec<_> = it.by_ref().take(per).collect();
+        if g.is_empty() {
+            break;
+        }
+        groups.push(g);
+    }
+    // the last group on this thread: one thread fewer to start and join
+    let last = groups.pop();
+    std::thread::scope(|s| {
+        for g in groups {
+            s.spawn(move || run(g));
+        }
+        if let Some(g) = last {
+            run(g);
+        }
+    });
 }

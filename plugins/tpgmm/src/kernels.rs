@@ -273,7 +273,7 @@ fn epair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, base: usize, l: &[
 /// accumulated with its D − r sums in registers.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], hr: &[f64], c0: &[f64], start: usize, len: usize, o: &mut [f64]) {
+fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], hr: &[f64], c0: &[f64], len: usize, o: &mut [f64]) {
     const SB: usize = 64;
     let mut sh = [0.0f64; D];
     sh.copy_from_slice(&c0[..D]);
@@ -285,7 +285,7 @@ fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], hr: &[f64], c0: &[f64], star
     let mut b0 = 0;
     while b0 < len {
         let m = SB.min(len - b0);
-        let w = &hr[start + b0..start + b0 + m];
+        let w = &hr[b0..b0 + m];
         let mut wv = [0.0f64; SB];
         wv[..m].copy_from_slice(w);
         for c in 0..D {
@@ -350,20 +350,19 @@ pub(crate) fn partial_len(d: usize) -> usize {
     1 + d + d * (d + 1) / 2
 }
 
-/// M-step sums for points `start .. start + len`, whose frame-local data are `x` (the
-/// chunk's, see the module): for each (component i, frame j), with
-/// the shift c = `shift[i][j]` (the previous centre, so the one-pass covariance does not
-/// cancel digits), into `out[(i * p + j) * partial_len(d) ..]`.
+/// M-step sums for one chunk of `len` points, whose frame-local data are `x` (the chunk's,
+/// see the module) and whose responsibilities are `rows[i]` (component i's, `len` values):
+/// for each (component i, frame j), with the shift c = `shift[i][j]` (the previous centre,
+/// so the one-pass covariance does not cancel digits), into
+/// `out[(i * p + j) * partial_len(d) ..]`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn mstep_chunk(
     x: &[f64],
-    h: &[f64],
+    rows: &[&[f64]],
     shift: &[f64],
     d: usize,
     p: usize,
     k: usize,
-    n: usize,
-    start: usize,
     len: usize,
     out: &mut [f64],
 ) {
@@ -371,11 +370,11 @@ pub(crate) fn mstep_chunk(
     {
         if fast_path() {
             // SAFETY: AVX2 and FMA are present, checked just above.
-            unsafe { mstep_chunk_avx2(x, h, shift, d, p, k, n, start, len, out) };
+            unsafe { mstep_chunk_avx2(x, rows, shift, d, p, k, len, out) };
             return;
         }
     }
-    mstep_chunk_body::<Plain>(x, h, shift, d, p, k, n, start, len, out)
+    mstep_chunk_body::<Plain>(x, rows, shift, d, p, k, len, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -383,30 +382,26 @@ pub(crate) fn mstep_chunk(
 #[allow(clippy::too_many_arguments)]
 unsafe fn mstep_chunk_avx2(
     x: &[f64],
-    h: &[f64],
+    rows: &[&[f64]],
     shift: &[f64],
     d: usize,
     p: usize,
     k: usize,
-    n: usize,
-    start: usize,
     len: usize,
     out: &mut [f64],
 ) {
-    mstep_chunk_body::<Fused>(x, h, shift, d, p, k, n, start, len, out)
+    mstep_chunk_body::<Fused>(x, rows, shift, d, p, k, len, out)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn mstep_chunk_body<A: Arith>(
     xs: &[f64],
-    h: &[f64],
+    rows: &[&[f64]],
     shift: &[f64],
     d: usize,
     p: usize,
     k: usize,
-    n: usize,
-    start: usize,
     len: usize,
     out: &mut [f64],
 ) {
@@ -418,12 +413,12 @@ fn mstep_chunk_body<A: Arith>(
         let x = &xs[j * d * len..(j + 1) * d * len];
         for i in 0..k {
             let c0 = &shift[(i * p + j) * d..(i * p + j + 1) * d];
-            let hr = &h[i * n..(i + 1) * n];
+            let hr = rows[i];
             macro_rules! fixed {
                 ($($dd:literal)*) => {
                     match d {
                         $($dd => {
-                            mpair_fixed::<A, $dd>(x, hr, c0, start, len, &mut out[(i * p + j) * pl..(i * p + j + 1) * pl]);
+                            mpair_fixed::<A, $dd>(x, hr, c0, len, &mut out[(i * p + j) * pl..(i * p + j + 1) * pl]);
                             continue;
                         })*
                         _ => {}
@@ -435,7 +430,7 @@ fn mstep_chunk_body<A: Arith>(
             let mut b0 = 0;
             while b0 < len {
                 let m = MB.min(len - b0);
-                let w = &hr[start + b0..start + b0 + m];
+                let w = &hr[b0..b0 + m];
                 {
                     let a = &mut acc[..MB];
                     for t in 0..m {

@@ -158,6 +158,50 @@ fn results_do_not_depend_on_the_thread_count() {
     assert_eq!(a.model, b.model, "bit for bit");
 }
 
+/// The fit's one pass (the E-step and the M-step's sums together) gives the model the
+/// two steps give, bit for bit, over several iterations and on 1 and 2 threads; the data
+/// span several chunks, with frames that move at every step and frames that do not.
+#[test]
+fn one_pass_is_the_e_step_then_the_m_step() {
+    for moving in [false, true] {
+        let (mut data, _) = sample(9, 2, 4, 3, 1500, 12);
+        if moving {
+            // the same points with frame 1 turned a little further at every step: the
+            // frame-local data are then held, not remade per chunk
+            let mut m = TaskData::new(9, 2);
+            let mut b = m.begin_demo("moving");
+            for n in 0..data.len() {
+                let (a, off) = data.frames_at(n);
+                let mut a = a.to_vec();
+                let (c, s) = ((n as f64 * 1e-3).cos(), (n as f64 * 1e-3).sin());
+                for r in 0..9 {
+                    let (x, y) = (a[81 + r * 9], a[81 + r * 9 + 1]);
+                    a[81 + r * 9] = c * x - s * y;
+                    a[81 + r * 9 + 1] = s * x + c * y;
+                }
+                b.push(data.t[n], data.xi_at(n), &a, off, None).unwrap();
+            }
+            b.finish().unwrap();
+            data = m;
+        }
+        let start = fit(&data, &FitOptions { components: 4, max_iter: 2, min_iter: 1, ..Default::default() }, |_, _| {}).unwrap().model;
+        for threads in [1, 2] {
+            let (mut two, mut one) = (start.clone(), start.clone());
+            let mut em_two = supple_tpgmm::em::Em::new(&data, 4, threads);
+            let mut em_one = supple_tpgmm::em::Em::new(&data, 4, threads);
+            for it in 0..4 {
+                let a = em_two.e_step(&two).unwrap();
+                em_two.m_step(&mut two, 1e-6);
+                let b = em_one.e_step_with_sums(&one).unwrap();
+                em_one.m_step_from_sums(&mut one, 1e-6);
+                assert_eq!(a.to_bits(), b.to_bits(), "iteration {it}, {threads} threads: log-likelihood");
+                assert_eq!(two, one, "iteration {it}, {threads} threads, moving frames {moving}: bit for bit");
+                assert_eq!(em_two.responsibilities(), em_one.responsibilities());
+            }
+        }
+    }
+}
+
 #[test]
 fn bic_picks_the_true_number_of_components() {
     // Three well separated clusters, one identity frame. (With two frames that see the
