@@ -5,6 +5,9 @@
 # "Every stiffness within 10 % of the truth".
 #
 #   cargo build --release && scripts/estimators_over_seeds.sh [OUT] [SEEDS...]
+#
+# With LEVEL=1 the arm holds the table level (lwr-sim's q0 swept in both the demonstrations
+# and the reproductions: the same tool position, its frame the base's), README "The scene".
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out/seeds}
@@ -15,6 +18,9 @@ trap 'rm -rf "$copy"' EXIT
 cp -r pipelines urdf "$copy/"
 for s in $seeds; do
   sed "s/^    seed: 1,/    seed: $s,/" pipelines/assembly.ron > "$copy/pipelines/assembly.ron"
+  if [ "${LEVEL:-0}" = 1 ]; then
+    sed -i 's/^            sweep: \[$/            sweep: [ ("lwr.q0", ["[0.0, 1.0593, 0.0, -0.6842, 0.0, -1.7435, 0.0]"]),/' "$copy/pipelines/assembly.ron"
+  fi
   target/release/supple run "$copy/pipelines/assembly.ron" --out "$out/seed$s" --quiet
 done
 python3 - "$out" $seeds <<'PY'
@@ -31,4 +37,15 @@ for s in seeds:
         (st, co), (sst, sco) = split("relative_error"), split("relative_error_steady")
         ratio = lambda t: sum(x for i, x in enumerate(t) if i != c) / (len(t) - 1) / t[c]
         print(f"| {s} | {name} | {pct(st)} / {co*100:.1f} % | {pct(sst)} / {sco*100:.1f} % | {e['stiff_to_compliant_ratio']:.2f} ({ratio(e['truth_trace']):.2f} / {ratio(e['truth_trace_steady']):.2f}) |")
+print()
+print("| seed | stiff components for the four legs | legs: stiffness screwing / moving | centre, upside down | deflection while screwing |")
+print("|---|---|---|---|---|")
+for s in seeds:
+    r = json.load(open(f"{out}/seed{s}/report.json"))
+    legs = [t for t in r["reproductions"] if t["situation"].startswith("Leg")]
+    other = [t for t in r["reproductions"] if not t["situation"].startswith("Leg")]
+    comps = {d["stiff_component"] for d in r["demonstrations"]}
+    rat = [t["screwing_to_moving_ratio"] for t in legs]
+    dfl = [t["deflection_screwing_mm"] for t in legs]
+    print(f"| {s} | {len(comps)} | {min(rat):.1f}-{max(rat):.1f}× | {', '.join(format(t['screwing_to_moving_ratio'], '.2f') + '×' for t in other)} | {min(dfl):.1f}-{max(dfl):.1f} mm |")
 PY

@@ -85,7 +85,10 @@ impl Motion<'_> {
                 self.times.len()
             )));
         }
-        if self.demo_starts.first() != Some(&0) || self.demo_starts.windows(2).any(|w| w[0] >= w[1]) || self.demo_starts.iter().any(|&s| s >= n) {
+        if self.demo_starts.first() != Some(&0)
+            || self.demo_starts.windows(2).any(|w| w[0] >= w[1])
+            || self.demo_starts.iter().any(|&s| s >= n)
+        {
             return Err(EstimatorError(format!(
                 "demonstration starts {:?}: expected ascending indices below {n}, the first 0",
                 &self.demo_starts[..self.demo_starts.len().min(8)]

@@ -128,7 +128,9 @@ fn solve(z: &[Vec9], f: &[[f64; 3]], w: &[f64], motion: &Motion<'_>, resid: &mut
     // scaled to unit diagonal so that metres, m/s and m/s² compare
     let scale = Vec9::from_iterator(s.diagonal().iter().map(|v| if *v > 0.0 { 1.0 / v.sqrt() } else { 0.0 }));
     if scale.iter().any(|v| *v == 0.0) {
-        return Err(EstimatorError("the tool does not move in every direction while this component is active: its impedance is not observable".into()));
+        return Err(EstimatorError(
+            "the tool does not move in every direction while this component is active: its impedance is not observable".into(),
+        ));
     }
     let sn = Mat9::from_fn(|a, b| s[(a, b)] * scale[a] * scale[b]);
     let e = sn.symmetric_eigenvalues();
@@ -218,7 +220,8 @@ pub struct Impedance(pub ImpedanceOptions);
 impl Estimator for Impedance {
     fn estimate(&self, _: &ComponentData<'_>) -> Result<[f64; 9], EstimatorError> {
         Err(EstimatorError(
-            "the impedance estimator needs the tool's positions and times beside Eq. (5)'s data; the fit job and `supple fit` give them".into(),
+            "the impedance estimator needs the tool's positions and times beside Eq. (5)'s data; the fit job and `supple fit` give them"
+                .into(),
         ))
     }
     fn estimate_with_motion(&self, data: &ComponentData<'_>, motion: &Motion<'_>) -> Result<[f64; 9], EstimatorError> {
@@ -257,7 +260,8 @@ mod tests {
         let frame = Normal::new(0.0, 0.0005).unwrap();
         let sensor = Normal::new(0.0, 0.05).unwrap();
         let (k, d) = (mat3(&K), mat3(&D));
-        let mut c = Case { offsets: vec![], forces: vec![], weights: vec![], cov: vec![], positions: vec![], times: vec![], starts: vec![] };
+        let mut c =
+            Case { offsets: vec![], forces: vec![], weights: vec![], cov: vec![], positions: vec![], times: vec![], starts: vec![] };
         for m in 0..4 {
             c.starts.push(c.times.len());
             let rest = Vector3::new(0.1 * m as f64, -0.05 * m as f64, 0.3);

@@ -107,16 +107,7 @@ impl<'a> Em<'a> {
         }
         let log_priors: Vec<f64> = m.priors.iter().map(|&v| if v > 0.0 { v.ln() } else { f64::NEG_INFINITY }).collect();
         let model =
-            EModel {
-                d,
-                p,
-                k,
-                mu: &m.mu,
-                chol: &self.chol,
-                inv_diag: &self.inv_diag,
-                consts: &self.consts,
-                log_priors: &log_priors,
-            };
+            EModel { d, p, k, mu: &m.mu, chol: &self.chol, inv_diag: &self.inv_diag, consts: &self.consts, log_priors: &log_priors };
         let pl = partial_len(d);
         let nc = n.div_ceil(CHUNK);
         self.shift.clone_from(&m.mu);
@@ -136,11 +127,18 @@ impl<'a> Em<'a> {
             let mut x = vec![0.0; p * d * CHUNK];
             for (start, mut hs, llc, out) in g {
                 let len = llc.len();
-                src.fill(start, len, &mut x);
-                estep_chunk(&model, &x[..p * d * len], &mut hs, llc);
+                // the held frame-local data are read where they are; else the chunk's made
+                let (xc, stride) = match src.view(start) {
+                    Some(v) => v,
+                    None => {
+                        src.fill(start, len, &mut x);
+                        (&x[..p * d * len], len)
+                    }
+                };
+                estep_chunk(&model, xc, stride, &mut hs, llc);
                 if let Some(out) = out {
                     let hr: Vec<&[f64]> = hs.iter().map(|h| &**h).collect();
-                    mstep_chunk(&x[..p * d * len], &hr, shift, d, p, k, len, out);
+                    mstep_chunk(xc, stride, &hr, shift, d, p, k, len, out);
                 }
             }
         };
@@ -167,9 +165,15 @@ impl<'a> Em<'a> {
             for (c, out) in outs.chunks_mut(k * p * pl).enumerate() {
                 let start = (first + c) * CHUNK;
                 let len = CHUNK.min(n - start);
-                self.src.fill(start, len, &mut x);
+                let (xc, stride) = match self.src.view(start) {
+                    Some(v) => v,
+                    None => {
+                        self.src.fill(start, len, &mut x);
+                        (&x[..p * d * len], len)
+                    }
+                };
                 let hr: Vec<&[f64]> = (0..k).map(|i| &self.h[i * n + start..i * n + start + len]).collect();
-                mstep_chunk(&x[..p * d * len], &hr, &shift, d, p, k, len, out);
+                mstep_chunk(xc, stride, &hr, &shift, d, p, k, len, out);
             }
         };
         if t == 1 {

@@ -1,5 +1,6 @@
 //! The EM kernels over one chunk's frame-local data (laid out per frame and dimension:
-//! `x[(j * D + c) * len + t]` for the chunk's point t, made by `LocalSource::fill`).
+//! `x[(j * D + c) * stride + t]` for the chunk's point t: a chunk made by
+//! `LocalSource::fill`, stride its length, or the held data themselves, stride N).
 //!
 //! Both work on chunks of [`CHUNK`] points, so each thread's data stays in its L2 and a
 //! result never depends on the thread count (partial sums are reduced in chunk order).
@@ -92,29 +93,30 @@ pub(crate) struct EModel<'a> {
     pub log_priors: &'a [f64],
 }
 
-/// E-step for one chunk of `ll.len()` points whose frame-local data are `x`: `h[i]` (one
+/// E-step for one chunk of `ll.len()` points whose frame-local data are `x` (row stride
+/// `stride`, see the module): `h[i]` (one
 /// slice per component, of the chunk's length) gets the responsibilities, `ll` each
 /// point's log-likelihood.
-pub(crate) fn estep_chunk(s: &EModel<'_>, x: &[f64], h: &mut [&mut [f64]], ll: &mut [f64]) {
+pub(crate) fn estep_chunk(s: &EModel<'_>, x: &[f64], stride: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
         if fast_path() {
             // SAFETY: AVX2 and FMA are present, checked just above.
-            unsafe { estep_chunk_avx2(s, x, h, ll) };
+            unsafe { estep_chunk_avx2(s, x, stride, h, ll) };
             return;
         }
     }
-    estep_chunk_body::<Plain>(s, x, h, ll)
+    estep_chunk_body::<Plain>(s, x, stride, h, ll)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn estep_chunk_avx2(s: &EModel<'_>, x: &[f64], h: &mut [&mut [f64]], ll: &mut [f64]) {
-    estep_chunk_body::<Fused>(s, x, h, ll)
+unsafe fn estep_chunk_avx2(s: &EModel<'_>, x: &[f64], stride: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
+    estep_chunk_body::<Fused>(s, x, stride, h, ll)
 }
 
 #[inline(always)]
-fn estep_chunk_body<A: Arith>(s: &EModel<'_>, xs: &[f64], h: &mut [&mut [f64]], ll: &mut [f64]) {
+fn estep_chunk_body<A: Arith>(s: &EModel<'_>, xs: &[f64], stride: usize, h: &mut [&mut [f64]], ll: &mut [f64]) {
     let (d, p, k) = (s.d, s.p, s.k);
     let len = ll.len();
     let mut z = [0.0f64; 16 * EB];
@@ -133,7 +135,7 @@ fn estep_chunk_body<A: Arith>(s: &EModel<'_>, xs: &[f64], h: &mut [&mut [f64]], 
             h[i][b0..b0 + m].fill(s.log_priors[i]);
         }
         for j in 0..p {
-            let x = &xs[j * d * len..(j + 1) * d * len];
+            let x = &xs[j * d * stride..];
             for i in 0..k {
                 let pair = i * p + j;
                 let l = &s.chol[pair * d * d..(pair + 1) * d * d];
@@ -145,7 +147,7 @@ fn estep_chunk_body<A: Arith>(s: &EModel<'_>, xs: &[f64], h: &mut [&mut [f64]], 
                     ($($dd:literal)*) => {
                         match d {
                             $($dd => {
-                                epair_fixed::<A, $dd>(x, len, base, l, inv, mu, cst, &mut h[i][b0..b0 + m]);
+                                epair_fixed::<A, $dd>(x, stride, base, l, inv, mu, cst, &mut h[i][b0..b0 + m]);
                                 continue;
                             })*
                             _ => {}
@@ -158,7 +160,7 @@ fn estep_chunk_body<A: Arith>(s: &EModel<'_>, xs: &[f64], h: &mut [&mut [f64]], 
                 for r in 0..d {
                     let (done, cur) = z.split_at_mut(r * EB);
                     let zr = &mut cur[..m];
-                    let xr = &x[r * len + b0..r * len + b0 + m];
+                    let xr = &x[r * stride + b0..r * stride + b0 + m];
                     let mr = mu[r];
                     for t in 0..m {
                         zr[t] = xr[t] - mr;
@@ -273,7 +275,7 @@ fn epair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, base: usize, l: &[
 /// accumulated with its D − r sums in registers.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], hr: &[f64], c0: &[f64], len: usize, o: &mut [f64]) {
+fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], stride: usize, hr: &[f64], c0: &[f64], len: usize, o: &mut [f64]) {
     const SB: usize = 64;
     let mut sh = [0.0f64; D];
     sh.copy_from_slice(&c0[..D]);
@@ -289,7 +291,7 @@ fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], hr: &[f64], c0: &[f64], len:
         let mut wv = [0.0f64; SB];
         wv[..m].copy_from_slice(w);
         for c in 0..D {
-            let xc = &x[c * len + b0..c * len + b0 + m];
+            let xc = &x[c * stride + b0..c * stride + b0 + m];
             let (ce, wc) = (&mut cen[c], &mut wcen[c]);
             for t in 0..m {
                 ce[t] = xc[t] - sh[c];
@@ -350,14 +352,15 @@ pub(crate) fn partial_len(d: usize) -> usize {
     1 + d + d * (d + 1) / 2
 }
 
-/// M-step sums for one chunk of `len` points, whose frame-local data are `x` (the chunk's,
-/// see the module) and whose responsibilities are `rows[i]` (component i's, `len` values):
+/// M-step sums for one chunk of `len` points, whose frame-local data are `x` with row
+/// stride `stride` (see the module) and whose responsibilities are `rows[i]` (component i's, `len` values):
 /// for each (component i, frame j), with the shift c = `shift[i][j]` (the previous centre,
 /// so the one-pass covariance does not cancel digits), into
 /// `out[(i * p + j) * partial_len(d) ..]`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn mstep_chunk(
     x: &[f64],
+    stride: usize,
     rows: &[&[f64]],
     shift: &[f64],
     d: usize,
@@ -370,11 +373,11 @@ pub(crate) fn mstep_chunk(
     {
         if fast_path() {
             // SAFETY: AVX2 and FMA are present, checked just above.
-            unsafe { mstep_chunk_avx2(x, rows, shift, d, p, k, len, out) };
+            unsafe { mstep_chunk_avx2(x, stride, rows, shift, d, p, k, len, out) };
             return;
         }
     }
-    mstep_chunk_body::<Plain>(x, rows, shift, d, p, k, len, out)
+    mstep_chunk_body::<Plain>(x, stride, rows, shift, d, p, k, len, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -382,6 +385,7 @@ pub(crate) fn mstep_chunk(
 #[allow(clippy::too_many_arguments)]
 unsafe fn mstep_chunk_avx2(
     x: &[f64],
+    stride: usize,
     rows: &[&[f64]],
     shift: &[f64],
     d: usize,
@@ -390,13 +394,14 @@ unsafe fn mstep_chunk_avx2(
     len: usize,
     out: &mut [f64],
 ) {
-    mstep_chunk_body::<Fused>(x, rows, shift, d, p, k, len, out)
+    mstep_chunk_body::<Fused>(x, stride, rows, shift, d, p, k, len, out)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn mstep_chunk_body<A: Arith>(
     xs: &[f64],
+    stride: usize,
     rows: &[&[f64]],
     shift: &[f64],
     d: usize,
@@ -410,7 +415,7 @@ fn mstep_chunk_body<A: Arith>(
     let mut cen = vec![0.0f64; d * MB];
     let mut wcen = vec![0.0f64; d * MB];
     for j in 0..p {
-        let x = &xs[j * d * len..(j + 1) * d * len];
+        let x = &xs[j * d * stride..];
         for i in 0..k {
             let c0 = &shift[(i * p + j) * d..(i * p + j + 1) * d];
             let hr = rows[i];
@@ -418,7 +423,7 @@ fn mstep_chunk_body<A: Arith>(
                 ($($dd:literal)*) => {
                     match d {
                         $($dd => {
-                            mpair_fixed::<A, $dd>(x, hr, c0, len, &mut out[(i * p + j) * pl..(i * p + j + 1) * pl]);
+                            mpair_fixed::<A, $dd>(x, stride, hr, c0, len, &mut out[(i * p + j) * pl..(i * p + j + 1) * pl]);
                             continue;
                         })*
                         _ => {}
@@ -438,7 +443,7 @@ fn mstep_chunk_body<A: Arith>(
                     }
                 }
                 for c in 0..d {
-                    let xc = &x[c * len + b0..c * len + b0 + m];
+                    let xc = &x[c * stride + b0..c * stride + b0 + m];
                     let ce = &mut cen[c * MB..c * MB + m];
                     let wc = &mut wcen[c * MB..c * MB + m];
                     let a = &mut acc[(1 + c) * MB..(1 + c) * MB + m];

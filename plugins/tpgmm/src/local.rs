@@ -71,6 +71,12 @@ impl<'a> LocalSource<'a> {
         self.stored.is_some()
     }
 
+    /// Where the frame-local data are held: those from point `start` on, with their row
+    /// stride (N), for the kernels to read in place of a copy.
+    pub fn view(&self, start: usize) -> Option<(&[f64], usize)> {
+        self.stored.as_ref().map(|all| (&all[start..], self.frame_of.len()))
+    }
+
     /// The frame-local data of points `start .. start + len` into `out`, laid out
     /// `out[(j * D + c) * len + t]` (t counted from `start`).
     pub fn fill(&self, start: usize, len: usize, out: &mut [f64]) {

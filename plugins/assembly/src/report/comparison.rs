@@ -72,7 +72,9 @@ pub(super) fn paper_comparison(estimators: &serde_json::Map<String, Value>, demo
         }
     }
     let nums = |v: &Value| -> Vec<f64> { v.as_array().into_iter().flatten().filter_map(|x| x.as_f64()).collect() };
-    let span = |v: &[f64]| format!("{:.1}-{:.1} %", v.iter().copied().fold(f64::INFINITY, f64::min) * 100.0, v.iter().copied().fold(0.0, f64::max) * 100.0);
+    let span = |v: &[f64]| {
+        format!("{:.1}-{:.1} %", v.iter().copied().fold(f64::INFINITY, f64::min) * 100.0, v.iter().copied().fold(0.0, f64::max) * 100.0)
+    };
     let joint = estimators.get("impedance").map(|e| span(&nums(&e["relative_error_steady"])));
     if let Some(e) = estimators.get("wls-higham") {
         let errs = nums(&e["relative_error"]);

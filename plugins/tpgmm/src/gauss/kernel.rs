@@ -209,7 +209,14 @@ impl<const D: usize> Kernel<D> {
     /// block pairs where A⁻¹ is block-diagonal (a third of the dense product's
     /// multiply-adds), densely otherwise.
     #[inline(always)]
-    fn add_frame_term<A: Arith>(gp: &GroupPair<D>, ai: &[[f64; D]; D], ainv_b: &[f64; D], blocks: bool, lam: &mut [[Lanes; D]; D], eta: &mut [Lanes; D]) {
+    fn add_frame_term<A: Arith>(
+        gp: &GroupPair<D>,
+        ai: &[[f64; D]; D],
+        ainv_b: &[f64; D],
+        blocks: bool,
+        lam: &mut [[Lanes; D]; D],
+        eta: &mut [Lanes; D],
+    ) {
         if blocks {
             for ra in (0..D).step_by(3) {
                 for rb in (ra..D).step_by(3) {
@@ -379,7 +386,7 @@ impl<const D: usize> Kernel<D> {
             let bj = &b[j * D..(j + 1) * D];
             let mut is_id = bj.iter().all(|&v| v == 0.0);
             // one pass: the identity, and whether every entry off the 3 × 3 blocks is 0
-            let mut off_blocks = D % 3 != 0;
+            let mut off_blocks = !D.is_multiple_of(3);
             for r in 0..D {
                 for c in 0..D {
                     let v = aj[r * D + c];
