@@ -201,7 +201,11 @@ pub fn impedance_fit(data: &ComponentData<'_>, motion: &Motion<'_>, opts: &Imped
             w[j] = nw;
         }
         rounds += 1;
-        b = solve(&z, data.forces, &w, motion, &mut resid)?;
+        match solve(&z, data.forces, &w, motion, &mut resid) {
+            Ok(nb) => b = nb,
+            // the biweight left too few steps to see every direction: the round before stands
+            Err(_) => break,
+        }
         if change < 1e-6 {
             break;
         }

@@ -192,6 +192,11 @@ impl<'a> Em<'a> {
 
     /// The M-step from the sums [`Em::e_step_with_sums`] made, into `m` (the model that
     /// E-step ran on).
+    ///
+    /// # Panics
+    ///
+    /// Where the last pass made no sums (no [`Em::e_step_with_sums`] since the last
+    /// [`Em::e_step`]): a caller's mistake, not the data's.
     pub fn m_step_from_sums(&self, m: &mut TpGmm, reg: f64) {
         assert!(!self.partials.is_empty(), "m_step_from_sums after an e_step_with_sums");
         finish_m_step(&self.partials, &self.shift, self.d, self.p, self.k, m, reg);
