@@ -110,7 +110,9 @@ impl<'a> Em<'a> {
             EModel { d, p, k, mu: &m.mu, chol: &self.chol, inv_diag: &self.inv_diag, consts: &self.consts, log_priors: &log_priors };
         let pl = partial_len(d);
         let nc = n.div_ceil(CHUNK);
-        self.shift.clone_from(&m.mu);
+        if sums {
+            self.shift.clone_from(&m.mu);
+        }
         self.partials.resize(if sums { nc * k * p * pl } else { 0 }, 0.0);
         // Per chunk: its slice of every component's row of h, of ll, and of the sums.
         let mut parts: Vec<ChunkRows<'_>> = Vec::with_capacity(nc);

@@ -451,7 +451,7 @@ pub fn add_stiffness(
 ) -> Result<(), String> {
     let series = crate::stiffness::component_series(model, data, force_vars)?;
     let motion = crate::stiffness::MotionSeries::of(model, data)?;
-    let set = crate::stiffness::estimate(&series, Some(&motion), estimator)?;
+    let set = crate::stiffness::estimate(&series, &motion, estimator)?;
     let nested: Vec<Vec<Vec<f64>>> = set.matrices.iter().map(|m| m.chunks(3).map(|r| r.to_vec()).collect()).collect();
     let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
     summary["estimator"] = serde_json::json!(estimator.provenance().estimator);
@@ -516,14 +516,19 @@ fn truth_at(path: &Path, topic: &str, stamps: &[f64]) -> Result<Vec<([f64; 9], f
     Ok(out)
 }
 
+/// Whether the teacher is blending its two springs at a step of this stiff-phase weight
+/// (neither wholly compliant, below 0.01, nor wholly stiff, above 0.99).
+fn blending(phase: f64) -> bool {
+    (0.01..=0.99).contains(&phase)
+}
+
 /// The teacher's stiffness of one component: its activation-weighted mean over the steps,
-/// or (`steady`) over the steps where the teacher is not blending its two springs (its
-/// stiff-phase weight below 0.01 or above 0.99).
+/// or (`steady`) over the steps where the teacher is not [`blending`].
 fn truth_of_component(weights: &[f64], truth: &[([f64; 9], f64)], steady: bool) -> [f64; 9] {
     let mut kt = [0.0; 9];
     let mut w = 0.0;
     for (h, (t, phase)) in weights.iter().zip(truth) {
-        if steady && (0.01..=0.99).contains(phase) {
+        if steady && blending(*phase) {
             continue;
         }
         w += h;
@@ -802,12 +807,17 @@ impl supple_plugin_api::Job for FitJob {
         }
         fit.model.save(&ctx.out_dir.join("model.ron")).map_err(|e| e.to_string())?;
         // Eq. (5)'s data per component depend on the model and the demonstrations only
-        let series = if p.estimators.is_empty() { vec![] } else { crate::stiffness::component_series(&fit.model, &data, args.force_vars)? };
-        let motion = crate::stiffness::MotionSeries::of(&fit.model, &data)?;
+        let (series, motion) = match p.estimators.is_empty() {
+            true => (vec![], crate::stiffness::MotionSeries::default()),
+            false => (
+                crate::stiffness::component_series(&fit.model, &data, args.force_vars)?,
+                crate::stiffness::MotionSeries::of(&fit.model, &data)?,
+            ),
+        };
         for (name, eparams) in &p.estimators {
             let est =
                 ctx.estimators.create(name, &Params::from_ron(eparams))?.with_max_eigenvalue(p.max_stiffness.unwrap_or(f64::INFINITY));
-            let set = crate::stiffness::estimate(&series, Some(&motion), &est)?;
+            let set = crate::stiffness::estimate(&series, &motion, &est)?;
             let traces: Vec<f64> = set.matrices.iter().map(|m| m[0] + m[4] + m[8]).collect();
             summary["estimators"][name] =
                 serde_json::json!({ "stiffness": set.matrices, "stiffness_trace": traces, "made_by": est.provenance() });
@@ -832,7 +842,7 @@ impl supple_plugin_api::Job for FitJob {
                     .iter()
                     .map(|s| {
                         let all: f64 = s.weights.iter().sum();
-                        let b: f64 = s.weights.iter().zip(&truth).filter(|(_, (_, ph))| (0.01..=0.99).contains(ph)).map(|(h, _)| h).sum();
+                        let b: f64 = s.weights.iter().zip(&truth).filter(|(_, (_, ph))| blending(*ph)).map(|(h, _)| h).sum();
                         b / all
                     })
                     .collect();

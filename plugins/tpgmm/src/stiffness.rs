@@ -64,6 +64,7 @@ pub fn component_series(model: &TpGmm, data: &TaskData, force: [usize; 3]) -> Re
 
 /// The motion behind the series (every component's points): the tool's positions, the
 /// times and where each demonstration starts, for the estimators that use it.
+#[derive(Default)]
 pub struct MotionSeries {
     /// x per step, base frame, m.
     pub positions: Vec<[f64; 3]>,
@@ -89,16 +90,15 @@ impl MotionSeries {
     }
 }
 
-/// Runs an estimator over every component, each result held to the stiffness contract;
-/// with `motion`, the estimator is given it ([`supple_plugin_api::Estimator::estimate_with_motion`]).
-pub fn estimate(series: &[ComponentSeries], motion: Option<&MotionSeries>, estimator: &CheckedEstimator) -> Result<StiffnessSet, String> {
+/// Runs an estimator over every component with the motion behind the points
+/// ([`supple_plugin_api::Estimator::estimate_with_motion`], which is `estimate` for an
+/// estimator that needs none), each result held to the stiffness contract.
+pub fn estimate(series: &[ComponentSeries], motion: &MotionSeries, estimator: &CheckedEstimator) -> Result<StiffnessSet, String> {
     let mut matrices = vec![];
+    let motion = motion.as_motion();
     for (i, s) in series.iter().enumerate() {
         let data = ComponentData { offsets: &s.offsets, forces: &s.forces, weights: &s.weights, covariances: &s.covariances };
-        matrices.push(match motion {
-            Some(m) => estimator.estimate_with_motion(i, &data, &m.as_motion())?,
-            None => estimator.estimate(i, &data)?,
-        });
+        matrices.push(estimator.estimate_with_motion(i, &data, &motion)?);
     }
     let made_by = estimator.provenance().clone();
     Ok(StiffnessSet { estimator: made_by.estimator.clone(), matrices, made_by: Some(made_by) })

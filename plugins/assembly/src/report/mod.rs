@@ -130,10 +130,10 @@ impl Job for ReportJob {
             let Some(e) = fit["estimators"].get(name) else { continue };
             let traces: Vec<f64> =
                 e["stiffness_trace"].as_array().map(|a| a.iter().filter_map(|v| v.as_f64()).collect()).unwrap_or_default();
+            let traces_of = |m: &Matrices| -> Vec<f64> { m.iter().map(|m| if m.len() == 9 { trace(m) } else { f64::NAN }).collect() };
             let truth_m = matrices(&e["truth_stiffness"]);
-            let truth: Vec<f64> = truth_m.iter().map(|m| if m.len() == 9 { trace(m) } else { f64::NAN }).collect();
-            let steady: Vec<f64> =
-                matrices(&e["truth_stiffness_steady"]).iter().map(|m| if m.len() == 9 { trace(m) } else { f64::NAN }).collect();
+            let truth = traces_of(&truth_m);
+            let steady = traces_of(&matrices(&e["truth_stiffness_steady"]));
             ncomp = traces.len();
             // the compliant component is the one the truth makes least stiff
             let compliant = truth.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map(|x| x.0).unwrap_or(0);
