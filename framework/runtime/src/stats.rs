@@ -2,20 +2,20 @@
 //! into a fixed log-linear histogram so that recording a step allocates nothing.
 
 use serde::Serialize;
-use std::time::Duration;
 
 /// Sub-buckets per power of two: quantiles are exact to within 1/32 (about 3%).
 const SUB: usize = 32;
-/// Powers of two covered: 1 ns to about 2^40 ns (18 minutes).
-const OCTAVES: usize = 41;
+/// Powers of two covered: 1 to about 2^44 units (about 1 hour of a 5 GHz time-stamp
+/// counter; the largest is kept exactly beside them).
+const OCTAVES: usize = 45;
 
-/// A histogram of durations in nanoseconds.
+/// A histogram of durations (nanoseconds, or a clock's units).
 #[derive(Clone)]
 pub struct Histogram {
     counts: Box<[u64; SUB * OCTAVES]>,
     n: u64,
     max: u64,
-    sum: u128,
+    sum: u64,
 }
 
 impl Default for Histogram {
@@ -45,11 +45,12 @@ impl Histogram {
         (((SUB + sub) as u64) << shift) + ((1u64 << shift) >> 1)
     }
     /// Adds one duration.
+    #[inline]
     pub fn record(&mut self, ns: u64) {
         self.counts[Self::bucket(ns)] += 1;
         self.n += 1;
         self.max = self.max.max(ns);
-        self.sum += ns as u128;
+        self.sum = self.sum.saturating_add(ns);
     }
     /// How many were recorded.
     pub fn count(&self) -> u64 {
@@ -100,13 +101,22 @@ pub struct Summary {
 }
 
 impl From<&Histogram> for Summary {
+    /// A histogram of nanoseconds.
     fn from(h: &Histogram) -> Self {
+        Summary::of_units(h, 1.0)
+    }
+}
+
+impl Summary {
+    /// A histogram of a clock's units, `ns_per_unit` nanoseconds each.
+    pub fn of_units(h: &Histogram, ns_per_unit: f64) -> Self {
+        let us = |units: f64| units * ns_per_unit / 1e3;
         Summary {
             count: h.count(),
-            p50_us: h.quantile(0.5) as f64 / 1e3,
-            p99_us: h.quantile(0.99) as f64 / 1e3,
-            max_us: h.max() as f64 / 1e3,
-            mean_us: h.mean() / 1e3,
+            p50_us: us(h.quantile(0.5) as f64),
+            p99_us: us(h.quantile(0.99) as f64),
+            max_us: us(h.max() as f64),
+            mean_us: us(h.mean()),
         }
     }
 }
@@ -141,24 +151,27 @@ pub struct NodeTimer {
     pub period: Histogram,
     /// Overruns.
     pub overruns: u64,
-    last_start_ns: Option<u64>,
-    budget_ns: u64,
+    last_start: Option<u64>,
+    /// The node's period, in the units its steps are recorded in.
+    budget: u64,
 }
 
 impl NodeTimer {
-    /// A timer for a node with this period.
-    pub fn new(period: Duration) -> Self {
-        NodeTimer { budget_ns: period.as_nanos() as u64, ..Default::default() }
+    /// A timer for a node whose period is `budget` (in the units its steps are recorded
+    /// in: a step longer is an overrun).
+    pub fn new(budget: u64) -> Self {
+        NodeTimer { budget, ..Default::default() }
     }
-    /// Records one step that started at `start_ns` (a monotonic clock) and took `exec_ns`.
+    /// Records one step that started at `start` (a monotonic clock's reading) and took
+    /// `exec`, in the units of the budget.
     #[inline]
-    pub fn record(&mut self, start_ns: u64, exec_ns: u64) {
-        self.exec.record(exec_ns);
-        if let Some(prev) = self.last_start_ns {
-            self.period.record(start_ns.saturating_sub(prev));
+    pub fn record(&mut self, start: u64, exec: u64) {
+        self.exec.record(exec);
+        if let Some(prev) = self.last_start {
+            self.period.record(start.saturating_sub(prev));
         }
-        self.last_start_ns = Some(start_ns);
-        if exec_ns > self.budget_ns {
+        self.last_start = Some(start);
+        if exec > self.budget {
             self.overruns += 1;
         }
     }

@@ -251,6 +251,38 @@ fn wall_clock_keeps_its_period() {
     assert!((p50 - 5000.0).abs() < 1000.0, "period p50 {p50} µs");
 }
 
+/// The steps are timed by the time-stamp counter in its own units: the report's figures
+/// must still be microseconds of the monotonic clock, and a step longer than its node's
+/// period an overrun.
+#[test]
+fn step_times_and_overruns_are_reported_in_real_time() {
+    let text = r#"Pipeline(name: "busy", clock: Sim(rate_hz: 1000, duration_s: 0.1, seed: 1),
+        nodes: {
+            "gen": (plugin: "signal", params: (shape: Constant, amplitude: [1, 0, 0, 0, 0, 0])),
+            "quick": (plugin: "test-busy", params: (busy_us: 300)),
+            "slow": (plugin: "test-busy", rate_hz: 250, params: (busy_us: 1500)),
+        },
+        links: ["gen.out -> quick.in", "quick.out -> slow.in"])"#;
+    let plan = plan_text("busy.ron", text).unwrap();
+    let report = run(&plan, RunOptions::new(&tmpdir("busy"))).unwrap();
+    let node = |name: &str| report.nodes.iter().find(|n| n.node == name).unwrap();
+    let (quick, slow) = (node("quick"), node("slow"));
+    assert_eq!((quick.exec.count, slow.exec.count), (100, 25));
+    // a spin is never shorter than asked; longer by the machine's other work (shared)
+    for (n, us) in [(quick, 300.0), (slow, 1500.0)] {
+        assert!(n.exec.p50_us >= us * 0.97 && n.exec.p50_us < us * 1.5, "{}: exec p50 {} µs for a {us} µs spin", n.node, n.exec.p50_us);
+        assert!(n.exec.max_us >= n.exec.p99_us && n.exec.p99_us >= n.exec.p50_us, "{}: {:?}", n.node, n.exec);
+    }
+    // the slow node's period is 4 ms, its steps 1.5 ms: none over; the quick one's 1 ms
+    assert_eq!(slow.overruns, 0);
+    let wall_us = report.wall_seconds * 1e6;
+    assert!(slow.period.p50_us > 4.0 * 300.0 + 1500.0 * 0.9 && slow.period.p50_us < wall_us, "{:?}", slow.period);
+    let text = text.replace("busy_us: 300", "busy_us: 1200");
+    let report = run(&plan_text("busy.ron", &text).unwrap(), RunOptions::new(&tmpdir("busy-over"))).unwrap();
+    let quick = report.nodes.iter().find(|n| n.node == "quick").unwrap();
+    assert_eq!(quick.overruns, 100, "every 1.2 ms step of a 1 kHz node is an overrun: {:?}", quick.exec);
+}
+
 #[test]
 fn each_compression_a_recording_asks_for_is_written_and_reads_back_alike() {
     let mut recorded = vec![];

@@ -3,6 +3,7 @@
 //! serialisation). A delayed link (`~>`) reads a copy taken at the end of the previous
 //! tick. Nothing is allocated per tick: slots are reused (`assign`).
 
+use super::step_clock::StepClock;
 use super::RunError;
 use crate::plan::{InputSource, Plan};
 use crate::stats::NodeTimer;
@@ -44,7 +45,7 @@ pub(super) fn step_recorder(nodes: &mut [RtNode], delays: &[Delay], i: usize, no
     let (before, rest) = nodes.split_at_mut(i);
     let (me, after) = rest.split_first_mut().expect("index in range");
     let RtNode { node, outputs, written, seen, wires, .. } = me;
-    let mut bus = Bus { me: i, before, after, delays, wires, seen, outputs, written };
+    let mut bus = Bus { me: i, before, after, delays, wires, seen, outputs, written, stamp: tick + 1 };
     let r = node.step(&mut StepIo::new(now, tick, &mut bus));
     mark_seen(i, before, after, delays, wires, seen);
     r
@@ -61,13 +62,16 @@ pub(super) enum Wire {
 pub(super) struct RtNode {
     pub(super) node: Box<dyn Node>,
     pub(super) outputs: Vec<Slot>,
-    /// Which outputs the current step wrote.
-    pub(super) written: Vec<bool>,
+    /// The tick (+ 1) at which each output was last written: the current step wrote those
+    /// that hold its own, and nothing needs clearing before a step.
+    pub(super) written: Vec<u64>,
     /// The sequence number of each input when the node last stepped.
     pub(super) seen: Vec<u64>,
     pub(super) wires: Vec<Wire>,
     /// It steps every `divisor` ticks.
     pub(super) divisor: u64,
+    /// The tick it steps next.
+    pub(super) due: u64,
     pub(super) timer: NodeTimer,
     /// A source of this process (it may end the run by finishing).
     pub(super) is_source: bool,
@@ -90,7 +94,9 @@ pub(super) struct Bus<'a> {
     pub(super) wires: &'a [Wire],
     pub(super) seen: &'a [u64],
     pub(super) outputs: &'a mut [Slot],
-    pub(super) written: &'a mut [bool],
+    pub(super) written: &'a mut [u64],
+    /// This step's mark in `written` (its tick + 1).
+    pub(super) stamp: u64,
 }
 
 impl Bus<'_> {
@@ -119,14 +125,19 @@ impl StepIoBackend for Bus<'_> {
     #[inline]
     fn output(&mut self, port: usize) -> Option<&mut Msg> {
         let w = self.written.get_mut(port)?;
-        *w = true;
+        *w = self.stamp;
         self.outputs.get_mut(port).map(|s| &mut s.msg)
     }
 }
 
 /// Makes every node of the plan (a mirror for those of another host) with its slots and
 /// wires, before any starts, so that a bad file or parameter stops the run here.
-pub(super) fn make_nodes(plan: &Plan, local: &[bool], ctxs: &[NodeContext]) -> Result<(Vec<RtNode>, Vec<Delay>), RunError> {
+pub(super) fn make_nodes(
+    plan: &Plan,
+    local: &[bool],
+    ctxs: &[NodeContext],
+    clock: &StepClock,
+) -> Result<(Vec<RtNode>, Vec<Delay>), RunError> {
     let mut delays: Vec<Delay> = vec![];
     let mut nodes: Vec<RtNode> = Vec::with_capacity(plan.nodes.len());
     for (i, n) in plan.nodes.iter().enumerate() {
@@ -157,11 +168,12 @@ pub(super) fn make_nodes(plan: &Plan, local: &[bool], ctxs: &[NodeContext]) -> R
         nodes.push(RtNode {
             node,
             outputs: n.ports.outputs.iter().map(|p| Slot { msg: p.ty.default_msg(), seq: 0 }).collect(),
-            written: vec![false; n.ports.outputs.len()],
+            written: vec![0; n.ports.outputs.len()],
             seen: vec![0; n.ports.inputs.len()],
             wires,
             divisor: n.divisor,
-            timer: NodeTimer::new(Duration::from_nanos((1e9 / n.rate_hz) as u64)),
+            due: 0,
+            timer: NodeTimer::new(clock.units_of(Duration::from_nanos((1e9 / n.rate_hz) as u64))),
             is_source: local[i] && n.info.role == Role::Source,
         });
     }

@@ -53,6 +53,9 @@ pub(super) struct Links<'o> {
     mirrored: Vec<Vec<Option<String>>>,
     /// `[node][port]`: the output's index among the tap's.
     tapped: Vec<Vec<Option<usize>>>,
+    /// `[node]`: an output of it is tapped, published or mirrored (else a written output
+    /// is only checked and numbered).
+    handed: Vec<bool>,
     /// The CDR payload being published (its allocation reused).
     encoded: Vec<u8>,
     /// The last sequence number given to a slot written (by a node, or from another host).
@@ -79,6 +82,7 @@ impl<'o> Links<'o> {
             publish: per_output(plan),
             mirrored: per_output(plan),
             tapped: per_output(plan),
+            handed: vec![],
             encoded: Vec::with_capacity(1024),
             seq: 0,
             publish_failures: 0,
@@ -87,6 +91,13 @@ impl<'o> Links<'o> {
         l.open_host_links(plan, local)?;
         l.open_mirror(plan, local)?;
         l.start_tap(plan, local)?;
+        l.handed = (0..plan.nodes.len())
+            .map(|i| {
+                (l.tap.is_some() && l.tapped[i].iter().any(Option::is_some))
+                    || l.publish[i].iter().any(Option::is_some)
+                    || l.mirrored[i].iter().any(Option::is_some)
+            })
+            .collect();
         Ok(l)
     }
 
@@ -234,13 +245,13 @@ impl<'o> Links<'o> {
         plan: &Plan,
         i: usize,
         outputs: &mut [Slot],
-        written: &[bool],
+        written: &[u64],
         now: Time,
         tick: u64,
     ) -> Result<bool, RunError> {
         let mut sent = false;
         for k in 0..outputs.len() {
-            if !written[k] {
+            if written[k] != tick + 1 {
                 continue;
             }
             if !outputs[k].msg.all_finite() {
@@ -252,6 +263,9 @@ impl<'o> Links<'o> {
             }
             self.seq += 1;
             outputs[k].seq = self.seq;
+            if !self.handed[i] {
+                continue;
+            }
             if let (Some(t), Some(ix)) = (self.tap.as_deref_mut(), self.tapped[i][k]) {
                 t.message(ix, now, &outputs[k].msg);
                 sent = true;

@@ -13,6 +13,7 @@ mod bus;
 mod links;
 mod pacing;
 mod report;
+mod step_clock;
 
 use crate::pipeline::ClockSpec;
 use crate::plan::Plan;
@@ -25,6 +26,7 @@ use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+use step_clock::StepClock;
 use supple_msgs::Time;
 use supple_plugin_api::{ClockKind, NodeContext, StepIo};
 
@@ -232,7 +234,10 @@ pub fn node_seed(pipeline_seed: u64, name: &str) -> u64 {
 
 /// The pipeline-clock time of a tick, ns.
 fn tick_time_ns(tick: u64, rate: u32) -> i64 {
-    ((tick as u128 * 1_000_000_000u128) / rate as u128) as i64
+    // whole seconds apart, so that the product fits 64 bits (a 128-bit division costs a
+    // call a tick)
+    let (s, part) = (tick / rate as u64, tick % rate as u64);
+    (s * 1_000_000_000 + part * 1_000_000_000 / rate as u64) as i64
 }
 
 /// Makes every node of the plan (in declaration order), then runs it.
@@ -256,7 +261,8 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
     let local = local_nodes(plan, opts.host.as_ref(), clock)?;
     // A node of another host is a mirror: never made, started or stepped here; its output
     // slots hold what arrives from it.
-    let (mut nodes, delays) = bus::make_nodes(plan, &local, &ctxs)?;
+    let step_clock = StepClock::start();
+    let (mut nodes, delays) = bus::make_nodes(plan, &local, &ctxs, &step_clock)?;
     let links = Links::open(plan, &local, opts.host.take(), opts.mirror.take(), opts.tap.take())?;
     start(plan, &local, &mut nodes, &ctxs, opts.realtime_priority)?;
 
@@ -279,7 +285,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         stop: opts.stop,
         late_ticks: 0,
     };
-    let mut r = Run { plan, local, nodes, delays, links, pacer, handing: Histogram::default() };
+    let mut r = Run { plan, local, nodes, delays, links, pacer, clock: step_clock, handing: Histogram::default() };
     let mut ticks = r.ticks(&mut opts, epoch, epoch_at);
     let wall = base.elapsed().as_secs_f64();
     let tap_counts = r.links.tap.as_mut().map(|t| t.stop().into_iter().collect()).unwrap_or_default();
@@ -371,7 +377,10 @@ struct Run<'p, 'o, 's> {
     delays: Vec<Delay>,
     links: Links<'o>,
     pacer: Pacer<'s>,
-    /// Per tick, the time spent handing outputs to other hosts, ROS 2 and the tap.
+    /// What the steps are timed by.
+    clock: StepClock,
+    /// Per tick, the time spent handing outputs to other hosts, ROS 2 and the tap (in
+    /// the step clock's units).
     handing: Histogram,
 }
 
@@ -399,6 +408,7 @@ impl<'s> Run<'_, '_, 's> {
         let ending: Vec<bool> = self.nodes.iter().map(|n| n.is_source && !n.node.live()).collect();
         let any_source = ending.iter().any(|&e| e);
         let progress_every = total.map(|t| (t / 200).max(1)).unwrap_or(rate as u64);
+        let mut next_progress = progress_every;
         let stop_bound = (opts.stop_timeout_s.max(0.0) * rate as f64).ceil() as u64;
         loop {
             if t.stopping_since.is_none() && opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
@@ -436,7 +446,8 @@ impl<'s> Run<'_, '_, 's> {
                 break;
             }
             t.tick += 1;
-            if t.tick.is_multiple_of(progress_every) {
+            if t.tick == next_progress {
+                next_progress += progress_every;
                 if let Some(cb) = opts.progress.as_mut() {
                     cb(t.tick, total.unwrap_or(0));
                 }
@@ -452,26 +463,28 @@ impl<'s> Run<'_, '_, 's> {
     /// its outputs handed on, then the delayed links' copies.
     fn tick(&mut self, now: Time, tick: u64, stopping: bool) -> Result<(), RunError> {
         let plan = self.plan;
-        let base = self.pacer.base;
         // One clock read per step: a step's start is the previous step's end, so the
-        // scheduler's few nanoseconds of bookkeeping between steps count to the node.
-        let mut t_last = base.elapsed().as_nanos() as u64;
+        // scheduler's few nanoseconds of bookkeeping between steps count to the node. The
+        // reads are the clock's own units, made nanoseconds once, in the report.
+        let mut t_last = self.clock.raw();
         self.links.receive(plan, &mut self.nodes, &self.delays, now, tick)?;
-        let mut handing_ns = 0u64;
+        let mut handing = 0u64;
         for &i in &plan.order {
-            if !self.local[i] || !tick.is_multiple_of(self.nodes[i].divisor) {
+            // a countdown, not `tick % divisor`: a division per node a tick costs more
+            // than the rest of the bookkeeping
+            if !self.local[i] || self.nodes[i].due != tick {
                 continue;
             }
             let (before, rest) = self.nodes.split_at_mut(i);
             let (me, after) = rest.split_first_mut().expect("index in range");
+            me.due += me.divisor;
             let RtNode { node, outputs, written, seen, wires, timer, .. } = me;
-            written.iter_mut().for_each(|w| *w = false);
-            let mut bus = Bus { me: i, before, after, delays: &self.delays, wires, seen, outputs, written };
+            let mut bus = Bus { me: i, before, after, delays: &self.delays, wires, seen, outputs, written, stamp: tick + 1 };
             let mut io = StepIo::new(now, tick, &mut bus);
             io.stopping = stopping;
             let r = node.step(&mut io);
-            let t1 = base.elapsed().as_nanos() as u64;
-            timer.record(t_last, t1 - t_last);
+            let t1 = self.clock.raw();
+            timer.record(t_last, t1.saturating_sub(t_last));
             t_last = t1;
             // what the node has now seen
             mark_seen(i, before, after, &self.delays, wires, seen);
@@ -482,13 +495,13 @@ impl<'s> Run<'_, '_, 's> {
             let handed_from = t_last;
             if self.links.hand(plan, i, outputs, written, now, tick)? {
                 // the next node's time starts after the publication, not charged to it
-                t_last = base.elapsed().as_nanos() as u64;
-                handing_ns += t_last - handed_from;
+                t_last = self.clock.raw();
+                handing += t_last.saturating_sub(handed_from);
             }
         }
         if let Some(t) = self.links.tap.as_mut() {
             t.end_tick(now);
-            self.handing.record(handing_ns + (base.elapsed().as_nanos() as u64 - t_last));
+            self.handing.record(handing + self.clock.raw().saturating_sub(t_last));
         }
         copy_delays(&self.nodes, &mut self.delays);
         Ok(())

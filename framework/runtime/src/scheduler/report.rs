@@ -9,6 +9,7 @@ use supple_plugin_api::ClockKind;
 pub(super) fn report(r: &Run<'_, '_, '_>, t: &Ticks, wall: f64, tap: std::collections::BTreeMap<String, u64>) -> RunReport {
     let (plan, rate) = (r.plan, r.pacer.rate);
     let clock_seconds = t.tick as f64 / rate as f64;
+    let unit = r.clock.ns_per_unit();
     RunReport {
         pipeline: plan.pipeline.name.clone(),
         clock: if r.pacer.clock == ClockKind::Sim { "sim" } else { "wall" },
@@ -28,8 +29,8 @@ pub(super) fn report(r: &Run<'_, '_, '_>, t: &Ticks, wall: f64, tap: std::collec
                 node: pn.name.clone(),
                 plugin: pn.info.name.clone(),
                 rate_hz: pn.rate_hz,
-                exec: Summary::from(&rn.timer.exec),
-                period: Summary::from(&rn.timer.period),
+                exec: Summary::of_units(&rn.timer.exec, unit),
+                period: Summary::of_units(&rn.timer.period, unit),
                 overruns: rn.timer.overruns,
                 counters: rn.node.counters().into_iter().collect(),
             })
@@ -44,6 +45,6 @@ pub(super) fn report(r: &Run<'_, '_, '_>, t: &Ticks, wall: f64, tap: std::collec
             .map(|f| RemoteInput { key: f.key.clone(), delivered: f.delivered, refused: f.refused, overflowed: f.sub.overflowed() })
             .collect(),
         tap,
-        handing: if r.handing.count() > 0 { Some(Summary::from(&r.handing)) } else { None },
+        handing: if r.handing.count() > 0 { Some(Summary::of_units(&r.handing, unit)) } else { None },
     }
 }

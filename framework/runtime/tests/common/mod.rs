@@ -75,11 +75,56 @@ impl Node for Live {
     }
 }
 
+/// A processor for tests whose step takes `busy_us` µs of the monotonic clock (a spin),
+/// passing its input on.
+pub struct TestBusy;
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BusyParams {
+    busy_us: u64,
+}
+
+impl Plugin for TestBusy {
+    fn info(&self) -> PluginInfo {
+        PluginInfo {
+            name: "test-busy".into(),
+            role: Role::Processor,
+            doc: "test".into(),
+            params: vec![ParamSpec::required("busy_us", "u64", "how long a step takes, µs")],
+        }
+    }
+    fn ports(&self, params: &Params) -> Result<Ports, ParamError> {
+        let _: BusyParams = params.parse()?;
+        Ok(Ports { inputs: vec![Port::new("in", MsgType::WrenchStamped, "")], outputs: vec![Port::new("out", MsgType::WrenchStamped, "")] })
+    }
+    fn create_node(&self, params: &Params, _: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        let p: BusyParams = params.parse()?;
+        Ok(Box::new(Busy(std::time::Duration::from_micros(p.busy_us))))
+    }
+}
+
+struct Busy(std::time::Duration);
+impl Node for Busy {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        let t = std::time::Instant::now();
+        while t.elapsed() < self.0 {
+            std::hint::spin_loop();
+        }
+        if let Some(w) = io.input::<WrenchStamped>(0) {
+            let w = w.clone();
+            *io.output::<WrenchStamped>(0)? = w;
+        }
+        Ok(())
+    }
+}
+
 pub fn registry() -> Registry {
     let mut r = Registry::default();
     supple_runtime::builtin::register(|p| r.register_boxed(p));
     r.register(TestGain);
     r.register(TestLive);
+    r.register(TestBusy);
     r
 }
 
