@@ -29,6 +29,7 @@ mod local;
 pub mod model;
 pub mod node;
 pub mod policy;
+pub mod spd3;
 pub mod stiffness;
 
 pub use data::{read_csv, TaskData};

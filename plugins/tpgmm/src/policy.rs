@@ -2,7 +2,8 @@
 //! current frames gives the activations h_i (Eq. 2) and centres µ̂_i (Eq. 1); the robot
 //! is commanded K = Σ h_i KP_i, with its eigenvalues clamped to [K min, K max], and
 //! F = Σ h_i KP_i (µ̂x_i − x), bounded in norm by F max (Eq. 5). Damping follows the
-//! stiffness: D = V diag(2ζ √(λ m)) Vᵀ in K's eigenbasis.
+//! stiffness: D = V diag(2ζ √(λ m)) Vᵀ in K's eigenbasis, that is 2ζ√m · K^½ (in closed
+//! form, `spd3`, when no eigenvalue is clamped).
 //!
 //! Optionally the activations pass a first-order low-pass filter of time constant
 //! `activation_tau_s` before they weigh the stiffness and force. Why: when reproducing,
@@ -16,6 +17,7 @@
 
 use crate::gauss::{kernel_for, StepError, StepKernel};
 use crate::model::TpGmm;
+use crate::spd3;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use serde::Deserialize;
 
@@ -96,8 +98,12 @@ pub struct Policy {
     filtered: bool,
 }
 
-/// Damping for a stiffness in its eigenbasis: 2ζ√(λ m) per direction.
+/// Damping for a stiffness in its eigenbasis: 2ζ√(λ m) per direction (2ζ√m · K^½ in
+/// closed form where K is positive definite).
 pub fn damping_for(k: &Matrix3<f64>, ratio: f64, mass: f64) -> Matrix3<f64> {
+    if let Some(root) = spd3::spd_sqrt(k, &spd3::symmetric_eigenvalues(k)) {
+        return root * (2.0 * ratio * mass.sqrt());
+    }
     let e = SymmetricEigen::new(*k);
     let d = e.eigenvalues.map(|l| 2.0 * ratio * (l.max(0.0) * mass).sqrt());
     e.eigenvectors * Matrix3::from_diagonal(&d) * e.eigenvectors.transpose()
@@ -169,11 +175,7 @@ impl Policy {
             self.cmd.attractors[i] = [att.x, att.y, att.z];
         }
         let k = (k + k.transpose()) * 0.5;
-        let e = SymmetricEigen::new(k);
-        let lam = e.eigenvalues.map(|l| l.clamp(self.cfg.k_min, self.cfg.k_max));
-        let kc = e.eigenvectors * Matrix3::from_diagonal(&lam) * e.eigenvectors.transpose();
-        let dv = lam.map(|l| 2.0 * self.cfg.damping_ratio * (l * self.cfg.mass).sqrt());
-        let dc = e.eigenvectors * Matrix3::from_diagonal(&dv) * e.eigenvectors.transpose();
+        let (kc, dc) = self.limited(&k);
         let norm = f.norm();
         if norm > self.cfg.f_max {
             f *= self.cfg.f_max / norm;
@@ -185,6 +187,25 @@ impl Policy {
         self.cmd.damping = arr9(&((dc + dc.transpose()) * 0.5));
         self.cmd.force = [f.x, f.y, f.z];
         Ok(&self.cmd)
+    }
+
+    /// K with its eigenvalues clamped to the limits, and its damping 2ζ√m · K^½. A blend
+    /// of stiffnesses within the limits is within them (its eigenvalues lie between the
+    /// blended ones'), so K stays as it is and its root comes in closed form (`spd3`);
+    /// a model with a stiffness outside the limits takes the eigendecomposition.
+    fn limited(&self, k: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+        let gain = 2.0 * self.cfg.damping_ratio * self.cfg.mass.sqrt();
+        let lam = spd3::symmetric_eigenvalues(k);
+        if lam[2] >= self.cfg.k_min && lam[0] <= self.cfg.k_max {
+            if let Some(root) = spd3::spd_sqrt(k, &lam) {
+                return (*k, root * gain);
+            }
+        }
+        let e = SymmetricEigen::new(*k);
+        let lam = e.eigenvalues.map(|l| l.clamp(self.cfg.k_min, self.cfg.k_max));
+        let kc = e.eigenvectors * Matrix3::from_diagonal(&lam) * e.eigenvectors.transpose();
+        let dv = lam.map(|l| gain * l.sqrt());
+        (kc, e.eigenvectors * Matrix3::from_diagonal(&dv) * e.eigenvectors.transpose())
     }
 
     /// The step kernel (µ̂, h of the last step).

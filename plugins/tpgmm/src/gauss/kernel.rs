@@ -64,6 +64,20 @@ pub(super) struct Kernel<const D: usize> {
     pos_cov: Vec<f64>,
 }
 
+/// Every value finite, without an early exit, so that the check is four values to an
+/// instruction (an exit at each value made it a thirteenth of the step).
+#[inline(always)]
+fn all_finite(v: &[f64]) -> bool {
+    let mut ok = [true; L];
+    let mut chunks = v.chunks_exact(L);
+    for c in &mut chunks {
+        for q in 0..L {
+            ok[q] &= c[q].is_finite();
+        }
+    }
+    chunks.remainder().iter().fold(ok.iter().all(|&o| o), |o, x| o & x.is_finite())
+}
+
 #[inline(always)]
 fn lanes(f: impl Fn(usize) -> f64) -> Lanes {
     [f(0), f(1), f(2), f(3)]
@@ -207,16 +221,35 @@ impl<const D: usize> Kernel<D> {
 
     /// Λ += A⁻ᵀ P A⁻¹ and η += A⁻ᵀ (P µ + P A⁻¹ b) for one frame, every lane; by 3 × 3
     /// block pairs where A⁻¹ is block-diagonal (a third of the dense product's
-    /// multiply-adds), densely otherwise.
+    /// multiply-adds), densely otherwise. The block pairs write each entry of Λ once, so
+    /// Λ need not hold the sum so far: `onto` gives it (Λ = onto + term, the bits of a
+    /// copy and an add, without the 2.6 kB copy), and `fresh` says there is none (Λ =
+    /// term).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn add_frame_term<A: Arith>(
         gp: &GroupPair<D>,
         ai: &[[f64; D]; D],
         ainv_b: &[f64; D],
         blocks: bool,
+        onto: Option<&[[Lanes; D]; D]>,
+        fresh: bool,
         lam: &mut [[Lanes; D]; D],
         eta: &mut [Lanes; D],
     ) {
+        if !blocks {
+            // the dense product sums into Λ
+            if let Some(o) = onto {
+                *lam = *o;
+            } else if fresh {
+                *lam = [[[0.0; L]; D]; D];
+            }
+        }
+        let put = |to: &mut Lanes, from: Option<&Lanes>, v: &Lanes| match from {
+            Some(f) => *to = lanes(|l| f[l] + v[l]),
+            None if fresh => *to = *v,
+            None => *to = lanes(|l| to[l] + v[l]),
+        };
         if blocks {
             for ra in (0..D).step_by(3) {
                 for rb in (ra..D).step_by(3) {
@@ -233,13 +266,9 @@ impl<const D: usize> Kernel<D> {
                         for c in 0..3 {
                             let (b0, b1, b2) = (ai[ra][ra + r], ai[ra + 1][ra + r], ai[ra + 2][ra + r]);
                             let v = lanes(|l| A::fma(b2, t[2][c][l], A::fma(b1, t[1][c][l], b0 * t[0][c][l])));
-                            for l in 0..L {
-                                lam[ra + r][rb + c][l] += v[l];
-                            }
+                            put(&mut lam[ra + r][rb + c], onto.map(|o| &o[ra + r][rb + c]), &v);
                             if rb != ra {
-                                for l in 0..L {
-                                    lam[rb + c][ra + r][l] += v[l];
-                                }
+                                put(&mut lam[rb + c][ra + r], onto.map(|o| &o[rb + c][ra + r]), &v);
                             }
                         }
                     }
@@ -320,7 +349,7 @@ impl<const D: usize> Kernel<D> {
             }
             for r in c + 1..D {
                 let lrc = w[r][c];
-                for t in c + 1..=r {
+                for t in c + 1..r + 1 {
                     let ltc = w[t][c];
                     for q in 0..L {
                         w[r][t][q] = A::fma(-lrc[q], ltc[q], w[r][t][q]);
@@ -441,7 +470,7 @@ impl<const D: usize> Kernel<D> {
                 b.len()
             )));
         }
-        if !xi.iter().chain(a).chain(b).all(|v| v.is_finite()) {
+        if !(all_finite(xi) & all_finite(a) & all_finite(b)) {
             return Err(StepError::NotFinite);
         }
         self.set_frames::<A>(xi, a, b)?;
@@ -451,8 +480,10 @@ impl<const D: usize> Kernel<D> {
             let lam = &mut self.chol[g];
             let mut eta = [[0.0f64; L]; D];
             let mut logp = self.log_priors[g];
-            // Λ and η start as the first identity frame's term (0 + x is x, to the bit)
+            // Λ and η start as the first identity frame's term (0 + x is x, to the bit);
+            // where a pose frame follows it, that term is added as Λ is written
             let mut fresh = true;
+            let mut onto: Option<&[[Lanes; D]; D]> = None;
             for j in 0..p {
                 let gp = &self.pairs[g * p + j];
                 // the activation's z = L⁻¹X − L⁻¹µ, by columns: independent multiply-adds,
@@ -476,13 +507,14 @@ impl<const D: usize> Kernel<D> {
                 for q in 0..L {
                     logp[q] += gp.cst[q] - 0.5 * qf[q];
                 }
-                if fresh && !self.identity[j] {
-                    *lam = [[[0.0; L]; D]; D];
-                }
                 if self.identity[j] {
                     if fresh {
-                        *lam = gp.prec;
                         eta = gp.prec_mu;
+                        if j + 1 < p && !self.identity[j + 1] && self.blocks[j + 1] {
+                            onto = Some(&gp.prec);
+                        } else {
+                            *lam = gp.prec;
+                        }
                     } else {
                         for r in 0..D {
                             for c in 0..D {
@@ -496,7 +528,9 @@ impl<const D: usize> Kernel<D> {
                         }
                     }
                 } else {
-                    Self::add_frame_term::<A>(gp, &self.ainv[j], &self.ainv_b[j], self.blocks[j], lam, &mut eta);
+                    let from = onto.take();
+                    let first = fresh;
+                    Self::add_frame_term::<A>(gp, &self.ainv[j], &self.ainv_b[j], self.blocks[j], from, first, lam, &mut eta);
                 }
                 fresh = false;
             }
