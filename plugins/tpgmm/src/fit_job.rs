@@ -217,11 +217,25 @@ pub fn load_demos(files: &[PathBuf], args: &FitArgs, threads: usize, progress: &
         };
         parts.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(r.map(|()| part));
     };
+    // each thread says when it has finished, so that the load ends with the last file, not
+    // at the next of the progress's 50 ms
+    let (finished_tx, finished) = std::sync::mpsc::channel::<()>();
     std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads).map(|_| s.spawn(work)).collect();
-        while !handles.iter().all(|h| h.is_finished()) {
+        for _ in 0..threads {
+            let tx = finished_tx.clone();
+            let work = &work;
+            s.spawn(move || {
+                work();
+                let _ = tx.send(());
+            });
+        }
+        drop(finished_tx);
+        loop {
             progress(done.load(Ordering::Relaxed), total);
-            std::thread::sleep(std::time::Duration::from_millis(50));
+            match finished.recv_timeout(std::time::Duration::from_millis(50)) {
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+                Ok(()) | Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            }
         }
     });
     progress(done.load(Ordering::Relaxed), total);
