@@ -9,12 +9,13 @@
 
 mod csv_table;
 mod mcap_file;
+mod mcap_read;
 mod raw;
 
 pub use csv_table::{tabular, CsvRecorder};
-pub use mcap_file::{
-    read_recording, read_recording_partial, read_recording_partial_topics, read_recording_topics, Backpressure, Compression, McapRecorder,
-    Recording, Topic, Unfinished, WriterStats, CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES,
+pub use mcap_file::{Backpressure, Compression, McapRecorder, WriterStats, CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES};
+pub use mcap_read::{
+    read_recording, read_recording_partial, read_recording_partial_topics, read_recording_topics, Recording, Topic, Unfinished,
 };
 pub use raw::{raw_messages, RawChannel, RawMessage, RawMessages};
 

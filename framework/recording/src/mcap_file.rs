@@ -5,7 +5,6 @@
 //! [`read_recording_partial`] reads.
 
 use crate::{create_partial, RecordingError};
-use mcap::read::Options;
 use mcap::write::NoSeek;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -387,147 +386,10 @@ impl Drop for McapRecorder {
     }
 }
 
-/// One channel of a recording.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Topic {
-    /// Topic name.
-    pub name: String,
-    /// Message type.
-    pub ty: MsgType,
-}
-
-/// A recording read into memory, decoded.
-#[derive(Clone, Debug)]
-pub struct Recording {
-    /// Its topics.
-    pub topics: Vec<Topic>,
-    /// Messages in log-time order: (topic index, log time ns, message).
-    pub messages: Vec<(usize, u64, Msg)>,
-}
-
-impl Recording {
-    /// The topic of that name.
-    pub fn topic(&self, name: &str) -> Option<usize> {
-        self.topics.iter().position(|t| t.name == name)
-    }
-    /// The messages of one topic.
-    pub fn of_topic(&self, index: usize) -> impl Iterator<Item = (u64, &Msg)> {
-        self.messages.iter().filter(move |m| m.0 == index).map(|m| (m.1, &m.2))
-    }
-}
-
-/// Reads and decodes a whole, finished recording; a channel whose schema is not one of
-/// supple's message types, or whose encoding is not CDR, is an error naming it, and so is
-/// an unfinished file (its process was killed: see [`read_recording_partial`]).
-pub fn read_recording(path: &Path) -> Result<Recording, RecordingError> {
-    match read(path, false, None)? {
-        (rec, None) => Ok(rec),
-        (_, Some(u)) => Err(RecordingError { path: path.to_path_buf(), message: format!("{u}; `supple recover` saves what it holds") }),
-    }
-}
-
-/// Where an unfinished recording ends.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Unfinished {
-    /// What the reader met where the readable part ends.
-    pub reason: String,
-}
-
-impl std::fmt::Display for Unfinished {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "the recording is unfinished (its process stopped before completing it): {}", self.reason)
-    }
-}
-
-/// Reads a recording that may be unfinished (the `.tmp` of a process that was killed or
-/// aborted): every message of every whole chunk, and where the readable part ended. A
-/// finished file is read as [`read_recording`] reads it (and its errors are errors).
-pub fn read_recording_partial(path: &Path) -> Result<(Recording, Option<Unfinished>), RecordingError> {
-    read(path, true, None)
-}
-
-/// [`read_recording`], keeping the messages of the topics named in `keep` only: the
-/// others are listed in `topics` but not decoded (a demonstration's reader needs three
-/// topics of a recording that may hold ten, the joint states at 1 kHz among them).
-pub fn read_recording_topics(path: &Path, keep: &[&str]) -> Result<Recording, RecordingError> {
-    match read(path, false, Some(keep))? {
-        (rec, None) => Ok(rec),
-        (_, Some(u)) => Err(RecordingError { path: path.to_path_buf(), message: format!("{u}; `supple recover` saves what it holds") }),
-    }
-}
-
-/// [`read_recording_partial`] keeping only the topics of `keep` (all where None): what a
-/// front-end reads of a recording that may be unfinished.
-pub fn read_recording_partial_topics(path: &Path, keep: Option<&[&str]>) -> Result<(Recording, Option<Unfinished>), RecordingError> {
-    read(path, true, keep)
-}
-
-/// The closing magic of an MCAP file.
-const MAGIC: &[u8] = b"\x89MCAP0\r\n";
-
-fn read(path: &Path, partial: bool, keep: Option<&[&str]>) -> Result<(Recording, Option<Unfinished>), RecordingError> {
-    let fail = |m: String| RecordingError { path: path.to_path_buf(), message: m };
-    let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
-    if !bytes.starts_with(MAGIC) {
-        return Err(fail("not an MCAP file (it does not begin with the MCAP magic)".into()));
-    }
-    let finished = bytes.len() >= 2 * MAGIC.len() && bytes.ends_with(MAGIC);
-    let stream = if finished {
-        mcap::MessageStream::new(&bytes)
-    } else {
-        mcap::MessageStream::new_with_options(&bytes, Options::IgnoreEndMagic.into())
-    }
-    .map_err(|e| fail(format!("not a readable MCAP file: {e}")))?;
-    let mut topics: Vec<Topic> = vec![];
-    let mut by_channel: BTreeMap<u16, (usize, bool)> = BTreeMap::new();
-    let mut messages = vec![];
-    let mut unfinished = None;
-    for m in stream {
-        let m = match m {
-            Ok(m) => m,
-            // an unfinished file ends inside its last chunk (or inside a record)
-            Err(e) if !finished => {
-                unfinished = Some(Unfinished { reason: format!("it ends inside a record ({e})") });
-                break;
-            }
-            Err(e) => return Err(fail(format!("corrupt MCAP data: {e}"))),
-        };
-        let ch = &m.channel;
-        let (idx, kept) = match by_channel.get(&ch.id) {
-            Some(i) => *i,
-            None => {
-                let schema = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
-                let ty = MsgType::parse(&schema)
-                    .ok_or_else(|| fail(format!("topic `{}` has schema `{schema}`, which is not a supple message type", ch.topic)))?;
-                if ch.message_encoding != "cdr" {
-                    return Err(fail(format!("topic `{}` is encoded as `{}`; expected `cdr`", ch.topic, ch.message_encoding)));
-                }
-                topics.push(Topic { name: ch.topic.clone(), ty });
-                let kept = keep.is_none_or(|k| k.contains(&ch.topic.as_str()));
-                by_channel.insert(ch.id, (topics.len() - 1, kept));
-                (topics.len() - 1, kept)
-            }
-        };
-        if !kept {
-            continue;
-        }
-        let msg = topics[idx].ty.decode(&m.data).map_err(|e| fail(format!("topic `{}`, message {}: {e}", ch.topic, m.sequence)))?;
-        messages.push((idx, m.log_time, msg));
-    }
-    if !finished && unfinished.is_none() {
-        unfinished = Some(Unfinished { reason: "it has no summary and no closing magic".into() });
-    }
-    if unfinished.is_some() && !partial {
-        // the strict reader refuses it (with the reason) without sorting what it read
-        return Ok((Recording { topics: vec![], messages: vec![] }, unfinished));
-    }
-    messages.sort_by_key(|m| m.1);
-    Ok((Recording { topics, messages }, unfinished))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mcap_read::{read_recording, read_recording_partial, MAGIC};
     use supple_msgs::WrenchStamped;
 
     fn dir(name: &str) -> supple_testing::Scratch {
