@@ -67,7 +67,12 @@ pub fn kernel_for(model: &TpGmm) -> Result<Box<dyn StepKernel>, String> {
     macro_rules! dispatch {
         ($($d:literal)*) => {
             match model.dim {
-                $($d => Ok(Box::new(Kernel::<$d>::new(model)?)),)*
+                // the paper's ξ = [x; F; T] with more than four components: eight lanes,
+                // whose two registers' chains interleave (K = 5: 1.86 µs a step against
+                // 2.15 µs, BENCHMARKS.md); every D in eight lanes would double the crate's
+                // build (38 s to 98 s)
+                9 if model.components > 4 => Ok(Box::new(Kernel::<9, 8>::new(model)?)),
+                $($d => Ok(Box::new(Kernel::<$d, 4>::new(model)?)),)*
                 d => Err(format!("the step kernel supports D up to {MAX_DIM}; the model has D = {d}")),
             }
         };

@@ -26,7 +26,9 @@ fn block_frame(d: usize, r: &mut rand_pcg::Pcg64Mcg) -> (DMatrix<f64>, DVector<f
 
 #[test]
 fn product_and_activations_match_a_direct_computation() {
-    for (d, p, k, seed) in [(9, 2, 5, 1), (3, 2, 3, 2), (6, 3, 2, 3)] {
+    // D = 9 with K > 4 is the kernel's eight lanes (K = 9: two groups, the second one
+    // component and seven copies), every other case four
+    for (d, p, k, seed) in [(9, 2, 5, 1), (3, 2, 3, 2), (6, 3, 2, 3), (9, 2, 3, 4), (9, 2, 9, 5)] {
         let m = model(d, p, k, seed);
         let mut ker = kernel_for(&m).unwrap();
         let mut r = rng(seed + 100);

@@ -23,30 +23,30 @@ use crate::kernels::{Arith, Fused, Plain};
 use crate::linalg::{cholesky, lower_inverse};
 use crate::model::TpGmm;
 
-/// Components per lane group.
-const L: usize = 4;
-type Lanes = [f64; L];
+/// One value of each component of a lane group (L of them: 4, one AVX2 register, or 8
+/// for K > 4, two registers whose chains interleave).
+type Lanes<const L: usize> = [f64; L];
 
 /// One lane group's Gaussians in one frame: the component c of the group in lane c.
-struct GroupPair<const D: usize> {
+struct GroupPair<const D: usize, const L: usize> {
     /// L⁻¹ with Σ = L Lᵀ (lower triangular).
-    linv: [[Lanes; D]; D],
-    linv_mu: [Lanes; D],
+    linv: [[Lanes<L>; D]; D],
+    linv_mu: [Lanes<L>; D],
     /// P = Σ⁻¹ and P µ.
-    prec: [[Lanes; D]; D],
-    prec_mu: [Lanes; D],
+    prec: [[Lanes<L>; D]; D],
+    prec_mu: [Lanes<L>; D],
     /// −½ (log det Σ + D log 2π).
-    cst: Lanes,
+    cst: Lanes<L>,
 }
 
-pub(super) struct Kernel<const D: usize> {
+pub(super) struct Kernel<const D: usize, const L: usize> {
     /// AVX2 and FMA are present (the step's second compilation runs).
     avx2: bool,
     k: usize,
     p: usize,
     groups: usize,
-    pairs: Vec<GroupPair<D>>,
-    log_priors: Vec<Lanes>,
+    pairs: Vec<GroupPair<D, L>>,
+    log_priors: Vec<Lanes<L>>,
     position: [usize; 3],
     has_position: bool,
     // per step, per frame
@@ -57,8 +57,8 @@ pub(super) struct Kernel<const D: usize> {
     ainv_b: Vec<[f64; D]>,
     x_local: Vec<[f64; D]>,
     // per step, per group: the summed precision's factor (for Σ̂)
-    chol: Vec<[[Lanes; D]; D]>,
-    chol_inv_diag: Vec<[Lanes; D]>,
+    chol: Vec<[[Lanes<L>; D]; D]>,
+    chol_inv_diag: Vec<[Lanes<L>; D]>,
     mu_hat: Vec<f64>,
     h: Vec<f64>,
     pos_cov: Vec<f64>,
@@ -68,10 +68,10 @@ pub(super) struct Kernel<const D: usize> {
 /// instruction (an exit at each value made it a thirteenth of the step).
 #[inline(always)]
 fn all_finite(v: &[f64]) -> bool {
-    let mut ok = [true; L];
-    let mut chunks = v.chunks_exact(L);
+    let mut ok = [true; 4];
+    let mut chunks = v.chunks_exact(4);
     for c in &mut chunks {
-        for q in 0..L {
+        for q in 0..4 {
             ok[q] &= c[q].is_finite();
         }
     }
@@ -79,11 +79,11 @@ fn all_finite(v: &[f64]) -> bool {
 }
 
 #[inline(always)]
-fn lanes(f: impl Fn(usize) -> f64) -> Lanes {
-    [f(0), f(1), f(2), f(3)]
+fn lanes<const L: usize>(f: impl Fn(usize) -> f64) -> Lanes<L> {
+    std::array::from_fn(f)
 }
 
-impl<const D: usize> Kernel<D> {
+impl<const D: usize, const L: usize> Kernel<D, L> {
     pub(super) fn new(m: &TpGmm) -> Result<Self, String> {
         let (k, p) = (m.components, m.frames);
         let groups = k.div_ceil(L);
@@ -228,14 +228,14 @@ impl<const D: usize> Kernel<D> {
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn add_frame_term<A: Arith>(
-        gp: &GroupPair<D>,
+        gp: &GroupPair<D, L>,
         ai: &[[f64; D]; D],
         ainv_b: &[f64; D],
         blocks: bool,
-        onto: Option<&[[Lanes; D]; D]>,
+        onto: Option<&[[Lanes<L>; D]; D]>,
         fresh: bool,
-        lam: &mut [[Lanes; D]; D],
-        eta: &mut [Lanes; D],
+        lam: &mut [[Lanes<L>; D]; D],
+        eta: &mut [Lanes<L>; D],
     ) {
         if !blocks {
             // the dense product sums into Λ
@@ -245,7 +245,7 @@ impl<const D: usize> Kernel<D> {
                 *lam = [[[0.0; L]; D]; D];
             }
         }
-        let put = |to: &mut Lanes, from: Option<&Lanes>, v: &Lanes| match from {
+        let put = |to: &mut Lanes<L>, from: Option<&Lanes<L>>, v: &Lanes<L>| match from {
             Some(f) => *to = lanes(|l| f[l] + v[l]),
             None if fresh => *to = *v,
             None => *to = lanes(|l| to[l] + v[l]),
@@ -334,7 +334,7 @@ impl<const D: usize> Kernel<D> {
     /// in place, so that no 9 × 9 × 4 array is copied. False where a lane's Λ is not
     /// positive definite.
     #[inline(always)]
-    fn cholesky_lanes<A: Arith>(w: &mut [[Lanes; D]; D], inv_diag: &mut [Lanes; D]) -> bool {
+    fn cholesky_lanes<A: Arith>(w: &mut [[Lanes<L>; D]; D], inv_diag: &mut [Lanes<L>; D]) -> bool {
         for c in 0..D {
             let s = w[c][c];
             if !s.iter().all(|v| *v > 0.0) {
@@ -362,7 +362,7 @@ impl<const D: usize> Kernel<D> {
 
     /// Solves L Lᵀ x = v in every lane, in place.
     #[inline(always)]
-    fn solve_lanes<A: Arith>(l: &[[Lanes; D]; D], inv_diag: &[Lanes; D], v: &mut [Lanes; D]) {
+    fn solve_lanes<A: Arith>(l: &[[Lanes<L>; D]; D], inv_diag: &[Lanes<L>; D], v: &mut [Lanes<L>; D]) {
         for c in 0..D {
             // forward by columns: each v[r] gets its subtractions in the row form's order
             for q in 0..L {
@@ -483,7 +483,7 @@ impl<const D: usize> Kernel<D> {
             // Λ and η start as the first identity frame's term (0 + x is x, to the bit);
             // where a pose frame follows it, that term is added as Λ is written
             let mut fresh = true;
-            let mut onto: Option<&[[Lanes; D]; D]> = None;
+            let mut onto: Option<&[[Lanes<L>; D]; D]> = None;
             for j in 0..p {
                 let gp = &self.pairs[g * p + j];
                 // the activation's z = L⁻¹X − L⁻¹µ, by columns: independent multiply-adds,
@@ -574,7 +574,7 @@ impl<const D: usize> Kernel<D> {
     }
 }
 
-impl<const D: usize> StepKernel for Kernel<D> {
+impl<const D: usize, const L: usize> StepKernel for Kernel<D, L> {
     fn step(&mut self, xi: &[f64], a: &[f64], b: &[f64], position_cov: bool) -> Result<(), StepError> {
         #[cfg(target_arch = "x86_64")]
         {
