@@ -2,6 +2,7 @@
 //! random and mutated bytes (never a panic).
 
 use supple_msgs::cdr::CdrErrorKind;
+use supple_msgs::scene::*;
 use supple_msgs::*;
 
 fn hdr(sec: i32, nanosec: u32, frame: &str) -> Header {
@@ -189,6 +190,34 @@ impl Rng {
     }
 }
 
+fn cdr_of(m: Msg) -> Vec<u8> {
+    let mut b = vec![];
+    m.encode_into(&mut b);
+    b
+}
+
+/// A scene update with one of each primitive, a deletion and a metadata pair.
+fn scene_update() -> Vec<u8> {
+    let line =
+        LinePrimitive { points: vec![Point::default(); 2], colors: vec![Color::default()], indices: vec![0, 1], ..Default::default() };
+    let entity = SceneEntity {
+        frame_id: "table".into(),
+        id: "leg".into(),
+        metadata: vec![KeyValuePair { key: "k".into(), value: "v".into() }],
+        arrows: vec![ArrowPrimitive::default()],
+        cubes: vec![ShapePrimitive::default()],
+        spheres: vec![ShapePrimitive::default()],
+        cylinders: vec![CylinderPrimitive::default()],
+        lines: vec![line],
+        triangles: vec![TriangleListPrimitive { points: vec![Point::default(); 3], ..Default::default() }],
+        texts: vec![TextPrimitive { text: "leg 1".into(), ..Default::default() }],
+        models: vec![ModelPrimitive { url: "m.stl".into(), media_type: "model/stl".into(), data: vec![1, 2, 3], ..Default::default() }],
+        ..Default::default()
+    };
+    let deletion = SceneEntityDeletion { id: "old".into(), ..Default::default() };
+    cdr_of(Msg::SceneUpdate(SceneUpdate { header: hdr(11, 12, "world"), deletions: vec![deletion], entities: vec![entity] }))
+}
+
 /// Random bytes and mutations of valid payloads, through every decoder: errors are fine,
 /// panics are not, and whatever decodes re-encodes to a payload that decodes the same.
 #[test]
@@ -205,7 +234,16 @@ fn fuzz_decoders_never_panic() {
         }
         .to_cdr(),
         Impedance { activations: vec![0.5, 0.5], ..Default::default() }.to_cdr(),
+        // every other type too, with its sequences and strings not empty, so that the
+        // mutations reach their nested decoders
+        scene_update(),
+        {
+            let t = FrameTransform { parent_frame_id: "world".into(), child_frame_id: "tool".into(), ..Default::default() };
+            cdr_of(Msg::FrameTransforms(FrameTransforms { header: hdr(7, 8, "world"), transforms: vec![t.clone(), t] }))
+        },
+        cdr_of(Msg::PoseWithCovarianceStamped(PoseWithCovarianceStamped { header: hdr(9, 10, "map"), ..Default::default() })),
     ];
+    assert_eq!(seeds.len(), MsgType::ALL.len(), "a seed of every type");
     let mut rng = Rng(0x9E3779B97F4A7C15);
     // SUPPLE_FUZZ_ITERATIONS runs a longer soak than the default of the normal test run
     let iterations: usize = std::env::var("SUPPLE_FUZZ_ITERATIONS").ok().and_then(|v| v.parse().ok()).unwrap_or(200_000);

@@ -15,7 +15,8 @@ mod raw;
 pub use csv_table::{tabular, CsvRecorder};
 pub use mcap_file::{Backpressure, Compression, McapRecorder, WriterStats, CHUNK_AGE_NS, CHUNK_BYTES, QUEUE_BATCHES};
 pub use mcap_read::{
-    read_recording, read_recording_partial, read_recording_partial_topics, read_recording_topics, Recording, Topic, Unfinished,
+    decode_recording, read_recording, read_recording_partial, read_recording_partial_topics, read_recording_topics, Recording, Topic,
+    Unfinished,
 };
 pub use raw::{raw_messages, RawChannel, RawMessage, RawMessages};
 

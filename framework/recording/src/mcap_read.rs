@@ -87,19 +87,29 @@ pub fn read_recording_partial_topics(path: &Path, keep: Option<&[&str]>) -> Resu
 /// The closing magic of an MCAP file.
 pub(crate) const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
+/// [`read_recording_partial`] of a recording already in memory (received, or a fuzzer's
+/// input); `name` is what its errors call it.
+pub fn decode_recording(name: &Path, bytes: &[u8]) -> Result<(Recording, Option<Unfinished>), RecordingError> {
+    read_bytes(name, bytes, true, None)
+}
+
 fn read(path: &Path, partial: bool, keep: Option<&[&str]>) -> Result<(Recording, Option<Unfinished>), RecordingError> {
+    let bytes = std::fs::read(path).map_err(|e| RecordingError { path: path.to_path_buf(), message: format!("cannot read: {e}") })?;
+    read_bytes(path, &bytes, partial, keep)
+}
+
+fn read_bytes(path: &Path, bytes: &[u8], partial: bool, keep: Option<&[&str]>) -> Result<(Recording, Option<Unfinished>), RecordingError> {
     let fail = |m: String| RecordingError { path: path.to_path_buf(), message: m };
-    let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
     if !bytes.starts_with(MAGIC) {
         return Err(fail("not an MCAP file (it does not begin with the MCAP magic)".into()));
     }
     let finished = bytes.len() >= 2 * MAGIC.len() && bytes.ends_with(MAGIC);
     if finished {
-        if let Some(rec) = read_indexed(&bytes, keep, &fail)? {
+        if let Some(rec) = read_indexed(bytes, keep, &fail)? {
             return Ok((rec, None));
         }
     }
-    read_linear(&bytes, finished, partial, keep, &fail)
+    read_linear(bytes, finished, partial, keep, &fail)
 }
 
 /// The topics of a recording as its messages name them, in the order they first appear,
@@ -316,5 +326,60 @@ mod tests {
             }
         }
         assert!(errors > 0 && read > 0, "{errors} errors, {read} read");
+    }
+
+    /// Mutations of a whole recording (bytes changed, cut out, inserted, the file cut
+    /// short) through both readers as a caller meets them (`read_recording_partial` of a
+    /// file: the index where the file is finished, else record by record): an error
+    /// naming the file, or messages each of its topic's type, never a panic.
+    #[test]
+    fn mutated_recordings_are_refused_or_read_never_a_panic() {
+        let d = supple_testing::Scratch::new("mcap-read", "mutated");
+        let p = d.join("whole.mcap");
+        record(&p, Compression::Zstd, 2500);
+        let good = std::fs::read(&p).unwrap();
+        let mut x: u64 = 0x9E3779B97F4A7C15;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        // SUPPLE_FUZZ_ITERATIONS runs a longer soak than the default of the normal test run
+        let iterations: usize = std::env::var("SUPPLE_FUZZ_ITERATIONS").ok().and_then(|v| v.parse().ok()).map_or(600, |n: usize| n / 300);
+        let (mut read, mut refused) = (0, 0);
+        let path = d.join("fuzz.mcap");
+        for i in 0..iterations {
+            let mut b = good.clone();
+            for _ in 0..1 + next() % 3 {
+                let at = (next() as usize) % b.len().max(1);
+                match next() % 4 {
+                    0 => b[at] = next() as u8,
+                    1 => {
+                        let n = ((next() % 64) as usize).min(b.len() - at);
+                        b.drain(at..at + n);
+                    }
+                    2 => b.truncate(at.max(1)),
+                    _ => b.splice(at..at, (0..next() % 16).map(|_| next() as u8)).for_each(drop),
+                }
+                if b.is_empty() {
+                    break;
+                }
+            }
+            std::fs::write(&path, &b).unwrap();
+            match std::panic::catch_unwind(|| read_recording_partial(&path)) {
+                Ok(Ok((rec, _))) => {
+                    read += 1;
+                    // each message of a topic the recording lists, of that topic's type
+                    assert!(rec.messages.iter().all(|(t, _, m)| rec.topics.get(*t).is_some_and(|tp| tp.ty == m.msg_type())), "case {i}");
+                }
+                Ok(Err(e)) => {
+                    refused += 1;
+                    assert!(e.to_string().contains("fuzz.mcap"), "case {i}: {e}");
+                }
+                Err(_) => panic!("case {i}: a mutated recording panicked the reader"),
+            }
+        }
+        assert!(read > 0 && refused > 0, "{read} read, {refused} refused");
     }
 }

@@ -349,6 +349,11 @@ impl Entity {
         if parts.len() < 9 {
             return bad(format!("{} parts, expected at least 9 (up to the node's name)", parts.len()));
         }
+        // `mangle` writes an empty name as `%`: an empty part is no token's (and would read
+        // back as another entity than its writer's)
+        if let Some(i) = parts.iter().position(|p| p.is_empty()) {
+            return bad(format!("part {} is empty", i + 1));
+        }
         let num = |i: usize, what: &str| {
             parts[i].parse::<u64>().map_err(|_| format!("liveliness token `{key}`: {what} `{}` is not a number", parts[i]))
         };
@@ -782,12 +787,23 @@ mod tests {
                 }
             }
             let k: String = k.into_iter().collect();
-            let _ = Entity::parse(&k);
+            // a token that parses writes back a key that parses to the same entity
+            if let Ok(e) = Entity::parse(&k) {
+                assert_eq!(Entity::parse(&e.token_key()).as_ref(), Ok(&e), "{k}");
+            }
             let _ = Qos::decode(k.rsplit('/').next().unwrap_or_default());
-            let bytes: Vec<u8> = (0..(next() % 40)).map(|_| next() as u8).collect();
-            let _ = Attachment::decode(&bytes);
+            let mut bytes: Vec<u8> = (0..(next() % 40)).map(|_| next() as u8).collect();
+            if bytes.len() > 16 && next() % 2 == 0 {
+                bytes[16] = 16;
+            }
+            if let Ok(a) = Attachment::decode(&bytes) {
+                assert_eq!(&a.encode()[..], &bytes[..ATTACHMENT_LEN]);
+            }
         }
         assert!(Entity::parse(&good).is_ok());
+        // found by the round trip above: an empty namespace part read as "", written as `%`
+        let empty = good.replacen("/%/%/n/", "/%//n/", 1);
+        assert!(Entity::parse(&empty).unwrap_err().contains("part 8 is empty"), "{empty}");
         assert!(Entity::parse(&format!("@ros2_lv/99999999999/ab/1/2/MS/%/%/n/%t/x/h/{}", Qos::default().encode())).is_err());
     }
 

@@ -355,11 +355,25 @@ pub fn read_csv(path: &Path, data: &mut TaskData) -> Result<(), DataError> {
 /// is split at its commas in place, and a frame field whose bytes are the previous row's
 /// is not parsed again (a demonstration's constant frames cost a comparison per row).
 pub fn read_csv_with_progress(path: &Path, data: &mut TaskData, progress: &mut dyn FnMut(u64)) -> Result<(), DataError> {
-    use std::io::BufRead;
     let name = path.display().to_string();
-    let err = |row: Option<usize>, column: Option<String>, message: String| DataError { file: name.clone(), row, column, message };
-    let file = std::fs::File::open(path).map_err(|e| err(None, None, format!("cannot read: {e}")))?;
-    let mut input = std::io::BufReader::with_capacity(1 << 20, file);
+    let file = std::fs::File::open(path).map_err(|e| DataError {
+        file: name.clone(),
+        row: None,
+        column: None,
+        message: format!("cannot read: {e}"),
+    })?;
+    read_csv_from(&name, &mut std::io::BufReader::with_capacity(1 << 20, file), data, progress)
+}
+
+/// [`read_csv_with_progress`] of a demonstration from any reader (a file, bytes in memory,
+/// a fuzzer's input); `name` is what its errors call it.
+pub fn read_csv_from(
+    name: &str,
+    input: &mut dyn std::io::BufRead,
+    data: &mut TaskData,
+    progress: &mut dyn FnMut(u64),
+) -> Result<(), DataError> {
+    let err = |row: Option<usize>, column: Option<String>, message: String| DataError { file: name.to_string(), row, column, message };
     let mut line: Vec<u8> = Vec::with_capacity(4096);
     let mut read_line = |buf: &mut Vec<u8>| -> Result<usize, DataError> {
         buf.clear();

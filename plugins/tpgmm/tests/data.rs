@@ -227,3 +227,61 @@ fn files_load_in_parallel_and_join_in_order() {
     let e = load_demos(&files, &args(), 2, &mut |_, _| {}).unwrap_err();
     assert!(e.contains("d2.csv") && e.contains("D = 1"), "{e}");
 }
+
+/// Random bytes and mutations of a good demonstration through the CSV reader: an error
+/// naming the file, or data whose every value is finite and whose frames are as many as
+/// its steps say (never a panic, never a NaN passed on).
+#[test]
+fn mutated_csv_files_are_refused_or_read_whole_and_finite() {
+    let dir = tmp("csv-fuzz");
+    let good = csv(12, |n| (1.0 + n as f64 * 0.1, 0.5));
+    let alphabet = b"0123456789.,-+eE \nnaNinf\"\r\t";
+    let mut x: u64 = 0x2545F4914F6CDD1D;
+    let mut next = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    // SUPPLE_FUZZ_ITERATIONS runs a longer soak than the default of the normal test run
+    let iterations: usize = std::env::var("SUPPLE_FUZZ_ITERATIONS").ok().and_then(|v| v.parse().ok()).map_or(3000, |n: usize| n / 60);
+    let (mut read_ok, mut refused) = (0, 0);
+    for i in 0..iterations {
+        let mut text = good.clone().into_bytes();
+        if i % 10 == 0 {
+            text = (0..next() % 300).map(|_| next() as u8).collect();
+        } else {
+            for _ in 0..1 + next() % 3 {
+                let at = (next() as usize) % (text.len() + 1);
+                let c = alphabet[(next() % alphabet.len() as u64) as usize];
+                match next() % 4 {
+                    0 if at < text.len() => text[at] = c,
+                    1 if at < text.len() => {
+                        text.remove(at);
+                    }
+                    2 => text.truncate(at),
+                    _ => text.insert(at, c),
+                }
+            }
+        }
+        let path = dir.join("fuzz.csv");
+        std::fs::write(&path, &text).unwrap();
+        let mut d = TaskData::new(0, 2);
+        match read_csv(&path, &mut d) {
+            Ok(()) => {
+                read_ok += 1;
+                assert!(
+                    d.xi.iter().chain(&d.t).chain(&d.frame_a).chain(&d.frame_b).all(|v| v.is_finite()),
+                    "case {i}: a non-finite value read"
+                );
+                assert_eq!(d.xi.len(), d.len() * d.dim, "case {i}");
+                assert!(d.frame_of.iter().all(|&f| (f as usize) * d.frames * d.dim * d.dim < d.frame_a.len().max(1)), "case {i}");
+            }
+            Err(e) => {
+                refused += 1;
+                assert!(e.to_string().contains("fuzz.csv"), "case {i}: the error names the file: {e}");
+            }
+        }
+    }
+    assert!(read_ok > 0 && refused > 0, "{read_ok} read, {refused} refused");
+}
