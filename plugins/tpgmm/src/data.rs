@@ -433,7 +433,7 @@ pub fn read_csv_from(
     let mut last_ranges: Vec<(usize, usize)> = Vec::with_capacity(nf);
     let mut vals = vec![0.0; wanted.len()];
     let (mut frame_a, mut frame_b) = (Vec::with_capacity(p * d * d), Vec::with_capacity(p * d));
-    let mut demo = data.begin_demo(&name);
+    let mut demo = data.begin_demo(name);
     let mut lineno = 1;
     let mut have_frames = false;
     loop {
@@ -466,7 +466,7 @@ pub fn read_csv_from(
             ));
         }
         let field = |i: usize| -> &[u8] { trim_field(&body[ranges[i].0..ranges[i].1]) };
-        let parse = |w: usize| -> Result<f64, DataError> { parse_field(field(cols[w]), &wanted[w], lineno, &name) };
+        let parse = |w: usize| -> Result<f64, DataError> { parse_field(field(cols[w]), &wanted[w], lineno, name) };
         for (w, v) in vals.iter_mut().enumerate().take(1 + d) {
             *v = parse(w)?;
         }
