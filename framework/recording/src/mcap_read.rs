@@ -4,7 +4,6 @@
 //! bytes: every way a file can be wrong is an error naming the file and what was met.
 
 use crate::RecordingError;
-use mcap::read::Options;
 use std::collections::BTreeMap;
 use std::path::Path;
 use supple_msgs::{Msg, MsgType};
@@ -202,6 +201,30 @@ fn read_indexed(bytes: &[u8], keep: Option<&[&str]>, fail: &dyn Fn(String) -> Re
     Ok(Some(Recording { topics: topics.topics, messages }))
 }
 
+/// The data section's chunks, each checked to decompress to at most [`CHUNK_LIMIT`]: the
+/// record-by-record reader makes room for what a chunk's header says before it
+/// decompresses (a changed byte there was an allocation of 85 GB: found by
+/// `mutated_recordings_are_refused_or_read_never_a_panic` with a long soak). The walk
+/// stops at a record that runs past the end (the reader then says where).
+fn check_chunk_sizes(bytes: &[u8]) -> Result<(), String> {
+    const CHUNK: u8 = 0x06;
+    let u64_at = |at: usize| bytes.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
+    let mut at = MAGIC.len();
+    while let (Some(&op), Some(len)) = (bytes.get(at), u64_at(at + 1)) {
+        let body = at + 9;
+        // a chunk's body: message start and end times, then the uncompressed size (checked
+        // even where the chunk runs past the end: the reader streams it)
+        if op == CHUNK {
+            if let Some(size) = u64_at(body + 16).filter(|&s| s > CHUNK_LIMIT as u64) {
+                return Err(format!("the chunk at byte {at} says it holds {size} bytes; at most {CHUNK_LIMIT} are read"));
+            }
+        }
+        let Some(end) = usize::try_from(len).ok().and_then(|l| body.checked_add(l)).filter(|&e| e <= bytes.len()) else { break };
+        at = end;
+    }
+    Ok(())
+}
+
 /// The file record by record, decompressing each chunk as it streams (a file that is
 /// unfinished, or has no chunk index).
 fn read_linear(
@@ -211,18 +234,34 @@ fn read_linear(
     keep: Option<&[&str]>,
     fail: &dyn Fn(String) -> RecordingError,
 ) -> Result<(Recording, Option<Unfinished>), RecordingError> {
-    let stream = if finished {
-        mcap::MessageStream::new(bytes)
-    } else {
-        mcap::MessageStream::new_with_options(bytes, Options::IgnoreEndMagic.into())
-    }
-    .map_err(|e| fail(format!("not a readable MCAP file: {e}")))?;
+    use mcap::records::Record;
+    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    check_chunk_sizes(bytes).map_err(|e| fail(format!("corrupt MCAP data: {e}")))?;
+    // every record's length bounded (a changed byte inside a chunk's data can claim any)
+    let options = LinearReaderOptions::default().with_skip_end_magic(!finished).with_record_length_limit(CHUNK_LIMIT);
+    let mut reader = LinearReader::new_with_options(options);
+    let mut fed = false;
+    // schema id → name; channel id → (topic, schema id, encoding)
+    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, (String, u16, String)> = BTreeMap::new();
     let mut topics = Topics::new(keep);
     let mut messages = vec![];
     let mut unfinished = None;
-    for m in stream {
-        let m = match m {
-            Ok(m) => m,
+    while let Some(event) = reader.next_event() {
+        let record = match event {
+            Ok(LinearReadEvent::ReadRequest(_)) => {
+                // the whole file at the first request; then its end
+                let n = if fed { 0 } else { bytes.len() };
+                reader.insert(n).copy_from_slice(&bytes[..n]);
+                reader.notify_read(n);
+                fed = true;
+                continue;
+            }
+            Ok(LinearReadEvent::Record { data, opcode }) => mcap::parse_record(opcode, data),
+            Err(e) => Err(e),
+        };
+        let record = match record {
+            Ok(r) => r,
             // an unfinished file ends inside its last chunk (or inside a record)
             Err(e) if !finished => {
                 unfinished = Some(Unfinished { reason: format!("it ends inside a record ({e})") });
@@ -230,18 +269,30 @@ fn read_linear(
             }
             Err(e) => return Err(fail(format!("corrupt MCAP data: {e}"))),
         };
-        let ch = &m.channel;
-        let (idx, kept) = topics
-            .of(ch.id, || {
-                let schema = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
-                Ok((ch.topic.clone(), schema, ch.message_encoding.clone()))
-            })
-            .map_err(fail)?;
-        if !kept {
-            continue;
+        match record {
+            Record::Schema { header, .. } => {
+                schemas.insert(header.id, header.name);
+            }
+            Record::Channel(c) => {
+                channels.insert(c.id, (c.topic, c.schema_id, c.message_encoding));
+            }
+            Record::Message { header, data } => {
+                let (idx, kept) = topics
+                    .of(header.channel_id, || {
+                        let (topic, schema_id, encoding) = channels
+                            .get(&header.channel_id)
+                            .ok_or(format!("a message names channel {}, which the file has not declared", header.channel_id))?;
+                        Ok((topic.clone(), schemas.get(schema_id).cloned().unwrap_or_default(), encoding.clone()))
+                    })
+                    .map_err(fail)?;
+                if kept {
+                    let t = &topics.topics[idx];
+                    let msg = t.ty.decode(&data).map_err(|e| fail(format!("topic `{}`, message {}: {e}", t.name, header.sequence)))?;
+                    messages.push((idx, header.log_time, msg));
+                }
+            }
+            _ => {}
         }
-        let msg = topics.topics[idx].ty.decode(&m.data).map_err(|e| fail(format!("topic `{}`, message {}: {e}", ch.topic, m.sequence)))?;
-        messages.push((idx, m.log_time, msg));
     }
     if !finished && unfinished.is_none() {
         unfinished = Some(Unfinished { reason: "it has no summary and no closing magic".into() });
@@ -326,6 +377,45 @@ mod tests {
             }
         }
         assert!(errors > 0 && read > 0, "{errors} errors, {read} read");
+    }
+
+    /// Found by the mutations below with a long soak: a record inside a chunk whose length
+    /// says 80 GiB made the record-by-record reader reserve it (an abort). Both readers now
+    /// bound every record.
+    #[test]
+    fn a_record_claiming_80_gib_inside_a_chunk_is_an_error_not_an_abort() {
+        let d = supple_testing::Scratch::new("mcap-read", "huge-record");
+        let p = d.join("raw.mcap");
+        record(&p, Compression::None, 50);
+        let mut b = std::fs::read(&p).unwrap();
+        // the first chunk (opcode 6) after the header record; its records start after the
+        // times, the size, the CRC, the empty compression name and the records' length
+        let header_len = u64::from_le_bytes(b[9..17].try_into().unwrap()) as usize;
+        let chunk = MAGIC.len() + 9 + header_len;
+        assert_eq!(b[chunk], 0x06, "a chunk follows the header");
+        // the chunk's records: after the times, the size, the CRC, the empty compression
+        // name and the records' length; the first one's length made 80 GiB
+        let at = chunk + 9 + 8 + 8 + 8 + 4 + 4;
+        let records_len = u64::from_le_bytes(b[at..at + 8].try_into().unwrap()) as usize;
+        let mut records = b[at + 8..at + 8 + records_len].to_vec();
+        records[1..9].copy_from_slice(&0x14_0000_0009u64.to_le_bytes());
+        // the chunk again, zstd-compressed (where the reader decompresses into room it makes
+        // for each record), and the file cut after it: an unfinished recording
+        let packed = zstd::encode_all(&records[..], 3).unwrap();
+        let mut body = b[chunk + 9..chunk + 9 + 24].to_vec();
+        body.extend(0u32.to_le_bytes()); // no CRC
+        body.extend(4u32.to_le_bytes());
+        body.extend(b"zstd");
+        body.extend((packed.len() as u64).to_le_bytes());
+        body.extend(&packed);
+        let mut cut = b[..chunk].to_vec();
+        cut.push(0x06);
+        cut.extend((body.len() as u64).to_le_bytes());
+        cut.extend(body);
+        match read_bytes(&p, &cut, true, None) {
+            Ok((rec, unfinished)) => assert!(unfinished.is_some() && rec.messages.is_empty(), "{:?}", rec.messages.len()),
+            Err(e) => assert!(e.message.contains("corrupt MCAP"), "{e}"),
+        }
     }
 
     /// Mutations of a whole recording (bytes changed, cut out, inserted, the file cut
