@@ -387,7 +387,7 @@ mod tests {
         let d = supple_testing::Scratch::new("mcap-read", "huge-record");
         let p = d.join("raw.mcap");
         record(&p, Compression::None, 50);
-        let mut b = std::fs::read(&p).unwrap();
+        let b = std::fs::read(&p).unwrap();
         // the first chunk (opcode 6) after the header record; its records start after the
         // times, the size, the CRC, the empty compression name and the records' length
         let header_len = u64::from_le_bytes(b[9..17].try_into().unwrap()) as usize;
