@@ -470,8 +470,8 @@ impl<'s> Run<'_, '_, 's> {
         self.links.receive(plan, &mut self.nodes, &self.delays, now, tick)?;
         let mut handing = 0u64;
         for &i in &plan.order {
-            // a countdown, not `tick % divisor`: a division per node a tick costs more
-            // than the rest of the bookkeeping
+            // the tick it is due next, not `tick % divisor`: a division per node a tick
+            // cost more than the rest of the bookkeeping
             if !self.local[i] || self.nodes[i].due != tick {
                 continue;
             }
