@@ -428,15 +428,9 @@ mod tests {
         let p = d.join("whole.mcap");
         record(&p, Compression::Zstd, 2500);
         let good = std::fs::read(&p).unwrap();
-        let mut x: u64 = 0x9E3779B97F4A7C15;
-        let mut next = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
-        // SUPPLE_FUZZ_ITERATIONS runs a longer soak than the default of the normal test run
-        let iterations: usize = std::env::var("SUPPLE_FUZZ_ITERATIONS").ok().and_then(|v| v.parse().ok()).map_or(600, |n: usize| n / 300);
+        let mut rng = supple_testing::Xorshift::new(0x9E3779B97F4A7C15);
+        let mut next = move || rng.next();
+        let iterations = supple_testing::fuzz_cases(600, 300);
         let (mut read, mut refused) = (0, 0);
         let path = d.join("fuzz.mcap");
         for i in 0..iterations {

@@ -183,16 +183,10 @@ fn fuzz_pipeline_loader_never_panics() {
     let mut seeds: Vec<String> = std::fs::read_dir(bad("")).unwrap().map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap()).collect();
     seeds.sort();
     let alphabet = b"(){}[]:,.\"'-> ~0123456789abcdefghijklmnopqrstuvwxyzNSR_/#!*\n";
-    let mut x: u64 = 0x243F6A8885A308D3;
-    let mut next = move || {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        x
-    };
+    let mut rng = supple_testing::Xorshift::new(0x243F6A8885A308D3);
+    let mut next = move || rng.next();
     let mut registry = registry();
-    // SUPPLE_FUZZ_ITERATIONS runs a longer soak than the default of the normal test run
-    let iterations: usize = std::env::var("SUPPLE_FUZZ_ITERATIONS").ok().and_then(|v| v.parse().ok()).map_or(6000, |n: usize| n / 30);
+    let iterations = supple_testing::fuzz_cases(6000, 30);
     for i in 0..iterations {
         let mut text = seeds[(next() % seeds.len() as u64) as usize].clone().into_bytes();
         if i % 5 == 0 {

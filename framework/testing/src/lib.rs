@@ -7,9 +7,12 @@
 //! - [`Io`], a node's inputs and outputs for stepping it outside the runtime, with which
 //!   outputs the last step wrote.
 //! - [`Scratch`], a test's scratch folder, removed when the test passes.
+//! - [`Xorshift`] and [`fuzz_cases`], for the bounded fuzz loops of the test run.
 #![deny(missing_docs)]
 
+mod fuzz;
 mod scratch;
+pub use fuzz::{fuzz_cases, Xorshift};
 pub use scratch::Scratch;
 
 use std::alloc::{GlobalAlloc, Layout, System};

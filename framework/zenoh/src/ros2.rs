@@ -767,13 +767,8 @@ mod tests {
         }
         .token_key();
         let alphabet: Vec<char> = "/%:,0123456789aMPNS_é".chars().collect();
-        let mut x: u64 = 0x9e3779b97f4a7c15;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut rng = supple_testing::Xorshift::new(0x9e3779b97f4a7c15);
+        let mut next = || rng.next();
         for _ in 0..20_000 {
             let mut k: Vec<char> = good.chars().collect();
             for _ in 0..(next() % 4) {

@@ -236,15 +236,9 @@ fn mutated_csv_files_are_refused_or_read_whole_and_finite() {
     let dir = tmp("csv-fuzz");
     let good = csv(12, |n| (1.0 + n as f64 * 0.1, 0.5));
     let alphabet = b"0123456789.,-+eE \nnaNinf\"\r\t";
-    let mut x: u64 = 0x2545F4914F6CDD1D;
-    let mut next = move || {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        x
-    };
-    // SUPPLE_FUZZ_ITERATIONS runs a longer soak than the default of the normal test run
-    let iterations: usize = std::env::var("SUPPLE_FUZZ_ITERATIONS").ok().and_then(|v| v.parse().ok()).map_or(3000, |n: usize| n / 60);
+    let mut rng = supple_testing::Xorshift::new(0x2545F4914F6CDD1D);
+    let mut next = move || rng.next();
+    let iterations = supple_testing::fuzz_cases(3000, 60);
     let (mut read_ok, mut refused) = (0, 0);
     for i in 0..iterations {
         let mut text = good.clone().into_bytes();
