@@ -157,20 +157,24 @@ fn read_indexed(bytes: &[u8], keep: Option<&[&str]>, fail: &dyn Fn(String) -> Re
     let summary = match mcap::Summary::read(bytes) {
         Ok(Some(s)) if !s.chunk_indexes.is_empty() => s,
         Ok(_) => return Ok(None),
-        Err(e) => return Err(fail(format!("corrupt MCAP summary: {e}"))),
+        Err(e) => return Err(fail(format!("corrupt MCAP data: its summary: {e}"))),
     };
     // a changed size in the index must be an error, not an allocation the size of a u64
     let options = IndexedReaderOptions::new().with_order(ReadOrder::File).with_record_length_limit(CHUNK_LIMIT);
-    let mut reader = IndexedReader::new_with_options(&summary, options).map_err(|e| fail(format!("corrupt MCAP chunk index: {e}")))?;
+    let mut reader =
+        IndexedReader::new_with_options(&summary, options).map_err(|e| fail(format!("corrupt MCAP data: its chunk index: {e}")))?;
     let mut topics = Topics::new(keep);
     let (mut messages, mut seen) = (vec![], 0u64);
     while let Some(event) = reader.next_event() {
         match event.map_err(|e| fail(format!("corrupt MCAP data: {e}")))? {
             IndexedReadEvent::ReadChunkRequest { offset, length } => {
                 let chunk = usize::try_from(offset).ok().and_then(|o| bytes.get(o..o.checked_add(length)?));
-                let chunk =
-                    chunk.ok_or_else(|| fail(format!("a chunk index points past the end of the file ({length} bytes at {offset})")))?;
-                reader.insert_chunk_record_data(offset, chunk).map_err(|e| fail(format!("corrupt MCAP chunk at {offset}: {e}")))?;
+                let chunk = chunk.ok_or_else(|| {
+                    fail(format!("corrupt MCAP data: a chunk index points past the end of the file ({length} bytes at byte {offset})"))
+                })?;
+                reader
+                    .insert_chunk_record_data(offset, chunk)
+                    .map_err(|e| fail(format!("corrupt MCAP data: the chunk at byte {offset}: {e}")))?;
             }
             IndexedReadEvent::Message { header, data } => {
                 seen += 1;
