@@ -143,13 +143,14 @@ impl<'k> Topics<'k> {
     }
 }
 
-/// The largest chunk (and record) the indexed reader takes, compressed or not: supple writes
+/// The largest chunk (and record) either reader takes, compressed or not: supple writes
 /// chunks of 1 MiB, other writers rarely more than tens.
 const CHUNK_LIMIT: usize = 256 << 20;
 
 /// A finished file read by its chunk index: each chunk decompressed whole into one buffer
-/// and its messages read in place (the linear reader streams every chunk through a
-/// decompressor's window and copies each message out). `None` where the file has no chunk
+/// and its messages read in place (mcap's `MessageStream`, which this replaced, streamed
+/// every chunk through a decompressor's window and copied each message out, at half the
+/// rate: BENCHMARKS.md, issue 30). `None` where the file has no chunk
 /// index, or holds messages outside its chunks (its statistics say how many), for the
 /// linear reader.
 fn read_indexed(bytes: &[u8], keep: Option<&[&str]>, fail: &dyn Fn(String) -> RecordingError) -> Result<Option<Recording>, RecordingError> {
