@@ -24,7 +24,7 @@ use crate::linalg::{cholesky, lower_inverse};
 use crate::model::TpGmm;
 
 /// One value of each component of a lane group (L of them: 4, one AVX2 register, or 8
-/// for K > 4, two registers whose chains interleave).
+/// for D = 9 with K > 4, two registers whose chains interleave: `kernel_for`).
 type Lanes<const L: usize> = [f64; L];
 
 /// One lane group's Gaussians in one frame: the component c of the group in lane c.
