@@ -1,14 +1,15 @@
 //! The step kernel of [`crate::gauss`]: Eqs. (1) and (2) for one D known at compile
-//! time, the components four at a time.
+//! time, the components L at a time (four; eight for D = 9 with K > 4).
 //!
 //! Every component does the same arithmetic on the same frames with its own Gaussians,
-//! so the components are laid side by side in lanes of four (`[f64; 4]` in the innermost
-//! place of every array): each operation of the scalar algorithm becomes one operation
-//! on four components, which the compiler turns into one vector instruction (two of SSE2,
-//! one of AVX2; the step is compiled for both and picked at run time). A lane does the
-//! scalar algorithm's operations in its order, so a component's results do not depend on
-//! its lane; the AVX2 build fuses each multiply-add (as EM's kernels do), within a few
-//! ulps of the baseline's. K is padded to a multiple of four with copies of
+//! so the components are laid side by side in lanes (`[f64; L]` in the innermost place
+//! of every array): each operation of the scalar algorithm becomes one operation on L
+//! components, which the compiler turns into vector instructions (two per four lanes of
+//! SSE2, one of AVX2; the step is compiled for both and picked at run time; eight lanes
+//! are two AVX2 registers whose dependent chains interleave). A lane does the scalar
+//! algorithm's operations in its order, so a component's results do not depend on its
+//! lane or on L; the AVX2 build fuses each multiply-add (as EM's kernels do), within a
+//! few ulps of the baseline's. K is padded to a multiple of L with copies of
 //! the last component, whose results are dropped.
 //!
 //! Per frame j, shared by the components: A_j⁻¹ (3 × 3 blocks by their adjugates where A_j
