@@ -129,14 +129,7 @@ impl<'a> Em<'a> {
             let mut x = vec![0.0; p * d * CHUNK];
             for (start, mut hs, llc, out) in g {
                 let len = llc.len();
-                // the held frame-local data are read where they are; else the chunk's made
-                let (xc, stride) = match src.view(start) {
-                    Some(v) => v,
-                    None => {
-                        src.fill(start, len, &mut x);
-                        (&x[..p * d * len], len)
-                    }
-                };
+                let (xc, stride) = src.chunk(start, len, &mut x);
                 estep_chunk(&model, xc, stride, &mut hs, llc);
                 if let Some(out) = out {
                     let hr: Vec<&[f64]> = hs.iter().map(|h| &**h).collect();
@@ -161,34 +154,19 @@ impl<'a> Em<'a> {
         let shift = m.mu.clone();
         let mut partials = vec![0.0f64; nc * k * p * pl];
         let t = self.threads.min(nc).max(1);
-        // chunks first .. of the partial sums `outs`, with one buffer of frame-local data
-        let work = |first: usize, outs: &mut [f64]| {
+        // per chunk: its first point and where its partial sums go
+        let parts: Vec<(usize, &mut [f64])> = partials.chunks_mut(k * p * pl).enumerate().map(|(c, o)| (c * CHUNK, o)).collect();
+        // a group of chunks with one buffer of frame-local data
+        let work = |g: Vec<(usize, &mut [f64])>| {
             let mut x = vec![0.0; p * d * CHUNK];
-            for (c, out) in outs.chunks_mut(k * p * pl).enumerate() {
-                let start = (first + c) * CHUNK;
+            for (start, out) in g {
                 let len = CHUNK.min(n - start);
-                let (xc, stride) = match self.src.view(start) {
-                    Some(v) => v,
-                    None => {
-                        self.src.fill(start, len, &mut x);
-                        (&x[..p * d * len], len)
-                    }
-                };
+                let (xc, stride) = self.src.chunk(start, len, &mut x);
                 let hr: Vec<&[f64]> = (0..k).map(|i| &self.h[i * n + start..i * n + start + len]).collect();
                 mstep_chunk(xc, stride, &hr, &shift, d, p, k, len, out);
             }
         };
-        if t == 1 {
-            work(0, &mut partials);
-        } else {
-            let per = nc.div_ceil(t);
-            std::thread::scope(|s| {
-                for (g, outs) in partials.chunks_mut(per * k * p * pl).enumerate() {
-                    let w = &work;
-                    s.spawn(move || w(g * per, outs));
-                }
-            });
-        }
+        run_grouped(parts, t, &work);
         finish_m_step(&partials, &shift, d, p, k, m, reg);
     }
 
@@ -252,13 +230,13 @@ fn finish_m_step(partials: &[f64], shift: &[f64], d: usize, p: usize, k: usize, 
 
 /// Runs `run` on `t` groups of consecutive chunks, one thread each (the calling thread
 /// alone when `t` is 1).
-fn run_grouped<'a>(parts: Vec<ChunkRows<'a>>, t: usize, run: &(dyn Fn(Vec<ChunkRows<'a>>) + Sync)) {
+fn run_grouped<T: Send>(parts: Vec<T>, t: usize, run: &(dyn Fn(Vec<T>) + Sync)) {
     if t == 1 {
         run(parts);
         return;
     }
     let per = parts.len().div_ceil(t);
-    let mut groups: Vec<Vec<ChunkRows<'a>>> = Vec::new();
+    let mut groups: Vec<Vec<T>> = Vec::new();
     let mut it = parts.into_iter();
     loop {
         let g: Vec<_> = it.by_ref().take(per).collect();

@@ -71,10 +71,17 @@ impl<'a> LocalSource<'a> {
         self.stored.is_some()
     }
 
-    /// Where the frame-local data are held: those from point `start` on, with their row
-    /// stride (N), for the kernels to read in place of a copy.
-    pub fn view(&self, start: usize) -> Option<(&[f64], usize)> {
-        self.stored.as_ref().map(|all| (&all[start..], self.frame_of.len()))
+    /// The frame-local data of points `start .. start + len` as the kernels read them, with
+    /// their row stride: where they are held, in place (stride N); else made into `buf`
+    /// (at least P·D·len values, stride `len`).
+    pub fn chunk<'s>(&'s self, start: usize, len: usize, buf: &'s mut [f64]) -> (&'s [f64], usize) {
+        match &self.stored {
+            Some(all) => (&all[start..], self.frame_of.len()),
+            None => {
+                self.fill(start, len, buf);
+                (&buf[..self.p * self.d * len], len)
+            }
+        }
     }
 
     /// The frame-local data of points `start .. start + len` into `out`, laid out
