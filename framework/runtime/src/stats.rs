@@ -100,13 +100,6 @@ pub struct Summary {
     pub mean_us: f64,
 }
 
-impl From<&Histogram> for Summary {
-    /// A histogram of nanoseconds.
-    fn from(h: &Histogram) -> Self {
-        Summary::of_units(h, 1.0)
-    }
-}
-
 impl Summary {
     /// A histogram of a clock's units, `ns_per_unit` nanoseconds each.
     pub fn of_units(h: &Histogram, ns_per_unit: f64) -> Self {
