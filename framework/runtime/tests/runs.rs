@@ -253,7 +253,9 @@ fn wall_clock_keeps_its_period() {
 
 /// The steps are timed by the time-stamp counter in its own units: the report's figures
 /// must still be microseconds of the monotonic clock, and a step longer than its node's
-/// period an overrun.
+/// period an overrun. Every bound holds on a loaded machine (CI's runs this binary's tests
+/// two at a time beside steal): a spin is never shorter than asked, the steps of one thread
+/// never take longer together than the run, and a preempted step may be an overrun.
 #[test]
 fn step_times_and_overruns_are_reported_in_real_time() {
     let text = r#"Pipeline(name: "busy", clock: Sim(rate_hz: 1000, duration_s: 0.1, seed: 1),
@@ -268,15 +270,29 @@ fn step_times_and_overruns_are_reported_in_real_time() {
     let node = |name: &str| report.nodes.iter().find(|n| n.node == name).unwrap();
     let (quick, slow) = (node("quick"), node("slow"));
     assert_eq!((quick.exec.count, slow.exec.count), (100, 25));
-    // a spin is never shorter than asked; longer by the machine's other work (shared)
     for (n, us) in [(quick, 300.0), (slow, 1500.0)] {
-        assert!(n.exec.p50_us >= us * 0.97 && n.exec.p50_us < us * 1.5, "{}: exec p50 {} µs for a {us} µs spin", n.node, n.exec.p50_us);
+        assert!(n.exec.p50_us >= us * 0.97 && n.exec.mean_us >= us * 0.97, "{}: {:?} for a {us} µs spin", n.node, n.exec);
         assert!(n.exec.max_us >= n.exec.p99_us && n.exec.p99_us >= n.exec.p50_us, "{}: {:?}", n.node, n.exec);
     }
-    // the slow node's period is 4 ms, its steps 1.5 ms: none over; the quick one's 1 ms
-    assert_eq!(slow.overruns, 0);
+    // the nodes step one after the other on one thread: their steps' sum is within the
+    // run's wall time (a unit read as too long by more than the histograms' 1 % would show)
+    let steps_us = quick.exec.mean_us * 100.0 + slow.exec.mean_us * 25.0;
     let wall_us = report.wall_seconds * 1e6;
+    assert!(steps_us <= wall_us * 1.02, "steps {steps_us} µs in a run of {wall_us} µs");
+    // an overrun is a step longer than its node's period (1 ms, 4 ms), and the histograms
+    // say how many steps were: none over it, none counted; half under it, half at most
+    for (n, period_us) in [(quick, 1000.0), (slow, 4000.0)] {
+        let at_most = if n.exec.max_us < period_us * 0.98 {
+            0
+        } else if n.exec.p50_us < period_us * 0.98 {
+            n.exec.count / 2
+        } else {
+            n.exec.count
+        };
+        assert!(n.overruns <= at_most, "{}: {} overruns of a {period_us} µs period, steps {:?}", n.node, n.overruns, n.exec);
+    }
     assert!(slow.period.p50_us > 4.0 * 300.0 + 1500.0 * 0.9 && slow.period.p50_us < wall_us, "{:?}", slow.period);
+    // a 1.2 ms step of a 1 kHz node is always an overrun, whatever the load
     let text = text.replace("busy_us: 300", "busy_us: 1200");
     let report = run(&plan_text("busy.ron", &text).unwrap(), RunOptions::new(&tmpdir("busy-over"))).unwrap();
     let quick = report.nodes.iter().find(|n| n.node == "quick").unwrap();

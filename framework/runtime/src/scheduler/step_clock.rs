@@ -49,13 +49,19 @@ mod tests {
     #[test]
     fn agrees_with_the_monotonic_clock() {
         let c = StepClock::start();
-        let t = Instant::now();
-        let a = c.raw();
+        // each monotonic read bracketed by two of the counter's, so that the thread's being
+        // descheduled between reads (a loaded machine) widens the bounds, never breaks them
+        let (a0, t, a1) = (c.raw(), Instant::now(), c.raw());
         std::thread::sleep(Duration::from_millis(20));
-        let (b, wall) = (c.raw(), t.elapsed().as_nanos() as f64);
-        let measured = (b - a) as f64 * c.ns_per_unit();
-        // within 2 %: the calibration's error and the two reads' order
-        assert!((measured - wall).abs() < 0.02 * wall + 50_000.0, "step clock {measured} ns, monotonic {wall} ns");
+        let (b0, wall, b1) = (c.raw(), t.elapsed().as_nanos() as f64, c.raw());
+        let ns = |units: u64| units as f64 * c.ns_per_unit();
+        // within 2 %: the calibration's error
+        assert!(
+            ns(b0 - a1) <= wall * 1.02 && ns(b1 - a0) >= wall * 0.98,
+            "step clock {}..{} ns, monotonic {wall} ns",
+            ns(b0 - a1),
+            ns(b1 - a0)
+        );
         assert_eq!(c.units_of(Duration::from_millis(20)) as f64, (20e6 / c.ns_per_unit()).floor());
     }
 }
