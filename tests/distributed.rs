@@ -622,10 +622,129 @@ fn hosts_in_network_namespaces_ride_out_a_cut_link() {
         fresh.0 - restored
     );
     assert!(safe.0 - cut <= 0.35 + 0.05, "safe mode {:.3} s after the cut", safe.0 - cut);
-    // the TCP session rides out 2 s (Zenoh's lease is 10 s): the data come back with
+    // the session rides out 2 s (its links' lease is 3 s): the data come back with
     // TCP's next retransmission, whose back-off (0.2, 0.4, 0.8, 1.6 s) puts it up to
     // about 1 s after the link returns from a 2 s cut, later on a loaded machine
     assert!(fresh.0 - restored <= 2.0, "fresh {:.3} s after the link came back", fresh.0 - restored);
     let cl = text(&c.stderr);
     assert!(cl.contains("policy input missing, stale or invalid") && cl.contains("policy inputs fresh again"), "{cl}");
+}
+
+/// `iptables` inside namespace `ns`.
+fn iptables(ns: &str, args: &[&str]) -> Result<String, String> {
+    let o = std::process::Command::new("ip")
+        .args(["netns", "exec", ns, "iptables"])
+        .args(args)
+        .output()
+        .map_err(|e| format!("iptables: {e}"))?;
+    if o.status.success() {
+        Ok(text(&o.stdout))
+    } else {
+        Err(format!("iptables {}: {}", args.join(" "), text(&o.stderr).trim()))
+    }
+}
+
+/// A fresh namespace, its loopback up, where `iptables` drops a `loss` share of the
+/// packets to and from `ports` (TCP and UDP) at random; `None` (said why) where root,
+/// namespaces or iptables cannot be had.
+fn lossy_namespace(loss: f64, ports: &[u16]) -> Option<(Netns, String)> {
+    let root = std::process::Command::new("id").arg("-u").output().map(|o| text(&o.stdout).trim() == "0").unwrap_or(false);
+    if !root {
+        eprintln!("skipped: network namespaces need root");
+        return None;
+    }
+    let ns = format!("supple_l{}", std::process::id() % 100_000);
+    if let Err(why) = ip(&["netns", "add", &ns]) {
+        eprintln!("skipped: cannot make a network namespace here ({why})");
+        return None;
+    }
+    let guard = Netns { names: vec![ns.clone()] };
+    ip(&["-n", &ns, "link", "set", "lo", "up"]).unwrap();
+    let p = loss.to_string();
+    for port in ports.iter().map(u16::to_string) {
+        for (proto, dir) in [("tcp", "--dport"), ("tcp", "--sport"), ("udp", "--dport"), ("udp", "--sport")] {
+            let rule = ["-A", "INPUT", "-p", proto, dir, &port, "-m", "statistic", "--mode", "random", "--probability", &p, "-j", "DROP"];
+            if let Err(why) = iptables(&ns, &rule) {
+                eprintln!("skipped: iptables cannot drop packets here ({why}; Debian's `iptables` package)");
+                return None;
+            }
+        }
+    }
+    Some((guard, ns))
+}
+
+/// The packets the namespace's rules dropped.
+fn dropped(ns: &str) -> u64 {
+    let table = iptables(ns, &["-L", "INPUT", "-v", "-n", "-x"]).unwrap_or_default();
+    table.lines().skip(2).filter_map(|l| l.split_whitespace().next()?.parse::<u64>().ok()).sum()
+}
+
+/// The age of each command when it reached the robot host (its recording's log time, the
+/// tick that took it, minus the command's stamp), ms, sorted.
+fn command_ages_ms(recording: &Path) -> Vec<f64> {
+    let rec = supple_recording::read_recording(recording).unwrap();
+    let topic = rec.topic("/policy/cmd").unwrap();
+    let mut ages: Vec<f64> = rec
+        .of_topic(topic)
+        .map(|(log, m)| {
+            let Msg::Impedance(c) = m else { panic!("{m:?}") };
+            (log as f64 - c.header.stamp.as_nanos() as f64) * 1e-6
+        })
+        .collect();
+    ages.sort_by(f64::total_cmp);
+    ages
+}
+
+/// The reproduction's three hosts in a fresh namespace, 1 % of the packets on every
+/// host's port dropped at random: the commands cross best effort on the hosts' UDP links,
+/// so a lost one is superseded by the next instead of holding the stream for a TCP
+/// retransmission (0.2 s and more: over TCP, 1 % put the p99 age at 86–210 ms and the arm
+/// on its safe spring once or twice a screwing; BENCHMARKS.md, issue 29). The bound held:
+/// no fall to the safe spring, a p99 age of 5 ms.
+#[test]
+fn at_one_percent_loss_the_commands_stay_fresh_and_the_arm_never_falls_to_its_safe_spring() {
+    let _one = support::one_at_a_time();
+    let ports = [7461, 7462, 7463];
+    let Some((_guard, ns)) = lossy_namespace(0.01, &ports) else { return };
+    let dir = tmp("loss");
+    let model = format!("policy.model={:?}", model().display().to_string());
+    // the file's own endpoints (127.0.0.1, its ports): the namespace is this test's alone
+    let start_host = |name: &str| {
+        let out = dir.join(name);
+        start_in(
+            &ns,
+            &["run", FILE, "--host", name, "--set", &model, "--out", out.to_str().unwrap(), "--quiet", "-v"],
+            std::process::Stdio::null(),
+        )
+    };
+    let robot = start_host("robot");
+    let control = start_host("control");
+    let sensing = start_host("sensing");
+    let s = finish(sensing, Duration::from_secs(120)).0;
+    // the robot ends first, so that its end is not read as the control host's silence
+    signal(&robot, "INT");
+    let r = finish(robot, Duration::from_secs(30)).0;
+    signal(&control, "INT");
+    let c = finish(control, Duration::from_secs(30)).0;
+    assert!(s.status.success(), "sensing: {}", text(&s.stderr));
+    assert_eq!(r.status.code(), Some(130), "robot: {}", text(&r.stderr));
+    assert_eq!(c.status.code(), Some(130), "control: {}", text(&c.stderr));
+    let lost = dropped(&ns);
+    let ages = command_ages_ms(&dir.join("robot/reproduction.mcap"));
+    let q = |p: f64| ages[((ages.len() as f64 * p) as usize).min(ages.len() - 1)];
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("robot/stats.json")).unwrap()).unwrap();
+    let lwr = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == "lwr").unwrap();
+    let falls = lwr["counters"]["commands_lost"].as_u64().unwrap();
+    eprintln!(
+        "1 % loss ({lost} packets dropped): {} commands, age p50 {:.2} ms, p99 {:.2} ms, max {:.1} ms; {falls} falls to the safe spring",
+        ages.len(),
+        q(0.5),
+        q(0.99),
+        ages[ages.len() - 1]
+    );
+    // some 9 s of three hosts' traffic at 1 kHz: thousands of packets, 1 % of them
+    assert!(lost > 100, "{lost} packets dropped: the rules did not hold the hosts' traffic");
+    assert!(ages.len() > 5000, "{} commands recorded", ages.len());
+    assert_eq!(falls, 0, "the arm fell to its safe spring: {}", text(&r.stderr));
+    assert!(q(0.99) <= 5.0, "p99 command age {:.2} ms at 1 % loss", q(0.99));
 }

@@ -187,8 +187,8 @@ fn open_host(
     }
     let opened = supple_zenoh::ZenohTransport::open(&options).and_then(|mut t| {
         let links = plan.host_links(h);
-        let info = |l: &[(String, supple_msgs::MsgType)]| {
-            l.iter().map(|(k, ty)| supple_zenoh::KeyInfo { key: k.clone(), ty: ty.ros_name().into() }).collect()
+        let info = |l: &[supple_runtime::plan::CrossingKey]| {
+            l.iter().map(|c| supple_zenoh::KeyInfo { key: c.key.clone(), ty: c.ty.ros_name().into() }).collect()
         };
         t.announce(&supple_zenoh::HostInfo {
             pipeline: plan.pipeline.name.clone(),

@@ -125,7 +125,9 @@ pub(super) fn cmd_validate(file: &Path, set: &[String], load: &[PathBuf]) -> i32
     // type has its CDR encoding, so every link can cross)
     for h in plan.hosts() {
         let links = plan.host_links(h);
-        let keys = |l: &[(String, supple_msgs::MsgType)]| l.iter().map(|(k, t)| format!("{k} ({t})")).collect::<Vec<_>>();
+        let keys = |l: &[supple_runtime::plan::CrossingKey]| {
+            l.iter().map(|c| format!("{} ({}, {})", c.key, c.ty, delivery_words(c.delivery))).collect::<Vec<_>>()
+        };
         println!("  host {h}: {}", plan.nodes_on(h).join(", "));
         for k in keys(&links.publishes) {
             println!("    publishes  {k}");
@@ -135,6 +137,14 @@ pub(super) fn cmd_validate(file: &Path, set: &[String], load: &[PathBuf]) -> i32
         }
     }
     EXIT_OK
+}
+
+/// How `validate` says a key crosses between hosts.
+fn delivery_words(d: supple_runtime::pipeline::Delivery) -> &'static str {
+    match d {
+        supple_runtime::pipeline::Delivery::BestEffort => "best effort: a lost sample is not resent",
+        supple_runtime::pipeline::Delivery::Reliable => "reliable: each sample, resent when lost",
+    }
 }
 
 /// `supple run`'s flags beside the file and its overrides.

@@ -7,6 +7,7 @@
 //! crate (a later issue), so the runtime never depends on it; [`LoopbackTransport`]
 //! implements it in memory, for tests and for running a spread pipeline in one process.
 
+pub use crate::pipeline::Delivery;
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 
@@ -48,14 +49,20 @@ pub trait Subscription: Send {
     fn overflowed(&self) -> u64 {
         0
     }
+    /// Samples the publisher sent that never arrived (lost on the way, or dropped at its
+    /// end), where the transport numbers them.
+    fn missed(&self) -> u64 {
+        0
+    }
 }
 
 /// Publishes and subscribes CDR payloads by key.
 pub trait Transport: Send {
-    /// Says, before the first `publish`, which message type a key carries (a transport
-    /// that labels its samples, as Zenoh's encoding does, declares its publisher here).
-    fn advertise(&mut self, key: &str, ty: supple_msgs::MsgType) -> Result<(), TransportError> {
-        let _ = (key, ty);
+    /// Says, before the first `publish`, which message type a key carries and how its
+    /// samples cross (a transport that labels its samples, as Zenoh's encoding does,
+    /// declares its publisher here).
+    fn advertise(&mut self, key: &str, ty: supple_msgs::MsgType, delivery: Delivery) -> Result<(), TransportError> {
+        let _ = (key, ty, delivery);
         Ok(())
     }
     /// Publishes a payload (CDR with its encapsulation header).

@@ -7,7 +7,7 @@ use common::*;
 use supple_plugin_api::msgs::WrenchStamped;
 use supple_recording::read_recording;
 use supple_runtime::scheduler::HostRun;
-use supple_runtime::transport::{key_for, LoopbackTransport, Transport};
+use supple_runtime::transport::{key_for, Delivery, LoopbackTransport, Transport};
 use supple_runtime::{run, RunError, RunOptions};
 
 const SPREAD: &str = r#"Pipeline(
@@ -205,4 +205,114 @@ fn ros2_publishes_the_recorded_and_crossing_outputs_or_those_listed_and_the_mirr
     assert_eq!(of("/x/out").len() as u64, report.ticks);
     let w = <WrenchStamped as supple_plugin_api::msgs::Message>::from_cdr(&of("/x/out")[10]).unwrap();
     assert_eq!(w.wrench.force.x, 6.0, "gain 3 × 2");
+}
+
+const DELIVERY: &str = r#"Pipeline(
+    name: "spread",
+    clock: Wall(rate_hz: 1000, duration_s: Some(0.05)),
+    nodes: {
+        "gen": (plugin: "signal", host: "sensing", params: (shape: Constant, amplitude: [2, 0, 0, 0, 0, 0])),
+        "x": (plugin: "test-gain", host: "control", params: (gain: 3.0)),
+        "y": (plugin: "test-gain", host: "control", params: (gain: 1.0)),
+    },
+    links: ["gen.out -> x.in", "x.out -> y.in"],
+    recordings: [(file: "x.mcap", host: "sensing", ports: ["x.out"])],
+)"#;
+
+/// A transport that says what was advertised, and how it was to cross.
+#[derive(Default)]
+struct Advertised {
+    board: LoopbackTransport,
+    said: Vec<(String, Delivery)>,
+}
+
+impl Transport for Advertised {
+    fn advertise(
+        &mut self,
+        key: &str,
+        _: supple_msgs::MsgType,
+        delivery: Delivery,
+    ) -> Result<(), supple_runtime::transport::TransportError> {
+        self.said.push((key.to_string(), delivery));
+        Ok(())
+    }
+    fn publish(&mut self, key: &str, payload: &[u8]) -> Result<(), supple_runtime::transport::TransportError> {
+        self.board.publish(key, payload)
+    }
+    fn subscribe(
+        &mut self,
+        key: &str,
+    ) -> Result<Box<dyn supple_runtime::transport::Subscription>, supple_runtime::transport::TransportError> {
+        self.board.subscribe(key)
+    }
+}
+
+#[test]
+fn a_link_into_a_node_of_another_host_is_best_effort_unless_it_says_and_only_recorded_outputs_are_reliable() {
+    let crossing = |text: &str, host: &str| {
+        let links = plan_text("delivery.ron", text).unwrap().host_links(host);
+        let d = |l: &[supple_runtime::plan::CrossingKey]| l.iter().map(|c| (c.key.clone(), c.delivery)).collect::<Vec<_>>();
+        (d(&links.publishes), d(&links.subscribes))
+    };
+    let (gen, x) = (key_for("spread", "gen", "out"), key_for("spread", "x", "out"));
+    // by default: a node reads the latest sample (best effort); x.out is only recorded on
+    // sensing (reliable); x.out -> y.in stays on control
+    assert_eq!(crossing(DELIVERY, "sensing"), (vec![(gen.clone(), Delivery::BestEffort)], vec![(x.clone(), Delivery::Reliable)]));
+    assert_eq!(crossing(DELIVERY, "control"), (vec![(x.clone(), Delivery::Reliable)], vec![(gen.clone(), Delivery::BestEffort)]));
+    let reliable = DELIVERY.replace(r#""gen.out -> x.in""#, r#"(link: "gen.out -> x.in", delivery: Reliable)"#);
+    assert_eq!(crossing(&reliable, "sensing").0, [(gen.clone(), Delivery::Reliable)]);
+    // the transport is told, as the host advertises what it publishes
+    let mut t = Advertised::default();
+    let (r, _) = run_host(DELIVERY, "sensing", &mut t, "delivery-sensing");
+    r.unwrap();
+    assert_eq!(t.said, [(gen.clone(), Delivery::BestEffort)]);
+    let mut t = Advertised::default();
+    let (r, _) = run_host(&reliable, "sensing", &mut t, "delivery-reliable");
+    r.unwrap();
+    assert_eq!(t.said, [(gen, Delivery::Reliable)]);
+}
+
+#[test]
+fn a_delivery_is_checked_where_it_is_written() {
+    let errs = |from: &str, to: &str| {
+        let text = DELIVERY.replace(from, to);
+        plan_text("delivery.ron", &text).err().unwrap_or_else(|| panic!("{to} should not validate")).0
+    };
+    let one = |from: &str, to: &str, msg: &str, expected: &str| {
+        let e = errs(from, to);
+        assert_eq!(e.len(), 1, "{e:#?}");
+        assert!(e[0].message.contains(msg), "{}", e[0]);
+        assert!(e[0].expected.as_deref().unwrap_or("").contains(expected), "{}", e[0]);
+        e.into_iter().next().unwrap()
+    };
+    let d = one(
+        r#""x.out -> y.in""#,
+        r#"(link: "x.out -> y.in", delivery: BestEffort)"#,
+        "both ends of this one run on host `control`",
+        "no `delivery` on a link within one host",
+    );
+    assert_eq!((d.line, d.column), (9, 66), "{d}");
+    one(r#""gen.out -> x.in""#, r#"(link: "gen.out -> x.in", delivery: Fast)"#, "unknown delivery", "`BestEffort`");
+    one(r#""gen.out -> x.in""#, r#"(link: "gen.out -> x.in", delivery: "Reliable")"#, "unknown delivery", "`Reliable`");
+    one(r#""gen.out -> x.in""#, r#"(link: "gen.out -> x.in", reliable: true)"#, "unknown field `reliable` in a link", "`delivery`");
+    one(r#""gen.out -> x.in""#, r#"(delivery: Reliable)"#, "the link has no `link`", "`link:");
+    one(r#""gen.out -> x.in""#, r#"(link: "gen.out => x.in")"#, "has no arrow", "`~>`");
+    // two links from one output to other hosts: one publisher, so one delivery
+    let two = DELIVERY
+        .replace(r#""y": (plugin: "test-gain", host: "control","#, r#""y": (plugin: "test-gain", host: "robot","#)
+        .replace(r#""x.out -> y.in""#, r#""gen.out -> y.in""#);
+    let text = two.replace(
+        r#""gen.out -> x.in", "gen.out -> y.in""#,
+        r#"(link: "gen.out -> x.in", delivery: Reliable), (link: "gen.out -> y.in", delivery: BestEffort)"#,
+    );
+    let e = plan_text("delivery.ron", &text).err().expect("two deliveries of one output").0;
+    assert_eq!(e.len(), 1, "{e:#?}");
+    assert!(e[0].message.contains("`gen.out` crosses to other hosts as Reliable on another link"), "{}", e[0]);
+    // one written, the other by default: the written one holds for both
+    let text = two.replace(r#""gen.out -> x.in""#, r#"(link: "gen.out -> x.in", delivery: Reliable)"#);
+    assert_eq!(crossing_of(&text, "sensing"), [(key_for("spread", "gen", "out"), Delivery::Reliable)]);
+}
+
+fn crossing_of(text: &str, host: &str) -> Vec<(String, Delivery)> {
+    plan_text("delivery.ron", text).unwrap().host_links(host).publishes.into_iter().map(|c| (c.key, c.delivery)).collect()
 }

@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use supple_msgs::{Impedance, Message, MsgType};
-use supple_runtime::transport::Transport;
+use supple_runtime::transport::{Delivery, Transport};
 use supple_zenoh::ros2::{Attachment, Ros2Graph, Ros2Mirror, Ros2Options};
 use supple_zenoh::{ZenohOptions, ZenohTransport};
 use zenoh::Wait;
@@ -54,7 +54,7 @@ fn bench(c: &mut Criterion) {
     let graph = Ros2Graph::new(transport.session().clone(), Ros2Options::default()).unwrap();
     let mut mirror = Ros2Mirror::new(graph, &[("policy".into(), "/policy/cmd".into(), MsgType::Impedance)]).unwrap();
     let key = "supple/bench/policy/cmd";
-    transport.advertise(key, MsgType::Impedance).unwrap();
+    transport.advertise(key, MsgType::Impedance, Delivery::Reliable).unwrap();
     // the subscriber's declaration reaches the publisher's session
     std::thread::sleep(Duration::from_millis(500));
 
@@ -71,7 +71,7 @@ fn bench(c: &mut Criterion) {
 
     let mut alone =
         ZenohTransport::open(&ZenohOptions { listen: vec![format!("tcp/127.0.0.1:{}", free_port())], ..Default::default() }).unwrap();
-    alone.advertise(key, MsgType::Impedance).unwrap();
+    alone.advertise(key, MsgType::Impedance, Delivery::Reliable).unwrap();
     let graph = Ros2Graph::new(alone.session().clone(), Ros2Options::default()).unwrap();
     let mut mirror = Ros2Mirror::new(graph, &[("policy".into(), "/policy/cmd".into(), MsgType::Impedance)]).unwrap();
     let mut g = c.benchmark_group("alone");

@@ -22,7 +22,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use supple_msgs::{Impedance, Message, Msg, MsgType};
-use supple_runtime::transport::Transport;
+use supple_runtime::transport::{Delivery, Transport};
 use supple_zenoh::{ZenohOptions, ZenohTransport};
 use zenoh::Wait;
 
@@ -87,7 +87,7 @@ fn peer(mode: &str, port: u16) {
         return;
     }
     let mut t = ZenohTransport::open(&options(None, Some(port))).unwrap();
-    t.advertise(PONG, MsgType::Impedance).unwrap();
+    t.advertise(PONG, MsgType::Impedance, Delivery::Reliable).unwrap();
     let mut sub = t.subscribe(PING).unwrap();
     let (mut buf, mut out) = (Vec::with_capacity(1024), Vec::with_capacity(1024));
     let (mut slot, mut scratch) = (MsgType::Impedance.default_msg(), MsgType::Impedance.default_msg());
@@ -138,7 +138,7 @@ fn rtt(c: &mut Criterion) {
     {
         let port = free_port();
         let mut t = ZenohTransport::open(&options(Some(port), None)).unwrap();
-        t.advertise(PING, MsgType::Impedance).unwrap();
+        t.advertise(PING, MsgType::Impedance, Delivery::Reliable).unwrap();
         let mut sub = t.subscribe(PONG).unwrap();
         let _peer = start_peer("supple", port);
         let msg = Msg::Impedance(command());

@@ -18,8 +18,8 @@
 //! `ros2-topic` plugins.
 //!
 //! Each running host also says that it is there ([`ZenohTransport::announce`]):
-//! - a liveliness token `supple-host/<pipeline>/<host>`, alive while the process and its
-//!   session are (a killed host's token goes within Zenoh's lease);
+//! - a liveliness token `supple-host/<pipeline>/<host>/<session id>`, alive while the
+//!   process and its session are (a killed host's token goes within Zenoh's lease);
 //! - a queryable on the same key answering a [`HostInfo`] as JSON: its nodes, and the keys
 //!   it publishes and subscribes to, with their types (what `supple topic list` shows).
 #![forbid(unsafe_code)]
@@ -35,7 +35,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use supple_msgs::MsgType;
-use supple_runtime::transport::{Subscription, Transport, TransportError};
+use supple_runtime::transport::{Delivery, Subscription, Transport, TransportError};
 use zenoh::bytes::Encoding;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::Wait;
@@ -63,6 +63,12 @@ pub struct ZenohOptions {
     /// once make a redundant link, and closing it loses the samples on it (seen as a gap
     /// of 5 to 7 consecutive samples); a deployment's file says who connects to whom.
     pub autoconnect: bool,
+    /// Beside each `tcp/` endpoint listened on or connected to, the same address over UDP
+    /// (QUIC with datagrams), in the same transport (Zenoh's multilink): best-effort
+    /// samples (the links whose delivery is `BestEffort`) go in its datagrams, where a lost
+    /// one is not resent and holds nothing back; reliable ones on TCP or QUIC's streams. A
+    /// pipeline's session has them (`supple run`); the tools, which only watch, do not.
+    pub udp_links: bool,
 }
 
 impl ZenohOptions {
@@ -82,11 +88,23 @@ impl ZenohOptions {
             set(&mut c, "mode", format!("{m:?}"))?;
         }
         let list = |v: &[String]| format!("[{}]", v.iter().map(|e| format!("{e:?}")).collect::<Vec<_>>().join(","));
+        let twins = self.udp_links && self.mode.as_deref() != Some("client");
         if !self.connect.is_empty() {
-            set(&mut c, "connect/endpoints", list(&self.connect))?;
+            set(&mut c, "connect/endpoints", list(&with_udp(&self.connect, twins)))?;
         }
         if !self.listen.is_empty() {
-            set(&mut c, "listen/endpoints", list(&self.listen))?;
+            set(&mut c, "listen/endpoints", list(&with_udp(&self.listen, twins)))?;
+        }
+        if twins && self.connect.iter().chain(&self.listen).any(|e| e.starts_with("tcp/")) {
+            // a TCP and a UDP link to each peer, in one transport
+            let links = c.get_json("transport/unicast/max_links").ok().and_then(|v| v.parse::<usize>().ok()).unwrap_or(1);
+            set(&mut c, "transport/unicast/max_links", links.max(2).to_string())?;
+            // a killed host's TCP link closes at once, but its UDP link (no connection to
+            // reset) lives until the lease runs out, and the transport with it: 3 s, not
+            // Zenoh's 10, says a host is lost within 3 s and rides out a 2 s cut or freeze
+            if c.get_json("transport/link/tx/lease").ok().as_deref() == Some("10000") {
+                set(&mut c, "transport/link/tx/lease", HOST_LEASE_MS.to_string())?;
+            }
         }
         set(&mut c, "scouting/multicast/enabled", self.multicast_scouting.to_string())?;
         if !self.autoconnect {
@@ -114,9 +132,45 @@ impl ZenohOptions {
     }
 }
 
-/// The key of a host's liveliness token and of its [`HostInfo`] queryable.
+/// The lease of a host's links with UDP twins, ms: a host is lost this long after its last
+/// message at most.
+pub const HOST_LEASE_MS: u64 = 3000;
+
+/// `endpoints`, each `tcp/` one followed, when `twins`, by its UDP twin: the same address
+/// (the TCP endpoint's options, after `#` or `?`, do not carry over) over QUIC, unsecured,
+/// with mixed reliability (Zenoh's `rel=1;mixed_rel=1`): one link whose reliable messages
+/// go on QUIC streams and best-effort ones in datagrams, opened in one handshake. (A plain
+/// UDP link, best effort only, raced TCP: a transport opened or reopened on it sent its
+/// declarations unreliably, and lost ones are never resent.)
+fn with_udp(endpoints: &[String], twins: bool) -> Vec<String> {
+    let mut all = vec![];
+    for e in endpoints {
+        all.push(e.clone());
+        if let Some(rest) = e.strip_prefix("tcp/").filter(|_| twins) {
+            let twin = format!("udp/{}?rel=1;mixed_rel=1", rest.split(['#', '?']).next().unwrap_or(rest));
+            if !endpoints.contains(&twin) {
+                all.push(twin);
+            }
+        }
+    }
+    all
+}
+
+/// The key under which a host says it is there: its liveliness token and its
+/// [`HostInfo`] queryable are `<this>/<its session's id>`, one key for each run of the
+/// host, so that a host restarted before its last run's lease ran out is seen joining
+/// (Zenoh's liveliness is by key: two runs under one key would be one presence).
 pub fn host_key(pipeline: &str, host: &str) -> String {
     format!("supple-host/{pipeline}/{host}")
+}
+
+/// The pipeline and host a presence key names (`supple-host/<pipeline>/<host>/<id>`).
+pub fn host_of_key(key: &str) -> Option<(&str, &str)> {
+    let mut parts = key.split('/');
+    match (parts.next(), parts.next(), parts.next()) {
+        (Some("supple-host"), Some(pipeline), Some(host)) => Some((pipeline, host)),
+        _ => None,
+    }
 }
 
 /// A key a host publishes or subscribes to, with its message type.
@@ -155,8 +209,21 @@ pub(crate) struct WirePublisher {
 }
 
 impl WirePublisher {
-    pub(crate) fn declare(session: &zenoh::Session, key: &str, ty: MsgType) -> zenoh::Result<Self> {
-        let publisher = session.declare_publisher(key.to_string()).encoding(Encoding::APPLICATION_CDR.with_schema(ty.ros_name())).wait()?;
+    /// A publisher of `key`: best effort (on a UDP link where the hosts have one) or
+    /// reliable, as `delivery` says; a sample that finds the link congested is dropped
+    /// either way, never waited for (the control loop publishes).
+    pub(crate) fn declare(session: &zenoh::Session, key: &str, ty: MsgType, delivery: Delivery) -> zenoh::Result<Self> {
+        let reliability = match delivery {
+            Delivery::BestEffort => zenoh::qos::Reliability::BestEffort,
+            Delivery::Reliable => zenoh::qos::Reliability::Reliable,
+        };
+        let publisher = session
+            .declare_publisher(key.to_string())
+            .encoding(Encoding::APPLICATION_CDR.with_schema(ty.ros_name()))
+            .reliability(reliability)
+            .congestion_control(zenoh::qos::CongestionControl::Drop)
+            .express(delivery == Delivery::BestEffort)
+            .wait()?;
         Ok(WirePublisher { publisher, seq: 0 })
     }
     /// Publishes one CDR payload, the next sequence number attached.
@@ -199,6 +266,25 @@ pub(crate) fn queued_subscriber_with(
     Ok((sub, Queued { queue, taken: Vec::new() }))
 }
 
+/// As [`queued_subscriber`], for a key one publisher numbers ([`WirePublisher`]): the
+/// samples it numbered that never arrived (lost on the way, or dropped at its end) are
+/// counted from the gaps in the numbers ([`Subscription::missed`]).
+fn numbered_subscriber(session: &zenoh::Session, key: &str) -> zenoh::Result<(Subscriber<()>, Queued)> {
+    let queue: Arc<Mutex<Queue>> = Arc::default();
+    let into = queue.clone();
+    let sub = session
+        .declare_subscriber(key.to_string())
+        .callback(move |sample| {
+            let seq = sample.attachment().and_then(|a| <[u8; 8]>::try_from(&*a.to_bytes()).ok()).map(u64::from_le_bytes);
+            if let Ok(mut q) = into.lock() {
+                q.number(seq);
+                q.push(&sample.payload().to_bytes());
+            }
+        })
+        .wait()?;
+    Ok((sub, Queued { queue, taken: Vec::new() }))
+}
+
 /// A Zenoh session as supple's transport.
 pub struct ZenohTransport {
     session: zenoh::Session,
@@ -229,7 +315,7 @@ impl ZenohTransport {
     /// ([`host_key`]), and logs, with the time, every other host of the pipeline that
     /// joins or is lost (a killed process, a cut link), as Zenoh's liveliness sees it.
     pub fn announce(&mut self, info: &HostInfo) -> Result<(), TransportError> {
-        let key = host_key(&info.pipeline, &info.host);
+        let key = format!("{}/{}", host_key(&info.pipeline, &info.host), self.session.zid());
         let err = |what: &str, e: zenoh::Error| TransportError(format!("cannot declare {what} {key}: {e}"));
         let json = serde_json::to_vec(info).map_err(|e| TransportError(e.to_string()))?;
         let reply_key = key.clone();
@@ -246,14 +332,14 @@ impl ZenohTransport {
         self.watch = Some(
             self.session
                 .liveliness()
-                .declare_subscriber(host_key(&info.pipeline, "*"))
+                .declare_subscriber(format!("{}/*", host_key(&info.pipeline, "*")))
                 .history(true)
                 .callback(move |s| {
                     let k = s.key_expr().as_str();
                     if k == me {
                         return;
                     }
-                    let host = k.rsplit('/').next().unwrap_or(k);
+                    let host = host_of_key(k).map_or(k, |(_, h)| h);
                     let t = unix_seconds();
                     match s.kind() {
                         zenoh::sample::SampleKind::Put => tracing::info!(t, host, "host {host} is alive"),
@@ -318,9 +404,9 @@ fn unix_seconds() -> f64 {
 }
 
 impl Transport for ZenohTransport {
-    fn advertise(&mut self, key: &str, ty: MsgType) -> Result<(), TransportError> {
+    fn advertise(&mut self, key: &str, ty: MsgType, delivery: Delivery) -> Result<(), TransportError> {
         if !self.publishers.contains_key(key) {
-            let p = WirePublisher::declare(&self.session, key, ty)
+            let p = WirePublisher::declare(&self.session, key, ty, delivery)
                 .map_err(|e| TransportError(format!("cannot declare a publisher on {key}: {e}")))?;
             self.publishers.insert(key.to_string(), p);
         }
@@ -335,7 +421,8 @@ impl Transport for ZenohTransport {
     }
 
     fn subscribe(&mut self, key: &str) -> Result<Box<dyn Subscription>, TransportError> {
-        let (sub, queued) = queued_subscriber(&self.session, key).map_err(|e| TransportError(format!("cannot subscribe to {key}: {e}")))?;
+        let (sub, queued) =
+            numbered_subscriber(&self.session, key).map_err(|e| TransportError(format!("cannot subscribe to {key}: {e}")))?;
         self.subscribers.push(sub);
         Ok(Box::new(queued))
     }
@@ -352,9 +439,21 @@ struct Queue {
     pending: std::collections::VecDeque<Vec<u8>>,
     free: Vec<Vec<u8>>,
     overflowed: u64,
+    /// The last sequence number seen, and the numbers skipped.
+    last_seq: u64,
+    missed: u64,
 }
 
 impl Queue {
+    /// Counts the numbers skipped before `seq`; a number not above the last one is a
+    /// publisher that started again (its host restarted) and counts from there.
+    fn number(&mut self, seq: Option<u64>) {
+        let Some(seq) = seq else { return };
+        if seq > self.last_seq {
+            self.missed += seq - self.last_seq - 1;
+        }
+        self.last_seq = seq;
+    }
     fn push(&mut self, payload: &[u8]) {
         let mut b = if self.pending.len() >= QUEUE_LEN {
             self.overflowed += 1;
@@ -406,5 +505,43 @@ impl Subscription for Queued {
     }
     fn overflowed(&self) -> u64 {
         lock(&self.queue).map(|q| q.overflowed).unwrap_or(0)
+    }
+    fn missed(&self) -> u64 {
+        lock(&self.queue).map(|q| q.missed).unwrap_or(0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ZenohOptions;
+
+    fn json(c: &zenoh::Config, key: &str) -> String {
+        c.get_json(key).unwrap_or_else(|e| panic!("{key}: {e}"))
+    }
+
+    #[test]
+    fn a_host_s_tcp_endpoints_get_udp_twins() {
+        let host = ZenohOptions {
+            listen: vec!["tcp/127.0.0.1:7461".into(), "tls/127.0.0.1:7464".into()],
+            connect: vec!["tcp/127.0.0.1:7462".into(), "tcp/10.0.0.2:7463#iface=eth0".into()],
+            connect_timeout_s: Some(5.0),
+            udp_links: true,
+            ..Default::default()
+        };
+        let c = host.config().unwrap();
+        // (Zenoh writes an endpoint's options in name order)
+        let twin = |a: &str| format!("udp/{a}?mixed_rel=1;rel=1");
+        assert_eq!(json(&c, "listen/endpoints"), format!(r#"["tcp/127.0.0.1:7461","{}","tls/127.0.0.1:7464"]"#, twin("127.0.0.1:7461")));
+        assert_eq!(
+            json(&c, "connect/endpoints"),
+            format!(r#"["tcp/127.0.0.1:7462","{}","tcp/10.0.0.2:7463#iface=eth0","{}"]"#, twin("127.0.0.1:7462"), twin("10.0.0.2:7463"))
+        );
+        assert_eq!(json(&c, "transport/unicast/max_links"), "2");
+        assert_eq!(json(&c, "transport/link/tx/lease"), "3000");
+        // a tool only watches: none
+        let plain = ZenohOptions { udp_links: false, ..host.clone() }.config().unwrap();
+        assert_eq!(json(&plain, "connect/endpoints"), r#"["tcp/127.0.0.1:7462","tcp/10.0.0.2:7463#iface=eth0"]"#);
+        assert_eq!(json(&plain, "transport/unicast/max_links"), "1");
+        assert_eq!(json(&plain, "transport/link/tx/lease"), "10000");
     }
 }

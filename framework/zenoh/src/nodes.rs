@@ -296,8 +296,8 @@ impl Plugin for SinkPlugin {
     fn create_node(&self, params: &Params, ctx: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
         let p: SinkParams = params.parse()?;
         let session = self.sessions.get().map_err(|e| NodeError::new(format!("{}: {e}", ctx.name)))?;
-        let publisher =
-            WirePublisher::declare(&session, &p.key, p.ty).map_err(|e| NodeError::new(format!("cannot publish on {}: {e}", p.key)))?;
+        let publisher = WirePublisher::declare(&session, &p.key, p.ty, supple_runtime::transport::Delivery::Reliable)
+            .map_err(|e| NodeError::new(format!("cannot publish on {}: {e}", p.key)))?;
         Ok(Box::new(Outlet::new(format!("zenoh-sink {}", p.key), publisher)))
     }
 }

@@ -70,8 +70,7 @@ impl Tap {
         }
         let mut out = vec![];
         for k in keys {
-            let mut parts = k.splitn(3, '/').skip(1);
-            let (pipeline, host) = (parts.next().unwrap_or("").to_string(), parts.next().unwrap_or("").to_string());
+            let Some((pipeline, host)) = crate::host_of_key(&k).map(|(p, h)| (p.to_string(), h.to_string())) else { continue };
             match infos.iter().position(|i| i.pipeline == pipeline && i.host == host) {
                 Some(i) => out.push(infos.swap_remove(i)),
                 None => out.push(HostInfo { pipeline, host, pid: 0, nodes: vec![], publishes: vec![], subscribes: vec![] }),

@@ -14,7 +14,8 @@
 //!     recordings: [(file: "gen.mcap", ports: ["gen.wrench"])],
 //! )
 //! ```
-//! A link `a.out ~> b.in` is delayed by one tick (it may close a cycle). A pipeline
+//! A link `a.out ~> b.in` is delayed by one tick (it may close a cycle); a link written
+//! `(link: "a.out -> b.in", delivery: Reliable)` says how it crosses hosts ([`Delivery`]). A pipeline
 //! spread over machines names each node's `host`, and may give each host its
 //! transport's settings in `hosts: { "name": (listen: [...], connect: [...], ...) }`
 //! ([`HostDecl`]).
@@ -122,8 +123,39 @@ pub struct LinkDecl {
     pub to: Endpoint,
     /// `~>`: the input sees the output as it was at the end of the previous tick.
     pub delayed: bool,
-    /// The whole link string.
+    /// How it crosses between hosts, if the file says (`(link: "...", delivery: ...)`),
+    /// with where that stands.
+    pub delivery: Option<(Delivery, Span)>,
+    /// The whole link (its string, or the struct holding it).
     pub span: Span,
+}
+
+/// How the samples of an output cross to another host (for Zenoh: its publisher's
+/// reliability; samples are dropped, never waited for, when the link is congested).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Delivery {
+    /// A lost sample is not resent: the next one supersedes it (the default for a link
+    /// into a node, which reads the latest sample each tick). Carried on the hosts' UDP
+    /// links where they have them, as FRI itself runs over UDP.
+    BestEffort,
+    /// Each sample, resent when lost (TCP): the default for an output another host only
+    /// records. A lost segment holds the stream back for its retransmission (200 ms and
+    /// more), so a control loop's links should not be reliable on a lossy network.
+    Reliable,
+}
+
+impl Delivery {
+    /// The name a pipeline file writes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Delivery::BestEffort => "BestEffort",
+            Delivery::Reliable => "Reliable",
+        }
+    }
+    /// The delivery a pipeline file names.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Delivery::BestEffort, Delivery::Reliable].into_iter().find(|d| d.name() == name)
+    }
 }
 
 /// A host's transport settings (for Zenoh: its session's), given in the pipeline file so

@@ -3,7 +3,7 @@
 //! with its place and what was expected. The graph (plugins, ports, types) is checked
 //! later, by [`crate::plan`].
 
-use super::{ClockSpec, Endpoint, HostDecl, LinkDecl, NodeDecl, Pipeline, RecordingDecl, Ros2Decl};
+use super::{ClockSpec, Delivery, Endpoint, HostDecl, LinkDecl, NodeDecl, Pipeline, RecordingDecl, Ros2Decl};
 use crate::diag::{Diagnostic, Diagnostics, SourceFile};
 use crate::sron::{SKind, SValue, Span};
 use std::path::PathBuf;
@@ -247,32 +247,15 @@ fn read_nodes(r: &mut Reader<'_>, root: &SValue, head: &Span) -> Vec<NodeDecl> {
     nodes
 }
 
-/// `links: ["a.out -> b.in", "c.out ~> d.in"]`.
+/// `links: ["a.out -> b.in", "c.out ~> d.in", (link: "e.out -> f.in", delivery: Reliable)]`.
 fn read_links(r: &mut Reader<'_>, root: &SValue) -> Vec<LinkDecl> {
     let mut links = vec![];
     if let Some((_, _, v)) = root.field("links") {
         match &v.kind {
             SKind::List(items) => {
                 for it in items {
-                    let Some(s) = r.string(it, "a link") else { continue };
-                    // inside the quotes; escapes are not expected in links
-                    let at = it.span.start + 1;
-                    let (sep, delayed) = if let Some(k) = s.find("->") {
-                        (k, false)
-                    } else if let Some(k) = s.find("~>") {
-                        (k, true)
-                    } else {
-                        r.err(
-                            it.span.clone(),
-                            format!("link `{s}` has no arrow"),
-                            "`\"node.port -> node.port\"` (or `~>` for a one-tick delay)",
-                        );
-                        continue;
-                    };
-                    let from = r.endpoint(&s[..sep], at);
-                    let to = r.endpoint(&s[sep + 2..], at + sep + 2);
-                    if let (Some(from), Some(to)) = (from, to) {
-                        links.push(LinkDecl { from, to, delayed, span: it.span.clone() });
+                    if let Some(l) = read_link(r, it) {
+                        links.push(l);
                     }
                 }
             }
@@ -280,6 +263,48 @@ fn read_links(r: &mut Reader<'_>, root: &SValue) -> Vec<LinkDecl> {
         }
     }
     links
+}
+
+/// One link: its string, or `(link: "...", delivery: BestEffort | Reliable)`.
+fn read_link(r: &mut Reader<'_>, it: &SValue) -> Option<LinkDecl> {
+    let (text, delivery) = if matches!(it.kind, SKind::Struct { .. }) {
+        r.fields(it, "a link", &["link", "delivery"])?;
+        let Some((_, _, text)) = it.field("link") else {
+            r.err(it.span.clone(), "the link has no `link`", "`link: \"node.port -> node.port\"`");
+            return None;
+        };
+        let delivery = match it.field("delivery").map(|f| &f.2) {
+            None => None,
+            Some(d) => match d.name().and_then(Delivery::from_name) {
+                Some(x) if matches!(d.kind, SKind::Ident(_)) => Some((x, d.span.clone())),
+                _ => {
+                    r.err(
+                        d.span.clone(),
+                        "unknown delivery",
+                        "`BestEffort` (a lost sample is superseded by the next) or `Reliable` (each sample, resent when lost)",
+                    );
+                    return None;
+                }
+            },
+        };
+        (text, delivery)
+    } else {
+        (it, None)
+    };
+    let s = r.string(text, "a link")?;
+    // inside the quotes; escapes are not expected in links
+    let at = text.span.start + 1;
+    let (sep, delayed) = if let Some(k) = s.find("->") {
+        (k, false)
+    } else if let Some(k) = s.find("~>") {
+        (k, true)
+    } else {
+        r.err(text.span.clone(), format!("link `{s}` has no arrow"), "`\"node.port -> node.port\"` (or `~>` for a one-tick delay)");
+        return None;
+    };
+    let from = r.endpoint(&s[..sep], at);
+    let to = r.endpoint(&s[sep + 2..], at + sep + 2);
+    Some(LinkDecl { from: from?, to: to?, delayed, delivery, span: it.span.clone() })
 }
 
 /// `recordings: [(file: ..., ports: [...], host: ..., compression: ...)]`.

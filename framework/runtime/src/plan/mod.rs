@@ -11,7 +11,7 @@ mod graph;
 pub(crate) mod passes;
 
 use crate::diag::Diagnostics;
-use crate::pipeline::Pipeline;
+use crate::pipeline::{Delivery, Pipeline};
 use crate::registry::Registry;
 use crate::ros_names::ros_token;
 use std::sync::Arc;
@@ -83,8 +83,8 @@ impl Plan {
         self.nodes.iter().filter(|n| n.host.as_deref() == Some(host)).map(|n| n.name.as_str()).collect()
     }
     /// The links of one host to the others: the keys it publishes (its outputs that a
-    /// node of another host reads) and those it subscribes to, each with its type, in
-    /// node and port order.
+    /// node or a recording of another host reads) and those it subscribes to, each with
+    /// its type and delivery, in node and port order.
     pub fn host_links(&self, host: &str) -> HostLinks {
         let on = |i: usize| self.nodes[i].host.as_deref() == Some(host);
         let mut links = HostLinks::default();
@@ -95,7 +95,8 @@ impl Plan {
                     InputSource::Unconnected => continue,
                 };
                 let out = &self.nodes[from].ports.outputs[port];
-                let entry = (crate::transport::key_for(&self.pipeline.name, &self.nodes[from].name, &out.name), out.ty);
+                let key = crate::transport::key_for(&self.pipeline.name, &self.nodes[from].name, &out.name);
+                let entry = CrossingKey { key, ty: out.ty, delivery: self.delivery(from, port) };
                 let list = match (on(i), on(from)) {
                     (true, false) => &mut links.subscribes,
                     (false, true) => &mut links.publishes,
@@ -107,6 +108,30 @@ impl Plan {
             }
         }
         links
+    }
+    /// How output `port` of node `node` crosses to other hosts: as its links to nodes of
+    /// other hosts say; by default best effort when a node of another host reads it
+    /// (nodes read the latest sample), reliable when only recordings there do.
+    pub fn delivery(&self, node: usize, port: usize) -> Delivery {
+        let (name, out) = (&self.nodes[node].name, &self.nodes[node].ports.outputs[port].name);
+        let host_of = |n: &str| self.nodes.iter().find(|m| m.name == n).and_then(|m| m.host.as_deref());
+        let crossing = self
+            .pipeline
+            .links
+            .iter()
+            .filter(|l| &l.from.node == name && &l.from.port == out && host_of(&l.to.node) != self.nodes[node].host.as_deref());
+        let mut any = false;
+        for l in crossing {
+            if let Some((d, _)) = l.delivery {
+                return d;
+            }
+            any = true;
+        }
+        if any {
+            Delivery::BestEffort
+        } else {
+            Delivery::Reliable
+        }
     }
     /// The `ros2:` settings that apply on `host` (its own over the pipeline's; `None` for
     /// the whole pipeline in one process): `None` when neither has a section.
@@ -169,13 +194,24 @@ pub struct Ros2Output {
     pub ty: supple_msgs::MsgType,
 }
 
+/// A key that crosses between hosts ([`Plan::host_links`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CrossingKey {
+    /// The key expression ([`crate::transport::key_for`]).
+    pub key: String,
+    /// Its message type.
+    pub ty: supple_msgs::MsgType,
+    /// How its samples cross ([`Plan::delivery`]).
+    pub delivery: Delivery,
+}
+
 /// What crosses between one host and the others ([`Plan::host_links`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct HostLinks {
-    /// The keys this host publishes, with their types.
-    pub publishes: Vec<(String, supple_msgs::MsgType)>,
-    /// The keys this host subscribes to, with their types.
-    pub subscribes: Vec<(String, supple_msgs::MsgType)>,
+    /// The keys this host publishes.
+    pub publishes: Vec<CrossingKey>,
+    /// The keys this host subscribes to.
+    pub subscribes: Vec<CrossingKey>,
 }
 
 /// Loads the pipeline's plugin libraries into `registry` and checks the whole graph.

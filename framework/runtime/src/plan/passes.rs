@@ -5,7 +5,7 @@ use super::graph::{find_cycle, topo_order};
 use super::{InputSource, Plan, PlannedNode};
 use crate::builtin::record::RecordPlugin;
 use crate::diag::{Diagnostic, Diagnostics, SourceFile};
-use crate::pipeline::{ClockSpec, Endpoint, NodeDecl, Pipeline};
+use crate::pipeline::{ClockSpec, Delivery, Endpoint, NodeDecl, Pipeline};
 use crate::registry::Registry;
 use crate::sron::Span;
 use std::sync::Arc;
@@ -30,6 +30,7 @@ pub(super) fn plan(pipeline: Pipeline, registry: &mut Registry) -> Result<Plan, 
     p.check_hosts();
     p.check_clock();
     let edges = p.link();
+    p.check_deliveries();
     let recorders = p.recorders();
     p.check_unconnected();
     p.check_ros2_topics();
@@ -307,6 +308,49 @@ impl Planner<'_> {
             }
         }
         edges
+    }
+
+    /// A link's `delivery` is how an output crosses to another host: it needs the link's
+    /// ends on two hosts, and the links from one output to say the same (one publisher
+    /// carries the output to every host).
+    fn check_deliveries(&mut self) {
+        let pipeline = self.pipeline;
+        let host_of = |name: &str| pipeline.nodes.iter().find(|n| n.name == name).and_then(|n| n.host.clone());
+        let mut said: Vec<(&Endpoint, Delivery, Span)> = vec![];
+        for l in &pipeline.links {
+            let Some((d, at)) = &l.delivery else { continue };
+            let (a, b) = (host_of(&l.from.node), host_of(&l.to.node));
+            if a == b {
+                let on = a.map(|h| format!("host `{h}`")).unwrap_or_else(|| "this machine".into());
+                self.errs.push(
+                    Diagnostic::new(
+                        &self.src,
+                        at.clone(),
+                        format!("`delivery` is how a link crosses between hosts; both ends of this one run on {on}"),
+                    )
+                    .expected("no `delivery` on a link within one host (or the nodes' `host` set apart)"),
+                );
+                continue;
+            }
+            if let Some((_, first, first_at)) = said.iter().find(|(e, ..)| e.node == l.from.node && e.port == l.from.port) {
+                if first != d {
+                    self.errs.push(
+                        Diagnostic::new(
+                            &self.src,
+                            at.clone(),
+                            format!("`{}.{}` crosses to other hosts as {} on another link", l.from.node, l.from.port, first.name()),
+                        )
+                        .expected(format!(
+                            "the same delivery on every link from `{}.{}` (one publisher carries it to every host)",
+                            l.from.node, l.from.port
+                        ))
+                        .related(first_at.clone(), "said here"),
+                    );
+                }
+                continue;
+            }
+            said.push((&l.from, *d, at.clone()));
+        }
     }
 
     /// The recordings, as recorder nodes fed by direct links.

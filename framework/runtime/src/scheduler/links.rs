@@ -8,7 +8,7 @@ use super::bus::{step_recorder, Delay, RtNode, Slot};
 use super::{HostRun, MirrorRun, RunError};
 use crate::plan::{InputSource, Plan};
 use crate::tap::{Tap, TapOutput};
-use crate::transport::{key_for, Subscription};
+use crate::transport::{key_for, Delivery, Subscription};
 use supple_msgs::{Msg, Time};
 
 /// An output of another host that a node here reads.
@@ -130,7 +130,7 @@ impl<'o> Links<'o> {
                     });
                 } else if !local[i] && local[from] && self.publish[from][port].is_none() {
                     h.transport
-                        .advertise(&key, ty)
+                        .advertise(&key, ty, plan.delivery(from, port))
                         .map_err(|e| RunError::Output(format!("host `{}`: cannot publish {key}: {e}", h.name)))?;
                     self.publish[from][port] = Some(key);
                 }
@@ -144,7 +144,7 @@ impl<'o> Links<'o> {
         for (node, port, name) in &m.outputs {
             if *node < plan.nodes.len() && *port < plan.nodes[*node].ports.outputs.len() && local[*node] {
                 m.transport
-                    .advertise(name, plan.nodes[*node].ports.outputs[*port].ty)
+                    .advertise(name, plan.nodes[*node].ports.outputs[*port].ty, Delivery::Reliable)
                     .map_err(|e| RunError::Output(format!("cannot publish {name}: {e}")))?;
                 self.mirrored[*node][*port] = Some(name.clone());
             }

@@ -151,6 +151,9 @@ pub struct RemoteInput {
     pub refused: u64,
     /// Samples the transport's queue passed over (full between two ticks).
     pub overflowed: u64,
+    /// Samples the other host sent that never arrived (lost on the way: a best-effort
+    /// link's, superseded by the next; or dropped at the sender, its link congested).
+    pub missed: u64,
 }
 
 /// A failure while running, naming the node and the tick.

@@ -42,7 +42,13 @@ pub(super) fn report(r: &Run<'_, '_, '_>, t: &Ticks, wall: f64, tap: std::collec
             .links
             .feeds
             .iter()
-            .map(|f| RemoteInput { key: f.key.clone(), delivered: f.delivered, refused: f.refused, overflowed: f.sub.overflowed() })
+            .map(|f| RemoteInput {
+                key: f.key.clone(),
+                delivered: f.delivered,
+                refused: f.refused,
+                overflowed: f.sub.overflowed(),
+                missed: f.sub.missed(),
+            })
             .collect(),
         tap,
         handing: if r.handing.count() > 0 { Some(Summary::of_units(&r.handing, unit)) } else { None },
