@@ -238,6 +238,24 @@ fn wait_for(
     None
 }
 
+/// As [`wait_for`], for a command stamped after `after` (those before it, still queued,
+/// are passed over).
+fn wait_for_after(
+    rx: &std::sync::mpsc::Receiver<(f64, f64, bool)>,
+    bound: Duration,
+    after: f64,
+    what: impl Fn(f64, bool) -> bool,
+) -> Option<(f64, f64, bool)> {
+    let deadline = Instant::now() + bound;
+    while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+        let c = wait_for(rx, left, &what)?;
+        if c.0 > after {
+            return Some(c);
+        }
+    }
+    None
+}
+
 fn unix_now() -> f64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs_f64()
 }
@@ -297,6 +315,9 @@ fn killing_the_sensing_host_mid_screwing_puts_the_commands_in_safe_mode_and_a_re
 
 #[test]
 fn a_host_with_a_wrong_password_is_refused() {
+    // light, but three processes at 1 kHz: beside the loss test they moved its p99 age
+    // from 2 ms to 17 ms
+    let _one = support::one_at_a_time();
     let dir = tmp("password");
     std::fs::write(dir.join("users.txt"), "robot:s3cret\ncontrol:c0ntrol\n").unwrap();
     let conf = |name: &str, user: &str, password: &str, dictionary: bool| {
@@ -365,6 +386,7 @@ fn a_host_with_a_wrong_password_is_refused() {
 
 #[test]
 fn a_python_peer_decodes_every_supple_message_and_a_pipeline_reads_what_it_publishes() {
+    let _one = support::one_at_a_time();
     // the peer example needs eclipse-zenoh and pycdr2
     if let Err(why) = support::python_imports("zenoh, pycdr2", "eclipse-zenoh pycdr2") {
         eprintln!("skipped: {why}");
@@ -622,9 +644,10 @@ fn hosts_in_network_namespaces_ride_out_a_cut_link() {
         fresh.0 - restored
     );
     assert!(safe.0 - cut <= 0.35 + 0.05, "safe mode {:.3} s after the cut", safe.0 - cut);
-    // the session rides out 2 s (its links' lease is 3 s): the data come back with
-    // TCP's next retransmission, whose back-off (0.2, 0.4, 0.8, 1.6 s) puts it up to
-    // about 1 s after the link returns from a 2 s cut, later on a loaded machine
+    // the session rides out 2 s (its links' lease is 5 s): the leg's pose (best effort,
+    // on UDP) comes back with the next sample; over TCP it came with the next
+    // retransmission, whose back-off (0.2, 0.4, 0.8, 1.6 s) put it up to about 1 s after
+    // the link returned from a 2 s cut, later on a loaded machine
     assert!(fresh.0 - restored <= 2.0, "fresh {:.3} s after the link came back", fresh.0 - restored);
     let cl = text(&c.stderr);
     assert!(cl.contains("policy input missing, stale or invalid") && cl.contains("policy inputs fresh again"), "{cl}");
@@ -698,9 +721,11 @@ fn command_ages_ms(recording: &Path) -> Vec<f64> {
 /// The reproduction's three hosts in a fresh namespace, 1 % of the packets on every
 /// host's port dropped at random: the commands cross best effort on the hosts' UDP links,
 /// so a lost one is superseded by the next instead of holding the stream for a TCP
-/// retransmission (0.2 s and more: over TCP, 1 % put the p99 age at 86–210 ms and the arm
-/// on its safe spring once or twice a screwing; BENCHMARKS.md, issue 29). The bound held:
-/// no fall to the safe spring, a p99 age of 5 ms.
+/// retransmission (0.2 s and more: over TCP, 1 % put the p99 age at up to 210 ms and the
+/// arm on its safe spring once or twice in some screwings; BENCHMARKS.md, issue 29). The
+/// bounds held: no fall to the safe spring, no command as old as the arm's 0.1 s, and a
+/// p99 age of 20 ms (quiet, it is 2–4 ms; three hosts at 1 kHz on a loaded 2-core machine
+/// reach 8–28 ms by their scheduling alone).
 #[test]
 fn at_one_percent_loss_the_commands_stay_fresh_and_the_arm_never_falls_to_its_safe_spring() {
     let _one = support::one_at_a_time();
@@ -746,5 +771,178 @@ fn at_one_percent_loss_the_commands_stay_fresh_and_the_arm_never_falls_to_its_sa
     assert!(lost > 100, "{lost} packets dropped: the rules did not hold the hosts' traffic");
     assert!(ages.len() > 5000, "{} commands recorded", ages.len());
     assert_eq!(falls, 0, "the arm fell to its safe spring: {}", text(&r.stderr));
-    assert!(q(0.99) <= 5.0, "p99 command age {:.2} ms at 1 % loss", q(0.99));
+    assert!(ages[ages.len() - 1] < 100.0, "a command {:.1} ms old at 1 % loss", ages[ages.len() - 1]);
+    assert!(q(0.99) <= 20.0, "p99 command age {:.2} ms at 1 % loss", q(0.99));
+}
+
+/// The times (`t=`, Unix s) of a host's log lines that contain `what`.
+fn logged_at(log: &str, what: &str) -> Vec<f64> {
+    log.lines()
+        .filter(|l| l.contains(what))
+        .filter_map(|l| l.split_whitespace().find_map(|w| w.strip_prefix("t=")).and_then(|t| t.parse().ok()))
+        .collect()
+}
+
+/// The first time in `times` after `after`, if any.
+fn first_after(times: &[f64], after: f64) -> Option<f64> {
+    times.iter().copied().find(|&t| t > after)
+}
+
+/// The control host frozen for 2 s (SIGSTOP, then SIGCONT), then killed mid-screwing and
+/// restarted: each time the arm finds the commands older than `max_command_age_s`
+/// (0.1 s) and ramps over `stop_ramp_s` (0.5 s) to its safe spring (200 N/m) about where
+/// the tool is, holds there while the person still pushes, and follows the commands again
+/// when fresh ones come. The robot and sensing hosts run on through it all.
+#[test]
+fn a_frozen_or_killed_control_host_leaves_the_arm_on_its_safe_spring_where_it_is_until_the_commands_return() {
+    let _one = support::one_at_a_time();
+    let dir = tmp("control");
+    let ports = Ports::new();
+    let long = ["--set", "clock=Wall(rate_hz: 1000, duration_s: Some(90.0))"];
+    let robot = host("robot", &ports, &dir.join("robot"), &long);
+    let control = host("control", &ports, &dir.join("control"), &long);
+    let cmds = watch_commands(&ports);
+    let sensing = host("sensing", &ports, &dir.join("sensing"), &long);
+    let stiff =
+        |what: &str| wait_for(&cmds, Duration::from_secs(60), |trace, safe| !safe && trace > 3000.0).unwrap_or_else(|| panic!("{what}"));
+    stiff("the policy never became stiff");
+    let stopped_at = unix_now();
+    signal(&control, "STOP");
+    std::thread::sleep(Duration::from_secs(2));
+    let continued_at = unix_now();
+    signal(&control, "CONT");
+    wait_for_after(&cmds, Duration::from_secs(30), continued_at, |trace, safe| !safe && trace > 3000.0)
+        .expect("not stiff again after the freeze");
+    std::thread::sleep(Duration::from_millis(300));
+    let killed_at = unix_now();
+    signal(&control, "KILL");
+    let _ = finish(control, Duration::from_secs(10));
+    std::thread::sleep(Duration::from_millis(1500));
+    let restarted_at = unix_now();
+    let control = host("control", &ports, &dir.join("control2"), &long);
+    wait_for_after(&cmds, Duration::from_secs(30), restarted_at, |_, safe| !safe).expect("commands from the restarted control host");
+    std::thread::sleep(Duration::from_millis(500));
+    for p in [&sensing, &robot, &control] {
+        signal(p, "INT");
+    }
+    let (s, r, c) =
+        (finish(sensing, Duration::from_secs(30)).0, finish(robot, Duration::from_secs(30)).0, finish(control, Duration::from_secs(30)).0);
+    let (rl, sl) = (text(&r.stderr), text(&s.stderr));
+    // the others ran on: each ends on the interrupt, as a run that was never disturbed (the
+    // sensing host at the end of its episode, if that came first)
+    assert_eq!((r.status.code(), c.status.code()), (Some(130), Some(130)), "{rl}");
+    assert!(matches!(s.status.code(), Some(0 | 130)), "{sl}");
+    let (lost, at_safe, fresh) = (
+        logged_at(&rl, "lwr-sim: the command is"),
+        logged_at(&rl, "lwr-sim: at the safe stiffness"),
+        logged_at(&rl, "lwr-sim: commands fresh again"),
+    );
+    for (what, from, back) in [("frozen", stopped_at, continued_at), ("killed", killed_at, restarted_at)] {
+        let l = first_after(&lost, from).unwrap_or_else(|| panic!("{what}: the commands were never lost: {rl}"));
+        let k = first_after(&at_safe, from).unwrap_or_else(|| panic!("{what}: never at the safe stiffness: {rl}"));
+        let f = first_after(&fresh, from).unwrap_or_else(|| panic!("{what}: never fresh again: {rl}"));
+        eprintln!(
+            "control {what} at {from:.3}: commands lost +{:.3} s, safe spring +{:.3} s, back at +{:.3} s, fresh +{:.3} s",
+            l - from,
+            k - from,
+            back - from,
+            f - from
+        );
+        // the age bound and a tick, 50 ms for the transport and a loaded machine's late ticks
+        assert!(l - from <= 0.1 + 0.05, "{what}: lost {:.3} s after", l - from);
+        assert!(k - from <= 0.1 + 0.5 + 0.05, "{what}: at the safe stiffness {:.3} s after", k - from);
+        // it stays on its spring until the commands come back: no fresh command before
+        assert!(f >= back, "{what}: fresh again at {f:.3}, before the commands came back at {back:.3}");
+        assert!(f - back <= 20.0, "{what}: fresh {:.3} s after", f - back);
+    }
+    assert_eq!(lost.len(), 2, "one fall each time: {rl}");
+    // about where it was: while it holds, the tool moves at most as far as the person's
+    // largest push deflects the 200 N/m spring, and 1 cm
+    let rec = supple_recording::read_recording(&dir.join("robot/reproduction.mcap")).unwrap();
+    let (tool, partner) = (rec.topic("/lwr/tool").unwrap(), rec.topic("/scene/partner").unwrap());
+    let k_at = first_after(&at_safe, killed_at).unwrap();
+    let l_at = first_after(&lost, killed_at).unwrap();
+    let in_hold = |t: u64| (t as f64 * 1e-9) > l_at && (t as f64 * 1e-9) < restarted_at;
+    let position = |m: &Msg| match m {
+        Msg::PoseStamped(p) => [p.pose.position.x, p.pose.position.y, p.pose.position.z],
+        other => panic!("{other:?}"),
+    };
+    let held: Vec<[f64; 3]> = rec.of_topic(tool).filter(|(t, _)| in_hold(*t)).map(|(_, m)| position(m)).collect();
+    let push = rec
+        .of_topic(partner)
+        .filter(|(t, _)| in_hold(*t))
+        .map(|(_, m)| match m {
+            Msg::WrenchStamped(w) => (w.wrench.force.x.powi(2) + w.wrench.force.y.powi(2) + w.wrench.force.z.powi(2)).sqrt(),
+            other => panic!("{other:?}"),
+        })
+        .fold(0.0, f64::max);
+    assert!(held.len() > 500, "{} poses while holding", held.len());
+    let drift = held
+        .iter()
+        .map(|p| ((p[0] - held[0][0]).powi(2) + (p[1] - held[0][1]).powi(2) + (p[2] - held[0][2]).powi(2)).sqrt())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "held {:.3} s from +{:.3} s: the tool moved {:.1} mm at most, the person pushing {push:.1} N at most",
+        restarted_at - l_at,
+        k_at - killed_at,
+        drift * 1e3
+    );
+    assert!(drift <= push / 200.0 + 0.01, "the tool moved {drift:.3} m while held; the largest push {push:.1} N");
+}
+
+/// The robot host killed mid-screwing and restarted: the others say so and run on (the
+/// policy in safe mode, its pose input gone); the restarted arm starts from the safe
+/// spring, the policy's safe commands, never from a command of before its death, and
+/// follows the learned behaviour again once its pose reaches the policy.
+#[test]
+fn a_killed_robot_host_is_said_lost_and_its_restart_starts_from_the_safe_spring() {
+    let _one = support::one_at_a_time();
+    let dir = tmp("robot");
+    let ports = Ports::new();
+    let long = ["--set", "clock=Wall(rate_hz: 1000, duration_s: Some(90.0))"];
+    let robot = host("robot", &ports, &dir.join("robot"), &long);
+    let control = host("control", &ports, &dir.join("control"), &long);
+    let cmds = watch_commands(&ports);
+    let sensing = host("sensing", &ports, &dir.join("sensing"), &long);
+    wait_for(&cmds, Duration::from_secs(60), |trace, safe| !safe && trace > 3000.0).expect("the policy never became stiff");
+    let killed_at = unix_now();
+    signal(&robot, "KILL");
+    let _ = finish(robot, Duration::from_secs(10));
+    // the policy's pose is gone: safe mode within its max_age_s (0.35 s)
+    let safe = wait_for_after(&cmds, Duration::from_secs(10), killed_at, |_, safe| safe).expect("the policy in safe mode");
+    std::thread::sleep(Duration::from_millis(1000));
+    let restarted_at = unix_now();
+    let robot = host("robot", &ports, &dir.join("robot2"), &long);
+    wait_for_after(&cmds, Duration::from_secs(30), restarted_at, |_, safe| !safe).expect("the policy out of safe mode with the new arm");
+    std::thread::sleep(Duration::from_millis(1000));
+    for p in [&sensing, &robot, &control] {
+        signal(p, "INT");
+    }
+    let (s, r, c) =
+        (finish(sensing, Duration::from_secs(30)).0, finish(robot, Duration::from_secs(30)).0, finish(control, Duration::from_secs(30)).0);
+    let (cl, sl) = (text(&c.stderr), text(&s.stderr));
+    assert_eq!((r.status.code(), c.status.code()), (Some(130), Some(130)), "{cl}");
+    assert!(matches!(s.status.code(), Some(0 | 130)), "{sl}");
+    // said: lost (within the links' lease) and back
+    for (name, log) in [("control", &cl), ("sensing", &sl)] {
+        let lost = first_after(&logged_at(log, "host robot lost"), killed_at)
+            .unwrap_or_else(|| panic!("{name} never said the robot was lost: {log}"));
+        assert!(lost - killed_at <= supple_zenoh::HOST_LEASE_MS as f64 * 1e-3 + 0.5, "{name}: robot lost {:.3} s after", lost - killed_at);
+        assert!(first_after(&logged_at(log, "host robot is alive"), restarted_at).is_some(), "{name} never saw the robot again: {log}");
+    }
+    assert!(safe.0 - killed_at <= 0.35 + 0.05, "safe mode {:.3} s after the kill", safe.0 - killed_at);
+    // the restarted arm's first commands are the policy's safe ones; the learned ones follow
+    let rec = supple_recording::read_recording(&dir.join("robot2/reproduction.mcap")).unwrap();
+    let got: Vec<bool> =
+        rec.of_topic(rec.topic("/policy/cmd").unwrap()).map(|(_, m)| matches!(m, Msg::Impedance(c) if c.safe_mode)).collect();
+    assert!(got.first() == Some(&true), "the restarted arm's first command was not a safe one ({} commands)", got.len());
+    let learned = got.iter().position(|s| !s).expect("learned commands after the restart");
+    eprintln!(
+        "robot killed at {killed_at:.3}: policy safe +{:.3} s; restarted +{:.3} s: {learned} safe commands first, then the learned ones",
+        safe.0 - killed_at,
+        restarted_at - killed_at
+    );
+    // no command older than its age ever moved the new arm
+    let rl = text(&r.stderr);
+    assert!(!rl.contains("lwr-sim: command rejected"), "{rl}");
 }

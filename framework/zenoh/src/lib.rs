@@ -63,11 +63,11 @@ pub struct ZenohOptions {
     /// once make a redundant link, and closing it loses the samples on it (seen as a gap
     /// of 5 to 7 consecutive samples); a deployment's file says who connects to whom.
     pub autoconnect: bool,
-    /// Beside each `tcp/` endpoint listened on or connected to, the same address over UDP
-    /// (QUIC with datagrams), in the same transport (Zenoh's multilink): best-effort
-    /// samples (the links whose delivery is `BestEffort`) go in its datagrams, where a lost
-    /// one is not resent and holds nothing back; reliable ones on TCP or QUIC's streams. A
-    /// pipeline's session has them (`supple run`); the tools, which only watch, do not.
+    /// Beside each `tcp/` endpoint listened on or connected to, the same address over UDP,
+    /// in the same transport (Zenoh's multilink): best-effort samples (the links whose
+    /// delivery is `BestEffort`) go on the UDP link, where a lost one is not resent and
+    /// holds nothing back; everything else on TCP. A pipeline's session has them
+    /// (`supple run`); the tools, which only watch, do not.
     pub udp_links: bool,
 }
 
@@ -88,20 +88,24 @@ impl ZenohOptions {
             set(&mut c, "mode", format!("{m:?}"))?;
         }
         let list = |v: &[String]| format!("[{}]", v.iter().map(|e| format!("{e:?}")).collect::<Vec<_>>().join(","));
-        let twins = self.udp_links && self.mode.as_deref() != Some("client");
+        // the UDP twins' TCP links first, each awaited within the connect timeout (opened
+        // at once beside them, the commands' median age was 2.4–3.0 ms against 1.1–1.3 ms:
+        // BENCHMARKS.md, "A lossy network")
+        let twins = self.udp_links && self.connect_timeout_s.is_some() && self.mode.as_deref() != Some("client");
         if !self.connect.is_empty() {
-            set(&mut c, "connect/endpoints", list(&with_udp(&self.connect, twins)))?;
+            set(&mut c, "connect/endpoints", list(&with_udp(&self.connect, twins, true)))?;
         }
         if !self.listen.is_empty() {
-            set(&mut c, "listen/endpoints", list(&with_udp(&self.listen, twins)))?;
+            set(&mut c, "listen/endpoints", list(&with_udp(&self.listen, twins, false)))?;
         }
         if twins && self.connect.iter().chain(&self.listen).any(|e| e.starts_with("tcp/")) {
             // a TCP and a UDP link to each peer, in one transport
             let links = c.get_json("transport/unicast/max_links").ok().and_then(|v| v.parse::<usize>().ok()).unwrap_or(1);
             set(&mut c, "transport/unicast/max_links", links.max(2).to_string())?;
             // a killed host's TCP link closes at once, but its UDP link (no connection to
-            // reset) lives until the lease runs out, and the transport with it: 3 s, not
-            // Zenoh's 10, says a host is lost within 3 s and rides out a 2 s cut or freeze
+            // reset) lives until the lease runs out, and the transport with it: 5 s, not
+            // Zenoh's 10, says a host is lost within 5 s and rides out a 2 s cut (TCP's
+            // retransmission comes up to 3 s after the last segment through) or freeze
             if c.get_json("transport/link/tx/lease").ok().as_deref() == Some("10000") {
                 set(&mut c, "transport/link/tx/lease", HOST_LEASE_MS.to_string())?;
             }
@@ -122,9 +126,10 @@ impl ZenohOptions {
             if !(t.is_finite() && t > 0.0) {
                 return Err(format!("the connect timeout {t} s: expected a number of seconds > 0"));
             }
-            // a client needs its router to open at all: Zenoh waits for it this long. A
-            // peer retries its endpoints in the background; `open_session` waits for them.
-            if self.mode.as_deref() == Some("client") {
+            // a client needs its router to open at all: Zenoh waits for it this long (and
+            // a host for the TCP links of its twins). A peer retries its endpoints in the
+            // background; `open_session` waits for them.
+            if self.mode.as_deref() == Some("client") || twins {
                 set(&mut c, "connect/timeout_ms", format!("{}", (t * 1e3).round() as i64))?;
             }
         }
@@ -134,23 +139,29 @@ impl ZenohOptions {
 
 /// The lease of a host's links with UDP twins, ms: a host is lost this long after its last
 /// message at most.
-pub const HOST_LEASE_MS: u64 = 3000;
+pub const HOST_LEASE_MS: u64 = 5000;
 
-/// `endpoints`, each `tcp/` one followed, when `twins`, by its UDP twin: the same address
-/// (the TCP endpoint's options, after `#` or `?`, do not carry over) over QUIC, unsecured,
-/// with mixed reliability (Zenoh's `rel=1;mixed_rel=1`): one link whose reliable messages
-/// go on QUIC streams and best-effort ones in datagrams, opened in one handshake. (A plain
-/// UDP link, best effort only, raced TCP: a transport opened or reopened on it sent its
-/// declarations unreliably, and lost ones are never resent.)
-fn with_udp(endpoints: &[String], twins: bool) -> Vec<String> {
+/// `endpoints`, each `tcp/` one followed, when `twins`, by its UDP twin (the same address;
+/// the TCP endpoint's options, after `#` or `?`, do not carry over), a connected TCP
+/// endpoint awaited before the next (`exit_on_failure`, within the connect timeout): a
+/// transport opened on the UDP link would send its declarations unreliably. (QUIC with
+/// datagrams, `udp/…?rel=1;mixed_rel=1`, one link for both reliabilities, was tried: its
+/// datagrams put the commands' median age 1.2 ms higher; BENCHMARKS.md.)
+fn with_udp(endpoints: &[String], twins: bool, connect: bool) -> Vec<String> {
     let mut all = vec![];
     for e in endpoints {
-        all.push(e.clone());
-        if let Some(rest) = e.strip_prefix("tcp/").filter(|_| twins) {
-            let twin = format!("udp/{}?rel=1;mixed_rel=1", rest.split(['#', '?']).next().unwrap_or(rest));
-            if !endpoints.contains(&twin) {
-                all.push(twin);
-            }
+        let Some(rest) = e.strip_prefix("tcp/").filter(|_| twins) else {
+            all.push(e.clone());
+            continue;
+        };
+        all.push(match (connect, e.contains('#')) {
+            (false, _) => e.clone(),
+            (true, false) => format!("{e}#exit_on_failure=true"),
+            (true, true) => format!("{e};exit_on_failure=true"),
+        });
+        let twin = format!("udp/{}", rest.split(['#', '?']).next().unwrap_or(rest));
+        if !endpoints.contains(&twin) {
+            all.push(twin);
         }
     }
     all
@@ -530,18 +541,25 @@ mod tests {
         };
         let c = host.config().unwrap();
         // (Zenoh writes an endpoint's options in name order)
-        let twin = |a: &str| format!("udp/{a}?mixed_rel=1;rel=1");
+        let twin = |a: &str| format!("udp/{a}");
         assert_eq!(json(&c, "listen/endpoints"), format!(r#"["tcp/127.0.0.1:7461","{}","tls/127.0.0.1:7464"]"#, twin("127.0.0.1:7461")));
         assert_eq!(
             json(&c, "connect/endpoints"),
-            format!(r#"["tcp/127.0.0.1:7462","{}","tcp/10.0.0.2:7463#iface=eth0","{}"]"#, twin("127.0.0.1:7462"), twin("10.0.0.2:7463"))
+            format!(
+                r#"["tcp/127.0.0.1:7462#exit_on_failure=true","{}","tcp/10.0.0.2:7463#exit_on_failure=true;iface=eth0","{}"]"#,
+                twin("127.0.0.1:7462"),
+                twin("10.0.0.2:7463")
+            )
         );
         assert_eq!(json(&c, "transport/unicast/max_links"), "2");
-        assert_eq!(json(&c, "transport/link/tx/lease"), "3000");
-        // a tool only watches: none
-        let plain = ZenohOptions { udp_links: false, ..host.clone() }.config().unwrap();
-        assert_eq!(json(&plain, "connect/endpoints"), r#"["tcp/127.0.0.1:7462","tcp/10.0.0.2:7463#iface=eth0"]"#);
-        assert_eq!(json(&plain, "transport/unicast/max_links"), "1");
-        assert_eq!(json(&plain, "transport/link/tx/lease"), "10000");
+        assert_eq!(json(&c, "connect/timeout_ms"), "5000");
+        assert_eq!(json(&c, "transport/link/tx/lease"), "5000");
+        // a tool only watches; a session that does not wait cannot put TCP first: none
+        for plain in [ZenohOptions { udp_links: false, ..host.clone() }, ZenohOptions { connect_timeout_s: None, ..host.clone() }] {
+            let plain = plain.config().unwrap();
+            assert_eq!(json(&plain, "connect/endpoints"), r#"["tcp/127.0.0.1:7462","tcp/10.0.0.2:7463#iface=eth0"]"#);
+            assert_eq!(json(&plain, "transport/unicast/max_links"), "1");
+            assert_eq!(json(&plain, "transport/link/tx/lease"), "10000");
+        }
     }
 }

@@ -328,7 +328,15 @@ impl Node for LwrSimNode {
         }
         let applied = if let Some(l) = self.lost.as_mut() {
             // lost commands, and perhaps stopping too: the one safe ramp goes on
+            let was_done = l.done;
             let c = l.blend(io.now.as_secs_f64(), &self.cmd, hold);
+            if l.done && !was_done {
+                tracing::info!(
+                    t = io.now.as_secs_f64(),
+                    "lwr-sim: at the safe stiffness, {} N/m, holding until a fresh command",
+                    l.stiffness
+                );
+            }
             self.safe.done = l.done;
             c
         } else if io.stopping {
