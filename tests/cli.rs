@@ -99,9 +99,19 @@ fn validate_and_graph() {
     // a spread pipeline: validate says what each host runs and what crosses
     let o = supple(&["validate", "pipelines/distributed/reproduce.ron"]);
     let v = text(&o.stdout);
-    assert!(v.contains("  host sensing: scene\n    publishes  supple/reproduce_distributed/scene/partner (WrenchStamped)"), "{v}");
+    // each key with its delivery: best effort into a node, reliable where only recorded
+    let effort = "best effort: a lost sample is not resent";
     assert!(
-        v.contains("  host control: load, policy\n") && v.contains("    subscribes supple/reproduce_distributed/policy/cmd (Impedance)"),
+        v.contains(&format!("  host sensing: scene\n    publishes  supple/reproduce_distributed/scene/partner (WrenchStamped, {effort})")),
+        "{v}"
+    );
+    assert!(
+        v.contains("  host control: load, policy\n")
+            && v.contains(&format!("    subscribes supple/reproduce_distributed/policy/cmd (Impedance, {effort})")),
+        "{v}"
+    );
+    assert!(
+        v.contains("    publishes  supple/reproduce_distributed/scene/truth (Impedance, reliable: each sample, resent when lost)"),
         "{v}"
     );
     // and graph draws hosts as clusters, the links between them bold with their key

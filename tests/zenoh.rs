@@ -274,7 +274,9 @@ fn zenoh_source_and_sink_bring_data_in_and_out_and_refuse_bad_payloads() {
     let mut nan = supple_msgs::WrenchStamped::default();
     nan.wrench.force.x = f64::NAN;
     let cdr = supple_msgs::Message::to_cdr(&nan);
-    for k in 0..20u64 {
+    // for 1 s (the source's run has 2 s left): the tap's first puts may go before its
+    // session has heard of the source's subscriber, and are dropped at the tap
+    for k in 0..100u64 {
         tap.put("lab/ft/bad", supple_msgs::MsgType::WrenchStamped, &cdr[..cdr.len() - 5], k).unwrap();
         tap.put("lab/ft/bad", supple_msgs::MsgType::WrenchStamped, &cdr, k).unwrap();
         std::thread::sleep(Duration::from_millis(10));

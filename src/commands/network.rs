@@ -182,6 +182,9 @@ fn open_host(
         return Err(EXIT_INVALID);
     }
     let mut options = zenoh.options_for(plan.pipeline.hosts.iter().find(|d| d.name == h), 30.0, false);
+    // the links between hosts cross best effort on UDP beside TCP (the Zenoh nodes' and
+    // the tools' sessions publish reliably, on TCP alone)
+    options.udp_links = true;
     if ros2.is_some() || has_ros2_nodes(plan) {
         options = super::topic::with_router(options, ros2.and_then(|r| r.router.as_ref()), !zenoh.connect.is_empty());
     }

@@ -63,9 +63,8 @@ impl ZenohFlags {
             multicast_scouting: self.multicast_scouting || d.multicast_scouting.unwrap_or(false),
             connect_timeout_s: Some(self.connect_timeout.unwrap_or(connect_timeout_s)),
             autoconnect,
-            // a pipeline's session carries best-effort links on UDP; the tools (gossip's
-            // autoconnect) only watch
-            udp_links: !autoconnect,
+            // a host's session sets its UDP links (`network::open_host`)
+            udp_links: false,
         }
     }
 }

@@ -66,8 +66,8 @@ pub struct ZenohOptions {
     /// Beside each `tcp/` endpoint listened on or connected to, the same address over UDP,
     /// in the same transport (Zenoh's multilink): best-effort samples (the links whose
     /// delivery is `BestEffort`) go on the UDP link, where a lost one is not resent and
-    /// holds nothing back; everything else on TCP. A pipeline's session has them
-    /// (`supple run`); the tools, which only watch, do not.
+    /// holds nothing back; everything else on TCP. A host's session has them (`supple run
+    /// --host`); the tools and the Zenoh nodes' own sessions, which publish reliably, do not.
     pub udp_links: bool,
 }
 
