@@ -45,6 +45,17 @@ pub trait Subscription: Send {
         }
         Ok(0)
     }
+    /// Hands the payloads that arrived since the last call to `accept`, newest first, at
+    /// most `tries`, until it takes one; the others are passed over. Returns how many were
+    /// handed. (A stream of bad payloads, a peer's flood, does not hide a good one behind
+    /// the newest.) A transport that keeps only the latest hands that one, through `buf`.
+    fn take_newest(&mut self, buf: &mut Vec<u8>, tries: usize, accept: &mut dyn FnMut(&[u8]) -> bool) -> Result<usize, TransportError> {
+        if tries > 0 && self.take_latest(buf)? {
+            accept(buf);
+            return Ok(1);
+        }
+        Ok(0)
+    }
     /// Payloads that arrived but were passed over because the queue was full.
     fn overflowed(&self) -> u64 {
         0
@@ -52,6 +63,10 @@ pub trait Subscription: Send {
     /// Samples the publisher sent that never arrived (lost on the way, or dropped at its
     /// end), where the transport numbers them.
     fn missed(&self) -> u64 {
+        0
+    }
+    /// Payloads refused before they were queued, for their size.
+    fn oversized(&self) -> u64 {
         0
     }
 }

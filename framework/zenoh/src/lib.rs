@@ -443,13 +443,24 @@ impl Transport for ZenohTransport {
 /// stream; beyond it the oldest go, counted.
 pub const QUEUE_LEN: usize = 4096;
 
+/// The bytes a subscription holds between two takes, at most: beyond them the oldest go,
+/// counted as overflowed (a peer flooding large payloads cannot grow a host's memory).
+pub const QUEUE_BYTES: usize = 8 << 20;
+
+/// The largest payload a subscription takes: supple's largest message (a scene update)
+/// is some kilobytes; a larger payload is refused, counted, never queued.
+pub const MAX_PAYLOAD: usize = 1 << 20;
+
 /// The payloads of a key not yet taken, oldest first; taken buffers come back to `free`,
 /// so a steady stream allocates nothing.
 #[derive(Default)]
 struct Queue {
     pending: std::collections::VecDeque<Vec<u8>>,
+    /// The bytes in `pending`.
+    bytes: usize,
     free: Vec<Vec<u8>>,
     overflowed: u64,
+    oversized: u64,
     /// The last sequence number seen, and the numbers skipped.
     last_seq: u64,
     missed: u64,
@@ -466,15 +477,32 @@ impl Queue {
         self.last_seq = seq;
     }
     fn push(&mut self, payload: &[u8]) {
-        let mut b = if self.pending.len() >= QUEUE_LEN {
+        if payload.len() > MAX_PAYLOAD {
+            self.oversized += 1;
+            return;
+        }
+        while self.pending.len() >= QUEUE_LEN || (self.bytes + payload.len() > QUEUE_BYTES && !self.pending.is_empty()) {
+            let Some(old) = self.pending.pop_front() else { break };
             self.overflowed += 1;
-            self.pending.pop_front().unwrap_or_default()
-        } else {
-            self.free.pop().unwrap_or_default()
-        };
+            self.release(old);
+        }
+        let mut b = self.free.pop().unwrap_or_default();
         b.clear();
         b.extend_from_slice(payload);
+        self.bytes += b.len();
         self.pending.push_back(b);
+    }
+    /// A buffer taken out of `pending`, back to `free`.
+    fn release(&mut self, b: Vec<u8>) {
+        self.bytes -= b.len();
+        self.recycle(b);
+    }
+    /// A buffer to `free` (one that grew past a steady stream's sizes is let go, so that
+    /// a burst of large payloads does not stay held).
+    fn recycle(&mut self, b: Vec<u8>) {
+        if b.capacity() <= 64 << 10 && self.free.len() < QUEUE_LEN {
+            self.free.push(b);
+        }
     }
 }
 
@@ -494,9 +522,9 @@ impl Subscription for Queued {
         let Some(last) = q.pending.pop_back() else { return Ok(false) };
         buf.clear();
         buf.extend_from_slice(&last);
-        q.free.push(last);
+        q.release(last);
         while let Some(b) = q.pending.pop_front() {
-            q.free.push(b);
+            q.release(b);
         }
         Ok(true)
     }
@@ -505,14 +533,37 @@ impl Subscription for Queued {
         {
             let mut q = lock(&self.queue)?;
             self.taken.extend(q.pending.drain(..));
+            q.bytes = 0;
         }
         let n = self.taken.len();
         for b in &self.taken {
             each(b);
         }
         let mut q = lock(&self.queue)?;
-        q.free.append(&mut self.taken);
+        for b in self.taken.drain(..) {
+            q.recycle(b);
+        }
         Ok(n)
+    }
+    fn take_newest(&mut self, _: &mut Vec<u8>, tries: usize, accept: &mut dyn FnMut(&[u8]) -> bool) -> Result<usize, TransportError> {
+        {
+            let mut q = lock(&self.queue)?;
+            let Queue { pending, bytes, .. } = &mut *q;
+            self.taken.extend(pending.drain(..).rev());
+            *bytes = 0;
+        }
+        let mut handed = 0;
+        for b in self.taken.iter().take(tries) {
+            handed += 1;
+            if accept(b) {
+                break;
+            }
+        }
+        let mut q = lock(&self.queue)?;
+        for b in self.taken.drain(..) {
+            q.recycle(b);
+        }
+        Ok(handed)
     }
     fn overflowed(&self) -> u64 {
         lock(&self.queue).map(|q| q.overflowed).unwrap_or(0)
@@ -520,11 +571,77 @@ impl Subscription for Queued {
     fn missed(&self) -> u64 {
         lock(&self.queue).map(|q| q.missed).unwrap_or(0)
     }
+    fn oversized(&self) -> u64 {
+        lock(&self.queue).map(|q| q.oversized).unwrap_or(0)
+    }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::ZenohOptions;
+    use super::{Queue, Queued, ZenohOptions, MAX_PAYLOAD, QUEUE_BYTES, QUEUE_LEN};
+    use std::sync::{Arc, Mutex};
+    use supple_runtime::transport::Subscription;
+
+    fn queued() -> (Arc<Mutex<Queue>>, Queued) {
+        let q: Arc<Mutex<Queue>> = Arc::default();
+        (q.clone(), Queued { queue: q, taken: vec![] })
+    }
+
+    #[test]
+    fn a_flood_of_large_or_many_payloads_holds_a_bounded_queue() {
+        let (q, sub) = queued();
+        let big = vec![7u8; 512 << 10];
+        for _ in 0..100 {
+            q.lock().unwrap().push(&big);
+        }
+        // 50 MB pushed: at most QUEUE_BYTES held, the oldest counted as passed over
+        let held = q.lock().unwrap().bytes;
+        assert!(held <= QUEUE_BYTES && held == q.lock().unwrap().pending.iter().map(Vec::len).sum::<usize>(), "{held}");
+        assert_eq!(sub.overflowed(), 100 - (QUEUE_BYTES / big.len()) as u64);
+        // larger than any message: refused, never queued
+        q.lock().unwrap().push(&vec![0u8; MAX_PAYLOAD + 1]);
+        assert_eq!((sub.oversized(), q.lock().unwrap().bytes), (1, held));
+        // many small ones: at most QUEUE_LEN
+        for k in 0..(2 * QUEUE_LEN) {
+            q.lock().unwrap().push(&k.to_le_bytes());
+        }
+        assert_eq!(q.lock().unwrap().pending.len(), QUEUE_LEN);
+        // the large buffers are let go once taken, not kept for reuse
+        let mut sub = sub;
+        sub.take_each(&mut |_| {}).unwrap();
+        let q = q.lock().unwrap();
+        assert_eq!((q.bytes, q.pending.len()), (0, 0));
+        assert!(q.free.iter().all(|b| b.capacity() <= 64 << 10));
+    }
+
+    #[test]
+    fn the_newest_good_payload_is_found_behind_bad_ones_and_the_numbers_count_the_missed() {
+        let (q, mut sub) = queued();
+        for (seq, p) in [(1, b"good-1".as_slice()), (2, b"good-2"), (5, b"bad"), (6, b"bad")] {
+            let mut q = q.lock().unwrap();
+            q.number(Some(seq));
+            q.push(p);
+        }
+        let mut seen = vec![];
+        let handed = sub
+            .take_newest(&mut vec![], 16, &mut |p| {
+                seen.push(p.to_vec());
+                p.starts_with(b"good")
+            })
+            .unwrap();
+        assert_eq!((handed, seen.last().map(Vec::as_slice)), (3, Some(b"good-2".as_slice())));
+        assert_eq!(sub.missed(), 2, "3 and 4 never came");
+        // the rest was passed over; a restarted publisher (1 again) counts from there
+        assert_eq!(sub.take_newest(&mut vec![], 16, &mut |_| true).unwrap(), 0);
+        q.lock().unwrap().number(Some(1));
+        q.lock().unwrap().number(Some(2));
+        assert_eq!(sub.missed(), 2);
+        // at most `tries` handed
+        for _ in 0..40 {
+            q.lock().unwrap().push(b"bad");
+        }
+        assert_eq!(sub.take_newest(&mut vec![], 16, &mut |_| false).unwrap(), 16);
+    }
 
     fn json(c: &zenoh::Config, key: &str) -> String {
         c.get_json(key).unwrap_or_else(|e| panic!("{key}: {e}"))

@@ -11,6 +11,11 @@ use crate::tap::{Tap, TapOutput};
 use crate::transport::{key_for, Delivery, Subscription};
 use supple_msgs::{Msg, Time};
 
+/// The newest payloads of a link tried in a tick for one that is whole and finite (each
+/// refused one counted): a peer flooding a key with bad payloads costs a host at most
+/// this many decodes a link a tick, and does not hide the good sample behind them.
+const NEWEST_TRIES: usize = 16;
+
 /// An output of another host that a node here reads.
 pub(super) struct Feed {
     pub(super) node: usize,
@@ -193,15 +198,12 @@ impl<'o> Links<'o> {
                 }
             };
             let got = if recorders.is_empty() {
-                match sub.take_latest(buf) {
-                    Ok(true) => {
-                        let ok = deliver(ty, buf, scratch, &mut nodes[*from].outputs[*port], seq);
-                        taken(ok, nodes, &mut tap);
-                        Ok(())
-                    }
-                    Ok(false) => Ok(()),
-                    Err(e) => Err(e),
-                }
+                // the newest payload that is whole and finite, a few tried at most
+                sub.take_newest(buf, NEWEST_TRIES, &mut |payload| {
+                    let ok = deliver(ty, payload, scratch, &mut nodes[*from].outputs[*port], seq);
+                    taken(ok, nodes, &mut tap)
+                })
+                .map(|_| ())
             } else {
                 let mut pending = false;
                 let mut record_failure: Option<RunError> = None;

@@ -154,6 +154,8 @@ pub struct RemoteInput {
     /// Samples the other host sent that never arrived (lost on the way: a best-effort
     /// link's, superseded by the next; or dropped at the sender, its link congested).
     pub missed: u64,
+    /// Payloads refused for their size before they were queued.
+    pub oversized: u64,
 }
 
 /// A failure while running, naming the node and the tick.

@@ -48,6 +48,7 @@ pub(super) fn report(r: &Run<'_, '_, '_>, t: &Ticks, wall: f64, tap: std::collec
                 refused: f.refused,
                 overflowed: f.sub.overflowed(),
                 missed: f.sub.missed(),
+                oversized: f.sub.oversized(),
             })
             .collect(),
         tap,
