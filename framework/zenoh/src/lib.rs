@@ -88,9 +88,9 @@ impl ZenohOptions {
             set(&mut c, "mode", format!("{m:?}"))?;
         }
         let list = |v: &[String]| format!("[{}]", v.iter().map(|e| format!("{e:?}")).collect::<Vec<_>>().join(","));
-        // the UDP twins' TCP links first, each awaited within the connect timeout (opened
-        // at once beside them, the commands' median age was 2.4–3.0 ms against 1.1–1.3 ms:
-        // BENCHMARKS.md, "A lossy network")
+        // the UDP twins' TCP links first, each awaited within the connect timeout, so
+        // that a transport opens on TCP (opened on the UDP link, its first declarations
+        // would cross unreliably, and one lost is never resent)
         let twins = self.udp_links && self.connect_timeout_s.is_some() && self.mode.as_deref() != Some("client");
         if !self.connect.is_empty() {
             set(&mut c, "connect/endpoints", list(&with_udp(&self.connect, twins, true)))?;
