@@ -858,7 +858,7 @@ fn a_frozen_or_killed_control_host_leaves_the_arm_on_its_safe_spring_where_it_is
     // last one to begin by then: a loaded CI machine has held the commands back 0.13 s
     // without any fault, and such a fall may be under way at the freeze), there within
     // the ramp, and there until the commands come back
-    let last_before = |times: &[f64], t: f64| times.iter().copied().filter(|&x| x <= t).last();
+    let last_before = |times: &[f64], t: f64| times.iter().copied().rfind(|&x| x <= t);
     for (what, from, back) in [("frozen", stopped_at, continued_at), ("killed", killed_at, restarted_at)] {
         // the age bound and a tick, 50 ms for the transport and a loaded machine's late ticks
         let l = last_before(&lost, from + 0.1 + 0.05).unwrap_or_else(|| panic!("{what}: the commands were not lost within 0.15 s: {rl}"));
