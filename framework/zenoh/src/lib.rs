@@ -261,6 +261,24 @@ pub(crate) fn queued_subscriber_with(
     key: &str,
     take: impl Fn(&zenoh::sample::Sample) -> bool + Send + Sync + 'static,
 ) -> zenoh::Result<(Subscriber<()>, Queued)> {
+    subscriber_queue(session, key, take, false)
+}
+
+/// As [`queued_subscriber`], for a key one publisher numbers ([`WirePublisher`]): the
+/// samples it numbered that never arrived (lost on the way, or dropped at its end) are
+/// counted from the gaps in the numbers ([`Subscription::missed`]).
+fn numbered_subscriber(session: &zenoh::Session, key: &str) -> zenoh::Result<(Subscriber<()>, Queued)> {
+    subscriber_queue(session, key, |_| true, true)
+}
+
+/// The subscriber and queue of the functions above: each sample `take` accepts queued,
+/// its sequence number (supple's 8-byte attachment) counted first when `numbered`.
+fn subscriber_queue(
+    session: &zenoh::Session,
+    key: &str,
+    take: impl Fn(&zenoh::sample::Sample) -> bool + Send + Sync + 'static,
+    numbered: bool,
+) -> zenoh::Result<(Subscriber<()>, Queued)> {
     let queue: Arc<Mutex<Queue>> = Arc::default();
     let into = queue.clone();
     let sub = session
@@ -269,26 +287,11 @@ pub(crate) fn queued_subscriber_with(
             if !take(&sample) {
                 return;
             }
+            let seq = || sample.attachment().and_then(|a| <[u8; 8]>::try_from(&*a.to_bytes()).ok()).map(u64::from_le_bytes);
             if let Ok(mut q) = into.lock() {
-                q.push(&sample.payload().to_bytes());
-            }
-        })
-        .wait()?;
-    Ok((sub, Queued { queue, taken: Vec::new() }))
-}
-
-/// As [`queued_subscriber`], for a key one publisher numbers ([`WirePublisher`]): the
-/// samples it numbered that never arrived (lost on the way, or dropped at its end) are
-/// counted from the gaps in the numbers ([`Subscription::missed`]).
-fn numbered_subscriber(session: &zenoh::Session, key: &str) -> zenoh::Result<(Subscriber<()>, Queued)> {
-    let queue: Arc<Mutex<Queue>> = Arc::default();
-    let into = queue.clone();
-    let sub = session
-        .declare_subscriber(key.to_string())
-        .callback(move |sample| {
-            let seq = sample.attachment().and_then(|a| <[u8; 8]>::try_from(&*a.to_bytes()).ok()).map(u64::from_le_bytes);
-            if let Ok(mut q) = into.lock() {
-                q.number(seq);
+                if numbered {
+                    q.number(seq());
+                }
                 q.push(&sample.payload().to_bytes());
             }
         })
