@@ -1,7 +1,8 @@
 //! `lwr-sim`: the simulated arm as a pipeline node.
 //!
 //! Inputs: `cmd` (Impedance; until one arrives, the arm floats in gravity compensation,
-//! and a command that is not finite, symmetric and positive semi-definite is rejected,
+//! or, with `before_command: SafeSpring`, holds its safe spring about where it starts,
+//! as the real arm's FRI sink does; a command that is not finite, symmetric and positive semi-definite is rejected,
 //! keeping the last good one) and `external` (the wrench the scene applies at the tool,
 //! base frame) and `guide` (a teacher's wrench on the arm, which the sensor does not
 //! feel). Outputs: `joints` (JointState with the applied torques), `tool`
@@ -104,6 +105,20 @@ struct SimParams {
     /// a command older than this (by its stamp) is lost: the arm goes to its safe stiffness about where it is
     #[param(default = 0.1)]
     max_command_age_s: f64,
+    /// until the first command: float in gravity compensation (a teacher guides the arm) or hold the safe spring about where the arm starts (a controller on another host, perhaps not there yet)
+    #[param(default = BeforeCommand::Float, ty = "Float | SafeSpring")]
+    before_command: BeforeCommand,
+}
+
+/// What the arm does until its first command.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+enum BeforeCommand {
+    /// Gravity compensation: the arm goes where it is pushed (kinesthetic teaching).
+    Float,
+    /// The safe spring (`safe_stiffness`, `safe_damping`) about the tool's first pose: a
+    /// robot host restarted while its controller runs starts held, never from a command
+    /// of before (nor adrift while the first one is on its way).
+    SafeSpring,
 }
 
 fn config(p: &SimParams, seed: u64) -> Result<SimConfig, ParamError> {
@@ -196,6 +211,8 @@ impl Plugin for LwrSimPlugin {
             lost_events: 0,
             safe,
             setpoint: p.setpoint,
+            before_command: p.before_command,
+            held_before_command: false,
         }))
     }
 }
@@ -220,6 +237,9 @@ struct LwrSimNode {
     lost_events: u64,
     safe: SafeStop,
     setpoint: Setpoint,
+    before_command: BeforeCommand,
+    /// The safe spring holds the arm until its first command (`BeforeCommand::SafeSpring`).
+    held_before_command: bool,
 }
 
 /// The arm's own stop: whatever the controller last sent, the arm ramps over `ramp_s` to
@@ -326,7 +346,28 @@ impl Node for LwrSimNode {
                 self.sim.release_hold();
             }
         }
-        let applied = if let Some(l) = self.lost.as_mut() {
+        let waiting = self.cmd_stamp.is_none() && self.before_command == BeforeCommand::SafeSpring;
+        if waiting && !self.held_before_command {
+            tracing::info!(
+                t = io.now.as_secs_f64(),
+                "lwr-sim: holding the safe spring, {} N/m, about where the arm starts, until the first command",
+                self.safe.stiffness
+            );
+            self.sim.hold_at(self.sim.state().tool.translation.vector);
+            self.held_before_command = true;
+        } else if !waiting && self.held_before_command {
+            tracing::info!(t = io.now.as_secs_f64(), "lwr-sim: the first command; leaving the safe spring");
+            self.held_before_command = false;
+            self.safe.done = false;
+            if !io.stopping {
+                self.sim.release_hold();
+            }
+        }
+        let applied = if self.held_before_command {
+            // on the safe spring from the first tick (no ramp: from nothing to hold)
+            self.safe.done = true;
+            SafeStop { since: Some(f64::NEG_INFINITY), ..self.safe }.blend(io.now.as_secs_f64(), &self.cmd, hold)
+        } else if let Some(l) = self.lost.as_mut() {
             // lost commands, and perhaps stopping too: the one safe ramp goes on
             let was_done = l.done;
             let c = l.blend(io.now.as_secs_f64(), &self.cmd, hold);

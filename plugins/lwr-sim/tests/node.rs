@@ -112,3 +112,56 @@ fn a_command_age_that_is_not_positive_is_refused() {
         assert!(e.to_string().contains("max_command_age_s"), "{e}");
     }
 }
+
+/// `before_command: SafeSpring`: until its first command the arm holds its safe spring
+/// about where it starts (20 N against 200 N/m: 10 cm), where `Float` lets the push carry
+/// it off; the first command's spring takes over.
+#[test]
+fn before_its_first_command_the_arm_holds_its_safe_spring_or_floats() {
+    let moved_by_push = |before: &str| {
+        let params = Params::from_ron(format!(
+            "(urdf: {:?}, setpoint: Initial, before_command: {before}, safe_stiffness: 200.0, safe_damping: 60.0, force_noise: 0.0, torque_noise: 0.0)",
+            urdf()
+        ));
+        let plugin = supple_lwr_sim::LwrSimPlugin;
+        let ports = plugin.ports(&params).unwrap();
+        let mut node = plugin.create_node(&params, &NodeContext::for_test("lwr")).unwrap();
+        let mut push = WrenchStamped::default();
+        push.wrench.force.x = 20.0;
+        let mut io = Io {
+            inputs: [None, Some(Msg::WrenchStamped(push)), None],
+            fresh: [false, true, false],
+            outputs: ports.outputs.iter().map(|p| p.ty.default_msg()).collect(),
+        };
+        let x = |io: &Io| match &io.outputs[1] {
+            Msg::PoseStamped(PoseStamped { pose, .. }) => pose.position.x,
+            _ => unreachable!(),
+        };
+        let mut start = None;
+        let mut step = |io: &mut Io, ms: i64, command: bool| {
+            let now = Time::from_nanos(ms * 1_000_000);
+            if command {
+                io.inputs[0] = Some(stiff(now));
+            }
+            io.fresh[0] = command;
+            if let Some(Msg::WrenchStamped(w)) = io.inputs[1].as_mut() {
+                w.header.stamp = now;
+            }
+            node.step(&mut StepIo::new(now, ms as u64, io)).unwrap();
+            *start.get_or_insert(x(io))
+        };
+        for ms in 0..3000 {
+            step(&mut io, ms, false);
+        }
+        let before_cmd = x(&io) - step(&mut io, 3000, false);
+        for ms in 3001..5000 {
+            step(&mut io, ms, true);
+        }
+        (before_cmd, x(&io) - step(&mut io, 5000, true))
+    };
+    let (held, commanded) = moved_by_push("SafeSpring");
+    assert!((0.08..0.12).contains(&held), "moved {held} m on the safe spring before any command");
+    assert!((0.004..0.010).contains(&commanded), "deflection {commanded} m under the first commands");
+    let (floated, _) = moved_by_push("Float");
+    assert!(floated > 0.2, "floating, the push moved the arm {floated} m only");
+}
