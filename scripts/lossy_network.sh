@@ -90,7 +90,12 @@ one_run() {
     dropped=$(for ns in $(printf '%s\n' "$ctl" "$sensing_ns" | uniq); do ip netns exec "$ns" iptables -L -v -n -x; done | awk '$3 == "DROP" {d += $1} END {print d + 0}')
     ip netns delete "$ctl"
     [ "$sensing_ns" != "$ctl" ] && ip netns delete "$sensing_ns"
-    echo "loss $loss on $scope: $(ages "$out/robot/reproduction.mcap"); falls to the safe spring $(python3 -c "import json,sys; print(next(n['counters']['commands_lost'] for n in json.load(open(sys.argv[1]))['nodes'] if n['node']=='lwr'))" "$out/robot/stats.json"); $dropped packets dropped"
+    # the peers each host reached on a UDP twin (2 each: else best effort rode on TCP)
+    local udp=""
+    for h in robot control sensing; do
+        udp+=" $h $(grep -o 'link to [0-9a-f]* over udp/[^:]*:[0-9]*: up' "$out/$h.log" | sort -u | wc -l)"
+    done
+    echo "loss $loss on $scope: $(ages "$out/robot/reproduction.mcap"); UDP twins up:$udp; falls to the safe spring $(python3 -c "import json,sys; print(next(n['counters']['commands_lost'] for n in json.load(open(sys.argv[1]))['nodes'] if n['node']=='lwr'))" "$out/robot/stats.json"); $dropped packets dropped"
 }
 
 for i in $(seq 1 "$runs"); do

@@ -109,6 +109,12 @@ impl ZenohOptions {
             if c.get_json("transport/link/tx/lease").ok().as_deref() == Some("10000") {
                 set(&mut c, "transport/link/tx/lease", HOST_LEASE_MS.to_string())?;
             }
+            // a UDP twin's handshake that lost a datagram is given up after this and
+            // tried again (after 1 s, Zenoh's retry period): with Zenoh's 10 s, one lost
+            // datagram at 5 % loss left a host's best-effort links on TCP for a whole run
+            if c.get_json("transport/unicast/open_timeout").ok().as_deref() == Some("10000") {
+                set(&mut c, "transport/unicast/open_timeout", HOST_OPEN_TIMEOUT_MS.to_string())?;
+            }
         }
         set(&mut c, "scouting/multicast/enabled", self.multicast_scouting.to_string())?;
         if !self.autoconnect {
@@ -140,6 +146,10 @@ impl ZenohOptions {
 /// The lease of a host's links with UDP twins, ms: a host is lost this long after its last
 /// message at most.
 pub const HOST_LEASE_MS: u64 = 5000;
+
+/// How long a host's session waits for one link to open (connect and handshake), ms,
+/// before it tries again.
+pub const HOST_OPEN_TIMEOUT_MS: u64 = 1000;
 
 /// `endpoints`, each `tcp/` one followed, when `twins`, by its UDP twin (the same address;
 /// the TCP endpoint's options, after `#` or `?`, do not carry over), a connected TCP
@@ -309,6 +319,7 @@ pub struct ZenohTransport {
     token: Option<zenoh::liveliness::LivelinessToken>,
     queryable: Option<zenoh::query::Queryable<()>>,
     watch: Option<Subscriber<()>>,
+    links: Option<zenoh::session::LinkEventsListener<()>>,
 }
 
 impl ZenohTransport {
@@ -317,7 +328,15 @@ impl ZenohTransport {
     pub fn open(options: &ZenohOptions) -> Result<Self, TransportError> {
         let config = options.config().map_err(TransportError)?;
         let session = open_session(config, options)?;
-        Ok(ZenohTransport { session, publishers: BTreeMap::new(), subscribers: vec![], token: None, queryable: None, watch: None })
+        Ok(ZenohTransport {
+            session,
+            publishers: BTreeMap::new(),
+            subscribers: vec![],
+            token: None,
+            queryable: None,
+            watch: None,
+            links: None,
+        })
     }
 
     /// The session (for the Zenoh source and sink nodes of the same host).
@@ -364,6 +383,24 @@ impl ZenohTransport {
                 .map_err(|e| err("the liveliness subscriber on", e))?,
         );
         self.token = Some(self.session.liveliness().declare_token(key.clone()).wait().map_err(|e| err("the liveliness token", e))?);
+        // which links carry the traffic: a best-effort sample crosses on a UDP twin when
+        // there is one, else on the TCP link, where a lost segment holds the ones behind it
+        self.links = Some(
+            self.session
+                .info()
+                .link_events_listener()
+                .history(true)
+                .callback(|e| {
+                    let (l, t) = (e.link(), unix_seconds());
+                    let (peer, over) = (l.zid().to_string(), l.dst().to_string());
+                    match e.kind() {
+                        zenoh::sample::SampleKind::Put => tracing::info!(t, peer, over, "link to {peer} over {over}: up"),
+                        zenoh::sample::SampleKind::Delete => tracing::info!(t, peer, over, "link to {peer} over {over}: down"),
+                    }
+                })
+                .wait()
+                .map_err(|e| err("the link events listener for", e))?,
+        );
         Ok(())
     }
 }
@@ -674,12 +711,14 @@ mod tests {
         assert_eq!(json(&c, "transport/unicast/max_links"), "2");
         assert_eq!(json(&c, "connect/timeout_ms"), "5000");
         assert_eq!(json(&c, "transport/link/tx/lease"), "5000");
+        assert_eq!(json(&c, "transport/unicast/open_timeout"), crate::HOST_OPEN_TIMEOUT_MS.to_string());
         // a tool only watches; a session that does not wait cannot put TCP first: none
         for plain in [ZenohOptions { udp_links: false, ..host.clone() }, ZenohOptions { connect_timeout_s: None, ..host.clone() }] {
             let plain = plain.config().unwrap();
             assert_eq!(json(&plain, "connect/endpoints"), r#"["tcp/127.0.0.1:7462","tcp/10.0.0.2:7463#iface=eth0"]"#);
             assert_eq!(json(&plain, "transport/unicast/max_links"), "1");
             assert_eq!(json(&plain, "transport/link/tx/lease"), "10000");
+            assert_eq!(json(&plain, "transport/unicast/open_timeout"), "10000");
         }
     }
 }
