@@ -723,10 +723,10 @@ fn command_ages_ms(recording: &Path) -> Vec<f64> {
 /// so a lost one is superseded by the next instead of holding the stream for a TCP
 /// retransmission (0.2 s and more: over TCP, 1 % put the p99 age at up to 210 ms and the
 /// arm on its safe spring once or twice in some screwings; BENCHMARKS.md, issue 29). The
-/// bounds held: no fall to the safe spring and no command as old as the arm's 0.1 s (a
-/// TCP stall is 0.2 s). The p99 age is printed: 2–4 ms on a quiet machine, 8–41 ms where
-/// three hosts at 1 kHz share two loaded cores (their scheduling alone; the issue's 5 ms
-/// is not held here).
+/// bounds held: no fall to the safe spring, no command as old as the arm's 0.1 s (a TCP
+/// stall is 0.2 s), the p99 age under the issue's 5 ms. (With Zenoh built at -O0 the
+/// three hosts took 1.6 of the two cores and a UDP listener fell up to 100 ms behind:
+/// its p99 was 5–117 ms and the arm fell in one run of two; Cargo.toml builds it at -O2.)
 #[test]
 fn at_one_percent_loss_the_commands_stay_fresh_and_the_arm_never_falls_to_its_safe_spring() {
     let _one = support::one_at_a_time();
@@ -773,6 +773,8 @@ fn at_one_percent_loss_the_commands_stay_fresh_and_the_arm_never_falls_to_its_sa
     assert!(ages.len() > 5000, "{} commands recorded", ages.len());
     assert_eq!(falls, 0, "the arm fell to its safe spring: {}", text(&r.stderr));
     assert!(ages[ages.len() - 1] < 100.0, "a command {:.1} ms old at 1 % loss", ages[ages.len() - 1]);
+    // the issue's goal; 0.5–2.6 ms measured here, with four busy loops on the two cores
+    assert!(q(0.99) < 5.0, "the commands' p99 age {:.2} ms at 1 % loss (the goal: 5 ms)", q(0.99));
 }
 
 /// The times (`t=`, Unix s) of a host's log lines that contain `what`.
@@ -915,11 +917,11 @@ fn a_frozen_or_killed_control_host_leaves_the_arm_on_its_safe_spring_where_it_is
 }
 
 /// The robot host killed mid-screwing and restarted: the others say so and run on (the
-/// policy in safe mode, its pose input gone); the restarted arm never gets a command of
-/// before its death, and follows the learned behaviour again once its pose reaches the
-/// policy.
+/// policy in safe mode, its pose input gone); the restarted arm starts on its safe spring,
+/// never gets a command of before its death, and follows the learned behaviour again once
+/// its pose reaches the policy.
 #[test]
-fn a_killed_robot_host_is_said_lost_and_its_restart_gets_no_command_of_before_its_death() {
+fn a_killed_robot_host_is_said_lost_and_its_restart_starts_on_its_safe_spring_with_no_command_of_before_its_death() {
     let _one = support::one_at_a_time();
     let dir = tmp("robot");
     let ports = Ports::new();
@@ -964,6 +966,12 @@ fn a_killed_robot_host_is_said_lost_and_its_restart_gets_no_command_of_before_it
         safe.0 - killed_at,
         restarted_at - killed_at
     );
+    // it started on its safe spring (the file's `before_command: SafeSpring`), held there
+    // until that first command, not adrift
+    let held = logged_at(&rl, "lwr-sim: holding the safe spring");
+    let left = logged_at(&rl, "lwr-sim: the first command; leaving the safe spring");
+    assert!(held.len() == 1 && left.len() == 1, "the restarted arm's hold and its end, once each: {rl}");
+    assert!(held[0] < left[0] && left[0] <= first_at + 0.002, "held at {}, left at {}, first command at {first_at}", held[0], left[0]);
     // no command it received was refused
     assert!(!rl.contains("lwr-sim: command rejected"), "{rl}");
 }
@@ -975,12 +983,13 @@ fn rss_kib(pid: u32) -> u64 {
 }
 
 /// A peer that floods the key of the commands the robot host reads, for 3 s mid-screwing,
-/// as fast as this test's debug build can (some thousands of samples a second; the issue
+/// as fast as this test's debug build can (60,000–83,000 samples a second; the issue
 /// asks 100,000): undecodable bytes, NaN commands, payloads larger than any message. The
 /// robot host refuses and counts them (`stats.json`), passes none on (its recording holds
-/// the controller's commands only) and keeps its memory bounded. Its deadlines it does not
-/// keep in this build (the hosts' Zenoh is unoptimised here; late ticks and the arm's
-/// falls are printed, not held: BENCHMARKS.md, "A flooding peer").
+/// the controller's commands only), keeps its memory bounded, and its arm never falls to
+/// its safe spring (four runs of four; with Zenoh at -O0, 53 falls). Its late ticks and
+/// step times are printed, not held: the flooder's process takes one of the two cores
+/// (BENCHMARKS.md, "The hosts' Zenoh at -O2").
 #[test]
 fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_passed_over() {
     let _one = support::one_at_a_time();
@@ -1051,4 +1060,6 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
     }
     // its memory is bounded: a link's queue holds 8 MiB at most, a payload 1 MiB
     assert!(rss_max < rss_before + 64 * 1024, "RSS {rss_before} KiB before, {rss_max} KiB during the flood");
+    // and the arm kept the learned behaviour: its commands never went stale
+    assert_eq!(falls, 0, "the arm fell to its safe spring during the flood: {}", text(&r.stderr));
 }
