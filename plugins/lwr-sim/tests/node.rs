@@ -36,61 +36,70 @@ fn stiff(stamp: Time) -> Msg {
     Msg::Impedance(c)
 }
 
-#[test]
-fn a_command_older_than_its_age_is_lost_and_the_arm_holds_at_its_safe_stiffness() {
-    // the spring pulls to where the tool began (Initial), so the push's deflection shows
-    // the stiffness acting: 20 N against 3000 N/m is 6.7 mm, against the safe 200 N/m 10 cm
-    let params = Params::from_ron(format!(
-        "(urdf: {:?}, setpoint: Initial, max_command_age_s: 0.05, stop_ramp_s: 0.2, safe_stiffness: 200.0, safe_damping: 60.0, force_noise: 0.0, torque_noise: 0.0)",
-        urdf()
-    ));
+/// The arm with `params` (after its URDF) and a scene pushing 20 N along x at the tool.
+fn arm_pushed(params: &str) -> (Box<dyn Node>, Io) {
+    let params = Params::from_ron(format!("(urdf: {:?}, {params}, force_noise: 0.0, torque_noise: 0.0)", urdf()));
     let plugin = supple_lwr_sim::LwrSimPlugin;
     let ports = plugin.ports(&params).unwrap();
-    let mut node = plugin.create_node(&params, &NodeContext::for_test("lwr")).unwrap();
+    let node = plugin.create_node(&params, &NodeContext::for_test("lwr")).unwrap();
     let mut push = WrenchStamped::default();
     push.wrench.force.x = 20.0;
-    let mut io = Io {
+    let io = Io {
         inputs: [None, Some(Msg::WrenchStamped(push)), None],
         fresh: [false, true, false],
         outputs: ports.outputs.iter().map(|p| p.ty.default_msg()).collect(),
     };
-    let x = |io: &Io| match &io.outputs[1] {
+    (node, io)
+}
+
+/// The tool's position.
+fn tool(io: &Io) -> [f64; 3] {
+    match &io.outputs[1] {
         Msg::PoseStamped(PoseStamped { pose, .. }) => [pose.position.x, pose.position.y, pose.position.z],
         _ => unreachable!(),
-    };
-    let mut x0 = None;
-    let mut step = |node: &mut Box<dyn Node>, io: &mut Io, ms: i64, command: bool| {
-        let now = Time::from_nanos(ms * 1_000_000);
-        if command {
-            io.inputs[0] = Some(stiff(now));
-        }
-        io.fresh[0] = command;
-        // the scene pushes on: its wrench is fresh every step
-        if let Some(Msg::WrenchStamped(w)) = io.inputs[1].as_mut() {
-            w.header.stamp = now;
-        }
-        node.step(&mut StepIo::new(now, ms as u64, io)).unwrap();
-        *x0.get_or_insert(x(io))
-    };
-    // fresh stiff commands for 1.5 s: the arm settles about 6.7 mm along the push
-    let mut start = [0.0; 3];
-    for ms in 0..1500 {
-        start = step(&mut node, &mut io, ms, true);
     }
-    let held = x(&io);
+}
+
+/// Step `ms` (ms of pipeline time), with a fresh stiff command if `command`; the scene
+/// pushes on, its wrench fresh every step. Returns the tool's position.
+fn step(node: &mut Box<dyn Node>, io: &mut Io, ms: i64, command: bool) -> [f64; 3] {
+    let now = Time::from_nanos(ms * 1_000_000);
+    if command {
+        io.inputs[0] = Some(stiff(now));
+    }
+    io.fresh[0] = command;
+    if let Some(Msg::WrenchStamped(w)) = io.inputs[1].as_mut() {
+        w.header.stamp = now;
+    }
+    node.step(&mut StepIo::new(now, ms as u64, io)).unwrap();
+    tool(io)
+}
+
+#[test]
+fn a_command_older_than_its_age_is_lost_and_the_arm_holds_at_its_safe_stiffness() {
+    // the spring pulls to where the tool began (Initial), so the push's deflection shows
+    // the stiffness acting: 20 N against 3000 N/m is 6.7 mm, against the safe 200 N/m 10 cm
+    let (mut node, mut io) =
+        arm_pushed("setpoint: Initial, max_command_age_s: 0.05, stop_ramp_s: 0.2, safe_stiffness: 200.0, safe_damping: 60.0");
+    let start = step(&mut node, &mut io, 0, true);
+    // fresh stiff commands for 1.5 s: the arm settles about 6.7 mm along the push
+    for ms in 1..1500 {
+        step(&mut node, &mut io, ms, true);
+    }
+    let held = tool(&io);
     let stiff_deflection = held[0] - start[0];
     assert!((0.004..0.010).contains(&stiff_deflection), "deflection under the stiff command {stiff_deflection}");
     // the controller falls silent: the command ages; within its age (50 ms) the arm holds
     for ms in 1500..1540 {
         step(&mut node, &mut io, ms, false);
     }
-    assert!((x(&io)[0] - held[0]).abs() < 0.001, "moved {} m before the command was lost", x(&io)[0] - held[0]);
+    assert!((tool(&io)[0] - held[0]).abs() < 0.001, "moved {} m before the command was lost", tool(&io)[0] - held[0]);
     // lost: ramp (0.2 s) to 200 N/m about where the tool was, then hold: the push moves it
     // about 20/200 − 20/3000 ≈ 9 cm further, and the payload-free arm does not sink
     for ms in 1540..5000 {
         step(&mut node, &mut io, ms, false);
     }
-    let safe = x(&io);
+    let safe = tool(&io);
     let moved = safe[0] - held[0];
     assert!((0.06..0.12).contains(&moved), "moved {moved} m along the push at the safe stiffness");
     assert!((safe[2] - held[2]).abs() < 0.01, "sank {} m", held[2] - safe[2]);
@@ -100,7 +109,7 @@ fn a_command_older_than_its_age_is_lost_and_the_arm_holds_at_its_safe_stiffness(
     for ms in 5000..7000 {
         step(&mut node, &mut io, ms, true);
     }
-    let back = x(&io)[0] - start[0];
+    let back = tool(&io)[0] - start[0];
     assert!((back - stiff_deflection).abs() < 0.002, "deflection {back} after the commands returned, {stiff_deflection} before");
 }
 
@@ -119,45 +128,17 @@ fn a_command_age_that_is_not_positive_is_refused() {
 #[test]
 fn before_its_first_command_the_arm_holds_its_safe_spring_or_floats() {
     let moved_by_push = |before: &str| {
-        let params = Params::from_ron(format!(
-            "(urdf: {:?}, setpoint: Initial, before_command: {before}, safe_stiffness: 200.0, safe_damping: 60.0, force_noise: 0.0, torque_noise: 0.0)",
-            urdf()
-        ));
-        let plugin = supple_lwr_sim::LwrSimPlugin;
-        let ports = plugin.ports(&params).unwrap();
-        let mut node = plugin.create_node(&params, &NodeContext::for_test("lwr")).unwrap();
-        let mut push = WrenchStamped::default();
-        push.wrench.force.x = 20.0;
-        let mut io = Io {
-            inputs: [None, Some(Msg::WrenchStamped(push)), None],
-            fresh: [false, true, false],
-            outputs: ports.outputs.iter().map(|p| p.ty.default_msg()).collect(),
-        };
-        let x = |io: &Io| match &io.outputs[1] {
-            Msg::PoseStamped(PoseStamped { pose, .. }) => pose.position.x,
-            _ => unreachable!(),
-        };
-        let mut start = None;
-        let mut step = |io: &mut Io, ms: i64, command: bool| {
-            let now = Time::from_nanos(ms * 1_000_000);
-            if command {
-                io.inputs[0] = Some(stiff(now));
-            }
-            io.fresh[0] = command;
-            if let Some(Msg::WrenchStamped(w)) = io.inputs[1].as_mut() {
-                w.header.stamp = now;
-            }
-            node.step(&mut StepIo::new(now, ms as u64, io)).unwrap();
-            *start.get_or_insert(x(io))
-        };
-        for ms in 0..3000 {
-            step(&mut io, ms, false);
+        let (mut node, mut io) =
+            arm_pushed(&format!("setpoint: Initial, before_command: {before}, safe_stiffness: 200.0, safe_damping: 60.0"));
+        let start = step(&mut node, &mut io, 0, false)[0];
+        for ms in 1..3000 {
+            step(&mut node, &mut io, ms, false);
         }
-        let before_cmd = x(&io) - step(&mut io, 3000, false);
+        let before_cmd = step(&mut node, &mut io, 3000, false)[0] - start;
         for ms in 3001..5000 {
-            step(&mut io, ms, true);
+            step(&mut node, &mut io, ms, true);
         }
-        (before_cmd, x(&io) - step(&mut io, 5000, true))
+        (before_cmd, step(&mut node, &mut io, 5000, true)[0] - start)
     };
     let (held, commanded) = moved_by_push("SafeSpring");
     assert!((0.08..0.12).contains(&held), "moved {held} m on the safe spring before any command");
