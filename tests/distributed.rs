@@ -313,6 +313,25 @@ fn killing_the_sensing_host_mid_screwing_puts_the_commands_in_safe_mode_and_a_re
     assert!(safe_cmds > 300, "{safe_cmds} safe commands recorded");
 }
 
+/// A pipeline of two hosts, written into `dir`: a constant signal on `robot`, printed on
+/// `control` (its lines start `show `), for `seconds` of the wall clock.
+fn two_hosts(dir: &Path, name: &str, seconds: f64) -> std::path::PathBuf {
+    let spread = dir.join("spread.ron");
+    let file = format!(
+        r#"Pipeline(
+    name: {name:?},
+    clock: Wall(rate_hz: 100, duration_s: Some({seconds:?})),
+    nodes: {{
+        "gen": (plugin: "signal", host: "robot", params: (shape: Constant, amplitude: [2, 0, 0, 0, 0, 0])),
+        "show": (plugin: "printer", host: "control", rate_hz: 10),
+    }},
+    links: ["gen.out -> show.in"],
+)"#
+    );
+    std::fs::write(&spread, file).unwrap();
+    spread
+}
+
 #[test]
 fn a_host_with_a_wrong_password_is_refused() {
     // light, but three processes at 1 kHz: beside the loss test they moved its p99 age
@@ -332,20 +351,7 @@ fn a_host_with_a_wrong_password_is_refused() {
         conf("good.json5", "control", "c0ntrol", false),
         conf("bad.json5", "control", "wrong", false),
     );
-    let spread = dir.join("spread.ron");
-    std::fs::write(
-        &spread,
-        r#"Pipeline(
-    name: "auth",
-    clock: Wall(rate_hz: 100, duration_s: Some(6.0)),
-    nodes: {
-        "gen": (plugin: "signal", host: "robot", params: (shape: Constant, amplitude: [2, 0, 0, 0, 0, 0])),
-        "show": (plugin: "printer", host: "control", rate_hz: 10),
-    },
-    links: ["gen.out -> show.in"],
-)"#,
-    )
-    .unwrap();
+    let spread = two_hosts(&dir, "auth", 6.0);
     let (a, b) = (format!("tcp/127.0.0.1:{}", free_port()), format!("tcp/127.0.0.1:{}", free_port()));
     let f = spread.to_str().unwrap();
     // (each run's outputs in the scratch folder, not the repository's out/)
@@ -378,6 +384,112 @@ fn a_host_with_a_wrong_password_is_refused() {
     let good_run =
         start(&["run", f, "--host", "control", "--connect", &a, "--listen", &b, "--config", &good, "--out", &out("control"), "--quiet"]);
     let c = finish(good_run, Duration::from_secs(30)).0;
+    assert!(c.status.success(), "{}", text(&c.stderr));
+    assert!(text(&c.stdout).contains("show "), "{}", text(&c.stdout));
+    let r = finish(robot, Duration::from_secs(30)).0;
+    assert!(r.status.success(), "{}", text(&r.stderr));
+}
+
+/// An authority for the TLS test: its certificate (PEM) and what signs with it.
+struct Authority {
+    pem: String,
+    issuer: rcgen::Issuer<'static, rcgen::KeyPair>,
+}
+
+impl Authority {
+    fn new(name: &str) -> Self {
+        let mut params = rcgen::CertificateParams::new(Vec::<String>::new()).unwrap();
+        params.is_ca = rcgen::IsCa::Ca(rcgen::BasicConstraints::Unconstrained);
+        params.distinguished_name.push(rcgen::DnType::CommonName, name);
+        params.key_usages = vec![rcgen::KeyUsagePurpose::KeyCertSign, rcgen::KeyUsagePurpose::DigitalSignature];
+        let key = rcgen::KeyPair::generate().unwrap();
+        let pem = params.self_signed(&key).unwrap().pem();
+        Authority { pem, issuer: rcgen::Issuer::new(params, key) }
+    }
+
+    /// A host's certificate for `localhost` and its key, as PEM files `<name>.pem`, `<name>.key` in `dir`.
+    fn host(&self, dir: &Path, name: &str) -> (String, String) {
+        let mut params = rcgen::CertificateParams::new(vec!["localhost".to_string()]).unwrap();
+        params.distinguished_name.push(rcgen::DnType::CommonName, name);
+        params.extended_key_usages = vec![rcgen::ExtendedKeyUsagePurpose::ServerAuth, rcgen::ExtendedKeyUsagePurpose::ClientAuth];
+        let key = rcgen::KeyPair::generate().unwrap();
+        let cert = params.signed_by(&key, &self.issuer).unwrap();
+        let (c, k) = (dir.join(format!("{name}.pem")), dir.join(format!("{name}.key")));
+        std::fs::write(&c, cert.pem()).unwrap();
+        std::fs::write(&k, key.serialize_pem()).unwrap();
+        (c.display().to_string(), k.display().to_string())
+    }
+}
+
+/// TLS between hosts, both ways (Zenoh's `tls/` links with `enable_mtls`), with
+/// certificates made here by rcgen: a host with a certificate of the lab's authority
+/// joins and gets the other's data; one whose certificate another authority signed, or
+/// that has none, is refused at the handshake, says so (exit code 1) and runs nothing.
+#[test]
+fn over_tls_a_host_with_the_lab_s_certificate_joins_and_one_of_another_authority_or_none_is_refused() {
+    let _one = support::one_at_a_time();
+    let dir = tmp("tls");
+    let (lab, other) = (Authority::new("the lab's authority"), Authority::new("another authority"));
+    let ca = dir.join("lab-ca.pem");
+    std::fs::write(&ca, &lab.pem).unwrap();
+    // a host's Zenoh configuration: the lab's authority trusted, its own certificate (if
+    // any) shown on the links it opens and accepts
+    let conf = |name: &str, cert: Option<(String, String)>| {
+        let own = cert.map_or(String::new(), |(c, k)| {
+            format!(", listen_certificate: {c:?}, listen_private_key: {k:?}, connect_certificate: {c:?}, connect_private_key: {k:?}")
+        });
+        let path = dir.join(format!("{name}.json5"));
+        let root = ca.display().to_string();
+        std::fs::write(
+            &path,
+            format!("{{ transport: {{ link: {{ tls: {{ root_ca_certificate: {root:?}, enable_mtls: true{own} }} }} }} }}"),
+        )
+        .unwrap();
+        path.display().to_string()
+    };
+    let robot_conf = conf("robot", Some(lab.host(&dir, "robot")));
+    let good = conf("control", Some(lab.host(&dir, "control")));
+    let rogue = conf("rogue", Some(other.host(&dir, "rogue")));
+    let none = conf("none", None);
+    let spread = two_hosts(&dir, "tls", 14.0);
+    let a = format!("tls/localhost:{}", free_port());
+    let f = spread.to_str().unwrap();
+    let out = |host: &str| dir.join(host).display().to_string();
+    let robot = start(&["run", f, "--host", "robot", "--listen", &a, "--config", &robot_conf, "--out", &out("robot"), "--quiet"]);
+    std::thread::sleep(Duration::from_millis(300));
+    let control = |conf: &str, name: &str| {
+        let b = format!("tcp/127.0.0.1:{}", free_port());
+        let args = [
+            "run",
+            f,
+            "--host",
+            "control",
+            "--connect",
+            &a,
+            "--listen",
+            &b,
+            "--config",
+            conf,
+            "--connect-timeout",
+            "3",
+            "--out",
+            &out(name),
+            "--quiet",
+        ];
+        finish(start(&args), Duration::from_secs(30)).0
+    };
+    for (conf, what) in [(&rogue, "a certificate of another authority"), (&none, "no certificate")] {
+        let o = control(conf, what);
+        let e = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{what}: {e}");
+        assert!(
+            e.contains("host control: cannot open the Zenoh session") && e.contains("TLS: either the other host refused"),
+            "{what}: {e}"
+        );
+        assert!(!text(&o.stdout).contains("show "), "a host with {what} ran its nodes: {}", text(&o.stdout));
+    }
+    // the lab's certificate is let in, and its printer shows what the robot host sends
+    let c = control(&good, "control");
     assert!(c.status.success(), "{}", text(&c.stderr));
     assert!(text(&c.stdout).contains("show "), "{}", text(&c.stdout));
     let r = finish(robot, Duration::from_secs(30)).0;

@@ -408,7 +408,14 @@ impl ZenohTransport {
 /// Opens a session; an error says why, with what it likely means.
 pub(crate) fn open_session(config: zenoh::Config, options: &ZenohOptions) -> Result<zenoh::Session, TransportError> {
     let auth = config.get_json("transport/auth/usrpwd/user").map(|u| u != "null").unwrap_or(false);
+    let tls =
+        options.connect.iter().any(|e| e.starts_with("tls/")) || config.get_json("connect/endpoints").is_ok_and(|e| e.contains("\"tls/"));
     let hint = |m: &mut String| {
+        if tls {
+            // a refused TLS handshake closes the link as it opens: Zenoh says only that
+            // it did not connect
+            m.push_str("; TLS: either the other host refused this host's certificate (none, or signed by an authority it does not trust) or this host does not trust the other's (`root_ca_certificate`, and the name it connects to must be in the other's certificate)");
+        }
         m.push_str(if auth {
             "; user/password authentication is configured: either a peer refused the user or password (it closes the link while it opens, which Zenoh reports as not connecting) or no host is reachable on the endpoint"
         } else {
