@@ -35,6 +35,41 @@ fn run_the_example_pipeline() {
     assert!(text(&o.stdout).contains("1000 messages"), "{}", text(&o.stdout));
 }
 
+/// `--summary-every S`: a line of the run's late ticks and overruns every S s of its time;
+/// a period that is not a number above 0 is refused before the run.
+#[test]
+fn summary_every_logs_the_run_s_health_and_refuses_a_bad_period() {
+    let out = tmp("summary");
+    let o = supple(&[
+        "run",
+        "pipelines/signals.ron",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "clock.duration_s=1.0",
+        "--summary-every",
+        "0.25",
+        "-v",
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let lines: Vec<String> = text(&o.stderr).lines().filter(|l| l.contains("run at ")).map(String::from).collect();
+    assert_eq!(lines.len(), 4, "{lines:?}");
+    for (line, t) in lines.iter().zip(["0.2", "0.5", "0.8", "1.0"]) {
+        assert!(line.contains(&format!("run at {t} s: ")) && line.contains("late ticks and"), "{line}");
+    }
+    for bad in ["0", "-1", "nan", "inf"] {
+        let flag = format!("--summary-every={bad}");
+        let o = supple(&["run", "pipelines/signals.ron", "--out", out.to_str().unwrap(), &flag]);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", text(&o.stderr));
+        assert!(
+            text(&o.stderr).contains("--summary-every") && text(&o.stderr).contains("expected a period above 0"),
+            "{}",
+            text(&o.stderr)
+        );
+    }
+}
+
 #[test]
 fn invalid_pipeline_exits_2_with_diagnostics() {
     let o = supple(&["validate", "framework/runtime/tests/bad/many.ron"]);

@@ -47,6 +47,10 @@ pub(super) enum Command {
         /// an rtprio limit): the control loop before every ordinary thread.
         #[arg(long, value_name = "PRIORITY")]
         realtime: Option<u8>,
+        /// Every S seconds of the run, log its late ticks and overruns (in all and since
+        /// the last line; `-v` shows them): a long run's health as it goes.
+        #[arg(long, value_name = "S")]
+        summary_every: Option<f64>,
         /// Serve the run live over the Foxglove WebSocket protocol (every output port, and
         /// a scene-view's scene) on this address, 127.0.0.1:8765 when none is given. On the
         /// Sim clock the run is paced to real time so that there is something to watch.

@@ -129,6 +129,7 @@ pub(super) fn cmd_reproduce(lab_path: &Path, f: ReproduceFlags) -> i32 {
         host: None,
         ros2_domain: None,
         realtime: None,
+        summary_every: None,
         live: f.live,
         live_speed: None,
         live_rate: None,

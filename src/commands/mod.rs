@@ -90,8 +90,12 @@ pub fn main(args: Vec<OsString>) -> i32 {
     };
     init_logs(cli.verbose);
     match cli.command {
-        Command::Run { file, set, out, quiet, host, ros2_domain, realtime, live, live_speed, live_rate, load, zenoh } => {
-            run::cmd_run(&file, &set, run::RunFlags { out, quiet, host, ros2_domain, realtime, live, live_speed, live_rate, load, zenoh })
+        Command::Run { file, set, out, quiet, host, ros2_domain, realtime, summary_every, live, live_speed, live_rate, load, zenoh } => {
+            run::cmd_run(
+                &file,
+                &set,
+                run::RunFlags { out, quiet, host, ros2_domain, realtime, summary_every, live, live_speed, live_rate, load, zenoh },
+            )
         }
         Command::Router { listen, config } => {
             #[cfg(feature = "distributed")]

@@ -154,6 +154,7 @@ pub(super) struct RunFlags {
     pub(super) host: Option<String>,
     pub(super) ros2_domain: Option<u32>,
     pub(super) realtime: Option<u8>,
+    pub(super) summary_every: Option<f64>,
     /// `--live`, with its address if one was given.
     pub(super) live: Option<Option<String>>,
     pub(super) live_speed: Option<f64>,
@@ -192,6 +193,12 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
     if let Some(hz) = flags.live_rate {
         if !(hz.is_finite() && hz > 0.0) {
             eprintln!("error: --live-rate {hz}: expected a rate above 0, Hz, such as 60 (or the clock's, for every sample)");
+            return EXIT_INVALID;
+        }
+    }
+    if let Some(s) = flags.summary_every {
+        if !(s.is_finite() && s > 0.0) {
+            eprintln!("error: --summary-every {s}: expected a period above 0, s, such as 60");
             return EXIT_INVALID;
         }
     }
@@ -264,6 +271,7 @@ pub(super) fn cmd_run(file: &Path, set: &[String], flags: RunFlags) -> i32 {
     opts.progress = Some(&mut progress);
     opts.stop = Some(interrupts.flag());
     opts.realtime_priority = flags.realtime;
+    opts.summary_every_s = flags.summary_every;
     #[cfg(feature = "distributed")]
     network.attach(flags.host.as_deref(), &mut opts);
     #[cfg(feature = "live")]
@@ -351,6 +359,7 @@ mod tests {
             host: None,
             ros2_domain: None,
             realtime: None,
+            summary_every: None,
             live: None,
             live_speed: None,
             live_rate: None,

@@ -61,6 +61,9 @@ pub struct RunOptions<'a> {
     /// that a viewer has something to watch; `None` runs as fast as it can. The wall
     /// clock ignores it.
     pub pace: Option<f64>,
+    /// Every this many seconds of pipeline time, log (info) the run's late ticks and
+    /// overruns so far and since the last such line: a long run's health as it goes.
+    pub summary_every_s: Option<f64>,
 }
 
 /// Outputs published, besides the pipeline's own links, to a transport of their own
@@ -98,6 +101,7 @@ impl RunOptions<'_> {
             realtime_priority: None,
             tap: None,
             pace: None,
+            summary_every_s: None,
         }
     }
 }
@@ -402,6 +406,31 @@ struct Ticks {
     not_ready: Vec<String>,
 }
 
+/// The last periodic summary's counts ([`RunOptions::summary_every_s`]).
+struct PeriodSummary {
+    at: u64,
+    late: u64,
+    overruns: u64,
+}
+
+impl PeriodSummary {
+    /// Logs the counts at `tick`, in all and since the last line (no allocation but the
+    /// log line's, once a period).
+    fn log(&mut self, tick: u64, rate: u32, late: u64, overruns: u64) {
+        let t = tick as f64 / rate as f64;
+        let span = (tick - self.at) as f64 / rate as f64;
+        tracing::info!(
+            tick,
+            late_ticks = late,
+            overruns,
+            "run at {t:.1} s: {} late ticks and {} overruns in the last {span:.1} s ({late} and {overruns} in all)",
+            late - self.late,
+            overruns - self.overruns
+        );
+        *self = PeriodSummary { at: tick, late, overruns };
+    }
+}
+
 impl<'s> Run<'_, '_, 's> {
     /// The ticks, until the duration ends, the sources finish, a stop has wound the nodes
     /// down, or a node fails.
@@ -414,6 +443,8 @@ impl<'s> Run<'_, '_, 's> {
         let any_source = ending.iter().any(|&e| e);
         let progress_every = total.map(|t| (t / 200).max(1)).unwrap_or(rate as u64);
         let mut next_progress = progress_every;
+        let summary_every = opts.summary_every_s.filter(|s| s.is_finite() && *s > 0.0).map(|s| ((s * rate as f64).round() as u64).max(1));
+        let mut summary = PeriodSummary { at: 0, late: 0, overruns: 0 };
         let stop_bound = (opts.stop_timeout_s.max(0.0) * rate as f64).ceil() as u64;
         loop {
             if t.stopping_since.is_none() && opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
@@ -451,6 +482,9 @@ impl<'s> Run<'_, '_, 's> {
                 break;
             }
             t.tick += 1;
+            if summary_every.is_some_and(|every| t.tick.is_multiple_of(every)) {
+                summary.log(t.tick, rate, self.pacer.late_ticks, self.nodes.iter().map(|n| n.timer.overruns).sum());
+            }
             if t.tick == next_progress {
                 next_progress += progress_every;
                 if let Some(cb) = opts.progress.as_mut() {
