@@ -367,3 +367,118 @@ print(n, t, ",".join(ids), g, frames)
     let o = finish(start(&["replay", rec.to_str().unwrap(), "--live", "nowhere"]), Duration::from_secs(20)).0;
     assert!(text(&o.stderr).contains("expected HOST:PORT"), "{}", text(&o.stderr));
 }
+
+/// A process's resident memory, KiB (`VmRSS`; 0 once it has ended).
+fn rss_kib(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    status.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.split_whitespace().next()?.parse().ok()).unwrap_or(0)
+}
+
+/// A seconds figure from the environment, else `default`.
+fn env_seconds(name: &str, default: f64) -> f64 {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).filter(|s: &f64| s.is_finite() && *s > 0.0).unwrap_or(default)
+}
+
+/// A lab's long run, shortened: the reproduction on the 1 kHz wall clock for
+/// `SUPPLE_SOAK_S` seconds (60 here; `scripts/hour.sh` runs 3,600), the scene repeating
+/// its episode, recording, with a live client attached and reading throughout. Every
+/// `SUPPLE_SOAK_SAMPLE_S` seconds (10; the hour's 60) the process's RSS is read and the
+/// run logs its late ticks and overruns (`--summary-every`). Held: after the first
+/// sample the RSS grows by 16 MiB at most (the recorder's chunks and the live view's
+/// queues are bounded: nothing grows with the run's length), a summary for every period,
+/// the recording complete and readable to within a second of the run's end, the client
+/// served to the end.
+#[test]
+fn a_long_run_keeps_its_memory_flat_its_recording_whole_and_its_live_client_served() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (secs, every) = (env_seconds("SUPPLE_SOAK_S", 60.0), env_seconds("SUPPLE_SOAK_SAMPLE_S", 10.0));
+    let model = main_job_model("live").display().to_string();
+    let dir = tmp("live", "soak");
+    let port = free_port();
+    let mut args = reproduce_args(&model, dir.to_str().unwrap());
+    args.extend([
+        "--set".into(),
+        format!("clock=Wall(rate_hz: 1000, duration_s: Some({secs:?}))"),
+        "--set".into(),
+        "scene.repeat=true".into(),
+        "--live".into(),
+        format!("127.0.0.1:{port}"),
+        "--summary-every".into(),
+        format!("{every}"),
+        "-v".into(),
+    ]);
+    // the log to a file: an hour of it would fill a pipe nobody reads until the end
+    let log = dir.join("run.log");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_supple"))
+        .args(&args)
+        .current_dir(root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .expect("start supple");
+    let t0 = Instant::now();
+    let bound = Duration::from_secs_f64(secs + 120.0);
+    let mut ws = connect(port, Duration::from_secs(20));
+    let (channels, _) = handshake(&mut ws, &["/policy/cmd", "/view/scene"], Duration::from_secs(10));
+    let ids: Vec<(u32, u64)> = channels.values().enumerate().map(|(i, c)| (i as u32, c.id)).collect();
+    subscribe(&mut ws, &ids);
+    // the client reads until the server closes (or the bound), counting what it is served
+    let reader = std::thread::spawn(move || {
+        let (mut frames, mut last_ns) = (0u64, 0u64);
+        while t0.elapsed() < bound {
+            match ws.read() {
+                Ok(Ws::Binary(b)) => {
+                    if let Some((_, t, _)) = message_frame(&b) {
+                        frames += 1;
+                        last_ns = last_ns.max(t);
+                    }
+                }
+                Ok(Ws::Close(_)) => break,
+                Ok(_) => {}
+                Err(tungstenite::Error::Io(e)) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+                Err(_) => break,
+            }
+        }
+        (frames, last_ns)
+    });
+    // RSS each period, until the run ends
+    let mut rss = vec![];
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t0.elapsed() > bound {
+            let _ = child.kill();
+            panic!("the run did not end within {bound:?}: {}", std::fs::read_to_string(&log).unwrap_or_default());
+        }
+        if t0.elapsed().as_secs_f64() >= every * (rss.len() + 1) as f64 {
+            rss.push(rss_kib(child.id()));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let (frames, client_last_ns) = reader.join().unwrap();
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(status.success(), "{text}");
+    let rss: Vec<u64> = rss.into_iter().filter(|&k| k > 0).collect();
+    let periods: Vec<&str> = text.lines().filter(|l| l.contains("run at ")).collect();
+    eprintln!("{secs} s at 1 kHz, a summary every {every} s; RSS MiB at each: {:?}", rss.iter().map(|k| k / 1024).collect::<Vec<_>>());
+    for p in &periods {
+        eprintln!("  {}", p.split("run at ").nth(1).unwrap_or(p).split(" tick=").next().unwrap_or(p));
+    }
+    let n = (secs / every).floor() as usize;
+    assert!(periods.len() >= n, "{} summaries for {n} periods: {text}", periods.len());
+    assert!(rss.len() + 1 >= n, "{} RSS samples for {n} periods", rss.len());
+    let growth = rss.iter().skip(1).map(|&k| k.saturating_sub(rss[0])).max().unwrap_or(0);
+    assert!(growth <= 16 * 1024, "RSS grew {growth} KiB after the first sample: {rss:?}");
+    // the recording: whole (summary and index written) and to within a second of the end
+    let rec = supple_recording::read_recording(&dir.join("reproduction.mcap")).expect("the recording reads back");
+    let cmds: Vec<u64> = rec.of_topic(rec.topic("/policy/cmd").unwrap()).map(|(log, _)| log).collect();
+    let span_s = (cmds[cmds.len() - 1] - cmds[0]) as f64 * 1e-9;
+    assert!(span_s > secs - 1.0 && cmds.len() as f64 > secs * 900.0, "{} commands over {span_s:.1} s of a {secs} s run", cmds.len());
+    // the client was served to the end: at the live rate (50 a second a channel), all along
+    let served_s = (client_last_ns.saturating_sub(cmds[0])) as f64 * 1e-9;
+    assert!(
+        frames as f64 > secs * 50.0 && served_s > secs - 2.0,
+        "the client got {frames} frames, its last at {served_s:.1} s of {secs} s"
+    );
+}

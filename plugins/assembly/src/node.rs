@@ -74,6 +74,9 @@ struct SceneParams {
     /// draws the episode (same seed, same person); None: the node's seed
     #[param(default)]
     episode_seed: Option<u64>,
+    /// when an episode ends, the next begins where the table is, drawn from the next seed (long runs); false: the run's sources end with it
+    #[param(default = false)]
+    repeat: bool,
 }
 
 fn parse(params: &Params) -> Result<SceneParams, ParamError> {
@@ -112,6 +115,7 @@ impl Plugin for ScenePlugin {
             seed,
             epoch: ctx.epoch.as_nanos(),
             episode: None,
+            started: 0.0,
             last: None,
             done: false,
         }))
@@ -124,6 +128,9 @@ struct SceneNode {
     /// The clock's origin (Unix time on the wall clock): the episode's time starts there.
     epoch: i64,
     episode: Option<Episode>,
+    /// When the episode began, s after the clock's origin (0 for the first; later ones
+    /// with `repeat`).
+    started: f64,
     mocap: Mocap,
     last: Option<(f64, Vector3<f64>)>,
     done: bool,
@@ -150,10 +157,19 @@ impl Node for SceneNode {
         let t = (now.as_nanos() - self.epoch) as f64 * 1e-9;
         // the episode starts around the first tool pose seen (the arm's home)
         let Some(tool) = io.read(scene_ports::input::tool).map(iso) else { return Ok(()) };
+        if self.p.repeat && self.episode.as_ref().is_some_and(|ep| t - self.started >= ep.duration()) {
+            // the next person, from where this one left the table
+            self.episode = None;
+            self.started = t;
+            self.seed = self.seed.wrapping_add(1);
+        }
         if self.episode.is_none() {
+            // (the first episode's time is the clock's, from its origin)
             self.episode = Some(Episode::new(&self.p.scene, self.p.situation, tool, self.seed));
         }
         let ep = self.episode.as_mut().expect("made above");
+        // the episode's own time (the motion capture keeps the clock's)
+        let (t_clock, t) = (t, t - self.started);
         if self.p.mode == Mode::Reproduce {
             if let Some(cmd) = io.read(scene_ports::input::robot) {
                 ep.feel(&nalgebra::Matrix3::from_row_slice(&cmd.stiffness));
@@ -161,10 +177,10 @@ impl Node for SceneNode {
         }
         let x = tool.translation.vector;
         let v = match self.last {
-            Some((t0, x0)) if t > t0 => (x - x0) / (t - t0),
+            Some((t0, x0)) if t_clock > t0 => (x - x0) / (t_clock - t0),
             _ => Vector3::zeros(),
         };
-        self.last = Some((t, x));
+        self.last = Some((t_clock, x));
         let partner = ep.partner_wrench(t, &tool);
         let teacher = match self.p.mode {
             Mode::Demonstrate => ep.teacher_wrench(t, &tool, &v),
@@ -174,10 +190,10 @@ impl Node for SceneNode {
         let k = ep.teacher_stiffness(t);
         let d = ep.teacher_damping(t);
         let w = ep.blend(t);
-        self.done = t >= ep.duration();
+        self.done = !self.p.repeat && t >= ep.duration();
         set_wrench(io.write(scene_ports::output::partner)?, now, &partner);
         set_wrench(io.write(scene_ports::output::teacher)?, now, &teacher);
-        if let Some((stamp, seen)) = self.mocap.sample(t, &leg) {
+        if let Some((stamp, seen)) = self.mocap.sample(t_clock, &leg) {
             let out = io.write(scene_ports::output::leg)?;
             out.header.stamp = Time::from_nanos(self.epoch + (stamp * 1e9).round() as i64);
             if out.header.frame_id.is_empty() {
