@@ -1098,16 +1098,24 @@ fn rss_kib(pid: u32) -> u64 {
 /// as fast as this test's debug build can (60,000–83,000 samples a second; the issue
 /// asks 100,000): undecodable bytes, NaN commands, payloads larger than any message. The
 /// robot host refuses and counts them (`stats.json`), passes none on (its recording holds
-/// the controller's commands only), keeps its memory bounded, and its arm never falls to
-/// its safe spring (four runs of four; with Zenoh at -O0, 53 falls). Its late ticks and
-/// step times are printed, not held: the flooder's process takes one of the two cores
-/// (BENCHMARKS.md, "The hosts' Zenoh at -O2").
+/// the controller's commands only), keeps its memory bounded, its arm never falls to its
+/// safe spring (with Zenoh at -O0, 53 falls), and, run `--realtime` as a lab would, its
+/// loop keeps its deadlines: at most 1 % of its ticks late (0.2–0.3 % measured; 2.5–3.5 %
+/// at the ordinary priority, the flooder's process on one of the two cores). Its step
+/// p99 is printed: 0.78–0.82 ms under the flood, 0.08–0.09 ms without (BENCHMARKS.md,
+/// "The hosts' Zenoh at -O2").
 #[test]
 fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_passed_over() {
     let _one = support::one_at_a_time();
     let dir = tmp("flood");
     let ports = Ports::new();
-    let robot = host("robot", &ports, &dir.join("robot"), &[]);
+    // the arm's loop before every ordinary thread (SCHED_FIFO: root, as in CI), as a lab
+    // runs it; at the ordinary priority the flood's threads delay it (BENCHMARKS.md)
+    let root = std::process::Command::new("id").arg("-u").output().is_ok_and(|o| o.stdout.starts_with(b"0\n"));
+    if !root {
+        eprintln!("note: not root: the robot host runs without --realtime, its late ticks not held");
+    }
+    let robot = host("robot", &ports, &dir.join("robot"), if root { &["--realtime", "50"] } else { &[] });
     let control = host("control", &ports, &dir.join("control"), &[]);
     let cmds = watch_commands(&ports);
     let sensing = host("sensing", &ports, &dir.join("sensing"), &[]);
@@ -1174,4 +1182,6 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
     assert!(rss_max < rss_before + 64 * 1024, "RSS {rss_before} KiB before, {rss_max} KiB during the flood");
     // and the arm kept the learned behaviour: its commands never went stale
     assert_eq!(falls, 0, "the arm fell to its safe spring during the flood: {}", text(&r.stderr));
+    // its deadlines: 22–29 late ticks in about 10,600 here under the flood (2–7 without)
+    assert!(!root || late * 100 <= ticks, "{late} late ticks of {ticks} under the flood");
 }
