@@ -2,10 +2,10 @@
 //!
 //! Inputs: `cmd` (Impedance; until one arrives, the arm floats in gravity compensation,
 //! or, with `before_command: SafeSpring`, holds its safe spring about where it starts,
-//! as the real arm's FRI sink does; a command that is not finite, symmetric and positive semi-definite is rejected,
-//! keeping the last good one) and `external` (the wrench the scene applies at the tool,
-//! base frame) and `guide` (a teacher's wrench on the arm, which the sensor does not
-//! feel). Outputs: `joints` (JointState with the applied torques), `tool`
+//! as the real arm's FRI sink does; a command that is not finite, symmetric and
+//! positive semi-definite is rejected, keeping the last good one) and `external` (the
+//! wrench the scene applies at the tool, base frame) and `guide` (a teacher's wrench on
+//! the arm, which the sensor does not feel). Outputs: `joints` (JointState with the applied torques), `tool`
 //! (PoseStamped, base frame), `wrench` (the wrist sensor, its frame), `truth` (the
 //! noise-free sensor wrench).
 //!
