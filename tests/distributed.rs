@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use supple_msgs::{Msg, MsgType};
 
 mod support;
-use support::{finish, free_port, signal, start, text};
+use support::{finish, free_port, rss_kib, signal, start, text};
 
 const FILE: &str = "pipelines/distributed/reproduce.ron";
 const PIPELINE: &str = "reproduce_distributed";
@@ -313,12 +313,19 @@ fn killing_the_sensing_host_mid_screwing_puts_the_commands_in_safe_mode_and_a_re
     assert!(safe_cmds > 300, "{safe_cmds} safe commands recorded");
 }
 
-/// A pipeline of two hosts, written into `dir`: a constant signal on `robot`, printed on
-/// `control` (its lines start `show `), for `seconds` of the wall clock.
-fn two_hosts(dir: &Path, name: &str, seconds: f64) -> std::path::PathBuf {
-    let spread = dir.join("spread.ron");
-    let file = format!(
-        r#"Pipeline(
+/// A pipeline of two hosts, written into a test's folder: a constant signal on `robot`,
+/// printed on `control` (its lines start `show `), for `seconds` of the wall clock; each
+/// host run with a Zenoh configuration file, its outputs in the folder.
+struct TwoHosts<'d> {
+    dir: &'d Path,
+    file: std::path::PathBuf,
+}
+
+impl<'d> TwoHosts<'d> {
+    fn new(dir: &'d Path, name: &str, seconds: f64) -> Self {
+        let file = dir.join("spread.ron");
+        let text = format!(
+            r#"Pipeline(
     name: {name:?},
     clock: Wall(rate_hz: 100, duration_s: Some({seconds:?})),
     nodes: {{
@@ -327,9 +334,68 @@ fn two_hosts(dir: &Path, name: &str, seconds: f64) -> std::path::PathBuf {
     }},
     links: ["gen.out -> show.in"],
 )"#
-    );
-    std::fs::write(&spread, file).unwrap();
-    spread
+        );
+        std::fs::write(&file, text).unwrap();
+        TwoHosts { dir, file }
+    }
+
+    /// The robot host, listening on `at` (given a moment to bind).
+    fn robot(&self, at: &str, conf: &str) -> Child {
+        let out = self.dir.join("robot");
+        let robot = start(&[
+            "run",
+            self.file.to_str().unwrap(),
+            "--host",
+            "robot",
+            "--listen",
+            at,
+            "--config",
+            conf,
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        std::thread::sleep(Duration::from_millis(300));
+        robot
+    }
+
+    /// A control host connecting to the robot's `at` for at most `timeout_s`, its outputs in
+    /// `name`: how it ended.
+    fn control(&self, at: &str, conf: &str, timeout_s: &str, name: &str) -> std::process::Output {
+        let (listen, out) = (format!("tcp/127.0.0.1:{}", free_port()), self.dir.join(name));
+        let args = [
+            "run",
+            self.file.to_str().unwrap(),
+            "--host",
+            "control",
+            "--connect",
+            at,
+            "--listen",
+            &listen,
+            "--config",
+            conf,
+            "--connect-timeout",
+            timeout_s,
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ];
+        finish(start(&args), Duration::from_secs(30)).0
+    }
+}
+
+/// A control host of [`TwoHosts`] refused: exit 1, saying so with `why`, nothing run.
+fn assert_refused(o: &std::process::Output, why: &str, what: &str) {
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{what}: {e}");
+    assert!(e.contains("host control: cannot open the Zenoh session") && e.contains(why), "{what}: {e}");
+    assert!(!text(&o.stdout).contains("show "), "a host with {what} ran its nodes: {}", text(&o.stdout));
+}
+
+/// A control host of [`TwoHosts`] let in: its printer showed what the robot host sent.
+fn assert_joined(o: &std::process::Output) {
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("show "), "{}", text(&o.stdout));
 }
 
 #[test]
@@ -351,41 +417,12 @@ fn a_host_with_a_wrong_password_is_refused() {
         conf("good.json5", "control", "c0ntrol", false),
         conf("bad.json5", "control", "wrong", false),
     );
-    let spread = two_hosts(&dir, "auth", 6.0);
-    let (a, b) = (format!("tcp/127.0.0.1:{}", free_port()), format!("tcp/127.0.0.1:{}", free_port()));
-    let f = spread.to_str().unwrap();
-    // (each run's outputs in the scratch folder, not the repository's out/)
-    let out = |host: &str| dir.join(host).display().to_string();
-    let robot = start(&["run", f, "--host", "robot", "--listen", &a, "--config", &robot_conf, "--out", &out("robot"), "--quiet"]);
-    std::thread::sleep(Duration::from_millis(300));
-    let refused = start(&[
-        "run",
-        f,
-        "--host",
-        "control",
-        "--connect",
-        &a,
-        "--listen",
-        &b,
-        "--config",
-        &bad,
-        "--connect-timeout",
-        "2",
-        "--out",
-        &out("refused"),
-        "--quiet",
-    ]);
-    let o = finish(refused, Duration::from_secs(20)).0;
-    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
-    let e = text(&o.stderr);
-    assert!(e.contains("host control: cannot open the Zenoh session") && e.contains("refused the user or password"), "{e}");
-    assert!(!text(&o.stdout).contains("show "), "a refused host ran its nodes: {}", text(&o.stdout));
+    let hosts = TwoHosts::new(&dir, "auth", 6.0);
+    let a = format!("tcp/127.0.0.1:{}", free_port());
+    let robot = hosts.robot(&a, &robot_conf);
+    assert_refused(&hosts.control(&a, &bad, "2", "refused"), "refused the user or password", "a wrong password");
     // the right password is let in, and its printer shows what the robot host sends
-    let good_run =
-        start(&["run", f, "--host", "control", "--connect", &a, "--listen", &b, "--config", &good, "--out", &out("control"), "--quiet"]);
-    let c = finish(good_run, Duration::from_secs(30)).0;
-    assert!(c.status.success(), "{}", text(&c.stderr));
-    assert!(text(&c.stdout).contains("show "), "{}", text(&c.stdout));
+    assert_joined(&hosts.control(&a, &good, "30", "control"));
     let r = finish(robot, Duration::from_secs(30)).0;
     assert!(r.status.success(), "{}", text(&r.stderr));
 }
@@ -451,47 +488,14 @@ fn over_tls_a_host_with_the_lab_s_certificate_joins_and_one_of_another_authority
     let good = conf("control", Some(lab.host(&dir, "control")));
     let rogue = conf("rogue", Some(other.host(&dir, "rogue")));
     let none = conf("none", None);
-    let spread = two_hosts(&dir, "tls", 14.0);
+    let hosts = TwoHosts::new(&dir, "tls", 14.0);
     let a = format!("tls/localhost:{}", free_port());
-    let f = spread.to_str().unwrap();
-    let out = |host: &str| dir.join(host).display().to_string();
-    let robot = start(&["run", f, "--host", "robot", "--listen", &a, "--config", &robot_conf, "--out", &out("robot"), "--quiet"]);
-    std::thread::sleep(Duration::from_millis(300));
-    let control = |conf: &str, name: &str| {
-        let b = format!("tcp/127.0.0.1:{}", free_port());
-        let args = [
-            "run",
-            f,
-            "--host",
-            "control",
-            "--connect",
-            &a,
-            "--listen",
-            &b,
-            "--config",
-            conf,
-            "--connect-timeout",
-            "3",
-            "--out",
-            &out(name),
-            "--quiet",
-        ];
-        finish(start(&args), Duration::from_secs(30)).0
-    };
+    let robot = hosts.robot(&a, &robot_conf);
     for (conf, what) in [(&rogue, "a certificate of another authority"), (&none, "no certificate")] {
-        let o = control(conf, what);
-        let e = text(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{what}: {e}");
-        assert!(
-            e.contains("host control: cannot open the Zenoh session") && e.contains("TLS: either the other host refused"),
-            "{what}: {e}"
-        );
-        assert!(!text(&o.stdout).contains("show "), "a host with {what} ran its nodes: {}", text(&o.stdout));
+        assert_refused(&hosts.control(&a, conf, "3", what), "TLS: either the other host refused", what);
     }
     // the lab's certificate is let in, and its printer shows what the robot host sends
-    let c = control(&good, "control");
-    assert!(c.status.success(), "{}", text(&c.stderr));
-    assert!(text(&c.stdout).contains("show "), "{}", text(&c.stdout));
+    assert_joined(&hosts.control(&a, &good, "3", "control"));
     let r = finish(robot, Duration::from_secs(30)).0;
     assert!(r.status.success(), "{}", text(&r.stderr));
 }
@@ -1086,12 +1090,6 @@ fn a_killed_robot_host_is_said_lost_and_its_restart_starts_on_its_safe_spring_wi
     assert!(held[0] < left[0] && left[0] <= first_at + 0.002, "held at {}, left at {}, first command at {first_at}", held[0], left[0]);
     // no command it received was refused
     assert!(!rl.contains("lwr-sim: command rejected"), "{rl}");
-}
-
-/// A process's resident memory, KiB (`VmRSS`).
-fn rss_kib(pid: u32) -> u64 {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    status.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.split_whitespace().next()?.parse().ok()).unwrap_or(0)
 }
 
 /// A peer that floods the key of the commands the robot host reads, for 3 s mid-screwing,

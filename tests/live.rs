@@ -368,12 +368,6 @@ print(n, t, ",".join(ids), g, frames)
     assert!(text(&o.stderr).contains("expected HOST:PORT"), "{}", text(&o.stderr));
 }
 
-/// A process's resident memory, KiB (`VmRSS`; 0 once it has ended).
-fn rss_kib(pid: u32) -> u64 {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    status.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.split_whitespace().next()?.parse().ok()).unwrap_or(0)
-}
-
 /// A seconds figure from the environment, else `default`.
 fn env_seconds(name: &str, default: f64) -> f64 {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).filter(|s: &f64| s.is_finite() && *s > 0.0).unwrap_or(default)

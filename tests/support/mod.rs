@@ -203,3 +203,9 @@ pub fn write_demo(path: &Path, seed: u64, rows: usize, k: f64) {
     }
     std::fs::write(path, s).unwrap();
 }
+
+/// A process's resident memory, KiB (`VmRSS`; 0 once it has ended).
+pub fn rss_kib(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    status.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.split_whitespace().next()?.parse().ok()).unwrap_or(0)
+}
