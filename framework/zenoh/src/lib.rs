@@ -408,8 +408,8 @@ impl ZenohTransport {
 /// Opens a session; an error says why, with what it likely means.
 pub(crate) fn open_session(config: zenoh::Config, options: &ZenohOptions) -> Result<zenoh::Session, TransportError> {
     let auth = config.get_json("transport/auth/usrpwd/user").map(|u| u != "null").unwrap_or(false);
-    let tls =
-        options.connect.iter().any(|e| e.starts_with("tls/")) || config.get_json("connect/endpoints").is_ok_and(|e| e.contains("\"tls/"));
+    // (the configuration holds the options' endpoints and a configuration file's)
+    let tls = config.get_json("connect/endpoints").is_ok_and(|e| e.contains("\"tls/"));
     let hint = |m: &mut String| {
         if tls {
             // a refused TLS handshake closes the link as it opens: Zenoh says only that

@@ -407,6 +407,7 @@ struct Ticks {
 }
 
 /// The last periodic summary's counts ([`RunOptions::summary_every_s`]).
+#[derive(Default)]
 struct PeriodSummary {
     at: u64,
     late: u64,
@@ -444,7 +445,7 @@ impl<'s> Run<'_, '_, 's> {
         let progress_every = total.map(|t| (t / 200).max(1)).unwrap_or(rate as u64);
         let mut next_progress = progress_every;
         let summary_every = opts.summary_every_s.filter(|s| s.is_finite() && *s > 0.0).map(|s| ((s * rate as f64).round() as u64).max(1));
-        let mut summary = PeriodSummary { at: 0, late: 0, overruns: 0 };
+        let mut summary = PeriodSummary::default();
         let stop_bound = (opts.stop_timeout_s.max(0.0) * rate as f64).ceil() as u64;
         loop {
             if t.stopping_since.is_none() && opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
