@@ -1098,9 +1098,9 @@ fn a_killed_robot_host_is_said_lost_and_its_restart_starts_on_its_safe_spring_wi
 /// robot host refuses and counts them (`stats.json`), passes none on (its recording holds
 /// the controller's commands only), keeps its memory bounded, its arm never falls to its
 /// safe spring (with Zenoh at -O0, 53 falls), and, run `--realtime` as a lab would, its
-/// loop keeps its deadlines: at most 1 % of its ticks late (0.2–0.3 % measured; 2.5–3.5 %
+/// loop keeps its deadlines: at most 1 % of its ticks late (0.2–0.3 % measured; 2.6–4.1 %
 /// at the ordinary priority, the flooder's process on one of the two cores). Its step
-/// p99 is printed: 0.78–0.82 ms under the flood, 0.08–0.09 ms without (BENCHMARKS.md,
+/// p99 is printed: 0.50–0.82 ms under the flood, 0.08–0.09 ms without (BENCHMARKS.md,
 /// "The hosts' Zenoh at -O2").
 #[test]
 fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_passed_over() {
