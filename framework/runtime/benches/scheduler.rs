@@ -1,6 +1,7 @@
 //! Scheduler overhead: a chain of 10 in-process nodes passing a WrenchStamped each tick,
 //! on the sim clock at 1 kHz. Beside it, the same 10 steps called directly in a loop
-//! (no scheduler), so the difference is the runtime's own overhead.
+//! (no scheduler), so the difference is the runtime's own overhead; and the step clock's
+//! reads alone, one a step as the scheduler times them (its floor, with the nodes' work).
 //!
 //! cargo bench -p supple-runtime --bench scheduler
 
@@ -116,6 +117,17 @@ fn bench(c: &mut Criterion) {
             },
             BatchSize::SmallInput,
         )
+    });
+    // one read a node-tick: the time-stamp counter behind the step clock
+    g.bench_function("clock_reads_100k", |b| {
+        let clock = quanta::Clock::new();
+        b.iter(|| {
+            let mut last = 0u64;
+            for _ in 0..ticks * 10 {
+                last = black_box(clock.raw());
+            }
+            last
+        })
     });
     g.finish();
 }

@@ -135,38 +135,73 @@ pub struct NodeStats {
     pub counters: std::collections::BTreeMap<String, u64>,
 }
 
-/// Gathers one node's timing during a run.
-#[derive(Clone, Default)]
+/// Steps held before they are folded into the histograms.
+const BATCH: usize = 32;
+
+/// Gathers one node's timing during a run. A step's overrun is counted as it is
+/// recorded; its times are held and folded into the histograms 32 at a time, off the
+/// step's own path: done a step, the two histograms' updates waited on the clock read
+/// (19 ns a step of `chain10`'s 57, BENCHMARKS.md).
+#[derive(Clone)]
 pub struct NodeTimer {
-    /// Execution times.
-    pub exec: Histogram,
-    /// Periods.
-    pub period: Histogram,
-    /// Overruns.
+    exec: Histogram,
+    period: Histogram,
+    /// Steps whose execution took longer than the budget.
     pub overruns: u64,
     last_start: Option<u64>,
     /// The node's period, in the units its steps are recorded in.
     budget: u64,
+    /// (start, execution) of the steps not yet folded.
+    held: [(u64, u64); BATCH],
+    n_held: usize,
+}
+
+impl Default for NodeTimer {
+    fn default() -> Self {
+        NodeTimer::new(u64::MAX)
+    }
 }
 
 impl NodeTimer {
     /// A timer for a node whose period is `budget` (in the units its steps are recorded
     /// in: a step longer is an overrun).
     pub fn new(budget: u64) -> Self {
-        NodeTimer { budget, ..Default::default() }
+        NodeTimer {
+            exec: Histogram::default(),
+            period: Histogram::default(),
+            overruns: 0,
+            last_start: None,
+            budget,
+            held: [(0, 0); BATCH],
+            n_held: 0,
+        }
     }
     /// Records one step that started at `start` (a monotonic clock's reading) and took
     /// `exec`, in the units of the budget.
     #[inline]
     pub fn record(&mut self, start: u64, exec: u64) {
-        self.exec.record(exec);
-        if let Some(prev) = self.last_start {
-            self.period.record(start.saturating_sub(prev));
+        self.overruns += (exec > self.budget) as u64;
+        self.held[self.n_held] = (start, exec);
+        self.n_held += 1;
+        if self.n_held == BATCH {
+            self.fold();
         }
-        self.last_start = Some(start);
-        if exec > self.budget {
-            self.overruns += 1;
+    }
+    #[inline(never)]
+    fn fold(&mut self) {
+        for &(start, exec) in &self.held[..self.n_held] {
+            self.exec.record(exec);
+            if let Some(prev) = self.last_start {
+                self.period.record(start.saturating_sub(prev));
+            }
+            self.last_start = Some(start);
         }
+        self.n_held = 0;
+    }
+    /// The execution times and the periods of every step recorded.
+    pub fn histograms(&mut self) -> (&Histogram, &Histogram) {
+        self.fold();
+        (&self.exec, &self.period)
     }
 }
 

@@ -194,6 +194,50 @@ fn delayed_link_reads_the_previous_tick() {
     assert_eq!(read_recording(&out.join("r.mcap")).unwrap().messages.len(), 0);
 }
 
+#[test]
+fn an_input_is_fresh_once_after_each_write_whatever_its_link_and_rates() {
+    // p reads: in0 a source stepping before it every tick; in1 one stepping every second
+    // tick; in2 the first source over a delayed link (its producer steps before p); in3,
+    // delayed, a node stepping after p (its copy of p's output); in4 nothing. q reads the
+    // first source every fifth tick.
+    let text = r#"Pipeline(
+    name: "fresh", clock: Sim(rate_hz: 10, duration_s: 1.0),
+    nodes: {
+        "fast": (plugin: "signal", params: (shape: Constant, amplitude: [1, 0, 0, 0, 0, 0])),
+        "slow": (plugin: "signal", rate_hz: 5, params: (shape: Constant, amplitude: [1, 0, 0, 0, 0, 0])),
+        "p": (plugin: "test-probe"),
+        "after": (plugin: "test-gain", params: (gain: 1.0)),
+        "q": (plugin: "test-probe", rate_hz: 2),
+    },
+    links: ["fast.out -> p.in0", "slow.out -> p.in1", "fast.out ~> p.in2", "p.out -> after.in", "after.out ~> p.in3", "fast.out -> q.in0"],
+    recordings: [(file: "r.mcap", ports: ["p.out", "q.out"])],
+)"#;
+    let plan = plan_text("fresh.ron", text).unwrap();
+    let out = tmpdir("fresh");
+    run(&plan, RunOptions::new(&out)).unwrap();
+    let rec = read_recording(&out.join("r.mcap")).unwrap();
+    let seen = |topic: &str| -> Vec<(u32, u32)> {
+        rec.of_topic(rec.topic(topic).unwrap())
+            .map(|(_, m)| match m {
+                Msg::WrenchStamped(w) => (w.wrench.force.x as u32, w.wrench.force.y as u32),
+                other => panic!("{other:?}"),
+            })
+            .collect()
+    };
+    let p = seen("/p/out");
+    assert_eq!(p.len(), 10);
+    for (tick, &(fresh, present)) in p.iter().enumerate() {
+        // in0 every tick; in1 on the ticks slow steps; the delayed ones from the second
+        // tick (the first copy is taken at the end of the first); in4 never
+        let delayed = if tick == 0 { 0 } else { 0b1100 };
+        let slow = if tick % 2 == 0 { 0b10 } else { 0 };
+        assert_eq!(fresh, 0b1 | slow | delayed, "tick {tick}: fresh {fresh:05b}");
+        assert_eq!(present, 0b11 | delayed, "tick {tick}: present {present:05b}");
+    }
+    // q steps at ticks 0 and 5: its input was written since each of its steps
+    assert_eq!(seen("/q/out"), vec![(1, 1), (1, 1)]);
+}
+
 struct NanSource;
 impl supple_plugin_api::Plugin for NanSource {
     fn info(&self) -> supple_plugin_api::PluginInfo {

@@ -4,7 +4,7 @@
 //! as ROS 2 topics, and the tap a live view watches. Untrusted bytes: a payload that does
 //! not decode, or holds a NaN, is refused (counted, logged once), never reaches a node.
 
-use super::bus::{step_recorder, Delay, RtNode, Slot};
+use super::bus::{step_recorder, RtNode, Slot};
 use super::{HostRun, MirrorRun, RunError};
 use crate::plan::{InputSource, Plan};
 use crate::tap::{Tap, TapOutput};
@@ -63,8 +63,9 @@ pub(super) struct Links<'o> {
     handed: Vec<bool>,
     /// The CDR payload being published (its allocation reused).
     encoded: Vec<u8>,
-    /// The last sequence number given to a slot written (by a node, or from another host).
-    seq: u64,
+    /// The last sequence number given to a slot written (by a node, from another host,
+    /// or a delayed link's copy).
+    pub(super) seq: u64,
     publish_failures: u64,
     mirror_failures: u64,
 }
@@ -177,17 +178,18 @@ impl<'o> Links<'o> {
     /// What arrived from the other hosts since the last tick: the latest of each link
     /// into its slot; where a recorder here reads the link, every sample, the recorders
     /// stepped between them. An error is a recorder's that failed.
-    pub(super) fn receive(&mut self, plan: &Plan, nodes: &mut [RtNode], delays: &[Delay], now: Time, tick: u64) -> Result<(), RunError> {
+    pub(super) fn receive(&mut self, plan: &Plan, nodes: &mut [RtNode], slots: &mut [Slot], now: Time, tick: u64) -> Result<(), RunError> {
         let (tapped, mut tap, seq) = (&self.tapped, self.tap.as_deref_mut(), &mut self.seq);
         for f in self.feeds.iter_mut() {
             let ty = plan.nodes[f.node].ports.outputs[f.port].ty;
+            let slot = nodes[f.node].first + f.port;
             let Feed { node: from, port, key, sub, buf, scratch, recorders, refused, delivered } = f;
             let mut why: Option<String> = None;
-            let mut taken = |ok: Result<(), String>, nodes: &mut [RtNode], tap: &mut Option<&mut (dyn Tap + 'o)>| match ok {
+            let mut taken = |ok: Result<(), String>, slots: &[Slot], tap: &mut Option<&mut (dyn Tap + 'o)>| match ok {
                 Ok(()) => {
                     *delivered += 1;
                     if let (Some(t), Some(ix)) = (tap.as_deref_mut(), tapped[*from][*port]) {
-                        t.message(ix, now, &nodes[*from].outputs[*port].msg);
+                        t.message(ix, now, &slots[slot].msg);
                     }
                     true
                 }
@@ -200,8 +202,8 @@ impl<'o> Links<'o> {
             let got = if recorders.is_empty() {
                 // the newest payload that is whole and finite, a few tried at most
                 sub.take_newest(buf, NEWEST_TRIES, &mut |payload| {
-                    let ok = deliver(ty, payload, scratch, &mut nodes[*from].outputs[*port], seq);
-                    taken(ok, nodes, &mut tap)
+                    let ok = deliver(ty, payload, scratch, &mut slots[slot], seq);
+                    taken(ok, slots, &mut tap)
                 })
                 .map(|_| ())
             } else {
@@ -211,14 +213,14 @@ impl<'o> Links<'o> {
                     // the sample before this one was delivered: record it before it goes
                     if pending && record_failure.is_none() {
                         for &r in recorders.iter() {
-                            if let Err(e) = step_recorder(nodes, delays, r, now, tick) {
+                            if let Err(e) = step_recorder(slots, &mut nodes[r], now, tick, *seq) {
                                 record_failure =
                                     Some(RunError::Node { node: plan.nodes[r].name.clone(), phase: "step", tick, message: e.message });
                             }
                         }
                     }
-                    let ok = deliver(ty, payload, scratch, &mut nodes[*from].outputs[*port], seq);
-                    pending |= taken(ok, nodes, &mut tap);
+                    let ok = deliver(ty, payload, scratch, &mut slots[slot], seq);
+                    pending |= taken(ok, slots, &mut tap);
                 });
                 if let Some(e) = record_failure {
                     return Err(e);

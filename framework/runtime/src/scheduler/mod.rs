@@ -19,7 +19,7 @@ use crate::pipeline::ClockSpec;
 use crate::plan::Plan;
 use crate::stats::{Histogram, NodeStats, Summary};
 use crate::transport::Transport;
-use bus::{copy_delays, mark_seen, Bus, Delay, RtNode};
+use bus::{copy_delays, Bus, Delay, RtNode, Slot};
 use links::Links;
 use pacing::{Paced, Pacer};
 use serde::Serialize;
@@ -241,12 +241,28 @@ pub fn node_seed(pipeline_seed: u64, name: &str) -> u64 {
     mix(pipeline_seed ^ mix(h))
 }
 
-/// The pipeline-clock time of a tick, ns.
-fn tick_time_ns(tick: u64, rate: u32) -> i64 {
-    // whole seconds apart, so that the product fits 64 bits (a 128-bit division costs a
-    // call a tick)
-    let (s, part) = (tick / rate as u64, tick % rate as u64);
-    (s * 1_000_000_000 + part * 1_000_000_000 / rate as u64) as i64
+/// The sim clock's time of each tick, ns.
+#[derive(Clone, Copy)]
+struct SimTime {
+    rate: u64,
+    /// The ticks' spacing where the rate divides the second (1 kHz, 500 Hz): then a tick's
+    /// time is one product, no division.
+    ns_per_tick: Option<u64>,
+}
+
+impl SimTime {
+    fn new(rate: u32) -> Self {
+        SimTime { rate: rate as u64, ns_per_tick: (1_000_000_000 % rate == 0).then_some((1_000_000_000 / rate) as u64) }
+    }
+    fn at(self, tick: u64) -> i64 {
+        if let Some(ns) = self.ns_per_tick {
+            return (tick * ns) as i64;
+        }
+        // whole seconds apart, so that the product fits 64 bits (a 128-bit division costs
+        // a call a tick)
+        let (s, part) = (tick / self.rate, tick % self.rate);
+        (s * 1_000_000_000 + part * 1_000_000_000 / self.rate) as i64
+    }
 }
 
 /// Makes every node of the plan (in declaration order), then runs it.
@@ -271,7 +287,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
     // A node of another host is a mirror: never made, started or stepped here; its output
     // slots hold what arrives from it.
     let step_clock = StepClock::start();
-    let (mut nodes, delays) = bus::make_nodes(plan, &local, &ctxs, &step_clock)?;
+    let bus::Made { mut nodes, slots, delays } = bus::make_nodes(plan, &local, &ctxs, &step_clock)?;
     let links = Links::open(plan, &local, opts.host.take(), opts.mirror.take(), opts.tap.take())?;
     start(plan, &local, &mut nodes, &ctxs, opts.realtime_priority)?;
 
@@ -294,7 +310,8 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         stop: opts.stop,
         late_ticks: 0,
     };
-    let mut r = Run { plan, local, nodes, delays, links, pacer, clock: step_clock, handing: Histogram::default() };
+    let steps = plan.order.iter().copied().filter(|&i| local[i]).collect();
+    let mut r = Run { plan, local, steps, nodes, slots, delays, links, pacer, clock: step_clock, handing: Histogram::default() };
     let mut ticks = r.ticks(&mut opts, epoch, epoch_at);
     let wall = base.elapsed().as_secs_f64();
     let tap_counts = r.links.tap.as_mut().map(|t| t.stop().into_iter().collect()).unwrap_or_default();
@@ -309,7 +326,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
     if let Some(cb) = opts.progress.as_mut() {
         cb(ticks.tick, ticks.total.unwrap_or(ticks.tick));
     }
-    let report = report::report(&r, &ticks, wall, tap_counts);
+    let report = report::report(&mut r, &ticks, wall, tap_counts);
     if opts.write_stats {
         write_json_atomic(&opts.out_dir.join("stats.json"), &report).map_err(RunError::Output)?;
     }
@@ -382,7 +399,11 @@ fn start(plan: &Plan, local: &[bool], nodes: &mut [RtNode], ctxs: &[NodeContext]
 struct Run<'p, 'o, 's> {
     plan: &'p Plan,
     local: Vec<bool>,
+    /// This process's nodes, in step order.
+    steps: Vec<usize>,
     nodes: Vec<RtNode>,
+    /// The bus's slots ([`bus`]).
+    slots: Vec<Slot>,
     delays: Vec<Delay>,
     links: Links<'o>,
     pacer: Pacer<'s>,
@@ -447,6 +468,7 @@ impl<'s> Run<'_, '_, 's> {
         let summary_every = opts.summary_every_s.filter(|s| s.is_finite() && *s > 0.0).map(|s| ((s * rate as f64).round() as u64).max(1));
         let mut summary = PeriodSummary::default();
         let stop_bound = (opts.stop_timeout_s.max(0.0) * rate as f64).ceil() as u64;
+        let sim_time = SimTime::new(rate);
         loop {
             if t.stopping_since.is_none() && opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
                 t.stopping_since = Some(t.tick);
@@ -475,7 +497,7 @@ impl<'s> Run<'_, '_, 's> {
                 }
             }
             let now = Time::from_nanos(match self.pacer.clock {
-                ClockKind::Sim => tick_time_ns(t.tick, rate),
+                ClockKind::Sim => sim_time.at(t.tick),
                 ClockKind::Wall => epoch + epoch_at.elapsed().as_nanos() as i64,
             });
             if let Err(e) = self.tick(now, t.tick, t.stopping_since.is_some()) {
@@ -507,27 +529,27 @@ impl<'s> Run<'_, '_, 's> {
         // scheduler's few nanoseconds of bookkeeping between steps count to the node. The
         // reads are the clock's own units, made nanoseconds once, in the report.
         let mut t_last = self.clock.raw();
-        self.links.receive(plan, &mut self.nodes, &self.delays, now, tick)?;
+        self.links.receive(plan, &mut self.nodes, &mut self.slots, now, tick)?;
         let mut handing = 0u64;
-        for &i in &plan.order {
+        for &i in &self.steps {
+            let RtNode { node, first, written, inputs, seen, divisor, due, timer, .. } = &mut self.nodes[i];
             // the tick it is due next, not `tick % divisor`: a division per node a tick
             // cost more than the rest of the bookkeeping
-            if !self.local[i] || self.nodes[i].due != tick {
+            if *due != tick {
                 continue;
             }
-            let (before, rest) = self.nodes.split_at_mut(i);
-            let (me, after) = rest.split_first_mut().expect("index in range");
-            me.due += me.divisor;
-            let RtNode { node, outputs, written, seen, wires, timer, .. } = me;
-            let mut bus = Bus { me: i, before, after, delays: &self.delays, wires, seen, outputs, written, stamp: tick + 1 };
+            *due += *divisor;
+            let (before, rest) = self.slots.split_at_mut(*first);
+            let outputs = &mut rest[..written.len()];
+            let mut bus = Bus { before, inputs, seen: *seen, outputs, written, stamp: tick + 1 };
             let mut io = StepIo::new(now, tick, &mut bus);
             io.stopping = stopping;
             let r = node.step(&mut io);
             let t1 = self.clock.raw();
             timer.record(t_last, t1.saturating_sub(t_last));
             t_last = t1;
-            // what the node has now seen
-            mark_seen(i, before, after, &self.delays, wires, seen);
+            // what the node has now seen: every slot written so far
+            *seen = self.links.seq;
             if let Err(e) = r {
                 return Err(RunError::Node { node: plan.nodes[i].name.clone(), phase: "step", tick, message: e.message });
             }
@@ -543,7 +565,7 @@ impl<'s> Run<'_, '_, 's> {
             t.end_tick(now);
             self.handing.record(handing + self.clock.raw().saturating_sub(t_last));
         }
-        copy_delays(&self.nodes, &mut self.delays);
+        copy_delays(&mut self.slots, &mut self.delays, &mut self.links.seq);
         Ok(())
     }
 }
@@ -555,3 +577,20 @@ pub fn write_json_atomic<T: Serialize>(path: &std::path::Path, value: &T) -> Res
 }
 
 pub use supple_plugin_api::fs::write_atomic;
+
+#[cfg(test)]
+mod tests {
+    use super::SimTime;
+
+    #[test]
+    fn a_tick_s_sim_time_is_its_count_over_the_rate_with_or_without_a_division() {
+        for rate in [1000u32, 1024, 7, 3, 1] {
+            let t = SimTime::new(rate);
+            assert_eq!(t.ns_per_tick.is_some(), 1_000_000_000 % rate == 0, "{rate} Hz");
+            for tick in [0u64, 1, 2, rate as u64 - 1, rate as u64, 12_345_678, 3_600 * 24 * 365 * rate as u64 + 5] {
+                let exact = (tick as u128 * 1_000_000_000 / rate as u128) as i64;
+                assert_eq!(t.at(tick), exact, "tick {tick} at {rate} Hz");
+            }
+        }
+    }
+}

@@ -6,7 +6,7 @@ use crate::stats::{NodeStats, Summary};
 use supple_plugin_api::ClockKind;
 
 /// The report of a run that has stopped.
-pub(super) fn report(r: &Run<'_, '_, '_>, t: &Ticks, wall: f64, tap: std::collections::BTreeMap<String, u64>) -> RunReport {
+pub(super) fn report(r: &mut Run<'_, '_, '_>, t: &Ticks, wall: f64, tap: std::collections::BTreeMap<String, u64>) -> RunReport {
     let (plan, rate) = (r.plan, r.pacer.rate);
     let clock_seconds = t.tick as f64 / rate as f64;
     let unit = r.clock.ns_per_unit();
@@ -22,17 +22,20 @@ pub(super) fn report(r: &Run<'_, '_, '_>, t: &Ticks, wall: f64, tap: std::collec
         nodes: plan
             .nodes
             .iter()
-            .zip(&r.nodes)
+            .zip(r.nodes.iter_mut())
             .zip(&r.local)
             .filter(|(_, l)| **l)
-            .map(|((pn, rn), _)| NodeStats {
-                node: pn.name.clone(),
-                plugin: pn.info.name.clone(),
-                rate_hz: pn.rate_hz,
-                exec: Summary::of_units(&rn.timer.exec, unit),
-                period: Summary::of_units(&rn.timer.period, unit),
-                overruns: rn.timer.overruns,
-                counters: rn.node.counters().into_iter().collect(),
+            .map(|((pn, rn), _)| {
+                let (exec, period) = rn.timer.histograms();
+                NodeStats {
+                    node: pn.name.clone(),
+                    plugin: pn.info.name.clone(),
+                    rate_hz: pn.rate_hz,
+                    exec: Summary::of_units(exec, unit),
+                    period: Summary::of_units(period, unit),
+                    overruns: rn.timer.overruns,
+                    counters: rn.node.counters().into_iter().collect(),
+                }
             })
             .collect(),
         interrupted: t.stopping_since.is_some(),

@@ -119,12 +119,45 @@ impl Node for Busy {
     }
 }
 
+/// A node that tells what it saw of its five inputs each step: `out`'s force x holds the
+/// fresh ones as bits (input k: bit k), y those that hold a message.
+pub struct TestProbe;
+
+impl Plugin for TestProbe {
+    fn info(&self) -> PluginInfo {
+        PluginInfo { name: "test-probe".into(), role: Role::Processor, doc: "test".into(), params: vec![] }
+    }
+    fn ports(&self, _: &Params) -> Result<Ports, ParamError> {
+        let inputs = (0..5).map(|k| Port::optional(&format!("in{k}"), MsgType::WrenchStamped, "")).collect();
+        Ok(Ports { inputs, outputs: vec![Port::new("out", MsgType::WrenchStamped, "")] })
+    }
+    fn create_node(&self, _: &Params, _: &NodeContext) -> Result<Box<dyn Node>, NodeError> {
+        Ok(Box::new(Probe))
+    }
+}
+
+struct Probe;
+impl Node for Probe {
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<(), NodeError> {
+        let (mut fresh, mut present) = (0u32, 0u32);
+        for k in 0..5 {
+            fresh |= (io.is_fresh(k) as u32) << k;
+            present |= (io.input::<WrenchStamped>(k).is_some() as u32) << k;
+        }
+        let now = io.now;
+        let o = io.output::<WrenchStamped>(0)?;
+        (o.wrench.force.x, o.wrench.force.y, o.header.stamp) = (fresh as f64, present as f64, now);
+        Ok(())
+    }
+}
+
 pub fn registry() -> Registry {
     let mut r = Registry::default();
     supple_runtime::builtin::register(|p| r.register_boxed(p));
     r.register(TestGain);
     r.register(TestLive);
     r.register(TestBusy);
+    r.register(TestProbe);
     r
 }
 
