@@ -1118,34 +1118,18 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
     let cmds = watch_commands(&ports);
     let sensing = host("sensing", &ports, &dir.join("sensing"), &[]);
     wait_for(&cmds, Duration::from_secs(60), |trace, safe| !safe && trace > 3000.0).expect("the policy never became stiff");
-    let flooder = supple_zenoh::tap::Tap::open(&supple_zenoh::ZenohOptions {
-        connect: vec![ports.robot.clone()],
-        listen: vec![format!("tcp/127.0.0.1:{}", free_port())],
-        connect_timeout_s: Some(10.0),
-        ..Default::default()
-    })
-    .expect("the flooding peer's session");
     let key = format!("supple/{PIPELINE}/policy/cmd");
     let mut nan = supple_msgs::Impedance::default();
     nan.stiffness[0] = f64::NAN;
     let nan = supple_msgs::Message::to_cdr(&nan);
-    let (oversized, garbage) = (vec![0x5au8; 2 << 20], [0xffu8; 200]);
+    let garbage = [0xffu8; 200];
     let rss_before = rss_kib(robot.id());
-    let (mut sent, mut rss_max, t0) = (0u64, 0u64, Instant::now());
-    while t0.elapsed() < Duration::from_secs(3) {
-        for _ in 0..500 {
-            sent += 1;
-            let payload: &[u8] = match sent % 5000 {
-                1 => &oversized,
-                k if k % 10 == 0 => &nan,
-                _ => &garbage,
-            };
-            flooder.put(&key, MsgType::Impedance, payload, sent).unwrap();
-        }
-        rss_max = rss_max.max(rss_kib(robot.id()));
-    }
-    let rate = sent as f64 / t0.elapsed().as_secs_f64();
-    drop(flooder);
+    // this process floods at 50,000 a second beside the three hosts. Unpaced, its put
+    // takes a core of the two they share (105,000-120,000 a second): the control host's
+    // late ticks went from 9-20 to 31-79 a run, and in 2 runs of 11 the arm fell once,
+    // which a lab's separate machines do not see; the next test floods the robot host
+    // alone at 100,000 from a peer of its own
+    let (sent, rate, rss_max) = flood_in_process(&ports.robot, &key, &nan, &garbage, robot.id(), 50_000.0);
     let s = finish(sensing, Duration::from_secs(120)).0;
     signal(&robot, "INT");
     let r = finish(robot, Duration::from_secs(30)).0;
@@ -1153,6 +1137,10 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
     let _ = finish(control, Duration::from_secs(30));
     assert!(s.status.success(), "sensing: {}", text(&s.stderr));
     assert_eq!(r.status.code(), Some(130), "robot: {}", text(&r.stderr));
+    let control_late = std::fs::read_to_string(dir.join("control/stats.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .map(|s| s["late_ticks"].clone());
     let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("robot/stats.json")).unwrap()).unwrap();
     let link = stats["remote_inputs"].as_array().unwrap().iter().find(|l| l["key"] == key.as_str()).unwrap().clone();
     let lwr = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == "lwr").unwrap().clone();
@@ -1160,7 +1148,7 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
         (link["refused"].as_u64().unwrap(), link["oversized"].as_u64().unwrap(), lwr["counters"]["commands_lost"].as_u64().unwrap());
     let (ticks, late) = (stats["ticks"].as_u64().unwrap(), stats["late_ticks"].as_u64().unwrap());
     eprintln!(
-        "flood: {sent} samples in 3 s ({rate:.0}/s); the robot refused {refused}, {oversize} oversized, {} overflowed; lwr step p99 {} µs, {late} late ticks of {ticks}; RSS {} MiB before, {} MiB at most during; {falls} falls",
+        "flood: {sent} samples in 3 s ({rate:.0}/s); the robot refused {refused}, {oversize} oversized, {} overflowed; lwr step p99 {} µs, {late} late ticks of {ticks} (the control host's: {control_late:?}); RSS {} MiB before, {} MiB at most during; {falls} falls",
         link["overflowed"],
         lwr["exec"]["p99_us"],
         rss_before / 1024,
@@ -1180,6 +1168,139 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
     assert!(rss_max < rss_before + 64 * 1024, "RSS {rss_before} KiB before, {rss_max} KiB during the flood");
     // and the arm kept the learned behaviour: its commands never went stale
     assert_eq!(falls, 0, "the arm fell to its safe spring during the flood: {}", text(&r.stderr));
-    // its deadlines: 22–29 late ticks in about 10,600 here under the flood (2–7 without)
+    // its deadlines: 0-2 late ticks in about 10,000 here under the flood, the arm's step
+    // p99 14-31 µs (as without it: the flood's cost is the tick's receiving, apart)
     assert!(!root || late * 100 <= ticks, "{late} late ticks of {ticks} under the flood");
+    let step_p99 = lwr["exec"]["p99_us"].as_f64().unwrap();
+    assert!(!root || step_p99 < 250.0, "the arm's step p99 {step_p99} µs under the flood");
+}
+
+#[test]
+fn a_robot_host_flooded_at_100_000_bad_payloads_a_second_by_a_peer_of_its_own_keeps_its_ticks_and_refuses_them_all() {
+    let _one = support::one_at_a_time();
+    // the peer is Python's Zenoh (a release build, in its own process): this test's own
+    // put tops out below 100,000 a second
+    if let Err(why) = support::python_imports("zenoh", "eclipse-zenoh") {
+        eprintln!("skipped: {why}");
+        return;
+    }
+    let dir = tmp("flood-100k");
+    let ports = Ports::new();
+    let root = std::process::Command::new("id").arg("-u").output().is_ok_and(|o| o.stdout.starts_with(b"0\n"));
+    if !root {
+        eprintln!("note: not root: the robot host runs without --realtime, its ticks not held");
+    }
+    // the robot host alone, holding its safe spring (no control host): the flood is all
+    // that arrives on its commands' key
+    let robot = host("robot", &ports, &dir.join("robot"), if root { &["--realtime", "50"] } else { &[] });
+    wait_for_log(&dir.join("robot"), Duration::from_secs(60));
+    let key = format!("supple/{PIPELINE}/policy/cmd");
+    let mut nan = supple_msgs::Impedance::default();
+    nan.stiffness[0] = f64::NAN;
+    let rss_before = rss_kib(robot.id());
+    let (sent, rate, rss_max) =
+        flood_from_python(&dir, &ports.robot, &key, &supple_msgs::Message::to_cdr(&nan), &[0xffu8; 200], robot.id());
+    std::thread::sleep(Duration::from_millis(500));
+    signal(&robot, "INT");
+    let r = finish(robot, Duration::from_secs(30)).0;
+    assert_eq!(r.status.code(), Some(130), "robot: {}", text(&r.stderr));
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("robot/stats.json")).unwrap()).unwrap();
+    let link = stats["remote_inputs"].as_array().unwrap().iter().find(|l| l["key"] == key.as_str()).unwrap().clone();
+    let lwr = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == "lwr").unwrap().clone();
+    let (ticks, late) = (stats["ticks"].as_u64().unwrap(), stats["late_ticks"].as_u64().unwrap());
+    let (step_p99, receiving_p99) = (lwr["exec"]["p99_us"].as_f64().unwrap(), stats["receiving"]["p99_us"].as_f64().unwrap());
+    eprintln!(
+        "flood from a Python peer: {sent} in 3 s ({rate:.0}/s); refused {}, {} oversized, {} overflowed, {} missed; lwr step p50 {} µs, p99 {step_p99} µs; receiving p99 {receiving_p99} µs a tick; {late} late ticks of {ticks}; RSS {} MiB before, {} MiB at most",
+        link["refused"],
+        link["oversized"],
+        link["overflowed"],
+        link["missed"],
+        lwr["exec"]["p50_us"],
+        rss_before / 1024,
+        rss_max / 1024
+    );
+    assert!(rate >= 95_000.0, "the peer flooded at {rate:.0} payloads a second only");
+    // every payload that reached the host refused or passed over, counted; none delivered
+    let counted = link["refused"].as_u64().unwrap() + link["overflowed"].as_u64().unwrap() + link["missed"].as_u64().unwrap();
+    assert!(counted >= sent / 2 && link["oversized"].as_u64().unwrap() > 0, "{sent} sent: {link}");
+    assert_eq!(link["delivered"], 0, "{link}");
+    assert!(rss_max < rss_before + 64 * 1024, "RSS {rss_before} KiB before, {rss_max} KiB during the flood");
+    if root {
+        // its deadlines: at most 1 % of its ticks late; the arm's step as without the flood
+        // (p99 18-25 µs under it here, 20-45 µs without), its cost the tick's receiving,
+        // bounded by the decodes a link a tick (p99 105-140 µs here), within the period
+        assert!(late * 100 <= ticks, "{late} late ticks of {ticks} under the flood");
+        assert!(step_p99 < 250.0, "the arm's step p99 {step_p99} µs under the flood");
+        assert!(receiving_p99 < 1000.0, "taking in the flood: p99 {receiving_p99} µs a tick");
+    }
+}
+
+/// Waits until the run in `out` has written its log's first tick: at most `limit`.
+fn wait_for_log(out: &Path, limit: Duration) {
+    let t0 = Instant::now();
+    while !out.join("reproduction.mcap.tmp").exists() && !out.join("reproduction.mcap").exists() {
+        assert!(t0.elapsed() < limit, "the run never started its recording in {}", out.display());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(1000));
+}
+
+/// Floods `key` at the robot host for 3 s from a Python peer (`tests/support/flood.py`,
+/// paced to 100,000 payloads a second); the robot's RSS sampled meanwhile. Returns the
+/// payloads sent, their rate and the RSS's most, KiB.
+fn flood_from_python(dir: &Path, robot: &str, key: &str, nan: &[u8], garbage: &[u8], pid: u32) -> (u64, f64, u64) {
+    let (nan_file, garbage_file) = (dir.join("nan.cdr"), dir.join("garbage.bin"));
+    std::fs::write(&nan_file, nan).unwrap();
+    std::fs::write(&garbage_file, garbage).unwrap();
+    let mut peer = std::process::Command::new("python3")
+        .arg(support::root().join("tests/support/flood.py"))
+        .args(["--connect", robot, "--key", key, "--type", "supple_msgs/msg/Impedance", "--rate", "100000", "--duration", "3"])
+        .arg("--nan")
+        .arg(&nan_file)
+        .arg("--garbage")
+        .arg(&garbage_file)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("python3");
+    let (mut rss_max, t0) = (0u64, Instant::now());
+    while peer.try_wait().unwrap().is_none() && t0.elapsed() < Duration::from_secs(30) {
+        rss_max = rss_max.max(rss_kib(pid));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = finish(peer, Duration::from_secs(10)).0;
+    assert!(out.status.success(), "the flooding peer: {}", text(&out.stderr));
+    let said: serde_json::Value = serde_json::from_str(text(&out.stdout).trim()).expect("the peer's JSON line");
+    let (sent, seconds) = (said["sent"].as_u64().unwrap(), said["seconds"].as_f64().unwrap());
+    (sent, sent as f64 / seconds, rss_max)
+}
+
+/// Floods `key` at the robot host for 3 s from this process, paced to `rate` payloads a
+/// second in bursts of 500.
+fn flood_in_process(robot: &str, key: &str, nan: &[u8], garbage: &[u8], pid: u32, rate: f64) -> (u64, f64, u64) {
+    let flooder = supple_zenoh::tap::Tap::open(&supple_zenoh::ZenohOptions {
+        connect: vec![robot.to_string()],
+        listen: vec![format!("tcp/127.0.0.1:{}", free_port())],
+        connect_timeout_s: Some(10.0),
+        ..Default::default()
+    })
+    .expect("the flooding peer's session");
+    let oversized = vec![0x5au8; 2 << 20];
+    let (mut sent, mut rss_max, t0) = (0u64, 0u64, Instant::now());
+    while t0.elapsed() < Duration::from_secs(3) {
+        if let Some(ahead) = Duration::from_secs_f64(sent as f64 / rate).checked_sub(t0.elapsed()) {
+            std::thread::sleep(ahead);
+        }
+        for _ in 0..500 {
+            sent += 1;
+            let payload: &[u8] = match sent % 5000 {
+                1 => &oversized,
+                k if k % 10 == 0 => nan,
+                _ => garbage,
+            };
+            flooder.put(key, MsgType::Impedance, payload, sent).unwrap();
+        }
+        rss_max = rss_max.max(rss_kib(pid));
+    }
+    (sent, sent as f64 / t0.elapsed().as_secs_f64(), rss_max)
 }

@@ -33,13 +33,15 @@ pub trait Subscription: Send {
     /// Copies the newest payload into `buf` if one arrived since the last call (older
     /// ones that arrived since are passed over, as the in-process bus keeps the latest).
     fn take_latest(&mut self, buf: &mut Vec<u8>) -> Result<bool, TransportError>;
-    /// Hands every payload that arrived since the last call to `each`, oldest first, and
-    /// returns how many (a host that records a remote port records every sample). A
-    /// transport that keeps only the latest hands that one; one with a bounded queue
-    /// counts what overflowed in [`Subscription::overflowed`].
-    fn take_each(&mut self, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
+    /// Hands the payloads that arrived since the last call to `each`, oldest first, and
+    /// returns how many (a host that records a remote port records every sample). At most
+    /// `most`, the newest: a flood, or the backlog of a stall, costs a tick a bounded
+    /// number of decodes and never holds the newest sample back; the older ones are passed
+    /// over, counted in [`Subscription::overflowed`] with what a bounded queue let go. A
+    /// transport that keeps only the latest hands that one.
+    fn take_each(&mut self, most: usize, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
         let mut buf = Vec::new();
-        if self.take_latest(&mut buf)? {
+        if most > 0 && self.take_latest(&mut buf)? {
             each(&buf);
             return Ok(1);
         }
@@ -56,7 +58,8 @@ pub trait Subscription: Send {
         }
         Ok(0)
     }
-    /// Payloads that arrived but were passed over because the queue was full.
+    /// Payloads that arrived but were passed over: the queue was full, or more arrived
+    /// between two takes than [`Subscription::take_each`] takes.
     fn overflowed(&self) -> u64 {
         0
     }
@@ -115,11 +118,11 @@ impl Transport for LoopbackTransport {
 }
 
 impl Subscription for LoopbackSubscription {
-    fn take_each(&mut self, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
+    fn take_each(&mut self, most: usize, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
         // the board keeps the latest only: that one
         let b = self.board.lock().map_err(|_| TransportError("loopback board poisoned".into()))?;
         match b.get(&self.key) {
-            Some((n, p)) if *n != self.seen => {
+            Some((n, p)) if *n != self.seen && most > 0 => {
                 self.seen = *n;
                 each(p);
                 Ok(1)

@@ -106,6 +106,11 @@ fn two_hosts_run_one_pipeline_through_a_transport() {
     // (0.6 s at 1 kHz: fewer ticks when a loaded machine starts some late)
     assert!(x.len() > 100 && gen.len() > 100, "{} and {} messages", x.len(), gen.len());
     assert!(x.iter().all(|f| *f == 6.0) && gen.iter().all(|f| *f == 2.0));
+    // the host that reads a link timed taking it in every tick, apart from its nodes; the
+    // one that reads none did not
+    let receiving = control.receiving.expect("a host reading another's link times its receiving");
+    assert_eq!(receiving.count, control.ticks);
+    assert!(sensing.receiving.is_none());
 }
 
 #[test]
@@ -315,4 +320,71 @@ fn a_delivery_is_checked_where_it_is_written() {
 
 fn crossing_of(text: &str, host: &str) -> Vec<(String, Delivery)> {
     plan_text("delivery.ron", text).unwrap().host_links(host).publishes.into_iter().map(|c| (c.key, c.delivery)).collect()
+}
+
+/// A transport whose one subscription holds a burst of `n` good samples (force x = 0, 1,
+/// ...) from the start, handing them as a queue does, and says how many each take asked
+/// for and got.
+struct Burst {
+    n: usize,
+    takes: std::sync::Arc<std::sync::Mutex<Vec<(usize, usize)>>>,
+}
+
+struct BurstSubscription {
+    queue: std::collections::VecDeque<Vec<u8>>,
+    takes: std::sync::Arc<std::sync::Mutex<Vec<(usize, usize)>>>,
+}
+
+impl Transport for Burst {
+    fn publish(&mut self, _: &str, _: &[u8]) -> Result<(), supple_runtime::transport::TransportError> {
+        Ok(())
+    }
+    fn subscribe(
+        &mut self,
+        _: &str,
+    ) -> Result<Box<dyn supple_runtime::transport::Subscription>, supple_runtime::transport::TransportError> {
+        let mut w = WrenchStamped::default();
+        let queue = (0..self.n)
+            .map(|k| {
+                w.wrench.force.x = k as f64;
+                supple_plugin_api::msgs::Message::to_cdr(&w)
+            })
+            .collect();
+        Ok(Box::new(BurstSubscription { queue, takes: self.takes.clone() }))
+    }
+}
+
+impl supple_runtime::transport::Subscription for BurstSubscription {
+    fn take_latest(&mut self, buf: &mut Vec<u8>) -> Result<bool, supple_runtime::transport::TransportError> {
+        let Some(last) = self.queue.pop_back() else { return Ok(false) };
+        self.queue.clear();
+        *buf = last;
+        Ok(true)
+    }
+    fn take_each(&mut self, most: usize, each: &mut dyn FnMut(&[u8])) -> Result<usize, supple_runtime::transport::TransportError> {
+        // as a queue does: the newest `most`, oldest first
+        let n = most.min(self.queue.len());
+        for p in self.queue.drain(..).rev().take(n).collect::<Vec<_>>().into_iter().rev() {
+            each(&p);
+        }
+        self.takes.lock().unwrap().push((most, n));
+        Ok(n)
+    }
+}
+
+#[test]
+fn a_burst_on_a_recorded_link_costs_a_tick_a_bounded_share_and_the_newest_are_recorded() {
+    // 1,000 samples at once on a link the control host records (a stall's backlog, a
+    // flood): the tick takes the newest 256, in order, the rest passed over (a flood
+    // cannot take the tick, and the slot holds the newest at once)
+    let takes = std::sync::Arc::default();
+    let mut burst = Burst { n: 1000, takes: std::sync::Arc::clone(&takes) };
+    let (control, out) = run_host(&SPREAD.replace("0.6", "0.05"), "control", &mut burst, "host-burst");
+    control.unwrap();
+    let takes = takes.lock().unwrap().clone();
+    assert!(takes.iter().all(|&(most, _)| most == 256), "{takes:?}");
+    assert_eq!(takes.iter().take(2).map(|&(_, n)| n).collect::<Vec<_>>(), [256, 0]);
+    let rec = read_recording(&out.join("x.mcap")).unwrap();
+    assert_eq!(forces(&rec, "/gen/out"), (744..1000).map(|k| k as f64).collect::<Vec<_>>());
+    assert!(forces(&rec, "/x/out").iter().all(|&f| f == 3.0 * 999.0), "the gain read the newest");
 }

@@ -575,10 +575,16 @@ impl Subscription for Queued {
         }
         Ok(true)
     }
-    fn take_each(&mut self, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
+    fn take_each(&mut self, most: usize, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
         // out of the lock first: Zenoh's thread keeps queueing while the reader decodes
         {
             let mut q = lock(&self.queue)?;
+            // the newest `most`: the older ones passed over, counted
+            for _ in most..q.pending.len() {
+                let old = q.pending.pop_front().expect("counted");
+                q.overflowed += 1;
+                q.release(old);
+            }
             self.taken.extend(q.pending.drain(..));
             q.bytes = 0;
         }
@@ -655,10 +661,32 @@ mod tests {
         assert_eq!(q.lock().unwrap().pending.len(), QUEUE_LEN);
         // the large buffers are let go once taken, not kept for reuse
         let mut sub = sub;
-        sub.take_each(&mut |_| {}).unwrap();
+        sub.take_each(usize::MAX, &mut |_| {}).unwrap();
         let q = q.lock().unwrap();
         assert_eq!((q.bytes, q.pending.len()), (0, 0));
         assert!(q.free.iter().all(|b| b.capacity() <= 64 << 10));
+    }
+
+    #[test]
+    fn each_payload_is_taken_oldest_first_at_most_the_newest_few_a_take_the_older_passed_over_and_counted() {
+        let (q, mut sub) = queued();
+        for k in 0u8..10 {
+            q.lock().unwrap().push(&[k; 3]);
+        }
+        let mut got = vec![];
+        assert_eq!(sub.take_each(4, &mut |p| got.push(p[0])).unwrap(), 4);
+        assert_eq!(got, [6, 7, 8, 9]);
+        let held = |q: &Mutex<Queue>| {
+            let q = q.lock().unwrap();
+            (q.pending.len(), q.bytes, q.overflowed)
+        };
+        assert_eq!(held(&q), (0, 0, 6));
+        for k in 10u8..13 {
+            q.lock().unwrap().push(&[k; 3]);
+        }
+        assert_eq!(sub.take_each(100, &mut |p| got.push(p[0])).unwrap(), 3);
+        assert_eq!(got, [6, 7, 8, 9, 10, 11, 12]);
+        assert_eq!(held(&q), (0, 0, 6));
     }
 
     #[test]

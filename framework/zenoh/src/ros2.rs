@@ -544,8 +544,8 @@ impl Subscription for Ros2Subscription {
     fn take_latest(&mut self, buf: &mut Vec<u8>) -> Result<bool, TransportError> {
         self.queue.take_latest(buf)
     }
-    fn take_each(&mut self, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
-        self.queue.take_each(each)
+    fn take_each(&mut self, most: usize, each: &mut dyn FnMut(&[u8])) -> Result<usize, TransportError> {
+        self.queue.take_each(most, each)
     }
     fn overflowed(&self) -> u64 {
         self.queue.overflowed()

@@ -34,11 +34,35 @@ pub(super) struct Feed {
     pub(super) delivered: u64,
 }
 
+/// The payloads of a recorded link taken in a tick at most, the newest, each decoded,
+/// checked and recorded: a flood costs its host at most this many decodes a link a tick,
+/// and after a stall the slot holds the newest sample at once, not the backlog's oldest
+/// (the older ones passed over, counted; a 7 kHz stream brings 7 a tick).
+const EACH_MOST: usize = 256;
+
+/// Why a payload was refused, formatted only when it is logged (once a link): a flood
+/// of bad payloads costs a decode each, not a message each.
+enum Refusal {
+    Undecodable(supple_msgs::CdrError),
+    NotFinite,
+    Receive(crate::transport::TransportError),
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Refusal::Undecodable(e) => write!(f, "{e}"),
+            Refusal::NotFinite => f.write_str("it holds a NaN or an infinity"),
+            Refusal::Receive(e) => write!(f, "cannot receive: {e}"),
+        }
+    }
+}
+
 /// Decodes an untrusted payload into `scratch` and, if whole and finite, into the slot.
-fn deliver(ty: supple_msgs::MsgType, payload: &[u8], scratch: &mut Msg, slot: &mut Slot, seq: &mut u64) -> Result<(), String> {
-    ty.decode_into(payload, scratch).map_err(|e| e.to_string())?;
+fn deliver(ty: supple_msgs::MsgType, payload: &[u8], scratch: &mut Msg, slot: &mut Slot, seq: &mut u64) -> Result<(), Refusal> {
+    ty.decode_into(payload, scratch).map_err(Refusal::Undecodable)?;
     if !scratch.all_finite() {
-        return Err("it holds a NaN or an infinity".into());
+        return Err(Refusal::NotFinite);
     }
     slot.msg.assign(scratch);
     *seq += 1;
@@ -184,8 +208,9 @@ impl<'o> Links<'o> {
             let ty = plan.nodes[f.node].ports.outputs[f.port].ty;
             let slot = nodes[f.node].first + f.port;
             let Feed { node: from, port, key, sub, buf, scratch, recorders, refused, delivered } = f;
-            let mut why: Option<String> = None;
-            let mut taken = |ok: Result<(), String>, slots: &[Slot], tap: &mut Option<&mut (dyn Tap + 'o)>| match ok {
+            // the link's first refusal is logged, the rest counted
+            let (refused_before, mut why) = (*refused, None);
+            let mut taken = |ok: Result<(), Refusal>, slots: &[Slot], tap: &mut Option<&mut (dyn Tap + 'o)>| match ok {
                 Ok(()) => {
                     *delivered += 1;
                     if let (Some(t), Some(ix)) = (tap.as_deref_mut(), tapped[*from][*port]) {
@@ -209,7 +234,7 @@ impl<'o> Links<'o> {
             } else {
                 let mut pending = false;
                 let mut record_failure: Option<RunError> = None;
-                let r = sub.take_each(&mut |payload| {
+                let r = sub.take_each(EACH_MOST, &mut |payload| {
                     // the sample before this one was delivered: record it before it goes
                     if pending && record_failure.is_none() {
                         for &r in recorders.iter() {
@@ -229,12 +254,10 @@ impl<'o> Links<'o> {
             };
             if let Err(e) = got {
                 *refused += 1;
-                why.get_or_insert(format!("cannot receive: {e}"));
+                why.get_or_insert(Refusal::Receive(e));
             }
-            if let Some(why) = why {
-                if *refused == 1 {
-                    tracing::warn!("{key}: a payload was refused ({why}); refusing the next ones silently, counted");
-                }
+            if let (0, Some(why)) = (refused_before, why) {
+                tracing::warn!("{key}: a payload was refused ({why}); refusing the next ones silently, counted");
             }
         }
         Ok(())

@@ -142,6 +142,11 @@ pub struct RunReport {
     /// ROS 2, to the tap), on the ticks' thread and not charged to any node.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub handing: Option<Summary>,
+    /// On a host that reads links from other hosts: the time per tick spent taking in
+    /// what arrived (decoding, checking, refusing), on the ticks' thread before the first
+    /// step and not charged to any node.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub receiving: Option<Summary>,
 }
 
 /// What arrived on one link from another host.
@@ -311,7 +316,19 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         late_ticks: 0,
     };
     let steps = plan.order.iter().copied().filter(|&i| local[i]).collect();
-    let mut r = Run { plan, local, steps, nodes, slots, delays, links, pacer, clock: step_clock, handing: Histogram::default() };
+    let mut r = Run {
+        plan,
+        local,
+        steps,
+        nodes,
+        slots,
+        delays,
+        links,
+        pacer,
+        clock: step_clock,
+        handing: Histogram::default(),
+        receiving: Histogram::default(),
+    };
     let mut ticks = r.ticks(&mut opts, epoch, epoch_at);
     let wall = base.elapsed().as_secs_f64();
     let tap_counts = r.links.tap.as_mut().map(|t| t.stop().into_iter().collect()).unwrap_or_default();
@@ -412,6 +429,8 @@ struct Run<'p, 'o, 's> {
     /// Per tick, the time spent handing outputs to other hosts, ROS 2 and the tap (in
     /// the step clock's units).
     handing: Histogram,
+    /// Per tick, the time spent taking in the links from other hosts (the same units).
+    receiving: Histogram,
 }
 
 /// How the ticks ended.
@@ -529,7 +548,13 @@ impl<'s> Run<'_, '_, 's> {
         // scheduler's few nanoseconds of bookkeeping between steps count to the node. The
         // reads are the clock's own units, made nanoseconds once, in the report.
         let mut t_last = self.clock.raw();
-        self.links.receive(plan, &mut self.nodes, &mut self.slots, now, tick)?;
+        if !self.links.feeds.is_empty() {
+            // timed apart: under a flood it is the tick's cost, not the first node's
+            self.links.receive(plan, &mut self.nodes, &mut self.slots, now, tick)?;
+            let received = self.clock.raw();
+            self.receiving.record(received.saturating_sub(t_last));
+            t_last = received;
+        }
         let mut handing = 0u64;
         for &i in &self.steps {
             let RtNode { node, first, written, inputs, seen, divisor, due, timer, .. } = &mut self.nodes[i];

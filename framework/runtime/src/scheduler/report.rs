@@ -56,5 +56,6 @@ pub(super) fn report(r: &mut Run<'_, '_, '_>, t: &Ticks, wall: f64, tap: std::co
             .collect(),
         tap,
         handing: if r.handing.count() > 0 { Some(Summary::of_units(&r.handing, unit)) } else { None },
+        receiving: if r.receiving.count() > 0 { Some(Summary::of_units(&r.receiving, unit)) } else { None },
     }
 }
