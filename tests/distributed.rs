@@ -65,6 +65,16 @@ fn host(host: &str, ports: &Ports, out: &Path, extra: &[&str]) -> Child {
     start(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }
 
+/// This test process runs as root (as CI does): namespaces, `--realtime`.
+fn is_root() -> bool {
+    std::process::Command::new("id").arg("-u").output().is_ok_and(|o| text(&o.stdout).trim() == "0")
+}
+
+/// The robot host's `stats.json` in a test's folder.
+fn robot_stats(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("robot/stats.json")).unwrap()).unwrap()
+}
+
 fn figures(recording: &Path) -> serde_json::Value {
     supple_assembly::report::reproduction_figures(recording, "Leg(0)").unwrap()
 }
@@ -658,8 +668,7 @@ fn start_in(ns: &str, args: &[&str], stdout: std::process::Stdio) -> Child {
 #[test]
 fn hosts_in_network_namespaces_ride_out_a_cut_link() {
     let _one = support::one_at_a_time();
-    let can = std::process::Command::new("id").arg("-u").output().map(|o| text(&o.stdout).trim() == "0").unwrap_or(false);
-    if !can {
+    if !is_root() {
         eprintln!("skipped: network namespaces need root");
         return;
     }
@@ -787,8 +796,7 @@ fn iptables(ns: &str, args: &[&str]) -> Result<String, String> {
 /// packets to and from `ports` (TCP and UDP) at random; `None` (said why) where root,
 /// namespaces or iptables cannot be had.
 fn lossy_namespace(loss: f64, ports: &[u16]) -> Option<(Netns, String)> {
-    let root = std::process::Command::new("id").arg("-u").output().map(|o| text(&o.stdout).trim() == "0").unwrap_or(false);
-    if !root {
+    if !is_root() {
         eprintln!("skipped: network namespaces need root");
         return None;
     }
@@ -874,7 +882,7 @@ fn at_one_percent_loss_the_commands_stay_fresh_and_the_arm_never_falls_to_its_sa
     let lost = dropped(&ns);
     let ages = command_ages_ms(&dir.join("robot/reproduction.mcap"));
     let q = |p: f64| ages[((ages.len() as f64 * p) as usize).min(ages.len() - 1)];
-    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("robot/stats.json")).unwrap()).unwrap();
+    let stats = robot_stats(&dir);
     let lwr = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == "lwr").unwrap();
     let falls = lwr["counters"]["commands_lost"].as_u64().unwrap();
     eprintln!(
@@ -1109,7 +1117,7 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
     let ports = Ports::new();
     // the arm's loop before every ordinary thread (SCHED_FIFO: root, as in CI), as a lab
     // runs it; at the ordinary priority the flood's threads delay it (BENCHMARKS.md)
-    let root = std::process::Command::new("id").arg("-u").output().is_ok_and(|o| o.stdout.starts_with(b"0\n"));
+    let root = is_root();
     if !root {
         eprintln!("note: not root: the robot host runs without --realtime, its late ticks not held");
     }
@@ -1141,7 +1149,7 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .map(|s| s["late_ticks"].clone());
-    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("robot/stats.json")).unwrap()).unwrap();
+    let stats = robot_stats(&dir);
     let link = stats["remote_inputs"].as_array().unwrap().iter().find(|l| l["key"] == key.as_str()).unwrap().clone();
     let lwr = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == "lwr").unwrap().clone();
     let (refused, oversize, falls) =
@@ -1178,15 +1186,16 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
 #[test]
 fn a_robot_host_flooded_at_100_000_bad_payloads_a_second_by_a_peer_of_its_own_keeps_its_ticks_and_refuses_them_all() {
     let _one = support::one_at_a_time();
-    // the peer is Python's Zenoh (a release build, in its own process): this test's own
-    // put tops out below 100,000 a second
+    // the peer is Python's Zenoh (a release build) in a process of its own, as a lab's
+    // would be, on the robot host alone: beside the three hosts the machine's two cores
+    // cannot carry 100,000 a second and the hosts (BENCHMARKS.md)
     if let Err(why) = support::python_imports("zenoh", "eclipse-zenoh") {
         eprintln!("skipped: {why}");
         return;
     }
     let dir = tmp("flood-100k");
     let ports = Ports::new();
-    let root = std::process::Command::new("id").arg("-u").output().is_ok_and(|o| o.stdout.starts_with(b"0\n"));
+    let root = is_root();
     if !root {
         eprintln!("note: not root: the robot host runs without --realtime, its ticks not held");
     }
@@ -1204,7 +1213,7 @@ fn a_robot_host_flooded_at_100_000_bad_payloads_a_second_by_a_peer_of_its_own_ke
     signal(&robot, "INT");
     let r = finish(robot, Duration::from_secs(30)).0;
     assert_eq!(r.status.code(), Some(130), "robot: {}", text(&r.stderr));
-    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("robot/stats.json")).unwrap()).unwrap();
+    let stats = robot_stats(&dir);
     let link = stats["remote_inputs"].as_array().unwrap().iter().find(|l| l["key"] == key.as_str()).unwrap().clone();
     let lwr = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == "lwr").unwrap().clone();
     let (ticks, late) = (stats["ticks"].as_u64().unwrap(), stats["late_ticks"].as_u64().unwrap());
