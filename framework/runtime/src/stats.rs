@@ -140,8 +140,8 @@ const BATCH: usize = 32;
 
 /// Gathers one node's timing during a run. A step's overrun is counted as it is
 /// recorded; its times are held and folded into the histograms 32 at a time, off the
-/// step's own path: done a step, the two histograms' updates waited on the clock read
-/// (19 ns a step of `chain10`'s 57, BENCHMARKS.md).
+/// step's own path: made at each step, the two histograms' updates waited on the clock's
+/// read (the timing cost 19 ns of `chain10`'s 57 a node-tick; BENCHMARKS.md, session 34).
 #[derive(Clone)]
 pub struct NodeTimer {
     exec: Histogram,
@@ -157,6 +157,7 @@ pub struct NodeTimer {
 }
 
 impl Default for NodeTimer {
+    /// A timer with no budget: no step is an overrun.
     fn default() -> Self {
         NodeTimer::new(u64::MAX)
     }
