@@ -70,9 +70,24 @@ fn is_root() -> bool {
     std::process::Command::new("id").arg("-u").output().is_ok_and(|o| text(&o.stdout).trim() == "0")
 }
 
-/// The robot host's `stats.json` in a test's folder.
-fn robot_stats(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("robot/stats.json")).unwrap()).unwrap()
+/// The robot host's `stats.json` in a test's folder, with its `lwr` node's entry.
+fn robot_stats(dir: &Path) -> (serde_json::Value, serde_json::Value) {
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("robot/stats.json")).unwrap()).unwrap();
+    let lwr = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == "lwr").unwrap().clone();
+    (stats, lwr)
+}
+
+/// A run's `remote_inputs` entry for `key`.
+fn remote_input(stats: &serde_json::Value, key: &str) -> serde_json::Value {
+    stats["remote_inputs"].as_array().unwrap().iter().find(|l| l["key"] == key).unwrap().clone()
+}
+
+/// What a flooding peer sends on the commands' key besides oversized payloads: a CDR
+/// command holding a NaN, and bytes that decode to nothing.
+fn bad_commands() -> (Vec<u8>, [u8; 200]) {
+    let mut nan = supple_msgs::Impedance::default();
+    nan.stiffness[0] = f64::NAN;
+    (supple_msgs::Message::to_cdr(&nan), [0xffu8; 200])
 }
 
 fn figures(recording: &Path) -> serde_json::Value {
@@ -882,8 +897,7 @@ fn at_one_percent_loss_the_commands_stay_fresh_and_the_arm_never_falls_to_its_sa
     let lost = dropped(&ns);
     let ages = command_ages_ms(&dir.join("robot/reproduction.mcap"));
     let q = |p: f64| ages[((ages.len() as f64 * p) as usize).min(ages.len() - 1)];
-    let stats = robot_stats(&dir);
-    let lwr = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == "lwr").unwrap();
+    let (_, lwr) = robot_stats(&dir);
     let falls = lwr["counters"]["commands_lost"].as_u64().unwrap();
     eprintln!(
         "1 % loss ({lost} packets dropped): {} commands, age p50 {:.2} ms, p99 {:.2} ms, max {:.1} ms; {falls} falls to the safe spring",
@@ -1101,15 +1115,13 @@ fn a_killed_robot_host_is_said_lost_and_its_restart_starts_on_its_safe_spring_wi
 }
 
 /// A peer that floods the key of the commands the robot host reads, for 3 s mid-screwing,
-/// as fast as this test's debug build can (60,000–83,000 samples a second; the issue
-/// asks 100,000): undecodable bytes, NaN commands, payloads larger than any message. The
-/// robot host refuses and counts them (`stats.json`), passes none on (its recording holds
-/// the controller's commands only), keeps its memory bounded, its arm never falls to its
-/// safe spring (with Zenoh at -O0, 53 falls), and, run `--realtime` as a lab would, its
-/// loop keeps its deadlines: at most 1 % of its ticks late (0.2–0.3 % measured; 2.6–4.1 %
-/// at the ordinary priority, the flooder's process on one of the two cores). Its step
-/// p99 is printed: 0.50–0.82 ms under the flood, 0.08–0.09 ms without (BENCHMARKS.md,
-/// "The hosts' Zenoh at -O2").
+/// at 50,000 samples a second (the next test floods at 100,000): undecodable bytes, NaN
+/// commands, payloads larger than any message. The robot host refuses and counts them
+/// (`stats.json`), passes none on (its recording holds the controller's commands only),
+/// keeps its memory bounded, its arm never falls to its safe spring, and, run
+/// `--realtime` as a lab would, its loop keeps its deadlines: at most 1 % of its ticks
+/// late and the arm's step p99 under 250 µs (BENCHMARKS.md, "A flood's cost, found and
+/// bounded").
 #[test]
 fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_passed_over() {
     let _one = support::one_at_a_time();
@@ -1127,14 +1139,11 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
     let sensing = host("sensing", &ports, &dir.join("sensing"), &[]);
     wait_for(&cmds, Duration::from_secs(60), |trace, safe| !safe && trace > 3000.0).expect("the policy never became stiff");
     let key = format!("supple/{PIPELINE}/policy/cmd");
-    let mut nan = supple_msgs::Impedance::default();
-    nan.stiffness[0] = f64::NAN;
-    let nan = supple_msgs::Message::to_cdr(&nan);
-    let garbage = [0xffu8; 200];
+    let (nan, garbage) = bad_commands();
     let rss_before = rss_kib(robot.id());
     // this process floods at 50,000 a second beside the three hosts. Unpaced, its put
     // takes a core of the two they share (105,000-120,000 a second): the control host's
-    // late ticks went from 9-20 to 31-79 a run, and in 2 runs of 11 the arm fell once,
+    // late ticks went from 9-28 to 31-79 a run, and in 2 runs of 11 the arm fell once,
     // which a lab's separate machines do not see; the next test floods the robot host
     // alone at 100,000 from a peer of its own
     let (sent, rate, rss_max) = flood_in_process(&ports.robot, &key, &nan, &garbage, robot.id(), 50_000.0);
@@ -1149,9 +1158,8 @@ fn a_peer_flooding_the_commands_key_with_bad_payloads_is_refused_counted_and_pas
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .map(|s| s["late_ticks"].clone());
-    let stats = robot_stats(&dir);
-    let link = stats["remote_inputs"].as_array().unwrap().iter().find(|l| l["key"] == key.as_str()).unwrap().clone();
-    let lwr = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == "lwr").unwrap().clone();
+    let (stats, lwr) = robot_stats(&dir);
+    let link = remote_input(&stats, &key);
     let (refused, oversize, falls) =
         (link["refused"].as_u64().unwrap(), link["oversized"].as_u64().unwrap(), lwr["counters"]["commands_lost"].as_u64().unwrap());
     let (ticks, late) = (stats["ticks"].as_u64().unwrap(), stats["late_ticks"].as_u64().unwrap());
@@ -1204,18 +1212,15 @@ fn a_robot_host_flooded_at_100_000_bad_payloads_a_second_by_a_peer_of_its_own_ke
     let robot = host("robot", &ports, &dir.join("robot"), if root { &["--realtime", "50"] } else { &[] });
     wait_for_log(&dir.join("robot"), Duration::from_secs(60));
     let key = format!("supple/{PIPELINE}/policy/cmd");
-    let mut nan = supple_msgs::Impedance::default();
-    nan.stiffness[0] = f64::NAN;
+    let (nan, garbage) = bad_commands();
     let rss_before = rss_kib(robot.id());
-    let (sent, rate, rss_max) =
-        flood_from_python(&dir, &ports.robot, &key, &supple_msgs::Message::to_cdr(&nan), &[0xffu8; 200], robot.id());
+    let (sent, rate, rss_max) = flood_from_python(&dir, &ports.robot, &key, &nan, &garbage, robot.id());
     std::thread::sleep(Duration::from_millis(500));
     signal(&robot, "INT");
     let r = finish(robot, Duration::from_secs(30)).0;
     assert_eq!(r.status.code(), Some(130), "robot: {}", text(&r.stderr));
-    let stats = robot_stats(&dir);
-    let link = stats["remote_inputs"].as_array().unwrap().iter().find(|l| l["key"] == key.as_str()).unwrap().clone();
-    let lwr = stats["nodes"].as_array().unwrap().iter().find(|n| n["node"] == "lwr").unwrap().clone();
+    let (stats, lwr) = robot_stats(&dir);
+    let link = remote_input(&stats, &key);
     let (ticks, late) = (stats["ticks"].as_u64().unwrap(), stats["late_ticks"].as_u64().unwrap());
     let (step_p99, receiving_p99) = (lwr["exec"]["p99_us"].as_f64().unwrap(), stats["receiving"]["p99_us"].as_f64().unwrap());
     eprintln!(
@@ -1236,8 +1241,9 @@ fn a_robot_host_flooded_at_100_000_bad_payloads_a_second_by_a_peer_of_its_own_ke
     assert!(rss_max < rss_before + 64 * 1024, "RSS {rss_before} KiB before, {rss_max} KiB during the flood");
     if root {
         // its deadlines: at most 1 % of its ticks late; the arm's step as without the flood
-        // (p99 18-25 µs under it here, 20-45 µs without), its cost the tick's receiving,
-        // bounded by the decodes a link a tick (p99 105-140 µs here), within the period
+        // (p99 18-39 µs under it here, 40 µs in a run without), its cost the tick's
+        // receiving, bounded by the decodes a link a tick (p99 105-173 µs here), within
+        // the period
         assert!(late * 100 <= ticks, "{late} late ticks of {ticks} under the flood");
         assert!(step_p99 < 250.0, "the arm's step p99 {step_p99} µs under the flood");
         assert!(receiving_p99 < 1000.0, "taking in the flood: p99 {receiving_p99} µs a tick");
