@@ -14,9 +14,13 @@ const EB: usize = 64;
 /// Points per block inside the M-step (lane accumulators of one component stay in L1).
 const MB: usize = 16;
 
-/// a·b + c, fused or not.
+/// a·b + c, fused or not, and the M-step's scatter over one sub-block.
 pub(crate) trait Arith {
     fn fma(a: f64, b: f64, c: f64) -> f64;
+    /// For each row r, with wcen[r] = w·cen[r] (the weighted centred data): Σ wcen[r] into
+    /// `s1[r]` and Σ wcen[r]·cen[c] for c ≥ r into `s2[r][c]`, each sum over the
+    /// sub-block's points in order, four lanes.
+    fn scatter<const D: usize, const SB: usize>(cen: &[[f64; SB]; D], w: &[f64; SB], s1: &mut [[f64; 4]; D], s2: &mut [[[f64; 4]; D]; D]);
 }
 pub(crate) struct Plain;
 pub(crate) struct Fused;
@@ -25,11 +29,122 @@ impl Arith for Plain {
     fn fma(a: f64, b: f64, c: f64) -> f64 {
         a * b + c
     }
+    #[inline(always)]
+    fn scatter<const D: usize, const SB: usize>(cen: &[[f64; SB]; D], w: &[f64; SB], s1: &mut [[f64; 4]; D], s2: &mut [[[f64; 4]; D]; D]) {
+        scatter_portable::<Self, D, SB>(cen, w, s1, s2)
+    }
 }
+
+/// [`Arith::scatter`] with the lanes left to the compiler to vectorise.
+#[inline(always)]
+fn scatter_portable<A: Arith, const D: usize, const SB: usize>(
+    cen: &[[f64; SB]; D],
+    w: &[f64; SB],
+    s1: &mut [[f64; 4]; D],
+    s2: &mut [[[f64; 4]; D]; D],
+) {
+    for r in 0..D {
+        let mut acc = [[0.0f64; 4]; D];
+        let mut a1 = [0.0f64; 4];
+        for g in 0..SB / 4 {
+            let wr: [f64; 4] = std::array::from_fn(|u| w[g * 4 + u] * cen[r][g * 4 + u]);
+            for u in 0..4 {
+                a1[u] += wr[u];
+            }
+            // all D columns (not just c ≥ r): a constant trip count keeps the D
+            // accumulators in registers, which beats skipping the lower triangle
+            for c in 0..D {
+                for u in 0..4 {
+                    acc[c][u] = A::fma(wr[u], cen[c][g * 4 + u], acc[c][u]);
+                }
+            }
+        }
+        for u in 0..4 {
+            s1[r][u] += a1[u];
+        }
+        for c in r..D {
+            for u in 0..4 {
+                s2[r][c][u] += acc[c][u];
+            }
+        }
+    }
+}
+
 impl Arith for Fused {
     #[inline(always)]
     fn fma(a: f64, b: f64, c: f64) -> f64 {
         a.mul_add(b, c)
+    }
+    #[inline(always)]
+    fn scatter<const D: usize, const SB: usize>(cen: &[[f64; SB]; D], w: &[f64; SB], s1: &mut [[f64; 4]; D], s2: &mut [[[f64; 4]; D]; D]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: `Fused` runs only where AVX2 and FMA are present (`fast_path`)
+            unsafe { scatter_avx2::rows::<D, SB>(cen, w, s1, s2) }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        scatter_portable::<Self, D, SB>(cen, w, s1, s2)
+    }
+}
+
+/// The M-step's scatter in AVX2 registers, the upper triangle only: written with the
+/// intrinsics because the compiler, left to vectorise the lanes itself, spilled the
+/// sums of a row that skips the lower triangle (and so the portable loop computes all D
+/// columns: 81 multiply-adds and 90 loads a four points for D = 9, here 45 and 54).
+/// Each sum adds the same products in the same order as the portable loop: bit for bit
+/// the same sums.
+#[cfg(target_arch = "x86_64")]
+mod scatter_avx2 {
+    use core::arch::x86_64::*;
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn rows<const D: usize, const SB: usize>(
+        cen: &[[f64; SB]; D],
+        w: &[f64; SB],
+        s1: &mut [[f64; 4]; D],
+        s2: &mut [[[f64; 4]; D]; D],
+    ) {
+        macro_rules! each {
+            ($($r:literal)*) => { $(row::<D, SB, $r>(cen, w, s1, s2);)* };
+        }
+        each!(0 1 2 3 4 5 6 7 8 9 10 11);
+    }
+
+    /// Row R (nothing past D): its D − R sums a register each, the row's loop a constant
+    /// trip count.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn row<const D: usize, const SB: usize, const R: usize>(
+        cen: &[[f64; SB]; D],
+        w: &[f64; SB],
+        s1: &mut [[f64; 4]; D],
+        s2: &mut [[[f64; 4]; D]; D],
+    ) {
+        if R >= D {
+            return;
+        }
+        const { assert!(SB.is_multiple_of(4)) };
+        let mut acc = [_mm256_setzero_pd(); D];
+        let mut a1 = _mm256_setzero_pd();
+        for g in 0..SB / 4 {
+            // SAFETY: g·4 + 4 ≤ SB, the rows' length
+            let wr = _mm256_mul_pd(_mm256_loadu_pd(w.as_ptr().add(g * 4)), _mm256_loadu_pd(cen[R].as_ptr().add(g * 4)));
+            a1 = _mm256_add_pd(a1, wr);
+            for c in R..D {
+                acc[c] = _mm256_fmadd_pd(wr, _mm256_loadu_pd(cen[c].as_ptr().add(g * 4)), acc[c]);
+            }
+        }
+        let add = |into: &mut [f64; 4], v: __m256d| {
+            let mut lanes = [0.0f64; 4];
+            _mm256_storeu_pd(lanes.as_mut_ptr(), v);
+            for u in 0..4 {
+                into[u] += lanes[u];
+            }
+        };
+        add(&mut s1[R], a1);
+        for c in R..D {
+            add(&mut s2[R][c], acc[c]);
+        }
     }
 }
 
@@ -188,7 +303,10 @@ fn estep_chunk_body<A: Arith>(s: &EModel<'_>, xs: &[f64], stride: usize, h: &mut
         let mut mx = [f64::NEG_INFINITY; EB];
         for row in h.iter() {
             for t in 0..m {
-                mx[t] = mx[t].max(row[b0 + t]);
+                // a comparison, not `f64::max`, so that the loop vectorises (a NaN, which
+                // `max` would pass over too, makes its exp and the log-likelihood NaN)
+                let v = row[b0 + t];
+                mx[t] = if v > mx[t] { v } else { mx[t] };
             }
         }
         let mut sum = [0.0f64; EB];
@@ -230,12 +348,15 @@ fn epair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, base: usize, l: &[
         mv[r] = mu[r];
     }
     let m = out.len();
+    // each row's block sliced once, all of length m: the loop below then indexes it
+    // without a bounds check a row, and its four outputs are one vector store
+    let rows: [&[f64]; D] = std::array::from_fn(|r| &x[r * n + base..r * n + base + m]);
     let mut t = 0;
     while t + 4 <= m {
         let mut z = [[0.0f64; 4]; D];
         let mut q = [0.0f64; 4];
         for r in 0..D {
-            let xr = &x[r * n + base + t..r * n + base + t + 4];
+            let xr: &[f64; 4] = rows[r][t..t + 4].try_into().expect("four");
             let mut zr = [xr[0] - mv[r], xr[1] - mv[r], xr[2] - mv[r], xr[3] - mv[r]];
             for c in 0..r {
                 for u in 0..4 {
@@ -248,8 +369,9 @@ fn epair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, base: usize, l: &[
             }
             z[r] = zr;
         }
+        let o: &mut [f64; 4] = (&mut out[t..t + 4]).try_into().expect("four");
         for u in 0..4 {
-            out[t + u] = A::fma(-0.5, q[u], out[t + u] + cst);
+            o[u] = A::fma(-0.5, q[u], o[u] + cst);
         }
         t += 4;
     }
@@ -257,7 +379,7 @@ fn epair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, base: usize, l: &[
         let mut z = [0.0f64; D];
         let mut q = 0.0;
         for r in 0..D {
-            let mut zr = x[r * n + base + t] - mv[r];
+            let mut zr = rows[r][t] - mv[r];
             for c in 0..r {
                 zr = A::fma(nl[r][c], z[c], zr);
             }
@@ -271,8 +393,8 @@ fn epair_fixed<A: Arith, const D: usize>(x: &[f64], n: usize, base: usize, l: &[
 }
 
 /// The M-step sums of one (component, frame) pair over a chunk, D known at compile time:
-/// per sub-block the centred data are laid out once, then each row r of the scatter is
-/// accumulated with its D − r sums in registers.
+/// per sub-block of 64 points the centred data are laid out once, then the scatter's rows
+/// are accumulated ([`Arith::scatter`]), a row's sums in registers.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], stride: usize, hr: &[f64], c0: &[f64], len: usize, o: &mut [f64]) {
@@ -283,55 +405,26 @@ fn mpair_fixed<A: Arith, const D: usize>(x: &[f64], stride: usize, hr: &[f64], c
     let mut s1 = [[0.0f64; 4]; D];
     let mut s2 = [[[0.0f64; 4]; D]; D];
     let mut cen = [[0.0f64; SB]; D];
-    let mut wcen = [[0.0f64; SB]; D];
     let mut b0 = 0;
     while b0 < len {
         let m = SB.min(len - b0);
-        let w = &hr[b0..b0 + m];
+        // the weights and the centred data of a sub-block, zero past its end
         let mut wv = [0.0f64; SB];
-        wv[..m].copy_from_slice(w);
+        wv[..m].copy_from_slice(&hr[b0..b0 + m]);
         for c in 0..D {
             let xc = &x[c * stride + b0..c * stride + b0 + m];
-            let (ce, wc) = (&mut cen[c], &mut wcen[c]);
+            let ce = &mut cen[c];
             for t in 0..m {
                 ce[t] = xc[t] - sh[c];
-                wc[t] = wv[t] * ce[t];
             }
-            for t in m..SB {
-                ce[t] = 0.0;
-                wc[t] = 0.0;
-            }
+            ce[m..].fill(0.0);
         }
         for g in 0..SB / 4 {
             for u in 0..4 {
                 s0[u] += wv[g * 4 + u];
             }
         }
-        for r in 0..D {
-            let mut acc = [[0.0f64; 4]; D];
-            let mut a1 = [0.0f64; 4];
-            for g in 0..SB / 4 {
-                let wr = [wcen[r][g * 4], wcen[r][g * 4 + 1], wcen[r][g * 4 + 2], wcen[r][g * 4 + 3]];
-                for u in 0..4 {
-                    a1[u] += wr[u];
-                }
-                // all D columns (not just c ≥ r): a constant trip count keeps the D
-                // accumulators in registers, which beats skipping the lower triangle
-                for c in 0..D {
-                    for u in 0..4 {
-                        acc[c][u] = A::fma(wr[u], cen[c][g * 4 + u], acc[c][u]);
-                    }
-                }
-            }
-            for u in 0..4 {
-                s1[r][u] += a1[u];
-            }
-            for c in r..D {
-                for u in 0..4 {
-                    s2[r][c][u] += acc[c][u];
-                }
-            }
-        }
+        A::scatter::<D, SB>(&cen, &wv, &mut s1, &mut s2);
         b0 += m;
     }
     o[0] = s0.iter().sum();
@@ -479,6 +572,48 @@ fn mstep_chunk_body<A: Arith>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_scatter_in_avx2_registers_is_the_portable_loop_s_bit_for_bit() {
+        if !fast_path() {
+            eprintln!("skipped: no AVX2 + FMA here");
+            return;
+        }
+        fn both<const D: usize>() {
+            const SB: usize = 64;
+            // values of many magnitudes and signs, and the zero padding of a short block
+            let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+            let mut next = || {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            let mut cen = [[0.0f64; SB]; D];
+            let mut w = [0.0f64; SB];
+            for t in 0..SB - 5 {
+                w[t] = next() + 0.5;
+                for c in 0..D {
+                    cen[c][t] = next() * 10f64.powi((c % 5) as i32 - 2);
+                }
+            }
+            let (mut s1a, mut s2a) = ([[0.25f64; 4]; D], [[[0.5f64; 4]; D]; D]);
+            let (mut s1b, mut s2b) = (s1a, s2a);
+            Fused::scatter::<D, SB>(&cen, &w, &mut s1a, &mut s2a);
+            scatter_portable::<Fused, D, SB>(&cen, &w, &mut s1b, &mut s2b);
+            let bits = |v: &[[f64; 4]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&s1a), bits(&s1b), "D = {D}: the first moments");
+            for r in 0..D {
+                // the lower triangle is not summed by either
+                assert_eq!(bits(&s2a[r][r..]), bits(&s2b[r][r..]), "D = {D}: row {r} of the scatter");
+            }
+        }
+        both::<1>();
+        both::<2>();
+        both::<5>();
+        both::<9>();
+        both::<12>();
+    }
 
     #[test]
     fn fast_exp_is_accurate() {
