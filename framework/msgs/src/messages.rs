@@ -91,6 +91,13 @@ impl Default for Quaternion {
     }
 }
 
+/// True when every value is finite: each checked, none skipped (no branch a value, so
+/// that a control step's check of its outputs costs a few instructions).
+#[inline]
+fn finite(values: &[f64]) -> bool {
+    values.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
 impl Vector3 {
     /// The vector as an array.
     pub fn to_array(&self) -> [f64; 3] {
@@ -101,7 +108,7 @@ impl Vector3 {
         Vector3 { x: a[0], y: a[1], z: a[2] }
     }
     fn finite(&self) -> bool {
-        self.x.is_finite() && self.y.is_finite() && self.z.is_finite()
+        finite(&[self.x, self.y, self.z])
     }
 }
 
@@ -141,7 +148,7 @@ impl Pose {
     /// True when every value is finite.
     pub fn finite(&self) -> bool {
         let (p, q) = (&self.position, &self.orientation);
-        [p.x, p.y, p.z, q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite())
+        finite(&[p.x, p.y, p.z, q.x, q.y, q.z, q.w])
     }
 }
 
@@ -309,7 +316,7 @@ impl Message for PoseWithCovarianceStamped {
         Ok(())
     }
     fn all_finite(&self) -> bool {
-        self.pose.finite() && self.covariance.iter().all(|v| v.is_finite())
+        self.pose.finite() & finite(&self.covariance)
     }
     variant_of_msg!(PoseWithCovarianceStamped);
 }
@@ -334,7 +341,7 @@ impl Message for WrenchStamped {
         Ok(())
     }
     fn all_finite(&self) -> bool {
-        self.wrench.force.finite() && self.wrench.torque.finite()
+        self.wrench.force.finite() & self.wrench.torque.finite()
     }
     variant_of_msg!(WrenchStamped);
 }
@@ -362,7 +369,7 @@ impl Message for JointState {
         r.f64_seq_into(&mut self.effort, "effort")
     }
     fn all_finite(&self) -> bool {
-        self.position.iter().chain(&self.velocity).chain(&self.effort).all(|v| v.is_finite())
+        finite(&self.position) & finite(&self.velocity) & finite(&self.effort)
     }
     variant_of_msg!(JointState);
 }
@@ -393,7 +400,7 @@ impl Message for Impedance {
         Ok(())
     }
     fn all_finite(&self) -> bool {
-        self.stiffness.iter().chain(&self.damping).chain(&self.activations).all(|v| v.is_finite()) && self.force.finite()
+        finite(&self.stiffness) & finite(&self.damping) & finite(&self.activations) & self.force.finite()
     }
     variant_of_msg!(Impedance);
 }

@@ -5,8 +5,8 @@ use serde::Serialize;
 
 /// Sub-buckets per power of two: quantiles are exact to within 1/32 (about 3%).
 const SUB: usize = 32;
-/// Powers of two covered: 1 to about 2^44 units (about 1 hour of a 5 GHz time-stamp
-/// counter; the largest is kept exactly beside them).
+/// Octaves covered: the first holds 0 to 31, the last 2^48 to 2^49 units (31 hours of a
+/// 5 GHz time-stamp counter; the largest value is kept exactly beside them).
 const OCTAVES: usize = 45;
 
 /// A histogram of durations (nanoseconds, or a clock's units).
@@ -25,14 +25,12 @@ impl Default for Histogram {
 }
 
 impl Histogram {
+    /// Below `SUB` the value itself; from 2^o (o ≥ 5) on, `SUB` buckets an octave. With
+    /// no branch: a value below `SUB` is taken in octave 5, shifted by nothing.
+    #[inline]
     fn bucket(ns: u64) -> usize {
-        if ns < SUB as u64 {
-            return ns as usize;
-        }
-        let octave = 63 - ns.leading_zeros() as usize; // ≥ 5
-        let shift = octave - 5;
-        let sub = ((ns >> shift) as usize) - SUB; // 0..SUB
-        ((octave - 4) * SUB + sub).min(SUB * OCTAVES - 1)
+        let shift = (63 - (ns | SUB as u64).leading_zeros() as usize) - 5;
+        (shift * SUB + (ns >> shift) as usize).min(SUB * OCTAVES - 1)
     }
     fn bucket_value(b: usize) -> u64 {
         if b < SUB {
@@ -47,10 +45,20 @@ impl Histogram {
     /// Adds one duration.
     #[inline]
     pub fn record(&mut self, ns: u64) {
-        self.counts[Self::bucket(ns)] += 1;
-        self.n += 1;
-        self.max = self.max.max(ns);
-        self.sum = self.sum.saturating_add(ns);
+        self.record_each([ns]);
+    }
+    /// Adds each duration, the count, largest and sum kept in registers meanwhile (a
+    /// bucket's count is the only store a value).
+    #[inline]
+    pub fn record_each(&mut self, values: impl IntoIterator<Item = u64>) {
+        let (mut n, mut max, mut sum) = (self.n, self.max, self.sum);
+        for v in values {
+            self.counts[Self::bucket(v)] += 1;
+            n += 1;
+            max = max.max(v);
+            sum = sum.saturating_add(v);
+        }
+        (self.n, self.max, self.sum) = (n, max, sum);
     }
     /// How many were recorded.
     pub fn count(&self) -> u64 {
@@ -190,13 +198,12 @@ impl NodeTimer {
     }
     #[inline(never)]
     fn fold(&mut self) {
-        for &(start, exec) in &self.held[..self.n_held] {
-            self.exec.record(exec);
-            if let Some(prev) = self.last_start {
-                self.period.record(start.saturating_sub(prev));
-            }
-            self.last_start = Some(start);
-        }
+        let held = &self.held[..self.n_held];
+        self.exec.record_each(held.iter().map(|&(_, exec)| exec));
+        // a period from each start to the next, the first from the last batch's last
+        let mut prev = self.last_start;
+        self.period.record_each(held.iter().filter_map(|&(start, _)| prev.replace(start).map(|p| start.saturating_sub(p))));
+        self.last_start = prev;
         self.n_held = 0;
     }
     /// The execution times and the periods of every step recorded.
@@ -240,5 +247,31 @@ mod tests {
         let mut one = Histogram::default();
         one.record(7);
         assert_eq!(one.quantile(0.99), 7);
+    }
+
+    #[test]
+    fn a_value_s_bucket_holds_it_within_a_32nd_in_order_and_the_largest_at_the_end() {
+        let mut values: Vec<u64> = (0..4096).collect();
+        for o in 5..64 {
+            values.extend([(1u64 << o) - 1, 1 << o, (1 << o) + 1, (1 << o) + (1 << (o - 1))]);
+        }
+        values.push(u64::MAX);
+        values.sort();
+        let last = SUB * OCTAVES - 1;
+        let mut before = 0;
+        for &v in &values {
+            let b = Histogram::bucket(v);
+            assert!(b >= before, "{v} in bucket {b}, below {before}");
+            before = b;
+            if v < SUB as u64 {
+                assert_eq!(b, v as usize);
+            } else if b < last {
+                // the bucket's middle within half a bucket (1/64 of the octave's start)
+                let mid = Histogram::bucket_value(b) as f64;
+                assert!((mid - v as f64).abs() <= v as f64 / 32.0, "{v} in bucket {b} of middle {mid}");
+            }
+        }
+        assert_eq!(Histogram::bucket(u64::MAX), last);
+        assert_eq!(Histogram::bucket((1 << 49) - 1), last);
     }
 }
