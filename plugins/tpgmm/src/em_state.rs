@@ -125,7 +125,7 @@ impl<'a> Em<'a> {
         let t = self.threads.min(nc).max(1);
         let (src, shift) = (&self.src, &self.shift);
         // each thread's chunk of frame-local data, made once per chunk
-        let run = |g: Vec<ChunkRows<'_>>| {
+        let run = |g: &mut dyn Iterator<Item = ChunkRows<'_>>| {
             let mut x = vec![0.0; p * d * CHUNK];
             for (start, mut hs, llc, out) in g {
                 let len = llc.len();
@@ -137,7 +137,7 @@ impl<'a> Em<'a> {
                 }
             }
         };
-        run_grouped(parts, t, &run);
+        run_shared(parts, t, &run);
         // summed in index order, so the value does not depend on the thread count
         let total: f64 = self.ll.iter().sum();
         if !total.is_finite() {
@@ -157,7 +157,7 @@ impl<'a> Em<'a> {
         // per chunk: its first point and where its partial sums go
         let parts: Vec<(usize, &mut [f64])> = partials.chunks_mut(k * p * pl).enumerate().map(|(c, o)| (c * CHUNK, o)).collect();
         // a group of chunks with one buffer of frame-local data
-        let work = |g: Vec<(usize, &mut [f64])>| {
+        let work = |g: &mut dyn Iterator<Item = (usize, &mut [f64])>| {
             let mut x = vec![0.0; p * d * CHUNK];
             for (start, out) in g {
                 let len = CHUNK.min(n - start);
@@ -166,7 +166,7 @@ impl<'a> Em<'a> {
                 mstep_chunk(xc, stride, &hr, &shift, d, p, k, len, out);
             }
         };
-        run_grouped(parts, t, &work);
+        run_shared(parts, t, &work);
         finish_m_step(&partials, &shift, d, p, k, m, reg);
     }
 
@@ -228,31 +228,25 @@ fn finish_m_step(partials: &[f64], shift: &[f64], d: usize, p: usize, k: usize, 
     }
 }
 
-/// Runs `run` on `t` groups of consecutive chunks, one thread each (the calling thread
-/// alone when `t` is 1).
-fn run_grouped<T: Send>(parts: Vec<T>, t: usize, run: &(dyn Fn(Vec<T>) + Sync)) {
+/// Runs `run` on `t` threads (the calling thread one of them, alone when `t` is 1), each
+/// taking the next chunk in order until none is left. Taken so, not split in fixed
+/// halves: on a shared machine one core is often slower than the other, and a fixed half
+/// made the whole pass wait for it (with a busy loop on the second core, an iteration's
+/// median 6.0 ms in halves, 5.0 ms taken in turn; BENCHMARKS.md, session 35). Each chunk
+/// writes only its own rows and sums, so no value depends on which thread took it.
+fn run_shared<T: Send>(parts: Vec<T>, t: usize, run: &(dyn Fn(&mut dyn Iterator<Item = T>) + Sync)) {
     if t == 1 {
-        run(parts);
+        run(&mut parts.into_iter());
         return;
     }
-    let per = parts.len().div_ceil(t);
-    let mut groups: Vec<Vec<T>> = Vec::new();
-    let mut it = parts.into_iter();
-    loop {
-        let g: Vec<_> = it.by_ref().take(per).collect();
-        if g.is_empty() {
-            break;
-        }
-        groups.push(g);
-    }
-    // the last group on this thread: one thread fewer to start and join
-    let last = groups.pop();
+    let queue = std::sync::Mutex::new(parts.into_iter());
+    // a thread that panicked holding the lock leaves the queue whole: the scope
+    // re-raises its panic once the others are done
+    let next = || queue.lock().unwrap_or_else(|e| e.into_inner()).next();
     std::thread::scope(|s| {
-        for g in groups {
-            s.spawn(move || run(g));
+        for _ in 1..t {
+            s.spawn(|| run(&mut std::iter::from_fn(next)));
         }
-        if let Some(g) = last {
-            run(g);
-        }
+        run(&mut std::iter::from_fn(next));
     });
 }
