@@ -45,20 +45,10 @@ impl Histogram {
     /// Adds one duration.
     #[inline]
     pub fn record(&mut self, ns: u64) {
-        self.record_each([ns]);
-    }
-    /// Adds each duration, the count, largest and sum kept in registers meanwhile (a
-    /// bucket's count is the only store a value).
-    #[inline]
-    pub fn record_each(&mut self, values: impl IntoIterator<Item = u64>) {
-        let (mut n, mut max, mut sum) = (self.n, self.max, self.sum);
-        for v in values {
-            self.counts[Self::bucket(v)] += 1;
-            n += 1;
-            max = max.max(v);
-            sum = sum.saturating_add(v);
-        }
-        (self.n, self.max, self.sum) = (n, max, sum);
+        self.counts[Self::bucket(ns)] += 1;
+        self.n += 1;
+        self.max = self.max.max(ns);
+        self.sum = self.sum.saturating_add(ns);
     }
     /// How many were recorded.
     pub fn count(&self) -> u64 {
@@ -198,12 +188,13 @@ impl NodeTimer {
     }
     #[inline(never)]
     fn fold(&mut self) {
-        let held = &self.held[..self.n_held];
-        self.exec.record_each(held.iter().map(|&(_, exec)| exec));
-        // a period from each start to the next, the first from the last batch's last
-        let mut prev = self.last_start;
-        self.period.record_each(held.iter().filter_map(|&(start, _)| prev.replace(start).map(|p| start.saturating_sub(p))));
-        self.last_start = prev;
+        for &(start, exec) in &self.held[..self.n_held] {
+            self.exec.record(exec);
+            if let Some(prev) = self.last_start {
+                self.period.record(start.saturating_sub(prev));
+            }
+            self.last_start = Some(start);
+        }
         self.n_held = 0;
     }
     /// The execution times and the periods of every step recorded.
@@ -250,7 +241,7 @@ mod tests {
     }
 
     #[test]
-    fn a_value_s_bucket_holds_it_within_a_32nd_in_order_and_the_largest_at_the_end() {
+    fn a_value_s_bucket_holds_it_within_half_a_bucket_in_order_and_the_largest_at_the_end() {
         let mut values: Vec<u64> = (0..4096).collect();
         for o in 5..64 {
             values.extend([(1u64 << o) - 1, 1 << o, (1 << o) + 1, (1 << o) + (1 << (o - 1))]);
@@ -268,7 +259,7 @@ mod tests {
             } else if b < last {
                 // the bucket's middle within half a bucket (1/64 of the octave's start)
                 let mid = Histogram::bucket_value(b) as f64;
-                assert!((mid - v as f64).abs() <= v as f64 / 32.0, "{v} in bucket {b} of middle {mid}");
+                assert!((mid - v as f64).abs() <= v as f64 / 64.0, "{v} in bucket {b} of middle {mid}");
             }
         }
         assert_eq!(Histogram::bucket(u64::MAX), last);
