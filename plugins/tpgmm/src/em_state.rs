@@ -156,7 +156,7 @@ impl<'a> Em<'a> {
         let t = self.threads.min(nc).max(1);
         // per chunk: its first point and where its partial sums go
         let parts: Vec<(usize, &mut [f64])> = partials.chunks_mut(k * p * pl).enumerate().map(|(c, o)| (c * CHUNK, o)).collect();
-        // a group of chunks with one buffer of frame-local data
+        // the chunks a thread takes, with one buffer of frame-local data
         let work = |g: &mut dyn Iterator<Item = (usize, &mut [f64])>| {
             let mut x = vec![0.0; p * d * CHUNK];
             for (start, out) in g {

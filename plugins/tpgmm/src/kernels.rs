@@ -303,8 +303,9 @@ fn estep_chunk_body<A: Arith>(s: &EModel<'_>, xs: &[f64], stride: usize, h: &mut
         let mut mx = [f64::NEG_INFINITY; EB];
         for row in h.iter() {
             for t in 0..m {
-                // a comparison, not `f64::max`, so that the loop vectorises (a NaN, which
-                // `max` would pass over too, makes its exp and the log-likelihood NaN)
+                // a comparison, one `maxpd`, not `f64::max`, whose NaN rule took a compare
+                // and a blend more (a NaN, passed over by both, makes its exp and the
+                // log-likelihood NaN)
                 let v = row[b0 + t];
                 mx[t] = if v > mx[t] { v } else { mx[t] };
             }
