@@ -364,7 +364,8 @@ impl supple_runtime::transport::Subscription for BurstSubscription {
     fn take_each(&mut self, most: usize, each: &mut dyn FnMut(&[u8])) -> Result<usize, supple_runtime::transport::TransportError> {
         // as a queue does: the newest `most`, oldest first
         let n = most.min(self.queue.len());
-        for p in self.queue.drain(..).rev().take(n).collect::<Vec<_>>().into_iter().rev() {
+        let older = self.queue.len() - n;
+        for p in self.queue.drain(..).skip(older) {
             each(&p);
         }
         self.takes.lock().unwrap().push((most, n));

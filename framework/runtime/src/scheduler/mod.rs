@@ -289,12 +289,13 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
     let ctxs = contexts(plan, clock, epoch, &opts.out_dir);
     std::fs::create_dir_all(&opts.out_dir).map_err(|e| RunError::Output(format!("cannot create {}: {e}", opts.out_dir.display())))?;
     let local = local_nodes(plan, opts.host.as_ref(), clock)?;
+    let steps: Vec<usize> = plan.order.iter().copied().filter(|&i| local[i]).collect();
     // A node of another host is a mirror: never made, started or stepped here; its output
     // slots hold what arrives from it.
     let step_clock = StepClock::start();
     let bus::Made { mut nodes, slots, delays } = bus::make_nodes(plan, &local, &ctxs, &step_clock)?;
     let links = Links::open(plan, &local, opts.host.take(), opts.mirror.take(), opts.tap.take())?;
-    start(plan, &local, &mut nodes, &ctxs, opts.realtime_priority)?;
+    start(plan, &steps, &mut nodes, &ctxs, opts.realtime_priority)?;
 
     let rate = p.clock.rate_hz();
     let base = Instant::now();
@@ -315,7 +316,6 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
         stop: opts.stop,
         late_ticks: 0,
     };
-    let steps = plan.order.iter().copied().filter(|&i| local[i]).collect();
     let mut r = Run {
         plan,
         local,
@@ -333,7 +333,7 @@ pub fn run(plan: &Plan, mut opts: RunOptions<'_>) -> Result<RunReport, RunError>
     let wall = base.elapsed().as_secs_f64();
     let tap_counts = r.links.tap.as_mut().map(|t| t.stop().into_iter().collect()).unwrap_or_default();
     let mut failure = ticks.failure.take();
-    for &i in plan.order.iter().filter(|&&i| r.local[i]) {
+    for &i in &r.steps {
         if let Err(e) = r.nodes[i].node.stop() {
             if failure.is_none() {
                 failure = Some(RunError::Node { node: plan.nodes[i].name.clone(), phase: "stop", tick: ticks.tick, message: e.message });
@@ -386,16 +386,16 @@ fn local_nodes(plan: &Plan, host: Option<&HostRun<'_>>, clock: ClockKind) -> Res
     Ok(local)
 }
 
-/// Starts the nodes in step order (on a failure, stops those already started), then
-/// takes SCHED_FIFO if asked.
-fn start(plan: &Plan, local: &[bool], nodes: &mut [RtNode], ctxs: &[NodeContext], realtime: Option<u8>) -> Result<(), RunError> {
+/// Starts this process's nodes, `steps` (in step order; on a failure, stops those already
+/// started), then takes SCHED_FIFO if asked.
+fn start(plan: &Plan, steps: &[usize], nodes: &mut [RtNode], ctxs: &[NodeContext], realtime: Option<u8>) -> Result<(), RunError> {
     let mut started: Vec<usize> = vec![];
     let undo = |nodes: &mut [RtNode], started: &[usize]| {
         for &j in started.iter().rev() {
             let _ = nodes[j].node.stop();
         }
     };
-    for &i in plan.order.iter().filter(|&&i| local[i]) {
+    for &i in steps {
         if let Err(e) = nodes[i].node.start(&ctxs[i]) {
             undo(nodes, &started);
             return Err(RunError::Node { node: plan.nodes[i].name.clone(), phase: "start", tick: 0, message: e.message });
